@@ -1,0 +1,39 @@
+"""Errors raised at set-up time, before any compute starts.
+
+The jitted core never raises; it reports a status. Everything that reads user input (files, TOML, Python
+objects) validates it first and raises one of these, naming the file, field or value and what was expected.
+"""
+
+from __future__ import annotations
+
+
+class VbiInputError(ValueError):
+    """Bad user input: names the source (file or object), the field, the value and what was expected."""
+
+    def __init__(self, message: str, *, source: str | None = None, field: str | None = None):
+        self.source = source
+        self.field = field
+        prefix = ""
+        if source is not None:
+            prefix += f"{source}: "
+        if field is not None:
+            prefix += f"{field}: "
+        super().__init__(prefix + message)
+
+
+def check_positive(value, field: str, *, source: str | None = None, allow_zero: bool = False) -> float:
+    """Return `value` as float, raising `VbiInputError` unless it is finite and > 0 (>= 0 if allowed)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise VbiInputError(f"expected a number, got {value!r}", source=source, field=field) from None
+    import math
+
+    if not math.isfinite(v):
+        raise VbiInputError(f"expected a finite number, got {value!r}", source=source, field=field)
+    if allow_zero:
+        if v < 0:
+            raise VbiInputError(f"expected a value >= 0, got {v!r}", source=source, field=field)
+    elif v <= 0:
+        raise VbiInputError(f"expected a value > 0, got {v!r}", source=source, field=field)
+    return v

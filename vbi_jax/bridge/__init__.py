@@ -1,0 +1,3 @@
+"""bridge stage (see docs/architecture.md)."""
+
+__all__: list[str] = []

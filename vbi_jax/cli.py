@@ -1,0 +1,55 @@
+"""The `vbi-jax` command line: one verb per job, `--help` on each.
+
+Verbs are thin: parse, call the library, print. Each lives in `vbi_jax/_verbs/<name>.py` with
+`add_parser(subparsers)` and `run(args) -> int`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# verb name -> module under vbi_jax._verbs
+VERBS = {
+    "record": "record",
+    "modal": "modal",
+    "study": "study",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="vbi-jax",
+        description="Seismic vehicle-bridge interaction of trains on curved railway bridges (JAX).",
+    )
+    parser.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = parser.add_subparsers(dest="verb", metavar="VERB")
+    for name, mod in VERBS.items():
+        module = importlib.import_module(f"vbi_jax._verbs.{mod}")
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.version:
+        from . import __version__
+
+        print(__version__)
+        return 0
+    if args.verb is None:
+        parser.print_help()
+        return 0
+    from ._errors import VbiInputError
+
+    try:
+        return int(args.func(args) or 0)
+    except VbiInputError as exc:
+        print(f"vbi-jax {args.verb}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

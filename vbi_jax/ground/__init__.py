@@ -1,0 +1,3 @@
+"""ground stage (see docs/architecture.md)."""
+
+__all__: list[str] = []
