@@ -15,6 +15,7 @@ VERBS = {
     "record": "record",
     "modal": "modal",
     "study": "study",
+    "demo": "demo",
 }
 
 

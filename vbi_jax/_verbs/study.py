@@ -1,12 +1,54 @@
-"""`vbi-jax study`."""
+"""`vbi-jax study NAME`: run one of the paper's analyses, write its figures and tables, print a summary."""
+
+from __future__ import annotations
+
+import json
+import sys
 
 
 def add_parser(sub):
-    p = sub.add_parser("study", help="(not yet available)")
+    from ..studies import STUDIES
+
+    p = sub.add_parser(
+        "study",
+        help="run one of the paper's analyses (figures + tables)",
+        description="Run a study, write its PNG figures and CSV/JSON tables to --out, print a summary. "
+        "Studies: " + ", ".join(STUDIES) + ".",
+    )
+    p.add_argument("name", choices=sorted(STUDIES), help="which study")
+    p.add_argument("--out", default=None, help="output folder (default: vbi_out/NAME)")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--stiffness", choices=("uncracked", "effective"), default=None,
+                   help="bridge stiffness case, for the studies that take one (default: the study's own)")
+    p.add_argument("--records", default=None,
+                   help="folder of recorded accelerograms (default: $VBI_RECORDS or ../shared/records; "
+                   "the synthetic generator when none is found)")
+    p.add_argument("--no-plot", action="store_true", help="write tables only")
     p.set_defaults(func=run)
     return p
 
 
 def run(args) -> int:
-    print("vbi-jax study: not yet available")
-    return 1
+    import inspect
+
+    from ..studies import STUDIES
+
+    fn = STUDIES[args.name]
+    kw = {"out": args.out or f"vbi_out/{args.name}"}
+    params = inspect.signature(fn).parameters
+    if "records" in params:
+        kw["records"] = args.records
+    if "plot" in params:
+        kw["plot"] = not args.no_plot
+    if args.stiffness is not None:
+        if "stiffness" not in params:
+            print(f"vbi-jax study {args.name}: --stiffness does not apply to this study", file=sys.stderr)
+            return 2
+        kw["stiffness"] = args.stiffness
+    summary = fn(**kw)
+    if args.json:
+        print(json.dumps(summary, default=float))
+    else:
+        for k, v in summary.items():
+            print(f"{k}: {v}")
+    return 0

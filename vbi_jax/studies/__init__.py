@@ -1,0 +1,13 @@
+"""The paper's analyses as functions: each writes CSV/PNG (and JSON) to an output folder and returns a
+summary dict. Used by the `studies/` scripts and by `vbi-jax study NAME`."""
+
+from ._common import find_records_dir, paper_record
+from ._bridge import bridge_seismic_study, modes_study
+
+#: study name (as on the command line) -> function
+STUDIES = {
+    "modes": modes_study,
+    "bridge-seismic": bridge_seismic_study,
+}
+
+__all__ = ["STUDIES", "bridge_seismic_study", "find_records_dir", "modes_study", "paper_record"]
