@@ -6,7 +6,10 @@ one subpackage per physics stage (see `docs/architecture.md`):
 - `vbi_jax.ground`: accelerogram readers, three-component records and suites, synthetic ground motion,
   Fourier and response spectra;
 - `vbi_jax.bridge`: bridge description, 3D frame FE assembly, modal reduction, mode shapes at contact
-  points, import of external K and M, the conventional (bridge-only) seismic analysis.
+  points, import of external K and M, the conventional (bridge-only) seismic analysis;
+- `vbi_jax.integrate`: `StructuralTerm` and the `GeneralizedAlpha` diffrax solver;
+- `vbi_jax.track`, `vbi_jax.contact`, `vbi_jax.metrics`: curve, cant and irregularities; Hertz, Kalker,
+  Shen-Hedrick-Elkins creep and flange contact; safety and comfort metrics and smooth aggregates.
 """
 
 from . import _jaxconfig  # noqa: F401  (float64 before anything else)
@@ -16,7 +19,16 @@ from . import ground
 from .ground import *  # noqa: F401,F403
 from . import bridge
 from .bridge import *  # noqa: F401,F403
+from . import integrate
+from .integrate import *  # noqa: F401,F403
+from . import track
+from .track import *  # noqa: F401,F403
+from . import contact
+from .contact import *  # noqa: F401,F403
+from . import metrics
+from .metrics import *  # noqa: F401,F403
 
 __version__ = "0.1.0"
 
-__all__ = ["VbiInputError", "__version__"] + list(ground.__all__) + list(bridge.__all__)
+__all__ = (["VbiInputError", "__version__"] + list(ground.__all__) + list(bridge.__all__) + list(integrate.__all__)
+           + list(track.__all__) + list(contact.__all__) + list(metrics.__all__))

@@ -1,0 +1,34 @@
+"""Wheel-rail contact: Hertz ellipse, Kalker creep coefficients, Shen-Hedrick-Elkins saturated creep forces,
+flange contact and knife-edge wheel-rail geometry (paper Section 2.3.1)."""
+
+from ._creep import creep_forces as creep_forces
+from ._creep import she_saturation as she_saturation
+from ._creep import smooth_positive_part as smooth_positive_part
+from ._flange import contact_angle as contact_angle
+from ._flange import flange_force as flange_force
+from ._flange import rolling_radius as rolling_radius
+from ._hertz import hertz_ellipse as hertz_ellipse
+from ._kalker import KALKER_TABLE_NU025 as KALKER_TABLE_NU025
+from ._kalker import KalkerCoefficients as KalkerCoefficients
+from ._kalker import kalker_coefficients as kalker_coefficients
+from ._kalker import kalker_from_load as kalker_from_load
+from ._kalker import kalker_table_values as kalker_table_values
+from ._kalker import to_paper_numbering as to_paper_numbering
+from ._params import ContactParameters as ContactParameters
+
+__all__ = [
+    "ContactParameters",
+    "KALKER_TABLE_NU025",
+    "KalkerCoefficients",
+    "contact_angle",
+    "creep_forces",
+    "flange_force",
+    "hertz_ellipse",
+    "kalker_coefficients",
+    "kalker_from_load",
+    "kalker_table_values",
+    "rolling_radius",
+    "she_saturation",
+    "smooth_positive_part",
+    "to_paper_numbering",
+]

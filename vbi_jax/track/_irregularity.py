@@ -1,0 +1,225 @@
+"""Track irregularities: German high-speed spectra and the spectral representation method."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+from .._errors import VbiInputError, check_positive
+
+COMPONENTS = ("vertical", "alignment", "cross_level", "gauge")
+
+# German high-speed spectra (contact_and_track.md): A in m rad, W in rad/m.
+GERMAN_SPECTRA = {
+    "low": dict(Av=4.032e-7, Aa=2.119e-7, Ag=5.32e-8, Wc=0.8246, Wr=0.0206, Ws=0.4380),
+    "high": dict(Av=1.080e-6, Aa=6.125e-7, Ag=1.032e-7, Wc=0.8246, Wr=0.0206, Ws=0.4380),
+}
+# Half gauge (m) by which the cross-level spectrum is normalised (rad^2/(rad/m)).
+SPECTRUM_HALF_GAUGE = 0.75
+
+
+def german_spectrum_parameters(spectrum: str = "low") -> dict[str, float]:
+    """The constants Av, Aa, Ag (m rad) and Wc, Wr, Ws (rad/m) of the German high-speed spectrum
+    `spectrum` ("low" or "high" interference)."""
+    if spectrum not in GERMAN_SPECTRA:
+        raise VbiInputError(
+            f"unknown spectrum {spectrum!r}; expected one of {sorted(GERMAN_SPECTRA)}", field="spectrum"
+        )
+    return dict(GERMAN_SPECTRA[spectrum])
+
+
+def german_spectrum(component: str, spectrum: str = "low") -> Callable[[ArrayLike], Array]:
+    """One-sided German high-speed spectrum S(W) of `component` as a callable of the wavenumber W (rad/m).
+
+    - vertical: Av Wc^2 / ((W^2 + Wr^2)(W^2 + Wc^2)), m^2/(rad/m);
+    - alignment: Aa Wc^2 / ((W^2 + Wr^2)(W^2 + Wc^2)), m^2/(rad/m);
+    - cross_level: (Av / b^2) Wc^2 W^2 / ((W^2 + Wr^2)(W^2 + Wc^2)(W^2 + Ws^2)), rad^2/(rad/m), b = 0.75 m;
+    - gauge: Ag Wc^2 W^2 / ((W^2 + Wr^2)(W^2 + Wc^2)(W^2 + Ws^2)), m^2/(rad/m).
+
+    One-sided: the variance of the profile is the integral of S over W > 0.
+    """
+    c = german_spectrum_parameters(spectrum)
+    if component not in COMPONENTS:
+        raise VbiInputError(f"unknown component {component!r}; expected one of {COMPONENTS}", field="component")
+    Wc2, Wr2, Ws2 = c["Wc"] ** 2, c["Wr"] ** 2, c["Ws"] ** 2
+    amplitude = {
+        "vertical": c["Av"],
+        "alignment": c["Aa"],
+        "cross_level": c["Av"] / SPECTRUM_HALF_GAUGE**2,
+        "gauge": c["Ag"],
+    }[component]
+    with_ws = component in ("cross_level", "gauge")
+
+    def S(W):
+        W2 = jnp.asarray(W, dtype=float) ** 2
+        base = amplitude * Wc2 / ((W2 + Wr2) * (W2 + Wc2))
+        return base * W2 / (W2 + Ws2) if with_ws else base
+
+    return S
+
+
+class Irregularity(eqx.Module):
+    """A sample of the four track irregularities as cosine sums (spectral representation method).
+
+    Each component c of `COMPONENTS` = (vertical, alignment, cross_level, gauge) is
+    r_c(s) = sum_k amplitudes[c, k] cos(wavenumbers[c, k] s + phases[c, k]), with s the arc length (m).
+    Components left out of the sample have zero amplitudes. Vertical, alignment and gauge are in m, cross
+    level in rad.
+
+    **Fields**: `wavenumbers` W_k (rad/m), `amplitudes` sqrt(2 S(W_k) dW) (m or rad), `phases` (rad), all of
+    shape (4, n_terms); `half_gauge` b (m) by which the cross level turns into rail heights (static);
+    `spectrum` and `components` (static, for the record).
+    """
+
+    wavenumbers: Float[Array, "4 n"]
+    amplitudes: Float[Array, "4 n"]
+    phases: Float[Array, "4 n"]
+    half_gauge: float = eqx.field(static=True, default=0.75)
+    spectrum: str = eqx.field(static=True, default="low")
+    components: tuple[str, ...] = eqx.field(static=True, default=COMPONENTS)
+
+    @property
+    def n_terms(self) -> int:
+        return self.wavenumbers.shape[-1]
+
+
+class IrregularityValue(eqx.Module):
+    """The irregularities at one arc length: each field is `(r, r', r'')` with the s-derivatives (1/m, 1/m^2).
+
+    `vertical`, `alignment`, `gauge` in m, `cross_level` in rad.
+    """
+
+    vertical: Float[Array, "*s 3"]
+    alignment: Float[Array, "*s 3"]
+    cross_level: Float[Array, "*s 3"]
+    gauge: Float[Array, "*s 3"]
+
+
+def sample_irregularity(
+    seed: int,
+    spectrum: str = "low",
+    n_terms: int = 1024,
+    wavelength_min: float = 1.0,
+    wavelength_max: float = 80.0,
+    components: tuple[str, ...] = COMPONENTS,
+    scale: float = 1.0,
+    half_gauge: float = 0.75,
+) -> Irregularity:
+    """Sample track irregularities from the German high-speed spectra (Shinozuka and Deodatis 1991).
+
+    Wavenumbers W_k = W_l + (k - 1/2) dW, dW = (W_u - W_l) / n_terms, with W_l = 2 pi / `wavelength_max`,
+    W_u = 2 pi / `wavelength_min` (m); amplitudes sqrt(2 S(W_k) dW) * `scale`; phases independent uniform on
+    [0, 2 pi) from `numpy.random.default_rng(seed)`. The variance of each component is then
+    sum_k S(W_k) dW, the integral of the one-sided S over the window. The sample repeats after about
+    2 pi / dW (m): raise `n_terms` for longer tracks. `half_gauge` b (m) converts cross level to rail
+    heights in `rail_irregularities`. Set-up (NumPy), not jittable.
+    """
+    german_spectrum_parameters(spectrum)
+    if isinstance(components, str):
+        components = (components,)
+    for c in components:
+        if c not in COMPONENTS:
+            raise VbiInputError(f"unknown component {c!r}; expected some of {COMPONENTS}", field="components")
+    if not isinstance(n_terms, (int, np.integer)) or n_terms < 1:
+        raise VbiInputError(f"expected a positive integer, got {n_terms!r}", field="n_terms")
+    lmin = check_positive(wavelength_min, "wavelength_min")
+    lmax = check_positive(wavelength_max, "wavelength_max")
+    if not lmin < lmax:
+        raise VbiInputError(
+            f"expected wavelength_min < wavelength_max, got {lmin!r} >= {lmax!r}", field="wavelength_min"
+        )
+    scale = check_positive(scale, "scale", allow_zero=True)
+    half_gauge = check_positive(half_gauge, "half_gauge")
+    W_l, W_u = 2.0 * np.pi / lmax, 2.0 * np.pi / lmin
+    dW = (W_u - W_l) / n_terms
+    W = W_l + (np.arange(n_terms) + 0.5) * dW
+    rng = np.random.default_rng(seed)
+    phases = rng.uniform(0.0, 2.0 * np.pi, size=(len(COMPONENTS), n_terms))
+    amps = np.zeros((len(COMPONENTS), n_terms))
+    for i, c in enumerate(COMPONENTS):
+        if c in components:
+            amps[i] = scale * np.sqrt(2.0 * np.asarray(german_spectrum(c, spectrum)(W)) * dW)
+    return Irregularity(
+        wavenumbers=jnp.asarray(np.broadcast_to(W, amps.shape).copy()),
+        amplitudes=jnp.asarray(amps),
+        phases=jnp.asarray(phases),
+        half_gauge=half_gauge,
+        spectrum=spectrum,
+        components=tuple(components),
+    )
+
+
+def _cosine_sums(irr: Irregularity, s) -> Float[Array, "*s 4 3"]:
+    s = jnp.asarray(s, dtype=float)[..., None, None]
+    W, A = irr.wavenumbers, irr.amplitudes
+    arg = W * s + irr.phases
+    c, sn = jnp.cos(arg), jnp.sin(arg)
+    r = jnp.sum(A * c, axis=-1)
+    dr = -jnp.sum(A * W * sn, axis=-1)
+    ddr = -jnp.sum(A * W * W * c, axis=-1)
+    return jnp.stack([r, dr, ddr], axis=-1)
+
+
+def irregularity_at(irr: Irregularity | None, s: Float[ArrayLike, "*s"]) -> IrregularityValue:
+    """The four irregularities and their first and second s-derivatives at arc length `s` (m), from the
+    analytic derivatives of the cosine sums. `irr` None gives zeros. Pure jnp, broadcasts over `s`."""
+    s = jnp.asarray(s, dtype=float)
+    if irr is None:
+        vals = jnp.zeros(s.shape + (4, 3))
+    else:
+        vals = _cosine_sums(irr, s)
+    return IrregularityValue(*(vals[..., i, :] for i in range(4)))
+
+
+def rail_irregularities(
+    irr: Irregularity | None, s: Float[ArrayLike, "*s"]
+) -> tuple[Float[Array, "*s 2 3"], Float[Array, "*s 2 3"]]:
+    """Deviations of the left and right rails at arc length `s` (m): `(left, right)`, each of shape (2, 3) =
+    [(y, y', y''), (z, z', z'')] with the s-derivatives.
+
+    Convention: y is the lateral deviation of the rail's contact point towards the **left** (+n, the side of
+    the centre of a left-hand curve), z the vertical deviation **upwards** (rail head raised), both in m.
+    With b = `irr.half_gauge`:
+    left y = alignment + gauge/2, right y = alignment - gauge/2 (gauge > 0 widens the track);
+    left z = vertical + b cross_level, right z = vertical - b cross_level (cross level > 0: left rail high,
+    a positive rotation about the forward tangent).
+    `irr` None gives zeros.
+    """
+    v = irregularity_at(irr, s)
+    b = 0.0 if irr is None else irr.half_gauge
+    half_g = 0.5 * v.gauge
+    bc = b * v.cross_level
+    left = jnp.stack([v.alignment + half_g, v.vertical + bc], axis=-2)
+    right = jnp.stack([v.alignment - half_g, v.vertical - bc], axis=-2)
+    return left, right
+
+
+def stack_irregularities(samples: list[Irregularity]) -> Irregularity:
+    """Stack samples of equal `n_terms`, `spectrum`, `components` and `half_gauge` along a new leading axis,
+    so that one compiled function can `jax.vmap` over them (e.g. one sample per scenario seed)."""
+    if not samples:
+        raise VbiInputError("expected at least one Irregularity", field="samples")
+    first = samples[0]
+    for i, irr in enumerate(samples):
+        same = (irr.n_terms, irr.spectrum, irr.components, irr.half_gauge) == (
+            first.n_terms,
+            first.spectrum,
+            first.components,
+            first.half_gauge,
+        )
+        if not same:
+            raise VbiInputError(
+                f"sample {i} differs from sample 0 in n_terms, spectrum, components or half_gauge", field="samples"
+            )
+    return Irregularity(
+        wavenumbers=jnp.stack([s.wavenumbers for s in samples]),
+        amplitudes=jnp.stack([s.amplitudes for s in samples]),
+        phases=jnp.stack([s.phases for s in samples]),
+        half_gauge=first.half_gauge,
+        spectrum=first.spectrum,
+        components=first.components,
+    )
