@@ -1,12 +1,55 @@
-"""`vbi-jax modal`."""
+"""`vbi-jax modal`: natural periods, frequencies and mode descriptions of a bridge."""
+
+from __future__ import annotations
+
+import json
 
 
 def add_parser(sub):
-    p = sub.add_parser("modal", help="(not yet available)")
+    p = sub.add_parser(
+        "modal",
+        help="natural periods and modes of the bridge",
+        description="Assemble the bridge's 3D frame model and print its natural periods (s), frequencies (Hz) "
+                    "and, per mode, the dominant direction of the deck motion and the effective modal mass "
+                    "in X (along the chord), Y (horizontal) and Z (vertical). Default: the reference bridge.",
+    )
+    p.add_argument("--stiffness", choices=("uncracked", "effective"), default=None,
+                   help="stiffness case (default: the bridge file's, 'effective' for the reference bridge)")
+    p.add_argument("--modes", type=int, default=10, metavar="N", help="number of modes (default 10)")
+    p.add_argument("--bridge", metavar="FILE.toml", default=None,
+                   help="bridge description (TOML, layout of vbi_jax/data/reference_bridge.toml)")
+    p.add_argument("--json", action="store_true", help="print a JSON object instead of a table")
     p.set_defaults(func=run)
     return p
 
 
 def run(args) -> int:
-    print("vbi-jax modal: not yet available")
-    return 1
+    from .._errors import VbiInputError
+    from ..bridge import BridgeSpec, assemble_bridge, describe_mode, modal_reduction, mode_table
+
+    spec = BridgeSpec.from_toml(args.bridge) if args.bridge else BridgeSpec()
+    if args.stiffness is not None:
+        spec = spec.replace(stiffness=args.stiffness)
+    if args.modes < 1:
+        raise VbiInputError(f"expected N >= 1, got {args.modes}", field="--modes")
+    modal = modal_reduction(assemble_bridge(spec), n_modes=args.modes)
+    table = mode_table(modal)
+    descriptions = [describe_mode(modal, i) for i in range(modal.n_modes)]
+    if args.json:
+        out = {
+            "stiffness": spec.stiffness,
+            "periods_s": [float(x) for x in table["period_s"]],
+            "frequencies_hz": [float(x) for x in table["frequency_hz"]],
+            "directions": list(table["direction"]),
+            "descriptions": descriptions,
+            "effective_mass_fraction": {ax: [float(x) for x in table[f"frac_{ax}"]] for ax in "XYZ"},
+            "cumulative_mass_fraction": {ax: [float(x) for x in table[f"cum_{ax}"]] for ax in "XYZ"},
+            "damping_ratio": [float(x) for x in table["zeta"]],
+        }
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"bridge: {args.bridge or 'reference'}; stiffness: {spec.stiffness}; {modal.n_modes} modes")
+    print(f"{'mode':>4} {'T (s)':>8} {'f (Hz)':>8}  description")
+    for i, row in table.iterrows():
+        print(f"{int(row['mode']):4d} {row['period_s']:8.4f} {row['frequency_hz']:8.3f}  {descriptions[i]}")
+    return 0
