@@ -160,3 +160,23 @@ def test_stacked_samples_vmap_like_single_ones():
     # a track with an irregularity is a pytree that jit accepts
     t = Track.curve(irregularity=samples[0])
     assert rel_err(jax.jit(balance_speed)(t), balance_speed(t)) < 1e-15
+
+
+def test_tabulated_irregularity_matches_cosine_sums():
+    # the quintic Hermite table against the analytic cosine sums (an independent evaluation), off-grid
+    import numpy as np
+    from vbi_jax.track import irregularity_at, sample_irregularity, tabulate_irregularity
+
+    irr = sample_irregularity(4, spectrum="high", n_terms=512)
+    tab = tabulate_irregularity(irr, -50.0, 150.0, ds=0.05)
+    s = np.linspace(-49.97, 149.93, 3001)
+    a = irregularity_at(irr, s)
+    b = irregularity_at(tab, s)
+    for f in ("vertical", "alignment", "cross_level", "gauge"):
+        va, vb = np.asarray(getattr(a, f)), np.asarray(getattr(b, f))
+        for d in range(3):
+            scale = np.max(np.abs(va[:, d]))
+            assert np.max(np.abs(va[:, d] - vb[:, d])) < 1e-5 * scale, (f, d)
+    # zero outside the table
+    out = irregularity_at(tab, np.array([-60.0, 200.0]))
+    assert float(np.abs(np.asarray(out.vertical)).max()) == 0.0

@@ -16,6 +16,7 @@ VERBS = {
     "modal": "modal",
     "study": "study",
     "demo": "demo",
+    "verify": "verify",
 }
 
 

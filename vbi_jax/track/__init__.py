@@ -14,6 +14,8 @@ from ._irregularity import irregularity_at as irregularity_at
 from ._irregularity import rail_irregularities as rail_irregularities
 from ._irregularity import sample_irregularity as sample_irregularity
 from ._irregularity import stack_irregularities as stack_irregularities
+from ._irregularity import TabulatedIrregularity as TabulatedIrregularity
+from ._irregularity import tabulate_irregularity as tabulate_irregularity
 
 __all__ = [
     "COMPONENTS",
@@ -28,5 +30,7 @@ __all__ = [
     "rail_irregularities",
     "sample_irregularity",
     "stack_irregularities",
+    "TabulatedIrregularity",
+    "tabulate_irregularity",
     "unbalanced_acceleration",
 ]

@@ -164,12 +164,68 @@ def _cosine_sums(irr: Irregularity, s) -> Float[Array, "*s 4 3"]:
     return jnp.stack([r, dr, ddr], axis=-1)
 
 
-def irregularity_at(irr: Irregularity | None, s: Float[ArrayLike, "*s"]) -> IrregularityValue:
+class TabulatedIrregularity(eqx.Module):
+    """An irregularity sample tabulated at set-up on a uniform grid for O(1) evaluation per point: per
+    interval and component, the quintic Hermite polynomial matching (r, r', r'') of the cosine sums at both
+    ends, so r, r' and r'' are continuous and agree with the sums to the interpolation error (of order
+    (ds W_max)^6 relative; about 1e-7 at ds = 0.05 m and 1 m wavelengths). Zero outside [s0, s0 + n ds].
+
+    Fields: `s0` (m), `ds` (m), `coefficients` (n, 4, 6) in powers of the local coordinate (m), and the
+    static `half_gauge`, `spectrum`, `components` of the sample it came from. Build with
+    `tabulate_irregularity`."""
+
+    s0: Float[Array, ""]
+    ds: Float[Array, ""]
+    coefficients: Float[Array, "n 4 6"]
+    half_gauge: float = eqx.field(static=True, default=0.75)
+    spectrum: str = eqx.field(static=True, default="low")
+    components: tuple[str, ...] = eqx.field(static=True, default=COMPONENTS)
+
+
+def tabulate_irregularity(irr: Irregularity, s_min: float, s_max: float, ds: float = 0.05) -> TabulatedIrregularity:
+    """Tabulate `irr` over [s_min, s_max] (m) with step `ds` (m) (set-up, once)."""
+    ds = check_positive(ds, "ds")
+    if not s_max > s_min:
+        raise VbiInputError(f"expected s_max > s_min, got [{s_min}, {s_max}]", field="s_max")
+    n = int(np.ceil((s_max - s_min) / ds))
+    grid = s_min + ds * np.arange(n + 1)
+    v = np.asarray(_cosine_sums(irr, jnp.asarray(grid)))  # (n + 1, 4, 3)
+    f0, f1 = v[:-1], v[1:]
+    h = ds
+    c0, c1, c2 = f0[..., 0], f0[..., 1], 0.5 * f0[..., 2]
+    A = f1[..., 0] - (c0 + c1 * h + c2 * h * h)
+    B = f1[..., 1] - (c1 + 2 * c2 * h)
+    C = f1[..., 2] - 2 * c2
+    c3 = (10 * A - 4 * B * h + 0.5 * C * h * h) / h**3
+    c4 = (-15 * A + 7 * B * h - C * h * h) / h**4
+    c5 = (6 * A - 3 * B * h + 0.5 * C * h * h) / h**5
+    coef = np.stack([c0, c1, c2, c3, c4, c5], axis=-1)
+    return TabulatedIrregularity(jnp.asarray(float(s_min)), jnp.asarray(float(ds)), jnp.asarray(coef),
+                                 half_gauge=irr.half_gauge, spectrum=irr.spectrum, components=irr.components)
+
+
+def _table_values(tab: TabulatedIrregularity, s):
+    n = tab.coefficients.shape[0]
+    u = (s - tab.s0) / tab.ds
+    i = jnp.clip(jnp.floor(u).astype(int), 0, n - 1)
+    x = (s - (tab.s0 + i * tab.ds))[..., None]  # (..., 1) local coordinate, m
+    c = tab.coefficients[i]  # (..., 4, 6)
+    r = c[..., 0] + x * (c[..., 1] + x * (c[..., 2] + x * (c[..., 3] + x * (c[..., 4] + x * c[..., 5]))))
+    r1 = c[..., 1] + x * (2 * c[..., 2] + x * (3 * c[..., 3] + x * (4 * c[..., 4] + x * 5 * c[..., 5])))
+    r2 = 2 * c[..., 2] + x * (6 * c[..., 3] + x * (12 * c[..., 4] + x * 20 * c[..., 5]))
+    inside = ((u >= 0) & (u <= n))[..., None, None]
+    return jnp.where(inside, jnp.stack([r, r1, r2], axis=-1), 0.0)
+
+
+def irregularity_at(irr: Irregularity | TabulatedIrregularity | None, s: Float[ArrayLike, "*s"]) -> IrregularityValue:
     """The four irregularities and their first and second s-derivatives at arc length `s` (m), from the
-    analytic derivatives of the cosine sums. `irr` None gives zeros. Pure jnp, broadcasts over `s`."""
+    analytic derivatives of the cosine sums (or their tabulation). `irr` None gives zeros. Pure jnp,
+    broadcasts over `s`."""
     s = jnp.asarray(s, dtype=float)
     if irr is None:
         vals = jnp.zeros(s.shape + (4, 3))
+    elif isinstance(irr, TabulatedIrregularity):
+        vals = _table_values(irr, s)
     else:
         vals = _cosine_sums(irr, s)
     return IrregularityValue(*(vals[..., i, :] for i in range(4)))
