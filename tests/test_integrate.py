@@ -87,3 +87,22 @@ def test_numerical_dissipation_of_high_frequencies():
     u = np.asarray(sol.ys[0][-1])
     assert abs(u[1]) < 1e-6  # 200 steps at spectral radius 0.5
     assert abs(u[0] - np.cos(2.0)) < 1e-3
+
+
+@pytest.mark.parametrize("make,order", [(lambda: __import__("vbi_jax").integrate.ScanRungeKutta(), 3),
+                                        (lambda: __import__("vbi_jax").integrate.ScanRungeKutta.rk4(), 4),
+                                        (lambda: __import__("vbi_jax").integrate.ScanRungeKutta.heun(), 2)])
+def test_scan_runge_kutta_order_and_agreement_with_diffrax(make, order):
+    from vbi_jax.integrate import ScanRungeKutta  # noqa: F401
+
+    term = dfx.ODETerm(lambda t, y, a: jnp.stack([y[1], -OMEGA**2 * y[0] - 2 * ZETA * OMEGA * y[1] + F0 * jnp.sin(W * t)]))
+    errs = []
+    for dt in (8e-3, 4e-3, 2e-3):
+        sol = dfx.diffeqsolve(term, make(), 0.0, 2.0, dt, jnp.zeros(2), saveat=dfx.SaveAt(t1=True), max_steps=5000)
+        errs.append(abs(float(sol.ys[-1, 0]) - _closed_form(np.array([2.0]))[0]))
+    rates = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(np.abs(rates - order) < 0.35), rates
+    if order == 3:  # the same tableau as diffrax's Bosh3 main stages: identical steps
+        a = dfx.diffeqsolve(term, make(), 0.0, 1.0, 1e-2, jnp.zeros(2), saveat=dfx.SaveAt(t1=True), max_steps=500)
+        b = dfx.diffeqsolve(term, dfx.Bosh3(), 0.0, 1.0, 1e-2, jnp.zeros(2), saveat=dfx.SaveAt(t1=True), max_steps=500)
+        assert float(jnp.max(jnp.abs(a.ys - b.ys))) < 1e-13

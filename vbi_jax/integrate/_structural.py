@@ -164,3 +164,60 @@ class GeneralizedAlpha(dfx.AbstractSolver):
 
     def func(self, terms, t0, y0, args):
         return terms.vf(t0, y0, args)
+
+
+class ScanRungeKutta(dfx.AbstractSolver):
+    r"""A fixed-step explicit Runge-Kutta method whose stages run in a `lax.scan`, as a diffrax solver.
+
+    diffrax's own explicit solvers unroll their stages, so a large vector field appears once per stage in
+    the compiled program; here it appears once, whatever the number of stages, which divides the compile
+    time of an expensive coupled vector field by the stage count at no cost in run time. Use it with
+    `diffrax.ConstantStepSize`. `tableau` is (a, b, c): the strictly lower-triangular (s, s) matrix, the
+    weights (s,) and the nodes (s,); the default is Bogacki-Shampine's third-order method (Bosh3's main
+    stages), `ScanRungeKutta.rk4()` the classical fourth-order one.
+    """
+
+    a: tuple = eqx.field(static=True, default=((0.0, 0.0, 0.0), (0.5, 0.0, 0.0), (0.0, 0.75, 0.0)))
+    b: tuple = eqx.field(static=True, default=(2.0 / 9.0, 1.0 / 3.0, 4.0 / 9.0))
+    c: tuple = eqx.field(static=True, default=(0.0, 0.5, 0.75))
+    order_: int = eqx.field(static=True, default=3)
+
+    term_structure: ClassVar = dfx.AbstractTerm
+    interpolation_cls: ClassVar = LocalLinearInterpolation
+
+    @classmethod
+    def rk4(cls) -> "ScanRungeKutta":
+        return cls(a=((0.0, 0.0, 0.0, 0.0), (0.5, 0.0, 0.0, 0.0), (0.0, 0.5, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0)),
+                   b=(1 / 6, 1 / 3, 1 / 3, 1 / 6), c=(0.0, 0.5, 0.5, 1.0), order_=4)
+
+    @classmethod
+    def heun(cls) -> "ScanRungeKutta":
+        return cls(a=((0.0, 0.0), (1.0, 0.0)), b=(0.5, 0.5), c=(0.0, 1.0), order_=2)
+
+    def order(self, terms):
+        return self.order_
+
+    def init(self, terms, t0, t1, y0, args):
+        return None
+
+    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
+        del solver_state, made_jump
+        h = t1 - t0
+        s = len(self.b)
+        A = jnp.asarray(self.a)
+        cc = jnp.asarray(self.c)
+        ks0 = jtu.tree_map(lambda x: jnp.zeros((s,) + jnp.shape(x), jnp.result_type(x)), y0)
+
+        def stage(ks, i):
+            yi = jtu.tree_map(lambda y, k: y + h * jnp.tensordot(A[i], k, axes=1), y0, ks)
+            ki = terms.vf(t0 + cc[i] * h, yi, args)
+            ks = jtu.tree_map(lambda k, kn: k.at[i].set(kn), ks, ki)
+            return ks, None
+
+        ks, _ = jax.lax.scan(stage, ks0, jnp.arange(s))
+        bb = jnp.asarray(self.b)
+        y1 = jtu.tree_map(lambda y, k: y + h * jnp.tensordot(bb, k, axes=1), y0, ks)
+        return y1, None, dict(y0=y0, y1=y1), None, RESULTS.successful
+
+    def func(self, terms, t0, y0, args):
+        return terms.vf(t0, y0, args)

@@ -1,0 +1,47 @@
+"""Coupled train-bridge-earthquake solver: the modal bridge and the train's vehicles coupled through the
+wheel-rail constraints, integrated with diffrax (production: fixed-step explicit RK with in-loop peaks;
+reference: adaptive Kvaerno5)."""
+
+from ._system import (
+    CoupledAux,
+    CoupledState,
+    CoupledSystem,
+    RailModes,
+    build_coupled_system,
+    coupled_accelerations,
+    initial_state,
+    rail_modes,
+)
+from ._simulate import (
+    STATUS_CONTACT_LOSS,
+    STATUS_DRIFT,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_SOLVER,
+    Peaks,
+    SimulationResult,
+    simulate,
+    simulate_reference,
+    status_text,
+)
+
+__all__ = [
+    "CoupledAux",
+    "CoupledState",
+    "CoupledSystem",
+    "Peaks",
+    "RailModes",
+    "STATUS_CONTACT_LOSS",
+    "STATUS_DRIFT",
+    "STATUS_NONFINITE",
+    "STATUS_OK",
+    "STATUS_SOLVER",
+    "SimulationResult",
+    "build_coupled_system",
+    "coupled_accelerations",
+    "initial_state",
+    "rail_modes",
+    "simulate",
+    "simulate_reference",
+    "status_text",
+]

@@ -1,0 +1,392 @@
+"""The coupled train-bridge-earthquake system: the modal bridge and the train's vehicles, coupled only through
+the wheel-rail normal-contact constraints at the moving contact points (paper Section 2.3, Eqs. 12-37).
+
+**Coordinates.** Every vehicle's 38 DOFs (see `vbi_jax.vehicle`) and the bridge's modal coordinates q_B are
+relative to the moving ground, so the earthquake enters as the inertial loads -m L^T a_g on the vehicles
+(Eq. 9) and -Gamma a_g on the modes (Eq. 2); the embankment, rigid and moving with the ground, is the zero
+of the rail motion. The track (line 1) has arc length sigma along its own centre line, sigma = 0 at the deck
+entry; the deck axis arc length under a contact point is s = sigma R / (R + e) (e the track's outward offset).
+
+**The constraint.** Wheel k of vehicle i has the gap g = W_V^T q_V + W_B^T q_B + ... (the vehicle's own part
+from `vbi_jax.vehicle.contact_constraint`, the deck's part from the mode shapes of the rail's contact point,
+`deck_point_modes`, projected on the canted track plane). With M_B = I (mass-normalised modes), the
+acceleration-level constraint (Eq. 29, Baumgarte-stabilised) and the equations of motion give the normal
+forces from one Schur complement,
+
+    G lambda = -(W_V^T M_V^-1 F_V + W_B^T F_B + w_bar + 2 a g' + a^2 g),
+    G = blockdiag_i(W_Vi^T M_Vi^-1 W_Vi) + W_B^T W_B        (8 n x 8 n),
+
+so no matrix of the size of the whole system is ever factorised: 38 x 38 per vehicle (independent, vmapped)
+and one 8n x 8n solve. w_bar holds the terms of the moving contact point, 2 v W_B'^T q_B' + v^2 W_B''^T q_B
+(errata 1: W' in the damping, W'' in the stiffness term), with v each wheelset's own s-dot (errata 2).
+The wheel's creep and flange forces act on the deck as reactions through the rail's modal vectors.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from .._errors import VbiInputError, check_positive
+from ..bridge import BridgeSpec, ModalBridge, assemble_bridge, deck_point_modes, modal_reduction
+from ..ground import GroundMotion, ground_acceleration
+from ..track import TabulatedIrregularity, Track, sample_irregularity, tabulate_irregularity
+from ..vehicle import (
+    N_DOF,
+    N_WHEELS,
+    RailInput,
+    Train,
+    VehicleParameters,
+    contact_constraint,
+    rail_on_embankment,
+    steady_state,
+    vehicle_arc_lengths,
+    vehicle_forces,
+    vehicle_mass_matrix,
+    wheel_arc_lengths,
+)
+from ..vehicle._dynamics import SIDE_SIGN, _inertial_forces, suspension_forces, tangential_forces
+from ..vehicle._kinematics import frame_curvatures
+
+
+class CoupledState(eqx.Module):
+    """State of the coupled system: vehicle DOFs `qv`, `qv_dot` (n, 38) (m, rad, m/s, rad/s) and modal
+    coordinates `qb`, `qb_dot` (m,) (m kg^1/2 for mass-normalised modes)."""
+
+    qv: Float[Array, "n 38"]
+    qv_dot: Float[Array, "n 38"]
+    qb: Float[Array, " m"]
+    qb_dot: Float[Array, " m"]
+
+
+class CoupledSystem(eqx.Module):
+    """The train, the track it runs on and the modal bridge under it. A pytree: every array is a leaf (one
+    compiled function serves many parameter values); the counts (vehicles, modes, deck sample points) are
+    static through the array shapes.
+
+    - `modal`: the `ModalBridge` (mass-normalised modes, modal damping, participation Phi^T M r);
+    - `train`: `vbi_jax.vehicle.Train` (vehicle parameters, count, spacing, speed, front axle position);
+    - `track`: line 1 as a `vbi_jax.track.Track` (curvature 1 / (R + e), cant, irregularities);
+    - `deck_scale`: R / (R + e), deck-axis arc length per track arc length (1 on a straight bridge);
+    - `rail_lateral`, `rail_height`: (2,) offsets (m) of the left and right rail contact points from the
+      deck axis in the deck's (n, z) section axes (track centre at -e, rail head height h, +-b along the
+      canted track plane);
+    - `heading_reference_s`: track arc length at which the track runs along global X (the deck midpoint);
+    - `deck_grid`: (ng,) deck arc lengths at which the deck's vertical displacement is watched for peaks;
+    - `baumgarte`: constraint stabilisation rate a (1/s);
+    - `approach_length`: embankment run (m) of the first axle before it reaches the deck: the run starts at
+      t = -approach_length / V on smooth rails, the irregularity fades in over the first 20 m, and peaks
+      count from t = 0 (the first axle at the deck entry). Every vehicle thus meets the deck in the
+      steady state of running on the irregular embankment.
+    """
+
+    modal: ModalBridge
+    train: Train
+    track: Track
+    deck_scale: Float[Array, ""]
+    rail_lateral: Float[Array, "2"]
+    rail_height: Float[Array, "2"]
+    heading_reference_s: Float[Array, ""]
+    deck_grid: Float[Array, " ng"]
+    baumgarte: Float[Array, ""]
+    approach_length: Float[Array, ""]
+
+    @property
+    def n_vehicles(self) -> int:
+        return self.train.n_vehicles
+
+    @property
+    def n_modes(self) -> int:
+        return int(self.modal.omega.shape[0])
+
+    @property
+    def track_deck_length(self):
+        """Length of the deck measured along the track (m)."""
+        return self.modal.length / self.deck_scale
+
+    def start_time(self):
+        """Start of the run (s, <= 0): the settling run on the approach embankment."""
+        return -self.approach_length / self.train.speed
+
+    def passage_time(self):
+        """Time (s) from the first axle entering the deck to the last axle leaving it."""
+        p = self.train.vehicle
+        axle_span = 2.0 * (p.half_bogie_spacing + p.half_wheelbase)
+        return (self.track_deck_length - self.train.front_axle_arc_length + self.train.spacing * (self.n_vehicles - 1)
+                + axle_span) / self.train.speed
+
+
+def build_coupled_system(
+    spec: BridgeSpec | None = None,
+    *,
+    modal: ModalBridge | None = None,
+    vehicle: VehicleParameters | None = None,
+    n_vehicles: int = 10,
+    spacing: float = 25.0,
+    speed: float = 120.0 / 3.6,
+    front_axle_arc_length: float = 0.0,
+    n_modes: int | None = None,
+    f_max: float | None = 30.0,
+    irregularity: bool | object = True,
+    irregularity_seed: int = 0,
+    spectrum: str = "low",
+    deck_grid_step: float = 3.0,
+    baumgarte: float = 20.0,
+    approach_length: float = 60.0,
+    taper_length: float = 20.0,
+) -> CoupledSystem:
+    """Assemble the coupled system (set-up: FE assembly, eigen-solution, validation; NumPy, once).
+
+    **Arguments** (SI units)
+
+    - `spec`: the bridge (default the reference bridge, effective stiffness); or give `modal` directly;
+    - `vehicle`, `n_vehicles`, `spacing` (m), `speed` (m/s): the train (default 10 CRH380A-type, 25 m,
+      120 km/h); `front_axle_arc_length` (m): the first axle's track arc length at t = 0 (0 = at the deck
+      entry; negative = still on the approach embankment);
+    - `n_modes` / `f_max` (Hz): modal truncation (default all modes up to 30 Hz);
+    - `irregularity`: `True` for a German-spectrum sample (`spectrum`, `irregularity_seed`), `False` for
+      smooth rails, or an `Irregularity` object;
+    - `deck_grid_step` (m): spacing of the deck points watched for the largest deck displacement;
+    - `baumgarte` (1/s): constraint stabilisation rate;
+    - `approach_length` (m): settling run of the first axle on the embankment before the deck (see
+      `CoupledSystem`); `taper_length` (m): length over which the irregularity fades in at its start.
+    """
+    spec = BridgeSpec() if spec is None else spec
+    if modal is None:
+        modal = modal_reduction(assemble_bridge(spec), n_modes=n_modes, f_max=None if n_modes is not None else f_max)
+    if not isinstance(modal, ModalBridge):
+        raise VbiInputError(f"expected a ModalBridge, got {type(modal).__name__}", field="modal")
+    check_positive(baumgarte, "baumgarte")
+    check_positive(deck_grid_step, "deck_grid_step")
+    tr = spec.track
+    e = float(tr.outward_offset)
+    b = 0.5 * float(tr.contact_distance)
+    R = float(spec.radius)
+    if not math.isinf(R) and R <= e:
+        raise VbiInputError(f"radius {R} m must exceed the track offset {e} m", field="radius")
+    scale = 1.0 if math.isinf(R) else R / (R + e)
+    probe = Train.make(vehicle, n_vehicles=n_vehicles, spacing=spacing, speed=speed,
+                       front_axle_arc_length=front_axle_arc_length)
+    p = probe.vehicle
+    axle_span = 2.0 * float(p.half_bogie_spacing + p.half_wheelbase)
+    if isinstance(irregularity, bool):
+        irr = sample_irregularity(irregularity_seed, spectrum=spectrum, half_gauge=b) if irregularity else None
+    else:
+        irr = irregularity
+    if irr is not None and not isinstance(irr, TabulatedIrregularity):
+        # tabulated once over every arc length a wheel can reach: O(1) per wheel and step
+        approach = check_positive(approach_length, "approach_length", allow_zero=True)
+        front0 = front_axle_arc_length - approach
+        s_lo = front0 - (n_vehicles - 1) * spacing - axle_span - 10.0
+        s_hi = float(modal.length) / scale + max(0.0, -front_axle_arc_length) + (n_vehicles - 1) * spacing + axle_span + 60.0
+        irr = tabulate_irregularity(irr, s_lo, s_hi, ds=0.05, taper_start=front0 + 1.0, taper_length=taper_length)
+    if math.isinf(R):
+        track = Track.straight(half_gauge=b, irregularity=irr, cant=tr.cant)
+    else:
+        track = Track.curve(radius=R + e, cant=tr.cant, half_gauge=b, irregularity=irr)
+    train = Train.make(vehicle, n_vehicles=n_vehicles, spacing=spacing, speed=speed,
+                       front_axle_arc_length=front_axle_arc_length)
+    alpha, _, _ = frame_curvatures(track)
+    sig = np.array([1.0, -1.0])
+    ca, sa = math.cos(float(alpha)), math.sin(float(alpha))
+    # contact points at +-b along the canted plane's n' = ca n + sa z (see vehicle._kinematics)
+    lat = -e + sig * b * ca
+    hgt = float(tr.rail_height) + sig * b * sa
+    length = float(modal.length)
+    ng = max(int(round(length / deck_grid_step)), 2) + 1
+    return CoupledSystem(
+        modal=modal, train=train, track=track, deck_scale=jnp.asarray(scale), rail_lateral=jnp.asarray(lat),
+        rail_height=jnp.asarray(hgt), heading_reference_s=jnp.asarray(0.5 * length / scale),
+        deck_grid=jnp.linspace(0.0, length, ng), baumgarte=jnp.asarray(float(baumgarte)),
+        approach_length=jnp.asarray(float(approach_length)))
+
+
+# ------------------------------------------------------------------------------------------ the rail
+
+
+class RailModes(eqx.Module):
+    """Modal vectors of the rail under each wheel (n, 8, m): lateral `Y`, normal `N` (canted track plane) and
+    tangential `T` displacement per unit modal coordinate, with the s-derivatives `dY`, `dN` (1/m) and
+    `d2Y`, `d2N` (1/m^2) along the TRACK arc length."""
+
+    Y: Float[Array, "n 8 m"]
+    N: Float[Array, "n 8 m"]
+    T: Float[Array, "n 8 m"]
+    dY: Float[Array, "n 8 m"]
+    dN: Float[Array, "n 8 m"]
+    d2Y: Float[Array, "n 8 m"]
+    d2N: Float[Array, "n 8 m"]
+
+
+def rail_modes(system: CoupledSystem, sigma: Float[Array, "n 8"]) -> RailModes:
+    """Rail modal vectors at the wheels' track arc lengths `sigma` (n, 8) (m)."""
+    alpha, _, _ = frame_curvatures(system.track)
+    ca, sa = jnp.cos(alpha), jnp.sin(alpha)
+    side = jnp.asarray(SIDE_SIGN) > 0
+    lat = jnp.where(side, system.rail_lateral[0], system.rail_lateral[1])
+    hgt = jnp.where(side, system.rail_height[0], system.rail_height[1])
+    c = system.deck_scale
+
+    def one(sg, lt, ht):
+        def phi(x):  # x: track arc length
+            return deck_point_modes(system.modal, x * c, lt, ht)
+
+        def d1(x):
+            return jax.jvp(phi, (x,), (jnp.ones_like(x),))
+
+        (p, dp), (_, ddp) = jax.jvp(d1, (sg,), (jnp.ones_like(sg),))
+        proj = lambda a: (ca * a[:, 1] + sa * a[:, 2], -sa * a[:, 1] + ca * a[:, 2])  # noqa: E731
+        y0, n0 = proj(p)
+        y1, n1 = proj(dp)
+        y2, n2 = proj(ddp)
+        return y0, n0, p[:, 0], y1, n1, y2, n2
+
+    f = jax.vmap(jax.vmap(one, in_axes=(0, 0, 0)), in_axes=(0, None, None))
+    return RailModes(*f(sigma, lat, hgt))
+
+
+def _rail_inputs(system: CoupledSystem, sigma, sigma_dot, rm: RailModes, qb, qb_dot):
+    """Per-vehicle `RailInput` (structure motion from the deck, irregularities from the track). The rail
+    acceleration's known part is 2 v Phi' q_B' + v^2 Phi'' q_B (the q_B'' part is solved jointly)."""
+    mv = lambda A, x: jnp.einsum("nkm,m->nk", A, x)  # noqa: E731
+    v = sigma_dot
+    lat = mv(rm.Y, qb)
+    lat_rate = mv(rm.Y, qb_dot) + v * mv(rm.dY, qb)
+    lat_acc = 2.0 * v * mv(rm.dY, qb_dot) + v * v * mv(rm.d2Y, qb)
+    nor = mv(rm.N, qb)
+    nor_rate = mv(rm.N, qb_dot) + v * mv(rm.dN, qb)
+    nor_acc = 2.0 * v * mv(rm.dN, qb_dot) + v * v * mv(rm.d2N, qb)
+    emb = jax.vmap(lambda s: rail_on_embankment(system.track, s))(sigma)
+    return eqx.tree_at(
+        lambda r: (r.lateral, r.lateral_rate, r.lateral_acc, r.normal, r.normal_rate, r.normal_acc),
+        emb, (lat, lat_rate, lat_acc, nor, nor_rate, nor_acc))
+
+
+# ------------------------------------------------------------------------------------------ dynamics
+
+
+class CoupledAux(eqx.Module):
+    """What the metrics need at one time: per wheel (n, 8) normal force `P` (N), lateral force `Q` (N, in
+    the rail plane, + left), longitudinal creep `Fx` (N), gap (m); per vehicle (n,) car-body accelerations
+    (m/s^2) normal to and in the track plane (relative to steady curving, ground acceleration included)."""
+
+    P: Float[Array, "n 8"]
+    Q: Float[Array, "n 8"]
+    Fx: Float[Array, "n 8"]
+    gap: Float[Array, "n 8"]
+    car_acc_vertical: Float[Array, " n"]
+    car_acc_lateral: Float[Array, " n"]
+
+
+def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion: GroundMotion | None):
+    """(q_V'', q_B'', aux) at time t (s). Pure jnp; jit and vmap over systems, states and motions."""
+    tr, train = system.track, system.train
+    params = train.vehicle
+    V = train.speed
+    n = system.n_vehicles
+    qv, qvd, qb, qbd = state.qv, state.qv_dot, state.qb, state.qb_dot
+    modal = system.modal
+    ag = jnp.zeros(3) if motion is None else ground_acceleration(motion, t)
+
+    sigma = wheel_arc_lengths(train, t, qv)  # (n, 8)
+    from ..vehicle._dynamics import WHEELSET_OF_WHEEL
+
+    sigma_dot = V + qvd[:, 18::5][:, WHEELSET_OF_WHEEL]
+    rm = rail_modes(system, sigma)
+    rails = _rail_inputs(system, sigma, sigma_dot, rm, qb, qbd)
+    arc = vehicle_arc_lengths(train, t)
+
+    # vehicle side: mass matrix factorised once, constraint, forces (creep saturated at a given load)
+    def vehicle_parts(q, qd, rail, s_car):
+        M = vehicle_mass_matrix(params, tr, q)
+        lu = jax.scipy.linalg.lu_factor(M)
+        ck = contact_constraint(params, tr, q, qd, rail, V)
+        MiW = jax.scipy.linalg.lu_solve(lu, ck.W)
+        return lu, ck, MiW
+
+    lu, ck, MiW = jax.vmap(vehicle_parts)(qv, qvd, rails, arc)
+    G_v = jnp.einsum("nda,ndb->nab", ck.W, MiW)  # (n, 8, 8)
+    a = system.baumgarte
+    stab = ck.bias + 2.0 * a * ck.rate + a * a * ck.gap  # (n, 8)
+    sig = jnp.asarray(SIDE_SIGN)
+    lam_c = params.contact.conicity
+    WB = -rm.N + sig[None, :, None] * lam_c * rm.Y  # dg/dq_B (n, 8, m)
+    WBf = WB.reshape(n * N_WHEELS, -1)
+    F_B0 = -2.0 * modal.zeta * modal.omega * qbd - modal.omega**2 * qb - modal.participation @ ag
+
+    # everything but the creep and flange forces once; those twice (their saturation needs the load)
+    def base_forces(q, qd, s_car):
+        F = _inertial_forces(params, tr, q, qd, V, s_car, ag, system.heading_reference_s)
+        Fs, _ = suspension_forces(params, tr, q, qd)
+        om = 2.0 * jnp.pi * params.traction_frequency
+        mt = params.total_mass
+        trac = jnp.zeros(N_DOF).at[0].set(-mt * om * om * q[0] - 2.0 * params.traction_damping_ratio * om * mt * qd[0])
+        return F + Fs + trac
+
+    F_base = jax.vmap(base_forces)(qv, qvd, arc)
+
+    def solve(normal_load):
+        def forces(q, qd, rail, fb, nl, lu_i):
+            Ft, xi, creep, fl = tangential_forces(params, tr, q, qd, rail, V, nl)
+            return jax.scipy.linalg.lu_solve(lu_i, fb + Ft), creep, fl
+
+        MiF, creep, fl = jax.vmap(forces)(qv, qvd, rails, F_base, normal_load, lu)
+        lat = creep[..., 1] + fl  # on the wheel, + left, in the rail plane
+        F_B = F_B0 - jnp.einsum("nkm,nk->m", rm.Y, lat) - jnp.einsum("nkm,nk->m", rm.T, creep[..., 0])
+        r = jnp.einsum("nda,nd->na", ck.W, MiF) + stab
+        G = jax.scipy.linalg.block_diag(*[G_v[i] for i in range(n)]) + WBf @ WBf.T
+        rhs = r.reshape(-1) + WBf @ F_B
+        lam = -jnp.linalg.solve(G, rhs).reshape(n, N_WHEELS)
+        qvdd = MiF + jnp.einsum("nda,na->nd", MiW, lam)
+        qbdd = F_B + jnp.einsum("nkm,nk->m", WB, lam)
+        return qvdd, qbdd, lam, creep, fl
+
+    nominal = params.nominal_wheel_load + jnp.zeros((n, N_WHEELS))
+    _, _, lam1, _, _ = solve(nominal)
+    qvdd, qbdd, lam, creep, fl = solve(lam1)
+    Q = creep[..., 1] + fl - sig * lam_c * lam
+    # car-body acceleration in its track frame: relative + ground (quasi-static curving terms excluded)
+    from ..vehicle._kinematics import global_to_frame
+
+    Rg = jax.vmap(lambda s: global_to_frame(tr, s, system.heading_reference_s))(arc)  # (n, 3, 3)
+    ag_f = jnp.einsum("nij,j->ni", Rg, ag)
+    aux = CoupledAux(P=lam, Q=Q, Fx=creep[..., 0], gap=ck.gap, car_acc_vertical=qvdd[:, 2] + ag_f[:, 2],
+                     car_acc_lateral=qvdd[:, 1] + ag_f[:, 1])
+    return qvdd, qbdd, aux
+
+
+@eqx.filter_jit
+def initial_state(system: CoupledSystem) -> CoupledState:
+    """Every vehicle in steady curving at the train's speed on the curved canted embankment (the paper's
+    vehicles enter the deck with this initial deformation), the bridge at rest.
+
+    The steady state is solved on smooth rails; then each wheelset's vertical and roll DOFs (and their rates)
+    are corrected so that the contact constraint and its rate hold on the irregular rails at t = 0, so the
+    run does not start with a constraint violation."""
+    train, tr = system.train, system.track
+    params = train.vehicle
+    q0, _ = steady_state(params, tr, train.speed)  # smooth rails (it ignores the track's irregularity)
+    n, m = system.n_vehicles, system.n_modes
+    qv = jnp.tile(q0[None], (n, 1))
+    qvd = jnp.zeros((n, N_DOF))
+    sigma = wheel_arc_lengths(train, system.start_time(), qv)
+    rails = jax.vmap(lambda s: rail_on_embankment(tr, s))(sigma)
+    # wheelset z and phi of each of the 4 wheelsets: the 8 DOFs that make the 8 x 8 block of W_N regular
+    idx = jnp.asarray(np.array([[18 + 5 * w + 2, 18 + 5 * w + 3] for w in range(4)]).reshape(-1))
+
+    def fix(q, qd, rail):
+        ck = contact_constraint(params, tr, q, qd, rail, train.speed)
+        A = ck.W[idx, :].T  # (8 wheels, 8 DOFs)
+        q = q.at[idx].add(-jnp.linalg.solve(A, ck.gap))
+        ck = contact_constraint(params, tr, q, qd, rail, train.speed)
+        qd = qd.at[idx].add(-jnp.linalg.solve(A, ck.rate))
+        return q, qd
+
+    for _ in range(2):  # the constraint is linear in these DOFs up to the x-column terms: two passes
+        qv, qvd = jax.vmap(fix)(qv, qvd, rails)
+    return CoupledState(qv=qv, qv_dot=qvd, qb=jnp.zeros(m), qb_dot=jnp.zeros(m))

@@ -1,0 +1,207 @@
+"""The paper's coupled analyses (Section 3): the train-bridge interaction without earthquake (Figures 7-8)
+and the seismic analysis of the interacting system (Figures 12, 13, 16), with the conventional bridge-only
+analysis beside it for the damping effect of the train (Figure 14's three approaches, one record)."""
+
+from __future__ import annotations
+
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+
+from ..bridge import BridgeSpec, assemble_bridge, bridge_seismic_response, deck_point_modes, modal_reduction
+from ..bridge import traffic_mass_model
+from ..coupled import build_coupled_system, simulate, status_text
+from ._common import out_dir, paper_record, plt, write_json
+
+#: The paper's stated values (Section 3.1 and 3.3).
+PAPER_VALUES = {
+    "peak_derailment_factor": (0.15, "Section 3.1, no earthquake"),
+    "peak_offload_factor": (0.12, "Section 3.1, no earthquake"),
+    "peak_deck_vertical_mm": (0.50, "Figure 8: 0.50 mm half loaded (t = 3.1 s), 0.47 mm fully loaded (t = 6.2 s)"),
+    "midspan_radial_mm_at_6.2s": (2.22, "Figure 8(f), effective stiffness"),
+    "midspan_vertical_mm_at_6.2s": (-0.47, "Figure 8(e), effective stiffness"),
+}
+
+
+def _peaks_summary(system, res) -> dict:
+    pk = res.peaks
+    return {
+        "peak_derailment_factor": float(np.max(pk.derailment)),
+        "peak_offload_factor": float(np.max(pk.offload)),
+        "peak_midspan_vertical_mm": float(max(abs(float(pk.midspan_vertical_max)), abs(float(pk.midspan_vertical_min))) * 1e3),
+        "peak_midspan_radial_mm": float(max(abs(float(pk.midspan_radial_max)), abs(float(pk.midspan_radial_min))) * 1e3),
+        "total_amplitude_midspan_vertical_mm": float((abs(float(pk.midspan_vertical_max)) + abs(float(pk.midspan_vertical_min))) * 1e3),
+        "total_amplitude_midspan_radial_mm": float((abs(float(pk.midspan_radial_max)) + abs(float(pk.midspan_radial_min))) * 1e3),
+        "peak_deck_vertical_mm": float(pk.deck_vertical) * 1e3,
+        "peak_carbody_acc_vertical_ms2": float(pk.car_acc_vertical[0]),
+        "peak_carbody_acc_lateral_ms2": float(pk.car_acc_lateral[0]),
+        "peak_carbody_acc_vertical_all_ms2": [float(x) for x in np.asarray(pk.car_acc_vertical)],
+        "peak_carbody_acc_lateral_all_ms2": [float(x) for x in np.asarray(pk.car_acc_lateral)],
+        "peak_derailment_factor_per_vehicle": [float(x) for x in np.asarray(pk.derailment).max(axis=1)],
+        "peak_offload_factor_per_vehicle": [float(x) for x in np.asarray(pk.offload).max(axis=1)],
+        "min_wheel_load_kN": float(np.min(pk.min_wheel_load)) / 1e3,
+        "max_constraint_residual_m": float(pk.max_gap),
+        "max_adjacent_vehicle_relative_displacement_m": float(pk.adjacent_relative),
+        "status": status_text(res.status),
+        "contact_loss_time_s": float(res.contact_loss_time),
+        "n_vehicles": system.n_vehicles,
+        "n_modes": system.n_modes,
+    }
+
+
+def _history_frame(res) -> pd.DataFrame:
+    h = res.history
+    df = pd.DataFrame({"time_s": np.asarray(h["time_s"]),
+                       "midspan_vertical_mm": np.asarray(h["midspan_vertical_m"]) * 1e3,
+                       "midspan_radial_mm": np.asarray(h["midspan_radial_m"]) * 1e3})
+    acc_v, acc_l = np.asarray(h["car_acc_vertical"]), np.asarray(h["car_acc_lateral"])
+    P, Q = np.asarray(h["wheel_load"]), np.asarray(h["lateral_force"])
+    for j in range(acc_v.shape[1]):
+        df[f"car{j + 1}_acc_vertical_ms2"] = acc_v[:, j]
+        df[f"car{j + 1}_acc_lateral_ms2"] = acc_l[:, j]
+    # the paper's Figure 16 (e, f): wheel 2 (inner, here the left wheel of the leading wheelset) of vehicle 1
+    df["car1_wheel2_normal_kN"] = P[:, 0, 0] / 1e3
+    df["car1_wheel2_lateral_kN"] = Q[:, 0, 0] / 1e3
+    return df
+
+
+def _shapes(system, res, times) -> pd.DataFrame:
+    t = np.asarray(res.history["time_s"])
+    qb = np.asarray(res.history["qb"])
+    s = np.asarray(system.deck_grid)
+    phi = np.asarray(jax.vmap(lambda x: deck_point_modes(system.modal, x))(jnp.asarray(s)))  # (ng, m, 4)
+    rows = []
+    for tt in times:
+        i = int(np.argmin(np.abs(t - tt)))
+        d = phi @ qb[i]
+        rows.append(pd.DataFrame({"time_s": t[i], "s_m": s, "vertical_mm": d[:, 2] * 1e3, "radial_mm": -d[:, 1] * 1e3}))
+    return pd.concat(rows, ignore_index=True)
+
+
+def _run(spec, motion, *, speed_kmh, n_vehicles, dt, irregularity_seed, f_max, save_every):
+    system = build_coupled_system(spec, n_vehicles=n_vehicles, speed=speed_kmh / 3.6, f_max=f_max,
+                                  irregularity_seed=irregularity_seed)
+    t0 = time.perf_counter()
+    res = simulate(system, motion, dt=dt, save_every=save_every)
+    jax.block_until_ready(res.status)
+    return system, res, time.perf_counter() - t0
+
+
+def no_earthquake_study(out="vbi_out/no-earthquake", *, stiffness: str = "effective", speed_kmh: float = 120.0,
+                        n_vehicles: int = 10, dt: float = 1e-3, irregularity_seed: int = 0, f_max: float = 30.0,
+                        spec: BridgeSpec | None = None, plot: bool = True) -> dict:
+    """Figures 7-8: 10 vehicles at 120 km/h over the reference bridge, no earthquake. Writes histories, the
+    deformed shapes at t = 1.1, 3.1, 6.2 s, a comparison with the paper's stated values, and figures."""
+    spec = (BridgeSpec() if spec is None else spec).replace(stiffness=stiffness)
+    d = out_dir(out)
+    system, res, wall = _run(spec, None, speed_kmh=speed_kmh, n_vehicles=n_vehicles, dt=dt,
+                             irregularity_seed=irregularity_seed, f_max=f_max, save_every=10)
+    summary = {"stiffness": stiffness, "speed_kmh": speed_kmh, **_peaks_summary(system, res), "wall_time_s": wall}
+    hist = _history_frame(res)
+    hist.to_csv(d / "histories.csv", index=False)
+    shapes = _shapes(system, res, (1.1, 3.1, 6.2))
+    shapes.to_csv(d / "deformed_shapes.csv", index=False)
+    mid = shapes.iloc[(shapes.s_m - float(system.modal.length) / 2).abs().groupby(shapes.time_s).idxmin().to_numpy()]
+    at62 = mid[np.isclose(mid.time_s, 6.2, atol=0.006)]
+    if len(at62):
+        summary["midspan_vertical_mm_at_6.2s"] = float(at62.vertical_mm.iloc[0])
+        summary["midspan_radial_mm_at_6.2s"] = float(at62.radial_mm.iloc[0])
+    comp = [{"metric": k, "vbi_jax": summary.get(k), "paper": v, "paper_source": src}
+            for k, (v, src) in PAPER_VALUES.items()]
+    pd.DataFrame(comp).to_csv(d / "comparison_with_paper.csv", index=False)
+    summary["comparison_with_paper"] = comp
+    if plot:
+        _plot_histories(hist, d / "figure07_no_earthquake.png", "No earthquake")
+        _plot_shape_snapshots(shapes, d / "figure08_deformed_shapes.png")
+    write_json(d / "summary.json", summary)
+    return summary
+
+
+def coupled_seismic_study(out="vbi_out/coupled-seismic", *, records=None, motion=None, t_eq: float = 0.0,
+                          stiffness: str = "effective", speed_kmh: float = 120.0, n_vehicles: int = 10,
+                          dt: float = 1e-3, irregularity_seed: int = 0, f_max: float = 30.0,
+                          spec: BridgeSpec | None = None, plot: bool = True) -> dict:
+    """Figures 12, 13, 16 (and one record of Figure 14): the coupled seismic analysis, the earthquake
+    striking at `t_eq` (s) after the first axle enters the deck (0: as it enters, as in the paper). The
+    paper's Nakagawa record is replaced by `paper_record` (a Table I-magnitude K-NET record scaled to the
+    Nakagawa PGAs, or the synthetic generator). Beside it, the conventional bridge-only analysis with and
+    without 0.3 Q_k, for the damping effect of the running train on the deck."""
+    spec = (BridgeSpec() if spec is None else spec).replace(stiffness=stiffness)
+    d = out_dir(out)
+    label = "user-given motion"
+    if motion is None:
+        motion, label = paper_record(records)
+    motion = motion.without_metadata().with_arrival(t_eq)
+    system, res, wall = _run(spec, motion, speed_kmh=speed_kmh, n_vehicles=n_vehicles, dt=dt,
+                             irregularity_seed=irregularity_seed, f_max=f_max, save_every=10)
+    summary = {"record": label, "t_eq_s": t_eq, "stiffness": stiffness, "speed_kmh": speed_kmh,
+               **_peaks_summary(system, res), "wall_time_s": wall}
+    hist = _history_frame(res)
+    hist.to_csv(d / "histories.csv", index=False)
+    shapes = _shapes(system, res, (1.1, 3.1, 6.2))
+    shapes.to_csv(d / "deformed_shapes.csv", index=False)
+    # Figure 14 for this record: total midspan amplitude, three approaches (over the same window)
+    t_end = float(system.passage_time())
+    model = assemble_bridge(spec)
+    conv = {}
+    for key, mdl in (("bridge_only", model), ("bridge_with_0.3Q", traffic_mass_model(model))):
+        r = bridge_seismic_response(modal_reduction(mdl, f_max=f_max), motion, t_end=t_end)
+        conv[key] = r.peaks
+    summary["total_amplitude_mm"] = {
+        "vbi": {"vertical": summary["total_amplitude_midspan_vertical_mm"],
+                "radial": summary["total_amplitude_midspan_radial_mm"]},
+        **{k: {"vertical": v["total_amplitude_midspan_vertical_mm"], "radial": v["total_amplitude_midspan_radial_mm"]}
+           for k, v in conv.items()},
+    }
+    if plot:
+        _plot_histories(hist, d / "figure12_16_coupled_seismic.png", f"Coupled seismic ({label})", last=True)
+        _plot_shape_snapshots(shapes, d / "figure13_deformed_shapes.png")
+    write_json(d / "summary.json", summary)
+    return summary
+
+
+def _plot_histories(hist, path, title, last=False):
+    pyplot = plt()
+    cars = [1] + ([int(c.split("_")[0][3:]) for c in hist.columns if c.endswith("_acc_vertical_ms2")][-1:] if last else [])
+    fig, ax = pyplot.subplots(3, 2, figsize=(11, 8))
+    ax[0, 0].plot(hist.time_s, hist.midspan_vertical_mm, lw=0.8)
+    ax[0, 0].set_ylabel("midspan vertical (mm)")
+    ax[0, 1].plot(hist.time_s, hist.midspan_radial_mm, lw=0.8)
+    ax[0, 1].set_ylabel("midspan radial (mm)")
+    for c in sorted(set(cars)):
+        ax[1, 0].plot(hist.time_s, hist[f"car{c}_acc_vertical_ms2"], lw=0.6, label=f"vehicle {c}")
+        ax[1, 1].plot(hist.time_s, hist[f"car{c}_acc_lateral_ms2"], lw=0.6, label=f"vehicle {c}")
+    ax[1, 0].set_ylabel("car body vertical (m/s2)")
+    ax[1, 1].set_ylabel("car body lateral (m/s2)")
+    ax[1, 0].legend(fontsize=7)
+    ax[2, 0].plot(hist.time_s, hist.car1_wheel2_normal_kN, lw=0.6)
+    ax[2, 0].set_ylabel("wheel normal force (kN)")
+    ax[2, 1].plot(hist.time_s, hist.car1_wheel2_lateral_kN, lw=0.6)
+    ax[2, 1].set_ylabel("wheel lateral force (kN)")
+    for a in ax[-1]:
+        a.set_xlabel("time (s), 0 = first axle on the deck")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    pyplot.close(fig)
+
+
+def _plot_shape_snapshots(shapes, path):
+    pyplot = plt()
+    times = sorted(shapes.time_s.unique())
+    fig, ax = pyplot.subplots(len(times), 2, figsize=(10, 2.2 * len(times)), sharex=True)
+    ax = np.atleast_2d(ax)
+    for i, t in enumerate(times):
+        sh = shapes[shapes.time_s == t]
+        ax[i, 0].plot(sh.s_m, sh.vertical_mm)
+        ax[i, 0].set_ylabel(f"t = {t:.2f} s\nvertical (mm)")
+        ax[i, 1].plot(sh.s_m, sh.radial_mm)
+        ax[i, 1].set_ylabel("radial (mm)")
+    ax[-1, 0].set_xlabel("s (m), elevation")
+    ax[-1, 1].set_xlabel("s (m), plan")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    pyplot.close(fig)

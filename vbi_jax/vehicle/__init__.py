@@ -1,0 +1,60 @@
+"""Vehicle stage: the 38-DOF train vehicle (car body, two bogies, four wheelsets) on a curved, canted track
+in moving trajectory coordinates (paper Section 2.2), its wheel-rail contact with the normal forces as
+Lagrange multipliers (Section 2.3), trains of independent vehicles, steady curving, hunting stability and the
+simulation on the rigid embankment."""
+
+from ._params import VehicleParameters as VehicleParameters
+from ._params import vehicle_parameters as vehicle_parameters
+from ._dynamics import N_DOF as N_DOF
+from ._dynamics import N_WHEELS as N_WHEELS
+from ._dynamics import ContactForces as ContactForces
+from ._dynamics import ContactKinematics as ContactKinematics
+from ._dynamics import RailInput as RailInput
+from ._dynamics import constrained_accelerations as constrained_accelerations
+from ._dynamics import contact_constraint as contact_constraint
+from ._dynamics import kinetic_energy as kinetic_energy
+from ._dynamics import potential_energy as potential_energy
+from ._dynamics import rail_on_embankment as rail_on_embankment
+from ._dynamics import suspension_deflections as suspension_deflections
+from ._dynamics import vehicle_forces as vehicle_forces
+from ._dynamics import vehicle_mass_matrix as vehicle_mass_matrix
+from ._embankment import embankment_summary as embankment_summary
+from ._embankment import simulate_embankment as simulate_embankment
+from ._embankment import summarise as summarise
+from ._train import Train as Train
+from ._train import bogie_lateral_forces as bogie_lateral_forces
+from ._train import critical_hunting_speed as critical_hunting_speed
+from ._train import max_growth_rate as max_growth_rate
+from ._train import state_derivative as state_derivative
+from ._train import steady_state as steady_state
+from ._train import vehicle_arc_lengths as vehicle_arc_lengths
+from ._train import wheel_arc_lengths as wheel_arc_lengths
+
+__all__ = [
+    "N_DOF",
+    "N_WHEELS",
+    "ContactForces",
+    "ContactKinematics",
+    "RailInput",
+    "Train",
+    "VehicleParameters",
+    "bogie_lateral_forces",
+    "constrained_accelerations",
+    "contact_constraint",
+    "critical_hunting_speed",
+    "embankment_summary",
+    "kinetic_energy",
+    "max_growth_rate",
+    "potential_energy",
+    "rail_on_embankment",
+    "simulate_embankment",
+    "state_derivative",
+    "steady_state",
+    "summarise",
+    "suspension_deflections",
+    "vehicle_arc_lengths",
+    "vehicle_forces",
+    "vehicle_mass_matrix",
+    "vehicle_parameters",
+    "wheel_arc_lengths",
+]

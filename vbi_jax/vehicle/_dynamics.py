@@ -1,0 +1,506 @@
+"""The 38-DOF vehicle: mass matrix, generalised forces, wheel-rail contact constraint and the constrained
+accelerations with the normal forces as Lagrange multipliers (paper Eqs. 5-11, 16-35).
+
+**DOF order** (38): car body (0:6), front bogie (6:12), rear bogie (12:18), each (x, y, z, phi, theta, psi);
+then wheelsets 1-4 from the front (18 + 5 w : 23 + 5 w), each (x, y, z, phi, psi). x is the longitudinal
+deviation from the nominal position (s_i = s_vehicle + d_i + x_i), y lateral in the rail plane (+ left),
+z normal to it (+ up) from the nominal height, angles about t, n', u' (right-handed; roll + lifts the left
+side, yaw + turns to the left). All DOFs are relative to the ground-fixed track (paper Eq. 6): on the
+embankment the ground motion acts as the inertial load -m L^T a_g (Eq. 9) and the rails do not move.
+
+**Wheels** (8): k = 2 w + side, side 0 the left wheel (sigma = +1), 1 the right one (sigma = -1).
+
+**Contact** (knife-edge rails, conical wheels of conicity lambda, nominal radius r0, half gauge b): the gap
+of wheel k is g = z_w + sigma b phi_w - sigma lambda (y_w + r0 phi_w - y_R) - z_R (first order; the roll
+slides the tread over the rail by r0 phi), with y_R, z_R the lateral and normal position of its rail
+(structure motion + irregularity at the wheelset's arc length). The normal force P (the multiplier) acts
+along W_N = dg/dq: up on z_w, the lateral part -sigma lambda P of the conical tread's normal (towards the
+track centre on both wheels) and its moment sigma (b - lambda r0) P about the wheelset centre.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from ..contact import creep_forces, flange_force, kalker_from_load
+from ._kinematics import (
+    body_kinematics,
+    frame_curvatures,
+    global_to_frame,
+    gravity_in_frame,
+    point_in_frame,
+    relative_frame,
+    wheelset_kinematics,
+)
+from ._params import VehicleParameters
+
+N_DOF = 38
+N_WHEELS = 8
+N_BODIES = 7
+SIDE_SIGN = np.array([1.0, -1.0] * 4)  # + left
+WHEELSET_OF_WHEEL = np.repeat(np.arange(4), 2)
+_WS0 = 18
+# index of each body's 6-pose in q; wheelset pitch slot (-1) is not a DOF
+_POSE_INDEX = np.array(
+    [[0, 1, 2, 3, 4, 5], [6, 7, 8, 9, 10, 11], [12, 13, 14, 15, 16, 17]]
+    + [[_WS0 + 5 * w + i for i in (0, 1, 2, 3)] + [-1, _WS0 + 5 * w + 4] for w in range(4)]
+)
+
+
+def wheelset_dofs(w: int) -> np.ndarray:
+    """Indices of wheelset w's (x, y, z, phi, psi) in the 38-vector."""
+    return _WS0 + 5 * w + np.arange(5)
+
+
+def body_offsets(params: VehicleParameters) -> Float[Array, "7"]:
+    """Nominal longitudinal offsets d_i (m, + ahead of the car-body centre) of car, bogies 1-2, wheelsets 1-4."""
+    hs, hw = params.half_bogie_spacing, params.half_wheelbase
+    return jnp.stack([0.0 * hs, hs, -hs, hs + hw, hs - hw, -hs + hw, -hs - hw])
+
+
+def body_heights(params: VehicleParameters) -> Float[Array, "7"]:
+    """Nominal heights (m) of the centres of mass above the rail plane."""
+    hb, r = params.bogie_height, params.wheel_radius
+    return jnp.stack([params.car_height, hb, hb, r, r, r, r])
+
+
+def poses(q: Float[Array, "38"]) -> Float[Array, "7 6"]:
+    """Each body's (x, y, z, phi, theta, psi); wheelset theta (the rolling angle) reads 0 here."""
+    qp = jnp.concatenate([q, jnp.zeros(1, q.dtype)])
+    return qp[_POSE_INDEX]
+
+
+class RailInput(eqx.Module):
+    """The rail under each of the 8 wheels at the current time: the caller's input to the contact.
+
+    **Structure motion** of the rail at the contact point, in the track frame of that wheelset (m, m/s,
+    m/s^2, rad, rad/s), each (8,): `lateral` (+ left), `lateral_rate`, `lateral_acc`, `normal` (+ up),
+    `normal_rate`, `normal_acc`, `roll`, `roll_rate`. On the embankment all zero (DOFs are relative to the
+    ground); on a bridge the deck's Phi_B(s)^T q_B and its total time derivatives. `roll` is carried for
+    the caller: knife-edge rails take the deck torsion only through `lateral` and `normal` at the contact.
+
+    **Irregularity** at the wheelset's arc length, each (8, 3) = (r, r', r'') with the s-derivatives (m,
+    -, 1/m): `irregularity_lateral` (+ left) and `irregularity_vertical` (+ up), as returned per rail by
+    `vbi_jax.track.rail_irregularities`. Time derivatives follow with the wheelset's own s' (errata 2).
+    """
+
+    lateral: Float[Array, "8"]
+    lateral_rate: Float[Array, "8"]
+    lateral_acc: Float[Array, "8"]
+    normal: Float[Array, "8"]
+    normal_rate: Float[Array, "8"]
+    normal_acc: Float[Array, "8"]
+    roll: Float[Array, "8"]
+    roll_rate: Float[Array, "8"]
+    irregularity_lateral: Float[Array, "8 3"]
+    irregularity_vertical: Float[Array, "8 3"]
+
+    @classmethod
+    def smooth(cls) -> "RailInput":
+        """Rigid, perfect rails."""
+        z = jnp.zeros(N_WHEELS)
+        z3 = jnp.zeros((N_WHEELS, 3))
+        return cls(z, z, z, z, z, z, z, z, z3, z3)
+
+
+def _smoothstep(u):
+    """C2 ramp 0 -> 1 on [0, 1] (quintic) and its first two derivatives."""
+    u = jnp.clip(u, 0.0, 1.0)
+    w = u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
+    dw = 30.0 * u * u * (1.0 - u) ** 2
+    ddw = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)
+    return w, dw, ddw
+
+
+def rail_on_embankment(track, wheel_s: Float[Array, "8"], ramp_start=None, ramp_length=0.0) -> RailInput:
+    """Rails on the rigid embankment: no structure motion, the track's irregularity at the wheels' arc
+    lengths `wheel_s` (m, one per wheel; both wheels of a wheelset share it).
+
+    With `ramp_start` (8,) and `ramp_length` L > 0 (m) the irregularity under each wheel fades in smoothly
+    (C2 quintic) over the first L metres after `ramp_start`, with consistent s-derivatives, so a simulation
+    started in steady curving on the smooth track meets the irregularity without a jolt."""
+    from ..track import rail_irregularities
+
+    left, right = rail_irregularities(track.irregularity, wheel_s)  # each (8, 2, 3)
+    side = jnp.asarray(SIDE_SIGN) > 0
+    per = jnp.where(side[:, None, None], left, right)
+    if ramp_start is not None:
+        L = jnp.maximum(ramp_length, 1e-9)
+        w, dw, ddw = _smoothstep((wheel_s - ramp_start) / L)
+        dw, ddw = dw / L, ddw / (L * L)
+        r, r1, r2 = per[..., 0], per[..., 1], per[..., 2]
+        w_, dw_, ddw_ = w[:, None], dw[:, None], ddw[:, None]
+        per = jnp.stack([w_ * r, dw_ * r + w_ * r1, ddw_ * r + 2.0 * dw_ * r1 + w_ * r2], axis=-1)
+    r = RailInput.smooth()
+    return eqx.tree_at(lambda x: (x.irregularity_lateral, x.irregularity_vertical), r, (per[:, 0, :], per[:, 1, :]))
+
+
+class ContactForces(eqx.Module):
+    """Forces between each wheel and its rail (on the wheel, N / N m), each (8,) unless noted.
+
+    - `normal`: P, the normal contact force (the multiplier lambda_N; <= 0 means the wheel would lift).
+    - `lateral`: Q, the total lateral force in the rail plane (+ left): creep F_y + flange + the in-plane
+      part -sigma lambda P of the normal force.
+    - `creep`: (8, 3) saturated creep forces (F_x, F_y, M_z) in the contact frame (Kalker numbering).
+    - `flange`: flange force (+ left).
+    - `creepage`: (8, 3) (xi_x, xi_y, xi_spin) (-, -, 1/m).
+    - `gap`: g_N, m (the constraint residual).
+    """
+
+    normal: Float[Array, "8"]
+    lateral: Float[Array, "8"]
+    creep: Float[Array, "8 3"]
+    flange: Float[Array, "8"]
+    creepage: Float[Array, "8 3"]
+    gap: Float[Array, "8"]
+
+
+class ContactKinematics(eqx.Module):
+    """The normal-contact constraint of one vehicle: `W` (38, 8) = dg_N/dq, `gap` g_N (8,), m, `rate`
+    dg_N/dt (8,), m/s, and `bias` (8,), m/s^2: g_N'' = W^T q'' + bias (the velocity- and rail-dependent part,
+    paper Eq. 32's w-bar with errata 1-2, including the rail's given normal and lateral accelerations)."""
+
+    W: Float[Array, "38 8"]
+    gap: Float[Array, "8"]
+    rate: Float[Array, "8"]
+    bias: Float[Array, "8"]
+
+
+# ---------------------------------------------------------------------------------------- inertia
+
+
+def _body_arrays(params: VehicleParameters):
+    m = jnp.stack([params.car_mass, params.bogie_mass, params.bogie_mass])
+    inertia = jnp.stack([params.car_inertia, params.bogie_inertia, params.bogie_inertia])
+    return m, inertia
+
+
+def vehicle_mass_matrix(params: VehicleParameters, track, q: Float[Array, "38"]) -> Float[Array, "38 38"]:
+    """M(q) = blockdiag_i (L_i^T m_i L_i + H_i^T I_i H_i) (paper Eq. 8), kg / kg m / kg m^2. Depends on q
+    through k_i = 1 - c_y y_i - c_z (h_i + z_i) and the angles in H; velocity-independent."""
+    _, cy, cz = frame_curvatures(track)
+    heights = body_heights(params)
+    m, inertia = _body_arrays(params)
+    zero6 = jnp.zeros(6)
+
+    def blk_body(qi, mi, Ii, hi):
+        L, _, H, _, _, _ = body_kinematics(qi, zero6, 0.0, hi, cy, cz)
+        return mi * L.T @ L + H.T @ (Ii[:, None] * H)
+
+    def blk_ws(qi):
+        L, _, H, _, _, _ = wheelset_kinematics(qi, jnp.zeros(5), 0.0, params.wheel_radius, cy, cz)
+        Ii = params.wheelset_inertia
+        return params.wheelset_mass * L.T @ L + H.T @ (Ii[:, None] * H)
+
+    qb = q[:18].reshape(3, 6)
+    qw = q[18:].reshape(4, 5)
+    Mb = jax.vmap(blk_body)(qb, m, inertia, heights[:3])
+    Mw = jax.vmap(blk_ws)(qw)
+    return jax.scipy.linalg.block_diag(Mb[0], Mb[1], Mb[2], Mw[0], Mw[1], Mw[2], Mw[3])
+
+
+def _inertial_forces(params, track, q, qd, speed, arc_length, ground_acc, heading_reference_s):
+    """Quadratic-velocity (Eq. 10), gravity and seismic (Eq. 9) generalised forces, (38,)."""
+    _, cy, cz = frame_curvatures(track)
+    heights = body_heights(params)
+    d = body_offsets(params)
+    gvec = gravity_in_frame(track)
+    m, inertia = _body_arrays(params)
+    qb, qdb = q[:18].reshape(3, 6), qd[:18].reshape(3, 6)
+    qw, qdw = q[18:].reshape(4, 5), qd[18:].reshape(4, 5)
+    s_body = arc_length + d + jnp.concatenate([qb[:, 0], qw[:, 0]])
+    ag = jax.vmap(lambda s: global_to_frame(track, s, heading_reference_s) @ ground_acc)(s_body)
+
+    def one(kin, mi, Ii, agi):
+        L, gR, H, gA, om, Om = kin
+        f_trans = mi * (gvec - agi - gR)
+        return L.T @ f_trans - H.T @ (Ii * gA + jnp.cross(Om, Ii * om))
+
+    Fb = jax.vmap(lambda qi, qdi, mi, Ii, hi, agi: one(body_kinematics(qi, qdi, speed, hi, cy, cz), mi, Ii, agi))(
+        qb, qdb, m, inertia, heights[:3], ag[:3]
+    )
+    Fw = jax.vmap(
+        lambda qi, qdi, agi: one(
+            wheelset_kinematics(qi, qdi, speed, params.wheel_radius, cy, cz),
+            params.wheelset_mass,
+            params.wheelset_inertia,
+            agi,
+        )
+    )(qw, qdw, ag[3:])
+    return jnp.concatenate([Fb.reshape(-1), Fw.reshape(-1)])
+
+
+def kinetic_energy(params: VehicleParameters, track, q, qd, speed) -> Float[Array, ""]:
+    """T = sum_i 1/2 m_i |v_i|^2 + 1/2 omega_i^T I_i omega_i with the absolute velocities of the frames
+    above (J). On a straight track 1/2 q'^T M q' is the part that, with the potential, is conserved."""
+    _, cy, cz = frame_curvatures(track)
+    heights = body_heights(params)
+    m, inertia = _body_arrays(params)
+    qb, qdb = q[:18].reshape(3, 6), qd[:18].reshape(3, 6)
+    qw, qdw = q[18:].reshape(4, 5), qd[18:].reshape(4, 5)
+
+    def t_of(kin, udot, sd, mi, Ii):
+        L, _, _, _, om, _ = kin
+        v = L @ udot + jnp.stack([L[0, 0] * (sd - udot[0]), 0.0, 0.0])
+        return 0.5 * mi * v @ v + 0.5 * om @ (Ii * om)
+
+    Tb = jax.vmap(lambda qi, qdi, mi, Ii, hi: t_of(body_kinematics(qi, qdi, speed, hi, cy, cz), qdi, speed + qdi[0], mi, Ii))(
+        qb, qdb, m, inertia, heights[:3]
+    )
+    Tw = jax.vmap(
+        lambda qi, qdi: t_of(
+            wheelset_kinematics(qi, qdi, speed, params.wheel_radius, cy, cz),
+            qdi,
+            speed + qdi[0],
+            params.wheelset_mass,
+            params.wheelset_inertia,
+        )
+    )(qw, qdw)
+    return jnp.sum(Tb) + jnp.sum(Tw)
+
+
+# ---------------------------------------------------------------------------------------- suspension
+
+
+def _springs(params: VehicleParameters):
+    """Attachment list: body A, body B (static ints) and per spring rho_A, rho_B (m, body axes), K, C (3,)."""
+    hs, hw = params.half_bogie_spacing, params.half_wheelbase
+    bp, bs, by = params.primary_half_span, params.secondary_half_span, params.yaw_damper_half_span
+    hb, hc, r = params.bogie_height, params.car_height, params.wheel_radius
+    A, B, rA, rB, K, C = [], [], [], [], [], []
+    z3 = jnp.zeros(3)
+    for w in range(4):  # primary: bogie (A) to axle box (B)
+        a = hw if w % 2 == 0 else -hw
+        for sg in (1.0, -1.0):
+            A.append(1 + w // 2)
+            B.append(3 + w)
+            rA.append(jnp.stack([a, sg * bp, params.primary_height - hb]))
+            rB.append(jnp.stack([0.0 * a, sg * bp, 0.0 * a]))
+            K.append(params.primary_stiffness)
+            C.append(params.primary_damping)
+    for b in range(2):  # secondary: car (A) to bogie (B)
+        a = hs if b == 0 else -hs
+        for sg in (1.0, -1.0):
+            A.append(0)
+            B.append(1 + b)
+            rA.append(jnp.stack([a, sg * bs, params.secondary_top_height - hc]))
+            rB.append(jnp.stack([0.0 * a, sg * bs, params.secondary_bottom_height - hb]))
+            K.append(params.secondary_stiffness)
+            C.append(params.secondary_damping)
+    for b in range(2):  # yaw dampers: longitudinal, at the bogie centre height
+        a = hs if b == 0 else -hs
+        for sg in (1.0, -1.0):
+            A.append(0)
+            B.append(1 + b)
+            rA.append(jnp.stack([a, sg * by, hb - hc]))
+            rB.append(jnp.stack([0.0 * a, sg * by, 0.0 * a]))
+            K.append(z3)
+            C.append(jnp.stack([params.yaw_damper_damping, 0.0, 0.0]))
+    return np.array(A), np.array(B), jnp.stack(rA), jnp.stack(rB), jnp.stack(K), jnp.stack(C)
+
+
+def suspension_deflections(params: VehicleParameters, track, q: Float[Array, "38"]) -> Float[Array, "16 3"]:
+    """Deflection (m) of each suspension element in the trajectory frame of its upper body, from the exact relative
+    pose of the two bodies' trajectory frames on the curve: 8 primary (wheelset-major, left then right),
+    4 secondary, 4 yaw dampers. Zero for every element when all DOFs are zero on a straight track (the
+    springs' free geometry); on a curve the bogie chords and wheelset yaw offsets load them."""
+    A, B, rA, rB, _, _ = _springs(params)
+    d = body_offsets(params)
+    h = body_heights(params)
+    P = poses(q)
+    straight = eqx.tree_at(lambda t: (t.curvature, t.cant), track, (0.0 * track.curvature, 0.0 * track.cant))
+
+    def one(ia, ib, ra, rb, pa, pb, tr):
+        R, p = relative_frame(tr, d[ib] + pb[0] - d[ia] - pa[0])
+        return p + R @ point_in_frame(pb, rb, h[ib]) - point_in_frame(pa, ra, h[ia])
+
+    PA, PB = P[A], P[B]
+    dq = jax.vmap(lambda ia, ib, ra, rb, pa, pb: one(ia, ib, ra, rb, pa, pb, track))(A, B, rA, rB, PA, PB)
+    Z = jnp.zeros_like(PA)
+    d0 = jax.vmap(lambda ia, ib, ra, rb, pa, pb: one(ia, ib, ra, rb, pa, pb, straight))(A, B, rA, rB, Z, Z)
+    # the free spring turns with the mean rotation of its two ends: a rigid rotation of the whole vehicle
+    # loads no spring (to first order), and the static sag of the springs adds no geometric stiffness
+    eps_m = 0.5 * (PA[:, 3:6] + PB[:, 3:6])
+    return dq - d0 - jnp.cross(eps_m, d0)
+
+
+def suspension_forces(params: VehicleParameters, track, q, qd) -> tuple[Float[Array, "38"], Float[Array, ""]]:
+    """Generalised suspension forces -dV/dq - J^T C J q' (N, N m) and the elastic energy V (J)."""
+    _, _, _, _, K, C = _springs(params)
+    fn = lambda qq: suspension_deflections(params, track, qq)
+    dfl, lin = jax.linearize(fn, q)
+    rate = lin(qd)
+    (f,) = jax.linear_transpose(lin, q)(K * dfl + C * rate)
+    return -f, 0.5 * jnp.sum(K * dfl * dfl)
+
+
+def potential_energy(params: VehicleParameters, track, q) -> Float[Array, ""]:
+    """Elastic suspension and speed-holding energy plus gravity (J) relative to the nominal configuration."""
+    _, e = suspension_forces(params, track, q, jnp.zeros_like(q))
+    g = gravity_in_frame(track)
+    P = poses(q)
+    m = jnp.concatenate([_body_arrays(params)[0], jnp.full(4, 1.0) * params.wheelset_mass])
+    om = 2.0 * jnp.pi * params.traction_frequency
+    e_trac = 0.5 * params.total_mass * om * om * q[0] ** 2
+    return e + e_trac - jnp.sum(m * (P[:, 1] * g[1] + P[:, 2] * g[2]))
+
+
+# ---------------------------------------------------------------------------------------- contact
+
+
+def _wheel_state(params, track, q, qd, rail: RailInput, speed):
+    sig = jnp.asarray(SIDE_SIGN)
+    wq = q[18:].reshape(4, 5)[WHEELSET_OF_WHEEL]
+    wqd = qd[18:].reshape(4, 5)[WHEELSET_OF_WHEEL]
+    yR = rail.lateral + rail.irregularity_lateral[:, 0]
+    zR = rail.normal + rail.irregularity_vertical[:, 0]
+    return sig, wq, wqd, yR, zR
+
+
+def contact_constraint(params: VehicleParameters, track, q, qd, rail: RailInput, speed) -> ContactKinematics:
+    """The normal-contact constraint g_N(q, t) = 0 of the 8 wheels (paper Eqs. 28-32, errata 1-2): W_N,
+    the gap, its rate and the acceleration bias, for the rail state `rail` and forward speed `speed` (m/s).
+    Each wheelset's own s' = speed + x' carries the irregularity's s-derivatives into the time derivatives;
+    the x column of W_N is the irregularity slope (the wheel climbing the profile as it moves)."""
+    lam = params.contact.conicity
+    b = track.half_gauge
+    sig, wq, wqd, yR, zR = _wheel_state(params, track, q, qd, rail, speed)
+    iy, iz = rail.irregularity_lateral, rail.irregularity_vertical
+    r0 = params.wheel_radius
+    cols = jnp.stack(
+        [-(iz[:, 1] - sig * lam * iy[:, 1]), -sig * lam + 0.0 * sig, 1.0 + 0.0 * sig, sig * (b - lam * r0), 0.0 * sig], axis=1
+    )
+    W = jnp.zeros((N_DOF, N_WHEELS))
+    rows = jnp.asarray(np.stack([wheelset_dofs(w) for w in WHEELSET_OF_WHEEL]))  # (8, 5)
+    W = W.at[rows, jnp.arange(N_WHEELS)[:, None]].set(cols)
+    gap = wq[:, 2] + sig * b * wq[:, 3] - sig * lam * (wq[:, 1] + r0 * wq[:, 3] - yR) - zR
+    sd = speed + wqd[:, 0]
+    rate_rail = -(rail.normal_rate + iz[:, 1] * speed) + sig * lam * (rail.lateral_rate + iy[:, 1] * speed)
+    rate = W.T @ qd + rate_rail
+    bias = -(rail.normal_acc + iz[:, 2] * sd * sd) + sig * lam * (rail.lateral_acc + iy[:, 2] * sd * sd)
+    return ContactKinematics(W=W, gap=gap, rate=rate, bias=bias)
+
+
+def kalker_nominal(params: VehicleParameters):
+    """Kalker coefficients of every wheel at the nominal static wheel load P0 = weight / 8, kept fixed (as in
+    the paper)."""
+    return kalker_from_load(params.nominal_wheel_load, params.contact)
+
+
+def tangential_forces(params: VehicleParameters, track, q, qd, rail: RailInput, speed, normal_load):
+    """Creepages (Eqs. 21-25, divided by each wheelset's s'), saturated creep forces, flange forces and
+    their generalised forces on the wheelsets (38,). Returns (F, creepage, creep, flange)."""
+    cp = params.contact
+    lam, r0, b = cp.conicity, params.wheel_radius, track.half_gauge
+    _, cy, cz = frame_curvatures(track)
+    sig, wq, wqd, yR, zR = _wheel_state(params, track, q, qd, rail, speed)
+    x, y, z, ph, ps = wq.T
+    xd, yd, zd, phd, psd = wqd.T
+    sd = speed + xd
+    yrel = y - yR
+    r = r0 + sig * lam * (yrel + r0 * ph)  # rolling radius: the roll moves the tread over the rail by r0 phi
+    k = 1.0 - cy * y - cz * (r0 + z)
+    om_x = phd - sd * cz * ps
+    om_y = sd * (1.0 / r0 + ph * cy - cz)
+    om_z = psd + sd * (cy + ph * cz)
+    v_x = k * sd - r * om_y - sig * b * om_z
+    v_y = yd + r * om_x
+    rail_yd = rail.lateral_rate + rail.irregularity_lateral[:, 1] * sd
+    xi = jnp.stack([v_x / sd, (v_y - rail_yd) / sd - ps, (om_z - sig * lam * om_y) / sd], axis=1)
+    coeffs = kalker_nominal(params)
+    creep = creep_forces(xi, normal_load, coeffs, cp.mu, cp.normal_force_smoothing)
+    ff = flange_force(yrel, cp.flange_clearance, cp.flange_stiffness, cp.flange_smoothing)
+    # each wheel takes the flange force of its own flange: the left one when the wheelset moves left
+    share = jax.nn.sigmoid(sig * yrel / (0.1 * cp.flange_clearance))
+    fl = ff * share
+    Fx, Fy, Mz = creep.T
+    lat = Fy + fl
+    gen = jnp.stack([Fx, lat, 0.0 * Fx, r * lat, -sig * b * Fx + Mz], axis=1)  # on (x, y, z, phi, psi)
+    F = jnp.zeros(N_DOF)
+    rows = jnp.asarray(np.stack([wheelset_dofs(w) for w in WHEELSET_OF_WHEEL]))
+    F = F.at[rows].add(gen)
+    return F, xi, creep, fl
+
+
+def vehicle_forces(
+    params: VehicleParameters,
+    track,
+    q: Float[Array, "38"],
+    qd: Float[Array, "38"],
+    rail: RailInput,
+    speed,
+    arc_length=0.0,
+    ground_acc=None,
+    heading_reference_s=103.5,
+    normal_load=None,
+) -> tuple[Float[Array, "38"], tuple]:
+    """All generalised forces on the vehicle except the normal-contact multipliers (N, N m), (38,):
+    suspension (springs, dampers, yaw dampers), speed holding, gravity, the quadratic-velocity inertial
+    forces (Eq. 10), the seismic forces -m L^T a_g (Eq. 9), creep and flange forces.
+
+    `speed` V (m/s); `arc_length` the car-body centre's nominal arc length at this time (m; it fixes each
+    body's heading for the ground acceleration); `ground_acc` (3,) global (X, Y, Z) m/s^2 or None;
+    `normal_load` (8,) N for the creep saturation (default the nominal static wheel load).
+    Returns (F, (creepage, creep, flange))."""
+    z8 = jnp.zeros(N_WHEELS)
+    nl = params.nominal_wheel_load + z8 if normal_load is None else normal_load
+    F = _body_forces(params, track, q, qd, speed, arc_length, ground_acc, heading_reference_s)
+    Ft, xi, creep, fl = tangential_forces(params, track, q, qd, rail, speed, nl)
+    return F + Ft, (xi, creep, fl)
+
+
+def _body_forces(params, track, q, qd, speed, arc_length, ground_acc, heading_reference_s):
+    """The part of `vehicle_forces` that does not depend on the normal forces."""
+    ag = jnp.zeros(3) if ground_acc is None else jnp.asarray(ground_acc, dtype=float)
+    F = _inertial_forces(params, track, q, qd, speed, arc_length, ag, heading_reference_s)
+    Fs, _ = suspension_forces(params, track, q, qd)
+    om = 2.0 * jnp.pi * params.traction_frequency
+    mt = params.total_mass
+    trac = jnp.zeros(N_DOF).at[0].set(-mt * om * om * q[0] - 2.0 * params.traction_damping_ratio * om * mt * qd[0])
+    return F + Fs + trac
+
+
+def constrained_accelerations(
+    params: VehicleParameters,
+    track,
+    q: Float[Array, "38"],
+    qd: Float[Array, "38"],
+    rail: RailInput,
+    speed,
+    arc_length=0.0,
+    ground_acc=None,
+    heading_reference_s=103.5,
+    baumgarte=20.0,
+) -> tuple[Float[Array, "38"], Float[Array, "8"], ContactForces]:
+    """q'' and the normal forces lambda_N (N) for a given rail (paper Eqs. 33-35):
+    M q'' = F + W lambda, W^T q'' + bias + 2 a g' + a^2 g = 0 (Baumgarte, a = `baumgarte` 1/s),
+    lambda = -G^-1 (W^T M^-1 F + bias + 2 a g' + a^2 g), G = W^T M^-1 W (8 x 8).
+
+    The creep saturation needs the normal force: a first pass saturates with the nominal static load, the
+    second with the first pass's lambda (its smooth positive part), and the second gives the result.
+    Returns (q'', lambda_N, ContactForces)."""
+    M = vehicle_mass_matrix(params, track, q)
+    ck = contact_constraint(params, track, q, qd, rail, speed)
+    W = ck.W
+    MiW = jnp.linalg.solve(M, W)
+    G = W.T @ MiW
+    stab = ck.bias + 2.0 * baumgarte * ck.rate + baumgarte * baumgarte * ck.gap
+
+    Fb = _body_forces(params, track, q, qd, speed, arc_length, ground_acc, heading_reference_s)
+
+    def solve(nl):
+        Ft, xi, creep, fl = tangential_forces(params, track, q, qd, rail, speed, nl)
+        MiF = jnp.linalg.solve(M, Fb + Ft)
+        lam = -jnp.linalg.solve(G, W.T @ MiF + stab)
+        return MiF + MiW @ lam, lam, (xi, creep, fl)
+
+    _, lam1, _ = solve(params.nominal_wheel_load + jnp.zeros(N_WHEELS))
+    qdd, lam, (xi, creep, fl) = solve(lam1)
+    sig = jnp.asarray(SIDE_SIGN)
+    lateral = creep[:, 1] + fl - sig * params.contact.conicity * lam
+    cf = ContactForces(normal=lam, lateral=lateral, creep=creep, flange=fl, creepage=xi, gap=ck.gap)
+    return qdd, lam, cf
