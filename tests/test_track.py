@@ -180,3 +180,22 @@ def test_tabulated_irregularity_matches_cosine_sums():
     # zero outside the table
     out = irregularity_at(tab, np.array([-60.0, 200.0]))
     assert float(np.abs(np.asarray(out.vertical)).max()) == 0.0
+
+
+def test_tapered_table_is_the_product_with_a_smoothstep():
+    import numpy as np
+    from vbi_jax.track import irregularity_at, sample_irregularity, tabulate_irregularity
+
+    irr = sample_irregularity(2, n_terms=256)
+    tab = tabulate_irregularity(irr, 0.0, 100.0, ds=0.05, taper_start=10.0, taper_length=20.0)
+    s = np.array([5.0, 12.3, 20.0, 27.7, 45.0])
+    x = np.clip((s - 10.0) / 20.0, 0, 1)
+    w = 10 * x**3 - 15 * x**4 + 6 * x**5
+    a = np.asarray(irregularity_at(irr, s).vertical)[:, 0]
+    b = np.asarray(irregularity_at(tab, s).vertical)[:, 0]
+    np.testing.assert_allclose(b, w * a, atol=1e-9)
+    # r' of the table is the derivative of r (central differences of the table itself)
+    h = 1e-4
+    sm = np.array([15.0, 25.0])
+    d = (np.asarray(irregularity_at(tab, sm + h).vertical)[:, 0] - np.asarray(irregularity_at(tab, sm - h).vertical)[:, 0]) / (2 * h)
+    np.testing.assert_allclose(np.asarray(irregularity_at(tab, sm).vertical)[:, 1], d, rtol=1e-4, atol=1e-9)

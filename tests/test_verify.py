@@ -42,7 +42,8 @@ def suite():
 
 # ------------------------------------------------------------------------------------------- the suite
 @pytest.mark.parametrize("group", ["moving-force", "fryba-series", "sprung-mass", "integrators", "frequencies",
-                                   "large-radius", "dt-convergence", "mode-convergence"])
+                                   "large-radius", "dt-convergence", "mode-convergence", "coupled-static",
+                                   "coupled-paths"])
 def test_every_case_passes(suite, group):
     rows = suite[suite.group == group]
     assert len(rows) > 0

@@ -9,7 +9,10 @@ one subpackage per physics stage (see `docs/architecture.md`):
   points, import of external K and M, the conventional (bridge-only) seismic analysis;
 - `vbi_jax.integrate`: `StructuralTerm` and the `GeneralizedAlpha` diffrax solver;
 - `vbi_jax.track`, `vbi_jax.contact`, `vbi_jax.metrics`: curve, cant and irregularities; Hertz, Kalker,
-  Shen-Hedrick-Elkins creep and flange contact; safety and comfort metrics and smooth aggregates.
+  Shen-Hedrick-Elkins creep and flange contact; safety and comfort metrics and smooth aggregates;
+- `vbi_jax.vehicle`: the 38-DOF vehicle in trajectory coordinates, its wheel-rail constraint, trains;
+- `vbi_jax.coupled`: the coupled train-bridge-earthquake solver (production and reference paths);
+- `vbi_jax.verify`: the verification cases (`vbi-jax verify`); `vbi_jax.studies`: the paper's analyses.
 """
 
 from . import _jaxconfig  # noqa: F401  (float64 before anything else)
@@ -27,8 +30,14 @@ from . import contact
 from .contact import *  # noqa: F401,F403
 from . import metrics
 from .metrics import *  # noqa: F401,F403
+from . import vehicle
+from .vehicle import *  # noqa: F401,F403
+from . import coupled
+from .coupled import *  # noqa: F401,F403
+from . import verify
 
 __version__ = "0.1.0"
 
 __all__ = (["VbiInputError", "__version__"] + list(ground.__all__) + list(bridge.__all__) + list(integrate.__all__)
-           + list(track.__all__) + list(contact.__all__) + list(metrics.__all__))
+           + list(track.__all__) + list(contact.__all__) + list(metrics.__all__) + list(vehicle.__all__)
+           + list(coupled.__all__))

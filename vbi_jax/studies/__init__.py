@@ -4,14 +4,16 @@ summary dict. Used by the `studies/` scripts and by `vbi-jax study NAME`."""
 from ._common import find_records_dir, paper_record
 from ._bridge import bridge_seismic_study, modes_study
 from ._coupled import PAPER_VALUES, coupled_seismic_study, no_earthquake_study
+from ._vehicle import embankment_study
 
 #: study name (as on the command line) -> function
 STUDIES = {
     "modes": modes_study,
     "bridge-seismic": bridge_seismic_study,
+    "embankment": embankment_study,
     "no-earthquake": no_earthquake_study,
     "coupled-seismic": coupled_seismic_study,
 }
 
-__all__ = ["PAPER_VALUES", "STUDIES", "bridge_seismic_study", "coupled_seismic_study", "find_records_dir",
+__all__ = ["PAPER_VALUES", "STUDIES", "bridge_seismic_study", "coupled_seismic_study", "embankment_study", "find_records_dir",
            "modes_study", "no_earthquake_study", "paper_record"]

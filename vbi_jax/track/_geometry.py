@@ -43,14 +43,17 @@ class Track(eqx.Module):
         if turns not in ("left", "right"):
             raise VbiInputError(f"expected 'left' or 'right', got {turns!r}", source="Track.curve", field="turns")
         sign = 1.0 if turns == "left" else -1.0
-        return cls(sign / radius, cant, half_gauge, irregularity).validate("Track.curve")
+        # array leaves: one compiled function serves every curvature, cant and gauge
+        return cls(jnp.asarray(sign / radius), jnp.asarray(float(cant)), jnp.asarray(float(half_gauge)),
+                   irregularity).validate("Track.curve")
 
     @classmethod
     def straight(
         cls, half_gauge: float = 0.75, irregularity: Irregularity | None = None, cant: float = 0.0
     ) -> "Track":
         """A straight track (curvature 0), by default without cant."""
-        return cls(0.0, cant, half_gauge, irregularity).validate("Track.straight")
+        return cls(jnp.asarray(0.0), jnp.asarray(float(cant)), jnp.asarray(float(half_gauge)),
+                   irregularity).validate("Track.straight")
 
     @property
     def radius(self) -> Float[Array, ""]:

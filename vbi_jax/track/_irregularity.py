@@ -182,14 +182,29 @@ class TabulatedIrregularity(eqx.Module):
     components: tuple[str, ...] = eqx.field(static=True, default=COMPONENTS)
 
 
-def tabulate_irregularity(irr: Irregularity, s_min: float, s_max: float, ds: float = 0.05) -> TabulatedIrregularity:
-    """Tabulate `irr` over [s_min, s_max] (m) with step `ds` (m) (set-up, once)."""
+def tabulate_irregularity(irr: Irregularity, s_min: float, s_max: float, ds: float = 0.05, *,
+                          taper_start: float | None = None, taper_length: float = 20.0) -> TabulatedIrregularity:
+    """Tabulate `irr` over [s_min, s_max] (m) with step `ds` (m) (set-up, once).
+
+    With `taper_start` (m), the sample is faded in by the C2 smoothstep w(x) = 10x^3 - 15x^4 + 6x^5,
+    x = (s - taper_start) / taper_length, clipped to [0, 1] (the product rule carries w into r' and r''):
+    zero irregularity before `taper_start`, the full sample after `taper_start + taper_length`. A train that
+    starts on smooth rails then meets the irregularity without an initial jolt."""
     ds = check_positive(ds, "ds")
     if not s_max > s_min:
         raise VbiInputError(f"expected s_max > s_min, got [{s_min}, {s_max}]", field="s_max")
     n = int(np.ceil((s_max - s_min) / ds))
     grid = s_min + ds * np.arange(n + 1)
     v = np.asarray(_cosine_sums(irr, jnp.asarray(grid)))  # (n + 1, 4, 3)
+    if taper_start is not None:
+        L = check_positive(taper_length, "taper_length")
+        x = np.clip((grid - taper_start) / L, 0.0, 1.0)
+        w = 10 * x**3 - 15 * x**4 + 6 * x**5
+        w1 = (30 * x**2 - 60 * x**3 + 30 * x**4) / L
+        w2 = (60 * x - 180 * x**2 + 120 * x**3) / L**2
+        r, r1, r2 = v[..., 0], v[..., 1], v[..., 2]
+        w, w1, w2 = w[:, None], w1[:, None], w2[:, None]
+        v = np.stack([w * r, w1 * r + w * r1, w2 * r + 2 * w1 * r1 + w * r2], axis=-1)
     f0, f1 = v[:-1], v[1:]
     h = ds
     c0, c1, c2 = f0[..., 0], f0[..., 1], 0.5 * f0[..., 2]

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 
 import diffrax
+
+from ..integrate import ScanRungeKutta
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -66,7 +68,7 @@ def _integrate(train, track, motion, y0, ts, dt, heading_reference_s, baumgarte,
     term = diffrax.ODETerm(lambda t, y, args: _vehicle_rhs(train, track, motion, heading_reference_s, baumgarte, ramp, t, y)[0])
     sol = diffrax.diffeqsolve(
         term,
-        diffrax.Tsit5(),
+        ScanRungeKutta.rk4(),  # stages in a scan: the vehicle field is compiled once, not once per stage
         t0=ts[0],
         t1=ts[-1],
         dt0=dt,
@@ -105,9 +107,11 @@ def simulate_embankment(
 ) -> dict:
     """Simulate `train` on the rigid embankment of `track` (curvature, cant, irregularity) for `duration` s.
 
-    Integrator: diffrax `Tsit5` (explicit, 5th order) with the constant step `dt` (s). Explicit on purpose:
+    Integrator: the classical 4th-order Runge-Kutta method as `vbi_jax.integrate.ScanRungeKutta` (a diffrax
+    solver whose stages run in a scan, so the large vehicle vector field is compiled once) with the constant
+    step `dt` (s). Explicit on purpose:
     the stiffest parts are the creep damping (about f22 / (V m), 300-400 1/s at 120 km/h) and the primary
-    longitudinal modes (about 160 rad/s), both well inside Tsit5's stability region at dt = 1 ms above about
+    longitudinal modes (about 160 rad/s), both well inside RK4's stability region at dt = 1 ms above about
     10 m/s; at lower speeds reduce dt in proportion to the speed. Jit-compiled once per shape (number of
     vehicles, steps, saves), for any values of the speed, parameters, irregularity or ground motion.
 

@@ -97,3 +97,8 @@ __all__ = [
     "time_step_convergence_case",
     "unregister_case",
 ]
+
+# the coupled train-bridge solver's cases (registered at import)
+from ._coupled_cases import coupled_paths_case, coupled_static_case, slow_crossing, static_fe_deflection
+
+__all__ += ["coupled_paths_case", "coupled_static_case", "slow_crossing", "static_fe_deflection"]

@@ -1,0 +1,63 @@
+"""The train on the embankment (the vehicle issue's study): 120 km/h on the curved, canted embankment, with
+and without irregularities, with and without ground shaking."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ..track import Track, sample_irregularity
+from ..vehicle import Train, embankment_summary, simulate_embankment, vehicle_parameters
+from ._common import out_dir, paper_record, plt, write_json
+
+
+def embankment_study(out="vbi_out/embankment", *, records=None, speed_kmh: float = 120.0, radius: float = 750.0,
+                     cant: float = 0.105, vehicle: str = "crh380a", duration: float = 3.0, seed: int = 0,
+                     hunting: bool = True, plot: bool = True) -> dict:
+    """One vehicle at `speed_kmh` on the embankment: the headline numbers of `embankment_summary` (static
+    wheel load, balance speed, net lateral track force at the balance speed, hunting speed, peak Q/P and
+    offload with irregularities) and four runs of `duration` s (smooth / irregular x no earthquake /
+    earthquake: the paper's record stand-in from `paper_record`, or the synthetic generator), plotted."""
+    d = out_dir(out)
+    summary = embankment_summary(speed_kmh=speed_kmh, radius=radius, cant=cant, vehicle=vehicle, seed=seed,
+                                 duration=duration, hunting=hunting)
+    motion, label = paper_record(records)
+    motion = motion.without_metadata()
+    params = vehicle_parameters(vehicle)
+    irr = sample_irregularity(seed, n_terms=256)
+    train = Train.make(params, n_vehicles=1, speed=speed_kmh / 3.6)
+    rows, runs = [], {}
+    for rough in (False, True):
+        track = Track.curve(radius, cant, irregularity=irr if rough else None)
+        for quake in (False, True):
+            h = simulate_embankment(train, track, duration=duration, motion=motion if quake else None, save_every=5)
+            key = f"{'irregular' if rough else 'smooth'}_{'earthquake' if quake else 'no_earthquake'}"
+            runs[key] = h
+            pk = h["peaks"]
+            rows.append({"case": key, "peak_derailment_factor": pk["derailment_factor"],
+                         "peak_offload_factor": pk["offload_factor"], "peak_car_acc_vertical": pk["car_acc_vertical"],
+                         "peak_car_acc_lateral": pk["car_acc_lateral"], "min_wheel_load_kN": pk["min_wheel_load"] / 1e3,
+                         "loss_of_contact": pk["loss_of_contact"]})
+    table = pd.DataFrame(rows)
+    table.to_csv(d / "embankment_cases.csv", index=False)
+    summary["ground_motion"] = label
+    summary["cases"] = rows
+    if plot:
+        pyplot = plt()
+        fig, ax = pyplot.subplots(3, 1, figsize=(9, 7), sharex=True)
+        for key, h in runs.items():
+            t = np.asarray(h["t"])
+            ax[0].plot(t, np.asarray(h["car_acc_lateral"])[:, 0], lw=0.7, label=key)
+            ax[1].plot(t, np.asarray(h["car_acc_vertical"])[:, 0], lw=0.7)
+            ax[2].plot(t, np.asarray(h["derailment_factor"])[:, 0].max(axis=-1), lw=0.7)
+        ax[0].set_ylabel("car lateral (m/s2)")
+        ax[1].set_ylabel("car vertical (m/s2)")
+        ax[2].set_ylabel("max Q/P")
+        ax[2].set_xlabel("t (s)")
+        ax[0].legend(fontsize=7)
+        fig.suptitle(f"One vehicle at {speed_kmh:g} km/h on the embankment (R = {radius:g} m)")
+        fig.tight_layout()
+        fig.savefig(d / "embankment.png", dpi=110)
+        pyplot.close(fig)
+    write_json(d / "summary.json", summary)
+    return summary
