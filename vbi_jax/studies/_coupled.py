@@ -76,7 +76,7 @@ def _shapes(system, res, times) -> pd.DataFrame:
     rows = []
     for tt in times:
         i = int(np.argmin(np.abs(t - tt)))
-        d = phi @ qb[i]
+        d = np.einsum("gmc,m->gc", phi, qb[i])
         rows.append(pd.DataFrame({"time_s": t[i], "s_m": s, "vertical_mm": d[:, 2] * 1e3, "radial_mm": -d[:, 1] * 1e3}))
     return pd.concat(rows, ignore_index=True)
 

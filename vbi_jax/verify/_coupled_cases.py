@@ -82,8 +82,8 @@ def coupled_static_case():
               1e-3 * weight / 8, relative=False, unit="N", note="straight level track: symmetric loads"),
         check("coupled-static deflection vs static FE", dyn, static, 0.03, unit="m",
               note="10 m/s crossing against K u = f on the full FE model"),
-        check("coupled-static constraint residual", float(res.peaks.max_gap), 0.0, 1e-6, relative=False, unit="m",
-              note="max |g_N| over the run"),
+        check("coupled-static constraint residual", float(res.peaks.max_gap), 0.0, 1e-5, relative=False, unit="m",
+              note="max |g_N| over the run; the bound is simulate's drift_tolerance (Baumgarte a = 20 1/s)"),
     ]
 
 
