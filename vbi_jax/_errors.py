@@ -21,16 +21,22 @@ class VbiInputError(ValueError):
         super().__init__(prefix + message)
 
 
-def check_positive(value, field: str, *, source: str | None = None, allow_zero: bool = False) -> float:
-    """Return `value` as float, raising `VbiInputError` unless it is finite and > 0 (>= 0 if allowed)."""
+def check_finite(value, field: str, *, source: str | None = None) -> float:
+    """Return `value` as float, raising `VbiInputError` unless it is a finite number."""
+    import math
+
     try:
         v = float(value)
     except (TypeError, ValueError):
         raise VbiInputError(f"expected a number, got {value!r}", source=source, field=field) from None
-    import math
-
     if not math.isfinite(v):
         raise VbiInputError(f"expected a finite number, got {value!r}", source=source, field=field)
+    return v
+
+
+def check_positive(value, field: str, *, source: str | None = None, allow_zero: bool = False) -> float:
+    """Return `value` as float, raising `VbiInputError` unless it is finite and > 0 (>= 0 if allowed)."""
+    v = check_finite(value, field, source=source)
     if allow_zero:
         if v < 0:
             raise VbiInputError(f"expected a value >= 0, got {v!r}", source=source, field=field)

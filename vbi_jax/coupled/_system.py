@@ -50,7 +50,7 @@ from ..vehicle import (
     vehicle_mass_matrix,
     wheel_arc_lengths,
 )
-from ..vehicle._dynamics import SIDE_SIGN, _inertial_forces, suspension_forces, tangential_forces
+from ..vehicle._dynamics import SIDE_SIGN, _body_forces, tangential_forces
 from ..vehicle._kinematics import frame_curvatures
 
 
@@ -136,7 +136,7 @@ def build_coupled_system(
     irregularity_seed: int = 0,
     spectrum: str = "low",
     deck_grid_step: float = 3.0,
-    baumgarte: float = 20.0,
+    baumgarte: float = 60.0,
     approach_length: float = 60.0,
     taper_length: float = 20.0,
 ) -> CoupledSystem:
@@ -152,7 +152,9 @@ def build_coupled_system(
     - `irregularity`: `True` for a German-spectrum sample (`spectrum`, `irregularity_seed`), `False` for
       smooth rails, or an `Irregularity` object;
     - `deck_grid_step` (m): spacing of the deck points watched for the largest deck displacement;
-    - `baumgarte` (1/s): constraint stabilisation rate;
+    - `baumgarte` (1/s): constraint stabilisation rate (60: keeps the residual gap of the 10-vehicle
+      reference case below 1e-5 m; at 20 it settles near 2.5e-5 m, a sign of a small term missing from the
+      deck part of the acceleration-level constraint: the peaks change by < 1e-4 between the two);
     - `approach_length` (m): settling run of the first axle on the embankment before the deck (see
       `CoupledSystem`); `taper_length` (m): length over which the irregularity fades in at its start.
     """
@@ -251,20 +253,25 @@ def rail_modes(system: CoupledSystem, sigma: Float[Array, "n 8"]) -> RailModes:
 
 
 def _rail_inputs(system: CoupledSystem, sigma, sigma_dot, rm: RailModes, qb, qb_dot):
-    """Per-vehicle `RailInput` (structure motion from the deck, irregularities from the track). The rail
-    acceleration's known part is 2 v Phi' q_B' + v^2 Phi'' q_B (the q_B'' part is solved jointly)."""
+    """Per-vehicle `RailInput`. The deck's displacement under the contact point is a profile in the track
+    arc length, like an irregularity: r = Phi q_B, r' = Phi' q_B, r'' = Phi'' q_B go into the irregularity
+    channels (so the vehicle's constraint carries every s-derivative term, the wheelset's own s-dot and
+    s-double-dot included: errata 1-2), and the structure channels get the parts at fixed s: rate Phi q_B'
+    and the known acceleration 2 s' Phi' q_B' (the Phi q_B'' part is solved jointly with the vehicles)."""
     mv = lambda A, x: jnp.einsum("nkm,m->nk", A, x)  # noqa: E731
     v = sigma_dot
-    lat = mv(rm.Y, qb)
-    lat_rate = mv(rm.Y, qb_dot) + v * mv(rm.dY, qb)
-    lat_acc = 2.0 * v * mv(rm.dY, qb_dot) + v * v * mv(rm.d2Y, qb)
-    nor = mv(rm.N, qb)
-    nor_rate = mv(rm.N, qb_dot) + v * mv(rm.dN, qb)
-    nor_acc = 2.0 * v * mv(rm.dN, qb_dot) + v * v * mv(rm.d2N, qb)
+    deck_lat = jnp.stack([mv(rm.Y, qb), mv(rm.dY, qb), mv(rm.d2Y, qb)], axis=-1)  # (n, 8, 3)
+    deck_nor = jnp.stack([mv(rm.N, qb), mv(rm.dN, qb), mv(rm.d2N, qb)], axis=-1)
+    lat_rate = mv(rm.Y, qb_dot)
+    lat_acc = 2.0 * v * mv(rm.dY, qb_dot)
+    nor_rate = mv(rm.N, qb_dot)
+    nor_acc = 2.0 * v * mv(rm.dN, qb_dot)
     emb = jax.vmap(lambda s: rail_on_embankment(system.track, s))(sigma)
     return eqx.tree_at(
-        lambda r: (r.lateral, r.lateral_rate, r.lateral_acc, r.normal, r.normal_rate, r.normal_acc),
-        emb, (lat, lat_rate, lat_acc, nor, nor_rate, nor_acc))
+        lambda r: (r.lateral_rate, r.lateral_acc, r.normal_rate, r.normal_acc, r.irregularity_lateral,
+                   r.irregularity_vertical),
+        emb, (lat_rate, lat_acc, nor_rate, nor_acc, emb.irregularity_lateral + deck_lat,
+              emb.irregularity_vertical + deck_nor))
 
 
 # ------------------------------------------------------------------------------------------ dynamics
@@ -321,12 +328,7 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
 
     # everything but the creep and flange forces once; those twice (their saturation needs the load)
     def base_forces(q, qd, s_car):
-        F = _inertial_forces(params, tr, q, qd, V, s_car, ag, system.heading_reference_s)
-        Fs, _ = suspension_forces(params, tr, q, qd)
-        om = 2.0 * jnp.pi * params.traction_frequency
-        mt = params.total_mass
-        trac = jnp.zeros(N_DOF).at[0].set(-mt * om * om * q[0] - 2.0 * params.traction_damping_ratio * om * mt * qd[0])
-        return F + Fs + trac
+        return _body_forces(params, tr, q, qd, V, s_car, ag, system.heading_reference_s)
 
     F_base = jax.vmap(base_forces)(qv, qvd, arc)
 

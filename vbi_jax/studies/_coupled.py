@@ -190,18 +190,8 @@ def _plot_histories(hist, path, title, last=False):
 
 
 def _plot_shape_snapshots(shapes, path):
-    pyplot = plt()
-    times = sorted(shapes.time_s.unique())
-    fig, ax = pyplot.subplots(len(times), 2, figsize=(10, 2.2 * len(times)), sharex=True)
-    ax = np.atleast_2d(ax)
-    for i, t in enumerate(times):
-        sh = shapes[shapes.time_s == t]
-        ax[i, 0].plot(sh.s_m, sh.vertical_mm)
-        ax[i, 0].set_ylabel(f"t = {t:.2f} s\nvertical (mm)")
-        ax[i, 1].plot(sh.s_m, sh.radial_mm)
-        ax[i, 1].set_ylabel("radial (mm)")
-    ax[-1, 0].set_xlabel("s (m), elevation")
-    ax[-1, 1].set_xlabel("s (m), plan")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    pyplot.close(fig)
+    # the bridge study's plot, in mm
+    from ._bridge import _plot_shapes
+
+    sh = shapes.assign(vertical_m=shapes.vertical_mm * 1e-3, radial_m=shapes.radial_mm * 1e-3)
+    _plot_shapes(sh, sorted(sh.time_s.unique()), path)

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .._errors import VbiInputError, check_positive
+from .._errors import check_finite, VbiInputError, check_positive
 from ..bridge import ModalBridge, deck_point_modes
 from ..integrate import GeneralizedAlpha, StructuralTerm
 
@@ -220,13 +220,7 @@ def _check_modal(modal, source):
 
 
 def _finite(value, field, source):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise VbiInputError(f"expected a number, got {value!r}", source=source, field=field) from None
-    if not math.isfinite(v):
-        raise VbiInputError(f"expected a finite number, got {value!r}", source=source, field=field)
-    return v
+    return check_finite(value, field, source=source)
 
 
 def _steps(dt, n_steps, t_end, source):
