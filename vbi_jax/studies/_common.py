@@ -6,6 +6,7 @@ import json
 import os
 from pathlib import Path
 
+import jax.numpy as jnp
 import numpy as np
 
 #: The paper's Figure 9 record (Nakagawa, HKD025, M4.2) is not available; the K-NET Chiba M4.2 record of
@@ -42,13 +43,19 @@ def paper_record(records=None, *, synthetic_seed: int = 13):
     folder = find_records_dir(records)
     if folder is not None and (folder / STAND_IN_RECORD).is_dir():
         m = GroundMotion.from_folder(folder / STAND_IN_RECORD, swap_horizontals=True)
-        pga = np.asarray(m.pga)
-        factors = np.array(NAKAGAWA_PGA_G) * G / pga
-        import jax.numpy as jnp
-
-        m = GroundMotion(m.acc * jnp.asarray(factors)[:, None], m.dt, m.t_start, m.n_valid,
-                         names=m.names, sources=m.sources, label=m.label, notes=m.notes)
-        return m, f"K-NET {STAND_IN_RECORD} scaled to the Nakagawa PGAs {NAKAGAWA_PGA_G} g"
+        raw = np.asarray(m.acc)
+        # the record has a long quiet lead-in: start it at 5 % of the horizontal Arias intensity, so that
+        # "the earthquake starts as the first vehicle enters the deck" brings the strong shaking then;
+        # then scale each component to its Nakagawa PGA
+        arias = np.cumsum(raw[0] ** 2 + raw[1] ** 2)
+        i5 = int(np.searchsorted(arias, 0.05 * arias[-1]))
+        acc = raw[:, i5:]
+        acc = acc * (np.array(NAKAGAWA_PGA_G) * G / np.max(np.abs(acc), axis=1))[:, None]
+        n_valid = int(m.n_valid) - i5
+        m = GroundMotion(jnp.asarray(acc), m.dt, m.t_start, n_valid, names=m.names, sources=m.sources,
+                         label=m.label, notes=tuple(m.notes) + (f"lead-in of {i5 * float(m.dt):.2f} s cut (5 % Arias)",))
+        return m, (f"K-NET {STAND_IN_RECORD} scaled to the Nakagawa PGAs {NAKAGAWA_PGA_G} g, "
+                   f"from 5 % of its Arias intensity ({i5 * float(m.dt):.2f} s)")
     m = synthetic_ground_motion(seed=synthetic_seed, pga=tuple(p * G for p in NAKAGAWA_PGA_G), duration=20.0)
     return m, f"synthetic Clough-Penzien record (seed {synthetic_seed}) at the Nakagawa PGAs {NAKAGAWA_PGA_G} g"
 
