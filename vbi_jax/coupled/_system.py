@@ -50,8 +50,8 @@ from ..vehicle import (
     vehicle_mass_matrix,
     wheel_arc_lengths,
 )
-from ..vehicle._dynamics import SIDE_SIGN, _body_forces, tangential_forces
-from ..vehicle._kinematics import frame_curvatures
+from ..vehicle._dynamics import SIDE_SIGN, WHEELSET_OF_WHEEL, _body_forces, tangential_forces
+from ..vehicle._kinematics import frame_curvatures, global_to_frame
 
 
 class CoupledState(eqx.Module):
@@ -301,8 +301,6 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
     ag = jnp.zeros(3) if motion is None else ground_acceleration(motion, t)
 
     sigma = wheel_arc_lengths(train, t, qv)  # (n, 8)
-    from ..vehicle._dynamics import WHEELSET_OF_WHEEL
-
     sigma_dot = V + qvd[:, 18::5][:, WHEELSET_OF_WHEEL]
     rm = rail_modes(system, sigma)
     rails = _rail_inputs(system, sigma, sigma_dot, rm, qb, qbd)
@@ -353,8 +351,6 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
     qvdd, qbdd, lam, creep, fl = solve(lam1)
     Q = creep[..., 1] + fl - sig * lam_c * lam
     # car-body acceleration in its track frame: relative + ground (quasi-static curving terms excluded)
-    from ..vehicle._kinematics import global_to_frame
-
     Rg = jax.vmap(lambda s: global_to_frame(tr, s, system.heading_reference_s))(arc)  # (n, 3, 3)
     ag_f = jnp.einsum("nij,j->ni", Rg, ag)
     aux = CoupledAux(P=lam, Q=Q, Fx=creep[..., 0], gap=ck.gap, car_acc_vertical=qvdd[:, 2] + ag_f[:, 2],
