@@ -12,6 +12,8 @@ one subpackage per physics stage (see `docs/architecture.md`):
   Shen-Hedrick-Elkins creep and flange contact; safety and comfort metrics and smooth aggregates;
 - `vbi_jax.vehicle`: the 38-DOF vehicle in trajectory coordinates, its wheel-rail constraint, trains;
 - `vbi_jax.coupled`: the coupled train-bridge-earthquake solver (production and reference paths);
+- `vbi_jax.campaign`: scenario tables, the resumable Parquet results store, exceedance statistics and
+  fragility fits;
 - `vbi_jax.verify`: the verification cases (`vbi-jax verify`); `vbi_jax.studies`: the paper's analyses.
 """
 
@@ -35,6 +37,7 @@ from .vehicle import *  # noqa: F401,F403
 from . import coupled
 from .coupled import *  # noqa: F401,F403
 from . import verify
+from . import campaign
 
 __version__ = "0.1.0"
 

@@ -119,9 +119,15 @@ def _deck_interp(deck_dofs, deck_s, deck_psi, s, lateral, height):
     nodal rotations, rotations from the slopes), then the result is turned into the deck frame at s."""
     nd = deck_s.shape[0]
     e = jnp.clip(jnp.searchsorted(deck_s, s, side="right") - 1, 0, nd - 2)
-    si, sj = deck_s[e], deck_s[e + 1]
-    h = sj - si
-    xi = (s - si) / h
+    xi = (s - deck_s[e]) / (deck_s[e + 1] - deck_s[e])
+    out = _deck_interp_element(deck_dofs, deck_s, deck_psi, e, xi, lateral, height)
+    inside = (s >= deck_s[0]) & (s <= deck_s[-1])
+    return jnp.where(inside, out, 0.0)
+
+
+def _deck_interp_element(deck_dofs, deck_s, deck_psi, e, xi, lateral, height):
+    """`_deck_interp` inside chord element `e` at local coordinate `xi` in [0, 1] (no range check)."""
+    h = deck_s[e + 1] - deck_s[e]
     pi_, pj = deck_psi[e], deck_psi[e + 1]
     pc = 0.5 * (pi_ + pj)
 
@@ -148,9 +154,7 @@ def _deck_interp(deck_dofs, deck_s, deck_psi, s, lateral, height):
     ut, un = c * u + sn * v, -sn * u + c * v
     rt, rn = c * rx + sn * ry, -sn * rx + c * ry
     # rigid section: u_point = u_axis + rot x (0, lateral, height)
-    out = jnp.stack([ut + rn * height - rz * lateral, un - rt * height, w + rt * lateral, rt], -1)
-    inside = (s >= deck_s[0]) & (s <= deck_s[-1])
-    return jnp.where(inside, out, 0.0)
+    return jnp.stack([ut + rn * height - rz * lateral, un - rt * height, w + rt * lateral, rt], -1)
 
 
 # many arc lengths at once, for NumPy-side post-processing (BridgeModel.deck_displacement)

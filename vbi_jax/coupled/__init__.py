@@ -11,7 +11,10 @@ from ._system import (
     coupled_accelerations,
     initial_state,
     rail_modes,
+    rail_modes_exact,
+    vehicle_linearisation,
 )
+from ._rail import RailTable, build_rail_table
 from ._simulate import (
     STATUS_CONTACT_LOSS,
     STATUS_DRIFT,
@@ -31,6 +34,7 @@ __all__ = [
     "CoupledSystem",
     "Peaks",
     "RailModes",
+    "RailTable",
     "STATUS_CONTACT_LOSS",
     "STATUS_DRIFT",
     "STATUS_NONFINITE",
@@ -38,10 +42,13 @@ __all__ = [
     "STATUS_SOLVER",
     "SimulationResult",
     "build_coupled_system",
+    "build_rail_table",
     "coupled_accelerations",
     "initial_state",
     "rail_modes",
+    "rail_modes_exact",
     "simulate",
     "simulate_reference",
     "status_text",
+    "vehicle_linearisation",
 ]

@@ -33,7 +33,9 @@ from jaxtyping import Array, Bool, Float, Int
 from .._errors import VbiInputError, check_positive
 from ..bridge import deck_point_modes
 from ..ground import GroundMotion
-from ._system import CoupledAux, CoupledState, CoupledSystem, coupled_accelerations, initial_state
+from ..integrate import ScanRungeKutta
+from ._system import (CoupledAux, CoupledState, CoupledSystem, coupled_accelerations, initial_state,
+                      vehicle_linearisation)
 
 #: status bits
 STATUS_OK = 0
@@ -134,17 +136,30 @@ def _update_now(pk: Peaks, aux: CoupledAux, state: CoupledState, system: Coupled
 
 
 def _vector_field(t, y, args):
-    system, motion = args
+    """diffrax vector field; `args` = (system, motion, linear) with `linear` a `LinearVehicle` or None (exact
+    vehicle kinematics)."""
+    system, motion, linear = args
     state = CoupledState(*y)
-    qvdd, qbdd, _ = coupled_accelerations(system, t, state, motion)
+    qvdd, qbdd, _ = coupled_accelerations(system, t, state, motion, linear)
     return (state.qv_dot, qvdd, state.qb_dot, qbdd)
+
+
+_VEHICLE_MODELS = ("linear", "exact")
+
+
+def _check_vehicle_model(name):
+    if name not in _VEHICLE_MODELS:
+        raise VbiInputError(f"expected vehicle_model in {_VEHICLE_MODELS}, got {name!r}", field="vehicle_model")
+    return name
+
+
+def _linear(system, vehicle_model):
+    return vehicle_linearisation(system) if vehicle_model == "linear" else None
 
 
 def _solver(name):
     if isinstance(name, dfx.AbstractSolver):
         return name
-    from ..integrate import ScanRungeKutta
-
     table = {"rk3": ScanRungeKutta, "rk4": ScanRungeKutta.rk4, "rk2": ScanRungeKutta.heun, "bosh3": dfx.Bosh3,
              "tsit5": dfx.Tsit5, "heun": dfx.Heun, "ralston": dfx.Ralston, "dopri5": dfx.Dopri5}
     if name not in table:
@@ -170,27 +185,35 @@ def _history_row(t, state: CoupledState, aux: CoupledAux, mid):
     dm = mid.T @ state.qb
     return {"time_s": t, "midspan_vertical_m": dm[2], "midspan_radial_m": -dm[1],
             "car_acc_vertical": aux.car_acc_vertical, "car_acc_lateral": aux.car_acc_lateral,
-            "wheel_load": aux.P, "lateral_force": aux.Q, "qb": state.qb}
+            "wheel_load": aux.P, "lateral_force": aux.Q, "gap_m": aux.gap, "qb": state.qb}
 
 
 @eqx.filter_jit
-def _production(system, motion, y0, t0, dt, n_chunks, save_every, solver, drift_tolerance, keep_history):
+def _production(system, motion, y0, t0, dt, n_chunks, save_every, solver, drift_tolerance, keep_history,
+                vehicle_model):
+    linear = _linear(system, vehicle_model)
     term = dfx.ODETerm(_vector_field)
-    args = (system, motion)
+    args = (system, motion, linear)
     mid, grid = _deck_watch(system)
     y0t = (y0.qv, y0.qv_dot, y0.qb, y0.qb_dot)
-    sstate = solver.init(term, t0, t0 + dt, y0t, args)
+    # ScanRungeKutta takes the field at the step start from the previous step's output evaluation
+    reuse = isinstance(solver, ScanRungeKutta)
     n = system.n_vehicles
+
+    def outputs(t, y):
+        st = CoupledState(*y)
+        qvdd, qbdd, aux = coupled_accelerations(system, t, st, motion, linear)
+        return st, aux, (st.qv_dot, qvdd, st.qb_dot, qbdd)
 
     def step(carry, k):
         y, ss, pk, loss, bad = carry
         ta = t0 + k * dt
         tb = ta + dt
-        y1, _, _, ss, res = solver.step(term, ta, tb, y, args, ss, False)
-        st = CoupledState(*y1)
-        _, _, aux = coupled_accelerations(system, tb, st, motion)
+        y1, _, _, ss1, res = solver.step(term, ta, tb, y, args, ss, False)
+        st, aux, f1 = outputs(tb, y1)
+        ss1 = f1 if reuse else ss1
         finite = jnp.all(jnp.isfinite(aux.P)) & jnp.all(jnp.isfinite(y1[2]))
-        return (y1, ss, _update(pk, aux, st, system, mid, grid, tb), _record_loss(loss, aux, tb),
+        return (y1, ss1, _update(pk, aux, st, system, mid, grid, tb), _record_loss(loss, aux, tb),
                 bad | ~finite), (st, aux, tb)
 
     def chunk(carry, c):
@@ -199,7 +222,8 @@ def _production(system, motion, y0, t0, dt, n_chunks, save_every, solver, drift_
         row = _history_row(last[2], last[0], last[1], mid) if keep_history else None
         return carry, row
 
-    _, _, aux0 = coupled_accelerations(system, t0, y0, motion)
+    _, aux0, f0 = outputs(t0, y0t)
+    sstate = f0 if reuse else solver.init(term, t0, t0 + dt, y0t, args)
     pk0 = _update(_init_peaks(n), aux0, y0, system, mid, grid, t0)
     loss0 = _record_loss(_Loss(jnp.asarray(jnp.inf), jnp.asarray(-1), jnp.asarray(-1)), aux0, t0)
     carry0 = (y0t, sstate, pk0, loss0, jnp.asarray(False))
@@ -212,7 +236,7 @@ def _production(system, motion, y0, t0, dt, n_chunks, save_every, solver, drift_
 
 def simulate(system: CoupledSystem, motion: GroundMotion | None = None, *, t_end: float | None = None,
              dt: float = 2e-3, save_every: int | None = None, solver="rk3", drift_tolerance: float = 1e-5,
-             initial: CoupledState | None = None) -> SimulationResult:
+             initial: CoupledState | None = None, vehicle_model: str = "linear") -> SimulationResult:
     """Production path: the coupled run from the start of the settling run `system.start_time()` (< 0) to
     `t_end` (s; default the passage time, last axle off the deck), fixed step `dt` (s). t = 0 is the first
     axle at the deck entry; peaks count from there.
@@ -222,7 +246,9 @@ def simulate(system: CoupledSystem, motion: GroundMotion | None = None, *, t_end
     `solver`: an explicit fixed-step solver: `"rk3"` (default: Bogacki-Shampine 3rd order as
     `vbi_jax.integrate.ScanRungeKutta`, its stages in a scan so the vector field is compiled once), `"rk4"`,
     `"rk2"`, or diffrax's own (`"bosh3"`, `"tsit5"`, `"heun"`, ...), or a solver instance;
-    `drift_tolerance` (m): largest |g_N| before the run is flagged.
+    `drift_tolerance` (m): largest |g_N| before the run is flagged;
+    `vehicle_model`: `"linear"` (default: linearised about steady curving, `vehicle_linearisation`) or
+    `"exact"` (the nonlinear trajectory-frame kinematics at every evaluation, several times slower).
     The step count `ceil(t_end / dt)` is static: runs with the same count share one compilation."""
     dt = check_positive(dt, "dt")
     if t_end is None:
@@ -237,7 +263,7 @@ def simulate(system: CoupledSystem, motion: GroundMotion | None = None, *, t_end
     n_chunks = max(-(-n_steps // se), 1)  # whole chunks: may run up to save_every - 1 steps past t_end
     y0 = initial_state(system) if initial is None else initial
     return _production(system, motion, y0, jnp.asarray(t0), jnp.asarray(dt), n_chunks, se, _solver(solver),
-                       jnp.asarray(drift_tolerance), keep)
+                       jnp.asarray(drift_tolerance), keep, _check_vehicle_model(vehicle_model))
 
 
 def _state_scales(system: CoupledSystem, length: float = 1e-3, velocity: float = 1e-2):
@@ -252,23 +278,24 @@ def _state_scales(system: CoupledSystem, length: float = 1e-3, velocity: float =
 
 
 def _scaled_field(t, z, args):
-    system, motion, S = args
+    system, motion, linear, S = args
     y = jax.tree_util.tree_map(lambda a, b: a * b, z, S)
-    f = _vector_field(t, y, (system, motion))
+    f = _vector_field(t, y, (system, motion, linear))
     return jax.tree_util.tree_map(lambda a, b: a / b, f, S)
 
 
 @eqx.filter_jit
-def _reference(system, motion, y0, t0, t1, ts, rtol, atol, dt0, max_steps, drift_tolerance):
+def _reference(system, motion, y0, t0, t1, ts, rtol, atol, dt0, max_steps, drift_tolerance, vehicle_model):
+    linear = _linear(system, vehicle_model)
     S = _state_scales(system)
     z0 = jax.tree_util.tree_map(lambda a, b: a / b, (y0.qv, y0.qv_dot, y0.qb, y0.qb_dot), S)
-    sol = dfx.diffeqsolve(dfx.ODETerm(_scaled_field), dfx.Kvaerno5(), t0, t1, dt0, z0, args=(system, motion, S),
+    sol = dfx.diffeqsolve(dfx.ODETerm(_scaled_field), dfx.Kvaerno5(), t0, t1, dt0, z0, args=(system, motion, linear, S),
                           saveat=dfx.SaveAt(ts=ts), stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
                           max_steps=max_steps, throw=False)
     ys = jax.tree_util.tree_map(lambda a, b: a * b, sol.ys, S)
     states = CoupledState(*ys)
     mid, grid = _deck_watch(system)
-    aux = jax.vmap(lambda t, st: coupled_accelerations(system, t, st, motion)[2])(ts, states)
+    aux = jax.vmap(lambda t, st: coupled_accelerations(system, t, st, motion, linear)[2])(ts, states)
 
     def body(carry, x):
         pk, loss = carry
@@ -291,12 +318,13 @@ def _reference(system, motion, y0, t0, t1, ts, rtol, atol, dt0, max_steps, drift
 def simulate_reference(system: CoupledSystem, motion: GroundMotion | None = None, *, t_end: float | None = None,
                        save_dt: float = 1e-3, rtol: float = 1e-6, atol: float = 1e-6, dt0: float = 1e-4,
                        max_steps: int = 2_000_000, drift_tolerance: float = 1e-5,
-                       initial: CoupledState | None = None) -> SimulationResult:
+                       initial: CoupledState | None = None, vehicle_model: str = "linear") -> SimulationResult:
     """Reference path: the same run with the adaptive implicit `diffrax.Kvaerno5` under a PID controller, on
     the state scaled by `_state_scales` (so `rtol`, `atol` are relative to 1 mm, 1 cm/s and each mode's 1 mm
     of deck displacement). Peaks are taken at the save times (`save_dt`, s); the whole history is returned.
     The dense Jacobian of the whole system is factorised by the solver: use small systems (the test suite)
-    or be patient (the studies). The number of accepted+rejected steps is in `result.history["n_steps"]`."""
+    or be patient (the studies). The number of accepted+rejected steps is in `result.history["n_steps"]`.
+    `vehicle_model` as in `simulate` (the same equations as the production path by default)."""
     save_dt = check_positive(save_dt, "save_dt")
     if t_end is None:
         t_end = float(system.passage_time())
@@ -305,7 +333,8 @@ def simulate_reference(system: CoupledSystem, motion: GroundMotion | None = None
     ts = jnp.asarray(t0 + save_dt * np.arange(1, n + 1))
     y0 = initial_state(system) if initial is None else initial
     res, n_steps = _reference(system, motion, y0, jnp.asarray(t0), jnp.asarray(t0 + n * save_dt), ts,
-                              float(rtol), float(atol), float(dt0), int(max_steps), jnp.asarray(drift_tolerance))
+                              float(rtol), float(atol), float(dt0), int(max_steps), jnp.asarray(drift_tolerance),
+                              _check_vehicle_model(vehicle_model))
     hist = dict(res.history)
     hist["n_steps"] = n_steps
     return eqx.tree_at(lambda r: r.history, res, hist)

@@ -50,8 +50,10 @@ from ..vehicle import (
     vehicle_mass_matrix,
     wheel_arc_lengths,
 )
-from ..vehicle._dynamics import SIDE_SIGN, WHEELSET_OF_WHEEL, _body_forces, tangential_forces
+from ..vehicle import LinearVehicle, body_frame_ground_acceleration, linear_body_forces, linearise_vehicle
+from ..vehicle._dynamics import SIDE_SIGN, WHEELSET_OF_WHEEL, _body_forces, kalker_nominal, tangential_forces
 from ..vehicle._kinematics import frame_curvatures, global_to_frame
+from ._rail import RailTable, build_rail_table, rail_table_modes
 
 
 class CoupledState(eqx.Module):
@@ -83,6 +85,7 @@ class CoupledSystem(eqx.Module):
       t = -approach_length / V on smooth rails, the irregularity fades in over the first 20 m, and peaks
       count from t = 0 (the first axle at the deck entry). Every vehicle thus meets the deck in the
       steady state of running on the irregular embankment.
+    - `rail_table`: the rails' modal vectors fitted per deck element (`RailTable`), what the run evaluates.
     """
 
     modal: ModalBridge
@@ -95,6 +98,7 @@ class CoupledSystem(eqx.Module):
     deck_grid: Float[Array, " ng"]
     baumgarte: Float[Array, ""]
     approach_length: Float[Array, ""]
+    rail_table: RailTable
 
     @property
     def n_vehicles(self) -> int:
@@ -139,6 +143,7 @@ def build_coupled_system(
     baumgarte: float = 60.0,
     approach_length: float = 60.0,
     taper_length: float = 20.0,
+    rail_transition_length: float = 3.0,
 ) -> CoupledSystem:
     """Assemble the coupled system (set-up: FE assembly, eigen-solution, validation; NumPy, once).
 
@@ -156,7 +161,13 @@ def build_coupled_system(
       reference case below 1e-5 m; at 20 it settles near 2.5e-5 m, a sign of a small term missing from the
       deck part of the acceleration-level constraint: the peaks change by < 1e-4 between the two);
     - `approach_length` (m): settling run of the first axle on the embankment before the deck (see
-      `CoupledSystem`); `taper_length` (m): length over which the irregularity fades in at its start.
+      `CoupledSystem`); `taper_length` (m): length over which the irregularity fades in at its start;
+    - `rail_transition_length` (m): beyond each deck end the rail's displacement blends smoothly to the
+      embankment's zero over this length (value, slope and curvature continuous; `build_rail_table`), as the
+      continuous rail does over the abutment. 3 m is about pi times the characteristic length
+      (4 EI / k)^(1/4) = 0.85 m of a UIC60 rail (EI = 6.4 MN m^2) on a track support of k = 50 MN/m^2;
+      0 keeps the kink of the rotating deck end, which the constrained wheel can follow only with an
+      impulsive force (the residual gap then grows in proportion to 1 / `baumgarte`).
     """
     spec = BridgeSpec() if spec is None else spec
     if modal is None:
@@ -201,11 +212,13 @@ def build_coupled_system(
     hgt = float(tr.rail_height) + sig * b * sa
     length = float(modal.length)
     ng = max(int(round(length / deck_grid_step)), 2) + 1
+    table = build_rail_table(modal, lat, hgt, float(alpha),
+                             check_positive(rail_transition_length, "rail_transition_length", allow_zero=True))
     return CoupledSystem(
         modal=modal, train=train, track=track, deck_scale=jnp.asarray(scale), rail_lateral=jnp.asarray(lat),
         rail_height=jnp.asarray(hgt), heading_reference_s=jnp.asarray(0.5 * length / scale),
         deck_grid=jnp.linspace(0.0, length, ng), baumgarte=jnp.asarray(float(baumgarte)),
-        approach_length=jnp.asarray(float(approach_length)))
+        approach_length=jnp.asarray(float(approach_length)), rail_table=table)
 
 
 # ------------------------------------------------------------------------------------------ the rail
@@ -226,7 +239,15 @@ class RailModes(eqx.Module):
 
 
 def rail_modes(system: CoupledSystem, sigma: Float[Array, "n 8"]) -> RailModes:
-    """Rail modal vectors at the wheels' track arc lengths `sigma` (n, 8) (m)."""
+    """Rail modal vectors at the wheels' track arc lengths `sigma` (n, 8) (m), from the fitted
+    `system.rail_table` (what the run uses)."""
+    rail = jnp.asarray((np.asarray(SIDE_SIGN) < 0).astype(np.int32))
+    return RailModes(*rail_table_modes(system.rail_table, sigma * system.deck_scale, rail, system.deck_scale))
+
+
+def rail_modes_exact(system: CoupledSystem, sigma: Float[Array, "n 8"]) -> RailModes:
+    """Rail modal vectors at the wheels' track arc lengths `sigma` (n, 8) (m), from the nodal mode shapes
+    through `deck_point_modes` and forward-mode derivatives (the check of `rail_modes`)."""
     alpha, _, _ = frame_curvatures(system.track)
     ca, sa = jnp.cos(alpha), jnp.sin(alpha)
     side = jnp.asarray(SIDE_SIGN) > 0
@@ -290,8 +311,13 @@ class CoupledAux(eqx.Module):
     car_acc_lateral: Float[Array, " n"]
 
 
-def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion: GroundMotion | None):
-    """(q_V'', q_B'', aux) at time t (s). Pure jnp; jit and vmap over systems, states and motions."""
+def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion: GroundMotion | None,
+                          linear: LinearVehicle | None = None):
+    """(q_V'', q_B'', aux) at time t (s). Pure jnp; jit and vmap over systems, states and motions.
+
+    `linear`: the vehicle linearised about steady curving (`vehicle_linearisation(system)`, the production
+    model: constant mass matrix, linear suspension and inertial forces, nonlinear creep, flange and contact);
+    None evaluates the exact nonlinear vehicle kinematics (mass matrix factorised per vehicle and call)."""
     tr, train = system.track, system.train
     params = train.vehicle
     V = train.speed
@@ -305,16 +331,21 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
     rm = rail_modes(system, sigma)
     rails = _rail_inputs(system, sigma, sigma_dot, rm, qb, qbd)
     arc = vehicle_arc_lengths(train, t)
+    ck = jax.vmap(lambda q, qd, rail: contact_constraint(params, tr, q, qd, rail, V))(qv, qvd, rails)
 
-    # vehicle side: mass matrix factorised once, constraint, forces (creep saturated at a given load)
-    def vehicle_parts(q, qd, rail, s_car):
-        M = vehicle_mass_matrix(params, tr, q)
-        lu = jax.scipy.linalg.lu_factor(M)
-        ck = contact_constraint(params, tr, q, qd, rail, V)
-        MiW = jax.scipy.linalg.lu_solve(lu, ck.W)
-        return lu, ck, MiW
-
-    lu, ck, MiW = jax.vmap(vehicle_parts)(qv, qvd, rails, arc)
+    if linear is None:
+        # exact kinematics: mass matrix factorised per vehicle, forces from the nonlinear frames
+        lu = jax.vmap(lambda q: jax.scipy.linalg.lu_factor(vehicle_mass_matrix(params, tr, q)))(qv)
+        minv = lambda F: jax.vmap(jax.scipy.linalg.lu_solve)(lu, F)  # noqa: E731  (n, 38) or (n, 38, k)
+        F_base = jax.vmap(lambda q, qd, s: _body_forces(params, tr, q, qd, V, s, ag, system.heading_reference_s))(
+            qv, qvd, arc)
+        kalker = kalker_nominal(params)
+    else:
+        minv = lambda F: jnp.einsum("de,ne...->nd...", linear.mass_inverse, F)  # noqa: E731
+        agf = jax.vmap(lambda s: body_frame_ground_acceleration(params, tr, s, ag, system.heading_reference_s))(arc)
+        F_base = jax.vmap(lambda q, qd, a: linear_body_forces(linear, q, qd, a))(qv, qvd, agf)
+        kalker = linear.kalker
+    MiW = minv(ck.W)  # (n, 38, 8)
     G_v = jnp.einsum("nda,ndb->nab", ck.W, MiW)  # (n, 8, 8)
     a = system.baumgarte
     stab = ck.bias + 2.0 * a * ck.rate + a * a * ck.gap  # (n, 8)
@@ -323,25 +354,22 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
     WB = -rm.N + sig[None, :, None] * lam_c * rm.Y  # dg/dq_B (n, 8, m)
     WBf = WB.reshape(n * N_WHEELS, -1)
     F_B0 = -2.0 * modal.zeta * modal.omega * qbd - modal.omega**2 * qb - modal.participation @ ag
-
-    # everything but the creep and flange forces once; those twice (their saturation needs the load)
-    def base_forces(q, qd, s_car):
-        return _body_forces(params, tr, q, qd, V, s_car, ag, system.heading_reference_s)
-
-    F_base = jax.vmap(base_forces)(qv, qvd, arc)
+    eye = jnp.eye(n)
+    G = (G_v[:, :, None, :] * eye[:, None, :, None]).reshape(n * N_WHEELS, n * N_WHEELS) + WBf @ WBf.T
+    cho = jax.scipy.linalg.cho_factor(G)  # symmetric positive definite; factorised once for both passes
 
     def solve(normal_load):
-        def forces(q, qd, rail, fb, nl, lu_i):
-            Ft, xi, creep, fl = tangential_forces(params, tr, q, qd, rail, V, nl)
-            return jax.scipy.linalg.lu_solve(lu_i, fb + Ft), creep, fl
+        def forces(q, qd, rail, nl):
+            Ft, xi, creep, fl = tangential_forces(params, tr, q, qd, rail, V, nl, kalker)
+            return Ft, creep, fl
 
-        MiF, creep, fl = jax.vmap(forces)(qv, qvd, rails, F_base, normal_load, lu)
+        Ft, creep, fl = jax.vmap(forces)(qv, qvd, rails, normal_load)
+        MiF = minv(F_base + Ft)
         lat = creep[..., 1] + fl  # on the wheel, + left, in the rail plane
         F_B = F_B0 - jnp.einsum("nkm,nk->m", rm.Y, lat) - jnp.einsum("nkm,nk->m", rm.T, creep[..., 0])
         r = jnp.einsum("nda,nd->na", ck.W, MiF) + stab
-        G = jax.scipy.linalg.block_diag(*[G_v[i] for i in range(n)]) + WBf @ WBf.T
         rhs = r.reshape(-1) + WBf @ F_B
-        lam = -jnp.linalg.solve(G, rhs).reshape(n, N_WHEELS)
+        lam = -jax.scipy.linalg.cho_solve(cho, rhs).reshape(n, N_WHEELS)
         qvdd = MiF + jnp.einsum("nda,na->nd", MiW, lam)
         qbdd = F_B + jnp.einsum("nkm,nk->m", WB, lam)
         return qvdd, qbdd, lam, creep, fl
@@ -356,6 +384,15 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
     aux = CoupledAux(P=lam, Q=Q, Fx=creep[..., 0], gap=ck.gap, car_acc_vertical=qvdd[:, 2] + ag_f[:, 2],
                      car_acc_lateral=qvdd[:, 1] + ag_f[:, 1])
     return qvdd, qbdd, aux
+
+
+def vehicle_linearisation(system: CoupledSystem) -> LinearVehicle:
+    """The train's vehicle linearised about steady curving at the train's speed on the system's track
+    (`vbi_jax.vehicle.linearise_vehicle`). Pure jnp: call it inside the jitted run, so it is differentiable
+    with respect to the vehicle parameters and the speed."""
+    train = system.train
+    q0, _ = steady_state(train.vehicle, system.track, train.speed)
+    return linearise_vehicle(train.vehicle, system.track, train.speed, q0)
 
 
 @eqx.filter_jit

@@ -175,6 +175,10 @@ class ScanRungeKutta(dfx.AbstractSolver):
     `diffrax.ConstantStepSize`. `tableau` is (a, b, c): the strictly lower-triangular (s, s) matrix, the
     weights (s,) and the nodes (s,); the default is Bogacki-Shampine's third-order method (Bosh3's main
     stages), `ScanRungeKutta.rk4()` the classical fourth-order one.
+
+    Its solver state is None, or the vector field at the step's start when the caller already has it (a
+    loop that evaluates the field at each step's end for its own outputs passes it on: first-same-as-last
+    without the solver needing to know about the outputs), which saves one evaluation per step.
     """
 
     a: tuple = eqx.field(static=True, default=((0.0, 0.0, 0.0), (0.5, 0.0, 0.0), (0.0, 0.75, 0.0)))
@@ -201,12 +205,18 @@ class ScanRungeKutta(dfx.AbstractSolver):
         return None
 
     def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
-        del solver_state, made_jump
+        # `solver_state`, when not None, is the vector field at (t0, y0), already known to the caller (it
+        # evaluated it for its own outputs): the first stage is then not recomputed
+        del made_jump
         h = t1 - t0
         s = len(self.b)
         A = jnp.asarray(self.a)
         cc = jnp.asarray(self.c)
         ks0 = jtu.tree_map(lambda x: jnp.zeros((s,) + jnp.shape(x), jnp.result_type(x)), y0)
+        first = 0
+        if solver_state is not None:
+            ks0 = jtu.tree_map(lambda k, f: k.at[0].set(f), ks0, solver_state)
+            first = 1
 
         def stage(ks, i):
             yi = jtu.tree_map(lambda y, k: y + h * jnp.tensordot(A[i], k, axes=1), y0, ks)
@@ -214,7 +224,7 @@ class ScanRungeKutta(dfx.AbstractSolver):
             ks = jtu.tree_map(lambda k, kn: k.at[i].set(kn), ks, ki)
             return ks, None
 
-        ks, _ = jax.lax.scan(stage, ks0, jnp.arange(s))
+        ks, _ = jax.lax.scan(stage, ks0, jnp.arange(first, s))
         bb = jnp.asarray(self.b)
         y1 = jtu.tree_map(lambda y, k: y + h * jnp.tensordot(bb, k, axes=1), y0, ks)
         return y1, None, dict(y0=y0, y1=y1), None, RESULTS.successful

@@ -18,6 +18,10 @@ from ._dynamics import rail_on_embankment as rail_on_embankment
 from ._dynamics import suspension_deflections as suspension_deflections
 from ._dynamics import vehicle_forces as vehicle_forces
 from ._dynamics import vehicle_mass_matrix as vehicle_mass_matrix
+from ._dynamics import body_frame_ground_acceleration as body_frame_ground_acceleration
+from ._linear import LinearVehicle as LinearVehicle
+from ._linear import linear_body_forces as linear_body_forces
+from ._linear import linearise_vehicle as linearise_vehicle
 from ._embankment import embankment_summary as embankment_summary
 from ._embankment import simulate_embankment as simulate_embankment
 from ._embankment import summarise as summarise
@@ -35,15 +39,19 @@ __all__ = [
     "N_WHEELS",
     "ContactForces",
     "ContactKinematics",
+    "LinearVehicle",
     "RailInput",
     "Train",
     "VehicleParameters",
+    "body_frame_ground_acceleration",
     "bogie_lateral_forces",
     "constrained_accelerations",
     "contact_constraint",
     "critical_hunting_speed",
     "embankment_summary",
     "kinetic_energy",
+    "linear_body_forces",
+    "linearise_vehicle",
     "max_growth_rate",
     "potential_energy",
     "rail_on_embankment",

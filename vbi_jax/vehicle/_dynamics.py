@@ -203,17 +203,31 @@ def vehicle_mass_matrix(params: VehicleParameters, track, q: Float[Array, "38"])
     return jax.scipy.linalg.block_diag(Mb[0], Mb[1], Mb[2], Mw[0], Mw[1], Mw[2], Mw[3])
 
 
+def body_frame_ground_acceleration(params: VehicleParameters, track, arc_length, ground_acc,
+                                   heading_reference_s, q=None) -> Float[Array, "7 3"]:
+    """The global ground acceleration `ground_acc` (3,) (m/s^2) in the trajectory frame of each of the 7
+    bodies (car, bogies, wheelsets) of the vehicle whose car-body centre is at nominal arc length
+    `arc_length` (m); with `q` the bodies' longitudinal deviations are included."""
+    d = body_offsets(params)
+    if q is not None:
+        d = d + jnp.concatenate([q[:18].reshape(3, 6)[:, 0], q[18:].reshape(4, 5)[:, 0]])
+    return jax.vmap(lambda s: global_to_frame(track, s, heading_reference_s) @ ground_acc)(arc_length + d)
+
+
 def _inertial_forces(params, track, q, qd, speed, arc_length, ground_acc, heading_reference_s):
     """Quadratic-velocity (Eq. 10), gravity and seismic (Eq. 9) generalised forces, (38,)."""
+    ag = body_frame_ground_acceleration(params, track, arc_length, ground_acc, heading_reference_s, q)
+    return _inertial_forces_frames(params, track, q, qd, speed, ag)
+
+
+def _inertial_forces_frames(params, track, q, qd, speed, ag):
+    """`_inertial_forces` with the ground acceleration given in each body's frame, `ag` (7, 3)."""
     _, cy, cz = frame_curvatures(track)
     heights = body_heights(params)
-    d = body_offsets(params)
     gvec = gravity_in_frame(track)
     m, inertia = _body_arrays(params)
     qb, qdb = q[:18].reshape(3, 6), qd[:18].reshape(3, 6)
     qw, qdw = q[18:].reshape(4, 5), qd[18:].reshape(4, 5)
-    s_body = arc_length + d + jnp.concatenate([qb[:, 0], qw[:, 0]])
-    ag = jax.vmap(lambda s: global_to_frame(track, s, heading_reference_s) @ ground_acc)(s_body)
 
     def one(kin, mi, Ii, agi):
         L, gR, H, gA, om, Om = kin
@@ -391,9 +405,10 @@ def kalker_nominal(params: VehicleParameters):
     return kalker_from_load(params.nominal_wheel_load, params.contact)
 
 
-def tangential_forces(params: VehicleParameters, track, q, qd, rail: RailInput, speed, normal_load):
+def tangential_forces(params: VehicleParameters, track, q, qd, rail: RailInput, speed, normal_load, coeffs=None):
     """Creepages (Eqs. 21-25, divided by each wheelset's s'), saturated creep forces, flange forces and
-    their generalised forces on the wheelsets (38,). Returns (F, creepage, creep, flange)."""
+    their generalised forces on the wheelsets (38,). `coeffs`: Kalker coefficients (default
+    `kalker_nominal(params)`, computed here). Returns (F, creepage, creep, flange)."""
     cp = params.contact
     lam, r0, b = cp.conicity, params.wheel_radius, track.half_gauge
     _, cy, cz = frame_curvatures(track)
@@ -411,7 +426,7 @@ def tangential_forces(params: VehicleParameters, track, q, qd, rail: RailInput, 
     v_y = yd + r * om_x
     rail_yd = rail.lateral_rate + rail.irregularity_lateral[:, 1] * sd
     xi = jnp.stack([v_x / sd, (v_y - rail_yd) / sd - ps, (om_z - sig * lam * om_y) / sd], axis=1)
-    coeffs = kalker_nominal(params)
+    coeffs = kalker_nominal(params) if coeffs is None else coeffs
     creep = creep_forces(xi, normal_load, coeffs, cp.mu, cp.normal_force_smoothing)
     ff = flange_force(yrel, cp.flange_clearance, cp.flange_stiffness, cp.flange_smoothing)
     # each wheel takes the flange force of its own flange: the left one when the wheelset moves left

@@ -93,7 +93,8 @@ def coupled_paths_case():
     import jax.numpy as jnp
 
     from ..bridge import BridgeSpec
-    from ..coupled import CoupledState, build_coupled_system, coupled_accelerations, initial_state, simulate
+    from ..coupled import (CoupledState, build_coupled_system, coupled_accelerations, initial_state, simulate,
+                           vehicle_linearisation)
     from ..coupled._simulate import _vector_field
     from ..ground import synthetic_ground_motion
 
@@ -102,11 +103,12 @@ def coupled_paths_case():
     motion = synthetic_ground_motion(seed=1, duration=3.0).without_metadata()
     prod = simulate(system, motion, t_end=1.0, dt=2e-3, save_every=5)
     y0 = initial_state(system)
+    linear = jax.jit(vehicle_linearisation)(system)
     ts = jnp.asarray(prod.history["time_s"])
     sol = dfx.diffeqsolve(dfx.ODETerm(_vector_field), dfx.Tsit5(), float(system.start_time()), float(ts[-1]), 1e-4,
-                          (y0.qv, y0.qv_dot, y0.qb, y0.qb_dot), args=(system, motion), saveat=dfx.SaveAt(ts=ts),
+                          (y0.qv, y0.qv_dot, y0.qb, y0.qb_dot), args=(system, motion, linear), saveat=dfx.SaveAt(ts=ts),
                           stepsize_controller=dfx.PIDController(rtol=1e-8, atol=1e-10), max_steps=200_000)
-    aux = jax.vmap(lambda t, a, b, c, d: coupled_accelerations(system, t, CoupledState(a, b, c, d), motion)[2])(ts, *sol.ys)
+    aux = jax.vmap(lambda t, a, b, c, d: coupled_accelerations(system, t, CoupledState(a, b, c, d), motion, linear)[2])(ts, *sol.ys)
     qb, qb_ref = np.asarray(prod.history["qb"]), np.asarray(sol.ys[2])
     P, P_ref = np.asarray(prod.history["wheel_load"]), np.asarray(aux.P)
     Q, Q_ref = np.asarray(prod.history["lateral_force"]), np.asarray(aux.Q)

@@ -1,0 +1,299 @@
+"""Campaign scenario tables (grids, sampling, files, validation) and the resumable Parquet results store,
+including a SIGKILLed writer that is resumed."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from vbi_jax._errors import VbiInputError
+from vbi_jax.campaign import (
+    DEFAULT_SCENARIO,
+    SCENARIO_COLUMNS,
+    CampaignStore,
+    sample_scenarios,
+    scenario_grid,
+    scenario_problems,
+    scenarios_from_file,
+    validate_scenarios,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+
+SPECS = {
+    "arrival_time_s": {"dist": "uniform", "low": -5, "high": 10},
+    "pga_g": {"dist": "lognormal", "median": 0.1, "beta": 0.5},
+    "record": {"dist": "choice", "values": ["a", "b"]},
+    "seed": {"dist": "integers", "low": 0, "high": 1000},
+    "speed_kmh": {"dist": "normal", "mean": 120, "std": 5},
+    "bridge_damping": {"dist": "uniform", "low": 0.01, "high": 0.05},
+}
+
+
+# ------------------------------------------------------------------------------------------------ tables
+
+
+def test_grid_size_and_contents():
+    g = scenario_grid(arrival_time_s=[-2.0, 0.0, 2.0], speed_kmh=[100, 200], bridge_damping=0.02)
+    assert len(g) == 6
+    assert list(g.columns) == list(SCENARIO_COLUMNS) + ["bridge_damping"]
+    assert g["scenario_id"].tolist() == list(range(6))
+    assert g["arrival_time_s"].tolist() == [-2.0, -2.0, 0.0, 0.0, 2.0, 2.0]  # first axis slowest
+    assert g["speed_kmh"].tolist() == [100.0, 200.0] * 3
+    assert set(zip(g["arrival_time_s"], g["speed_kmh"])) == {(a, s) for a in (-2.0, 0.0, 2.0) for s in (100, 200)}
+    for col in ("record", "seed", "pga_g", "scale", "incidence_deg", "irregularity_seed"):
+        assert (g[col] == DEFAULT_SCENARIO[col]).all()
+    assert g["seed"].dtype == np.int64 and g["speed_kmh"].dtype == np.float64
+    assert len(scenario_grid()) == 1
+    with pytest.raises(VbiInputError, match="speed_kmh"):
+        scenario_grid(speed_kmh=[])
+
+
+def test_sampling_reproducible():
+    a = sample_scenarios(50, SPECS, seed=3)
+    b = sample_scenarios(50, SPECS, seed=3)
+    c = sample_scenarios(50, SPECS, seed=4)
+    pd.testing.assert_frame_equal(a, b)
+    assert not a["arrival_time_s"].equals(c["arrival_time_s"])
+    assert a["scenario_id"].tolist() == list(range(50))
+    assert a["arrival_time_s"].between(-5, 10).all()
+    assert set(a["record"]) <= {"a", "b"} and a["seed"].between(0, 999).all()
+    assert a["seed"].dtype == np.int64 and (a["pga_g"] > 0).all()
+    assert (a["irregularity_seed"] == 0).all()  # not sampled: default
+    lhs = sample_scenarios(50, SPECS, seed=3, method="latin-hypercube")
+    pd.testing.assert_frame_equal(lhs, sample_scenarios(50, SPECS, seed=3, method="latin-hypercube"))
+    # lognormal median: about half the samples below 0.1 g (exactly half under LHS with n even)
+    assert (lhs["pga_g"] < 0.1).sum() == 25
+    with pytest.raises(VbiInputError, match="did you mean 'uniform'"):
+        sample_scenarios(5, {"arrival_time_s": {"dist": "unifrom", "low": 0, "high": 1}})
+    with pytest.raises(VbiInputError, match="high > low"):
+        sample_scenarios(5, {"arrival_time_s": {"dist": "uniform", "low": 1, "high": 0}})
+    with pytest.raises(VbiInputError, match="method"):
+        sample_scenarios(5, SPECS, method="sobol")
+
+
+def test_latin_hypercube_stratified():
+    n = 40
+    specs = {"u1": {"dist": "uniform", "low": 0, "high": 1}, "u2": {"dist": "uniform", "low": 0, "high": 1},
+             "seed": {"dist": "integers", "low": 0, "high": n}}
+    s = sample_scenarios(n, specs, seed=11, method="latin-hypercube")
+    for col in ("u1", "u2"):
+        strata = np.floor(s[col].to_numpy() * n).astype(int)
+        assert sorted(strata) == list(range(n))  # exactly one sample per stratum
+    assert sorted(s["seed"]) == list(range(n))
+    # plain Monte Carlo of the same size almost surely leaves strata empty
+    mc = sample_scenarios(n, specs, seed=11)
+    assert len(set(np.floor(mc["u1"].to_numpy() * n).astype(int))) < n
+
+
+def test_from_file_fills_defaults(tmp_path):
+    csv = tmp_path / "s.csv"
+    csv.write_text("record,pga_g,speed_kmh,bridge_damping\nrecA,0.2,100,0.02\nsynthetic,,150,0.03\n")
+    s = scenarios_from_file(csv)
+    assert list(s.columns) == list(SCENARIO_COLUMNS) + ["bridge_damping"]
+    assert s["scenario_id"].tolist() == [0, 1]
+    assert s["record"].tolist() == ["recA", "synthetic"]
+    assert s["pga_g"].iloc[0] == 0.2 and np.isnan(s["pga_g"].iloc[1])
+    assert (s["scale"] == 1.0).all() and (s["seed"] == 0).all()
+    pq = tmp_path / "s.parquet"
+    s.assign(scenario_id=[7, 9]).to_parquet(pq)
+    assert scenarios_from_file(pq)["scenario_id"].tolist() == [7, 9]
+    (tmp_path / "s.json").write_text("{}")
+    with pytest.raises(VbiInputError, match=r"expected a \.csv or \.parquet file"):
+        scenarios_from_file(tmp_path / "s.json")
+    bad = tmp_path / "bad.csv"
+    bad.write_text("seed,speed_kmh\n1.5,100\n")
+    with pytest.raises(VbiInputError, match="seed: row 0: expected an integer"):
+        scenarios_from_file(bad)
+
+
+def test_validation_names_row_and_column():
+    good = scenario_grid(speed_kmh=[100, 200, 300])
+    validate_scenarios(good, records=["recA"])
+    cases = [
+        ("scale", -1.0, "scale"),
+        ("scale", np.inf, "scale"),
+        ("pga_g", 0.0, "pga_g"),
+        ("speed_kmh", -10.0, "speed_kmh"),
+        ("arrival_time_s", np.nan, "arrival_time_s"),
+    ]
+    for column, value, field in cases:
+        bad = good.copy()
+        bad.loc[1, column] = value
+        with pytest.raises(VbiInputError) as err:
+            validate_scenarios(bad)
+        assert err.value.field == field
+        assert err.value.source == "scenario 1"
+        assert str(err.value).startswith(f"scenario 1: {field}: {column}=")
+    # NaN pga_g means "use scale": fine
+    validate_scenarios(good.assign(pga_g=np.nan))
+    bad = good.assign(record=["recA", "recB", "synthetic"])
+    with pytest.raises(VbiInputError, match=r"scenario 1: record: record='recB'.*did you mean 'recA'"):
+        validate_scenarios(bad, records={"recA"})
+    dup = r"row 1 \(scenario 0\): scenario_id: duplicate scenario_id 0 \(also at row 0\)"
+    with pytest.raises(VbiInputError, match=dup):
+        validate_scenarios(good.assign(scenario_id=[0, 0, 2]))
+    late = good.assign(record="recA", arrival_time_s=[0.0, -30.0, -19.0])
+    with pytest.raises(VbiInputError, match="shaking is over before the train reaches the deck") as err:
+        validate_scenarios(late, records=["recA"], record_duration_s={"recA": 20.0})
+    assert err.value.source == "scenario 1" and err.value.field == "arrival_time_s"
+    # unknown (e.g. misspelled) columns are kept as extras, not errors
+    out = validate_scenarios(good.assign(speed_kph=5.0))
+    assert "speed_kph" in out.columns
+
+
+def test_scenario_problems_flags_bad_rows_only():
+    s = scenario_grid(speed_kmh=[100, 200, 300, 400, 500])
+    s.loc[1, "scale"] = -2.0
+    s.loc[3, "speed_kmh"] = 0.0
+    s.loc[3, "record"] = "nope"
+    problems = scenario_problems(s, records=["recA"])
+    assert problems.index.equals(s.index)
+    assert [bool(p) for p in problems] == [False, True, False, True, False]
+    assert "scale=-2.0" in problems[1]
+    assert "speed_kmh=0.0" in problems[3] and "record='nope'" in problems[3]
+
+
+# ------------------------------------------------------------------------------------------------ store
+
+
+def _dummy_results(chunk: pd.DataFrame) -> pd.DataFrame:
+    sid = chunk["scenario_id"].to_numpy()
+    return pd.DataFrame({"scenario_id": sid, "status": np.zeros(len(sid), dtype=np.int64),
+                         "derailment_v1": 0.01 * sid, "message": [f"ok {i}" for i in sid]})
+
+
+def test_store_initialise_resume_pending(tmp_path):
+    out = tmp_path / "camp"
+    scen = scenario_grid(arrival_time_s=np.arange(10.0))
+    config = {"bridge": "simple", "dt": 1e-3, "vehicles": 3}
+    store = CampaignStore(out)
+    assert store.initialise(config, scen, chunk_size=3) is False
+    assert (out / "config.json").is_file() and (out / "scenarios.parquet").is_file()
+    assert store.n_chunks == 4 and store.pending() == [0, 1, 2, 3]
+    assert [len(c) for _, c in store.chunks()] == [3, 3, 3, 1]
+    store.write_chunk(2, _dummy_results(store.chunk(2)).iloc[::-1])  # unsorted: stored sorted
+    store.write_chunk(0, _dummy_results(store.chunk(0)))
+    assert store.pending() == [1, 3]
+
+    again = CampaignStore(out)
+    assert again.initialise(dict(config), scen.copy(), chunk_size=3) is True
+    assert again.pending() == [1, 3]
+    assert again.results()["scenario_id"].tolist() == [0, 1, 2, 6, 7, 8]
+    assert again.version == store.version and again.config == config
+
+    with pytest.raises(VbiInputError, match="different campaign.*dt.*another --out"):
+        CampaignStore(out).initialise({**config, "dt": 2e-3}, scen, chunk_size=3)
+    with pytest.raises(VbiInputError, match="different campaign.*chunk_size"):
+        CampaignStore(out).initialise(config, scen, chunk_size=4)
+    with pytest.raises(VbiInputError, match="different campaign.*scenario table"):
+        CampaignStore(out).initialise(config, scen.assign(speed_kmh=130.0), chunk_size=3)
+    with pytest.raises(VbiInputError, match="scenario_id"):
+        store.write_chunk(1, _dummy_results(store.chunk(0)))  # wrong ids
+    with pytest.raises(VbiInputError, match="index"):
+        store.write_chunk(4, _dummy_results(store.chunk(0)))
+
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("x")
+    with pytest.raises(VbiInputError, match="holds no campaign"):
+        CampaignStore(tmp_path / "other").initialise(config, scen, chunk_size=3)
+
+
+def test_store_atomic_and_read_parquet(tmp_path, monkeypatch):
+    out = tmp_path / "camp"
+    scen = scenario_grid(seed=list(range(7)))
+    store = CampaignStore(out)
+    store.initialise({"a": 1}, scen, chunk_size=2)
+    for i in (3, 1, 0):
+        store.write_chunk(i, _dummy_results(store.chunk(i)))
+    # a crash in the middle of a write: the writer dies after producing part of the file
+    import pyarrow.parquet as pq
+
+    def dying_write(table, f, *args, **kwargs):
+        f.write(b"PAR1 partial")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pq, "write_table", dying_write)
+    with pytest.raises(KeyboardInterrupt):
+        store.write_chunk(2, _dummy_results(store.chunk(2)))
+    monkeypatch.undo()
+    assert not store.chunk_path(2).exists() and store.pending() == [2]
+    assert sorted(p.name for p in (out / "results").iterdir()) == [
+        "chunk-00000.parquet", "chunk-00001.parquet", "chunk-00003.parquet"]
+    # a SIGKILL leaves its temporary file behind: simulate one; readers ignore it, the next start removes it
+    stale = out / "results" / ".chunk-00002.parquet.tmp-deadbeef"
+    stale.write_bytes(b"PAR1 partial")
+    expected = pd.concat([_dummy_results(store.chunk(i)) for i in (0, 1, 3)], ignore_index=True)
+    pd.testing.assert_frame_equal(store.results(), expected)
+    via_pandas = pd.read_parquet(out / "results").sort_values("scenario_id").reset_index(drop=True)
+    pd.testing.assert_frame_equal(via_pandas, store.results())
+    CampaignStore(out).initialise({"a": 1}, scen, chunk_size=2)
+    assert not stale.exists()
+
+
+_WORKER = textwrap.dedent("""
+    import sys, time
+    import numpy as np
+    import pandas as pd
+    from vbi_jax.campaign import CampaignStore, scenario_grid
+
+    def run(directory, pause):
+        scen = scenario_grid(arrival_time_s=np.linspace(-5.0, 5.0, 23), speed_kmh=[100.0, 150.0])
+        store = CampaignStore(directory)
+        store.initialise({"kind": "dummy", "dt": 1e-3}, scen, chunk_size=5)
+        for index in store.pending():
+            chunk = store.chunk(index)
+            sid = chunk["scenario_id"].to_numpy()
+            res = pd.DataFrame({"scenario_id": sid, "status": np.zeros(len(sid), dtype=np.int64),
+                                "derailment_v1": np.abs(chunk["arrival_time_s"].to_numpy()) / 10.0,
+                                "derailment_v2": chunk["speed_kmh"].to_numpy() / 1000.0})
+            store.write_chunk(index, res)
+            time.sleep(pause)
+        return store.results()
+
+    if __name__ == "__main__":
+        run(sys.argv[1], float(sys.argv[2]))
+""")
+
+
+def test_store_survives_sigkill(tmp_path):
+    killed, clean = tmp_path / "killed", tmp_path / "clean"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.Popen([sys.executable, "-c", _WORKER, str(killed), "0.3"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and proc.poll() is None:
+            if len(list((killed / "results").glob("chunk-*.parquet"))) >= 2:
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, proc.stderr.read().decode()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stderr.close()
+    assert proc.returncode == -signal.SIGKILL
+    n_done = len(list((killed / "results").glob("chunk-*.parquet")))
+    assert 2 <= n_done < 10
+
+    namespace: dict = {}
+    exec(compile(_WORKER, "worker", "exec"), namespace)
+    resumed = namespace["run"](killed, 0.0)
+    reference = namespace["run"](clean, 0.0)
+    assert len(resumed) == 46 and resumed["scenario_id"].tolist() == list(range(46))
+    pd.testing.assert_frame_equal(resumed, reference)
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(killed / "results").sort_values("scenario_id").reset_index(drop=True), reference)
+    assert not [p for p in (killed / "results").iterdir() if p.name.startswith(".")]

@@ -1,0 +1,275 @@
+"""Campaign statistics: Wilson intervals on closed-form and published values, coverage, bootstrap, lognormal
+fragility maximum likelihood, exceedance tables and bins on hand-counted tables, plots."""
+
+from __future__ import annotations
+
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats
+
+from vbi_jax._errors import VbiInputError
+from vbi_jax.campaign import (
+    DEFAULT_LIMITS,
+    Fragility,
+    bootstrap_interval,
+    convergence_curve,
+    exceedance_by_bin,
+    exceedance_probability,
+    exceedance_table,
+    fit_lognormal_fragility,
+    fragility_curve,
+    plot_by_bin,
+    plot_convergence,
+    plot_exceedance,
+    plot_fragility,
+    wilson_interval,
+)
+
+Z95 = 1.959963984540054
+
+
+def _wilson_by_hand(k, n, z=Z95):
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return centre - half, centre + half
+
+
+# ------------------------------------------------------------------------------------------------ Wilson
+
+
+def test_wilson_closed_form():
+    low, high = wilson_interval(5, 20)
+    lo_ref, hi_ref = _wilson_by_hand(5, 20)
+    assert low == pytest.approx(lo_ref, rel=1e-12)
+    assert high == pytest.approx(hi_ref, rel=1e-12)
+    # published values for 5/20 at 95 %: 0.1119, 0.4687
+    assert low == pytest.approx(0.1119, abs=1e-4)
+    assert high == pytest.approx(0.4687, abs=1e-4)
+
+
+def test_wilson_published_extremes():
+    # 0/10 and 10/10: the upper (lower) bound is z^2 / (n + z^2) = 0.2775 (1 - 0.2775)
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
+    assert wilson_interval(0, 10)[1] == pytest.approx(Z95**2 / (10 + Z95**2), rel=1e-12)
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0
+
+
+def test_wilson_vectorised_and_empty():
+    k = np.array([0, 3, 7, 0])
+    n = np.array([10, 10, 50, 0])
+    low, high = wilson_interval(k, n)
+    assert low.shape == high.shape == (4,)
+    for i in range(3):
+        if k[i] > 0:
+            assert (low[i], high[i]) == pytest.approx(_wilson_by_hand(k[i], n[i]), rel=1e-12)
+    assert (low[3], high[3]) == (0.0, 1.0)
+    # a higher confidence widens the interval
+    lo99, hi99 = wilson_interval(3, 10, confidence=0.99)
+    assert lo99 < low[1] and hi99 > high[1]
+    with pytest.raises(VbiInputError, match="k, n"):
+        wilson_interval(11, 10)
+    with pytest.raises(VbiInputError, match="confidence"):
+        wilson_interval(1, 10, confidence=95)
+
+
+def test_wilson_coverage():
+    # 4000 binomial(200, 0.1) experiments: the nominal 95 % interval covers p about 95 % of the time
+    rng = np.random.default_rng(12345)
+    k = rng.binomial(200, 0.1, size=4000)
+    low, high = wilson_interval(k, np.full_like(k, 200))
+    coverage = np.mean((low <= 0.1) & (0.1 <= high))
+    assert 0.93 <= coverage <= 0.97
+
+
+def test_bootstrap_close_to_wilson_at_large_n():
+    rng = np.random.default_rng(7)
+    x = (rng.random(3000) < 0.2).astype(float)
+    wl, wh = wilson_interval(int(x.sum()), x.size)
+    bl, bh = bootstrap_interval(x, n_boot=2000, seed=1)
+    # the bootstrap percentile interval of a mean tends to the normal one; both are about +-0.0143 wide here
+    assert bl == pytest.approx(wl, abs=0.003)
+    assert bh == pytest.approx(wh, abs=0.003)
+    assert bootstrap_interval(x, seed=1) == bootstrap_interval(x, seed=1)
+
+
+def test_exceedance_probability_nan_and_strict():
+    values = np.array([0.5, 0.8, 0.81, np.nan, 1.2, np.nan, 0.1])
+    r = exceedance_probability(values, 0.8)
+    assert (r["n"], r["k"], r["n_invalid"]) == (5, 2, 2)  # 0.8 itself does not exceed
+    assert r["probability"] == pytest.approx(0.4, rel=1e-15)
+    assert (r["ci_low"], r["ci_high"]) == pytest.approx(_wilson_by_hand(2, 5), rel=1e-12)
+    rb = exceedance_probability(values, 0.8, method="bootstrap")
+    assert 0.0 <= rb["ci_low"] <= 0.4 <= rb["ci_high"] <= 1.0
+    with pytest.raises(VbiInputError, match="method"):
+        exceedance_probability(values, 0.8, method="exact")
+
+
+# ------------------------------------------------------------------------------------------------ fragility
+
+
+def test_fragility_recovers_theta_beta():
+    rng = np.random.default_rng(0)
+    n, theta, beta = 4000, 0.2, 0.4
+    im = theta * np.exp(rng.normal(0.0, 0.6, n))
+    failed = rng.random(n) < stats.norm.cdf(np.log(im / theta) / beta)
+    f = fit_lognormal_fragility(im, failed)
+    assert f.theta == pytest.approx(theta, rel=0.05)
+    assert f.beta == pytest.approx(beta, rel=0.05)
+    assert f.n == n
+    # and within 3 standard errors from the Fisher information of the probit model in (ln theta, ln beta)
+    # (about 1 % for theta and 3 % for beta here, so the 5 % check above is about 1.7 standard errors on beta)
+    z = np.log(im / f.theta) / f.beta
+    w = stats.norm.pdf(z) ** 2 / (stats.norm.cdf(z) * stats.norm.sf(z))
+    g = np.stack([-np.ones(n) / f.beta, -z])
+    cov = np.linalg.inv((g * w) @ g.T)
+    se_ln_theta, se_ln_beta = np.sqrt(np.diag(cov))
+    assert 0.005 < se_ln_theta < 0.02 and 0.02 < se_ln_beta < 0.04
+    assert abs(math.log(f.theta / theta)) < 3 * se_ln_theta
+    assert abs(math.log(f.beta / beta)) < 3 * se_ln_beta
+    # the log-likelihood reported is the one at the optimum, and it beats the truth
+    ll = np.sum(np.where(failed, stats.norm.logcdf(z), stats.norm.logsf(z)))
+    assert f.log_likelihood == pytest.approx(ll, rel=1e-10)
+    z0 = np.log(im / theta) / beta
+    assert f.log_likelihood >= np.sum(np.where(failed, stats.norm.logcdf(z0), stats.norm.logsf(z0)))
+
+
+def test_fragility_exact_probit():
+    # two intensity levels: the two-parameter model is saturated, the MLE reproduces both fractions exactly,
+    # Phi((ln im_j - ln theta) / beta) = p_j, solved in closed form
+    im = np.repeat([0.1, 0.3], 100)
+    failed = np.concatenate([np.arange(100) < 20, np.arange(100) < 70])
+    z1, z2 = stats.norm.ppf(0.2), stats.norm.ppf(0.7)
+    beta = (np.log(0.3) - np.log(0.1)) / (z2 - z1)
+    theta = np.exp(np.log(0.1) - beta * z1)
+    f = fit_lognormal_fragility(im, failed)
+    assert f.beta == pytest.approx(beta, rel=1e-6)
+    assert f.theta == pytest.approx(theta, rel=1e-6)
+    assert f.probability(np.array([0.1, 0.3])) == pytest.approx([0.2, 0.7], abs=1e-7)
+    assert f.probability(f.theta) == pytest.approx(0.5, abs=1e-12)
+    assert f.probability(0.0) == 0.0
+
+
+def test_fragility_degenerate_outcomes():
+    im = np.linspace(0.05, 0.5, 20)
+    with pytest.raises(VbiInputError, match="no scenario of 20 failed"):
+        fit_lognormal_fragility(im, np.zeros(20))
+    with pytest.raises(VbiInputError, match="every scenario of 20 failed"):
+        fit_lognormal_fragility(im, np.ones(20))
+    with pytest.raises(VbiInputError, match="perfectly separated"):
+        fit_lognormal_fragility(im, im > 0.3)
+    with pytest.raises(VbiInputError, match="im"):
+        fit_lognormal_fragility(np.array([0.1, -0.2]), np.array([0, 1]))
+
+
+def test_fragility_curve_frame():
+    f = Fragility(theta=0.2, beta=0.4, log_likelihood=0.0, n=10)
+    curve = fragility_curve(f, n_points=50)
+    assert list(curve.columns) == ["im", "probability"] and len(curve) == 50
+    assert curve["im"].iloc[-1] == pytest.approx(0.2 * math.exp(1.2))
+    assert curve["probability"].iloc[-1] == pytest.approx(stats.norm.cdf(3.0))
+    assert np.all(np.diff(curve["probability"]) >= 0)
+
+
+# ------------------------------------------------------------------------------------------------ tables
+
+
+def _campaign_frame():
+    # 6 scenarios, 3 vehicles; the last scenario failed (status 2) and must not count
+    return pd.DataFrame({
+        "scenario_id": [0, 1, 2, 3, 4, 5],
+        "status": [0, 0, 0, 0, 0, 2],
+        "derailment_v1": [0.1, 0.9, 0.2, 0.3, 0.85, 5.0],
+        "derailment_v2": [0.1, 0.2, 0.95, 0.3, 0.1, 5.0],
+        "derailment_v3": [0.1, 0.2, 0.3, 0.3, np.nan, 5.0],
+        "offload_v1": [0.0, 0.1, 0.7, 0.0, 0.0, 1.0],
+        "offload_v2": [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        "offload_v3": [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        "arrival_time_s": [-4.0, -1.0, 0.0, 2.5, 5.0, 0.0],
+    })
+
+
+def test_exceedance_table_counts():
+    df = _campaign_frame()
+    table = exceedance_table(df)
+    assert list(table.columns) == ["metric", "limit", "vehicle", "probability", "ci_low", "ci_high", "n", "k"]
+    assert table.attrs["n_excluded"] == 1
+    assert set(table["metric"]) == {"derailment", "offload"}  # no acceleration columns: skipped
+    d = table[table["metric"] == "derailment"].set_index("vehicle")
+    assert list(d.index) == [1, 2, 3, "train"]
+    assert d.loc[1, ["n", "k"]].tolist() == [5, 2]
+    assert d.loc[2, ["n", "k"]].tolist() == [5, 1]
+    assert d.loc[3, ["n", "k"]].tolist() == [4, 0]  # one NaN
+    # train: scenarios 1, 2 and 4 exceed (4 through vehicle 1, despite the NaN of vehicle 3)
+    assert d.loc["train", ["n", "k"]].tolist() == [5, 3]
+    assert d.loc["train", "probability"] == pytest.approx(0.6, rel=1e-15)
+    assert (d.loc["train", "ci_low"], d.loc["train", "ci_high"]) == pytest.approx(_wilson_by_hand(3, 5),
+                                                                                 rel=1e-12)
+    assert d["limit"].unique().tolist() == [DEFAULT_LIMITS["derailment"]]
+    o = table[table["metric"] == "offload"].set_index("vehicle")
+    assert o.loc[1, "probability"] == pytest.approx(0.2) and o.loc["train", "k"] == 1
+
+
+def test_exceedance_table_options():
+    df = _campaign_frame()
+    t = exceedance_table(df, {"derailment": 0.25}, vehicles=[1, 3])
+    d = t.set_index("vehicle")
+    assert d.loc[1, "k"] == 3 and d.loc[3, "k"] == 2
+    # train from vehicles 1 and 3 only: scenarios 1, 3, 4 (4 through vehicle 1), 2 (vehicle 3's 0.3)
+    assert d.loc["train", ["n", "k"]].tolist() == [5, 4]
+    # vehicle numbers sort numerically
+    wide = pd.DataFrame({f"offload_v{i}": [0.7] for i in (10, 2, 1)})
+    assert exceedance_table(wide)["vehicle"].tolist() == [1, 2, 10, "train"]
+    with pytest.raises(VbiInputError, match="car_acc_vertical_v1"):
+        exceedance_table(df, {"car_acc_vertical": 1.3})
+    with pytest.raises(VbiInputError, match="vehicle 7"):
+        exceedance_table(df, vehicles=[7])
+
+
+def test_exceedance_by_bin_counts():
+    df = _campaign_frame()
+    b = exceedance_by_bin(df, "derailment_v1", 0.8, by="arrival_time_s", bins=[-5.0, 0.0, 5.0])
+    assert list(b.columns) == ["bin_low", "bin_high", "bin_mid", "probability", "ci_low", "ci_high", "n", "k"]
+    # [-5, 0): scenarios 0, 1 -> 1 exceedance; [0, 5]: scenarios 2, 3, 4 (5.0 on the closing edge) -> 1
+    assert b["n"].tolist() == [2, 3] and b["k"].tolist() == [1, 1]
+    assert b["bin_mid"].tolist() == [-2.5, 2.5]
+    assert b["probability"].tolist() == pytest.approx([0.5, 1 / 3])
+    # the train metric by name, 2 equal bins over [-4, 5]
+    t = exceedance_by_bin(df, "derailment", 0.8, by="arrival_time_s", bins=2)
+    assert t["bin_low"].tolist() == pytest.approx([-4.0, 0.5]) and t["bin_high"].iloc[-1] == 5.0
+    assert t["n"].tolist() == [3, 2] and t["k"].tolist() == [2, 1]
+
+
+def test_convergence_curve():
+    x = np.array([0, 1, 0, 0, 1, 0, 0, 0, 0, 1] * 10)
+    curve = convergence_curve(x, n_points=8)
+    assert list(curve.columns) == ["n", "probability", "ci_low", "ci_high"]
+    assert curve["n"].iloc[0] == 1 and curve["n"].iloc[-1] == 100
+    assert np.all(np.diff(curve["n"]) > 0)
+    row = curve[curve["n"] == 100].iloc[0]
+    assert row["probability"] == pytest.approx(0.3)
+    assert (row["ci_low"], row["ci_high"]) == pytest.approx(_wilson_by_hand(30, 100), rel=1e-12)
+    for _, r in curve.iterrows():
+        assert r["probability"] == pytest.approx(x[: int(r["n"])].mean())
+
+
+def test_plots_return_figures(tmp_path):
+    df = _campaign_frame()
+    fig = plot_exceedance(exceedance_table(df), path=tmp_path / "exceedance.png")
+    assert fig.axes and (tmp_path / "exceedance.png").stat().st_size > 0
+    plot_convergence(convergence_curve(np.arange(50) % 3 == 0), path=tmp_path / "convergence.png")
+    plot_by_bin(exceedance_by_bin(df, "derailment", 0.8, "arrival_time_s", 3), "arrival time (s)",
+                path=tmp_path / "bins.png")
+    im = np.linspace(0.05, 0.5, 40)
+    failed = (np.arange(40) % 3 == 0) | (im > 0.35)
+    fig = plot_fragility(im, failed, fit_lognormal_fragility(im, failed), path=tmp_path / "fragility.png")
+    assert len(fig.axes) == 1
+    assert all((tmp_path / n).is_file() for n in ("convergence.png", "bins.png", "fragility.png"))

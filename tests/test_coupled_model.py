@@ -1,0 +1,97 @@
+"""The production model of the coupled runs against its exact counterparts: the rail table against the FE
+interpolant of the mode shapes, the linearised vehicle against the exact trajectory-frame kinematics, and the
+contact constraint's residual over a run under ground shaking (the rail kinks that made it drift are gone)."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import vbi_jax  # noqa: F401
+from vbi_jax.bridge import BridgeSpec, TrackSpec
+from vbi_jax.coupled import (CoupledState, build_coupled_system, coupled_accelerations, initial_state, rail_modes,
+                             rail_modes_exact, simulate, vehicle_linearisation)
+from vbi_jax.ground import synthetic_ground_motion
+
+COMPONENTS = ("Y", "N", "T", "dY", "dN", "d2Y", "d2N")
+
+
+@pytest.fixture(scope="module")
+def curved():
+    spec = BridgeSpec(max_deck_element=6.0, pier_elements=4)
+    return build_coupled_system(spec, n_vehicles=2, n_modes=6, approach_length=15.0)
+
+
+def _on_deck(system, n=400):
+    L = float(system.track_deck_length)
+    return jnp.linspace(1e-6, L - 1e-6, 8 * n).reshape(n, 8)
+
+
+def test_rail_table_is_the_fe_interpolant_without_twist():
+    # a straight, uncanted deck with the rail on the deck axis: the twist does not move the rail, so the table
+    # must be the FE interpolant itself (the degree-5 fit is exact to round-off)
+    spec = BridgeSpec(radius=math.inf, max_deck_element=6.0, pier_elements=4,
+                      track=TrackSpec(cant=0.0, outward_offset=0.0, rail_height=0.0, contact_distance=1e-9))
+    system = build_coupled_system(spec, n_vehicles=1, n_modes=8, irregularity=False, rail_transition_length=0.0)
+    sig = _on_deck(system)
+    a, b = rail_modes(system, sig), rail_modes_exact(system, sig)
+    for name in COMPONENTS:
+        x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
+        assert np.max(np.abs(x - y)) <= 1e-8 * np.max(np.abs(y)) + 1e-15, name
+
+
+def test_rail_table_close_to_fe_interpolant_on_the_curve(curved):
+    # with the rails offset from the deck axis, only the twist's interpolation differs (spline vs linear)
+    sig = _on_deck(curved)
+    a, b = rail_modes(curved, sig), rail_modes_exact(curved, sig)
+    for name in ("Y", "N"):
+        x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
+        err = np.max(np.abs(x - y), axis=(0, 1)) / np.max(np.abs(y), axis=(0, 1))
+        assert np.all(err < 0.02), (name, err)
+    np.testing.assert_allclose(np.asarray(a.T), np.asarray(b.T), atol=1e-9 * float(jnp.max(jnp.abs(b.T))))
+
+
+def test_rail_is_c2_at_the_deck_ends_and_zero_beyond_the_transition(curved):
+    L = float(curved.track_deck_length)
+    lt = 3.0  # the default transition length
+    for s0 in (0.0, L):
+        eps = 1e-7
+        r = rail_modes(curved, jnp.array([[s0 - eps] * 8, [s0 + eps] * 8]))
+        for name in ("Y", "N", "dY", "dN", "d2Y", "d2N"):
+            v = np.asarray(getattr(r, name))
+            scale = np.max(np.abs(np.asarray(getattr(rail_modes_exact(curved, _on_deck(curved, 50)), name))))
+            assert np.max(np.abs(v[0] - v[1])) <= 1e-5 * scale, (s0, name)
+    c = float(curved.deck_scale)  # the transition length is along the deck axis
+    far = rail_modes(curved, jnp.array([[(-lt - 1e-6) / c] * 8, [L + (lt + 1e-6) / c] * 8]))
+    for name in COMPONENTS:
+        assert float(jnp.max(jnp.abs(getattr(far, name)))) == 0.0
+
+
+def test_linearised_vehicle_matches_exact_kinematics(curved):
+    # at a state perturbed from steady curving by mm / mrad and cm/s, under ground shaking, the linearised
+    # model's accelerations and normal forces agree with the exact model's
+    system = curved
+    y0 = initial_state(system)
+    key = jax.random.PRNGKey(3)
+    k1, k2 = jax.random.split(key)
+    st = CoupledState(y0.qv + 1e-3 * jax.random.normal(k1, y0.qv.shape), 1e-2 * jax.random.normal(k2, y0.qv.shape),
+                      y0.qb + 1e-3, y0.qb_dot - 1e-3)
+    motion = synthetic_ground_motion(seed=2, duration=4.0).without_metadata()
+    lin = jax.jit(vehicle_linearisation)(system)
+    f = jax.jit(coupled_accelerations)
+    for t in (0.3, 1.2):
+        a = f(system, t, st, motion, lin)
+        b = f(system, t, st, motion, None)
+        for x, y in ((a[0], b[0]), (a[1], b[1]), (a[2].P, b[2].P)):
+            assert float(jnp.max(jnp.abs(x - y))) <= 2e-3 * float(jnp.max(jnp.abs(y)))
+
+
+def test_constraint_residual_bound_under_shaking(curved):
+    # the residual gap of every wheel over a run with 0.15 g shaking stays below 3 micrometres (coarse 6 m deck
+    # elements; 0.9 um on the reference bridge's 1.5 m elements)
+    motion = synthetic_ground_motion(seed=4, duration=4.0, pga_horizontal=0.15 * 9.81).without_metadata()
+    res = simulate(curved, motion, t_end=3.0, dt=5e-3, solver="rk4")
+    assert int(res.status) == 0
+    assert float(res.peaks.max_gap) < 3e-6

@@ -1,0 +1,67 @@
+"""Campaign stage: scenario tables (grids, Monte Carlo and Latin hypercube samples, files, validation before
+any compute), a resumable Parquet results store with atomic chunk writes, and the exceedance statistics of the
+results (Wilson and bootstrap intervals, per-vehicle and whole-train exceedance tables, convergence, exceedance
+per bin of a scenario parameter, lognormal fragility fits) with their plots.
+
+Nothing here needs JAX; the coupled solver runs the scenarios, this stage prepares them and reads the results.
+"""
+
+from ._scenarios import DEFAULT_SCENARIO as DEFAULT_SCENARIO
+from ._scenarios import DISTRIBUTIONS as DISTRIBUTIONS
+from ._scenarios import SCENARIO_COLUMNS as SCENARIO_COLUMNS
+from ._scenarios import SYNTHETIC as SYNTHETIC
+from ._scenarios import sample_scenarios as sample_scenarios
+from ._scenarios import scenario_grid as scenario_grid
+from ._scenarios import scenario_problems as scenario_problems
+from ._scenarios import scenario_table as scenario_table
+from ._scenarios import scenarios_from_file as scenarios_from_file
+from ._scenarios import validate_scenarios as validate_scenarios
+from ._stats import DEFAULT_LIMITS as DEFAULT_LIMITS
+from ._stats import TRAIN as TRAIN
+from ._stats import Fragility as Fragility
+from ._stats import bootstrap_interval as bootstrap_interval
+from ._stats import convergence_curve as convergence_curve
+from ._stats import exceedance_by_bin as exceedance_by_bin
+from ._stats import exceedance_probability as exceedance_probability
+from ._stats import exceedance_table as exceedance_table
+from ._stats import fit_lognormal_fragility as fit_lognormal_fragility
+from ._stats import fragility_curve as fragility_curve
+from ._stats import plot_by_bin as plot_by_bin
+from ._stats import plot_convergence as plot_convergence
+from ._stats import plot_exceedance as plot_exceedance
+from ._stats import plot_fragility as plot_fragility
+from ._stats import vehicle_columns as vehicle_columns
+from ._stats import wilson_interval as wilson_interval
+from ._store import CampaignStore as CampaignStore
+from ._store import package_version as package_version
+
+__all__ = [
+    "DEFAULT_LIMITS",
+    "DEFAULT_SCENARIO",
+    "DISTRIBUTIONS",
+    "SCENARIO_COLUMNS",
+    "SYNTHETIC",
+    "TRAIN",
+    "CampaignStore",
+    "Fragility",
+    "bootstrap_interval",
+    "convergence_curve",
+    "exceedance_by_bin",
+    "exceedance_probability",
+    "exceedance_table",
+    "fit_lognormal_fragility",
+    "fragility_curve",
+    "package_version",
+    "plot_by_bin",
+    "plot_convergence",
+    "plot_exceedance",
+    "plot_fragility",
+    "sample_scenarios",
+    "scenario_grid",
+    "scenario_problems",
+    "scenario_table",
+    "scenarios_from_file",
+    "validate_scenarios",
+    "vehicle_columns",
+    "wilson_interval",
+]

@@ -1,0 +1,152 @@
+"""The rail's modal vectors under the wheels, tabulated once per coupled system.
+
+The rail follows the deck: per mode, its lateral and normal displacement in the canted track plane (and the
+tangential one) at the contact point. The deck's FE interpolation (`deck_point_modes`) is cubic Hermite in
+flexure but linear in torsion inside each chord element, so the rail's vertical displacement w + e theta_t
+(e the rail's offset from the deck axis) has a kink at every deck node. A wheel held on the rail by a
+kinematic constraint can follow a kink only with an impulsive contact force: the constraint drifts at each
+node crossing, in proportion to 1 / (Baumgarte rate). The continuous rail has no such kinks, so the run
+replaces the twist's linear interpolation by the C2 cubic spline through the same nodal twists (not-a-knot
+ends); the flexural part keeps the FE interpolant exactly (fitted per element by a polynomial of degree 5:
+it is cubic times the cosine and sine of a plan angle that turns by h / R inside the element, a fit error
+of order (h / R)^4, below 1e-10 relative on the reference bridge). Smooth transitions beyond the deck ends
+follow (`build_rail_table`). The run evaluates the polynomials and their two arc-length derivatives at all
+wheels at once: one row gather and a small contraction per wheel, the cheapest form of the most frequently
+evaluated quantity of the coupled vector field.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from scipy.interpolate import CubicSpline
+
+from ..bridge._modal import ModalBridge, _deck_interp_element
+
+_DEGREE = 5
+_N_FIT = 10
+
+
+class RailTable(eqx.Module):
+    """Piecewise polynomials of the rail contact point's modal displacement, per deck element.
+
+    - `deck_s`: (ne + 1,) element end arc lengths along the deck axis (m), the rail transitions beyond the
+      deck ends included;
+    - `inv_h`: (ne,) 1 / element length (1/m);
+    - `coeffs`: (2 ne, 6, 3 m): per element and rail (row 2 e + r, rail r = 0 left, 1 right), power of the
+      local coordinate xi in [0, 1] (0..5), then component (lateral Y and normal N in the canted track plane,
+      tangential T) and mode (m per unit modal coordinate), flattened component-major.
+    """
+
+    deck_s: Float[Array, " ne1"]
+    inv_h: Float[Array, " ne"]
+    coeffs: Float[Array, "ne2 6 cm"]
+
+
+def _transition(p0, p1, p2, h, entry: bool):
+    """Quintic coefficients (6, ...) in xi in [0, 1] over a transition of length h (m) joining zero (value,
+    slope, curvature) to the deck end's (p0, p1, p2) (per unit deck arc length): at xi = 1 for the entry
+    side, at xi = 0 for the exit side."""
+    d0, d1, d2 = p0, p1 * h, p2 * h * h
+    if entry:  # c0 = c1 = c2 = 0; c3 + c4 + c5 = d0, 3 c3 + 4 c4 + 5 c5 = d1, 6 c3 + 12 c4 + 20 c5 = d2
+        c3 = 10 * d0 - 4 * d1 + 0.5 * d2
+        c4 = -15 * d0 + 7 * d1 - d2
+        c5 = 6 * d0 - 3 * d1 + 0.5 * d2
+        z = np.zeros_like(d0)
+        return np.stack([z, z, z, c3, c4, c5])
+    # exit: q(xi) = mirror of the entry polynomial with the slope sign turned
+    e = _transition(p0, -p1, p2, h, True)  # in eta = 1 - xi
+    # expand sum_k e_k (1 - xi)^k in powers of xi
+    from math import comb
+    out = np.zeros_like(e)
+    for k in range(6):
+        for j in range(k + 1):
+            out[j] += e[k] * comb(k, j) * (-1) ** j
+    return out
+
+
+def build_rail_table(modal: ModalBridge, rail_lateral, rail_height, cant_angle,
+                     transition_length: float = 0.0) -> RailTable:
+    """The table for the two rails at section offsets `rail_lateral`, `rail_height` (2,) (m) on a track
+    canted by `cant_angle` (rad): the FE interpolant with the twist's spline (NumPy / SciPy, once, at set-up).
+
+    `transition_length` (m, >= 0): beyond each deck end the rail's displacement blends to zero over this
+    length (quintic, continuous in value, slope and curvature), as the continuous rail does over the
+    abutment: a deck end that moves or rotates (elastic bearings, simply supported end spans) then does not
+    put a kink into the rail, which the wheel could only follow with an impulsive contact force. 0 keeps
+    the kink (the rail profile is the deck's, cut off at the ends)."""
+    deck_s = np.asarray(modal.deck_s)
+    ne = deck_s.size - 1
+    h = np.diff(deck_s)
+    ca, sa = float(np.cos(cant_angle)), float(np.sin(cant_angle))
+    xi = 0.5 - 0.5 * np.cos(np.pi * (np.arange(_N_FIT) + 0.5) / _N_FIT)  # Chebyshev points in (0, 1)
+    ev = jax.jit(jax.vmap(jax.vmap(lambda e, x, lt, ht: _deck_interp_element(modal.deck_modes, modal.deck_s,
+                                                                              modal.deck_psi, e, x, lt, ht),
+                                   in_axes=(None, 0, None, None)), in_axes=(0, None, None, None)))
+    V = np.vander(xi, _DEGREE + 1, increasing=True)  # (N_FIT, 6)
+    # torsion: C2 spline through the nodal twist minus the FE's linear interpolation, per element, in xi
+    rt = np.asarray(modal.deck_modes[:, :, 3]).T  # (nd, m)
+    c = CubicSpline(deck_s, rt, axis=0).c  # (4, ne, m), highest power first, in (s - s_e)
+    twist = np.zeros((ne, _DEGREE + 1, rt.shape[1]))
+    for k in range(4):
+        twist[:, k] = c[3 - k] * h[:, None] ** k
+    twist[:, 0] -= rt[:-1]
+    twist[:, 1] -= rt[1:] - rt[:-1]
+    out = []
+    for r in range(2):
+        lt, ht = float(rail_lateral[r]), float(rail_height[r])
+        p = np.asarray(ev(jnp.arange(ne), jnp.asarray(xi), lt, ht))  # (ne, N_FIT, m, 4)
+        comps = np.stack([ca * p[..., 1] + sa * p[..., 2], -sa * p[..., 1] + ca * p[..., 2], p[..., 0]], -1)
+        cf, *_ = np.linalg.lstsq(V, np.moveaxis(comps, 1, 0).reshape(_N_FIT, -1), rcond=None)
+        poly = np.moveaxis(cf.reshape(_DEGREE + 1, ne, -1, 3), 1, 0).transpose(0, 1, 3, 2)  # (ne, 6, 3, m)
+        # a twist theta moves the rail by (-h theta, e theta) in (n, z): project on the canted plane
+        lever = np.array([-ca * ht + sa * lt, sa * ht + ca * lt, 0.0])
+        out.append(poly + twist[:, :, None, :] * lever[None, None, :, None])
+    coeffs = np.stack(out, axis=1)  # (ne, 2, 6, 3, m)
+    lt = float(transition_length)
+    if lt > 0.0:
+        def ends(c, x):  # value and two derivatives per unit arc length of polynomial c (6, ...) at x
+            k = np.arange(_DEGREE + 1).reshape((-1,) + (1,) * (c.ndim - 1))
+            v = np.sum(c * x**k, 0)
+            d1 = np.sum(np.where(k >= 1, c * k * x ** np.maximum(k - 1, 0), 0.0), 0)
+            d2 = np.sum(np.where(k >= 2, c * k * (k - 1) * x ** np.maximum(k - 2, 0), 0.0), 0)
+            return v, d1, d2
+        h0, h1 = deck_s[1] - deck_s[0], deck_s[-1] - deck_s[-2]
+        first, last = coeffs[0].transpose(1, 0, 2, 3), coeffs[-1].transpose(1, 0, 2, 3)  # (6, 2, 3, m)
+        v0, a0, b0 = ends(first, 0.0)
+        v1, a1, b1 = ends(last, 1.0)
+        entry = _transition(v0, a0 / h0, b0 / h0**2, lt, True).transpose(1, 0, 2, 3)
+        exit_ = _transition(v1, a1 / h1, b1 / h1**2, lt, False).transpose(1, 0, 2, 3)
+        coeffs = np.concatenate([entry[None], coeffs, exit_[None]], 0)
+        deck_s = np.concatenate([[deck_s[0] - lt], deck_s, [deck_s[-1] + lt]])
+    coeffs = coeffs.reshape(coeffs.shape[0] * 2, _DEGREE + 1, -1)
+    return RailTable(deck_s=jnp.asarray(deck_s), inv_h=jnp.asarray(1.0 / np.diff(deck_s)), coeffs=jnp.asarray(coeffs))
+
+
+def rail_table_modes(table: RailTable, s: Float[Array, "n 8"], rail: Float[Array, " 8"], scale):
+    """Rail modal vectors at deck arc lengths `s` (n, 8) (m) for wheels on rail `rail` (8,) (0 left, 1 right):
+    (Y, N, T, dY, dN, d2Y, d2N), each (n, 8, m), derivatives along the TRACK arc length (deck arc length
+    per track arc length `scale`). Zero off the deck."""
+    ne = table.inv_h.shape[0]
+    nk = table.coeffs.shape[1]
+    nc, m = 3, table.coeffs.shape[2] // 3
+    e = jnp.clip(jnp.searchsorted(table.deck_s, s, side="right") - 1, 0, ne - 1)
+    ih = table.inv_h[e]
+    x = (s - table.deck_s[e]) * ih
+    C = table.coeffs[e * 2 + rail[None, :]]  # (n, 8, 6, 3 m): one contiguous row per (element, rail)
+    k = np.arange(nk)
+    xp = x[..., None] ** jnp.asarray(np.maximum(k - 0, 0))
+    pw0 = jnp.where(k >= 0, xp, 0.0)
+    pw1 = jnp.where(k >= 1, k * x[..., None] ** jnp.asarray(np.maximum(k - 1, 0)), 0.0)
+    pw2 = jnp.where(k >= 2, k * (k - 1) * x[..., None] ** jnp.asarray(np.maximum(k - 2, 0)), 0.0)
+    inside = (s >= table.deck_s[0]) & (s <= table.deck_s[-1])
+    d1 = ih * scale
+    pw = jnp.stack([pw0, pw1 * d1[..., None], pw2 * (d1 * d1)[..., None]], axis=-2)  # (n, 8, 3, 6)
+    pw = jnp.where(inside[..., None, None], pw, 0.0)
+    out = jnp.einsum("nwdk,nwkq->nwdq", pw, C).reshape(s.shape + (3, nc, m))
+    return (out[:, :, 0, 0], out[:, :, 0, 1], out[:, :, 0, 2], out[:, :, 1, 0], out[:, :, 1, 1], out[:, :, 2, 0],
+            out[:, :, 2, 1])

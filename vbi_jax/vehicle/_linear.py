@@ -1,0 +1,91 @@
+"""The vehicle linearised about steady curving: the production model of the coupled runs.
+
+In the moving trajectory frames the vehicle's DOFs stay small (mm and mrad) about the steady curving state
+q_s at the train's speed, so its suspension, gravity, speed-holding and inertial forces (the centrifugal and
+Coriolis terms of Eq. 10 included) are linear in (q - q_s, q') to high accuracy:
+
+    F_body(q, q', a_g) = F_s - K (q - q_s) - C q' + sum_b S_b a_g,b,
+
+with K = -dF/dq and C = -dF/dq' at (q_s, 0) (forward-mode Jacobians of the exact forces, so C holds the
+gyroscopic terms of the moving frames), S_b the seismic load per unit ground acceleration in body b's frame,
+and the mass matrix M(q_s) constant (it depends on q only through 1 - c y, a relative change of 1e-6).
+What stays nonlinear is what matters: creep saturation, flange contact and the contact constraint.
+
+`linearise_vehicle` is pure jnp: call it inside the jitted run (once per run, not per step) and the result is
+differentiable with respect to the vehicle parameters and the speed (the sensitivity issue needs that).
+The linearisation's error against the exact model is checked in the tests (a second method).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from ..contact import KalkerCoefficients
+from ._dynamics import (
+    N_DOF,
+    _inertial_forces_frames,
+    body_frame_ground_acceleration,
+    kalker_nominal,
+    suspension_forces,
+    vehicle_mass_matrix,
+)
+from ._params import VehicleParameters
+
+
+class LinearVehicle(eqx.Module):
+    """One vehicle's forces linearised about steady curving (see the module docstring).
+
+    - `q_ref` (38,): the steady curving state q_s (m, rad);
+    - `force_ref` (38,): F_body(q_s, 0) without ground motion (N, N m);
+    - `stiffness`, `damping` (38, 38): K = -dF/dq (N/m ...) and C = -dF/dq' (N s/m ...);
+    - `mass_inverse` (38, 38): M(q_s)^-1;
+    - `seismic` (38, 7, 3): generalised force per unit ground acceleration in each body's frame (kg, kg m);
+    - `kalker`: the Kalker coefficients at the nominal wheel load (fixed, as in the paper).
+    """
+
+    q_ref: Float[Array, "38"]
+    force_ref: Float[Array, "38"]
+    stiffness: Float[Array, "38 38"]
+    damping: Float[Array, "38 38"]
+    mass_inverse: Float[Array, "38 38"]
+    seismic: Float[Array, "38 7 3"]
+    kalker: KalkerCoefficients
+
+
+def _body_forces_frames(params, track, q, qd, speed, ag):
+    F = _inertial_forces_frames(params, track, q, qd, speed, ag)
+    Fs, _ = suspension_forces(params, track, q, qd)
+    om = 2.0 * jnp.pi * params.traction_frequency
+    mt = params.total_mass
+    trac = jnp.zeros(N_DOF).at[0].set(-mt * om * om * q[0] - 2.0 * params.traction_damping_ratio * om * mt * qd[0])
+    return F + Fs + trac
+
+
+def linearise_vehicle(params: VehicleParameters, track, speed, q_ref: Float[Array, "38"]) -> LinearVehicle:
+    """Linearise the vehicle's body forces about `q_ref` (steady curving at `speed`, m/s, on `track`)."""
+    z = jnp.zeros(N_DOF)
+    a0 = jnp.zeros((7, 3))
+    f = lambda q, qd: _body_forces_frames(params, track, q, qd, speed, a0)  # noqa: E731
+    F0 = f(q_ref, z)
+    K = -jax.jacfwd(f, argnums=0)(q_ref, z)
+    C = -jax.jacfwd(f, argnums=1)(q_ref, z)
+    S = jax.jacfwd(lambda a: _inertial_forces_frames(params, track, q_ref, z, speed, a))(a0)
+    M = vehicle_mass_matrix(params, track, q_ref)
+    return LinearVehicle(q_ref=q_ref, force_ref=F0, stiffness=K, damping=C, mass_inverse=jnp.linalg.inv(M),
+                         seismic=S, kalker=kalker_nominal(params))
+
+
+def linear_body_forces(lin: LinearVehicle, q: Float[Array, "38"], qd: Float[Array, "38"],
+                       ground_acc_frames: Float[Array, "7 3"] | None = None) -> Float[Array, "38"]:
+    """F_s - K (q - q_s) - C q' + S a_g (N, N m); `ground_acc_frames` (7, 3) from
+    `body_frame_ground_acceleration` (m/s^2) or None."""
+    F = lin.force_ref - lin.stiffness @ (q - lin.q_ref) - lin.damping @ qd
+    if ground_acc_frames is not None:
+        F = F + jnp.einsum("dbi,bi->d", lin.seismic, ground_acc_frames)
+    return F
+
+
+__all__ = ["LinearVehicle", "body_frame_ground_acceleration", "linear_body_forces", "linearise_vehicle"]
