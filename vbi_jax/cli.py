@@ -33,9 +33,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def enable_compilation_cache() -> str | None:
+    """Turn on JAX's persistent compilation cache for the command line, so a second `vbi-jax` call with
+    the same model shapes skips most of the compilation. Folder: `$VBI_JAX_CACHE`, or
+    `~/.cache/vbi-jax/xla`; `VBI_JAX_CACHE=off` disables it. Returns the folder (None when off)."""
+    import os
+    from pathlib import Path
+
+    where = os.environ.get("VBI_JAX_CACHE", "")
+    if where.lower() in ("off", "0", "no", "false"):
+        return None
+    path = Path(where) if where else Path.home() / ".cache" / "vbi-jax" / "xla"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    return str(path)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.verb is not None:
+        enable_compilation_cache()
     if args.version:
         from . import __version__
 

@@ -1,46 +1,82 @@
-"""`vbi-jax demo`: the main job on embedded defaults (no files needed)."""
+"""`vbi-jax demo`: the main job on embedded defaults (no files needed): the coupled seismic run."""
 
 from __future__ import annotations
 
 import json
+import time
+
+from ..metrics import SafetyLimits
 
 
 def add_parser(sub):
     p = sub.add_parser(
         "demo",
-        help="the main job on embedded defaults: reference bridge + synthetic ground motion",
-        description="Runs on embedded defaults only (no input files): the reference bridge's modes, then the "
-        "seismic analysis under the package's synthetic three-component ground motion (0.1 g horizontal), "
-        "printing the key peaks and writing figures and tables to --out.",
+        help="the main job on embedded defaults: 10 vehicles at 120 km/h on the reference bridge under "
+        "synthetic ground motion",
+        description="Runs on embedded defaults only (no input files): the coupled train-bridge-earthquake "
+        "analysis of the reference curved bridge (effective stiffness, modes up to 30 Hz) with 10 CRH380A-type "
+        "vehicles at 120 km/h, the earthquake (the package's synthetic three-component Clough-Penzien motion, "
+        "0.1 g horizontal) striking as the first axle enters the deck. Prints the peaks beside the limits they "
+        "are checked against and writes histories, deformed shapes and figures to --out; with --conventional "
+        "also the bridge-only analyses with and without 0.3 Q_k (the damping effect of the train).",
     )
     p.add_argument("--out", default="vbi_out/demo", help="output folder (default: vbi_out/demo)")
     p.add_argument("--seed", type=int, default=0, help="seed of the synthetic ground motion (default 0)")
+    p.add_argument("--pga", type=float, default=0.1, help="horizontal PGA of the synthetic motion, g (default 0.1)")
+    p.add_argument("--vehicles", type=int, default=10, help="number of vehicles (default 10)")
+    p.add_argument("--speed", type=float, default=120.0, help="train speed, km/h (default 120)")
+    p.add_argument("--conventional", action="store_true", help="also run the bridge-only analyses (0 and 0.3 Q_k)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(func=run)
     return p
 
 
 def run(args) -> int:
+    from .._errors import VbiInputError
     from ..ground import synthetic_ground_motion
-    from ..studies import bridge_seismic_study, modes_study
+    from ..studies import coupled_seismic_study
 
-    motion = synthetic_ground_motion(seed=args.seed)
-    modes = modes_study(f"{args.out}/modes")
-    seismic = bridge_seismic_study(f"{args.out}/bridge_seismic", motion=motion)
+    if args.vehicles < 1:
+        raise VbiInputError(f"expected --vehicles >= 1, got {args.vehicles}", field="--vehicles")
+    t0 = time.perf_counter()
+    motion = synthetic_ground_motion(seed=args.seed, pga_horizontal=args.pga * 9.80665)
+    s = coupled_seismic_study(args.out, motion=motion, speed_kmh=args.speed, n_vehicles=args.vehicles,
+                              conventional=args.conventional)
+    lim = SafetyLimits()
+    checks = [
+        ("peak derailment factor Q/P", s["peak_derailment_factor"], float(lim.derailment_factor), ""),
+        ("peak offload factor dP/P0", s["peak_offload_factor"], float(lim.offload_factor), ""),
+        ("peak car-body acceleration, vertical (vehicle 1)", s["peak_carbody_acc_vertical_ms2"],
+         float(lim.car_body_acc_vertical), "m/s2"),
+        ("peak car-body acceleration, lateral (vehicle 1)", s["peak_carbody_acc_lateral_ms2"],
+         float(lim.car_body_acc_lateral), "m/s2"),
+    ]
     summary = {
-        "ground_motion": f"synthetic Clough-Penzien, seed {args.seed}",
-        "pga_g": [float(p) / 9.80665 for p in motion.pga],
-        "first_periods_effective_s": modes["periods_effective_s"][:3],
-        "peak_midspan_vertical_mm": seismic["bridge_only_peak_midspan_vertical_mm"],
-        "peak_midspan_radial_mm": seismic["bridge_only_peak_midspan_radial_mm"],
-        "peak_midspan_vertical_mm_with_0.3Q": seismic["with_0.3Q_peak_midspan_vertical_mm"],
-        "peak_midspan_radial_mm_with_0.3Q": seismic["with_0.3Q_peak_midspan_radial_mm"],
+        "ground_motion": f"synthetic Clough-Penzien, seed {args.seed}, PGA {args.pga} g horizontal",
+        "n_vehicles": s["n_vehicles"], "n_modes": s["n_modes"], "speed_kmh": args.speed,
+        "checks": [{"metric": m, "value": v, "limit": L, "unit": u, "exceeded": bool(v > L)} for m, v, L, u in checks],
+        "peak_midspan_vertical_mm": s["peak_midspan_vertical_mm"],
+        "peak_midspan_radial_mm": s["peak_midspan_radial_mm"],
+        "peak_deck_vertical_mm": s["peak_deck_vertical_mm"],
+        "max_constraint_residual_m": s["max_constraint_residual_m"],
+        "status": s["status"],
+        "run_wall_time_s": s["wall_time_s"],
+        "total_wall_time_s": time.perf_counter() - t0,
         "out": args.out,
     }
+    if "total_amplitude_mm" in s:
+        summary["total_amplitude_midspan_mm"] = s["total_amplitude_mm"]
     if args.json:
         print(json.dumps(summary))
     else:
-        print("vbi-jax demo: reference curved bridge (R = 750 m, 207 m), synthetic ground motion")
-        for k, v in summary.items():
-            print(f"  {k}: {v}")
+        print(f"vbi-jax demo: {s['n_vehicles']} vehicles at {args.speed:g} km/h on the reference curved bridge "
+              f"(R = 750 m), {s['n_modes']} modes, {summary['ground_motion']}")
+        for c in summary["checks"]:
+            flag = "EXCEEDED" if c["exceeded"] else "ok"
+            print(f"  {c['metric']}: {c['value']:.3f} {c['unit']} (limit {c['limit']:g}) {flag}")
+        for k in ("peak_midspan_vertical_mm", "peak_midspan_radial_mm", "peak_deck_vertical_mm",
+                  "max_constraint_residual_m", "status"):
+            print(f"  {k}: {summary[k]}")
+        print(f"  wall time: {summary['total_wall_time_s']:.1f} s (run incl. compilation {s['wall_time_s']:.1f} s)")
+        print(f"  figures and tables: {args.out}")
     return 0

@@ -1,16 +1,20 @@
 """Time integration of the coupled system through diffrax, with the peaks accumulated inside the loop.
 
-Two paths on the same equations (`coupled_accelerations`):
+Two paths on the same equations (`coupled_accelerations`, by default with the vehicle linearised about
+steady curving, `vehicle_linearisation`):
 
 - **production** (`simulate`, default): a fixed-step explicit Runge-Kutta diffrax solver (by default
-  `vbi_jax.integrate.ScanRungeKutta`, Bogacki-Shampine's 3rd-order tableau with its stages in a scan, so the
+  `vbi_jax.integrate.ScanRungeKutta.rk4()`, the classical 4th-order tableau with its stages in a scan, so the
   vector field is compiled once) stepped by a `lax.scan` whose carry accumulates the peaks (per wheel
   Q/P and offload, per vehicle car-body accelerations, bridge midpoint and whole-deck displacements,
-  constraint drift, loss of contact). Memory does not grow with the number of steps; time histories only at
-  `save_every`. The structure makes it cheap: per vehicle 38 x 38 solves (vmapped), one 8n x 8n Schur
-  complement for the normal forces, the bridge diagonal in modal coordinates. The step must resolve the
-  fastest coupled dynamics (creep damping of the wheelsets, the flange spring, the highest kept mode):
-  `dt` = 2 ms is the default (peaks converged to about 1e-4 against 1 ms; see the tests and studies).
+  constraint drift, loss of contact). The field evaluated for the outputs at each step's end is the next
+  step's first stage. Memory does not grow with the number of steps; time histories only at
+  `save_every`. The structure makes it cheap: per vehicle a constant 38 x 38 inverse mass matrix (vmapped),
+  one 8n x 8n Cholesky factorisation of the Schur complement for the normal forces, the bridge diagonal in
+  modal coordinates. The step must resolve the fastest coupled dynamics (the creep damping of the
+  wheelsets, which grows as 1 / V, the flange spring, the highest kept mode): the default `dt` is 5 ms at
+  60 km/h and above (peaks within about 1e-3 of those at 2 ms from 60 to 120 km/h), proportionally
+  smaller below.
 - **reference** (`simulate_reference`): an adaptive implicit diffrax solver (`Kvaerno5`) under a PID
   controller on a scaled state, as the paper's variable-order stiff solver; peaks from dense output at the
   save times. Far slower; used to check the production path.
@@ -34,8 +38,9 @@ from .._errors import VbiInputError, check_positive
 from ..bridge import deck_point_modes
 from ..ground import GroundMotion
 from ..integrate import ScanRungeKutta
-from ._system import (CoupledAux, CoupledState, CoupledSystem, coupled_accelerations, initial_state,
-                      vehicle_linearisation)
+from ..vehicle import LinearVehicle, steady_state
+from ._system import (CoupledAux, CoupledState, CoupledSystem, coupled_accelerations,
+                      initial_state_from, vehicle_linearisation)
 
 #: status bits
 STATUS_OK = 0
@@ -153,8 +158,24 @@ def _check_vehicle_model(name):
     return name
 
 
-def _linear(system, vehicle_model):
-    return vehicle_linearisation(system) if vehicle_model == "linear" else None
+_linearisation = eqx.filter_jit(vehicle_linearisation)
+
+
+def _linear(system, vehicle_model, linear=None):
+    """The vehicle model of a run: `linear` if given (e.g. traced, for gradients), else the jitted
+    linearisation (compiled once per shape and process, shared by every run), or None for "exact"."""
+    if vehicle_model != "linear":
+        return None
+    return _linearisation(system) if linear is None else linear
+
+
+def _start(system, linear, y0):
+    """The initial state inside the run (so the steady state is solved once, and differentiably)."""
+    if y0 is not None:
+        return y0
+    train = system.train
+    q0 = steady_state(train.vehicle, system.track, train.speed)[0] if linear is None else linear.q_ref
+    return initial_state_from(system, q0)
 
 
 def _solver(name):
@@ -190,8 +211,8 @@ def _history_row(t, state: CoupledState, aux: CoupledAux, mid):
 
 @eqx.filter_jit
 def _production(system, motion, y0, t0, dt, n_chunks, save_every, solver, drift_tolerance, keep_history,
-                vehicle_model):
-    linear = _linear(system, vehicle_model)
+                linear):
+    y0 = _start(system, linear, y0)
     term = dfx.ODETerm(_vector_field)
     args = (system, motion, linear)
     mid, grid = _deck_watch(system)
@@ -234,23 +255,35 @@ def _production(system, motion, y0, t0, dt, n_chunks, save_every, solver, drift_
                             contact_loss_wheel=loss.wheel, final_state=CoupledState(*yf), history=hist)
 
 
+def default_time_step(system: CoupledSystem, base: float = 5e-3, base_speed: float = 60.0 / 3.6) -> float:
+    """The production path's default step (s): `base` at train speeds of `base_speed` (m/s) and above,
+    in proportion to the speed below (the wheelsets' creep damping, the stiffest dynamics, grows as 1 / V)."""
+    v = float(system.train.speed)
+    return float(base * min(1.0, v / base_speed))
+
+
 def simulate(system: CoupledSystem, motion: GroundMotion | None = None, *, t_end: float | None = None,
-             dt: float = 2e-3, save_every: int | None = None, solver="rk3", drift_tolerance: float = 1e-5,
-             initial: CoupledState | None = None, vehicle_model: str = "linear") -> SimulationResult:
+             dt: float | None = None, save_every: int | None = None, solver="rk4", drift_tolerance: float = 1e-5,
+             initial: CoupledState | None = None, vehicle_model: str = "linear",
+             linear: LinearVehicle | None = None) -> SimulationResult:
     """Production path: the coupled run from the start of the settling run `system.start_time()` (< 0) to
-    `t_end` (s; default the passage time, last axle off the deck), fixed step `dt` (s). t = 0 is the first
-    axle at the deck entry; peaks count from there.
+    `t_end` (s; default the passage time, last axle off the deck), fixed step `dt` (s; default
+    `default_time_step(system)`: 5 ms at 60 km/h and above). t = 0 is the first axle at the deck entry;
+    peaks count from there.
 
     `motion`: `GroundMotion` (its `t_start` is the earthquake arrival relative to the train's t = 0) or None;
     `save_every`: keep a history row every that many steps (None: no history, peaks only);
-    `solver`: an explicit fixed-step solver: `"rk3"` (default: Bogacki-Shampine 3rd order as
-    `vbi_jax.integrate.ScanRungeKutta`, its stages in a scan so the vector field is compiled once), `"rk4"`,
-    `"rk2"`, or diffrax's own (`"bosh3"`, `"tsit5"`, `"heun"`, ...), or a solver instance;
+    `solver`: an explicit fixed-step solver: `"rk4"` (default: the classical 4th-order tableau as
+    `vbi_jax.integrate.ScanRungeKutta`, its stages in a scan so the vector field is compiled once), `"rk3"`
+    (Bogacki-Shampine), `"rk2"`, or diffrax's own (`"bosh3"`, `"tsit5"`, `"heun"`, ...), or a solver
+    instance;
     `drift_tolerance` (m): largest |g_N| before the run is flagged;
     `vehicle_model`: `"linear"` (default: linearised about steady curving, `vehicle_linearisation`) or
-    `"exact"` (the nonlinear trajectory-frame kinematics at every evaluation, several times slower).
+    `"exact"` (the nonlinear trajectory-frame kinematics at every evaluation, several times slower);
+    `linear`: a precomputed `vehicle_linearisation(system)` (default: computed here by a jitted function
+    shared by all runs; pass one computed inside your own traced function to differentiate through it).
     The step count `ceil(t_end / dt)` is static: runs with the same count share one compilation."""
-    dt = check_positive(dt, "dt")
+    dt = default_time_step(system) if dt is None else check_positive(dt, "dt")
     if t_end is None:
         t_end = float(system.passage_time())
     t_end = check_positive(t_end, "t_end")
@@ -261,9 +294,8 @@ def simulate(system: CoupledSystem, motion: GroundMotion | None = None, *, t_end
     if se < 1:
         raise VbiInputError(f"expected save_every >= 1, got {save_every!r}", field="save_every")
     n_chunks = max(-(-n_steps // se), 1)  # whole chunks: may run up to save_every - 1 steps past t_end
-    y0 = initial_state(system) if initial is None else initial
-    return _production(system, motion, y0, jnp.asarray(t0), jnp.asarray(dt), n_chunks, se, _solver(solver),
-                       jnp.asarray(drift_tolerance), keep, _check_vehicle_model(vehicle_model))
+    return _production(system, motion, initial, jnp.asarray(t0), jnp.asarray(dt), n_chunks, se, _solver(solver),
+                       jnp.asarray(drift_tolerance), keep, _linear(system, _check_vehicle_model(vehicle_model), linear))
 
 
 def _state_scales(system: CoupledSystem, length: float = 1e-3, velocity: float = 1e-2):
@@ -285,8 +317,8 @@ def _scaled_field(t, z, args):
 
 
 @eqx.filter_jit
-def _reference(system, motion, y0, t0, t1, ts, rtol, atol, dt0, max_steps, drift_tolerance, vehicle_model):
-    linear = _linear(system, vehicle_model)
+def _reference(system, motion, y0, t0, t1, ts, rtol, atol, dt0, max_steps, drift_tolerance, linear):
+    y0 = _start(system, linear, y0)
     S = _state_scales(system)
     z0 = jax.tree_util.tree_map(lambda a, b: a / b, (y0.qv, y0.qv_dot, y0.qb, y0.qb_dot), S)
     sol = dfx.diffeqsolve(dfx.ODETerm(_scaled_field), dfx.Kvaerno5(), t0, t1, dt0, z0, args=(system, motion, linear, S),
@@ -331,10 +363,10 @@ def simulate_reference(system: CoupledSystem, motion: GroundMotion | None = None
     t0 = float(system.start_time())
     n = int(round((t_end - t0) / save_dt))
     ts = jnp.asarray(t0 + save_dt * np.arange(1, n + 1))
-    y0 = initial_state(system) if initial is None else initial
+    y0 = initial
     res, n_steps = _reference(system, motion, y0, jnp.asarray(t0), jnp.asarray(t0 + n * save_dt), ts,
                               float(rtol), float(atol), float(dt0), int(max_steps), jnp.asarray(drift_tolerance),
-                              _check_vehicle_model(vehicle_model))
+                              _linear(system, _check_vehicle_model(vehicle_model)))
     hist = dict(res.history)
     hist["n_steps"] = n_steps
     return eqx.tree_at(lambda r: r.history, res, hist)

@@ -50,7 +50,7 @@ from ..vehicle import (
     vehicle_mass_matrix,
     wheel_arc_lengths,
 )
-from ..vehicle import LinearVehicle, body_frame_ground_acceleration, linear_body_forces, linearise_vehicle
+from ..vehicle import LinearVehicle, body_frame_ground_acceleration, linear_body_forces, linearised_steady_curving
 from ..vehicle._dynamics import SIDE_SIGN, WHEELSET_OF_WHEEL, _body_forces, kalker_nominal, tangential_forces
 from ..vehicle._kinematics import frame_curvatures, global_to_frame
 from ._rail import RailTable, build_rail_table, rail_table_modes
@@ -391,21 +391,30 @@ def vehicle_linearisation(system: CoupledSystem) -> LinearVehicle:
     (`vbi_jax.vehicle.linearise_vehicle`). Pure jnp: call it inside the jitted run, so it is differentiable
     with respect to the vehicle parameters and the speed."""
     train = system.train
-    q0, _ = steady_state(train.vehicle, system.track, train.speed)
-    return linearise_vehicle(train.vehicle, system.track, train.speed, q0)
+    lin, q = linearised_steady_curving(train.vehicle, system.track, train.speed)
+    # re-anchor the (same) linear forces at the linear model's own equilibrium q
+    return eqx.tree_at(lambda m: (m.q_ref, m.force_ref), lin,
+                       (q, lin.force_ref - lin.stiffness @ (q - lin.q_ref)))
 
 
 @eqx.filter_jit
-def initial_state(system: CoupledSystem) -> CoupledState:
+def initial_state(system: CoupledSystem, linear: LinearVehicle | None = None) -> CoupledState:
     """Every vehicle in steady curving at the train's speed on the curved canted embankment (the paper's
-    vehicles enter the deck with this initial deformation), the bridge at rest.
+    vehicles enter the deck with this initial deformation), the bridge at rest: the steady state of
+    `linear` (a `LinearVehicle`, its `q_ref`) or, if None, of the exact vehicle model (`steady_state`).
 
     The steady state is solved on smooth rails; then each wheelset's vertical and roll DOFs (and their rates)
     are corrected so that the contact constraint and its rate hold on the irregular rails at t = 0, so the
     run does not start with a constraint violation."""
+    train = system.train
+    q0 = steady_state(train.vehicle, system.track, train.speed)[0] if linear is None else linear.q_ref
+    return initial_state_from(system, q0)
+
+
+def initial_state_from(system: CoupledSystem, q0: Float[Array, "38"]) -> CoupledState:
+    """`initial_state` from a given steady vehicle state `q0` (38,) (pure jnp, not jitted)."""
     train, tr = system.train, system.track
     params = train.vehicle
-    q0, _ = steady_state(params, tr, train.speed)  # smooth rails (it ignores the track's irregularity)
     n, m = system.n_vehicles, system.n_modes
     qv = jnp.tile(q0[None], (n, 1))
     qvd = jnp.zeros((n, N_DOF))

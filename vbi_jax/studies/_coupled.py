@@ -91,14 +91,14 @@ def _run(spec, motion, *, speed_kmh, n_vehicles, dt, irregularity_seed, f_max, s
 
 
 def no_earthquake_study(out="vbi_out/no-earthquake", *, stiffness: str = "effective", speed_kmh: float = 120.0,
-                        n_vehicles: int = 10, dt: float = 1e-3, irregularity_seed: int = 0, f_max: float = 30.0,
+                        n_vehicles: int = 10, dt: float | None = None, irregularity_seed: int = 0, f_max: float = 30.0,
                         spec: BridgeSpec | None = None, plot: bool = True) -> dict:
     """Figures 7-8: 10 vehicles at 120 km/h over the reference bridge, no earthquake. Writes histories, the
     deformed shapes at t = 1.1, 3.1, 6.2 s, a comparison with the paper's stated values, and figures."""
     spec = (BridgeSpec() if spec is None else spec).replace(stiffness=stiffness)
     d = out_dir(out)
     system, res, wall = _run(spec, None, speed_kmh=speed_kmh, n_vehicles=n_vehicles, dt=dt,
-                             irregularity_seed=irregularity_seed, f_max=f_max, save_every=10)
+                             irregularity_seed=irregularity_seed, f_max=f_max, save_every=2)
     summary = {"stiffness": stiffness, "speed_kmh": speed_kmh, **_peaks_summary(system, res), "wall_time_s": wall}
     hist = _history_frame(res)
     hist.to_csv(d / "histories.csv", index=False)
@@ -122,13 +122,14 @@ def no_earthquake_study(out="vbi_out/no-earthquake", *, stiffness: str = "effect
 
 def coupled_seismic_study(out="vbi_out/coupled-seismic", *, records=None, motion=None, t_eq: float = 0.0,
                           stiffness: str = "effective", speed_kmh: float = 120.0, n_vehicles: int = 10,
-                          dt: float = 1e-3, irregularity_seed: int = 0, f_max: float = 30.0,
-                          spec: BridgeSpec | None = None, plot: bool = True) -> dict:
+                          dt: float | None = None, irregularity_seed: int = 0, f_max: float = 30.0,
+                          spec: BridgeSpec | None = None, plot: bool = True, conventional: bool = True) -> dict:
     """Figures 12, 13, 16 (and one record of Figure 14): the coupled seismic analysis, the earthquake
     striking at `t_eq` (s) after the first axle enters the deck (0: as it enters, as in the paper). The
     paper's Nakagawa record is replaced by `paper_record` (a Table I-magnitude K-NET record scaled to the
     Nakagawa PGAs, or the synthetic generator). Beside it, the conventional bridge-only analysis with and
-    without 0.3 Q_k, for the damping effect of the running train on the deck."""
+    without 0.3 Q_k, for the damping effect of the running train on the deck (`conventional=False` skips
+    them)."""
     spec = (BridgeSpec() if spec is None else spec).replace(stiffness=stiffness)
     d = out_dir(out)
     label = "user-given motion"
@@ -136,7 +137,7 @@ def coupled_seismic_study(out="vbi_out/coupled-seismic", *, records=None, motion
         motion, label = paper_record(records)
     motion = motion.without_metadata().with_arrival(t_eq)
     system, res, wall = _run(spec, motion, speed_kmh=speed_kmh, n_vehicles=n_vehicles, dt=dt,
-                             irregularity_seed=irregularity_seed, f_max=f_max, save_every=10)
+                             irregularity_seed=irregularity_seed, f_max=f_max, save_every=2)
     summary = {"record": label, "t_eq_s": t_eq, "stiffness": stiffness, "speed_kmh": speed_kmh,
                **_peaks_summary(system, res), "wall_time_s": wall}
     hist = _history_frame(res)
@@ -144,18 +145,19 @@ def coupled_seismic_study(out="vbi_out/coupled-seismic", *, records=None, motion
     shapes = _shapes(system, res, (1.1, 3.1, 6.2))
     shapes.to_csv(d / "deformed_shapes.csv", index=False)
     # Figure 14 for this record: total midspan amplitude, three approaches (over the same window)
-    t_end = float(system.passage_time())
-    model = assemble_bridge(spec)
-    conv = {}
-    for key, mdl in (("bridge_only", model), ("bridge_with_0.3Q", traffic_mass_model(model))):
-        r = bridge_seismic_response(modal_reduction(mdl, f_max=f_max), motion, t_end=t_end)
-        conv[key] = r.peaks
-    summary["total_amplitude_mm"] = {
-        "vbi": {"vertical": summary["total_amplitude_midspan_vertical_mm"],
-                "radial": summary["total_amplitude_midspan_radial_mm"]},
-        **{k: {"vertical": v["total_amplitude_midspan_vertical_mm"], "radial": v["total_amplitude_midspan_radial_mm"]}
-           for k, v in conv.items()},
-    }
+    if conventional:
+        t_end = float(system.passage_time())
+        model = assemble_bridge(spec)
+        conv = {}
+        for key, mdl in (("bridge_only", model), ("bridge_with_0.3Q", traffic_mass_model(model))):
+            r = bridge_seismic_response(modal_reduction(mdl, f_max=f_max), motion, t_end=t_end)
+            conv[key] = r.peaks
+        summary["total_amplitude_mm"] = {
+            "vbi": {"vertical": summary["total_amplitude_midspan_vertical_mm"],
+                    "radial": summary["total_amplitude_midspan_radial_mm"]},
+            **{k: {"vertical": v["total_amplitude_midspan_vertical_mm"], "radial": v["total_amplitude_midspan_radial_mm"]}
+               for k, v in conv.items()},
+        }
     if plot:
         _plot_histories(hist, d / "figure12_16_coupled_seismic.png", f"Coupled seismic ({label})", last=True)
         _plot_shape_snapshots(shapes, d / "figure13_deformed_shapes.png")

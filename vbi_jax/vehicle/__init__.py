@@ -22,6 +22,8 @@ from ._dynamics import body_frame_ground_acceleration as body_frame_ground_accel
 from ._linear import LinearVehicle as LinearVehicle
 from ._linear import linear_body_forces as linear_body_forces
 from ._linear import linearise_vehicle as linearise_vehicle
+from ._linear import linearised_steady_curving as linearised_steady_curving
+from ._linear import steady_state_linear as steady_state_linear
 from ._embankment import embankment_summary as embankment_summary
 from ._embankment import simulate_embankment as simulate_embankment
 from ._embankment import summarise as summarise
@@ -52,12 +54,14 @@ __all__ = [
     "kinetic_energy",
     "linear_body_forces",
     "linearise_vehicle",
+    "linearised_steady_curving",
     "max_growth_rate",
     "potential_energy",
     "rail_on_embankment",
     "simulate_embankment",
     "state_derivative",
     "steady_state",
+    "steady_state_linear",
     "summarise",
     "suspension_deflections",
     "vehicle_arc_lengths",

@@ -26,6 +26,10 @@ from jaxtyping import Array, Float
 from ..contact import KalkerCoefficients
 from ._dynamics import (
     N_DOF,
+    N_WHEELS,
+    RailInput,
+    contact_constraint,
+    tangential_forces,
     _inertial_forces_frames,
     body_frame_ground_acceleration,
     kalker_nominal,
@@ -78,6 +82,50 @@ def linearise_vehicle(params: VehicleParameters, track, speed, q_ref: Float[Arra
                          seismic=S, kalker=kalker_nominal(params))
 
 
+def steady_state_linear(lin: LinearVehicle, params: VehicleParameters, track, speed, q0=None,
+                        n_iter: int = 10) -> Float[Array, "38"]:
+    """Steady curving of the linearised vehicle (its linear body forces, the exact creep, flange and contact
+    on smooth rails): Newton's method on (q, lambda) with `n_iter` fixed iterations from `q0` (default
+    `lin.q_ref`). Cheap to compile: the Jacobian is of the linear forces and the 8 wheels' contact."""
+    rail = RailInput.smooth()
+    qd0 = jnp.zeros(N_DOF)
+    q0 = lin.q_ref if q0 is None else q0
+
+    def residual(z):
+        q, lam = z[:N_DOF], z[N_DOF:]
+        Ft, _, _, _ = tangential_forces(params, track, q, qd0, rail, speed, lam, lin.kalker)
+        ck = contact_constraint(params, track, q, qd0, rail, speed)
+        F = linear_body_forces(lin, q, qd0) + Ft
+        return jnp.concatenate([F + ck.W @ lam, 1e6 * ck.gap])
+
+    z0 = jnp.concatenate([q0, params.nominal_wheel_load * jnp.ones(N_WHEELS)])
+
+    def step(_, z):
+        return z - jnp.linalg.solve(jax.jacfwd(residual)(z), residual(z))
+
+    return jax.lax.fori_loop(0, n_iter, step, z0)[:N_DOF]
+
+
+def linearised_steady_curving(params: VehicleParameters, track, speed, n_outer: int = 4):
+    """(LinearVehicle, q_s): the vehicle linearised about its steady curving state q_s at `speed` (m/s) on the
+    smooth `track`, found by alternating linearisation and the linear model's steady state (`n_outer` times
+    from q = 0; the outer iteration is Newton's method on the exact forces, so it converges quadratically:
+    the last linearisation point differs from q_s by round-off). q_s is the linear model's own equilibrium,
+    so a run started there starts at rest. Pure jnp, differentiable; far cheaper to compile than Newton on
+    the exact model (`steady_state`), since the exact forces' Jacobian appears once, inside a loop."""
+
+    def outer(_, carry):
+        q, _ = carry
+        lin = linearise_vehicle(params, track, speed, q)
+        return steady_state_linear(lin, params, track, speed), lin
+
+    q0 = jnp.zeros(N_DOF)
+    lin0 = jax.eval_shape(lambda: linearise_vehicle(params, track, speed, q0))
+    lin0 = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), lin0)
+    q, lin = jax.lax.fori_loop(0, n_outer, outer, (q0, lin0))
+    return lin, q
+
+
 def linear_body_forces(lin: LinearVehicle, q: Float[Array, "38"], qd: Float[Array, "38"],
                        ground_acc_frames: Float[Array, "7 3"] | None = None) -> Float[Array, "38"]:
     """F_s - K (q - q_s) - C q' + S a_g (N, N m); `ground_acc_frames` (7, 3) from
@@ -88,4 +136,5 @@ def linear_body_forces(lin: LinearVehicle, q: Float[Array, "38"], qd: Float[Arra
     return F
 
 
-__all__ = ["LinearVehicle", "body_frame_ground_acceleration", "linear_body_forces", "linearise_vehicle"]
+__all__ = ["LinearVehicle", "body_frame_ground_acceleration", "linear_body_forces", "linearise_vehicle",
+           "linearised_steady_curving", "steady_state_linear"]

@@ -4,7 +4,7 @@
   the normal forces (Lagrange multipliers) sum to the vehicle's weight, the deck's deflection equals the
   static solution of the full FE model under the same wheel loads (loads distributed to the nearest deck
   nodes: an independent discretisation), and the contact constraint holds.
-- `coupled-paths`: the production path (fixed-step RK3, dt = 2 ms) against an adaptive 5th-order
+- `coupled-paths`: the production path (its defaults: fixed-step RK4, dt = 5 ms) against an adaptive 5th-order
   integrator (diffrax Tsit5, rtol 1e-8) on the same equations, two vehicles on a coarse curved bridge under
   ground shaking.
 """
@@ -101,9 +101,9 @@ def coupled_paths_case():
     system = build_coupled_system(BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=2, n_modes=6,
                                   approach_length=15.0)
     motion = synthetic_ground_motion(seed=1, duration=3.0).without_metadata()
-    prod = simulate(system, motion, t_end=1.0, dt=2e-3, save_every=5)
-    y0 = initial_state(system)
+    prod = simulate(system, motion, t_end=1.0, save_every=2)  # the production default: RK4, dt = 5 ms
     linear = jax.jit(vehicle_linearisation)(system)
+    y0 = initial_state(system, linear)
     ts = jnp.asarray(prod.history["time_s"])
     sol = dfx.diffeqsolve(dfx.ODETerm(_vector_field), dfx.Tsit5(), float(system.start_time()), float(ts[-1]), 1e-4,
                           (y0.qv, y0.qv_dot, y0.qb, y0.qb_dot), args=(system, motion, linear), saveat=dfx.SaveAt(ts=ts),
@@ -115,11 +115,11 @@ def coupled_paths_case():
     after = np.asarray(ts) >= 0.0
     return [
         check("coupled-paths modal coordinates", float(np.max(np.abs(qb - qb_ref))), 0.0,
-              1e-3 * float(np.max(np.abs(qb_ref))), relative=False, note="RK3 dt = 2 ms vs adaptive Tsit5"),
+              1e-3 * float(np.max(np.abs(qb_ref))), relative=False, note="RK4 dt = 5 ms vs adaptive Tsit5"),
         check("coupled-paths wheel loads", float(np.max(np.abs(P - P_ref))), 0.0, 1e-3 * float(np.max(np.abs(P_ref))),
-              relative=False, unit="N", note="RK3 dt = 2 ms vs adaptive Tsit5"),
+              relative=False, unit="N", note="RK4 dt = 5 ms vs adaptive Tsit5"),
         check("coupled-paths peak Q/P", float(np.max(np.abs(Q[after]) / P[after])),
-              float(np.max(np.abs(Q_ref[after]) / P_ref[after])), 2e-3, note="RK3 dt = 2 ms vs adaptive Tsit5"),
+              float(np.max(np.abs(Q_ref[after]) / P_ref[after])), 2e-3, note="RK4 dt = 5 ms vs adaptive Tsit5"),
     ]
 
 
