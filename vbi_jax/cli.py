@@ -17,6 +17,8 @@ VERBS = {
     "study": "study",
     "demo": "demo",
     "verify": "verify",
+    "campaign": "campaign",
+    "report": "report",
 }
 
 

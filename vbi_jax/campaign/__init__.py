@@ -3,7 +3,8 @@ any compute), a resumable Parquet results store with atomic chunk writes, and th
 results (Wilson and bootstrap intervals, per-vehicle and whole-train exceedance tables, convergence, exceedance
 per bin of a scenario parameter, lognormal fragility fits) with their plots.
 
-Nothing here needs JAX; the coupled solver runs the scenarios, this stage prepares them and reads the results.
+`run_campaign` runs the scenarios through the coupled solver, `jax.vmap`ped in chunks (`_runner`); the
+statistics, scenario tables and the store need no JAX.
 """
 
 from ._scenarios import DEFAULT_SCENARIO as DEFAULT_SCENARIO
@@ -32,10 +33,28 @@ from ._stats import plot_exceedance as plot_exceedance
 from ._stats import plot_fragility as plot_fragility
 from ._stats import vehicle_columns as vehicle_columns
 from ._stats import wilson_interval as wilson_interval
+from ._report import campaign_report as campaign_report
+from ._runner import EXAMPLE_CONFIG as EXAMPLE_CONFIG
+from ._runner import PARAMETER_COLUMNS as PARAMETER_COLUMNS
+from ._runner import STATUS_INPUT as STATUS_INPUT
+from ._runner import campaign_scenarios as campaign_scenarios
+from ._runner import load_config as load_config
+from ._runner import prepare as prepare
+from ._runner import run_campaign as run_campaign
+from ._runner import run_chunk as run_chunk
 from ._store import CampaignStore as CampaignStore
 from ._store import package_version as package_version
 
 __all__ = [
+    "EXAMPLE_CONFIG",
+    "PARAMETER_COLUMNS",
+    "STATUS_INPUT",
+    "campaign_report",
+    "campaign_scenarios",
+    "load_config",
+    "prepare",
+    "run_campaign",
+    "run_chunk",
     "DEFAULT_LIMITS",
     "DEFAULT_SCENARIO",
     "DISTRIBUTIONS",

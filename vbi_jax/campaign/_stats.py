@@ -25,16 +25,15 @@ from .._errors import VbiInputError
 #:
 #: - `derailment`: derailment factor Q/P 0.8 (dimensionless), the paper's running safety limit;
 #: - `offload`: offload factor (P0 - P)/P0 0.6 (dimensionless), the paper's running safety limit;
-#: - `car_acc_vertical`: peak vertical car-body acceleration 1.3 m/s^2, a ride comfort-type limit;
-#: - `car_acc_lateral`: peak lateral car-body acceleration 0.9 m/s^2, a ride comfort-type limit.
+#: - `car_acc_vertical`: peak vertical car-body acceleration 2.0 m/s^2 (comfort limit);
+#: - `car_acc_lateral`: peak lateral car-body acceleration 1.5 m/s^2 (comfort limit).
 #:
-#: The two acceleration limits are comfort-type thresholds on car-body accelerations, not safety limits (they
-#: are stricter than `vbi_jax.metrics.SafetyLimits`' 2.0 and 1.5 m/s^2); pass your own `limits` to change them.
+#: The same values as `vbi_jax.metrics.SafetyLimits`; pass your own `limits` to change them.
 DEFAULT_LIMITS: dict[str, float] = {
     "derailment": 0.8,
     "offload": 0.6,
-    "car_acc_vertical": 1.3,
-    "car_acc_lateral": 0.9,
+    "car_acc_vertical": 2.0,
+    "car_acc_lateral": 1.5,
 }
 
 #: Label of the whole-train rows of `exceedance_table` (the train exceeds when any vehicle does).

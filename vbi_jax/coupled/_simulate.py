@@ -111,10 +111,10 @@ def _init_peaks(n):
                  jnp.asarray(0.0))
 
 
-def _update(pk: Peaks, aux: CoupledAux, state: CoupledState, system: CoupledSystem, mid, grid, t):
+def _update(pk: Peaks, aux: CoupledAux, state: CoupledState, system: CoupledSystem, mid, grid, t, t_stop=jnp.inf):
     new = _update_now(pk, aux, state, system, mid, grid)
-    # the settling run on the approach (t < 0) does not count
-    return jax.tree_util.tree_map(lambda a, b: jnp.where(t >= 0.0, a, b), new, pk)
+    # the settling run on the approach (t < 0) does not count, nor anything after t_stop
+    return jax.tree_util.tree_map(lambda a, b: jnp.where((t >= 0.0) & (t <= t_stop), a, b), new, pk)
 
 
 def _update_now(pk: Peaks, aux: CoupledAux, state: CoupledState, system: CoupledSystem, mid, grid):
@@ -194,9 +194,9 @@ class _Loss(eqx.Module):
     wheel: Int[Array, ""]
 
 
-def _record_loss(loss: _Loss, aux: CoupledAux, t):
+def _record_loss(loss: _Loss, aux: CoupledAux, t, t_stop=jnp.inf):
     lost = aux.P <= 0.0
-    first = jnp.isinf(loss.time) & jnp.any(lost) & (t >= 0.0)
+    first = jnp.isinf(loss.time) & jnp.any(lost) & (t >= 0.0) & (t <= t_stop)
     idx = jnp.argmax(lost.reshape(-1))
     return _Loss(jnp.where(first, t, loss.time), jnp.where(first, idx // 8, loss.vehicle),
                  jnp.where(first, idx % 8, loss.wheel))
@@ -211,7 +211,7 @@ def _history_row(t, state: CoupledState, aux: CoupledAux, mid):
 
 @eqx.filter_jit
 def _production(system, motion, y0, t0, dt, n_chunks, save_every, solver, drift_tolerance, keep_history,
-                linear):
+                linear, t_stop=jnp.inf):
     y0 = _start(system, linear, y0)
     term = dfx.ODETerm(_vector_field)
     args = (system, motion, linear)
@@ -234,7 +234,7 @@ def _production(system, motion, y0, t0, dt, n_chunks, save_every, solver, drift_
         st, aux, f1 = outputs(tb, y1)
         ss1 = f1 if reuse else ss1
         finite = jnp.all(jnp.isfinite(aux.P)) & jnp.all(jnp.isfinite(y1[2]))
-        return (y1, ss1, _update(pk, aux, st, system, mid, grid, tb), _record_loss(loss, aux, tb),
+        return (y1, ss1, _update(pk, aux, st, system, mid, grid, tb, t_stop), _record_loss(loss, aux, tb, t_stop),
                 bad | ~finite), (st, aux, tb)
 
     def chunk(carry, c):

@@ -1,0 +1,205 @@
+"""Campaign execution on a tiny model: batch = single runs, bad rows reported while the rest complete,
+kill-and-resume, a Dask LocalCluster, sharding over two host devices, bounded memory, the verbs."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+import pytest
+
+import vbi_jax as vj
+from vbi_jax.campaign import STATUS_INPUT, CampaignStore, load_config, prepare, run_campaign, run_chunk
+from vbi_jax.campaign._runner import _motion_for, _system_for
+from vbi_jax.coupled import simulate
+
+REPO = Path(__file__).resolve().parents[1]
+
+TINY = textwrap.dedent("""
+    [campaign]
+    name = "tiny"
+    batch = 3
+
+    [model]
+    n_vehicles = 1
+    f_max = 8.0
+    max_deck_element = 6.0
+    pier_elements = 4
+    approach_length = 10.0
+
+    [ground]
+    duration_s = 4.0
+    dt = 0.01
+
+    [scenarios]
+    file = "scenarios.csv"
+
+    [run]
+    t_end = 0.6
+    """)
+
+
+def _scenarios(n=7):
+    rng = np.random.default_rng(0)
+    df = pd.DataFrame({"scenario_id": np.arange(7), "record": "synthetic", "seed": np.arange(7) + 10,
+                       "pga_g": rng.uniform(0.05, 0.3, 7), "arrival_time_s": rng.uniform(-1.0, 0.5, 7),
+                       "speed_kmh": [120.0, 100.0, 140.0, 120.0, 110.0, 130.0, 120.0]})
+    return df.iloc[:n].copy()
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    d = tmp_path_factory.mktemp("tiny")
+    (d / "campaign.toml").write_text(TINY)
+    _scenarios().to_csv(d / "scenarios.csv", index=False)
+    return d
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tiny):
+    cfg = load_config(tiny / "campaign.toml")
+    return run_campaign(cfg, tiny / "full", progress=False)
+
+
+def test_results_table(uninterrupted):
+    df = uninterrupted
+    assert list(df["scenario_id"]) == list(range(7))
+    assert (df["status"] == 0).all(), df["status_text"].tolist()
+    for c in ("derailment_v1", "offload_v1", "car_acc_vertical_v1", "car_acc_lateral_v1", "midspan_radial_peak_mm"):
+        assert np.all(np.isfinite(df[c])) and np.all(df[c] >= 0)
+
+
+def test_batch_equals_single_runs(tiny, uninterrupted):
+    cfg = load_config(tiny / "campaign.toml")
+    scen = _scenarios()
+    inputs = prepare(cfg, scen)
+    for i in (1, 4):  # scenarios of the 1st and 2nd chunk, different speeds
+        row = scen.iloc[i]
+        system = _system_for(row, inputs, {})
+        motion = _motion_for(row, inputs, {})
+        res = simulate(system, motion, t_end=0.6, dt=inputs.dt)
+        # the same step count as the campaign (its slowest scenario): shorter runs stop their peaks at t_end
+        got = uninterrupted.iloc[i]
+        np.testing.assert_allclose(got["derailment_v1"], float(jnp.max(res.peaks.derailment)), rtol=1e-9)
+        np.testing.assert_allclose(got["offload_v1"], float(jnp.max(res.peaks.offload)), rtol=1e-9)
+        np.testing.assert_allclose(got["car_acc_lateral_v1"], float(res.peaks.car_acc_lateral[0]), rtol=1e-9)
+        np.testing.assert_allclose(got["midspan_radial_peak_mm"],
+                                   1e3 * max(abs(float(res.peaks.midspan_radial_max)),
+                                             abs(float(res.peaks.midspan_radial_min))), rtol=1e-9)
+
+
+def test_bad_rows_are_reported_and_the_rest_complete(tiny, uninterrupted):
+    cfg = load_config(tiny / "campaign.toml")
+    scen = _scenarios(3)
+    scen.loc[1, "record"] = "no-such-record"
+    inputs = prepare(cfg, _scenarios())
+    out = run_chunk(scen, inputs, batch=3)
+    assert out.loc[1, "status"] == STATUS_INPUT and "no-such-record" in out.loc[1, "status_text"]
+    assert np.isnan(out.loc[1, "derailment_v1"])
+    # the good rows equal the uninterrupted campaign's
+    for i in (0, 2):
+        assert out.loc[i, "status"] == 0
+        np.testing.assert_allclose(out.loc[i, "derailment_v1"], uninterrupted.loc[i, "derailment_v1"], rtol=1e-9)
+
+
+def test_kill_and_resume_gives_the_same_table(tiny, uninterrupted, tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "vbi_jax", "campaign", str(tiny / "campaign.toml"), "--out", str(out),
+           "--no-progress"]
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    results = out / "results"
+    t0 = time.time()
+    while time.time() - t0 < 300:  # kill as soon as the first chunk is on disk, mid-way through the second
+        if results.is_dir() and any(p.suffix == ".parquet" for p in results.iterdir()):
+            break
+        if proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    store = CampaignStore(out)
+    n_done = len(store.finished())
+    assert 1 <= n_done < 3, n_done
+    resumed = run_campaign(load_config(tiny / "campaign.toml"), out, progress=False)
+    pd.testing.assert_frame_equal(resumed.reset_index(drop=True), uninterrupted.reset_index(drop=True))
+    assert sorted(pd.read_parquet(results)["scenario_id"]) == list(range(7))
+
+
+def test_dask_local_cluster(tiny, uninterrupted, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as c:
+        df = run_campaign(load_config(tiny / "campaign.toml"), tmp_path / "dask", scheduler=c.scheduler_address,
+                          progress=False)
+    pd.testing.assert_frame_equal(df.reset_index(drop=True), uninterrupted.reset_index(drop=True))
+
+
+def test_memory_does_not_grow_from_chunk_to_chunk(tiny, uninterrupted):
+    # resident memory after each of 6 further chunks of the same shape: flat once the program is compiled
+    cfg = load_config(tiny / "campaign.toml")
+    inputs = prepare(cfg, _scenarios())
+    caches = ({}, {})
+    rss = []
+    for k in range(6):
+        scen = _scenarios(3).assign(seed=lambda d, k=k: d["seed"] + 100 * k)
+        run_chunk(scen, inputs, caches=caches, batch=3)
+        with open("/proc/self/statm") as f:
+            rss.append(int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20)
+    assert rss[-1] - rss[1] < 40.0, rss  # MiB
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="forced host devices")
+def test_sharded_over_two_host_devices(tiny, uninterrupted, tmp_path):
+    code = textwrap.dedent(f"""
+        import jax, json, pandas as pd
+        from vbi_jax.campaign import load_config, prepare, run_chunk
+        assert jax.local_device_count() == 2
+        cfg = load_config({str(tiny / "campaign.toml")!r})
+        scen = pd.read_csv({str(tiny / "scenarios.csv")!r})
+        out = run_chunk(scen.iloc[:3], prepare(cfg, scen), batch=3)
+        print(json.dumps(out["derailment_v1"].tolist()))
+        """)
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    r = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    np.testing.assert_allclose(got, uninterrupted["derailment_v1"].to_numpy()[:3], rtol=1e-9)
+
+
+def test_report_verb_json(tiny, uninterrupted, capsys):
+    from vbi_jax.cli import main
+
+    assert main(["report", str(tiny / "full"), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["n_scenarios"] == 7 and rep["n_failed"] == 0
+    keys = {"metric", "limit", "vehicle", "probability", "ci_low", "ci_high"}
+    assert rep["exceedance"] and all(set(e) == keys for e in rep["exceedance"])
+    train_qp = [e for e in rep["exceedance"] if e["metric"] == "derailment" and e["vehicle"] == "train"][0]
+    assert train_qp["probability"] == float((uninterrupted["derailment_v1"] > 0.8).mean())
+    assert (tiny / "full" / "report" / "exceedance.png").is_file()
+
+
+def test_campaign_verb_example_parses(tmp_path, capsys):
+    from vbi_jax.cli import main
+
+    assert main(["campaign", "--example"]) == 0
+    text = capsys.readouterr().out
+    (tmp_path / "ex.toml").write_text(text)
+    cfg = load_config(tmp_path / "ex.toml")
+    scen = vj.campaign.campaign_scenarios(cfg)
+    assert len(scen) >= 20 and len(scen) > cfg["campaign"]["batch"]  # several chunks: resuming is exercised
+
+
+def test_bad_config_is_rejected_before_compute(tmp_path):
+    (tmp_path / "bad.toml").write_text('[campaign]\nbatch = 0\n[scenarios]\nfile = "x.csv"\n')
+    with pytest.raises(vj.VbiInputError, match="campaign.batch"):
+        load_config(tmp_path / "bad.toml")
+    with pytest.raises(vj.VbiInputError, match="not found"):
+        load_config(tmp_path / "missing.toml")

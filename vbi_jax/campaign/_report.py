@@ -1,0 +1,73 @@
+"""The report of a finished (or partial) campaign: exceedance table, convergence, timing and intensity
+dependence, fragility fit, with plots (`vbi-jax report DIR`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .._errors import VbiInputError
+from ._stats import (DEFAULT_LIMITS, convergence_curve, exceedance_by_bin, exceedance_table, fit_lognormal_fragility,
+                     plot_by_bin, plot_convergence, plot_exceedance, plot_fragility, vehicle_columns)
+from ._store import CampaignStore
+
+
+def _train_max(df, metric):
+    cols = list(vehicle_columns(df, metric).values())
+    return df[cols].max(axis=1) if cols else None
+
+
+def campaign_report(directory, *, confidence: float = 0.95, bins: int = 8, limits=None, plots: bool = True) -> dict:
+    """Statistics of the campaign in `directory`: `table` (exceedance per metric and vehicle and for the
+    train, Wilson intervals), `exceedance` (its rows as dicts), `n_scenarios`, `n_failed`, the convergence
+    of the whole-train Q/P and offload estimates, exceedance against arrival time and PGA, and a lognormal
+    fragility fit of the train's "any limit exceeded" against PGA when the outcomes allow one. Plots and
+    CSV tables go to `directory/report/`."""
+    store = CampaignStore(directory)
+    if not (Path(directory) / "results").is_dir():
+        raise VbiInputError("no results/ folder: not a campaign output (run `vbi-jax campaign` first)",
+                            source=str(directory))
+    df = store.results()
+    if not len(df):
+        raise VbiInputError("the campaign has no finished chunk yet", source=str(directory))
+    limits = dict(DEFAULT_LIMITS if limits is None else limits)
+    ok = df[df["status"] == 0]
+    table = exceedance_table(df, limits, confidence=confidence)
+    outdir = Path(directory) / "report"
+    outdir.mkdir(exist_ok=True)
+    table.to_csv(outdir / "exceedance.csv", index=False)
+    rep = {"n_scenarios": int(len(df)), "n_failed": int((df["status"] != 0).sum()), "table": table,
+           "exceedance": table.to_dict(orient="records"), "plots": str(outdir)}
+    if plots:
+        plot_exceedance(table, outdir / "exceedance.png")
+    # any safety limit exceeded by any vehicle: the train's outcome
+    qp, off = _train_max(ok, "derailment"), _train_max(ok, "offload")
+    if qp is not None and off is not None and len(ok):
+        failed = ((qp > limits["derailment"]) | (off > limits["offload"])).astype(float).to_numpy()
+        curve = convergence_curve(failed, confidence=confidence)
+        curve.to_csv(outdir / "convergence.csv", index=False)
+        rep["convergence"] = curve.to_dict(orient="records")
+        if plots:
+            plot_convergence(curve, outdir / "convergence.png")
+        work = ok.assign(train_unsafe=failed)
+        for col, label in (("arrival_time_s", "earthquake arrival time (s)"), ("pga_g", "PGA (g)")):
+            if col in work and work[col].notna().sum() > 1 and work[col].nunique() > 1:
+                b = exceedance_by_bin(work, "train_unsafe", 0.5, col, min(bins, int(work[col].nunique())),
+                                      confidence=confidence)
+                b.to_csv(outdir / f"exceedance_by_{col}.csv", index=False)
+                rep[f"exceedance_by_{col}"] = b.to_dict(orient="records")
+                if plots:
+                    plot_by_bin(b, label, outdir / f"exceedance_by_{col}.png")
+        im = work["pga_g"].to_numpy(dtype=float) if "pga_g" in work else np.array([])
+        good = np.isfinite(im) & (im > 0)
+        try:
+            frag = fit_lognormal_fragility(im[good], failed[good])
+            rep["fragility"] = {"theta_g": frag.theta, "beta": frag.beta, "n": frag.n}
+            if plots:
+                plot_fragility(im[good], failed[good], frag, outdir / "fragility_pga.png")
+        except VbiInputError as exc:
+            rep["fragility"] = {"note": f"not fitted: {exc}"}
+    pd.Series({k: v for k, v in rep.items() if isinstance(v, (int, str))}).to_csv(outdir / "summary.csv")
+    return rep

@@ -1,0 +1,453 @@
+"""Vectorised campaign execution: scenarios -> coupled runs `jax.vmap`ped in chunks -> one results row each.
+
+A chunk of `batch` scenarios becomes one stacked `CoupledSystem` (speed, irregularity, bridge damping,
+suspension damping per scenario) and one stacked `GroundMotion` (records resampled to the campaign's dt,
+cut to its duration, zero-padded to one length), run by one compiled function: the shapes are fixed for the
+whole campaign (the step `dt` and step count come from the slowest scenario), so it compiles once. With
+several local devices the batch axis is sharded over them. With a Dask scheduler each worker runs whole
+chunks. Finished chunks are written atomically to the `CampaignStore`; a rerun resumes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+
+from .._errors import VbiInputError
+from ._scenarios import DEFAULT_SCENARIO, SYNTHETIC, sample_scenarios, scenario_grid, scenario_problems, scenarios_from_file
+from ._store import CampaignStore
+
+G = 9.80665
+#: status bit of a scenario rejected before compute (bad input); its reason is in `status_text`
+STATUS_INPUT = 16
+
+EXAMPLE_CONFIG = '''\
+# vbi-jax campaign: a small Monte Carlo timing campaign (a few minutes on a laptop).
+# Run it:  vbi-jax campaign example.toml --out vbi_out/example
+# Resume:  the same command again (finished chunks are skipped).
+# Report:  vbi-jax report vbi_out/example
+
+[campaign]
+name = "example-timing"
+batch = 8                 # scenarios per chunk (one compiled batch); several chunks make resuming useful
+
+[model]                   # the coupled system (SI units); anything not given takes the package defaults
+n_vehicles = 2            # the paper's train has 10
+f_max = 20.0              # modes up to this frequency (Hz); the paper's coupled case uses 30
+max_deck_element = 6.0    # m; the reference bridge uses 1.5 (coarser is faster, for the example)
+pier_elements = 4
+stiffness = "effective"
+approach_length = 20.0    # m of embankment before the deck (settling run)
+
+[ground]
+records = ""              # folder with one sub-folder per record (PEER AT2 / K-NET); "" = synthetic only
+duration_s = 12.0         # each motion cut (or generated) to this length, s
+dt = 0.01                 # common sampling interval, s
+arias_start = 0.05        # records start at this fraction of their Arias intensity
+
+[scenarios]               # sampled (or: file = "scenarios.csv", or [scenarios.grid] with lists)
+n = 24
+method = "latin-hypercube"
+seed = 1
+
+[scenarios.distributions]
+arrival_time_s = { dist = "uniform", low = -4.0, high = 4.0 }   # relative to the first axle on the deck
+pga_g = { dist = "lognormal", median = 0.1, beta = 0.5 }
+seed = { dist = "integers", low = 0, high = 100000 }             # synthetic ground-motion seed
+incidence_deg = { dist = "uniform", low = 0.0, high = 180.0 }
+
+[run]
+dt = 0.0                  # time step, s (0: the production default, 5 ms at 60 km/h and above)
+'''
+
+#: model parameters a scenario column may set (beyond the standard scenario columns)
+PARAMETER_COLUMNS = {
+    "bridge_damping_ratio": "modal damping ratio of every bridge mode (-)",
+    "primary_damping_scale": "factor on the primary suspension damping (-)",
+    "secondary_damping_scale": "factor on the secondary suspension damping (-)",
+}
+
+
+def load_config(path) -> dict:
+    """Read and check a campaign TOML file (see `EXAMPLE_CONFIG`); errors name the file and the field."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # pragma: no cover
+        import tomli as tomllib
+    p = Path(path)
+    if not p.is_file():
+        raise VbiInputError("campaign configuration file not found", source=str(p))
+    try:
+        cfg = tomllib.loads(p.read_text())
+    except Exception as exc:
+        raise VbiInputError(f"not valid TOML: {exc}", source=str(p)) from None
+    cfg.setdefault("campaign", {})
+    cfg["_base"] = str(p.resolve().parent)
+    check_config(cfg, source=str(p))
+    return cfg
+
+
+def check_config(cfg: dict, source: str = "config") -> None:
+    known = {"campaign", "model", "ground", "scenarios", "run", "_base"}
+    for k in cfg:
+        if k not in known:
+            raise VbiInputError(f"unknown section [{k}]; expected one of {sorted(known - {'_base'})}", source=source)
+    b = cfg["campaign"].get("batch", 8)
+    if not isinstance(b, int) or b < 1:
+        raise VbiInputError(f"expected a positive integer, got {b!r}", source=source, field="campaign.batch")
+    sc = cfg.get("scenarios", {})
+    modes = [k for k in ("file", "grid", "distributions") if k in sc]
+    if len(modes) != 1:
+        raise VbiInputError(f"give exactly one of scenarios.file, [scenarios.grid], [scenarios.distributions]; "
+                            f"got {modes or 'none'}", source=source, field="scenarios")
+    g = cfg.get("ground", {})
+    for key in ("duration_s", "dt"):
+        if key in g and not (isinstance(g[key], (int, float)) and g[key] > 0):
+            raise VbiInputError(f"expected a positive number, got {g[key]!r}", source=source, field=f"ground.{key}")
+
+
+def campaign_scenarios(cfg: dict) -> pd.DataFrame:
+    """The campaign's scenario table (explicit file, grid or sample)."""
+    sc = cfg["scenarios"]
+    if "file" in sc:
+        f = Path(sc["file"])
+        if not f.is_absolute():
+            f = Path(cfg.get("_base", ".")) / f
+        return scenarios_from_file(f)
+    if "grid" in sc:
+        return scenario_grid(**sc["grid"])
+    return sample_scenarios(int(sc.get("n", 10)), sc["distributions"], seed=int(sc.get("seed", 0)),
+                            method=sc.get("method", "monte-carlo"))
+
+
+# ------------------------------------------------------------------------------------------ inputs
+
+
+@dataclass
+class _Inputs:
+    """What a campaign holds fixed: the base system, the ground-motion set-up, the step."""
+
+    base: object
+    records: dict
+    duration: float
+    gdt: float
+    dt: float
+    n_steps: int
+    t_end_fixed: float | None
+    arias_start: float = 0.05
+    system_kwargs: dict | None = None
+
+
+def _record_folder(cfg) -> Path | None:
+    r = cfg.get("ground", {}).get("records", "")
+    if not r:
+        return None
+    p = Path(r)
+    if not p.is_absolute():
+        p = Path(cfg.get("_base", ".")) / p
+    if not p.is_dir():
+        raise VbiInputError("records folder not found", source=str(p), field="ground.records")
+    return p
+
+
+def available_records(cfg) -> dict:
+    """record name -> folder, for the campaign's records folder (empty without one)."""
+    p = _record_folder(cfg)
+    if p is None:
+        return {}
+    return {d.name: d for d in sorted(p.iterdir()) if d.is_dir()}
+
+
+def _base_system(cfg):
+    from ..bridge import BridgeSpec
+    from ..coupled import build_coupled_system
+
+    m = dict(cfg.get("model", {}))
+    spec_kw = {k: m.pop(k) for k in ("max_deck_element", "pier_elements", "stiffness") if k in m}
+    try:
+        spec = BridgeSpec().replace(**spec_kw)
+        return build_coupled_system(spec, **m)
+    except TypeError as exc:
+        raise VbiInputError(f"unknown model parameter: {exc}", source="config", field="model") from None
+
+
+def _complete_row(row):
+    full = dict(DEFAULT_SCENARIO)
+    full.update({k: v for k, v in dict(row).items() if not (k in DEFAULT_SCENARIO and _isnan(v) and k != "pga_g")})
+    return full
+
+
+def _isnan(v):
+    try:
+        return bool(np.isnan(v))
+    except TypeError:
+        return False
+
+
+def _motion_for(row, inputs: _Inputs, cache: dict):
+    """The scenario's GroundMotion on the campaign's (dt, n) grid, scaled, rotated, arriving at its time."""
+    from ..ground import GroundMotion, synthetic_ground_motion
+
+    row = _complete_row(row)
+
+    n = int(round(inputs.duration / inputs.gdt)) + 1
+    rec = str(row["record"])
+    pga = float(row["pga_g"])
+    if rec == SYNTHETIC:
+        target = pga * G if math.isfinite(pga) else 0.1 * G * float(row["scale"])
+        m = synthetic_ground_motion(seed=int(row["seed"]), duration=inputs.duration, dt=inputs.gdt,
+                                    pga_horizontal=target)
+        acc = np.asarray(m.acc)[:, :n]
+    else:
+        if rec not in cache:
+            m = GroundMotion.from_folder(inputs.records[rec])
+            raw = np.asarray(m.acc)[:, : int(m.n_valid)]
+            arias = np.cumsum(raw[0] ** 2 + raw[1] ** 2)
+            i0 = int(np.searchsorted(arias, inputs.arias_start * arias[-1])) if arias[-1] > 0 else 0
+            cut = GroundMotion(jnp.asarray(raw[:, i0:]), m.dt, 0.0).resample(inputs.gdt)
+            a = np.zeros((3, n))
+            v = np.asarray(cut.acc)[:, : min(n, int(cut.n_valid))]
+            a[:, : v.shape[1]] = v
+            cache[rec] = a
+        acc = cache[rec]
+        hp = float(np.max(np.abs(acc[:2])))
+        f = (pga * G / hp) if math.isfinite(pga) else float(row["scale"])
+        acc = acc * f
+    if acc.shape[1] < n:
+        acc = np.pad(acc, ((0, 0), (0, n - acc.shape[1])))
+    m = GroundMotion(jnp.asarray(acc), inputs.gdt, 0.0)
+    return m.rotate(math.radians(float(row["incidence_deg"]))).with_arrival(float(row["arrival_time_s"]))
+
+
+def _system_for(row, inputs: _Inputs, cache: dict):
+    """The scenario's CoupledSystem: the base with its speed, irregularity and model parameters."""
+    row = _complete_row(row)
+    base = inputs.base
+    key = int(row["irregularity_seed"])
+    if key not in cache:
+        from ..coupled import build_coupled_system
+
+        cache[key] = build_coupled_system(modal=base.modal, **inputs.system_kwargs, irregularity_seed=key).track
+    s = eqx.tree_at(lambda x: (x.track, x.train.speed), base, (cache[key], jnp.asarray(float(row["speed_kmh"]) / 3.6)))
+    if "bridge_damping_ratio" in row and math.isfinite(float(row["bridge_damping_ratio"])):
+        s = eqx.tree_at(lambda x: x.modal.zeta, s, jnp.full_like(s.modal.zeta, float(row["bridge_damping_ratio"])))
+    for col, attr in (("primary_damping_scale", "primary_damping"), ("secondary_damping_scale", "secondary_damping")):
+        if col in row and math.isfinite(float(row[col])):
+            s = eqx.tree_at(lambda x, a=attr: getattr(x.train.vehicle, a), s,
+                            getattr(s.train.vehicle, attr) * float(row[col]))
+    return s
+
+
+def prepare(cfg: dict, scenarios: pd.DataFrame) -> _Inputs:
+    """Set-up shared by every chunk (NumPy, once): base system, records, the step and the step count."""
+    from ..coupled import default_time_step
+
+    base = _base_system(cfg)
+    g = cfg.get("ground", {})
+    run = cfg.get("run", {})
+    speeds = scenarios["speed_kmh"].to_numpy(dtype=float) / 3.6
+    speeds = speeds[np.isfinite(speeds) & (speeds > 0)]
+    vmin = float(speeds.min()) if speeds.size else float(base.train.speed)
+    dt = float(run.get("dt", 0.0)) or default_time_step(eqx.tree_at(lambda x: x.train.speed, base, jnp.asarray(vmin)))
+    # the slowest scenario has the longest settling run and passage: it fixes the step count
+    slow = eqx.tree_at(lambda x: x.train.speed, base, jnp.asarray(vmin))
+    t_end = float(run.get("t_end", 0.0)) or float(slow.passage_time())
+    n_steps = max(int(math.ceil((t_end - float(slow.start_time())) / dt - 1e-9)), 1)
+    m = dict(cfg.get("model", {}))
+    for k in ("max_deck_element", "pier_elements", "stiffness", "irregularity_seed"):
+        m.pop(k, None)
+    return _Inputs(base=base, records=available_records(cfg), duration=float(g.get("duration_s", 30.0)),
+                   gdt=float(g.get("dt", 0.005)), dt=dt, n_steps=n_steps,
+                   t_end_fixed=float(run["t_end"]) if run.get("t_end") else None,
+                   arias_start=float(g.get("arias_start", 0.05)), system_kwargs=m)
+
+
+# ------------------------------------------------------------------------------------------ the batch
+
+
+def _one(system, motion, t0, t_stop, dt, n_steps, solver, drift_tolerance):
+    from ..coupled._simulate import _production, vehicle_linearisation
+
+    linear = vehicle_linearisation(system)
+    res = _production(system, motion, None, t0, dt, 1, n_steps, solver, drift_tolerance, False, linear, t_stop)
+    return res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle, res.contact_loss_wheel
+
+
+@eqx.filter_jit
+def _run_batch(systems, motions, t0, t_stop, dt, n_steps, solver, drift_tolerance):
+    return jax.vmap(lambda s, m, a, b: _one(s, m, a, b, dt, n_steps, solver, drift_tolerance))(systems, motions, t0, t_stop)
+
+
+def _stack(items):
+    return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *items)
+
+
+def _shard(tree, n_dev):
+    if n_dev <= 1:
+        return tree
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    mesh = Mesh(np.array(jax.local_devices()), ("batch",))
+    sh = NamedSharding(mesh, PartitionSpec("batch"))
+    return jax.tree_util.tree_map(lambda x: jax.device_put(x, sh) if getattr(x, "ndim", 0) >= 1 else x, tree)
+
+
+def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1e-5, caches=None,
+              batch: int | None = None) -> pd.DataFrame:
+    """Run one chunk of scenarios (a DataFrame slice) and return its results rows (one per scenario, same
+    order). Rows with input problems are not simulated: their `status` carries `STATUS_INPUT` and the reason.
+    `batch`: pad the chunk to this many scenarios (the compiled shape)."""
+    from ..coupled import status_text
+    from ..integrate import ScanRungeKutta
+
+    caches = caches if caches is not None else ({}, {})
+    problems = scenario_problems(rows, records=set(inputs.records) | {SYNTHETIC})
+    good = [i for i, p in enumerate(problems) if not p]
+    n = inputs.base.n_vehicles
+    out = rows.reset_index(drop=True).copy()
+    cols = _result_columns(n)
+    res = {c: np.full(len(rows), np.nan) for c in cols}
+    status = np.full(len(rows), STATUS_INPUT, dtype=np.int64)
+    text = [f"input: {p}" if p else "" for p in problems]
+    if good:
+        sub = rows.iloc[good]
+        n_dev = jax.local_device_count()
+        # every chunk is padded to the campaign's batch size (and to a multiple of the device count) with
+        # copies of its last scenario, so that one compiled program serves the whole campaign
+        size = max(len(good), batch or 0)
+        size += (-size) % n_dev
+        pad = size - len(good)
+        systems, motions, t0s, tstops = [], [], [], []
+        for _, r in sub.iterrows():
+            s = _system_for(r, inputs, caches[0])
+            systems.append(s)
+            motions.append(_motion_for(r, inputs, caches[1]))
+            t0s.append(float(s.start_time()))
+            tstops.append(inputs.t_end_fixed if inputs.t_end_fixed else float(s.passage_time()))
+        for _ in range(pad):
+            systems.append(systems[-1]); motions.append(motions[-1]); t0s.append(t0s[-1]); tstops.append(tstops[-1])
+        S, M = _shard(_stack(systems), n_dev), _shard(_stack(motions), n_dev)
+        pk, st, lt, lv, lw = _run_batch(S, M, jnp.asarray(t0s), jnp.asarray(tstops), jnp.asarray(inputs.dt),
+                                        inputs.n_steps, ScanRungeKutta.rk4(), jnp.asarray(drift_tolerance))
+        pk = jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(good)], pk)
+        st, lt, lv = (np.asarray(x)[: len(good)] for x in (st, lt, lv))
+        rowsres = _peaks_columns(pk, n)
+        for c, v in rowsres.items():
+            res[c][good] = v
+        res["contact_loss_time_s"][good] = lt
+        res["contact_loss_vehicle"][good] = np.where(np.isfinite(lt), lv + 1, np.nan)
+        for j, i in enumerate(good):
+            status[i] = int(st[j])
+            text[i] = status_text(int(st[j]))
+    for c in cols:
+        out[c] = res[c]
+    out["status"] = status
+    out["status_text"] = text
+    return out
+
+
+def _result_columns(n):
+    cols = []
+    for m in ("derailment", "offload", "car_acc_vertical", "car_acc_lateral"):
+        cols += [f"{m}_v{i + 1}" for i in range(n)]
+    return cols + ["min_wheel_load_kN", "midspan_vertical_amplitude_mm", "midspan_radial_amplitude_mm",
+                   "midspan_vertical_peak_mm", "midspan_radial_peak_mm", "deck_vertical_peak_mm",
+                   "max_constraint_residual_m", "adjacent_relative_m", "contact_loss_time_s", "contact_loss_vehicle"]
+
+
+def _peaks_columns(pk, n) -> dict:
+    out = {}
+    for m, v in (("derailment", pk.derailment.max(axis=-1)), ("offload", pk.offload.max(axis=-1)),
+                 ("car_acc_vertical", pk.car_acc_vertical), ("car_acc_lateral", pk.car_acc_lateral)):
+        for i in range(n):
+            out[f"{m}_v{i + 1}"] = v[:, i]
+    out["min_wheel_load_kN"] = pk.min_wheel_load.min(axis=(-1, -2)) / 1e3
+    out["midspan_vertical_amplitude_mm"] = 1e3 * (pk.midspan_vertical_max - pk.midspan_vertical_min)
+    out["midspan_radial_amplitude_mm"] = 1e3 * (pk.midspan_radial_max - pk.midspan_radial_min)
+    out["midspan_vertical_peak_mm"] = 1e3 * np.maximum(np.abs(pk.midspan_vertical_max), np.abs(pk.midspan_vertical_min))
+    out["midspan_radial_peak_mm"] = 1e3 * np.maximum(np.abs(pk.midspan_radial_max), np.abs(pk.midspan_radial_min))
+    out["deck_vertical_peak_mm"] = 1e3 * pk.deck_vertical
+    out["max_constraint_residual_m"] = pk.max_gap
+    out["adjacent_relative_m"] = pk.adjacent_relative
+    return out
+
+
+# ------------------------------------------------------------------------------------------ the campaign
+
+
+def _dask_chunk(rows, cfg, dt, n_steps, drift_tolerance, batch):
+    """A chunk on a Dask worker: its own set-up (cached per worker process), the campaign's step."""
+    key = repr(sorted((k, repr(v)) for k, v in cfg.items()))
+    inp = _WORKER_CACHE.get(key)
+    if inp is None:
+        inp = _WORKER_CACHE[key] = (prepare(cfg, rows), ({}, {}))
+    inp[0].dt, inp[0].n_steps = dt, n_steps
+    return run_chunk(rows, inp[0], drift_tolerance=drift_tolerance, caches=inp[1], batch=batch)
+
+
+_WORKER_CACHE: dict = {}
+
+
+def run_campaign(cfg: dict, out, *, batch: int | None = None, scheduler: str | None = None, progress: bool = True,
+                 drift_tolerance: float = 1e-5, max_chunks: int | None = None) -> pd.DataFrame:
+    """Run (or resume) the campaign `cfg` into the folder `out`: scenarios validated before any compute,
+    chunks of `batch` (default `campaign.batch`) run and written one by one (atomically) under
+    `out/results/`, finished chunks skipped. `scheduler`: a Dask distributed scheduler address (each worker
+    runs whole chunks; results are written here as they arrive). `max_chunks`: stop after that many new
+    chunks (for tests and partial runs). Returns the results table (finished chunks, sorted by scenario_id)."""
+    scen = campaign_scenarios(cfg)
+    batch = int(batch or cfg["campaign"].get("batch", 8))
+    if batch < 1:
+        raise VbiInputError(f"expected --batch >= 1, got {batch}", field="batch")
+    # validate before compute: unknown record names and bad values are reported per row; a campaign in
+    # which no row can run is an error
+    probs = scenario_problems(scen, records=set(available_records(cfg)) | {SYNTHETIC})
+    if len(scen) and all(p for p in probs):
+        raise VbiInputError(f"no scenario can run; first problem: {probs.iloc[0]}", field="scenarios")
+    store = CampaignStore(out)
+    public = {k: v for k, v in cfg.items() if not k.startswith("_")}
+    store.initialise(public, scen, batch)
+    pending = store.pending()
+    if max_chunks is not None:
+        pending = pending[:max_chunks]
+    if not pending:
+        return store.results()
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        n_todo = sum(len(store.chunk(i)) for i in pending)
+        bar = tqdm(total=n_todo, unit="scenario", desc="campaign", smoothing=0.1)
+    t_start = time.perf_counter()
+    inputs = prepare(cfg, scen)
+    if scheduler:
+        from distributed import Client, as_completed
+
+        client = Client(scheduler)
+        futs = {client.submit(_dask_chunk, store.chunk(i), cfg, inputs.dt, inputs.n_steps, drift_tolerance, batch,
+                              pure=False): i for i in pending}
+        for fut in as_completed(futs):
+            df = fut.result()
+            store.write_chunk(futs[fut], df)
+            if bar is not None:
+                bar.update(len(df))
+        client.close()
+    else:
+        caches = ({}, {})
+        for i in pending:
+            df = run_chunk(store.chunk(i), inputs, drift_tolerance=drift_tolerance, caches=caches, batch=batch)
+            store.write_chunk(i, df)
+            if bar is not None:
+                bar.update(len(df))
+    if bar is not None:
+        bar.close()
+    del t_start
+    return store.results()

@@ -1,0 +1,83 @@
+"""Reference path against production path on the paper's case (10 vehicles, the reference bridge with the
+modes up to 30 Hz, 120 km/h), with a tolerance study of the reference path.
+
+The reference path (adaptive Kvaerno5 under a PID controller, dense Jacobian of the whole system) costs
+about 0.1-0.3 s per step on 2 cores, so the study runs a window of the passage: from the start of the
+settling run to `t_end` (default 1 s after the first axle enters the deck), with the earthquake already
+under way (`t_eq`, default -1 s). Peaks over that window are compared, and each reference tolerance against
+the next tighter one (the convergence of the reference itself).
+"""
+
+from __future__ import annotations
+
+import time
+
+import jax
+import numpy as np
+
+from ..bridge import BridgeSpec
+from ..coupled import build_coupled_system, simulate, simulate_reference
+from ..ground import synthetic_ground_motion
+from ._common import out_dir, write_json
+
+_PEAKS = {
+    "derailment_factor": lambda p: float(np.max(p.derailment)),
+    "offload_factor": lambda p: float(np.max(p.offload)),
+    "car1_acc_vertical_ms2": lambda p: float(p.car_acc_vertical[0]),
+    "car1_acc_lateral_ms2": lambda p: float(p.car_acc_lateral[0]),
+    "midspan_vertical_amplitude_mm": lambda p: 1e3 * float(p.midspan_vertical_max - p.midspan_vertical_min),
+    "midspan_radial_amplitude_mm": lambda p: 1e3 * float(p.midspan_radial_max - p.midspan_radial_min),
+    "deck_vertical_mm": lambda p: 1e3 * float(p.deck_vertical),
+}
+
+
+def _peaks(res) -> dict:
+    return {k: f(res.peaks) for k, f in _PEAKS.items()}
+
+
+def reference_vs_production_study(out="vbi_out/paths", *, n_vehicles: int = 10, t_end: float = 1.0,
+                                  t_eq: float = -1.0, seed: int = 0, tolerances=(1e-4, 1e-5),
+                                  tolerance: float = 0.02, spec: BridgeSpec | None = None, plot: bool = True) -> dict:
+    """Run the production path (defaults: RK4, 5 ms) and the reference path at each of `tolerances` (rtol =
+    atol on the scaled state) over the window up to `t_end` (s) of the paper's case under the synthetic
+    motion (`seed`, 0.1 g) arriving at `t_eq` (s). Writes `paths.json`; the summary holds the peaks of
+    each path, their relative differences, wall times, step counts and whether every peak agrees within
+    `tolerance` (relative)."""
+    del plot
+    d = out_dir(out)
+    system = build_coupled_system(spec, n_vehicles=n_vehicles)
+    motion = synthetic_ground_motion(seed=seed).without_metadata().with_arrival(t_eq)
+    t0 = time.perf_counter()
+    prod = simulate(system, motion, t_end=t_end)
+    jax.block_until_ready(prod.status)
+    wall_first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    prod = simulate(system, motion, t_end=t_end)
+    jax.block_until_ready(prod.status)
+    wall_prod = time.perf_counter() - t0
+    summary = {"n_vehicles": n_vehicles, "n_modes": system.n_modes, "window_s": [float(system.start_time()), t_end],
+               "t_eq_s": t_eq, "production": {"peaks": _peaks(prod), "wall_s": wall_prod,
+                                              "wall_with_compile_s": wall_first, "status": int(prod.status)},
+               "reference": []}
+    ref_peaks = None
+    for tol in tolerances:
+        t0 = time.perf_counter()
+        ref = simulate_reference(system, motion, t_end=t_end, rtol=tol, atol=tol)
+        jax.block_until_ready(ref.status)
+        wall = time.perf_counter() - t0
+        pk = _peaks(ref)
+        entry = {"rtol": tol, "atol": tol, "peaks": pk, "wall_s": wall, "n_steps": int(ref.history["n_steps"]),
+                 "status": int(ref.status)}
+        if ref_peaks is not None:
+            entry["relative_change_vs_previous_tolerance"] = {k: abs(pk[k] - ref_peaks[k]) / abs(ref_peaks[k])
+                                                              for k in pk}
+        summary["reference"].append(entry)
+        ref_peaks = pk
+        write_json(d / "paths.json", summary)
+    rel = {k: abs(summary["production"]["peaks"][k] - ref_peaks[k]) / abs(ref_peaks[k]) for k in ref_peaks}
+    summary["production_vs_tightest_reference"] = rel
+    summary["max_relative_difference"] = max(rel.values())
+    summary["agree_within_tolerance"] = bool(max(rel.values()) <= tolerance)
+    summary["tolerance"] = tolerance
+    write_json(d / "paths.json", summary)
+    return summary
