@@ -265,7 +265,7 @@ def default_time_step(system: CoupledSystem, base: float = 5e-3, base_speed: flo
 def simulate(system: CoupledSystem, motion: GroundMotion | None = None, *, t_end: float | None = None,
              dt: float | None = None, save_every: int | None = None, solver="rk4", drift_tolerance: float = 1e-5,
              initial: CoupledState | None = None, vehicle_model: str = "linear",
-             linear: LinearVehicle | None = None) -> SimulationResult:
+             linear: LinearVehicle | None = None, t_start: float | None = None) -> SimulationResult:
     """Production path: the coupled run from the start of the settling run `system.start_time()` (< 0) to
     `t_end` (s; default the passage time, last axle off the deck), fixed step `dt` (s; default
     `default_time_step(system)`: 5 ms at 60 km/h and above). t = 0 is the first axle at the deck entry;
@@ -281,13 +281,17 @@ def simulate(system: CoupledSystem, motion: GroundMotion | None = None, *, t_end
     `vehicle_model`: `"linear"` (default: linearised about steady curving, `vehicle_linearisation`) or
     `"exact"` (the nonlinear trajectory-frame kinematics at every evaluation, several times slower);
     `linear`: a precomputed `vehicle_linearisation(system)` (default: computed here by a jitted function
-    shared by all runs; pass one computed inside your own traced function to differentiate through it).
+    shared by all runs; pass one computed inside your own traced function to differentiate through it);
+    `t_start`: the time of `initial` (default `system.start_time()`, the start of the settling run), e.g. a
+    previous run's end to continue it.
     The step count `ceil(t_end / dt)` is static: runs with the same count share one compilation."""
     dt = default_time_step(system) if dt is None else check_positive(dt, "dt")
     if t_end is None:
         t_end = float(system.passage_time())
-    t_end = check_positive(t_end, "t_end")
-    t0 = float(system.start_time())
+    t0 = float(system.start_time()) if t_start is None else float(t_start)
+    if not (math.isfinite(float(t_end)) and float(t_end) > t0):
+        raise VbiInputError(f"expected t_end > the start time {t0:g} s, got {t_end!r}", field="t_end")
+    t_end = float(t_end)
     n_steps = max(int(math.ceil((t_end - t0) / dt - 1e-9)), 1)
     keep = save_every is not None
     se = int(save_every) if keep else n_steps
@@ -350,17 +354,19 @@ def _reference(system, motion, y0, t0, t1, ts, rtol, atol, dt0, max_steps, drift
 def simulate_reference(system: CoupledSystem, motion: GroundMotion | None = None, *, t_end: float | None = None,
                        save_dt: float = 1e-3, rtol: float = 1e-6, atol: float = 1e-6, dt0: float = 1e-4,
                        max_steps: int = 2_000_000, drift_tolerance: float = 1e-5,
-                       initial: CoupledState | None = None, vehicle_model: str = "linear") -> SimulationResult:
+                       initial: CoupledState | None = None, vehicle_model: str = "linear",
+                       t_start: float | None = None) -> SimulationResult:
     """Reference path: the same run with the adaptive implicit `diffrax.Kvaerno5` under a PID controller, on
     the state scaled by `_state_scales` (so `rtol`, `atol` are relative to 1 mm, 1 cm/s and each mode's 1 mm
     of deck displacement). Peaks are taken at the save times (`save_dt`, s); the whole history is returned.
     The dense Jacobian of the whole system is factorised by the solver: use small systems (the test suite)
     or be patient (the studies). The number of accepted+rejected steps is in `result.history["n_steps"]`.
-    `vehicle_model` as in `simulate` (the same equations as the production path by default)."""
+    `vehicle_model` as in `simulate` (the same equations as the production path by default); `t_start` and
+    `initial` as in `simulate`."""
     save_dt = check_positive(save_dt, "save_dt")
     if t_end is None:
         t_end = float(system.passage_time())
-    t0 = float(system.start_time())
+    t0 = float(system.start_time()) if t_start is None else float(t_start)
     n = int(round((t_end - t0) / save_dt))
     ts = jnp.asarray(t0 + save_dt * np.arange(1, n + 1))
     y0 = initial

@@ -1,11 +1,15 @@
-"""Reference path against production path on the paper's case (10 vehicles, the reference bridge with the
-modes up to 30 Hz, 120 km/h), with a tolerance study of the reference path.
+"""Reference path against production path on the paper's case (the reference bridge with the modes up to
+30 Hz, 120 km/h, the earthquake under way), with a tolerance study of the reference path.
 
-The reference path (adaptive Kvaerno5 under a PID controller, dense Jacobian of the whole system) costs
-about 0.1-0.3 s per step on 2 cores, so the study runs a window of the passage: from the start of the
-settling run to `t_end` (default 1 s after the first axle enters the deck), with the earthquake already
-under way (`t_eq`, default -1 s). Peaks over that window are compared, and each reference tolerance against
-the next tighter one (the convergence of the reference itself).
+The reference path (adaptive Kvaerno5 under a PID controller, the dense Jacobian of the whole system at every
+step) costs about 1 s per step for the 10-vehicle system (858 states) on 2 cores, so the study runs the
+window in which the leading vehicle enters and crosses the first part of the deck, from `t_start` (default
+-0.3 s) to `t_end` (default 0.9 s), and with the leading vehicle only (`n_vehicles=1`, 174 states): the
+vehicles interact only through the deck, and the second one (25 m behind at 120 km/h) reaches it at
+0.75 s, so up to 0.9 s only its first wheelset is on the deck; with `n_vehicles=10` the same study runs the
+whole train (patience). Both paths start at `t_start` from the same state (the production
+path's settling run on the approach), and their peaks over t >= 0 are compared; each reference tolerance
+is also compared with the next tighter one (the convergence of the reference itself).
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ import jax
 import numpy as np
 
 from ..bridge import BridgeSpec
-from ..coupled import build_coupled_system, simulate, simulate_reference
+from ..coupled import build_coupled_system, default_time_step, simulate, simulate_reference
 from ..ground import synthetic_ground_motion
 from ._common import out_dir, write_json
 
@@ -35,14 +39,15 @@ def _peaks(res) -> dict:
     return {k: f(res.peaks) for k, f in _PEAKS.items()}
 
 
-def reference_vs_production_study(out="vbi_out/paths", *, n_vehicles: int = 10, t_end: float = 1.0,
-                                  t_eq: float = -1.0, seed: int = 0, tolerances=(1e-4, 1e-5),
-                                  tolerance: float = 0.02, spec: BridgeSpec | None = None, plot: bool = True) -> dict:
-    """Run the production path (defaults: RK4, 5 ms) and the reference path at each of `tolerances` (rtol =
-    atol on the scaled state) over the window up to `t_end` (s) of the paper's case under the synthetic
-    motion (`seed`, 0.1 g) arriving at `t_eq` (s). Writes `paths.json`; the summary holds the peaks of
-    each path, their relative differences, wall times, step counts and whether every peak agrees within
-    `tolerance` (relative)."""
+def reference_vs_production_study(out="vbi_out/paths", *, n_vehicles: int = 1, t_start: float = -0.3,
+                                  t_end: float = 0.9, t_eq: float = -1.0, seed: int = 0,
+                                  tolerances=(1e-4, 1e-5), tolerance: float = 0.02, spec: BridgeSpec | None = None,
+                                  plot: bool = True) -> dict:
+    """Run the production path (defaults: RK4, 5 ms) from the start of the settling run to `t_end` (s), and the
+    reference path at each of `tolerances` (rtol = atol on the scaled state) from the production state at
+    `t_start` (s) to `t_end`, on the paper's bridge under the synthetic motion (`seed`, 0.1 g) arriving at
+    `t_eq` (s). Writes `paths.json`; the summary holds the peaks of each path, their relative differences,
+    wall times, step counts and whether every peak agrees within `tolerance` (relative)."""
     del plot
     d = out_dir(out)
     system = build_coupled_system(spec, n_vehicles=n_vehicles)
@@ -55,14 +60,19 @@ def reference_vs_production_study(out="vbi_out/paths", *, n_vehicles: int = 10, 
     prod = simulate(system, motion, t_end=t_end)
     jax.block_until_ready(prod.status)
     wall_prod = time.perf_counter() - t0
-    summary = {"n_vehicles": n_vehicles, "n_modes": system.n_modes, "window_s": [float(system.start_time()), t_end],
-               "t_eq_s": t_eq, "production": {"peaks": _peaks(prod), "wall_s": wall_prod,
-                                              "wall_with_compile_s": wall_first, "status": int(prod.status)},
-               "reference": []}
+    # the common starting state: the production run up to t_start (on its step grid)
+    dt = default_time_step(system)
+    ts0 = float(system.start_time())
+    n_a = int(np.ceil((t_start - ts0) / dt - 1e-9))
+    t_a = ts0 + n_a * dt
+    start = simulate(system, motion, t_end=t_a).final_state
+    summary = {"n_vehicles": n_vehicles, "n_modes": system.n_modes, "window_s": [t_a, t_end], "t_eq_s": t_eq,
+               "production": {"peaks": _peaks(prod), "wall_s": wall_prod, "wall_with_compile_s": wall_first,
+                              "status": int(prod.status), "dt_s": dt}, "reference": []}
     ref_peaks = None
     for tol in tolerances:
         t0 = time.perf_counter()
-        ref = simulate_reference(system, motion, t_end=t_end, rtol=tol, atol=tol)
+        ref = simulate_reference(system, motion, t_end=t_end, rtol=tol, atol=tol, initial=start, t_start=t_a)
         jax.block_until_ready(ref.status)
         wall = time.perf_counter() - t0
         pk = _peaks(ref)
