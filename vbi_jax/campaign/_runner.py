@@ -396,6 +396,15 @@ def _dask_chunk(rows, cfg, dt, n_steps, drift_tolerance, batch):
 _WORKER_CACHE: dict = {}
 
 
+def _log_timing(out, chunk, n, wall):
+    """Wall time per chunk (the first includes compilation), appended to DIR/timing.jsonl (not part of the
+    results table, which must not depend on the machine)."""
+    import json
+
+    with open(Path(out) / "timing.jsonl", "a") as f:
+        f.write(json.dumps({"chunk": int(chunk), "n_scenarios": int(n), "wall_s": float(wall)}) + "\n")
+
+
 def run_campaign(cfg: dict, out, *, batch: int | None = None, scheduler: str | None = None, progress: bool = True,
                  drift_tolerance: float = 1e-5, max_chunks: int | None = None) -> pd.DataFrame:
     """Run (or resume) the campaign `cfg` into the folder `out`: scenarios validated before any compute,
@@ -443,8 +452,10 @@ def run_campaign(cfg: dict, out, *, batch: int | None = None, scheduler: str | N
     else:
         caches = ({}, {})
         for i in pending:
+            tc = time.perf_counter()
             df = run_chunk(store.chunk(i), inputs, drift_tolerance=drift_tolerance, caches=caches, batch=batch)
             store.write_chunk(i, df)
+            _log_timing(out, i, len(df), time.perf_counter() - tc)
             if bar is not None:
                 bar.update(len(df))
     if bar is not None:

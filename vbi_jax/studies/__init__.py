@@ -6,6 +6,7 @@ from ._bridge import bridge_seismic_study, modes_study
 from ._coupled import PAPER_VALUES, coupled_seismic_study, no_earthquake_study
 from ._vehicle import embankment_study
 from ._paths import reference_vs_production_study
+from ._timing import timing_campaign_study
 
 #: study name (as on the command line) -> function
 STUDIES = {
@@ -15,7 +16,9 @@ STUDIES = {
     "no-earthquake": no_earthquake_study,
     "coupled-seismic": coupled_seismic_study,
     "paths": reference_vs_production_study,
+    "timing": timing_campaign_study,
 }
 
 __all__ = ["PAPER_VALUES", "STUDIES", "bridge_seismic_study", "coupled_seismic_study", "embankment_study", "find_records_dir",
-           "modes_study", "no_earthquake_study", "paper_record", "reference_vs_production_study"]
+           "modes_study", "no_earthquake_study", "paper_record", "reference_vs_production_study",
+           "timing_campaign_study"]
