@@ -110,6 +110,23 @@ def test_bad_rows_are_reported_and_the_rest_complete(tiny, uninterrupted):
         np.testing.assert_allclose(out.loc[i, "derailment_v1"], uninterrupted.loc[i, "derailment_v1"], rtol=1e-9)
 
 
+def test_unreadable_record_is_reported(tiny, uninterrupted, tmp_path):
+    # a record folder with one horizontal component only: its scenarios are flagged, the others run
+    folder = tmp_path / "records" / "one-component"
+    folder.mkdir(parents=True)
+    (folder / "X_H1.AT2").write_text("PEER NGA STRONG MOTION DATABASE RECORD\nTest, 1/1/2000, Nowhere, 90\n"
+                                     "ACCELERATION TIME SERIES IN UNITS OF G\nNPTS=    5, DT=   .0100 SEC\n"
+                                     "  .1E-01  .2E-01 -.1E-01  .0E+00  .1E-01\n")
+    cfg = load_config(tiny / "campaign.toml")
+    cfg["ground"]["records"] = str(tmp_path / "records")
+    scen = _scenarios(3)
+    scen.loc[0, "record"] = "one-component"
+    out = run_chunk(scen, prepare(cfg, scen), batch=3)
+    assert out.loc[0, "status"] == STATUS_INPUT and "unreadable" in out.loc[0, "status_text"]
+    assert (out.loc[1:, "status"] == 0).all()
+    np.testing.assert_allclose(out.loc[2, "derailment_v1"], uninterrupted.loc[2, "derailment_v1"], rtol=1e-9)
+
+
 def test_kill_and_resume_gives_the_same_table(tiny, uninterrupted, tmp_path):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "vbi_jax", "campaign", str(tiny / "campaign.toml"), "--out", str(out),

@@ -144,6 +144,7 @@ class _Inputs:
     t_end_fixed: float | None
     arias_start: float = 0.05
     system_kwargs: dict | None = None
+    bad_records: dict | None = None
 
 
 def _record_folder(cfg) -> Path | None:
@@ -156,6 +157,22 @@ def _record_folder(cfg) -> Path | None:
     if not p.is_dir():
         raise VbiInputError("records folder not found", source=str(p), field="ground.records")
     return p
+
+
+def check_records(folders: dict, names) -> dict:
+    """record name -> reason, for the records among `names` whose folder cannot be read as a three-component
+    record (e.g. a missing component file): those scenarios are reported, not run."""
+    from ..ground import GroundMotion
+
+    bad = {}
+    for name in sorted(set(names) - {SYNTHETIC}):
+        if name not in folders:
+            continue
+        try:
+            GroundMotion.from_folder(folders[name])
+        except VbiInputError as exc:
+            bad[name] = f"record {name!r} unreadable: {exc}"
+    return bad
 
 
 def available_records(cfg) -> dict:
@@ -264,7 +281,9 @@ def prepare(cfg: dict, scenarios: pd.DataFrame) -> _Inputs:
     m = dict(cfg.get("model", {}))
     for k in ("max_deck_element", "pier_elements", "stiffness", "irregularity_seed"):
         m.pop(k, None)
-    return _Inputs(base=base, records=available_records(cfg), duration=float(g.get("duration_s", 30.0)),
+    folders = available_records(cfg)
+    return _Inputs(base=base, records=folders, bad_records=check_records(folders, scenarios["record"]),
+                   duration=float(g.get("duration_s", 30.0)),
                    gdt=float(g.get("dt", 0.005)), dt=dt, n_steps=n_steps,
                    t_end_fixed=float(run["t_end"]) if run.get("t_end") else None,
                    arias_start=float(g.get("arias_start", 0.05)), system_kwargs=m)
@@ -310,6 +329,8 @@ def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1
 
     caches = caches if caches is not None else ({}, {})
     problems = scenario_problems(rows, records=set(inputs.records) | {SYNTHETIC})
+    bad = inputs.bad_records or {}
+    problems = [p or bad.get(str(r), "") for p, r in zip(problems, rows["record"])]
     good = [i for i, p in enumerate(problems) if not p]
     n = inputs.base.n_vehicles
     out = rows.reset_index(drop=True).copy()

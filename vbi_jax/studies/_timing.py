@@ -26,7 +26,10 @@ def timing_campaign_study(out="vbi_out/timing", *, n: int = 64, batch: int = 8, 
     d = out_dir(out)
     folder = find_records_dir(records)
     names = sorted(p.name for p in folder.iterdir() if p.is_dir()) if folder is not None else []
-    choices = names + ["synthetic"]
+    from ..campaign._runner import check_records
+
+    skipped = check_records({nm: folder / nm for nm in names}, names) if names else {}
+    choices = [nm for nm in names if nm not in skipped] + ["synthetic"]
     dist = {"arrival_time_s": {"dist": "uniform", "low": float(arrival_range[0]), "high": float(arrival_range[1])},
             "pga_g": {"dist": "lognormal", "median": pga_median_g, "beta": pga_beta},
             "seed": {"dist": "integers", "low": 0, "high": 100000},
@@ -44,7 +47,7 @@ def timing_campaign_study(out="vbi_out/timing", *, n: int = 64, batch: int = 8, 
     warm = [t for t in timing[1:]] if len(timing) > 1 else timing
     per_min = 60.0 * sum(t["n_scenarios"] for t in warm) / max(sum(t["wall_s"] for t in warm), 1e-9)
     summary = {"n_scenarios": int(len(df)), "n_failed": rep["n_failed"], "batch": batch, "n_vehicles": n_vehicles,
-               "records": choices, "scenarios_per_minute_after_compile": per_min,
+               "records": choices, "records_skipped": skipped, "scenarios_per_minute_after_compile": per_min,
                "first_chunk_wall_s": timing[0]["wall_s"] if timing else None,
                "exceedance": rep["exceedance"], "fragility": rep.get("fragility"),
                "train_peak_derailment_quantiles": np.nanquantile(
