@@ -7,6 +7,7 @@ from ._coupled import PAPER_VALUES, coupled_seismic_study, no_earthquake_study
 from ._vehicle import embankment_study
 from ._paths import reference_vs_production_study
 from ._timing import timing_campaign_study
+from ._suite import arrival_positions_study, record_suite_study
 
 #: study name (as on the command line) -> function
 STUDIES = {
@@ -17,8 +18,10 @@ STUDIES = {
     "coupled-seismic": coupled_seismic_study,
     "paths": reference_vs_production_study,
     "timing": timing_campaign_study,
+    "record-suite": record_suite_study,
+    "arrival-positions": arrival_positions_study,
 }
 
-__all__ = ["PAPER_VALUES", "STUDIES", "bridge_seismic_study", "coupled_seismic_study", "embankment_study", "find_records_dir",
+__all__ = ["PAPER_VALUES", "STUDIES", "arrival_positions_study", "record_suite_study", "bridge_seismic_study", "coupled_seismic_study", "embankment_study", "find_records_dir",
            "modes_study", "no_earthquake_study", "paper_record", "reference_vs_production_study",
            "timing_campaign_study"]
