@@ -11,7 +11,6 @@ supplies the suite (seeds 0..n-1)."""
 
 from __future__ import annotations
 
-import jax
 import numpy as np
 import pandas as pd
 
@@ -42,7 +41,7 @@ def record_suite_study(out="vbi_out/record-suite", *, records=None, pga_g: float
     axle enters the deck) plus `n_synthetic` synthetic records."""
     d = out_dir(out)
     folder, names = _suite_names(records)
-    rows = [{"record": n, "pga_g": pga_g} for n in names]
+    rows = [{"record": n, "seed": 0, "pga_g": pga_g} for n in names]
     rows += [{"record": "synthetic", "seed": k, "pga_g": pga_g} for k in range(n_synthetic)]
     scen = scenario_table(rows)
     scen.to_csv(d / "scenarios.csv", index=False)
@@ -99,7 +98,6 @@ def record_suite_study(out="vbi_out/record-suite", *, records=None, pga_g: float
                "max_derailment_factor": float(table.filter(regex="^derailment_v").max().max()),
                "max_offload_factor": float(table.filter(regex="^offload_v").max().max())}
     write_json(d / "summary.json", summary)
-    del jax
     return summary
 
 
