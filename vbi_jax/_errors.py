@@ -43,3 +43,14 @@ def check_positive(value, field: str, *, source: str | None = None, allow_zero: 
     elif v <= 0:
         raise VbiInputError(f"expected a value > 0, got {v!r}", source=source, field=field)
     return v
+
+
+def check_positive_int(value, field: str, source: str | None = None) -> int:
+    """`value` as an int >= 1 (an integral float is accepted), else `VbiInputError` naming `field`."""
+    try:
+        v = int(value)
+    except (TypeError, ValueError):
+        raise VbiInputError(f"expected a positive integer, got {value!r}", source=source, field=field) from None
+    if v < 1 or v != value:
+        raise VbiInputError(f"expected a positive integer, got {value!r}", source=source, field=field)
+    return v

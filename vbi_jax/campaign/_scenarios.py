@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from .._errors import VbiInputError
+from .._errors import VbiInputError, check_positive_int
 
 #: The standard scenario columns, in table order.
 SCENARIO_COLUMNS: tuple[str, ...] = ("scenario_id", "record", "seed", "pga_g", "scale", "incidence_deg",
@@ -255,12 +255,7 @@ def sample_scenarios(n: int, distributions: Mapping[str, Mapping], seed: int = 0
     one uniform column per spec in the order given. The table is deterministic for a given `seed`. Columns not
     sampled take `DEFAULT_SCENARIO`, and `scenario_id` numbers the rows 0..N-1.
     """
-    try:
-        n_int = int(n)
-    except (TypeError, ValueError):
-        raise VbiInputError(f"expected a positive integer, got {n!r}", field="n") from None
-    if n_int < 1 or n_int != n:
-        raise VbiInputError(f"expected a positive integer, got {n!r}", field="n")
+    n_int = check_positive_int(n, "n")
     if not isinstance(distributions, Mapping):
         raise VbiInputError(f"expected a dict column -> spec, got {type(distributions).__name__}",
                             field="distributions")

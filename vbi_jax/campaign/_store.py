@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .._errors import VbiInputError
+from .._errors import VbiInputError, check_positive_int
 
 CONFIG_FILE = "config.json"
 SCENARIOS_FILE = "scenarios.parquet"
@@ -139,12 +139,7 @@ class CampaignStore:
         if dup.any():
             raise VbiInputError(f"duplicate scenario_id {scenarios['scenario_id'][dup].iloc[0]!r}",
                                 field="scenario_id")
-        try:
-            chunk_size_int = int(chunk_size)
-        except (TypeError, ValueError):
-            raise VbiInputError(f"expected a positive integer, got {chunk_size!r}", field="chunk_size") from None
-        if chunk_size_int < 1 or chunk_size_int != chunk_size:
-            raise VbiInputError(f"expected a positive integer, got {chunk_size!r}", field="chunk_size")
+        chunk_size_int = check_positive_int(chunk_size, "chunk_size")
         meta = {"vbi_jax_version": package_version(), "chunk_size": chunk_size_int, "config": _normalise(config)}
         new_scenarios = self._roundtrip(scenarios.reset_index(drop=True))
 
