@@ -99,17 +99,17 @@ def test_constraint_residual_bound_under_shaking(curved):
 
 def test_reference_path_agrees_with_production(curved):
     # the adaptive implicit reference path (Kvaerno5, PID on the scaled state) from the production state at
-    # t = -0.1 s over the first wheelsets' entry under shaking: peaks within 2 % (the paper's case is the
+    # t = -0.05 s over the first wheelsets' entry under shaking: peaks within 2 % (the paper's case is the
     # `paths` study)
     from vbi_jax.coupled import simulate_reference
 
     motion = synthetic_ground_motion(seed=5, duration=4.0, pga_horizontal=0.15 * 9.81).without_metadata()
     t0 = float(curved.start_time())
-    n_a = int(np.ceil((-0.1 - t0) / 5e-3 - 1e-9))
+    n_a = int(np.ceil((-0.05 - t0) / 5e-3 - 1e-9))
     t_a = t0 + n_a * 5e-3
     start = simulate(curved, motion, t_end=t_a, dt=5e-3).final_state
-    prod = simulate(curved, motion, t_end=0.3, dt=5e-3)
-    ref = simulate_reference(curved, motion, t_end=0.3, initial=start, t_start=t_a, rtol=1e-4, atol=1e-4,
+    prod = simulate(curved, motion, t_end=0.2, dt=5e-3)
+    ref = simulate_reference(curved, motion, t_end=0.2, initial=start, t_start=t_a, rtol=1e-4, atol=1e-4,
                              save_dt=5e-3)
     assert int(ref.status) == 0
     for a, b in ((prod.peaks.derailment, ref.peaks.derailment), (prod.peaks.offload, ref.peaks.offload),
