@@ -117,3 +117,15 @@ def test_reference_path_agrees_with_production(curved):
                  (prod.peaks.midspan_radial_max - prod.peaks.midspan_radial_min,
                   ref.peaks.midspan_radial_max - ref.peaks.midspan_radial_min)):
         np.testing.assert_allclose(np.max(np.asarray(a)), np.max(np.asarray(b)), rtol=0.02)
+
+
+def test_with_irregularity_seed_equals_a_fresh_build(curved):
+    # resampling the irregularity of a built system gives the same tabulated track as building it anew
+    from vbi_jax.coupled import with_irregularity_seed
+
+    spec = BridgeSpec(max_deck_element=6.0, pier_elements=4)
+    fresh = build_coupled_system(spec, modal=curved.modal, n_vehicles=2, approach_length=15.0, irregularity_seed=7)
+    again = with_irregularity_seed(curved, 7)
+    a, b = fresh.track.irregularity, again.track.irregularity
+    assert float(a.s0) == float(b.s0) and a.coefficients.shape == b.coefficients.shape
+    np.testing.assert_array_equal(np.asarray(a.coefficients), np.asarray(b.coefficients))

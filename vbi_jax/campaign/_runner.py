@@ -250,9 +250,10 @@ def _system_for(row, inputs: _Inputs, cache: dict):
     base = inputs.base
     key = int(row["irregularity_seed"])
     if key not in cache:
-        from ..coupled import build_coupled_system
+        from ..coupled import with_irregularity_seed
 
-        cache[key] = build_coupled_system(modal=base.modal, **inputs.system_kwargs, irregularity_seed=key).track
+        kw = {k: inputs.system_kwargs[k] for k in ("spectrum", "taper_length") if k in inputs.system_kwargs}
+        cache[key] = with_irregularity_seed(base, key, **kw).track
     s = eqx.tree_at(lambda x: (x.track, x.train.speed), base, (cache[key], jnp.asarray(float(row["speed_kmh"]) / 3.6)))
     if "bridge_damping_ratio" in row and math.isfinite(float(row["bridge_damping_ratio"])):
         s = eqx.tree_at(lambda x: x.modal.zeta, s, jnp.full_like(s.modal.zeta, float(row["bridge_damping_ratio"])))

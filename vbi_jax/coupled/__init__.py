@@ -13,6 +13,7 @@ from ._system import (
     rail_modes,
     rail_modes_exact,
     vehicle_linearisation,
+    with_irregularity_seed,
 )
 from ._rail import RailTable, build_rail_table
 from ._simulate import (
@@ -53,4 +54,5 @@ __all__ = [
     "simulate_reference",
     "status_text",
     "vehicle_linearisation",
+    "with_irregularity_seed",
 ]

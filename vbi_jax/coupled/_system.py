@@ -192,12 +192,9 @@ def build_coupled_system(
     else:
         irr = irregularity
     if irr is not None and not isinstance(irr, TabulatedIrregularity):
-        # tabulated once over every arc length a wheel can reach: O(1) per wheel and step
         approach = check_positive(approach_length, "approach_length", allow_zero=True)
-        front0 = front_axle_arc_length - approach
-        s_lo = front0 - (n_vehicles - 1) * spacing - axle_span - 10.0
-        s_hi = float(modal.length) / scale + max(0.0, -front_axle_arc_length) + (n_vehicles - 1) * spacing + axle_span + 60.0
-        irr = tabulate_irregularity(irr, s_lo, s_hi, ds=0.05, taper_start=front0 + 1.0, taper_length=taper_length)
+        irr = _tabulate_for_run(irr, float(modal.length) / scale, front_axle_arc_length, approach, n_vehicles,
+                                spacing, axle_span, taper_length)
     if math.isinf(R):
         track = Track.straight(half_gauge=b, irregularity=irr, cant=tr.cant)
     else:
@@ -219,6 +216,33 @@ def build_coupled_system(
         rail_height=jnp.asarray(hgt), heading_reference_s=jnp.asarray(0.5 * length / scale),
         deck_grid=jnp.linspace(0.0, length, ng), baumgarte=jnp.asarray(float(baumgarte)),
         approach_length=jnp.asarray(float(approach_length)), rail_table=table)
+
+
+def _tabulate_for_run(irr, track_deck_length, front_axle_arc_length, approach, n_vehicles, spacing, axle_span,
+                      taper_length):
+    """The irregularity tabulated once over every arc length a wheel can reach: O(1) per wheel and step."""
+    front0 = front_axle_arc_length - approach
+    s_lo = front0 - (n_vehicles - 1) * spacing - axle_span - 10.0
+    s_hi = track_deck_length + max(0.0, -front_axle_arc_length) + (n_vehicles - 1) * spacing + axle_span + 60.0
+    return tabulate_irregularity(irr, s_lo, s_hi, ds=0.05, taper_start=front0 + 1.0, taper_length=taper_length)
+
+
+def with_irregularity_seed(system: CoupledSystem, seed: int, *, spectrum: str | None = None,
+                           taper_length: float = 20.0) -> CoupledSystem:
+    """`system` with another sample of its track irregularity (seed `seed`; spectrum as the system's unless
+    given), tabulated over the same arc-length range, so the arrays keep their shapes (set-up, NumPy: no
+    FE, modal or rail-table work). A system built with smooth rails gets the sample as well."""
+    train = system.train
+    p = train.vehicle
+    old = system.track.irregularity
+    spectrum = spectrum or (old.spectrum if isinstance(old, TabulatedIrregularity) else "low")
+    b = float(system.track.half_gauge)
+    irr = sample_irregularity(int(seed), spectrum=spectrum, half_gauge=b)
+    axle_span = 2.0 * float(p.half_bogie_spacing + p.half_wheelbase)
+    tab = _tabulate_for_run(irr, float(system.track_deck_length), float(train.front_axle_arc_length),
+                            float(system.approach_length), system.n_vehicles, float(train.spacing), axle_span,
+                            taper_length)
+    return eqx.tree_at(lambda s: s.track.irregularity, system, tab, is_leaf=lambda x: x is None)
 
 
 # ------------------------------------------------------------------------------------------ the rail
