@@ -214,14 +214,9 @@ def body_frame_ground_acceleration(params: VehicleParameters, track, arc_length,
     return jax.vmap(lambda s: global_to_frame(track, s, heading_reference_s) @ ground_acc)(arc_length + d)
 
 
-def _inertial_forces(params, track, q, qd, speed, arc_length, ground_acc, heading_reference_s):
-    """Quadratic-velocity (Eq. 10), gravity and seismic (Eq. 9) generalised forces, (38,)."""
-    ag = body_frame_ground_acceleration(params, track, arc_length, ground_acc, heading_reference_s, q)
-    return _inertial_forces_frames(params, track, q, qd, speed, ag)
-
-
 def _inertial_forces_frames(params, track, q, qd, speed, ag):
-    """`_inertial_forces` with the ground acceleration given in each body's frame, `ag` (7, 3)."""
+    """Quadratic-velocity (Eq. 10), gravity and seismic (Eq. 9) generalised forces, (38,), with the ground
+    acceleration given in each body's frame, `ag` (7, 3) (`body_frame_ground_acceleration`)."""
     _, cy, cz = frame_curvatures(track)
     heights = body_heights(params)
     gvec = gravity_in_frame(track)
@@ -471,7 +466,13 @@ def vehicle_forces(
 def _body_forces(params, track, q, qd, speed, arc_length, ground_acc, heading_reference_s):
     """The part of `vehicle_forces` that does not depend on the normal forces."""
     ag = jnp.zeros(3) if ground_acc is None else jnp.asarray(ground_acc, dtype=float)
-    F = _inertial_forces(params, track, q, qd, speed, arc_length, ag, heading_reference_s)
+    agf = body_frame_ground_acceleration(params, track, arc_length, ag, heading_reference_s, q)
+    return _body_forces_frames(params, track, q, qd, speed, agf)
+
+
+def _body_forces_frames(params, track, q, qd, speed, ag):
+    """`_body_forces` with the ground acceleration given in each body's frame, `ag` (7, 3)."""
+    F = _inertial_forces_frames(params, track, q, qd, speed, ag)
     Fs, _ = suspension_forces(params, track, q, qd)
     om = 2.0 * jnp.pi * params.traction_frequency
     mt = params.total_mass

@@ -28,12 +28,12 @@ from ._dynamics import (
     N_DOF,
     N_WHEELS,
     RailInput,
+    _body_forces_frames,
     contact_constraint,
     tangential_forces,
     _inertial_forces_frames,
     body_frame_ground_acceleration,
     kalker_nominal,
-    suspension_forces,
     vehicle_mass_matrix,
 )
 from ._params import VehicleParameters
@@ -57,15 +57,6 @@ class LinearVehicle(eqx.Module):
     mass_inverse: Float[Array, "38 38"]
     seismic: Float[Array, "38 7 3"]
     kalker: KalkerCoefficients
-
-
-def _body_forces_frames(params, track, q, qd, speed, ag):
-    F = _inertial_forces_frames(params, track, q, qd, speed, ag)
-    Fs, _ = suspension_forces(params, track, q, qd)
-    om = 2.0 * jnp.pi * params.traction_frequency
-    mt = params.total_mass
-    trac = jnp.zeros(N_DOF).at[0].set(-mt * om * om * q[0] - 2.0 * params.traction_damping_ratio * om * mt * qd[0])
-    return F + Fs + trac
 
 
 def linearise_vehicle(params: VehicleParameters, track, speed, q_ref: Float[Array, "38"]) -> LinearVehicle:
