@@ -457,7 +457,6 @@ def run_campaign(cfg: dict, out, *, batch: int | None = None, scheduler: str | N
 
         n_todo = sum(len(store.chunk(i)) for i in pending)
         bar = tqdm(total=n_todo, unit="scenario", desc="campaign", smoothing=0.1)
-    t_start = time.perf_counter()
     inputs = prepare(cfg, scen)
     if scheduler:
         from distributed import Client, as_completed
@@ -482,5 +481,4 @@ def run_campaign(cfg: dict, out, *, batch: int | None = None, scheduler: str | N
                 bar.update(len(df))
     if bar is not None:
         bar.close()
-    del t_start
     return store.results()
