@@ -110,6 +110,22 @@ def test_bad_rows_are_reported_and_the_rest_complete(tiny, uninterrupted):
         np.testing.assert_allclose(out.loc[i, "derailment_v1"], uninterrupted.loc[i, "derailment_v1"], rtol=1e-9)
 
 
+def test_numerically_failing_scenario_is_flagged_and_the_rest_complete(tiny, uninterrupted):
+    # primary damping x 1000 puts the wheelset modes far outside RK4's stability region at the campaign's
+    # step: that scenario's state overflows; it must be flagged, and its batch mates must be unaffected
+    cfg = load_config(tiny / "campaign.toml")
+    scen = _scenarios(3)
+    scen["primary_damping_scale"] = [1.0, 1000.0, 1.0]
+    out = run_chunk(scen, prepare(cfg, _scenarios()), batch=3)
+    assert out.loc[1, "status"] & vj.coupled.STATUS_NONFINITE
+    assert "non-finite" in out.loc[1, "status_text"]
+    for i in (0, 2):
+        assert out.loc[i, "status"] == 0
+        np.testing.assert_allclose(out.loc[i, ["derailment_v1", "offload_v1", "car_acc_lateral_v1"]].to_numpy(float),
+                                   uninterrupted.loc[i, ["derailment_v1", "offload_v1", "car_acc_lateral_v1"]]
+                                   .to_numpy(float), rtol=1e-9)
+
+
 def test_unreadable_record_is_reported(tiny, uninterrupted, tmp_path):
     # a record folder with one horizontal component only: its scenarios are flagged, the others run
     folder = tmp_path / "records" / "one-component"

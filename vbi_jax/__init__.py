@@ -14,6 +14,8 @@ one subpackage per physics stage (see `docs/architecture.md`):
 - `vbi_jax.coupled`: the coupled train-bridge-earthquake solver (production and reference paths);
 - `vbi_jax.campaign`: scenario tables, the resumable Parquet results store, exceedance statistics and
   fragility fits;
+- `vbi_jax.sensitivity`: smooth (KS) response measures and their gradients with respect to speed, damping
+  and any scalar model input (forward or reverse mode), smoothed exceedance probabilities;
 - `vbi_jax.verify`: the verification cases (`vbi-jax verify`); `vbi_jax.studies`: the paper's analyses.
 """
 
@@ -38,6 +40,7 @@ from . import coupled
 from .coupled import *  # noqa: F401,F403
 from . import verify
 from . import campaign
+from . import sensitivity
 
 __version__ = "0.1.0"
 

@@ -19,6 +19,7 @@ VERBS = {
     "verify": "verify",
     "campaign": "campaign",
     "report": "report",
+    "sensitivity": "sensitivity",
 }
 
 

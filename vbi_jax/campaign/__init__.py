@@ -36,6 +36,7 @@ from ._stats import wilson_interval as wilson_interval
 from ._report import campaign_report as campaign_report
 from ._runner import EXAMPLE_CONFIG as EXAMPLE_CONFIG
 from ._runner import PARAMETER_COLUMNS as PARAMETER_COLUMNS
+from ._runner import STATUS_GRADIENT as STATUS_GRADIENT
 from ._runner import STATUS_INPUT as STATUS_INPUT
 from ._runner import campaign_scenarios as campaign_scenarios
 from ._runner import load_config as load_config
@@ -48,6 +49,7 @@ from ._store import package_version as package_version
 __all__ = [
     "EXAMPLE_CONFIG",
     "PARAMETER_COLUMNS",
+    "STATUS_GRADIENT",
     "STATUS_INPUT",
     "campaign_report",
     "campaign_scenarios",

@@ -69,5 +69,34 @@ def campaign_report(directory, *, confidence: float = 0.95, bins: int = 8, limit
                 plot_fragility(im[good], failed[good], frag, outdir / "fragility_pga.png")
         except VbiInputError as exc:
             rep["fragility"] = {"note": f"not fitted: {exc}"}
+    smooth = smoothed_exceedance_table(ok, limits)
+    if smooth is not None:
+        smooth.to_csv(outdir / "smoothed_exceedance.csv", index=False)
+        rep["smoothed_exceedance"] = smooth.to_dict(orient="records")
     pd.Series({k: v for k, v in rep.items() if isinstance(v, (int, str))}).to_csv(outdir / "summary.csv")
     return rep
+
+
+def smoothed_exceedance_table(df: pd.DataFrame, limits=None, relative_width: float = 0.05):
+    """From a campaign with gradient columns (`[sensitivity]`): per train-level measure with a limit, the
+    smoothed exceedance probability P_s = mean sigmoid((KS - limit) / w), w = `relative_width` x limit, and
+    its gradient dP_s/dtheta per parameter (`vbi_jax.sensitivity.smoothed_exceedance`). None without
+    gradient columns. Columns: metric, limit, width, parameter, probability_smooth, gradient, n."""
+    from ..sensitivity import smoothed_exceedance
+
+    limits = dict(DEFAULT_LIMITS if limits is None else limits)
+    rows = []
+    for metric, limit in limits.items():
+        col = f"ks_{metric}"
+        grads = [c for c in df.columns if c.startswith(f"d_{metric}__d_")]
+        if col not in df or not grads:
+            continue
+        sub = df[[col] + grads].dropna()
+        if not len(sub):
+            continue
+        w = relative_width * float(limit)
+        p, g = smoothed_exceedance(sub[col].to_numpy(), float(limit), w, sub[grads].to_numpy())
+        for c, gi in zip(grads, np.asarray(g)):
+            rows.append({"metric": metric, "limit": float(limit), "width": w, "parameter": c.split("__d_", 1)[1],
+                         "probability_smooth": float(p), "gradient": float(gi), "n": int(len(sub))})
+    return pd.DataFrame(rows) if rows else None

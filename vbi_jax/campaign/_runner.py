@@ -11,6 +11,7 @@ chunks. Finished chunks are written atomically to the `CampaignStore`; a rerun r
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +29,8 @@ from ._store import CampaignStore
 G = 9.80665
 #: status bit of a scenario rejected before compute (bad input); its reason is in `status_text`
 STATUS_INPUT = 16
+#: status bit of a scenario whose gradient columns are not finite
+STATUS_GRADIENT = 32
 
 EXAMPLE_CONFIG = '''\
 # vbi-jax campaign: a small Monte Carlo timing campaign (a few minutes on a laptop).
@@ -96,7 +99,7 @@ def load_config(path) -> dict:
 
 
 def check_config(cfg: dict, source: str = "config") -> None:
-    known = {"campaign", "model", "ground", "scenarios", "run", "_base"}
+    known = {"campaign", "model", "ground", "scenarios", "run", "sensitivity", "_base"}
     for k in cfg:
         if k not in known:
             raise VbiInputError(f"unknown section [{k}]; expected one of {sorted(known - {'_base'})}", source=source)
@@ -108,6 +111,21 @@ def check_config(cfg: dict, source: str = "config") -> None:
     if len(modes) != 1:
         raise VbiInputError(f"give exactly one of scenarios.file, [scenarios.grid], [scenarios.distributions]; "
                             f"got {modes or 'none'}", source=source, field="scenarios")
+    sens = cfg.get("sensitivity")
+    if sens is not None:
+        from ..sensitivity import PARAMETERS
+
+        params = sens.get("parameters")
+        if not (isinstance(params, list) and params and all(isinstance(x, str) for x in params)):
+            raise VbiInputError(f"expected a non-empty list of parameter names, got {params!r}", source=source,
+                                field="sensitivity.parameters")
+        for nm in params:
+            if nm not in PARAMETERS and "." not in nm:
+                raise VbiInputError(f"unknown parameter {nm!r}; expected one of {sorted(PARAMETERS)} or a path "
+                                    "into the system", source=source, field="sensitivity.parameters")
+        rho = sens.get("rho", 100.0)
+        if not (isinstance(rho, (int, float)) and rho > 0):
+            raise VbiInputError(f"expected a positive number, got {rho!r}", source=source, field="sensitivity.rho")
     g = cfg.get("ground", {})
     for key in ("duration_s", "dt"):
         if key in g and not (isinstance(g[key], (int, float)) and g[key] > 0):
@@ -145,6 +163,7 @@ class _Inputs:
     arias_start: float = 0.05
     system_kwargs: dict | None = None
     bad_records: dict | None = None
+    sensitivity: dict | None = None
 
 
 def _record_folder(cfg) -> Path | None:
@@ -287,23 +306,37 @@ def prepare(cfg: dict, scenarios: pd.DataFrame) -> _Inputs:
                    duration=float(g.get("duration_s", 30.0)),
                    gdt=float(g.get("dt", 0.005)), dt=dt, n_steps=n_steps,
                    t_end_fixed=float(run["t_end"]) if run.get("t_end") else None,
-                   arias_start=float(g.get("arias_start", 0.05)), system_kwargs=m)
+                   arias_start=float(g.get("arias_start", 0.05)), system_kwargs=m,
+                   sensitivity=cfg.get("sensitivity"))
 
 
 # ------------------------------------------------------------------------------------------ the batch
 
 
-def _one(system, motion, t0, t_stop, dt, n_steps, solver, drift_tolerance):
-    from ..coupled._simulate import _production, vehicle_linearisation
+def _one(system, motion, linear, t0, t_stop, dt, n_steps, solver, drift_tolerance):
+    from ..coupled._simulate import _production
 
-    linear = vehicle_linearisation(system)
     res = _production(system, motion, None, t0, dt, 1, n_steps, solver, drift_tolerance, False, linear, t_stop)
     return res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle, res.contact_loss_wheel
 
 
 @eqx.filter_jit
-def _run_batch(systems, motions, t0, t_stop, dt, n_steps, solver, drift_tolerance):
-    return jax.vmap(lambda s, m, a, b: _one(s, m, a, b, dt, n_steps, solver, drift_tolerance))(systems, motions, t0, t_stop)
+def _linearise_batch(systems):
+    """The vehicle linearisation of each scenario, one after the other (`lax.map`), in its own program.
+
+    Why not `vmap` it into the run: jaxlib's CPU LAPACK kernels split a batched call over the intra-op
+    thread pool and wait for it there; two such calls running concurrently (the linearisation holds several
+    independent solves) can occupy every worker of a small pool and wait for each other forever. Seen on
+    2 cores at batch 32. Mapped one scenario at a time, each call is unbatched."""
+    from ..coupled import vehicle_linearisation
+
+    return jax.lax.map(vehicle_linearisation, systems)
+
+
+@eqx.filter_jit
+def _run_batch(systems, motions, linears, t0, t_stop, dt, n_steps, solver, drift_tolerance):
+    return jax.vmap(lambda s, m, lin, a, b: _one(s, m, lin, a, b, dt, n_steps, solver, drift_tolerance))(
+        systems, motions, linears, t0, t_stop)
 
 
 def _stack(items):
@@ -357,22 +390,53 @@ def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1
         for _ in range(pad):
             systems.append(systems[-1]); motions.append(motions[-1]); t0s.append(t0s[-1]); tstops.append(tstops[-1])
         S, M = _shard(_stack(systems), n_dev), _shard(_stack(motions), n_dev)
-        pk, st, lt, lv, lw = _run_batch(S, M, jnp.asarray(t0s), jnp.asarray(tstops), jnp.asarray(inputs.dt),
+        L = _linearise_batch(S)
+        pk, st, lt, lv, lw = _run_batch(S, M, L, jnp.asarray(t0s), jnp.asarray(tstops), jnp.asarray(inputs.dt),
                                         inputs.n_steps, ScanRungeKutta.rk4(), jnp.asarray(drift_tolerance))
         pk = jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(good)], pk)
         st, lt, lv = (np.asarray(x)[: len(good)] for x in (st, lt, lv))
         rowsres = _peaks_columns(pk, n)
+        if inputs.sensitivity:
+            rowsres.update(_gradient_columns(systems, M, inputs, len(good)))
+            for c in rowsres:
+                res.setdefault(c, np.full(len(rows), np.nan))
         for c, v in rowsres.items():
             res[c][good] = v
         res["contact_loss_time_s"][good] = lt
         res["contact_loss_vehicle"][good] = np.where(np.isfinite(lt), lv + 1, np.nan)
+        if inputs.sensitivity:
+            grads = np.column_stack([rowsres[c] for c in rowsres if c.startswith("d_")])
+            st = st | np.where(np.all(np.isfinite(grads), axis=1), 0, STATUS_GRADIENT)
         for j, i in enumerate(good):
             status[i] = int(st[j])
-            text[i] = status_text(int(st[j]))
-    for c in cols:
+            text[i] = status_text(int(st[j])) if not st[j] & STATUS_GRADIENT else \
+                "; ".join(x for x in (status_text(int(st[j]) & ~STATUS_GRADIENT), "non-finite gradient") if x != "ok")
+    for c in list(cols) + [c for c in res if c not in cols]:
         out[c] = res[c]
     out["status"] = status
     out["status_text"] = text
+    return out
+
+
+def _gradient_columns(systems, M, inputs: _Inputs, n_good: int) -> dict:
+    """KS aggregates and their gradients (forward mode, `vbi_jax.sensitivity.batch_jacobian`) per scenario:
+    columns `ks_<measure>` and `d_<measure>__d_<parameter>` (per unit of the parameter; scale factors
+    relative to the scenario's own values)."""
+    from ..sensitivity import MEASURES, batch_jacobian, end_position, parameter_value, window_start
+
+    sens = inputs.sensitivity
+    names = tuple(sens["parameters"])
+    thetas = np.array([[parameter_value(nm, s) for nm in names] for s in systems])
+    ends = np.array([end_position(s, inputs.t_end_fixed) for s in systems])
+    k0 = np.array([window_start(s, inputs.n_steps, e) for s, e in zip(systems, ends)])
+    resp, jac = batch_jacobian(_stack(systems), M, names, jnp.asarray(thetas), inputs.n_steps, jnp.asarray(k0),
+                               jnp.asarray(ends), float(sens.get("rho", 100.0)))
+    ks, jac = np.asarray(resp.ks)[:n_good], np.asarray(jac)[:n_good]
+    out = {}
+    for i, m in enumerate(MEASURES):
+        out[f"ks_{m}"] = ks[:, i]
+        for j, nm in enumerate(names):
+            out[f"d_{m}__d_{nm}"] = jac[:, i, j]
     return out
 
 
@@ -424,7 +488,17 @@ def _log_timing(out, chunk, n, wall):
     import json
 
     with open(Path(out) / "timing.jsonl", "a") as f:
-        f.write(json.dumps({"chunk": int(chunk), "n_scenarios": int(n), "wall_s": float(wall)}) + "\n")
+        f.write(json.dumps({"chunk": int(chunk), "n_scenarios": int(n), "wall_s": float(wall),
+                            "rss_mib": _rss_mib()}) + "\n")
+
+
+def _rss_mib() -> float:
+    """Resident memory of this process now (MiB; NaN where /proc is missing)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * (os.sysconf("SC_PAGE_SIZE") / 2**20)
+    except (OSError, ValueError):
+        return float("nan")
 
 
 def run_campaign(cfg: dict, out, *, batch: int | None = None, scheduler: str | None = None, progress: bool = True,

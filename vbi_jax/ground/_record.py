@@ -8,6 +8,7 @@ transforms `scale`, `rotate`, `with_arrival`, `scale_to_pga` are pure jnp: jitta
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from pathlib import Path
 from typing import Sequence
@@ -71,6 +72,7 @@ class GroundMotion(eqx.Module):
     sources: tuple[str, ...] = eqx.field(static=True, default=("", "", ""))
     label: str = eqx.field(static=True, default="")
     notes: tuple[str, ...] = eqx.field(static=True, default=())
+    interpolation: str = eqx.field(static=True, default="linear")
 
     def __init__(
         self,
@@ -83,6 +85,7 @@ class GroundMotion(eqx.Module):
         sources: Sequence[str] = ("", "", ""),
         label: str = "",
         notes: Sequence[str] = (),
+        interpolation: str = "linear",
     ):
         acc = jnp.asarray(acc, dtype=jnp.float64)
         if acc.ndim != 2 or acc.shape[0] != 3 or acc.shape[1] < 2:
@@ -103,6 +106,10 @@ class GroundMotion(eqx.Module):
         self.sources = tuple(str(s) for s in sources)
         self.label = str(label)
         self.notes = tuple(str(s) for s in notes)
+        if interpolation not in ("linear", "cubic"):
+            raise VbiInputError(f"expected interpolation 'linear' or 'cubic', got {interpolation!r}",
+                                source="GroundMotion", field="interpolation")
+        self.interpolation = interpolation
 
     # ------------------------------------------------------------------ constructors (set-up, NumPy)
 
@@ -283,6 +290,12 @@ class GroundMotion(eqx.Module):
         """The same record arriving at analysis time `t_eq` (s)."""
         return eqx.tree_at(lambda m: m.t_start, self, jnp.asarray(t_eq, dtype=jnp.float64))
 
+    def smooth(self) -> "GroundMotion":
+        """The same samples, with `ground_acceleration` interpolating them by Catmull-Rom cubics (C1 in time)
+        instead of straight lines. For gradients with respect to the speed: the run's step times move with
+        it, and a linear interpolant puts a kink in the response at every sample a step crosses."""
+        return _with_interpolation(self, "cubic")
+
     def without_metadata(self) -> "GroundMotion":
         """The same arrays with default static metadata.
 
@@ -383,6 +396,14 @@ def _is_vertical(r: ComponentRecord) -> bool:
 # ---------------------------------------------------------------------------------------- evaluation
 
 
+def _with_interpolation(motion, kind):
+    new = object.__new__(GroundMotion)
+    for f in dataclasses.fields(GroundMotion):
+        object.__setattr__(new, f.name, getattr(motion, f.name))
+    object.__setattr__(new, "interpolation", kind)
+    return new
+
+
 def _locate(motion: GroundMotion, t):
     """Sample index k, fraction in [0, 1) and the clamped local time for analysis time t."""
     n = motion.acc.shape[-1]
@@ -398,15 +419,23 @@ def _locate(motion: GroundMotion, t):
 def ground_acceleration(motion: GroundMotion, t) -> Float[Array, "3"]:
     """Ground acceleration (X, Y, Z), m/s^2, at analysis time `t` (s).
 
-    Linear interpolation of the samples at t - t_start; zero before the arrival t_start and after the
-    last valid sample. Pure jnp: jittable, vmappable over motions and t, differentiable in t, t_start and
+    Linear interpolation of the samples at t - t_start (Catmull-Rom cubics for a `smooth()` motion); zero
+    before the arrival t_start and after the last valid sample. Pure jnp: jittable, vmappable over motions and t, differentiable in t, t_start and
     a scale factor.
     """
     u, _, k, _, last = _locate(motion, t)
     frac = u - k  # unclamped inside the record, so d/dt and d/dt_start are the slope
     a0 = motion.acc[:, k]
     a1 = motion.acc[:, k + 1]
-    val = a0 + frac * (a1 - a0)
+    if motion.interpolation == "cubic":
+        # Catmull-Rom through the samples (end samples repeated): C1, exact at the samples
+        n = motion.acc.shape[-1]
+        am = motion.acc[:, jnp.maximum(k - 1, 0)]
+        ap = motion.acc[:, jnp.minimum(k + 2, n - 1)]
+        x = frac
+        val = a0 + 0.5 * x * (a1 - am + x * (2.0 * am - 5.0 * a0 + 4.0 * a1 - ap + x * (3.0 * (a0 - a1) + ap - am)))
+    else:
+        val = a0 + frac * (a1 - a0)
     inside = (u >= 0.0) & (u <= last)
     return jnp.where(inside, val, 0.0)
 

@@ -15,13 +15,17 @@ from ._common import find_records_dir, out_dir, write_json
 
 def timing_campaign_study(out="vbi_out/timing", *, n: int = 64, batch: int = 8, n_vehicles: int = 10,
                           f_max: float = 30.0, records=None, arrival_range=(-8.0, 12.0), pga_median_g: float = 0.1,
-                          pga_beta: float = 0.5, seed: int = 0, plot: bool = True) -> dict:
+                          pga_beta: float = 0.5, seed: int = 0, plot: bool = True, speed_kmh: float = 120.0,
+                          max_deck_element: float | None = None, duration_s: float = 30.0,
+                          max_chunks: int | None = None) -> dict:
     """`n` scenarios of the paper's case (reference bridge, `n_vehicles` at 120 km/h, modes up to `f_max`),
     the earthquake arriving uniformly in `arrival_range` (s, relative to the first axle entering the deck),
     the record drawn uniformly from the recorded suite in `records` (default `../shared/records` when
     present) plus the synthetic generator, scaled to a lognormal PGA (median `pga_median_g`, dispersion
     `pga_beta`). Resumable in `out`. Returns the report's exceedance table (as records), the campaign
-    throughput and the records used."""
+    throughput and the records used. `speed_kmh`, `max_deck_element` (m; None = the reference mesh),
+    `duration_s` (each motion's length) set a reduced model for large campaigns; `max_chunks` stops after
+    that many new chunks (rerun to resume)."""
     del plot
     d = out_dir(out)
     folder = find_records_dir(records)
@@ -36,12 +40,15 @@ def timing_campaign_study(out="vbi_out/timing", *, n: int = 64, batch: int = 8, 
             "record": {"dist": "choice", "values": choices},
             "incidence_deg": {"dist": "uniform", "low": 0.0, "high": 180.0}}
     scen = sample_scenarios(n, dist, seed=seed, method="latin-hypercube")
+    scen["speed_kmh"] = float(speed_kmh)
     scen.to_csv(d / "scenarios.csv", index=False)
     cfg = {"campaign": {"name": "timing", "batch": batch},
-           "model": {"n_vehicles": n_vehicles, "f_max": f_max},
-           "ground": {"records": str(folder) if folder is not None else "", "duration_s": 30.0, "dt": 0.005},
+           "model": {"n_vehicles": n_vehicles, "f_max": f_max,
+                     **({"max_deck_element": float(max_deck_element)} if max_deck_element else {})},
+           "ground": {"records": str(folder) if folder is not None else "", "duration_s": float(duration_s),
+                      "dt": 0.005},
            "scenarios": {"file": str((d / "scenarios.csv").resolve())}, "_base": str(d)}
-    df = run_campaign(cfg, d / "campaign", batch=batch)
+    df = run_campaign(cfg, d / "campaign", batch=batch, max_chunks=max_chunks)
     rep = campaign_report(d / "campaign")
     timing = [json.loads(x) for x in (Path(d) / "campaign" / "timing.jsonl").read_text().splitlines()]
     warm = [t for t in timing[1:]] if len(timing) > 1 else timing

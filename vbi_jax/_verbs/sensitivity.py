@@ -1,0 +1,51 @@
+"""`vbi-jax sensitivity CONFIG.toml`: gradients of the smooth peak measures of one scenario."""
+
+from __future__ import annotations
+
+import json
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "sensitivity",
+        help="gradients of the smooth (KS) derailment, offload, car-body and deck measures of one scenario",
+        description="Differentiate the Kreisselmeier-Steinhauser aggregates of the derailment factor, offload "
+        "factor, car-body accelerations and deck midpoint displacements of the scenario in CONFIG.toml with "
+        "respect to its parameters (speed, bridge damping, suspension damping, any scalar of the model), by "
+        "forward or reverse mode through the coupled run at a fixed number of steps. --check-fd adds central "
+        "finite differences on the same function beside each gradient. --example prints a small configuration.",
+    )
+    p.add_argument("config", nargs="?", help="sensitivity configuration (TOML)")
+    p.add_argument("--check-fd", action="store_true", help="also central finite differences (2 runs per parameter)")
+    p.add_argument("--json", action="store_true",
+                   help="print a list of {measure, parameter, value, gradient, finite_difference}")
+    p.add_argument("--example", action="store_true", help="print a small, documented example configuration")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    from .._errors import VbiInputError
+    from ..sensitivity._config import EXAMPLE_SENSITIVITY_CONFIG, load_sensitivity_config, run_sensitivity
+
+    if args.example:
+        print(EXAMPLE_SENSITIVITY_CONFIG, end="")
+        return 0
+    if not args.config:
+        raise VbiInputError("expected CONFIG.toml (or --example)", field="config")
+    df = run_sensitivity(load_sensitivity_config(args.config), check_fd=args.check_fd)
+    if args.json:
+        keep = ["measure", "parameter", "value", "gradient", "finite_difference"]
+        rows = [{k: (None if isinstance(v, float) and v != v else v) for k, v in r.items()}
+                for r in df[keep].to_dict(orient="records")]
+        print(json.dumps(rows))
+    else:
+        cols = ["measure", "parameter", "parameter_value", "value", "peak", "bound", "gradient"]
+        if args.check_fd:
+            cols += ["finite_difference", "relative_error"]
+        print(df[cols].to_string(index=False, float_format=lambda x: f"{x:.6g}"))
+        a = df.attrs
+        print(f"mode {a['mode']}, {a['n_steps']} steps of {a['dt'] * 1e3:.3f} ms, rho {a['rho']:g}; gradient "
+              f"{a['gradient_s']:.1f} s" + (f", finite differences {a['fd_s']:.1f} s" if args.check_fd else "")
+              + f"; status {int(df['status'].iloc[0])}")
+    return 0

@@ -1,0 +1,177 @@
+"""Smooth response measures of one coupled run, on a step grid fixed in position along the line.
+
+The run is the production path's (RK4 through `ScanRungeKutta`, the vehicle linearised about steady
+curving, computed inside so that it is differentiated too), with two differences that make it a smooth
+function of the model inputs:
+
+- **a fixed number of steps** `n_steps` from the start of the settling run to the passage time, so
+  dt = (t_end - t_start) / n_steps. Both ends scale as 1 / V, so the wheels sit at the same track
+  positions at every step whatever the speed: a change of speed moves no step across a deck element, an
+  irregularity sample or the window's edge, and the step count never jumps.
+- **Kreisselmeier-Steinhauser aggregates** instead of peaks, accumulated in the loop as running
+  log-sum-exps over the steps of the window t in [0, t_passage] and over wheels or vehicles:
+  KS = (s / rho) ln sum_k exp(rho x_k / s), with `s` the measure's scale (`MEASURE_SCALES`). Bound:
+  peak <= KS <= peak + s ln(n) / rho, n the number of samples (`SmoothResponse.bound`).
+
+The scan is checkpointed at two levels (chunks of about sqrt(n_steps) steps, and each step), so reverse
+mode stores O(sqrt(n_steps)) states, not every stage of every step; forward mode is unaffected.
+"""
+
+from __future__ import annotations
+
+import math
+
+import diffrax as dfx
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float, Int
+
+from ..coupled import CoupledState, CoupledSystem, coupled_accelerations, vehicle_linearisation
+from ..coupled._simulate import (STATUS_CONTACT_LOSS, STATUS_DRIFT, STATUS_NONFINITE, _deck_watch, _start,
+                                 _vector_field, default_time_step)
+from ..integrate import ScanRungeKutta
+
+#: the smooth measures, in this order in every array of `SmoothResponse`
+MEASURES: tuple[str, ...] = ("derailment", "offload", "car_acc_vertical", "car_acc_lateral", "midspan_radial",
+                             "midspan_vertical")
+#: what each aggregates (over the window's steps and ...) and its scale s (its unit)
+MEASURE_DOCS = {
+    "derailment": ("Q/P of every wheel", 1.0, "-"),
+    "offload": ("(P0 - P) / P0 of every wheel", 1.0, "-"),
+    "car_acc_vertical": ("+/- vertical car-body acceleration of every vehicle", 1.0, "m/s^2"),
+    "car_acc_lateral": ("+/- lateral car-body acceleration of every vehicle", 1.0, "m/s^2"),
+    "midspan_radial": ("+/- radial displacement of the deck's midpoint", 1e-3, "m"),
+    "midspan_vertical": ("+/- vertical displacement of the deck's midpoint", 1e-3, "m"),
+}
+MEASURE_SCALES = tuple(MEASURE_DOCS[m][1] for m in MEASURES)
+
+
+class SmoothResponse(eqx.Module):
+    """Smooth measures of a run (arrays over `MEASURES`, in their units): `ks` the KS aggregates, `peak`
+    the true peaks over the same samples, `bound` = s ln(n) / rho (so peak <= ks <= peak + bound); `status`
+    the production path's bits; `dt` (s) the grid's step."""
+
+    ks: Float[Array, " 6"]
+    peak: Float[Array, " 6"]
+    bound: Float[Array, " 6"]
+    status: Int[Array, ""]
+    dt: Float[Array, ""]
+
+
+def default_n_steps(system: CoupledSystem) -> int:
+    """Steps of the production default dt (`default_time_step`) over the run, rounded up to a product of two
+    near-equal factors (the checkpointed scan's chunks)."""
+    n = math.ceil((float(system.passage_time()) - float(system.start_time())) / default_time_step(system) - 1e-9)
+    inner = max(int(math.ceil(math.sqrt(n))), 1)
+    return inner * int(math.ceil(n / inner))
+
+
+def end_position(system: CoupledSystem, t_end: float | None = None) -> float:
+    """Where the run ends, as the first axle's track position past the deck entry (m): the passage (last
+    axle off the deck) by default, or the position reached at time `t_end` (s) at the system's speed."""
+    v = float(system.train.speed)
+    return v * (float(system.passage_time()) if t_end is None else float(t_end))
+
+
+def window_start(system: CoupledSystem, n_steps: int, end: float | None = None) -> int:
+    """First step index with t >= 0 (the first axle on the deck) on the grid of `n_steps` from the start of
+    the settling run to `end` (m, `end_position`): speed-independent, as both ends scale as 1 / V.
+    Computed once in NumPy."""
+    end = end_position(system) if end is None else float(end)
+    a = float(system.approach_length)
+    return int(math.ceil(a / (a + end) * n_steps - 1e-9))
+
+
+def _samples(system, aux, state, mid):
+    """The samples of each measure at one time, scaled by the measure's scale (a tuple of 1-D arrays)."""
+    P0 = system.train.vehicle.nominal_wheel_load
+    P = aux.P
+    qp = jnp.abs(aux.Q) / jnp.maximum(P, 1.0)
+    off = (P0 - P) / P0
+    dm = mid.T @ state.qb
+    av, al = aux.car_acc_vertical, aux.car_acc_lateral
+    rad, ver = -dm[1], dm[2]
+    raw = (qp.reshape(-1), off.reshape(-1), jnp.concatenate([av, -av]), jnp.concatenate([al, -al]),
+           jnp.stack([rad, -rad]), jnp.stack([ver, -ver]))
+    return tuple(x / s for x, s in zip(raw, MEASURE_SCALES))
+
+
+def _split(n_steps: int):
+    inner = max(int(math.isqrt(n_steps)), 1)
+    while n_steps % inner:
+        inner -= 1
+    return n_steps // inner, inner
+
+
+@eqx.filter_jit
+def smooth_response(system: CoupledSystem, motion=None, *, n_steps: int, k_start, rho: float = 100.0,
+                    end=None, drift_tolerance: float = 1e-5, linear=None, cubic_ground: bool = True) -> SmoothResponse:
+    """Smooth measures of the coupled run of `system` under `motion` (None: no earthquake), on `n_steps`
+    RK4 steps from `system.start_time()` to `system.passage_time()` (`default_n_steps`), or to the time the
+    first axle reaches `end` (m past the deck entry, `end_position`; a fixed position, so the end time
+    scales as 1 / V too), the window starting at step `k_start` (`window_start`; an int or an integer
+    array). `rho` (dimensionless): the KS sharpness in units of each
+    measure's scale (gap to the peak at most s ln(n) / rho). `linear`: the vehicle linearisation (default:
+    computed here, so it is differentiated with the rest). `cubic_ground`: interpolate the record by
+    Catmull-Rom cubics (`GroundMotion.smooth`), so that the response is C1 in the speed (the step times
+    move with it; the production path's linear interpolant gives a kink at every sample a step crosses,
+    and central differences then disagree with the derivative by up to a few percent). Differentiable with respect to every array leaf
+    of `system` and `motion`; vmappable. Static: `n_steps`, `k_start`."""
+    linear = vehicle_linearisation(system) if linear is None else linear
+    if motion is not None and cubic_ground:
+        motion = motion.smooth()
+    solver = ScanRungeKutta.rk4()
+    t0 = system.start_time()
+    t1 = system.passage_time() if end is None else end / system.train.speed
+    dt = (t1 - t0) / n_steps
+    y0 = _start(system, linear, None)
+    term = dfx.ODETerm(_vector_field)
+    args = (system, motion, linear)
+    mid, _ = _deck_watch(system)
+    rho = jnp.asarray(rho, dtype=float)
+    n_outer, n_inner = _split(n_steps)
+
+    def outputs(t, y):
+        st = CoupledState(*y)
+        qvdd, qbdd, aux = coupled_accelerations(system, t, st, motion, linear)
+        return st, aux, (st.qv_dot, qvdd, st.qb_dot, qbdd)
+
+    def accumulate(acc, k, st, aux):
+        lse, pk, gap, bad, lost = acc
+        xs = _samples(system, aux, st, mid)
+        now_lse = jnp.stack([jax.nn.logsumexp(rho * x) for x in xs])
+        now_pk = jnp.stack([jnp.max(x) for x in xs])
+        inside = k >= k_start
+        finite = jnp.all(jnp.isfinite(aux.P)) & jnp.all(jnp.isfinite(st.qb))
+        return (jnp.where(inside, jnp.logaddexp(lse, now_lse), lse), jnp.where(inside, jnp.maximum(pk, now_pk), pk),
+                jnp.maximum(gap, jnp.max(jnp.abs(aux.gap))), bad | ~finite,
+                lost | (inside & jnp.any(aux.P <= 0.0)))
+
+    @jax.checkpoint
+    def step(carry, k):
+        y, f, acc = carry
+        ta = t0 + k * dt
+        y1, _, _, _, _ = solver.step(term, ta, ta + dt, y, args, f, False)
+        st, aux, f1 = outputs(ta + dt, y1)
+        return (y1, f1, accumulate(acc, k + 1, st, aux)), None
+
+    @jax.checkpoint
+    def chunk(carry, c):
+        carry, _ = jax.lax.scan(step, carry, c * n_inner + jnp.arange(n_inner))
+        return carry, None
+
+    y0t = (y0.qv, y0.qv_dot, y0.qb, y0.qb_dot)
+    st0, aux0, f0 = outputs(t0, y0t)
+    m = len(MEASURES)
+    acc0 = (jnp.full(m, -jnp.inf), jnp.full(m, -jnp.inf), jnp.asarray(0.0), jnp.asarray(False), jnp.asarray(False))
+    acc0 = accumulate(acc0, 0, st0, aux0)
+    (_, _, (lse, pk, gap, bad, lost)), _ = jax.lax.scan(chunk, (y0t, f0, acc0), jnp.arange(n_outer))
+    scales = jnp.asarray(MEASURE_SCALES)
+    n_per_step = jnp.asarray([8 * system.n_vehicles, 8 * system.n_vehicles, 2 * system.n_vehicles,
+                              2 * system.n_vehicles, 2, 2], dtype=float)
+    n_samples = n_per_step * (n_steps + 1 - jnp.asarray(k_start))
+    status = (jnp.where(bad, STATUS_NONFINITE, 0) | jnp.where(gap > drift_tolerance, STATUS_DRIFT, 0)
+              | jnp.where(lost, STATUS_CONTACT_LOSS, 0))
+    return SmoothResponse(ks=scales * lse / rho, peak=scales * pk, bound=scales * jnp.log(n_samples) / rho,
+                          status=status, dt=dt)
