@@ -126,6 +126,35 @@ def test_numerically_failing_scenario_is_flagged_and_the_rest_complete(tiny, uni
                                    .to_numpy(float), rtol=1e-9)
 
 
+def test_gradient_columns_match_central_differences_across_rows(tiny, uninterrupted):
+    # [sensitivity] adds KS columns and their forward-mode gradients; rows 1 and 2 perturb row 0's secondary
+    # damping by -/+ h, so the central difference of their KS columns must equal row 0's gradient column
+    cfg = load_config(tiny / "campaign.toml")
+    cfg["sensitivity"] = {"parameters": ["speed_kmh", "secondary_damping_scale"]}
+    h = 1e-6
+    scen = _scenarios(1)
+    scen = pd.concat([scen] * 3, ignore_index=True)
+    scen["scenario_id"] = [0, 1, 2]
+    scen["secondary_damping_scale"] = [1.0, 1.0 - h, 1.0 + h]
+    out = run_chunk(scen, prepare(cfg, _scenarios()), batch=3)
+    assert (out["status"] == 0).all(), out["status_text"].tolist()
+    for m in ("derailment", "offload", "car_acc_lateral"):
+        g = out.loc[0, f"d_{m}__d_secondary_damping_scale"]
+        fd = (out.loc[2, f"ks_{m}"] - out.loc[1, f"ks_{m}"]) / (2 * h)
+        assert abs(g - fd) <= 1e-4 * abs(fd) + 1e-9 * out.loc[0, f"ks_{m}"], (m, g, fd)
+        assert np.isfinite(out.loc[0, f"d_{m}__d_speed_kmh"])
+        # KS bounds the production path's peak from above (same model, finer or equal step)
+        assert out.loc[0, f"ks_{m}"] >= 0.99 * out.loc[0, f"{m}_v1"]
+    # the production columns are those of the campaign without gradients
+    np.testing.assert_allclose(out.loc[0, "derailment_v1"], uninterrupted.loc[0, "derailment_v1"], rtol=1e-9)
+    # the report turns the gradient columns into a smoothed exceedance probability and its gradient
+    from vbi_jax.campaign._report import smoothed_exceedance_table
+
+    t = smoothed_exceedance_table(out, {"derailment": float(out["ks_derailment"].mean())})
+    assert set(t["parameter"]) == {"speed_kmh", "secondary_damping_scale"}
+    assert np.all(np.isfinite(t["gradient"])) and 0.0 < t["probability_smooth"].iloc[0] < 1.0
+
+
 def test_unreadable_record_is_reported(tiny, uninterrupted, tmp_path):
     # a record folder with one horizontal component only: its scenarios are flagged, the others run
     folder = tmp_path / "records" / "one-component"

@@ -20,6 +20,7 @@ VERBS = {
     "campaign": "campaign",
     "report": "report",
     "sensitivity": "sensitivity",
+    "bench": "bench",
 }
 
 

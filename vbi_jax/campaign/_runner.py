@@ -69,6 +69,13 @@ incidence_deg = { dist = "uniform", low = 0.0, high = 180.0 }
 
 [run]
 dt = 0.0                  # time step, s (0: the production default, 5 ms at 60 km/h and above)
+
+# Optional: per scenario, the KS aggregates of the measures (ks_<measure>) and their gradients
+# (d_<measure>__d_<parameter>, forward mode; about 2 x the run per parameter); `vbi-jax report` then adds
+# the smoothed exceedance probabilities and their gradients.
+# [sensitivity]
+# parameters = ["speed_kmh", "secondary_damping_scale"]
+# rho = 100.0
 '''
 
 #: model parameters a scenario column may set (beyond the standard scenario columns)

@@ -36,11 +36,23 @@ def _measures_fn(system, motion, names, n_steps, k_start, rho, reference, end=No
     return f
 
 
+def _batched() -> bool:
+    """Whether tangents and scenarios are batched by `vmap` (off the CPU) or mapped one at a time (CPU; see
+    `_jac`). `VBI_JAX_VMAP_GRADIENTS=1` forces vmap."""
+    import os
+
+    return os.environ.get("VBI_JAX_VMAP_GRADIENTS") == "1" or jax.default_backend() != "cpu"
+
+
 def _jac(f, theta, mode):
-    """(aux, jacobian (m, p)) of `f(theta) -> (y (m,), aux)`. The tangents (forward) or cotangents (reverse)
-    are taken one after the other by `lax.map`, not batched by `vmap` as `jax.jacfwd` / `jax.jacrev` do:
-    jaxlib's CPU LAPACK kernels split a batched call over the intra-op thread pool and wait on it, and two
-    such calls running at once (a tangent's solve beside the primal's) can deadlock a small pool."""
+    """(aux, jacobian (m, p)) of `f(theta) -> (y (m,), aux)`. On the CPU the tangents (forward) or
+    cotangents (reverse) are taken one after the other by `lax.map`, not batched by `vmap` as `jax.jacfwd` /
+    `jax.jacrev` do: jaxlib's CPU LAPACK kernels split a batched call over the intra-op thread pool and
+    wait on it, and two such calls running at once (a tangent's solve beside the primal's) can deadlock a
+    small pool. Elsewhere (GPU) `jax.jacfwd` / `jax.jacrev`."""
+    if _batched():
+        jac, aux = (jax.jacfwd if mode == "forward" else jax.jacrev)(f, has_aux=True)(theta)
+        return aux, jac
     if mode == "forward":
         def col(v):
             (_, aux), (dy, _) = jax.jvp(f, (theta,), (v,))
@@ -63,20 +75,22 @@ def _jacobian(system, motion, names, theta, n_steps, k_start, rho, reference, mo
 @eqx.filter_jit
 def _values(system, motion, names, thetas, n_steps, k_start, rho, reference):
     f = _measures_fn(system, motion, names, n_steps, k_start, rho, reference)
-    return jax.lax.map(lambda th: f(th)[1], thetas)
+    return jax.vmap(lambda th: f(th)[1])(thetas) if _batched() else jax.lax.map(lambda th: f(th)[1], thetas)
 
 
 @eqx.filter_jit
 def batch_jacobian(systems, motions, names: tuple, thetas, n_steps: int, k_starts, ends, rho: float = 100.0):
     """(SmoothResponse, jacobian (B, m, p)) for a batch (leading axis) of systems, motions, parameter vectors
     `thetas` (B, p), window starts `k_starts` (B,) and end positions `ends` (B,) (m), by forward mode;
-    scale factors relative to each scenario's own system. The campaign's gradient columns."""
+    scale factors relative to each scenario's own system. The campaign's gradient columns. Batched by
+    `vmap` off the CPU; on the CPU mapped (see `_jac`)."""
     def one(x):
         s, m, th, k0, e = x
         return _jac(_measures_fn(s, m, names, n_steps, k0, rho, s, e), th, "forward")
 
-    # one scenario after the other (see `_jac` for why not vmap)
-    return jax.lax.map(one, (systems, motions, thetas, k_starts, ends))
+    # on the CPU one scenario after the other (see `_jac` for why not vmap)
+    xs = (systems, motions, thetas, k_starts, ends)
+    return jax.vmap(lambda *x: one(x))(*xs) if _batched() else jax.lax.map(one, xs)
 
 
 def _resolve_mode(mode, n_params):

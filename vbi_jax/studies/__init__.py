@@ -8,6 +8,7 @@ from ._vehicle import embankment_study
 from ._paths import reference_vs_production_study
 from ._timing import timing_campaign_study
 from ._suite import arrival_positions_study, record_suite_study
+from ._sensitivity import paper_gradient_check, sensitivity_study, speed_sweep_study
 
 #: study name (as on the command line) -> function
 STUDIES = {
@@ -20,8 +21,10 @@ STUDIES = {
     "timing": timing_campaign_study,
     "record-suite": record_suite_study,
     "arrival-positions": arrival_positions_study,
+    "sensitivity": sensitivity_study,
 }
 
 __all__ = ["PAPER_VALUES", "STUDIES", "arrival_positions_study", "record_suite_study", "bridge_seismic_study", "coupled_seismic_study", "embankment_study", "find_records_dir",
-           "modes_study", "no_earthquake_study", "paper_record", "reference_vs_production_study",
+           "modes_study", "no_earthquake_study", "paper_gradient_check", "paper_record", "reference_vs_production_study",
+           "sensitivity_study", "speed_sweep_study",
            "timing_campaign_study"]
