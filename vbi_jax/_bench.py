@@ -130,10 +130,10 @@ def kvaerno5(system, motion, window: float) -> dict:
 
     t0 = float(system.start_time())
     f = lambda: simulate_reference(system, motion, t_end=t0 + window, rtol=1e-4, atol=1e-4, save_dt=1e-3)  # noqa
-    _, first = _timed(lambda: f().final_state.qv)
-    _, second = _timed(lambda: f().final_state.qv)
-    return {"window_s": window, "kvaerno5_s": second, "kvaerno5_compile_s": max(first - second, 0.0),
-            "kvaerno5_s_per_simulated_s": second / window}
+    # one call (a step of the 10-vehicle system costs about 1 s): the time includes its compilation
+    res, wall = _timed(lambda: f())
+    return {"window_s": window, "kvaerno5_s_including_compile": wall,
+            "kvaerno5_steps": int(res.history["n_steps"]), "kvaerno5_s_per_simulated_s": wall / window}
 
 
 def field_flops(system, motion) -> float:
@@ -161,7 +161,7 @@ def _peak_gflops() -> float:
 
 def run_bench(quick: bool = False, batches=None, progress=print) -> dict:
     """The whole benchmark (see the module docstring); `quick`: single run and throughput at batch 1 and 4 on
-    the paper's case, SciPy BDF and Kvaerno5 over 0.3 s, no scaling runs (under 5 minutes)."""
+    the paper's case, SciPy BDF and Kvaerno5 over 0.1 s (0.5 s in the full run), no scaling runs."""
     from .coupled import default_time_step
 
     out = {"quick": bool(quick), "device": jax.devices()[0].device_kind, "n_devices": jax.device_count()}
@@ -183,7 +183,7 @@ def run_bench(quick: bool = False, batches=None, progress=print) -> dict:
         out["throughput"].append(throughput(b))
     best = max(out["throughput"], key=lambda x: x["scenarios_per_minute"])
     out.update({"scenarios_per_minute": best["scenarios_per_minute"], "best_batch": best["batch"]})
-    window = 0.3 if quick else 1.0
+    window = 0.1 if quick else 0.5
     progress(f"SciPy BDF over {window} s")
     out["scipy_bdf"] = scipy_bdf(system, motion, window)
     out["speedup_vs_scipy_bdf"] = out["scipy_bdf"]["speedup_vs_scipy_bdf"]
@@ -223,7 +223,7 @@ def format_table(res: dict) -> str:
     b, k = res["scipy_bdf"], res["kvaerno5"]
     lines.append(f"  over {b['window_s']} s: production {b['production_s_per_simulated_s']:.2f} s/s, SciPy BDF "
                  f"{b['bdf_s_per_simulated_s']:.1f} s/s ({b['bdf_steps']} steps), Kvaerno5 "
-                 f"{k['kvaerno5_s_per_simulated_s']:.1f} s/s; speed-up {res['speedup_vs_scipy_bdf']:.0f}x (BDF), "
+                 f"{k['kvaerno5_s_per_simulated_s']:.1f} s/s (with its compilation); speed-up {res['speedup_vs_scipy_bdf']:.0f}x (BDF), "
                  f"{res['speedup_vs_kvaerno5']:.0f}x (Kvaerno5); final-state difference BDF vs production "
                  f"{b['final_state_relative_difference']:.1e}")
     for key, name in (("scaling_vehicles", "n_vehicles"), ("scaling_modes", "n_modes"), ("scaling_time", "simulated_s")):

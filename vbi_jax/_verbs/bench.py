@@ -14,7 +14,7 @@ def add_parser(sub):
         "whole passage, a synthetic record): compilation and run, campaign throughput at batch sizes 1, 8, 32, "
         "128 with the peak memory, SciPy solve_ivp BDF (right-hand side through NumPy) and diffrax Kvaerno5 on "
         "the same equations over a window (cost per simulated second), scaling with vehicles, modes and "
-        "simulated time, and the arithmetic rate reached. --quick: batch sizes 1 and 4, a 0.3 s window, no "
+        "simulated time, and the arithmetic rate reached. --quick: batch sizes 1 and 4, a 0.1 s window, no "
         "scaling (under 5 minutes on 2 cores).",
     )
     p.add_argument("--quick", action="store_true", help="the reduced run (under 5 minutes)")
