@@ -192,18 +192,13 @@ def run_bench(quick: bool = False, batches=None, progress=print) -> dict:
     out["speedup_vs_kvaerno5"] = (out["kvaerno5"]["kvaerno5_s_per_simulated_s"]
                                   / out["scipy_bdf"]["production_s_per_simulated_s"])
     if not quick:
-        out["scaling_vehicles"] = []
-        for nv in (1, 5, 10, 20):
-            progress(f"scaling: {nv} vehicles")
-            s = _paper_system(n_vehicles=nv)
-            c, r, sim = single_run(s, motion, t_end=6.0)
-            out["scaling_vehicles"].append({"n_vehicles": nv, "run_s": r, "compile_s": c, "simulated_s": sim})
-        out["scaling_modes"] = []
-        for nm in (10, 30, 60, 120):
-            progress(f"scaling: {nm} modes")
-            s = _paper_system(n_modes=nm)
-            c, r, sim = single_run(s, motion, t_end=6.0)
-            out["scaling_modes"].append({"n_modes": nm, "run_s": r, "compile_s": c, "simulated_s": sim})
+        for key, name, kw in (("scaling_vehicles", "n_vehicles", ({"n_vehicles": k} for k in (1, 5, 10, 20))),
+                              ("scaling_modes", "n_modes", ({"n_modes": k} for k in (10, 30, 60, 120)))):
+            out[key] = []
+            for k in kw:
+                progress(f"scaling: {k}")
+                c, r, sim = single_run(_paper_system(**k), motion, t_end=6.0)
+                out[key].append({name: k[name], "run_s": r, "compile_s": c, "simulated_s": sim})
         out["scaling_time"] = []
         for te in (2.0, 6.0, float(system.passage_time())):
             c, r, sim = single_run(system, motion, t_end=te)

@@ -54,3 +54,17 @@ def check_positive_int(value, field: str, source: str | None = None) -> int:
     if v < 1 or v != value:
         raise VbiInputError(f"expected a positive integer, got {value!r}", source=source, field=field)
     return v
+
+
+def read_toml(path, what: str = "configuration") -> dict:
+    """The TOML file at `path` as a dict; a missing file or bad TOML raises `VbiInputError` naming the file."""
+    import tomllib
+    from pathlib import Path
+
+    p = Path(path)
+    if not p.is_file():
+        raise VbiInputError(f"{what} file not found", source=str(p))
+    try:
+        return tomllib.loads(p.read_text())
+    except Exception as exc:
+        raise VbiInputError(f"not valid TOML: {exc}", source=str(p)) from None

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from .._errors import VbiInputError
+from .._errors import VbiInputError, read_toml
 from ._scenarios import DEFAULT_SCENARIO, SYNTHETIC, sample_scenarios, scenario_grid, scenario_problems, scenarios_from_file
 from ._store import CampaignStore
 
@@ -88,17 +88,8 @@ PARAMETER_COLUMNS = {
 
 def load_config(path) -> dict:
     """Read and check a campaign TOML file (see `EXAMPLE_CONFIG`); errors name the file and the field."""
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # pragma: no cover
-        import tomli as tomllib
     p = Path(path)
-    if not p.is_file():
-        raise VbiInputError("campaign configuration file not found", source=str(p))
-    try:
-        cfg = tomllib.loads(p.read_text())
-    except Exception as exc:
-        raise VbiInputError(f"not valid TOML: {exc}", source=str(p)) from None
+    cfg = read_toml(p, "campaign configuration")
     cfg.setdefault("campaign", {})
     cfg["_base"] = str(p.resolve().parent)
     check_config(cfg, source=str(p))

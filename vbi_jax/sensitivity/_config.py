@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .._errors import VbiInputError
+from .._errors import VbiInputError, read_toml
 
 EXAMPLE_SENSITIVITY_CONFIG = '''\
 # vbi-jax sensitivity: gradients of the smooth (KS) peak measures of one scenario (about two minutes on a
@@ -49,15 +49,8 @@ _OPTIONS = {"parameters", "mode", "rho", "fd_step", "n_steps"}
 def load_sensitivity_config(path) -> dict:
     """Read and check a sensitivity TOML file (see `EXAMPLE_SENSITIVITY_CONFIG`); errors name the file and
     the field."""
-    import tomllib
-
     p = Path(path)
-    if not p.is_file():
-        raise VbiInputError("sensitivity configuration file not found", source=str(p))
-    try:
-        cfg = tomllib.loads(p.read_text())
-    except Exception as exc:
-        raise VbiInputError(f"not valid TOML: {exc}", source=str(p)) from None
+    cfg = read_toml(p, "sensitivity configuration")
     for k in cfg:
         if k not in _KNOWN:
             raise VbiInputError(f"unknown section [{k}]; expected one of {sorted(_KNOWN)}", source=str(p))
