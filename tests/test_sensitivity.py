@@ -5,6 +5,7 @@ fixed in position, creep-saturation derivatives at beta = 0 and 3, the smoothed 
 gradient against a closed form, and the verb."""
 
 import json
+import os
 
 import jax
 import jax.numpy as jnp
@@ -68,6 +69,9 @@ def test_forward_gradients_match_central_differences(forward):
     assert g["midspan_radial", "bridge_damping_scale"] < 0 and g["midspan_vertical", "bridge_damping_scale"] < 0
 
 
+@pytest.mark.skipif(os.environ.get("VBI_SLOW_TESTS") != "1",
+                    reason="reverse mode compiles for about 2 minutes; VBI_SLOW_TESTS=1 runs it (the paper-case "
+                    "study checks it too)")
 def test_reverse_mode_equals_forward_mode(example, forward):
     system, motion = _system_and_motion(example)
     df = sensitivities(system, motion, {"speed_kmh": None, "secondary_damping_scale": None}, mode="reverse")
