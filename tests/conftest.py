@@ -10,10 +10,6 @@ _CACHE.mkdir(parents=True, exist_ok=True)
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(_CACHE))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
 os.environ.setdefault("VBI_JAX_CACHE", str(_CACHE))
-# the suite is dominated by compilation of small models, not by their runs: a lower LLVM optimisation level
-# compiles about a fifth faster and runs slower, a good trade here (results agree to round-off)
-if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
 
 import jax  # noqa: E402
 
