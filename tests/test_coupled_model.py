@@ -69,6 +69,27 @@ def test_rail_is_c2_at_the_deck_ends_and_zero_beyond_the_transition(curved):
         assert float(jnp.max(jnp.abs(getattr(far, name)))) == 0.0
 
 
+def test_rail_projections_equal_the_rail_vectors(curved):
+    # the field's rail evaluation (one gather, derivative vectors only as projections) against the seven
+    # vectors of `rail_modes`, on and off the deck and across the element and transition ends
+    from vbi_jax.coupled._rail import rail_table_contact
+    from vbi_jax.vehicle._dynamics import SIDE_SIGN
+
+    L = float(curved.track_deck_length)
+    sig = jnp.linspace(-8.0, L + 8.0, 8 * 97).reshape(97, 8)
+    rng = np.random.default_rng(3)
+    Q = jnp.asarray(rng.standard_normal((curved.n_modes, 2)))
+    rail = jnp.asarray((SIDE_SIGN < 0).astype(np.int32))
+    vals, proj = rail_table_contact(curved.rail_table, sig * curved.deck_scale, rail, curved.deck_scale, Q)
+    r = rail_modes(curved, sig)
+    for c, name in enumerate("YNT"):
+        np.testing.assert_allclose(np.asarray(vals[:, :, c]), np.asarray(getattr(r, name)), rtol=0, atol=1e-12)
+    for d, names in enumerate((("Y", "N"), ("dY", "dN"), ("d2Y", "d2N"))):
+        for c, name in enumerate(names):
+            ref = np.einsum("nkm,mj->nkj", np.asarray(getattr(r, name)), np.asarray(Q))
+            np.testing.assert_allclose(np.asarray(proj[:, :, d, c]), ref, rtol=0, atol=1e-10 * np.max(np.abs(ref)))
+
+
 def test_linearised_vehicle_matches_exact_kinematics(curved):
     # at a state perturbed from steady curving by mm / mrad and cm/s, under ground shaking, the linearised
     # model's accelerations and normal forces agree with the exact model's

@@ -21,7 +21,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import Array, Float, Int
 
 from scipy.interpolate import CubicSpline
 
@@ -39,12 +39,17 @@ class RailTable(eqx.Module):
     - `inv_h`: (ne,) 1 / element length (1/m);
     - `coeffs`: (2 ne, 6, 3 m): per element and rail (row 2 e + r, rail r = 0 left, 1 right), power of the
       local coordinate xi in [0, 1] (0..5), then component (lateral Y and normal N in the canted track plane,
-      tangential T) and mode (m per unit modal coordinate), flattened component-major.
+      tangential T) and mode (m per unit modal coordinate), flattened component-major;
+    - `inv_cell`, `cell_element`: a uniform grid of cells no longer than half the shortest element, and the
+      element at each cell's start, so the element under a wheel is found in O(1) (one lookup and one
+      comparison) instead of by a search.
     """
 
     deck_s: Float[Array, " ne1"]
     inv_h: Float[Array, " ne"]
     coeffs: Float[Array, "ne2 6 cm"]
+    inv_cell: Float[Array, ""]
+    cell_element: Int[Array, " nc"]
 
 
 def _transition(p0, p1, p2, h, entry: bool):
@@ -124,29 +129,74 @@ def build_rail_table(modal: ModalBridge, rail_lateral, rail_height, cant_angle,
         coeffs = np.concatenate([entry[None], coeffs, exit_[None]], 0)
         deck_s = np.concatenate([[deck_s[0] - lt], deck_s, [deck_s[-1] + lt]])
     coeffs = coeffs.reshape(coeffs.shape[0] * 2, _DEGREE + 1, -1)
-    return RailTable(deck_s=jnp.asarray(deck_s), inv_h=jnp.asarray(1.0 / np.diff(deck_s)), coeffs=jnp.asarray(coeffs))
+    cell = 0.5 * float(np.min(np.diff(deck_s)))
+    n_cell = int(np.ceil((deck_s[-1] - deck_s[0]) / cell)) + 1
+    starts = deck_s[0] + cell * np.arange(n_cell)
+    cell_element = np.clip(np.searchsorted(deck_s, starts, side="right") - 1, 0, deck_s.size - 2)
+    return RailTable(deck_s=jnp.asarray(deck_s), inv_h=jnp.asarray(1.0 / np.diff(deck_s)), coeffs=jnp.asarray(coeffs),
+                     inv_cell=jnp.asarray(1.0 / cell), cell_element=jnp.asarray(cell_element.astype(np.int32)))
+
+
+def _element_coordinates(table: RailTable, s):
+    """(element index, local coordinate xi in [0, 1], 1 / h, inside the table) at deck arc lengths `s`: the
+    element at the start of s's cell, or the next one if s is past its end (a cell holds at most one
+    element end)."""
+    ne, nc = table.inv_h.shape[0], table.cell_element.shape[0]
+    c = jnp.clip(jnp.floor((s - table.deck_s[0]) * table.inv_cell).astype(jnp.int32), 0, nc - 1)
+    e0 = table.cell_element[c]
+    e = jnp.clip(e0 + (s >= table.deck_s[e0 + 1]).astype(jnp.int32), 0, ne - 1)
+    ih = table.inv_h[e]
+    inside = (s >= table.deck_s[0]) & (s <= table.deck_s[-1])
+    return e, (s - table.deck_s[e]) * ih, ih, inside
+
+
+def _power_rows(x, d1, inside, nk):
+    """The polynomial's basis and its first two derivatives per unit track arc length (..., 3, nk), zero off
+    the table."""
+    k = np.arange(nk)
+    powers = [jnp.ones_like(x)]
+    for _ in range(nk - 1):  # products, not pow (exp and log)
+        powers.append(powers[-1] * x)
+    xp = jnp.stack(powers, axis=-1)
+    lower = jnp.concatenate([jnp.zeros_like(xp[..., :1]), xp[..., :-1]], axis=-1)  # x^(k-1)
+    lower2 = jnp.concatenate([jnp.zeros_like(xp[..., :2]), xp[..., :-2]], axis=-1)  # x^(k-2)
+    pw1 = jnp.asarray(k, float) * lower
+    pw2 = jnp.asarray(k * (k - 1), float) * lower2
+    pw = jnp.stack([xp, pw1 * d1[..., None], pw2 * (d1 * d1)[..., None]], axis=-2)
+    return jnp.where(inside[..., None, None], pw, 0.0)
 
 
 def rail_table_modes(table: RailTable, s: Float[Array, "n 8"], rail: Float[Array, " 8"], scale):
     """Rail modal vectors at deck arc lengths `s` (n, 8) (m) for wheels on rail `rail` (8,) (0 left, 1 right):
     (Y, N, T, dY, dN, d2Y, d2N), each (n, 8, m), derivatives along the TRACK arc length (deck arc length
     per track arc length `scale`). Zero off the deck."""
-    ne = table.inv_h.shape[0]
     nk = table.coeffs.shape[1]
     nc, m = 3, table.coeffs.shape[2] // 3
-    e = jnp.clip(jnp.searchsorted(table.deck_s, s, side="right") - 1, 0, ne - 1)
-    ih = table.inv_h[e]
-    x = (s - table.deck_s[e]) * ih
+    e, x, ih, inside = _element_coordinates(table, s)
     C = table.coeffs[e * 2 + rail[None, :]]  # (n, 8, 6, 3 m): one contiguous row per (element, rail)
-    k = np.arange(nk)
-    xp = x[..., None] ** jnp.asarray(np.maximum(k - 0, 0))
-    pw0 = jnp.where(k >= 0, xp, 0.0)
-    pw1 = jnp.where(k >= 1, k * x[..., None] ** jnp.asarray(np.maximum(k - 1, 0)), 0.0)
-    pw2 = jnp.where(k >= 2, k * (k - 1) * x[..., None] ** jnp.asarray(np.maximum(k - 2, 0)), 0.0)
-    inside = (s >= table.deck_s[0]) & (s <= table.deck_s[-1])
-    d1 = ih * scale
-    pw = jnp.stack([pw0, pw1 * d1[..., None], pw2 * (d1 * d1)[..., None]], axis=-2)  # (n, 8, 3, 6)
-    pw = jnp.where(inside[..., None, None], pw, 0.0)
+    pw = _power_rows(x, ih * scale, inside, nk)  # (n, 8, 3, 6)
     out = jnp.einsum("nwdk,nwkq->nwdq", pw, C).reshape(s.shape + (3, nc, m))
     return (out[:, :, 0, 0], out[:, :, 0, 1], out[:, :, 0, 2], out[:, :, 1, 0], out[:, :, 1, 1], out[:, :, 2, 0],
             out[:, :, 2, 1])
+
+
+def rail_table_contact(table: RailTable, s: Float[Array, "n 8"], rail: Float[Array, " 8"], scale,
+                       Q: Float[Array, "m j"]):
+    """What the coupled field needs of the rail under the wheels, with one gather of the table rows:
+    `vals` (n, 8, 3, m), the modal vectors (lateral Y, normal N, tangential T) at deck arc lengths `s`, and
+    `proj` (n, 8, 3, 2, j), the projections on the columns of `Q` (m, j) (e.g. q_B and its rate) of (Y, N)
+    and their first two derivatives along the TRACK arc length (axis 2: derivative order 0, 1, 2; axis 3:
+    Y, N). Same values as `rail_table_modes` (tested); the derivative vectors themselves are never formed,
+    only their projections."""
+    nk = table.coeffs.shape[1]
+    nc, m = 3, table.coeffs.shape[2] // 3
+    e, x, ih, inside = _element_coordinates(table, s)
+    C = table.coeffs[e * 2 + rail[None, :]]  # (n, 8, 6, 3 m)
+    pw = _power_rows(x, ih * scale, inside, nk)  # (n, 8, 3, 6)
+    # products and sums, not dot_general: XLA's CPU dots are slow for these many tiny matrices (a 6-term
+    # polynomial per wheel), while the fused loops read the gathered rows once
+    C4 = C.reshape(s.shape + (nk, nc, m))
+    vals = jnp.einsum("nwk,nwkq->nwq", pw[:, :, 0], C).reshape(s.shape + (nc, m))
+    Cq = jnp.einsum("nwkcm,mj->nwkcj", C4, Q)[..., :2, :]  # (n, 8, 6, 2, j)
+    proj = sum(pw[:, :, :, k, None, None] * Cq[:, :, None, k] for k in range(nk))  # (n, 8, 3, 2, j)
+    return vals, proj

@@ -51,9 +51,10 @@ from ..vehicle import (
     wheel_arc_lengths,
 )
 from ..vehicle import LinearVehicle, body_frame_ground_acceleration, linear_body_forces, linearised_steady_curving
-from ..vehicle._dynamics import SIDE_SIGN, WHEELSET_OF_WHEEL, _body_forces, kalker_nominal, tangential_forces
+from ..vehicle._dynamics import (SIDE_SIGN, WHEELSET_OF_WHEEL, _body_forces, kalker_nominal, tangential_forces,
+                                 wheelset_dofs)
 from ..vehicle._kinematics import frame_curvatures, global_to_frame
-from ._rail import RailTable, build_rail_table, rail_table_modes
+from ._rail import RailTable, build_rail_table, rail_table_contact, rail_table_modes
 
 
 class CoupledState(eqx.Module):
@@ -335,13 +336,34 @@ class CoupledAux(eqx.Module):
     car_acc_lateral: Float[Array, " n"]
 
 
+_WHEEL_ROWS = np.stack([wheelset_dofs(w) for w in WHEELSET_OF_WHEEL])  # (8, 5): the DOFs each wheel's gap uses
+_WHEELSET_ROWS = np.concatenate([wheelset_dofs(w) for w in range(4)])  # (20,)
+
+
+def _rail_inputs_projected(system: CoupledSystem, sigma, sigma_dot, proj):
+    """`_rail_inputs` from the projections of `rail_table_contact` (Q = [q_B, q_B'])."""
+    v = sigma_dot
+    emb = jax.vmap(lambda s: rail_on_embankment(system.track, s))(sigma)
+    deck_lat, deck_nor = proj[:, :, :, 0, 0], proj[:, :, :, 1, 0]  # (n, 8, 3): r, r', r'' of the deck
+    return eqx.tree_at(
+        lambda r: (r.lateral_rate, r.lateral_acc, r.normal_rate, r.normal_acc, r.irregularity_lateral,
+                   r.irregularity_vertical),
+        emb, (proj[:, :, 0, 0, 1], 2.0 * v * proj[:, :, 1, 0, 1], proj[:, :, 0, 1, 1], 2.0 * v * proj[:, :, 1, 1, 1],
+              emb.irregularity_lateral + deck_lat, emb.irregularity_vertical + deck_nor))
+
+
 def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion: GroundMotion | None,
                           linear: LinearVehicle | None = None):
     """(q_V'', q_B'', aux) at time t (s). Pure jnp; jit and vmap over systems, states and motions.
 
     `linear`: the vehicle linearised about steady curving (`vehicle_linearisation(system)`, the production
     model: constant mass matrix, linear suspension and inertial forces, nonlinear creep, flange and contact);
-    None evaluates the exact nonlinear vehicle kinematics (mass matrix factorised per vehicle and call)."""
+    None evaluates the exact nonlinear vehicle kinematics (mass matrix factorised per vehicle and call).
+
+    With `linear`, the constant M^-1 is applied through the sparsity of the contact: wheel k's gap and its
+    creep forces involve only its wheelset's 5 DOFs, so M^-1 W is M^-1's 5 columns per wheel times the
+    wheel's 5 entries of W (and W^T M^-1 W a 5 x 5 block per wheel pair), instead of dense 38 x 38 x 8
+    products."""
     tr, train = system.track, system.train
     params = train.vehicle
     V = train.speed
@@ -352,8 +374,11 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
 
     sigma = wheel_arc_lengths(train, t, qv)  # (n, 8)
     sigma_dot = V + qvd[:, 18::5][:, WHEELSET_OF_WHEEL]
-    rm = rail_modes(system, sigma)
-    rails = _rail_inputs(system, sigma, sigma_dot, rm, qb, qbd)
+    rail_side = jnp.asarray((np.asarray(SIDE_SIGN) < 0).astype(np.int32))
+    vals, proj = rail_table_contact(system.rail_table, sigma * system.deck_scale, rail_side, system.deck_scale,
+                                    jnp.stack([qb, qbd], axis=1))
+    rY, rN, rT = vals[:, :, 0], vals[:, :, 1], vals[:, :, 2]  # (n, 8, m)
+    rails = _rail_inputs_projected(system, sigma, sigma_dot, proj)
     arc = vehicle_arc_lengths(train, t)
     ck = jax.vmap(lambda q, qd, rail: contact_constraint(params, tr, q, qd, rail, V))(qv, qvd, rails)
 
@@ -364,18 +389,31 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
         F_base = jax.vmap(lambda q, qd, s: _body_forces(params, tr, q, qd, V, s, ag, system.heading_reference_s))(
             qv, qvd, arc)
         kalker = kalker_nominal(params)
+        MiW = minv(ck.W)  # (n, 38, 8)
+        G_v = jnp.einsum("nda,ndb->nab", ck.W, MiW)  # (n, 8, 8)
+        MiFb = minv(F_base)
+        mi_tangential = minv
+        w_transpose = lambda X: jnp.einsum("nda,nd->na", ck.W, X)  # noqa: E731
     else:
-        minv = lambda F: jnp.einsum("de,ne...->nd...", linear.mass_inverse, F)  # noqa: E731
+        Mi = linear.mass_inverse
+        rows = jnp.asarray(_WHEEL_ROWS)
+        cols = ck.W[:, rows, jnp.arange(N_WHEELS)[:, None]]  # (n, 8, 5): W's entries at each wheel's DOFs
+        Mi_c = Mi[:, rows]  # (38, 8, 5)
+        MiW = jnp.einsum("dka,nka->ndk", Mi_c, cols)
+        G_v = jnp.einsum("nka,kajb,njb->nkj", cols, Mi_c[rows], cols)
         agf = jax.vmap(lambda s: body_frame_ground_acceleration(params, tr, s, ag, system.heading_reference_s))(arc)
         F_base = jax.vmap(lambda q, qd, a: linear_body_forces(linear, q, qd, a))(qv, qvd, agf)
         kalker = linear.kalker
-    MiW = minv(ck.W)  # (n, 38, 8)
-    G_v = jnp.einsum("nda,ndb->nab", ck.W, MiW)  # (n, 8, 8)
+        MiFb = jnp.einsum("de,ne->nd", Mi, F_base)
+        ws = jnp.asarray(_WHEELSET_ROWS)
+        Mi_ws = Mi[:, ws]  # creep and flange forces act on the wheelsets' DOFs only
+        mi_tangential = lambda F: jnp.einsum("de,ne->nd", Mi_ws, F[:, ws])  # noqa: E731
+        w_transpose = lambda X: jnp.einsum("nka,nka->nk", cols, X[:, rows])  # noqa: E731
     a = system.baumgarte
     stab = ck.bias + 2.0 * a * ck.rate + a * a * ck.gap  # (n, 8)
     sig = jnp.asarray(SIDE_SIGN)
     lam_c = params.contact.conicity
-    WB = -rm.N + sig[None, :, None] * lam_c * rm.Y  # dg/dq_B (n, 8, m)
+    WB = -rN + sig[None, :, None] * lam_c * rY  # dg/dq_B (n, 8, m)
     WBf = WB.reshape(n * N_WHEELS, -1)
     F_B0 = -2.0 * modal.zeta * modal.omega * qbd - modal.omega**2 * qb - modal.participation @ ag
     eye = jnp.eye(n)
@@ -388,13 +426,13 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
             return Ft, creep, fl
 
         Ft, creep, fl = jax.vmap(forces)(qv, qvd, rails, normal_load)
-        MiF = minv(F_base + Ft)
+        MiF = MiFb + mi_tangential(Ft)
         lat = creep[..., 1] + fl  # on the wheel, + left, in the rail plane
-        F_B = F_B0 - jnp.einsum("nkm,nk->m", rm.Y, lat) - jnp.einsum("nkm,nk->m", rm.T, creep[..., 0])
-        r = jnp.einsum("nda,nd->na", ck.W, MiF) + stab
+        F_B = F_B0 - jnp.einsum("nkm,nk->m", rY, lat) - jnp.einsum("nkm,nk->m", rT, creep[..., 0])
+        r = w_transpose(MiF) + stab
         rhs = r.reshape(-1) + WBf @ F_B
         lam = -jax.scipy.linalg.cho_solve(cho, rhs).reshape(n, N_WHEELS)
-        qvdd = MiF + jnp.einsum("nda,na->nd", MiW, lam)
+        qvdd = MiF + jnp.einsum("ndk,nk->nd", MiW, lam)
         qbdd = F_B + jnp.einsum("nkm,nk->m", WB, lam)
         return qvdd, qbdd, lam, creep, fl
 
