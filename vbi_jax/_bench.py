@@ -146,8 +146,23 @@ def field_flops(system, motion) -> float:
     return float(cost.get("flops", float("nan")))
 
 
+def _flops_per_cycle() -> int:
+    """float64 flops per cycle and core from the CPU's vector units: 32 with AVX-512 (two 8-wide FMA units),
+    16 with AVX2 and FMA, 4 otherwise."""
+    flags = ""
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("flags"):
+                flags = line
+                break
+    except OSError:
+        pass
+    words = set(flags.split())
+    return 32 if "avx512f" in words else 16 if {"avx2", "fma"} <= words else 4
+
+
 def _peak_gflops() -> float:
-    """Nominal float64 peak of this machine: cores x clock x 16 (AVX2: two 4-wide FMA units)."""
+    """Nominal float64 peak of this machine: cores x clock x flops per cycle (`_flops_per_cycle`)."""
     mhz = float("nan")
     try:
         for line in open("/proc/cpuinfo"):
@@ -156,7 +171,63 @@ def _peak_gflops() -> float:
                 break
     except OSError:
         pass
-    return os.cpu_count() * mhz * 1e-3 * 16.0
+    return os.cpu_count() * mhz * 1e-3 * _flops_per_cycle()
+
+
+def _dgemm_gflops(n: int = 1500, repeat: int = 3) -> float:
+    """What a large float64 matrix product reaches here (NumPy's BLAS, GFLOP/s): the practical peak."""
+    a, b = np.random.default_rng(0).random((2, n, n))
+    a @ b
+    tic = time.perf_counter()
+    for _ in range(repeat):
+        a @ b
+    return repeat * 2.0 * n**3 / (time.perf_counter() - tic) * 1e-9
+
+
+def minimum_flops(n_vehicles: int, n_modes: int, n_passes: int = 2) -> dict:
+    """An estimate of the floating-point operations one evaluation of the coupled field needs at minimum
+    (multiply-adds counted as 2), with its parts, for `n_vehicles` 38-DOF vehicles (8 wheels each) and
+    `n_modes` bridge modes; the contact solve runs `n_passes` times (the creep forces depend on the normal
+    force). What any method on these equations must do: the rail's modal vectors under every wheel
+    (Y, N, T from a degree-5 polynomial per element, and the projections of Y, N and their two arc-length
+    derivatives on q_B and q_B'), the Schur complement G = blockdiag(W^T M^-1 W) + W_B W_B^T (symmetric),
+    its Cholesky factorisation, per pass the two triangular solves, M^-1 times the forces, the deck's
+    reactions and modal accelerations; the linear suspension forces K q + C q'; the per-wheel contact
+    (about 300 flops a wheel for creepages, Hertz-Kalker-Shen-Hedrick-Elkins saturation, flange, per pass).
+    Per RK4 step the production path evaluates the field 4 times (3 stages and the step's end)."""
+    w, m, d = 8 * n_vehicles, n_modes, 38
+    parts = {
+        "rail_modal_vectors": 2 * w * 6 * 3 * m + 2 * w * 6 * 2 * m * 2,
+        "schur_complement": w * w * m + 2 * n_vehicles * (8 * 8 * 5 + d * 8 * 5),
+        "cholesky": w**3 / 3.0,
+        "linear_suspension": 2 * n_vehicles * 2 * d * d,
+        "mass_inverse_forces": 2 * n_vehicles * d * d + n_passes * 2 * n_vehicles * d * 20,
+        "normal_force_solves": n_passes * (2 * w * w + 2 * w * m * 3 + 2 * n_vehicles * d * 8),
+        "wheel_contact": n_passes * 300 * w + 200 * w,
+    }
+    parts["total"] = float(sum(parts.values()))
+    return parts
+
+
+def batch_memory(batch: int, n_steps: int, system=None, motion=None) -> dict:
+    """Memory of the compiled campaign program at `batch` and `n_steps` steps (XLA's buffer assignment,
+    bytes): arguments, outputs, temporaries; per scenario. Compiles without running."""
+    from .campaign._runner import _linearise_batch, _run_batch, _stack
+    from .integrate import ScanRungeKutta
+
+    system = _paper_system() if system is None else system
+    motion = _motion() if motion is None else motion
+    S, M = _stack([system] * batch), _stack([motion] * batch)
+    L = _linearise_batch(S)
+    t0 = jnp.full(batch, float(system.start_time()))
+    ts = jnp.full(batch, float(system.passage_time()))
+    comp = _run_batch.lower(S, M, L, t0, ts, jnp.asarray(5e-3), int(n_steps), ScanRungeKutta.rk4(),
+                            jnp.asarray(1e-5)).compile()
+    mem = comp.compiled.memory_analysis()
+    out = {"batch": batch, "n_steps": int(n_steps), "argument_bytes": int(mem.argument_size_in_bytes),
+           "output_bytes": int(mem.output_size_in_bytes), "temp_bytes": int(mem.temp_size_in_bytes)}
+    out["per_scenario_mib"] = (out["argument_bytes"] + out["output_bytes"] + out["temp_bytes"]) / batch / 2**20
+    return out
 
 
 def run_bench(quick: bool = False, batches=None, progress=print) -> dict:
@@ -173,9 +244,17 @@ def run_bench(quick: bool = False, batches=None, progress=print) -> dict:
     dt = default_time_step(system)
     n_steps = math.ceil(sim / dt)
     flops = field_flops(system, motion)
-    out.update({"n_steps": n_steps, "field_flops": flops,
-                "achieved_gflops": 3 * n_steps * flops / r * 1e-9, "peak_gflops_nominal": _peak_gflops()})
+    minimum = minimum_flops(system.n_vehicles, system.n_modes)
+    # 4 evaluations per step: 3 RK4 stages and the one at the step's end (also the next step's first stage)
+    out.update({"n_steps": n_steps, "field_flops": flops, "minimum_field_flops": minimum["total"],
+                "minimum_flops_parts": minimum, "evaluations_per_step": 4,
+                "achieved_gflops": 4 * n_steps * flops / r * 1e-9,
+                "achieved_gflops_minimum_count": 4 * n_steps * minimum["total"] / r * 1e-9,
+                "peak_gflops_nominal": _peak_gflops(), "dgemm_gflops": _dgemm_gflops()})
     out["fraction_of_peak"] = out["achieved_gflops"] / out["peak_gflops_nominal"]
+    # what the targets would need: 2 s per run, 100 scenarios a minute
+    out["gflops_needed_for_2s_run"] = 4 * n_steps * minimum["total"] / 2.0 * 1e-9
+    out["gflops_needed_for_100_per_minute"] = 4 * n_steps * minimum["total"] * 100 / 60.0 * 1e-9
     batches = batches or ((1, 4) if quick else (1, 8, 32, 128))
     out["throughput"] = []
     for b in batches:
@@ -191,6 +270,9 @@ def run_bench(quick: bool = False, batches=None, progress=print) -> dict:
     out["kvaerno5"] = kvaerno5(system, motion, window)
     out["speedup_vs_kvaerno5"] = (out["kvaerno5"]["kvaerno5_s_per_simulated_s"]
                                   / out["scipy_bdf"]["production_s_per_simulated_s"])
+    progress("memory of a batch against the step count")
+    mem_cases = ((1, 500), (1, n_steps)) if quick else ((1, 500), (1, n_steps), (8, 500), (8, n_steps))
+    out["memory"] = [batch_memory(b, k, system, motion) for b, k in mem_cases]
     if not quick:
         for key, name, kw in (("scaling_vehicles", "n_vehicles", ({"n_vehicles": k} for k in (1, 5, 10, 20))),
                               ("scaling_modes", "n_modes", ({"n_modes": k} for k in (10, 30, 60, 120)))):
@@ -211,7 +293,11 @@ def format_table(res: dict) -> str:
              f"simulated, {res['n_steps']} RK4 steps ({res['device']})",
              f"  single run {res['single_run_s']:.2f} s after compile {res['compile_s']:.1f} s",
              f"  field: {res['field_flops'] / 1e6:.2f} MFLOP per evaluation; {res['achieved_gflops']:.2f} GFLOP/s = "
-             f"{100 * res['fraction_of_peak']:.1f} % of the nominal {res['peak_gflops_nominal']:.0f} GFLOP/s"]
+             f"{100 * res['fraction_of_peak']:.1f} % of the nominal {res['peak_gflops_nominal']:.0f} GFLOP/s "
+             f"(large dgemm here: {res['dgemm_gflops']:.0f})",
+             f"  minimum arithmetic {res['minimum_field_flops'] / 1e6:.2f} MFLOP per evaluation, 4 per step: the "
+             f"targets need {res['gflops_needed_for_2s_run']:.1f} GFLOP/s (2 s run) and "
+             f"{res['gflops_needed_for_100_per_minute']:.1f} GFLOP/s (100 scenarios/min) sustained"]
     for t in res["throughput"]:
         lines.append(f"  batch {t['batch']:4d}: {t['scenarios_per_minute']:.1f} scenarios/min, peak RSS "
                      f"{t['peak_rss_mib']:.0f} MiB (+{t['peak_rss_growth_mib']:.0f})")
@@ -221,6 +307,9 @@ def format_table(res: dict) -> str:
                  f"{k['kvaerno5_s_per_simulated_s']:.1f} s/s (with its compilation); speed-up {res['speedup_vs_scipy_bdf']:.0f}x (BDF), "
                  f"{res['speedup_vs_kvaerno5']:.0f}x (Kvaerno5); final-state difference BDF vs production "
                  f"{b['final_state_relative_difference']:.1e}")
+    for mm in res.get("memory", []):
+        lines.append(f"  memory: batch {mm['batch']:3d}, {mm['n_steps']:5d} steps: {mm['per_scenario_mib']:.2f} MiB "
+                     f"per scenario (temporaries {mm['temp_bytes'] / 2**20:.1f} MiB)")
     for key, name in (("scaling_vehicles", "n_vehicles"), ("scaling_modes", "n_modes"), ("scaling_time", "simulated_s")):
         for r in res.get(key, []):
             lines.append(f"  {key}: {name} = {r[name]:g}: {r['run_s']:.2f} s")

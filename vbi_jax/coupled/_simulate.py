@@ -226,19 +226,20 @@ def _production(system, motion, y0, t0, dt, n_chunks, save_every, solver, drift_
         qvdd, qbdd, aux = coupled_accelerations(system, t, st, motion, linear)
         return st, aux, (st.qv_dot, qvdd, st.qb_dot, qbdd)
 
-    def step(carry, k):
-        y, ss, pk, loss, bad = carry
+    def step(carry, _):
+        (y, ss, pk, loss, bad), k = carry
         ta = t0 + k * dt
         tb = ta + dt
         y1, _, _, ss1, res = solver.step(term, ta, tb, y, args, ss, False)
         st, aux, f1 = outputs(tb, y1)
         ss1 = f1 if reuse else ss1
         finite = jnp.all(jnp.isfinite(aux.P)) & jnp.all(jnp.isfinite(y1[2]))
-        return (y1, ss1, _update(pk, aux, st, system, mid, grid, tb, t_stop), _record_loss(loss, aux, tb, t_stop),
-                bad | ~finite), (st, aux, tb)
+        return ((y1, ss1, _update(pk, aux, st, system, mid, grid, tb, t_stop), _record_loss(loss, aux, tb, t_stop),
+                 bad | ~finite), k + 1), (st, aux, tb)
 
     def chunk(carry, c):
-        carry, (st, aux, tb) = jax.lax.scan(step, carry, c * save_every + jnp.arange(save_every))
+        # the step index rides in the carry (no per-step input array: memory independent of the step count)
+        (carry, _), (st, aux, tb) = jax.lax.scan(step, (carry, c * save_every), None, length=save_every)
         last = jax.tree_util.tree_map(lambda x: x[-1], (st, aux, tb))
         row = _history_row(last[2], last[0], last[1], mid) if keep_history else None
         return carry, row
