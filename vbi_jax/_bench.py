@@ -35,12 +35,13 @@ def _timed(fn):
 
 
 def single_run(system, motion, t_end=None):
-    """(compile_s, run_s, simulated_s) of one production run (the first call minus the second)."""
+    """(compile_s, run_s, simulated_s) of one production run: run_s the faster of two calls after the first
+    (this machine's timings scatter by 10-20 % from call to call), compile_s the first call minus run_s."""
     from .coupled import simulate
 
     f = lambda: simulate(system, motion, t_end=t_end).peaks.derailment  # noqa: E731
     _, first = _timed(f)
-    _, second = _timed(f)
+    second = min(_timed(f)[1] for _ in range(2))
     t1 = float(system.passage_time()) if t_end is None else float(t_end)
     return max(first - second, 0.0), second, t1 - float(system.start_time())
 
