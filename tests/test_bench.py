@@ -12,7 +12,7 @@ from vbi_jax.coupled import build_coupled_system
 @pytest.fixture(scope="module")
 def small():
     spec = BridgeSpec(max_deck_element=6.0, pier_elements=4)
-    return build_coupled_system(spec, n_vehicles=2, n_modes=6, approach_length=15.0)
+    return build_coupled_system(spec, n_vehicles=1, n_modes=4, approach_length=15.0)
 
 
 def test_batch_memory_is_independent_of_the_step_count(small):

@@ -60,9 +60,10 @@ def throughput(batch: int, n_chunks: int = 2) -> dict:
                          "pga_g": 0.1, "arrival_time_s": np.linspace(-4.0, 6.0, n), "speed_kmh": 120.0})
     inputs = prepare(cfg, scen)
     walls, rss = [], []
+    caches = ({}, {})  # as `run_campaign`: the irregularity table (2-3 s of NumPy set-up) is built once
     for c in range(n_chunks):
         tic = time.perf_counter()
-        run_chunk(scen.iloc[c * batch:(c + 1) * batch], inputs, batch=batch)
+        run_chunk(scen.iloc[c * batch:(c + 1) * batch], inputs, batch=batch, caches=caches)
         walls.append(time.perf_counter() - tic)
         rss.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
     warm = walls[1:] or walls
