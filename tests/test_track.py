@@ -162,6 +162,21 @@ def test_stacked_samples_vmap_like_single_ones():
     assert rel_err(jax.jit(balance_speed)(t), balance_speed(t)) < 1e-15
 
 
+def test_grid_cosine_sums_equal_the_direct_sums():
+    # the tabulation's blocked complex products against the cosine sums point by point
+    import jax.numpy as jnp
+
+    from vbi_jax.track import sample_irregularity
+    from vbi_jax.track._irregularity import _cosine_sums, _cosine_sums_grid
+
+    irr = sample_irregularity(5, spectrum="high")
+    s0, ds, n = -123.4, 0.05, 1000  # not a multiple of the block
+    fast = _cosine_sums_grid(irr, s0, ds, n)
+    ref = np.asarray(_cosine_sums(irr, jnp.asarray(s0 + ds * np.arange(n))))
+    assert fast.shape == ref.shape
+    np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-11 * float(np.max(np.abs(ref))))
+
+
 def test_tabulated_irregularity_matches_cosine_sums():
     # the quintic Hermite table against the analytic cosine sums (an independent evaluation), off-grid
     import numpy as np

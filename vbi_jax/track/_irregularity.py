@@ -164,6 +164,25 @@ def _cosine_sums(irr: Irregularity, s) -> Float[Array, "*s 4 3"]:
     return jnp.stack([r, dr, ddr], axis=-1)
 
 
+def _cosine_sums_grid(irr: Irregularity, s0: float, ds: float, n: int, block: int = 64) -> np.ndarray:
+    """`_cosine_sums` on the uniform grid s0 + ds j, j < n (NumPy, set-up): (n, 4, 3). The grid is cut into
+    blocks of `block` points; within a block starting at s_b, exp(i W (s_b + m ds)) = exp(i W s_b) exp(i W m ds),
+    so each component is one complex matrix product (blocks x terms) @ (terms x block) instead of n x terms
+    cosines and sines: about 15 times faster here, equal to 1e-13 (both factors are evaluated directly)."""
+    W = np.asarray(irr.wavenumbers, dtype=float)  # (4, K)
+    A = np.asarray(irr.amplitudes, dtype=float)
+    ph = np.asarray(irr.phases, dtype=float)
+    nb = -(-n // block)
+    sb = s0 + ds * block * np.arange(nb)  # (nb,)
+    E = np.exp(1j * W[:, :, None] * (ds * np.arange(block))[None, None, :])  # (4, K, block)
+    out = np.empty((4, nb * block, 3))
+    for c in range(4):
+        U = A[c] * np.exp(1j * (W[c][None, :] * sb[:, None] + ph[c][None, :]))  # (nb, K)
+        for d, f in enumerate((1.0, 1j * W[c], -W[c] * W[c])):
+            out[c, :, d] = ((U * f) @ E[c]).real.reshape(-1)
+    return np.moveaxis(out[:, :n], 0, 1)
+
+
 class TabulatedIrregularity(eqx.Module):
     """An irregularity sample tabulated at set-up on a uniform grid for O(1) evaluation per point: per
     interval and component, the quintic Hermite polynomial matching (r, r', r'') of the cosine sums at both
@@ -195,7 +214,7 @@ def tabulate_irregularity(irr: Irregularity, s_min: float, s_max: float, ds: flo
         raise VbiInputError(f"expected s_max > s_min, got [{s_min}, {s_max}]", field="s_max")
     n = int(np.ceil((s_max - s_min) / ds))
     grid = s_min + ds * np.arange(n + 1)
-    v = np.asarray(_cosine_sums(irr, jnp.asarray(grid)))  # (n + 1, 4, 3)
+    v = _cosine_sums_grid(irr, float(s_min), float(ds), n + 1)  # (n + 1, 4, 3), as _cosine_sums(grid)
     if taper_start is not None:
         L = check_positive(taper_length, "taper_length")
         x = np.clip((grid - taper_start) / L, 0.0, 1.0)
