@@ -298,28 +298,6 @@ def rail_modes_exact(system: CoupledSystem, sigma: Float[Array, "n 8"]) -> RailM
     return RailModes(*f(sigma, lat, hgt))
 
 
-def _rail_inputs(system: CoupledSystem, sigma, sigma_dot, rm: RailModes, qb, qb_dot):
-    """Per-vehicle `RailInput`. The deck's displacement under the contact point is a profile in the track
-    arc length, like an irregularity: r = Phi q_B, r' = Phi' q_B, r'' = Phi'' q_B go into the irregularity
-    channels (so the vehicle's constraint carries every s-derivative term, the wheelset's own s-dot and
-    s-double-dot included: errata 1-2), and the structure channels get the parts at fixed s: rate Phi q_B'
-    and the known acceleration 2 s' Phi' q_B' (the Phi q_B'' part is solved jointly with the vehicles)."""
-    mv = lambda A, x: jnp.einsum("nkm,m->nk", A, x)  # noqa: E731
-    v = sigma_dot
-    deck_lat = jnp.stack([mv(rm.Y, qb), mv(rm.dY, qb), mv(rm.d2Y, qb)], axis=-1)  # (n, 8, 3)
-    deck_nor = jnp.stack([mv(rm.N, qb), mv(rm.dN, qb), mv(rm.d2N, qb)], axis=-1)
-    lat_rate = mv(rm.Y, qb_dot)
-    lat_acc = 2.0 * v * mv(rm.dY, qb_dot)
-    nor_rate = mv(rm.N, qb_dot)
-    nor_acc = 2.0 * v * mv(rm.dN, qb_dot)
-    emb = jax.vmap(lambda s: rail_on_embankment(system.track, s))(sigma)
-    return eqx.tree_at(
-        lambda r: (r.lateral_rate, r.lateral_acc, r.normal_rate, r.normal_acc, r.irregularity_lateral,
-                   r.irregularity_vertical),
-        emb, (lat_rate, lat_acc, nor_rate, nor_acc, emb.irregularity_lateral + deck_lat,
-              emb.irregularity_vertical + deck_nor))
-
-
 # ------------------------------------------------------------------------------------------ dynamics
 
 
@@ -340,8 +318,13 @@ _WHEEL_ROWS = np.stack([wheelset_dofs(w) for w in WHEELSET_OF_WHEEL])  # (8, 5):
 _WHEELSET_ROWS = np.concatenate([wheelset_dofs(w) for w in range(4)])  # (20,)
 
 
-def _rail_inputs_projected(system: CoupledSystem, sigma, sigma_dot, proj):
-    """`_rail_inputs` from the projections of `rail_table_contact` (Q = [q_B, q_B'])."""
+def _rail_inputs(system: CoupledSystem, sigma, sigma_dot, proj):
+    """Per-vehicle `RailInput` from the projections `proj` of `rail_table_contact`
+    (Q = [q_B, q_B']). The deck's displacement under the contact point is a profile in the track
+    arc length, like an irregularity: r = Phi q_B, r' = Phi' q_B, r'' = Phi'' q_B go into the irregularity
+    channels (so the vehicle's constraint carries every s-derivative term, the wheelset's own s-dot and
+    s-double-dot included: errata 1-2), and the structure channels get the parts at fixed s: rate Phi q_B'
+    and the known acceleration 2 s' Phi' q_B' (the Phi q_B'' part is solved jointly with the vehicles)."""
     v = sigma_dot
     emb = jax.vmap(lambda s: rail_on_embankment(system.track, s))(sigma)
     deck_lat, deck_nor = proj[:, :, :, 0, 0], proj[:, :, :, 1, 0]  # (n, 8, 3): r, r', r'' of the deck
@@ -378,7 +361,7 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
     vals, proj = rail_table_contact(system.rail_table, sigma * system.deck_scale, rail_side, system.deck_scale,
                                     jnp.stack([qb, qbd], axis=1))
     rY, rN, rT = vals[:, :, 0], vals[:, :, 1], vals[:, :, 2]  # (n, 8, m)
-    rails = _rail_inputs_projected(system, sigma, sigma_dot, proj)
+    rails = _rail_inputs(system, sigma, sigma_dot, proj)
     arc = vehicle_arc_lengths(train, t)
     ck = jax.vmap(lambda q, qd, rail: contact_constraint(params, tr, q, qd, rail, V))(qv, qvd, rails)
 
