@@ -148,31 +148,27 @@ def field_flops(system, motion) -> float:
     return float(cost.get("flops", float("nan")))
 
 
+def _cpuinfo(prefix: str) -> str:
+    """The value of the first /proc/cpuinfo line starting with `prefix` ("" where there is none)."""
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith(prefix):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return ""
+
+
 def _flops_per_cycle() -> int:
     """float64 flops per cycle and core from the CPU's vector units: 32 with AVX-512 (two 8-wide FMA units),
     16 with AVX2 and FMA, 4 otherwise."""
-    flags = ""
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("flags"):
-                flags = line
-                break
-    except OSError:
-        pass
-    words = set(flags.split())
+    words = set(_cpuinfo("flags").split())
     return 32 if "avx512f" in words else 16 if {"avx2", "fma"} <= words else 4
 
 
 def _peak_gflops() -> float:
     """Nominal float64 peak of this machine: cores x clock x flops per cycle (`_flops_per_cycle`)."""
-    mhz = float("nan")
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("cpu MHz"):
-                mhz = float(line.split(":")[1])
-                break
-    except OSError:
-        pass
+    mhz = float(_cpuinfo("cpu MHz") or "nan")
     return os.cpu_count() * mhz * 1e-3 * _flops_per_cycle()
 
 
@@ -215,6 +211,7 @@ def batch_memory(batch: int, n_steps: int, system=None, motion=None) -> dict:
     """Memory of the compiled campaign program at `batch` and `n_steps` steps (XLA's buffer assignment,
     bytes): arguments, outputs, temporaries; per scenario. Compiles without running."""
     from .campaign._runner import _linearise_batch, _run_batch, _stack
+    from .coupled import default_time_step
     from .integrate import ScanRungeKutta
 
     system = _paper_system() if system is None else system
@@ -223,8 +220,8 @@ def batch_memory(batch: int, n_steps: int, system=None, motion=None) -> dict:
     L = _linearise_batch(S)
     t0 = jnp.full(batch, float(system.start_time()))
     ts = jnp.full(batch, float(system.passage_time()))
-    comp = _run_batch.lower(S, M, L, t0, ts, jnp.asarray(5e-3), int(n_steps), ScanRungeKutta.rk4(),
-                            jnp.asarray(1e-5)).compile()
+    dt = jnp.asarray(default_time_step(system))
+    comp = _run_batch.lower(S, M, L, t0, ts, dt, int(n_steps), ScanRungeKutta.rk4(), jnp.asarray(1e-5)).compile()
     mem = comp.compiled.memory_analysis()
     out = {"batch": batch, "n_steps": int(n_steps), "argument_bytes": int(mem.argument_size_in_bytes),
            "output_bytes": int(mem.output_size_in_bytes), "temp_bytes": int(mem.temp_size_in_bytes)}

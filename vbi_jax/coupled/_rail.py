@@ -193,10 +193,10 @@ def rail_table_contact(table: RailTable, s: Float[Array, "n 8"], rail: Float[Arr
     e, x, ih, inside = _element_coordinates(table, s)
     C = table.coeffs[e * 2 + rail[None, :]]  # (n, 8, 6, 3 m)
     pw = _power_rows(x, ih * scale, inside, nk)  # (n, 8, 3, 6)
-    # products and sums, not dot_general: XLA's CPU dots are slow for these many tiny matrices (a 6-term
-    # polynomial per wheel), while the fused loops read the gathered rows once
     C4 = C.reshape(s.shape + (nk, nc, m))
     vals = jnp.einsum("nwk,nwkq->nwq", pw[:, :, 0], C).reshape(s.shape + (nc, m))
+    # all three components projected (T's unused): slicing C first would copy it
     Cq = jnp.einsum("nwkcm,mj->nwkcj", C4, Q)[..., :2, :]  # (n, 8, 6, 2, j)
+    # a sum of 6 products, not a dot_general: XLA's CPU dots are slow for thousands of 3 x 6 @ 6 x 4 products
     proj = sum(pw[:, :, :, k, None, None] * Cq[:, :, None, k] for k in range(nk))  # (n, 8, 3, 2, j)
     return vals, proj
