@@ -162,18 +162,19 @@ def _paper_system_cached():
 
 
 def campaign_throughput(pool, workers: int, batch: int, n: int, timing: bool, share: bool,
-                        warm: bool = True) -> dict:
+                        warm: bool = True, mode: str = "sequential") -> dict:
     """Scenarios per minute of `n` scenarios of the paper's case (`_paper_campaign`) run as the campaign
     runs them on `workers` processes of `pool` (`vbi_jax.campaign.worker_pool`): chunks of `batch`
-    scenarios, sequential, the earthquake-free run shared when `share`. `warm`: one chunk per worker first
-    (compilation), outside the timing."""
+    scenarios in `mode` (`vbi_jax.campaign.run_chunk`: `"sequential"`, the exact path one scenario after the
+    other, or `"shared"`, shared-schedule batches), the earthquake-free run shared when `share`. `warm`:
+    one chunk per worker first (compilation), outside the timing."""
     from .campaign import order_for_sharing, prepare
     from .campaign._runner import _dask_chunk
 
     cfg, scen = _paper_campaign(n, timing)
     scen = order_for_sharing(scen)
     inputs = prepare(cfg, scen)
-    args = (cfg, inputs.dt, inputs.n_steps, 1e-5, batch, inputs.standard_size, "sequential", share)
+    args = (cfg, inputs.dt, inputs.n_steps, 1e-5, batch, inputs.standard_size, mode, share)
     if warm:
         for f in [pool.submit(_dask_chunk, scen.iloc[:batch], *args) for _ in range(workers)]:
             f.result()
@@ -182,7 +183,7 @@ def campaign_throughput(pool, workers: int, batch: int, n: int, timing: bool, sh
     frames = [f.result() for f in futs]
     wall = time.perf_counter() - tic
     return {"workers": workers, "batch": batch, "n_scenarios": n, "timing_campaign": timing, "prefix_sharing": share,
-            "wall_s": wall, "scenarios_per_minute": 60.0 * n / wall, "frames": frames}
+            "mode": mode, "wall_s": wall, "scenarios_per_minute": 60.0 * n / wall, "frames": frames}
 
 
 def _peak_difference(a, b) -> float:
@@ -361,6 +362,7 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
     import pandas as pd
 
     from .campaign import default_workers, worker_pool
+    from .campaign._runner import SCHEDULE_TOLERANCE_M
     from .coupled import default_time_step
 
     workers = default_workers() if workers is None else int(workers)
@@ -405,18 +407,23 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
                 t = campaign_throughput(pool, workers, b, 2 * workers * b, timing=False, share=False)
                 t.pop("frames")
                 out["throughput"].append(t)
-            nb = 8
-            progress(f"timing campaign: {workers} workers, chunks of {nb}, arrival times over the passage, "
-                     "with and without prefix sharing")
-            shared = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=True)
+            nb = 16
+            progress(f"timing campaign: {workers} workers, chunks of {nb}, arrival times over the passage: "
+                     "shared-schedule batches (the default), the exact path with and without prefix sharing")
+            sched = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=True, mode="shared")
+            exact = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=True)
             plain = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=False, warm=False)
-            out["timing_campaign"] = {k: v for k, v in shared.items() if k != "frames"}
-            out["timing_campaign_without_prefix"] = {k: v for k, v in plain.items() if k != "frames"}
-            out["timing_campaign_scenarios_per_minute"] = shared["scenarios_per_minute"]
-            out["prefix_speedup"] = plain["wall_s"] / shared["wall_s"]
-            out["prefix_peak_difference"] = _peak_difference(pd.concat(shared["frames"]), pd.concat(plain["frames"]))
-            # shared-schedule batches (issue's ask 5) are not implemented: no such error to report
-            out["shared_schedule_peak_error"] = None
+            for key, t in (("timing_campaign", sched), ("timing_campaign_exact", exact),
+                           ("timing_campaign_without_prefix", plain)):
+                out[key] = {k: v for k, v in t.items() if k != "frames"}
+            sf = pd.concat(sched["frames"])
+            out["timing_campaign"]["rows_run_again_exact"] = int((sf["schedule_offset_m"] > SCHEDULE_TOLERANCE_M).sum())
+            out["timing_campaign"]["largest_schedule_offset_m"] = float(sf["schedule_offset_m"].max())
+            out["timing_campaign_scenarios_per_minute"] = sched["scenarios_per_minute"]
+            out["shared_schedule_speedup"] = exact["wall_s"] / sched["wall_s"]
+            out["prefix_speedup"] = plain["wall_s"] / exact["wall_s"]
+            out["prefix_peak_difference"] = _peak_difference(pd.concat(exact["frames"]), pd.concat(plain["frames"]))
+            out["shared_schedule_peak_error"] = _peak_difference(sf, pd.concat(exact["frames"]))
         else:
             batches = batches or ((1, 4) if quick else (1, 8, 32, 128))
             for b in batches:
@@ -482,8 +489,9 @@ def format_table(res: dict) -> str:
                          f"{t['peak_rss_mib']:.0f} MiB (+{t['peak_rss_growth_mib']:.0f})")
     if "prefix_speedup" in res:
         lines.append(f"  timing campaign (arrivals over the passage): {res['timing_campaign_scenarios_per_minute']:.1f} "
-                     f"scenarios/min with prefix sharing, {res['prefix_speedup']:.2f}x over without; peaks equal to "
-                     f"{res['prefix_peak_difference']:.1e}")
+                     f"scenarios/min in shared-schedule batches ({res['shared_schedule_speedup']:.2f}x the exact path; "
+                     f"peaks within {res['shared_schedule_peak_error']:.1e} of it); exact path with prefix sharing "
+                     f"{res['prefix_speedup']:.2f}x over without (peaks equal to {res['prefix_peak_difference']:.1e})")
     for w in res.get("scipy_bdf_windows", []):
         lines.append(f"  SciPy BDF over {w['window_s']} s: {w['speedup_vs_scipy_bdf']:.0f}x slower than production")
     b, k = res["scipy_bdf"], res["kvaerno5"]

@@ -367,14 +367,15 @@ def _run_batch(systems, motions, linears, t0, t_stop, dt, n_steps, solver, drift
 
 
 #: execution modes of a chunk (`run_chunk(mode=...)`)
-MODES = ("sequential", "vmap")
+MODES = ("shared", "sequential", "vmap")
 
 
 def default_mode() -> str:
-    """`"sequential"` on CPUs (one scenario after the other in one compiled program, with the pre-earthquake
-    runs shared: on a CPU one single-threaded process per core beats wide vmapped batches), `"vmap"` on
-    accelerators (wide batches)."""
-    return "sequential" if jax.default_backend() == "cpu" else "vmap"
+    """`"shared"` on CPUs (the scenarios of a group in shared-schedule batches, `vbi_jax.coupled.shared`,
+    from the group's earthquake-free run at their earliest arrival; the rest one after the other: on a CPU
+    one single-threaded process per core beats wide vmapped batches), `"vmap"` on accelerators (wide
+    batches of the exact path)."""
+    return "shared" if jax.default_backend() == "cpu" else "vmap"
 
 
 def quiet_steps(t0: float, dt: float, arrival: float, n_steps: int) -> int:
@@ -472,13 +473,15 @@ def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1
               batch: int | None = None, mode: str | None = None, share_prefix: bool = True) -> pd.DataFrame:
     """Run one chunk of scenarios (a DataFrame slice) and return its results rows (one per scenario, same
     order). Rows with input problems are not simulated: their `status` carries `STATUS_INPUT` and the reason.
-    `batch`: pad the chunk to this many scenarios (the compiled shape). `mode`: `"sequential"` (one scenario
-    after the other in one program; the CPU default) or `"vmap"` (one vmapped batch; the accelerators'
-    default), see `default_mode`. `share_prefix` (sequential mode): consecutive scenarios of one
-    `scenario_group` continue one earthquake-free run up to each one's arrival (`quiet_steps`) instead of
-    integrating it again; the results are the same (to rounding)."""
-    from ..coupled import run_standard_setup, status_text
-    from ..integrate import ScanRungeKutta
+    `batch`: pad the chunk to this many scenarios (the compiled shape). `mode` (see `default_mode`):
+    `"shared"` (the CPU default: each group's scenarios in shared-schedule batches, the rest and the
+    scenarios the schedule does not fit (`SCHEDULE_TOLERANCE_M`, constraint drift) on the exact path one
+    after the other), `"sequential"` (the exact path, one scenario after the other in one program) or
+    `"vmap"` (the exact path, one vmapped batch; the accelerators' default). `share_prefix`: consecutive
+    scenarios of one `scenario_group` continue one earthquake-free run up to each one's arrival
+    (`quiet_steps`) instead of integrating it again (sequential: the same results to rounding; shared: each
+    batch starts at its earliest arrival)."""
+    from ..coupled import status_text
 
     caches = caches if caches is not None else ({}, {})
     mode = default_mode() if mode is None else mode
@@ -496,44 +499,17 @@ def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1
     text = [f"input: {p}" if p else "" for p in problems]
     if good:
         sub = rows.iloc[good]
-        n_dev = jax.local_device_count() if mode == "vmap" else 1  # sequential: one device per process
-        # every chunk is padded to the campaign's batch size (and to a multiple of the device count) with
-        # copies of its last scenario, so that one compiled program serves the whole campaign
-        size = max(len(good), batch or 0)
-        size += (-size) % n_dev
-        pad = size - len(good)
-        systems, motions, t0s, tstops = [], [], [], []
-        for _, r in sub.iterrows():
-            s = _system_for(r, inputs, caches[0])
-            systems.append(s)
-            motions.append(_motion_for(r, inputs, caches[1]))
-            t0s.append(float(s.start_time()))
-            tstops.append(inputs.t_end_fixed if inputs.t_end_fixed else float(s.passage_time()))
-        for _ in range(pad):
-            systems.append(systems[-1]); motions.append(motions[-1]); t0s.append(t0s[-1]); tstops.append(tstops[-1])
-        # the standard's evaluation: each scenario's window in steps at its speed, one ring-buffer size
-        ev = inputs.standard if inputs.standard is not None else standard_evaluation({})
-        size = max(inputs.standard_size, 1)
-        stds = [run_standard_setup(s, inputs.dt, ev, size=size) for s in systems]
-        S, M = _shard(_stack(systems), n_dev), _shard(_stack(motions), n_dev)
-        D = _shard(_stack(stds), n_dev)
-        L = _linearise_batch(S)
-        if mode == "vmap":
-            pk, st, lt, lv, lw, sd = _run_batch(S, M, L, jnp.asarray(t0s), jnp.asarray(tstops),
-                                                jnp.asarray(inputs.dt), inputs.n_steps, ScanRungeKutta.rk4(),
-                                                jnp.asarray(drift_tolerance), D)
-        else:
-            quiet, shared = _sharing(sub, t0s, inputs, pad, share_prefix)
-            pk, st, lt, lv, lw, sd = _run_sequential(S, M, L, jnp.asarray(t0s), jnp.asarray(tstops),
-                                                     jnp.asarray(inputs.dt), jnp.asarray(inputs.n_steps),
-                                                     ScanRungeKutta.rk4(), jnp.asarray(drift_tolerance), D,
-                                                     jnp.asarray(quiet), jnp.asarray(shared))
-        pk, sd = jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(good)], (pk, sd))
-        st, lt, lv = (np.asarray(x)[: len(good)] for x in (st, lt, lv))
+        systems = [_system_for(r, inputs, caches[0]) for _, r in sub.iterrows()]
+        motions = [_motion_for(r, inputs, caches[1]) for _, r in sub.iterrows()]
+        pk, st, lt, lv, lw, sd, offset = _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode,
+                                                        share_prefix)
+        res["schedule_offset_m"][good] = offset
         rowsres = _peaks_columns(pk, n)
         rowsres.update(_standard_columns(sd, n))
         if inputs.sensitivity:
-            rowsres.update(_gradient_columns(systems, M, inputs, len(good)))
+            pad = [motions[-1]] * (max(batch or 0, len(motions)) - len(motions))  # the campaign's compiled shape
+            rowsres.update(_gradient_columns(systems + [systems[-1]] * len(pad), _stack(motions + pad), inputs,
+                                             len(good)))
             for c in rowsres:
                 res.setdefault(c, np.full(len(rows), np.nan))
         for c, v in rowsres.items():
@@ -552,6 +528,128 @@ def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1
     out["status"] = status
     out["status_text"] = text
     return out
+
+
+def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix):
+    """The exact production path over rows `sub` (their systems and motions): one vmapped batch (`"vmap"`)
+    or one scenario after the other with shared earthquake-free runs (otherwise), padded to `batch`."""
+    from ..coupled import run_standard_setup
+    from ..integrate import ScanRungeKutta
+
+    n_dev = jax.local_device_count() if mode == "vmap" else 1  # sequential: one device per process
+    # every call is padded to the campaign's batch size (and to a multiple of the device count) with
+    # copies of its last scenario, so that one compiled program serves the whole campaign
+    size = max(len(systems), batch or 0)
+    size += (-size) % n_dev
+    pad = size - len(systems)
+    systems = list(systems) + [systems[-1]] * pad
+    motions = list(motions) + [motions[-1]] * pad
+    t0s = [float(s.start_time()) for s in systems]
+    tstops = [inputs.t_end_fixed if inputs.t_end_fixed else float(s.passage_time()) for s in systems]
+    # the standard's evaluation: each scenario's window in steps at its speed, one ring-buffer size
+    ev = inputs.standard if inputs.standard is not None else standard_evaluation({})
+    size = max(inputs.standard_size, 1)
+    stds = [run_standard_setup(s, inputs.dt, ev, size=size) for s in systems]
+    S, M = _shard(_stack(systems), n_dev), _shard(_stack(motions), n_dev)
+    D = _shard(_stack(stds), n_dev)
+    L = _linearise_batch(S)
+    if mode == "vmap":
+        out = _run_batch(S, M, L, jnp.asarray(t0s), jnp.asarray(tstops), jnp.asarray(inputs.dt), inputs.n_steps,
+                         ScanRungeKutta.rk4(), jnp.asarray(drift_tolerance), D)
+    else:
+        quiet, shared = _sharing(sub, t0s, inputs, pad, share_prefix)
+        out = _run_sequential(S, M, L, jnp.asarray(t0s), jnp.asarray(tstops), jnp.asarray(inputs.dt),
+                              jnp.asarray(inputs.n_steps), ScanRungeKutta.rk4(), jnp.asarray(drift_tolerance), D,
+                              jnp.asarray(quiet), jnp.asarray(shared))
+    out = jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(sub)], out)
+    return out + (np.zeros(len(sub)) * np.nan,)
+
+
+def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_prefix):
+    """One group's rows `sub` (sorted by arrival) as one shared-schedule batch padded to `batch` members
+    (`vbi_jax.coupled.simulate_shared`), started from the group's earthquake-free run at the earliest arrival."""
+    from ..coupled import run_standard_setup
+    from ..coupled._shared import _shared_production
+    from ..coupled._simulate import _linearisation
+    from ..integrate import ScanRungeKutta
+
+    pad = max(batch or 0, len(motions)) - len(motions)
+    M = _stack(list(motions) + [motions[-1]] * pad)
+    t0 = float(system.start_time())
+    t_stop = inputs.t_end_fixed if inputs.t_end_fixed else float(system.passage_time())
+    ev = inputs.standard if inputs.standard is not None else standard_evaluation({})
+    std = run_standard_setup(system, inputs.dt, ev, size=max(inputs.standard_size, 1))
+    k = 0
+    if share_prefix:
+        k = min(quiet_steps(t0, inputs.dt, float(_complete_row(r)["arrival_time_s"]), inputs.n_steps)
+                for _, r in sub.iterrows())
+    res, off = _shared_production(system, M, _linearisation(system), jnp.asarray(t0), jnp.asarray(inputs.dt),
+                                  jnp.asarray(inputs.n_steps), ScanRungeKutta.rk4(), jnp.asarray(drift_tolerance),
+                                  jnp.asarray(t_stop), std, jnp.asarray(k))
+    out = (res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle, res.contact_loss_wheel,
+           res.standard, off)
+    return jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(sub)], out)
+
+
+#: shared-schedule batches: a scenario whose wheelsets strayed further than this (m) from the positions its
+#: rail was evaluated at, or that drifted off the constraint, is run again on the exact path
+SCHEDULE_TOLERANCE_M = 0.1
+#: the smallest group run as a shared-schedule batch (smaller ones run on the exact path)
+MIN_SHARED_GROUP = 2
+
+
+def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix):
+    """(peaks, status, loss time, vehicle, wheel, standard peaks, schedule offsets) of rows `sub`, numpy arrays
+    with a leading axis over the rows. `"shared"`: each run of consecutive rows of one `scenario_group` with
+    at least `MIN_SHARED_GROUP` rows in shared-schedule batches of up to `batch`; the other rows, and those
+    beyond `SCHEDULE_TOLERANCE_M` or flagged for drift, on the exact path (sequential)."""
+    if mode != "shared":
+        return _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix)
+    keys = [scenario_group(r) for _, r in sub.iterrows()]
+    runs, start = [], 0
+    for i in range(1, len(keys) + 1):
+        if i == len(keys) or keys[i] != keys[start]:
+            runs.append(list(range(start, i)))
+            start = i
+    parts, exact = [], []
+    size = batch or len(sub)
+    for idx in runs:
+        if len(idx) < MIN_SHARED_GROUP:
+            exact += idx
+            continue
+        for j in range(0, len(idx), size):
+            part = idx[j:j + size]
+            parts.append((part, _shared_rows(sub.iloc[part], systems[part[0]], [motions[i] for i in part], inputs,
+                                             drift_tolerance, size, share_prefix)))
+    from ..coupled._simulate import STATUS_DRIFT
+
+    out = None
+    offset = np.full(len(sub), np.nan)
+    for part, r in parts:
+        out = _scatter(out, part, r, len(sub))
+        offset[part] = r[6]
+        bad = (r[6] > SCHEDULE_TOLERANCE_M) | ((r[1] & STATUS_DRIFT) != 0) | ~np.isfinite(r[6])
+        exact += [i for i, b_ in zip(part, bad) if b_]
+    if exact:
+        exact = sorted(exact)
+        r = _exact_rows(sub.iloc[exact], [systems[i] for i in exact], [motions[i] for i in exact], inputs,
+                        drift_tolerance, batch, "sequential", share_prefix)
+        out = _scatter(out, exact, r, len(sub))
+    # the shared batches' offsets stay on the rows run again: why they were
+    return out[:6] + (offset,)
+
+
+def _scatter(out, idx, r, n):
+    """Put the rows `idx` of a result tuple `r` into the full result `out` (allocated like `r` for `n`)."""
+    if out is None:
+        out = jax.tree_util.tree_map(lambda x: np.zeros((n,) + np.shape(x)[1:], np.asarray(x).dtype), r)
+    idx = np.asarray(idx)
+
+    def put(o, x):
+        o[idx] = x
+        return o
+
+    return jax.tree_util.tree_map(put, out, r)
 
 
 def _sharing(sub: pd.DataFrame, t0s, inputs: _Inputs, pad: int, share: bool):
@@ -613,6 +711,9 @@ RESULT_COLUMNS = {
     "adjacent_relative_m": "largest relative displacement of adjacent car bodies (m)",
     "contact_loss_time_s": "first time a wheel load reached 0 (s; NaN if never)",
     "contact_loss_vehicle": "the vehicle of that first loss of contact (1..n; NaN if never)",
+    "schedule_offset_m": "shared-schedule batches: the largest distance between the scenario's wheelsets and "
+                         "the positions its rail was evaluated at (m; above SCHEDULE_TOLERANCE_M the row was "
+                         "run again on the exact path; NaN for rows only run on the exact path)",
     "yq_en14363_v{i}": "Y/Q as EN 14363 evaluates it: max over the run and the vehicle's 8 wheels of the "
                        "[safety] window_m (2 m) sliding mean of |Y| / Q formed from the cutoff_hz (20 Hz) "
                        "low-passed wheel forces (-)",
@@ -640,7 +741,8 @@ def _result_columns(n):
         cols += [f"{m}_v{i + 1}" for i in range(n)]
     cols += ["min_wheel_load_kN", "midspan_vertical_amplitude_mm", "midspan_radial_amplitude_mm",
              "midspan_vertical_peak_mm", "midspan_radial_peak_mm", "deck_vertical_peak_mm",
-             "max_constraint_residual_m", "adjacent_relative_m", "contact_loss_time_s", "contact_loss_vehicle"]
+             "max_constraint_residual_m", "adjacent_relative_m", "contact_loss_time_s", "contact_loss_vehicle",
+             "schedule_offset_m"]
     cols += [f"yq_en14363_v{i + 1}" for i in range(n)]
     cols += ["yq_en14363_max", "yq_en14363_vehicle", "yq_en14363_wheel", "yq_en14363_time_s", "yq_en14363_position_m"]
     cols += [f"offload_sliding_mean_v{i + 1}" for i in range(n)]

@@ -1,6 +1,6 @@
 """Coupled train-bridge-earthquake solver: the modal bridge and the train's vehicles coupled through the
 wheel-rail constraints, integrated with diffrax (production: fixed-step explicit RK with in-loop peaks;
-reference: adaptive Kvaerno5)."""
+reference: adaptive Kvaerno5; shared-schedule batches of one system under many ground motions)."""
 
 from ._system import (
     CoupledAux,
@@ -16,6 +16,7 @@ from ._system import (
     with_irregularity_seed,
 )
 from ._rail import RailTable, build_rail_table
+from ._shared import REFINEMENT_STEPS, SharedRun, schedule_offset, shared_accelerations, shared_positions, simulate_shared
 from ._simulate import (
     STATUS_CONTACT_LOSS,
     STATUS_DRIFT,
@@ -38,6 +39,8 @@ __all__ = [
     "Peaks",
     "RailModes",
     "RailTable",
+    "REFINEMENT_STEPS",
+    "SharedRun",
     "STATUS_CONTACT_LOSS",
     "STATUS_DRIFT",
     "STATUS_NONFINITE",
@@ -52,8 +55,12 @@ __all__ = [
     "rail_modes",
     "rail_modes_exact",
     "run_standard_setup",
+    "schedule_offset",
+    "shared_accelerations",
+    "shared_positions",
     "simulate",
     "simulate_reference",
+    "simulate_shared",
     "status_text",
     "vehicle_linearisation",
     "with_irregularity_seed",

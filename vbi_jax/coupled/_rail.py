@@ -337,12 +337,15 @@ class RailContact(eqx.Module):
     - `value_weights` (n, 4, 2, 3, 14): per wheel (left, right) the weights of the rows in its rail's (Y, N,
       T) modal vectors: Y = value_weights[..., 0, :] @ rows (m per unit modal coordinate), and so on;
     - `proj` (n, 8, 3, 2, j): as `rail_table_contact`'s, the projections on the columns of Q of (Y, N) and
-      their first two derivatives along the track arc length.
+      their first two derivatives along the track arc length;
+    - `slope_weights` (n, 4, 2, 3, 14): the weights of the vectors' derivatives along the track arc length
+      (1/m), as `value_weights`.
     """
 
     rows: Float[Array, "n 4 14 m"]
     value_weights: Float[Array, "n 4 2 3 14"]
     proj: Float[Array, "n 8 3 2 j"]
+    slope_weights: Float[Array, "n 4 2 3 14"]
 
 
 def rail_nodal_contact(table: RailTable, s: Float[Array, "n 4"], scale, Q: Float[Array, "m j"]) -> RailContact:
@@ -361,4 +364,5 @@ def rail_nodal_contact(table: RailTable, s: Float[Array, "n 4"], scale, Q: Float
     Rq = jnp.einsum("nwjm,mq->nwjq", rows, Q)  # (n, 4, 14, j)
     proj = jnp.einsum("nwrdcj,nwjq->nwrdcq", K[..., :2, :], Rq)
     n = s.shape[0]
-    return RailContact(rows=rows, value_weights=K[:, :, :, 0], proj=proj.reshape((n, 8) + proj.shape[3:]))
+    return RailContact(rows=rows, value_weights=K[:, :, :, 0], proj=proj.reshape((n, 8) + proj.shape[3:]),
+                       slope_weights=K[:, :, :, 1])

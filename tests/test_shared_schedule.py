@@ -1,0 +1,163 @@
+"""Shared-schedule batches (`vbi_jax.coupled.simulate_shared`, the campaign's default mode on CPUs) against
+the exact production path: the batched field equal to the production field when a member's wheels are at
+the shared positions, and close to it (Taylor-corrected rail) when they are a few centimetres away; a
+batch of one on its own positions equal to `simulate`; a campaign chunk against the exact path on a grid
+of arrival times and PGAs (earthquake-free members equal to rounding, shaken ones within 1e-3); contact
+loss found at the exact path's step; rows the schedule does not fit run again on the exact path."""
+
+import textwrap
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+import pytest
+
+from vbi_jax.campaign import load_config, order_for_sharing, prepare, run_chunk
+from vbi_jax.campaign._runner import _motion_for, _stack, _system_for
+from vbi_jax.coupled import simulate, simulate_shared, shared_accelerations, vehicle_linearisation
+from vbi_jax.coupled._system import coupled_accelerations
+from vbi_jax.vehicle._dofs import WHEELSET_X
+
+CONFIG = textwrap.dedent("""
+    [campaign]
+    name = "shared"
+    batch = 9
+
+    [model]
+    n_vehicles = 2
+    f_max = 8.0
+    max_deck_element = 6.0
+    pier_elements = 4
+    approach_length = 10.0
+
+    [ground]
+    duration_s = 4.0
+    dt = 0.01
+
+    [scenarios]
+    file = "scenarios.csv"
+
+    [run]
+    t_end = 0.6
+    """)
+
+# arrival times (s; the run starts at -0.3 s, t = 0 the first axle on the deck) before the run (the record is
+# over by then), at the start, on the approach, at the entry, on the deck, near the end and after it, with
+# moderate PGAs
+ARRIVALS = [-5.0, -0.3, -0.1, 0.0, 0.05, 0.1, 0.2, 0.45, 3.0]
+PGA = [0.2, 0.1, 0.15, 0.2, 0.15, 0.3, 0.1, 0.25, 0.3]
+PEAKS = ("derailment_v", "offload_v", "car_acc_", "midspan_", "deck_", "min_wheel_load", "yq_en14363_v")
+
+
+def _table():
+    return pd.DataFrame({"scenario_id": np.arange(9), "record": "synthetic", "seed": np.arange(9) + 11,
+                         "pga_g": PGA, "arrival_time_s": ARRIVALS, "speed_kmh": 120.0})
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    d = tmp_path_factory.mktemp("shared")
+    (d / "campaign.toml").write_text(CONFIG)
+    _table().to_csv(d / "scenarios.csv", index=False)
+    cfg = load_config(d / "campaign.toml")
+    inputs = prepare(cfg, _table())
+    rows = order_for_sharing(_table())
+    system = _system_for(rows.iloc[0], inputs, {})
+    cache = {}
+    motions = [_motion_for(r, inputs, cache) for _, r in rows.iterrows()]
+    return inputs, rows, system, motions
+
+
+def _relative(a, b):
+    return [float(jnp.max(jnp.abs(u - v)) / jnp.maximum(jnp.max(jnp.abs(u)), 1e-300))
+            for u, v in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b))]
+
+
+def test_field_at_the_shared_positions_and_near_them(setup):
+    inputs, rows, system, motions = setup
+    lin = vehicle_linearisation(system)
+    t = 0.25
+    y = simulate(system, motions[3], t_end=t, standard_evaluation=None).final_state  # under shaking since 0
+    exact = jax.jit(lambda y, m: coupled_accelerations(system, t, y, m, lin))
+    shared = jax.jit(lambda Y, M, xs: shared_accelerations(system, t, Y, M, lin, xs))
+    # member 0 on the shared positions; members 2 cm ahead and 3 cm behind, their decks moved too, under
+    # other motions
+    shift = jnp.zeros_like(y.qv).at[:, WHEELSET_X].set(1.0)
+    ys = [y, eqx_replace(y, y.qv + 0.02 * shift, 1.1), eqx_replace(y, y.qv - 0.03 * shift, 0.8)]
+    batch = shared(_stack(ys), _stack(motions[3:6]), y.qv[:, WHEELSET_X])
+    for i in range(3):
+        err = _relative(exact(ys[i], motions[3 + i]), jax.tree_util.tree_map(lambda v: v[i], batch))
+        # accelerations, wheel forces, gaps: member 0 the production field (the refinement's rounding), the
+        # others the deck seen from 3 cm away, Taylor-corrected (uncorrected: 1e-2)
+        assert max(err) < (1e-10 if i == 0 else 2e-5), (i, err)
+
+
+def eqx_replace(y, qv, deck):
+    import equinox as eqx
+
+    return eqx.tree_at(lambda s: (s.qv, s.qb, s.qb_dot), y, (qv, deck * y.qb, deck * y.qb_dot))
+
+
+def test_batch_of_one_on_its_own_positions_is_simulate(setup):
+    _, _, system, motions = setup
+    res, off = simulate_shared(system, _stack(motions[3:4]), t_end=0.6, schedule="member")
+    ref = simulate(system, motions[3], t_end=0.6, standard_evaluation=None)
+    err = _relative(ref.peaks, jax.tree_util.tree_map(lambda v: v[0], res.peaks))
+    assert max(err) < 1e-9
+    assert float(off[0]) == 0.0
+    assert int(res.status[0]) == int(ref.status)
+
+
+@pytest.fixture(scope="module")
+def chunks(setup):
+    inputs, rows, _, _ = setup
+    return (run_chunk(rows, inputs, batch=9, mode="shared"), run_chunk(rows, inputs, batch=9, mode="sequential"))
+
+
+def test_shared_chunk_against_the_exact_path(setup, chunks):
+    _, rows, _, _ = setup
+    shared, exact = chunks
+    cols = [c for c in exact.columns if c.startswith(PEAKS)]
+    assert (shared["status"] == exact["status"]).all()
+    assert np.all(shared["schedule_offset_m"] < 0.1)  # none needed the exact path here
+    scale = exact[cols].abs().max()
+    diff = ((shared[cols] - exact[cols]).abs() / scale).max(axis=1).to_numpy()
+    quiet = rows["arrival_time_s"].isin([-5.0, 3.0]).to_numpy()  # no shaking inside the run
+    assert np.all(diff[quiet] < 1e-9), diff
+    assert np.all(diff < 1e-3), diff
+    assert np.max(diff[~quiet]) > 1e-12  # the shaken members did see their deck from the shared positions
+    # the constraint as the batch enforces it: within a tenth of the drift tolerance of the exact path's
+    # (measured: 4e-7 against 9.5e-7 at most)
+    assert np.all(shared["max_constraint_residual_m"] < exact["max_constraint_residual_m"] + 1e-6)
+
+
+def test_rows_the_schedule_does_not_fit_run_exact(setup, chunks):
+    inputs, rows, _, _ = setup
+    _, exact = chunks
+    # every row flagged for drift (a tolerance nothing meets) runs again on the exact path: the exact table
+    strict = run_chunk(rows, inputs, batch=9, mode="shared", drift_tolerance=1e-12)
+    again = run_chunk(rows, inputs, batch=9, mode="sequential", drift_tolerance=1e-12)
+    cols = [c for c in exact.columns if c.startswith(PEAKS)]
+    np.testing.assert_allclose(strict[cols].to_numpy(float), again[cols].to_numpy(float), rtol=1e-9, atol=1e-12)
+    assert (strict["status"] == again["status"]).all()
+    assert np.all(strict["schedule_offset_m"].to_numpy() >= 0.0)  # the shared batch's offsets kept
+
+
+def test_contact_loss_in_a_shared_batch(setup, chunks):
+    from vbi_jax.campaign._runner import _shared_rows
+
+    inputs, rows, system, motions = setup
+    # the chunk's batch with its last member replaced by a vertical ground acceleration well above g that
+    # lifts the wheels: the batch finds the loss at the exact path's step, with the vehicle and wheel
+    hard_row = pd.Series({"record": "synthetic", "seed": 4, "pga_g": 2.0, "arrival_time_s": -0.2, "speed_kmh": 120.0})
+    hard = _motion_for(hard_row, inputs, {})
+    sub = rows.copy()
+    sub.loc[len(sub) - 1, ["seed", "pga_g", "arrival_time_s"]] = [4, 2.0, -0.2]
+    pk, status, t_loss, vehicle, wheel, _, _ = _shared_rows(sub, system, motions[:-1] + [hard], inputs, 1e-5, 9, True)
+    ref = simulate(system, hard, t_end=0.6, standard_evaluation=None)
+    assert np.isfinite(float(ref.contact_loss_time))
+    assert abs(t_loss[-1] - float(ref.contact_loss_time)) <= inputs.dt + 1e-9  # within one step
+    assert int(vehicle[-1]) == int(ref.contact_loss_vehicle) and int(wheel[-1]) == int(ref.contact_loss_wheel)
+    assert status[-1] & 8 and not np.any(status[:-1] & 8)
+    assert np.all(np.isinf(t_loss[:-1]))

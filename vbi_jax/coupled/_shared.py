@@ -1,0 +1,349 @@
+"""Shared-schedule batches: the scenarios of one group (same system, linearised vehicle and time grid; ground
+motion free) integrated together, with everything that depends only on where the wheels are computed once
+per evaluation for the whole batch.
+
+Every member's wheels run at s0 + V t + x, x its wheelsets' longitudinal DOFs. The batch evaluates the rail
+(the nodal rows under every wheelset, the deck's part of the contact Jacobian W_B and its slope, the Schur
+complement's deck part and the Cholesky factor of G0 = blockdiag(G_v0) + W_B W_B^T) once, at *shared*
+positions s0 + V t + x_s(t): member 0's wheelsets (`shared_positions`). In a campaign member 0 is the
+group's earthquake-free run, integrated in the batch, so the positions are the same for every batch and
+every member's own until its earthquake arrives. Per member remain: its ground acceleration, the
+irregularity at its own wheels, the deck's displacement under them (one (rows x m) @ (m x 2b) product for
+the batch), gaps and rates, the body forces as one product, creep and flange forces, and the normal forces
+from the shared factor with `REFINEMENT_STEPS` refinement steps for the member's own blocks (G = G0 +
+blockdiag(dG_v) + the change of W_B W_B^T; relative corrections of about 1e-3, so the refined solve is
+exact to rounding).
+
+The approximation: each member's deck is seen from the shared positions, corrected to its own wheels by a
+second-order Taylor step for the deck's displacement under them (r, r' and r'' are known at the shared
+position) and to first order for the contact Jacobian W_B and the reactions' point of action (their slopes
+are known there too). The distance x - x_s is a few centimetres under shaking (`schedule_offset` records
+its maximum per member). Member 0 itself (x_s its own x) sees the exact production field. The constraint
+drift and contact-loss flags are those of the field as evaluated.
+"""
+
+from __future__ import annotations
+
+import diffrax as dfx
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float, Int
+
+from ..ground import GroundMotion, ground_acceleration
+from ..vehicle import LinearVehicle, N_WHEELS, body_frame_ground_acceleration, vehicle_arc_lengths, wheel_arc_lengths
+from ..vehicle._dofs import SIDE_SIGN, WHEEL_ROWS, WHEELSET_OF_WHEEL, WHEELSET_X, car_body_dof
+from ..vehicle._dynamics import ContactForces, contact_parts, tangential_wheel_forces
+from ..vehicle._linear import _X_ROWS
+from ._rail import rail_nodal_contact
+from ._step import Run, RunCarry
+from ._system import CoupledAux, CoupledState, CoupledSystem, _rail_inputs
+
+#: refinement steps of the shared Schur solve (each one more factor of about 1e-3 on its error)
+REFINEMENT_STEPS = 3
+
+
+def shared_positions(qv: Float[Array, "b n 38"]) -> Float[Array, "n 4"]:
+    """Where a batch evaluates its rail: member 0's wheelset longitudinal DOFs (n, 4) (m)."""
+    return qv[0][:, WHEELSET_X]
+
+
+def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: GroundMotion | None,
+                         linear: LinearVehicle, x_shared: Float[Array, "n 4"]):
+    """(q_V'' (b, n, 38), q_B'' (b, m), `CoupledAux` with a leading batch axis) at time `t` (s) for a batch of
+    states (`CoupledState` with a leading axis b) under their ground motions (`GroundMotion` with a leading
+    axis, or None), the rail evaluated at the shared wheelset DOFs `x_shared` (n, 4) (m). The equations of
+    `coupled_accelerations` with `linear` (its algebra precomputed); see the module's docstring."""
+    tr, train = system.track, system.train
+    params = train.vehicle
+    alg = linear.algebra
+    V = train.speed
+    n = system.n_vehicles
+    qv, qvd, qb, qbd = state.qv, state.qv_dot, state.qb, state.qb_dot
+    B, m = qb.shape
+    modal = system.modal
+    ag = jnp.zeros((B, 3)) if motion is None else jax.vmap(ground_acceleration, (0, None))(motion, t)
+
+    sigma = jax.vmap(lambda q: wheel_arc_lengths(train, t, q))(qv)  # (b, n, 8): each member's own wheels
+    sigma_dot = V + qvd[..., WHEELSET_X][..., WHEELSET_OF_WHEEL]
+    q_shared = jnp.zeros((n, qv.shape[-1])).at[:, WHEELSET_X].set(x_shared)
+    s_shared = wheel_arc_lengths(train, t, q_shared)[:, ::2]  # (n, 4): the wheelsets' shared arc lengths
+    Q = jnp.stack([qb, qbd], axis=-1).transpose(1, 0, 2).reshape(m, 2 * B)  # member b's [q_B, q_B'] at 2b, 2b+1
+    rc = rail_nodal_contact(system.rail_table, s_shared * system.deck_scale, system.deck_scale, Q)
+    proj = jnp.moveaxis(rc.proj.reshape(rc.proj.shape[:-1] + (B, 2)), -2, 0)  # (b, n, 8, 3, 2, 2)
+    # the deck under each member's own wheels: Taylor from the shared position (r, r', r'' known there)
+    ds = (qv[..., WHEELSET_X] - x_shared)[..., WHEELSET_OF_WHEEL][..., None, None]  # (b, n, 8, 1, 1)
+    p0, p1, p2 = proj[:, :, :, 0], proj[:, :, :, 1], proj[:, :, :, 2]
+    proj = jnp.stack([p0 + ds * (p1 + 0.5 * ds * p2), p1 + ds * p2, p2], axis=3)
+    rails = jax.vmap(lambda s, sd, p: _rail_inputs(system, s, sd, p))(sigma, sigma_dot, proj)
+    arc = vehicle_arc_lengths(train, t)
+    rows = jnp.asarray(WHEEL_ROWS)
+    parts = jax.vmap(jax.vmap(lambda q, qd, rail: contact_parts(params, tr, q, qd, rail, V)))
+    cols, gap, rate_rail, bias = parts(qv, qvd, rails)
+    x = cols[..., 0]  # (b, n, 8): the irregularity (and deck) slopes, W's only varying entries
+    rate = jnp.sum(cols * qvd[:, :, rows], axis=-1) + rate_rail
+
+    def g_v(x):
+        return alg.a + alg.b * x[..., None, :] + x[..., :, None] * alg.b.T + x[..., :, None] * alg.c * x[..., None, :]
+
+    G_v = g_v(x)  # (b, n, 8, 8)
+    G_v0 = g_v(jnp.mean(x, axis=0))  # the batch's nominal blocks (the member's own for a batch of one)
+    dG = G_v - G_v0
+    agf = jax.vmap(lambda a: jax.vmap(lambda s: body_frame_ground_acceleration(params, tr, s, a,
+                                                                                system.heading_reference_s))(arc))(ag)
+    z = jnp.concatenate([qv - linear.q_ref, qvd, agf.reshape(B, n, -1)], axis=-1)  # (b, n, 97)
+    MiFb = alg.acc_ref + z @ alg.body_map
+    kalker = linear.kalker
+    xr = jnp.asarray(_X_ROWS)
+
+    def w_transpose(X):  # W^T X per member and vehicle (b, n, 8)
+        return X @ alg.w0 + x * X[..., xr]
+
+    a = system.baumgarte
+    stab = bias + 2.0 * a * rate + a * a * gap  # (b, n, 8)
+    sig = jnp.asarray(SIDE_SIGN)
+    lam_c = params.contact.conicity
+    vw, vw1 = rc.value_weights, rc.slope_weights  # (n, 4, 2, 3, 14), shared
+
+    def wb_rows(v):  # dg/dq_B = -N + s lam Y, on the window rows
+        return sig.reshape(4, 2)[None, :, :, None] * lam_c * v[..., 0, :] - v[..., 1, :]
+
+    WB = jnp.einsum("nwsj,nwjm->nwsm", wb_rows(vw), rc.rows).reshape(n * N_WHEELS, m)  # (8n, m), shared
+    WB1 = jnp.einsum("nwsj,nwjm->nwsm", wb_rows(vw1), rc.rows).reshape(n * N_WHEELS, m)  # its slope (1/m)
+    dsw = ds[..., 0, 0].reshape(B, -1)  # (b, 8n): each wheel's distance from the shared position (m)
+    # member b's W_B = WB + diag(ds_b) WB1 (first order); G_b = G0 + blockdiag(dG_v) + (W_B W_B^T - WB WB^T)
+    rows_f = rc.rows.reshape(-1, m)  # (n 4 14, m)
+    F_B0 = -2.0 * modal.zeta * modal.omega * qbd - modal.omega**2 * qb - ag @ modal.participation.T
+    iv = jnp.arange(n)
+    G0 = (WB @ WB.T).reshape(n, N_WHEELS, n, N_WHEELS).at[iv, :, iv, :].add(G_v0).reshape(n * N_WHEELS, -1)
+    cho = jax.scipy.linalg.cho_factor(G0)
+
+    def wb_t(y):  # W_B^T y per member (b, m)
+        return y @ WB + (dsw * y) @ WB1
+
+    def wb(u):  # W_B u per member (b, 8n)
+        return u @ WB.T + dsw * (u @ WB1.T)
+
+    def schur_solve(rhs):  # G_b y = rhs per member (b, 8n): refined from G0's factor
+        y = jax.scipy.linalg.cho_solve(cho, rhs.T).T
+        for _ in range(REFINEMENT_STEPS):
+            corr = (jnp.einsum("bnij,bnj->bni", dG, y.reshape(B, n, N_WHEELS)).reshape(B, -1)
+                    + wb(wb_t(y)) - (y @ WB) @ WB.T)
+            y = jax.scipy.linalg.cho_solve(cho, (rhs - corr).T).T
+        return y
+
+    def solve(normal_load):
+        forces = jax.vmap(jax.vmap(lambda q, qd, rail, nl: tangential_wheel_forces(params, tr, q, qd, rail, V, nl,
+                                                                                   kalker)))
+        gen, tf = forces(qv, qvd, rails, normal_load)  # gen (b, n, 8, 5)
+        creep = tf.creep
+        MiF = MiFb + jnp.einsum("dka,bnka->bnd", alg.mi_wheel, gen)
+        lat = creep[..., 1] + tf.flange
+        react = jnp.stack([lat, tf.flange_vertical, creep[..., 0]], axis=-1).reshape(B, n, 4, 2, 3)
+        # at each member's own wheels: the weights to first order in its distance from the shared position
+        rr = (jnp.einsum("nwscj,bnwsc->bnwj", vw, react)
+              + jnp.einsum("nwscj,bnwsc->bnwj", vw1, ds.reshape(B, n, 4, 2, 1) * react)).reshape(B, -1)
+        F_B = F_B0 - rr @ rows_f
+        r = w_transpose(MiF) + stab
+        rhs = r.reshape(B, -1) + wb(F_B)
+        lam = -schur_solve(rhs)  # (b, 8n)
+        lam_w = lam.reshape(B, n, N_WHEELS)
+        qvdd = MiF + lam_w @ alg.p0.T + (x * lam_w) @ alg.p1.T
+        qbdd = F_B + wb_t(lam)
+        return qvdd, qbdd, lam_w, tf
+
+    _, _, lam1, _ = solve(linear.wheel_load_ref + jnp.zeros((B, n, N_WHEELS)))
+    qvdd, qbdd, lam, tf = solve(lam1)
+    cf = jax.vmap(jax.vmap(lambda l, t, g: ContactForces.assemble(params, l, t, g)))(lam, tf, gap)
+    ag_f = agf[:, :, 0]
+    aux = CoupledAux(P=cf.wheel_load, Q=cf.lateral, Fx=tf.creep[..., 0], gap=gap,
+                     car_acc_vertical=qvdd[..., car_body_dof("z")] + ag_f[..., 2],
+                     car_acc_lateral=qvdd[..., car_body_dof("y")] + ag_f[..., 1])
+    return qvdd, qbdd, aux
+
+
+def _shared_field(t, y: CoupledState, args) -> CoupledState:
+    system, motion, linear = args
+    qvdd, qbdd, _ = shared_accelerations(system, t, y, motion, linear, shared_positions(y.qv))
+    return CoupledState(y.qv_dot, qvdd, y.qb_dot, qbdd)
+
+
+class SharedRun(eqx.Module):
+    """A batch's fixed-step run: the group's `system` and `linear` vehicle, the members' ground motions
+    (`GroundMotion` with a leading batch axis; the rail follows member 0's wheelsets), start time `t0` (s),
+    step `dt` (s) and an explicit solver (`ScanRungeKutta` reuses the field at each step's end)."""
+
+    system: CoupledSystem
+    motion: GroundMotion | None
+    linear: LinearVehicle
+    t0: Float[Array, ""]
+    dt: Float[Array, ""]
+    solver: dfx.AbstractSolver
+
+    def time(self, k):
+        return self.t0 + k * self.dt
+
+    def member_run(self) -> Run:
+        """The `Run` each member's observers see (the system, the step; the motion is not theirs to read)."""
+        return Run(self.system, None, self.linear, self.t0, self.dt, self.solver)
+
+    def evaluate(self, t, state: CoupledState):
+        qvdd, qbdd, aux = shared_accelerations(self.system, t, state, self.motion, self.linear,
+                                               shared_positions(state.qv))
+        return CoupledState(state.qv_dot, qvdd, state.qb_dot, qbdd), aux
+
+    def args(self):
+        return self.system, self.motion, self.linear
+
+
+def schedule_offset(state: CoupledState, x_shared) -> Float[Array, " b"]:
+    """Per member (b,), the largest distance (m) between its wheelsets' longitudinal DOFs and the shared
+    ones `x_shared` (n, 4): how far from its wheels its rail was evaluated."""
+    return jnp.max(jnp.abs(state.qv[..., WHEELSET_X] - x_shared), axis=(-2, -1))
+
+
+class SharedCarry(eqx.Module):
+    """A batch's loop carry: `k` steps taken, the members' `state`, the solver's state (the field at the
+    step's end), each observer's values per member (`observed`, leading batch axis) and the schedule
+    offsets (`offset`, (b,) m)."""
+
+    k: Int[Array, ""]
+    state: CoupledState
+    solver_state: CoupledState
+    observed: tuple
+    offset: Float[Array, " b"]
+
+
+def _vmapped(o, method):
+    return jax.vmap(getattr(o, method), in_axes=(None, 0, None, None, 0, 0))
+
+
+def shared_start(run: SharedRun, observers: tuple, y0: CoupledState, k0=0) -> SharedCarry:
+    """The batch's carry at step `k0` from the members' states `y0` (leading batch axis)."""
+    t = run.time(k0)
+    f0, aux0 = run.evaluate(t, y0)
+    mr = run.member_run()
+    observed = tuple(jax.vmap(lambda y, a: o.init(mr, t, y, a))(y0, aux0) for o in observers)
+    off = schedule_offset(y0, shared_positions(y0.qv))
+    return SharedCarry(jnp.asarray(k0), y0, f0, observed, off)
+
+
+def shared_step(run: SharedRun, observers: tuple, carry: SharedCarry) -> SharedCarry:
+    """One step of the batch (the members' observers updated with the field at its end)."""
+    ta = run.time(carry.k)
+    tb = ta + run.dt
+    term = dfx.ODETerm(_shared_field)
+    y1, _, _, _, _ = run.solver.step(term, ta, tb, carry.state, run.args(), carry.solver_state, False)
+    f1, aux = run.evaluate(tb, y1)
+    k1 = carry.k + 1
+    mr = run.member_run()
+    observed = tuple(_vmapped(o, "update")(mr, v, k1, tb, y1, aux) for o, v in zip(observers, carry.observed))
+    off = jnp.maximum(carry.offset, schedule_offset(y1, shared_positions(y1.qv)))
+    return SharedCarry(k1, y1, f1, observed, off)
+
+
+def shared_run_until(run: SharedRun, observers: tuple, carry: SharedCarry, k_end) -> SharedCarry:
+    """The batch's carry after stepping until `k_end` steps are taken (traced: a `while_loop`)."""
+    return jax.lax.while_loop(lambda c: c.k < k_end, lambda c: shared_step(run, observers, c), carry)
+
+
+def broadcast_carry(run: SharedRun, carry: RunCarry, b: int) -> SharedCarry:
+    """A batch of `b` members all continuing one single run's `carry` (its state, field and observers)."""
+    rep = jax.tree_util.tree_map(lambda v: jnp.broadcast_to(v, (b,) + jnp.shape(v)), (carry.state,
+                                                                                     carry.solver_state,
+                                                                                     carry.observed))
+    return SharedCarry(carry.k, rep[0], rep[1], rep[2], jnp.zeros(b))
+
+
+# ------------------------------------------------------------------------------------------ the driver
+
+
+def _member(tree, i):
+    return jax.tree_util.tree_map(lambda v: v[i], tree)
+
+
+def quiet_motion(motions: GroundMotion) -> GroundMotion:
+    """The first of a batch's motions with its accelerations zeroed: no earthquake, in the same pytree."""
+    m = _member(motions, 0)
+    return eqx.tree_at(lambda g: (g.acc, g.vel, g.disp), m, (m.acc * 0.0, m.vel * 0.0, m.disp * 0.0))
+
+
+@eqx.filter_jit
+def _shared_production(system, motions, linear, t0, dt, n_steps, solver, drift_tolerance, t_stop, standard,
+                       k_start, reference: bool = True):
+    """A shared-schedule batch of one group. With `reference` (the default schedule), the batch's member 0 is
+    the group's earthquake-free run and the rail follows its wheelsets; it runs alone (batch 1, the
+    production field) for the first `k_start` steps (traced; every member's motion is zero before), then the
+    batch continues its carry to `n_steps` (from the start, with the members' own first evaluation, when
+    `k_start` is 0). Without, member 0 is the first scenario and the batch starts at step 0.
+    Returns (`SimulationResult` with a leading batch axis over `motions`, schedule offsets (b,) m)."""
+    from ._simulate import _start, production_observers, production_result
+    from ._step import run_start, run_until
+
+    observers = production_observers(system, t_stop, standard)
+    y0 = _start(system, linear, None)
+    if reference:
+        motions = jax.tree_util.tree_map(lambda q, m: jnp.concatenate([q[None], m]), quiet_motion(motions), motions)
+    b = jax.tree_util.tree_leaves(motions)[0].shape[0]
+    srun = SharedRun(system, motions, linear, t0, dt, solver)
+    fresh = shared_start(srun, observers, jax.tree_util.tree_map(lambda v: jnp.broadcast_to(v, (b,) + v.shape), y0))
+    if reference:
+        ref = Run(system, None, linear, t0, dt, solver)
+        pre = run_until(ref, observers, run_start(ref, observers, y0), k_start)
+        cont = broadcast_carry(srun, pre, b)
+        carry = jax.tree_util.tree_map(lambda f, c: jnp.where(k_start > 0, c, f), fresh, cont)
+    else:
+        carry = fresh
+    end = shared_run_until(srun, observers, carry, n_steps)
+    mr = srun.member_run()
+    res = jax.vmap(lambda st, ss, ob: production_result(mr, observers, RunCarry(end.k, st, ss, ob), drift_tolerance))(
+        end.state, end.solver_state, end.observed)
+    if reference:
+        res, off = jax.tree_util.tree_map(lambda v: v[1:], (res, end.offset))
+        return res, off
+    return res, end.offset
+
+
+def simulate_shared(system: CoupledSystem, motions: GroundMotion, *, t_end: float | None = None,
+                    dt: float | None = None, drift_tolerance: float = 1e-5, linear: LinearVehicle | None = None,
+                    share_prefix: bool = True, schedule: str = "earthquake-free", solver="rk4",
+                    standard_evaluation=None):
+    """A batch of runs of one system under several ground motions (`motions`: a `GroundMotion` with a
+    leading batch axis, e.g. `jax.tree_util.tree_map(lambda *a: jnp.stack(a), *records)`), integrated as a
+    shared-schedule batch (see the module's docstring): the production path's equations and step (`simulate`'s
+    `t_end`, `dt`, `drift_tolerance`, `solver`, `standard_evaluation`: None by default here), the rail
+    evaluated once per evaluation for the whole batch.
+
+    `schedule`: `"earthquake-free"` (default: the rail follows the wheelsets of the system's earthquake-free
+    run, integrated in the batch as one more member, the same for every batch) or `"member"` (member 0's
+    own: a batch of one is `simulate`'s run);
+    `share_prefix`: start the batch from the earthquake-free run at the earliest step at which some member's
+    motion is non-zero (`vbi_jax.campaign.quiet_steps`) instead of the start (equal results to rounding).
+
+    Returns (`SimulationResult` whose leaves have a leading batch axis, the schedule offsets (b,) (m): each
+    member's largest distance between its wheelsets and the shared positions)."""
+    import math
+
+    import numpy as np
+
+    from .._errors import VbiInputError
+    from ._simulate import _linear, _solver, default_time_step, run_standard_setup
+
+    if schedule not in ("earthquake-free", "member"):
+        raise VbiInputError(f"expected schedule 'earthquake-free' or 'member', got {schedule!r}", field="schedule")
+    dt = default_time_step(system) if dt is None else float(dt)
+    t0 = float(system.start_time())
+    t_end = float(system.passage_time()) if t_end is None else float(t_end)
+    if not (math.isfinite(t_end) and t_end > t0):
+        raise VbiInputError(f"expected t_end > the start time {t0:g} s, got {t_end!r}", field="t_end")
+    n_steps = max(int(math.ceil((t_end - t0) / dt - 1e-9)), 1)
+    k_start = 0
+    if share_prefix and schedule == "earthquake-free":
+        from ..campaign._runner import quiet_steps
+
+        k_start = min(quiet_steps(t0, dt, float(a), n_steps) for a in np.atleast_1d(np.asarray(motions.t_start)))
+    lin = _linear(system, "linear", linear)
+    std = run_standard_setup(system, dt, standard_evaluation)
+    return _shared_production(system, motions, lin, jnp.asarray(t0), jnp.asarray(dt), n_steps, _solver(solver),
+                              jnp.asarray(drift_tolerance), jnp.asarray(jnp.inf), std, jnp.asarray(k_start),
+                              schedule == "earthquake-free")
