@@ -27,6 +27,7 @@ TINY = textwrap.dedent("""
     [campaign]
     name = "tiny"
     batch = 3
+    mode = "sequential"  # the exact path: compared with single runs to 1e-9 (shared batches: test_shared_schedule)
 
     [model]
     n_vehicles = 1

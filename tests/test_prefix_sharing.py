@@ -166,8 +166,10 @@ def test_worker_processes_give_the_in_process_table(setup, both, tmp_path):
     table = pd.concat([rows, more], ignore_index=True)
     (tmp_path / "campaign.toml").write_text(TINY)
     table.to_csv(tmp_path / "scenarios.csv", index=False)
-    expected = pd.concat([shared, run_chunk(order_for_sharing(more), inputs, batch=7)]).set_index("scenario_id")
-    pooled = run_campaign(load_config(tmp_path / "campaign.toml"), tmp_path / "pooled", progress=False, workers=2)
+    expected = pd.concat([shared, run_chunk(order_for_sharing(more), inputs, batch=7, mode="sequential")])
+    expected = expected.set_index("scenario_id")
+    pooled = run_campaign(load_config(tmp_path / "campaign.toml"), tmp_path / "pooled", progress=False, workers=2,
+                          mode="sequential")
     got = pooled.set_index("scenario_id").loc[expected.index]
     cols = [c for c in shared.columns if c.startswith(("derailment_v", "offload_v", "car_acc_", "midspan_"))]
     np.testing.assert_allclose(got[cols].to_numpy(float), expected[cols].to_numpy(float), rtol=1e-9)

@@ -162,28 +162,37 @@ def _paper_system_cached():
 
 
 def campaign_throughput(pool, workers: int, batch: int, n: int, timing: bool, share: bool,
-                        warm: bool = True, mode: str = "sequential") -> dict:
+                        warm: bool = True, mode: str = "sequential", of: int | None = None) -> dict:
     """Scenarios per minute of `n` scenarios of the paper's case (`_paper_campaign`) run as the campaign
     runs them on `workers` processes of `pool` (`vbi_jax.campaign.worker_pool`): chunks of `batch`
     scenarios in `mode` (`vbi_jax.campaign.run_chunk`: `"sequential"`, the exact path one scenario after the
-    other, or `"shared"`, shared-schedule batches), the earthquake-free run shared when `share`. `warm`:
-    one chunk per worker first (compilation), outside the timing."""
+    other, or `"shared"`, shared-schedule batches), the earthquake-free run shared when `share`. `of`: the
+    `n` scenarios are the chunks at evenly spaced places of a campaign of `of` scenarios (sorted by arrival
+    as the campaign stores them: each chunk's arrivals lie close together, as in a large campaign, and the
+    chunks' mean cost is the campaign's). `warm`: one chunk per worker first (compilation), outside the
+    timing."""
+    import pandas as pd
+
     from .campaign import order_for_sharing, prepare
     from .campaign._runner import _dask_chunk
 
-    cfg, scen = _paper_campaign(n, timing)
+    cfg, scen = _paper_campaign(of or n, timing)
     scen = order_for_sharing(scen)
+    if of:
+        k, m = of // batch, n // batch
+        picks = [int((j + 0.5) * k / m) for j in range(m)]
+        scen = pd.concat([scen.iloc[p * batch:(p + 1) * batch] for p in picks], ignore_index=True)
     inputs = prepare(cfg, scen)
     args = (cfg, inputs.dt, inputs.n_steps, 1e-5, batch, inputs.standard_size, mode, share)
-    if warm:
-        for f in [pool.submit(_dask_chunk, scen.iloc[:batch], *args) for _ in range(workers)]:
+    if warm:  # a quarter chunk of the same compiled shape (the smallest that a chunk runs shared)
+        for f in [pool.submit(_dask_chunk, scen.iloc[:max(batch // 4, 2)], *args) for _ in range(workers)]:
             f.result()
     tic = time.perf_counter()
     futs = [pool.submit(_dask_chunk, scen.iloc[i:i + batch], *args) for i in range(0, n, batch)]
     frames = [f.result() for f in futs]
     wall = time.perf_counter() - tic
-    return {"workers": workers, "batch": batch, "n_scenarios": n, "timing_campaign": timing, "prefix_sharing": share,
-            "mode": mode, "wall_s": wall, "scenarios_per_minute": 60.0 * n / wall, "frames": frames}
+    return {"workers": workers, "batch": batch, "n_scenarios": n, "of_campaign": of, "timing_campaign": timing,
+            "prefix_sharing": share, "mode": mode, "wall_s": wall, "scenarios_per_minute": 60.0 * n / wall, "frames": frames}
 
 
 def _peak_difference(a, b) -> float:
@@ -407,12 +416,14 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
                 t = campaign_throughput(pool, workers, b, 2 * workers * b, timing=False, share=False)
                 t.pop("frames")
                 out["throughput"].append(t)
-            nb = 16
-            progress(f"timing campaign: {workers} workers, chunks of {nb}, arrival times over the passage: "
-                     "shared-schedule batches (the default), the exact path with and without prefix sharing")
-            sched = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=True, mode="shared")
-            exact = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=True)
-            plain = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=False, warm=False)
+            nb, of = 32, 32 * 32
+            progress(f"timing campaign: {workers} workers, {workers} chunks of {nb} from a campaign of {of}, "
+                     "arrival times over the passage: shared-schedule batches (the default), the exact path with "
+                     "and without prefix sharing")
+            sched = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=True, mode="shared",
+                                        of=of)
+            exact = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=True, of=of)
+            plain = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=False, warm=False, of=of)
             for key, t in (("timing_campaign", sched), ("timing_campaign_exact", exact),
                            ("timing_campaign_without_prefix", plain)):
                 out[key] = {k: v for k, v in t.items() if k != "frames"}

@@ -41,6 +41,8 @@ EXAMPLE_CONFIG = '''\
 [campaign]
 name = "example-timing"
 batch = 8                 # scenarios per chunk (one compiled batch); several chunks make resuming useful
+# mode = "shared"         # how chunks run: "shared" (CPU default: shared-schedule batches, peaks within about
+                          # 1e-4 of the exact path), "sequential" (the exact path) or "vmap" (GPU default)
 
 [model]                   # the coupled system (SI units); anything not given takes the package defaults
 n_vehicles = 2            # the paper's train has 10
@@ -114,6 +116,9 @@ def check_config(cfg: dict, source: str = "config") -> None:
     b = cfg["campaign"].get("batch", 8)
     if not isinstance(b, int) or b < 1:
         raise VbiInputError(f"expected a positive integer, got {b!r}", source=source, field="campaign.batch")
+    mode = cfg["campaign"].get("mode")
+    if mode is not None and mode not in MODES:
+        raise VbiInputError(f"expected one of {MODES}, got {mode!r}", source=source, field="campaign.mode")
     sc = cfg.get("scenarios", {})
     modes = [k for k in ("file", "grid", "distributions") if k in sc]
     if len(modes) != 1:
@@ -183,6 +188,7 @@ class _Inputs:
     sensitivity: dict | None = None
     standard: object = None  # the StandardEvaluation of the [safety] section
     standard_size: int = 1  # ring buffer of its sliding mean (samples): the slowest scenario's window
+    mode: str | None = None  # [campaign] mode: how chunks run (None: `default_mode()`)
 
 
 def _record_folder(cfg) -> Path | None:
@@ -333,7 +339,8 @@ def prepare(cfg: dict, scenarios: pd.DataFrame) -> _Inputs:
                    gdt=float(g.get("dt", 0.005)), dt=dt, n_steps=n_steps,
                    t_end_fixed=float(run["t_end"]) if run.get("t_end") else None,
                    arias_start=float(g.get("arias_start", 0.05)), system_kwargs=m,
-                   sensitivity=cfg.get("sensitivity"), standard=std, standard_size=size)
+                   sensitivity=cfg.get("sensitivity"), standard=std, standard_size=size,
+                   mode=cfg.get("campaign", {}).get("mode"))
 
 
 # ------------------------------------------------------------------------------------------ the batch
@@ -391,19 +398,20 @@ def quiet_steps(t0: float, dt: float, arrival: float, n_steps: int) -> int:
 
 @eqx.filter_jit
 def _run_sequential(systems, motions, linears, t0, t_stop, dt, n_steps, solver, drift_tolerance, standards,
-                    quiet, shared):
+                    quiet, shared, active):
     """The scenarios of a chunk one after the other (`lax.scan`, each at batch 1), the earthquake-free part
     of each run shared: scenario i starts from the previous scenario's carry after its `quiet[i - 1]`
     earthquake-free steps when `shared[i]` (same system, quiet[i] >= quiet[i - 1]), else from its own start,
     and runs with its ground motion to `n_steps`, keeping its carry after `quiet[i]` steps (`quiet_steps`:
     the motion is exactly zero before them, so that carry is the earthquake-free run's) for the next one.
     The observers (peaks, flags, the standard's windows) ride in the carry, so every scenario's result
-    equals its full run's. Step counts are traced (`while_loop`): one program for every arrival time."""
+    equals its full run's. Step counts are traced (`while_loop`): one program for every arrival time. A
+    scenario not `active` (the padding of a short chunk) takes no step."""
     from ..coupled._simulate import _start, production_observers, production_result
     from ..coupled._step import Run, run_start, step
 
     def body(prev, x):
-        s, m, lin, a, b, sd, kq, same = x
+        s, m, lin, a, b, sd, kq, same, act = x
         observers = production_observers(s, b, sd)
         run = Run(s, m, lin, a, dt, solver)
         fresh = run_start(run, observers, _start(s, lin, None))
@@ -414,7 +422,8 @@ def _run_sequential(systems, motions, linears, t0, t_stop, dt, n_steps, solver, 
             keep = c1.k == kq
             return c1, jax.tree_util.tree_map(lambda new, old: jnp.where(keep, new, old), c1, c[1])
 
-        end, quiet_carry = jax.lax.while_loop(lambda c: c[0].k < n_steps, advance, (carry, carry))
+        k_end = jnp.where(act, n_steps, 0)
+        end, quiet_carry = jax.lax.while_loop(lambda c: c[0].k < k_end, advance, (carry, carry))
         return quiet_carry, production_result(run, observers, end, drift_tolerance)
 
     def first(x):
@@ -424,7 +433,7 @@ def _run_sequential(systems, motions, linears, t0, t_stop, dt, n_steps, solver, 
     obs0 = production_observers(s0, b0, sd0)
     shape = jax.eval_shape(lambda: run_start(Run(s0, m0, lin0, a0, dt, solver), obs0, _start(s0, lin0, None)))
     init = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shape)  # never used: shared[0] is False
-    _, res = jax.lax.scan(body, init, (systems, motions, linears, t0, t_stop, standards, quiet, shared))
+    _, res = jax.lax.scan(body, init, (systems, motions, linears, t0, t_stop, standards, quiet, shared, active))
     return (res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle, res.contact_loss_wheel,
             res.standard)
 
@@ -484,7 +493,7 @@ def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1
     from ..coupled import status_text
 
     caches = caches if caches is not None else ({}, {})
-    mode = default_mode() if mode is None else mode
+    mode = mode or inputs.mode or default_mode()
     if mode not in MODES:
         raise VbiInputError(f"expected mode in {MODES}, got {mode!r}", field="mode")
     problems = scenario_problems(rows, records=set(inputs.records) | {SYNTHETIC})
@@ -560,7 +569,7 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
         quiet, shared = _sharing(sub, t0s, inputs, pad, share_prefix)
         out = _run_sequential(S, M, L, jnp.asarray(t0s), jnp.asarray(tstops), jnp.asarray(inputs.dt),
                               jnp.asarray(inputs.n_steps), ScanRungeKutta.rk4(), jnp.asarray(drift_tolerance), D,
-                              jnp.asarray(quiet), jnp.asarray(shared))
+                              jnp.asarray(quiet), jnp.asarray(shared), jnp.arange(len(systems)) < len(sub))
     out = jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(sub)], out)
     return out + (np.zeros(len(sub)) * np.nan,)
 
@@ -601,8 +610,9 @@ MIN_SHARED_GROUP = 2
 def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix):
     """(peaks, status, loss time, vehicle, wheel, standard peaks, schedule offsets) of rows `sub`, numpy arrays
     with a leading axis over the rows. `"shared"`: each run of consecutive rows of one `scenario_group` with
-    at least `MIN_SHARED_GROUP` rows in shared-schedule batches of up to `batch`; the other rows, and those
-    beyond `SCHEDULE_TOLERANCE_M` or flagged for drift, on the exact path (sequential)."""
+    in shared-schedule batches of up to `batch` (a batch of fewer than `MIN_SHARED_GROUP` or a quarter of
+    `batch` rows runs on the exact path instead); the other rows, and those beyond `SCHEDULE_TOLERANCE_M`
+    or flagged for drift, on the exact path (sequential)."""
     if mode != "shared":
         return _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix)
     keys = [scenario_group(r) for _, r in sub.iterrows()]
@@ -613,12 +623,15 @@ def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, 
             start = i
     parts, exact = [], []
     size = batch or len(sub)
+    # a batch costs its padded size (plus the earthquake-free member) at about a quarter of an exact run
+    # per member: fewer scenarios than a quarter of the batch run faster on the exact path
+    fewest = max(MIN_SHARED_GROUP, size // 4)
     for idx in runs:
-        if len(idx) < MIN_SHARED_GROUP:
-            exact += idx
-            continue
         for j in range(0, len(idx), size):
             part = idx[j:j + size]
+            if len(part) < fewest:
+                exact += part
+                continue
             parts.append((part, _shared_rows(sub.iloc[part], systems[part[0]], [motions[i] for i in part], inputs,
                                              drift_tolerance, size, share_prefix)))
     from ..coupled._simulate import STATUS_DRIFT
