@@ -1,5 +1,6 @@
 """Benchmarks of the paper's case (`vbi-jax bench`, `benchmarks/run.py`): compile and run time of one
-scenario, campaign throughput against batch size, the SciPy BDF counterpart and diffrax Kvaerno5 on the same
+scenario, campaign throughput against batch size, a timing campaign in shared-schedule batches and on the
+exact path, the SciPy BDF counterpart and diffrax Kvaerno5 on the same
 equations, scaling with vehicles, modes and simulated time, and the arithmetic rate reached. Not part of
 the test suite."""
 
