@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import textwrap
 from pathlib import Path
 
 import pytest
@@ -22,3 +23,31 @@ def records_dir() -> Path:
 def rel_err(a, b) -> float:
     """|a - b| / |b|."""
     return abs(float(a) - float(b)) / abs(float(b))
+
+
+def tiny_campaign_toml(name: str = "tiny", batch: int = 3) -> str:
+    """A campaign configuration on a tiny model (1 vehicle, modes to 8 Hz, 6 m deck elements, 10 m of
+    approach; synthetic records of 4 s at 10 ms; runs to t = 0.6 s), scenarios from `scenarios.csv` beside
+    it, in chunks of `batch`."""
+    return textwrap.dedent(f"""
+        [campaign]
+        name = "{name}"
+        batch = {batch}
+
+        [model]
+        n_vehicles = 1
+        f_max = 8.0
+        max_deck_element = 6.0
+        pier_elements = 4
+        approach_length = 10.0
+
+        [ground]
+        duration_s = 4.0
+        dt = 0.01
+
+        [scenarios]
+        file = "scenarios.csv"
+
+        [run]
+        t_end = 0.6
+        """)

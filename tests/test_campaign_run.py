@@ -16,6 +16,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from helpers import tiny_campaign_toml
+
 import vbi_jax as vj
 from vbi_jax.campaign import STATUS_INPUT, CampaignStore, load_config, prepare, run_campaign, run_chunk
 from vbi_jax.campaign._runner import _motion_for, _system_for
@@ -23,28 +25,7 @@ from vbi_jax.coupled import simulate
 
 REPO = Path(__file__).resolve().parents[1]
 
-TINY = textwrap.dedent("""
-    [campaign]
-    name = "tiny"
-    batch = 3
-
-    [model]
-    n_vehicles = 1
-    f_max = 8.0
-    max_deck_element = 6.0
-    pier_elements = 4
-    approach_length = 10.0
-
-    [ground]
-    duration_s = 4.0
-    dt = 0.01
-
-    [scenarios]
-    file = "scenarios.csv"
-
-    [run]
-    t_end = 0.6
-    """)
+TINY = tiny_campaign_toml("tiny", batch=3)
 
 
 def _scenarios(n=7):

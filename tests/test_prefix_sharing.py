@@ -4,40 +4,20 @@ step count that is earthquake-free, the order scenarios are chunked in, and spaw
 worker processes (the same table as in-process)."""
 
 import math
-import textwrap
 
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import pytest
 
+from helpers import tiny_campaign_toml
+
 from vbi_jax.campaign import (load_config, order_for_sharing, prepare, quiet_steps, run_campaign, run_chunk,
                               scenario_group)
 from vbi_jax.campaign._runner import WORKER_XLA_FLAGS, _motion_for, worker_xla_flags
 from vbi_jax.ground import ground_acceleration
 
-TINY = textwrap.dedent("""
-    [campaign]
-    name = "prefix"
-    batch = 7
-
-    [model]
-    n_vehicles = 1
-    f_max = 8.0
-    max_deck_element = 6.0
-    pier_elements = 4
-    approach_length = 10.0
-
-    [ground]
-    duration_s = 4.0
-    dt = 0.01
-
-    [scenarios]
-    file = "scenarios.csv"
-
-    [run]
-    t_end = 0.6
-    """)
+TINY = tiny_campaign_toml("prefix", batch=7)
 
 # arrival times (s, t = 0 the first axle on the deck; the run starts at -0.3 s): long before the run starts
 # (the record is over by then), shaking at the start (-0.5 s: no earthquake-free step, the next scenario
