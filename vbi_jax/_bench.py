@@ -79,12 +79,14 @@ def _worker_single_run() -> dict:
     return {"compile_s": c, "run_s": r, "simulated_s": sim, "xla_flags": os.environ.get("XLA_FLAGS", "")}
 
 
-def field_before_after(system=None, motion=None, n_loop: int = 200, rounds: int = 5) -> dict:
+def field_before_after(system=None, motion=None, n_loop: int = 200, rounds: int = 5, calls: int = 0) -> dict:
     """One evaluation of the production field (`coupled_accelerations`, the lean restructuring) against the
     field before it (`_coupled_accelerations_reference`), in this process, inside one jitted loop of `n_loop`
     evaluations each (no dispatch overhead; each input perturbed by the previous output so nothing is
     hoisted), the two interleaved in `rounds`: microseconds per evaluation (median) and their largest
-    relative difference over every output."""
+    relative difference over every output. `calls` > 0: also the median of that many calls of each jitted
+    field alone (`block_until_ready` after each, dispatch included), in the same rounds (`before_call_us`,
+    `after_call_us`)."""
     from .coupled import initial_state, vehicle_linearisation
     from .coupled._system import _coupled_accelerations_reference, coupled_accelerations
 
@@ -93,10 +95,11 @@ def field_before_after(system=None, motion=None, n_loop: int = 200, rounds: int 
     linear = jax.jit(vehicle_linearisation)(system)
     y0 = initial_state(system, linear)
     k = jax.random.split(jax.random.PRNGKey(0), 2)
-    state = eqx_tree_at_state(y0, k)
+    state = _perturbed_state(y0, k)
     t = jnp.asarray(0.7)
     fns = {"before": _coupled_accelerations_reference, "after": coupled_accelerations}
-    outs = {n: jax.jit(lambda st, f=f: f(system, t, st, motion, linear))(state) for n, f in fns.items()}
+    fields = {n: jax.jit(lambda st, f=f: f(system, t, st, motion, linear)) for n, f in fns.items()}
+    outs = {n: jax.block_until_ready(g(state)) for n, g in fields.items()}
     la, lb = jax.tree_util.tree_leaves(outs["after"]), jax.tree_util.tree_leaves(outs["before"])
     diff = max(float(jnp.max(jnp.abs(x - y)) / jnp.maximum(jnp.max(jnp.abs(y)), 1e-300)) for x, y in zip(la, lb))
 
@@ -116,11 +119,22 @@ def field_before_after(system=None, motion=None, n_loop: int = 200, rounds: int 
             jax.block_until_ready(g())
             times[n].append((time.perf_counter() - tic) / n_loop)
     med = {n: 1e6 * float(np.median(v)) for n, v in times.items()}
-    return {"before_us": med["before"], "after_us": med["after"], "speedup": med["before"] / med["after"],
-            "max_relative_difference": diff, "n_loop": n_loop}
+    out = {"before_us": med["before"], "after_us": med["after"], "speedup": med["before"] / med["after"],
+           "max_relative_difference": diff, "n_loop": n_loop}
+    if calls > 0:
+        per_call = {n: [] for n in fields}
+        for _ in range(rounds):
+            for n, g in fields.items():
+                for _ in range(max(calls // rounds, 1)):
+                    tic = time.perf_counter()
+                    jax.block_until_ready(g(state))
+                    per_call[n].append(time.perf_counter() - tic)
+        out.update({f"{n}_call_us": 1e6 * float(np.median(v)) for n, v in per_call.items()})
+        out["calls"] = calls
+    return out
 
 
-def eqx_tree_at_state(y0, keys):
+def _perturbed_state(y0, keys):
     """`y0` perturbed off steady curving (1 mm, 1 cm/s), so that the contact laws leave their steady point."""
     from .coupled import CoupledState
 
