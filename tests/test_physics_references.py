@@ -1,20 +1,18 @@
-"""The coupled train-bridge solver against dynamic references (`vbi_jax.verify._coupled_dynamic`): Fryba's
-moving-force series for a light, stiffly suspended vehicle, and an independent planar vehicle-bridge model
-(SciPy) for a vehicle whose mass matters. The references are checked first on their own (the series'
-free vibration after an axle has left, the planar model's moving-force limit)."""
+"""The dynamic references of the coupled train-bridge solver (`vbi_jax.verify._coupled_dynamic`) on their own:
+Fryba's moving-force series (and the free vibration after an axle has left) and the independent planar
+vehicle-bridge model (SciPy) in its moving-force limit. The coupled solver against them is in
+tests/test_verify.py (`coupled-fryba`, `coupled-vehicle-mass`), in the process that runs the whole suite, so
+that the coupled runs are computed once."""
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
-import pytest
 from scipy.integrate import solve_ivp
 
 import vbi_jax  # noqa: F401  (float64)
-from vbi_jax.cli import main
-from vbi_jax.verify import fryba_midspan, registered_cases, run_case
+from vbi_jax.verify import fryba_midspan
 from vbi_jax.verify import _coupled_dynamic as cd
 
 
@@ -76,47 +74,3 @@ def test_planar_model_without_vehicle_dynamics_is_the_moving_force_series():
                                    delays=offs / V)
     assert np.max(np.abs(W - ref)) < 1e-3 * np.max(ref)
     np.testing.assert_allclose(Pax, axle, rtol=1e-3)
-
-
-# ------------------------------------------------------------------------------------------- the coupled solver
-def _rows(name):
-    rows = run_case(name)
-    for r in rows:
-        print(f"{r.case}: computed {r.computed:.6g} reference {r.reference:.6g} error {r.error:.3g} "
-              f"tolerance {r.tolerance:g}")
-    return rows
-
-
-def test_coupled_solver_light_vehicle_follows_frybas_series():
-    """A light, stiffly suspended vehicle at alpha = 0.3: the midspan deflection history of the coupled run
-    equals Fryba's series summed over the four axle loads to 2 % of the peak (measured 0.3 %: the vehicle's
-    0.2 % of the span's mass shifts the span's frequency that little), the peak to 2 %, status ok."""
-    assert "coupled-fryba" in registered_cases()
-    rows = _rows("coupled-fryba")
-    assert len(rows) == 3 and all(r.passed for r in rows)
-    r = cd.coupled_dynamic_run("light")
-    assert r["mass_ratio"] < 0.005 and np.max(r["midspan"]) > 0.0
-    # the axle loads hardly change: the vehicle acts as four moving forces
-    np.testing.assert_allclose(r["axle_loads"], r["axle_load"], rtol=5e-3)
-
-
-def test_coupled_solver_heavy_vehicle_against_planar_model():
-    """The CRH380A-type vehicle, 20 % of the span's mass, at alpha = 0.2: the moving-force series misses
-    the interaction by more than its 2 % tolerance, while the independent planar vehicle-bridge model
-    agrees with the coupled run (midspan 1 %, car-body acceleration 2 %, axle loads 1 % of the static)."""
-    rows = _rows("coupled-vehicle-mass")
-    assert len(rows) == 4 and all(r.passed for r in rows)
-    r = cd.coupled_dynamic_run("heavy")
-    dev_run = cd._history_error(r["midspan"], r["fryba"])
-    dev_ref = cd._history_error(r["planar_midspan"], r["fryba"])
-    print(f"moving-force series off by {dev_run:.4f} (coupled) / {dev_ref:.4f} (planar)")
-    assert dev_run > 0.025 and dev_ref > 0.025  # the vehicle's mass matters here
-    assert dev_run == pytest.approx(dev_ref, rel=0.1)  # and both see the same effect
-    # the loads vary: a test that could see a wrong suspension or a wrong unsprung mass
-    assert np.ptp(r["planar_axle_loads"]) > 0.02 * r["axle_load"] and np.max(np.abs(r["planar_car_acc"])) > 0.02
-
-
-def test_coupled_dynamic_cases_in_the_verify_verb(capsys):
-    rc = main(["verify", "coupled-fryba", "coupled-vehicle-mass", "--json"])
-    out = json.loads(capsys.readouterr().out)
-    assert rc == 0 and len(out) == 7 and all(o["passed"] for o in out)

@@ -13,6 +13,7 @@ import pytest
 from helpers import rel_err
 from vbi_jax._errors import VbiInputError
 from vbi_jax.cli import main
+from vbi_jax.verify import _coupled_dynamic as cd
 from vbi_jax.verify import (
     BIGGS,
     FRYBA_TABLE,
@@ -26,6 +27,7 @@ from vbi_jax.verify import (
     moving_force_response,
     register_case,
     registered_cases,
+    run_case,
     run_verification,
     sprung_mass_response,
     unregister_case,
@@ -189,3 +191,49 @@ def test_verb_failing_case_gives_nonzero_exit(suite, capsys):
     assert rc == 2  # unregistered again: unknown case
     rc = main(["verify", "sprung-mass", "--alpha", "0.3"])
     assert rc == 2  # --alpha belongs to moving-force
+
+
+# ------------------------------------------------------------------------------------------- the coupled solver
+# against the dynamic references of tests/test_physics_references.py; the runs are those of the suite above
+# (`coupled_dynamic_run` computes each once per process)
+def _rows(name):
+    rows = run_case(name)
+    for r in rows:
+        print(f"{r.case}: computed {r.computed:.6g} reference {r.reference:.6g} error {r.error:.3g} "
+              f"tolerance {r.tolerance:g}")
+    return rows
+
+
+def test_coupled_solver_light_vehicle_follows_frybas_series():
+    """A light, stiffly suspended vehicle at alpha = 0.3: the midspan deflection history of the coupled run
+    equals Fryba's series summed over the four axle loads to 2 % of the peak (measured 0.3 %: the vehicle's
+    0.2 % of the span's mass shifts the span's frequency that little), the peak to 2 %, status ok."""
+    assert "coupled-fryba" in registered_cases()
+    rows = _rows("coupled-fryba")
+    assert len(rows) == 3 and all(r.passed for r in rows)
+    r = cd.coupled_dynamic_run("light")
+    assert r["mass_ratio"] < 0.005 and np.max(r["midspan"]) > 0.0
+    # the axle loads hardly change: the vehicle acts as four moving forces
+    np.testing.assert_allclose(r["axle_loads"], r["axle_load"], rtol=5e-3)
+
+
+def test_coupled_solver_heavy_vehicle_against_planar_model():
+    """The CRH380A-type vehicle, 20 % of the span's mass, at alpha = 0.2: the moving-force series misses
+    the interaction by more than its 2 % tolerance, while the independent planar vehicle-bridge model
+    agrees with the coupled run (midspan 1 %, car-body acceleration 2 %, axle loads 1 % of the static)."""
+    rows = _rows("coupled-vehicle-mass")
+    assert len(rows) == 4 and all(r.passed for r in rows)
+    r = cd.coupled_dynamic_run("heavy")
+    dev_run = cd._history_error(r["midspan"], r["fryba"])
+    dev_ref = cd._history_error(r["planar_midspan"], r["fryba"])
+    print(f"moving-force series off by {dev_run:.4f} (coupled) / {dev_ref:.4f} (planar)")
+    assert dev_run > 0.025 and dev_ref > 0.025  # the vehicle's mass matters here
+    assert dev_run == pytest.approx(dev_ref, rel=0.1)  # and both see the same effect
+    # the loads vary: a test that could see a wrong suspension or a wrong unsprung mass
+    assert np.ptp(r["planar_axle_loads"]) > 0.02 * r["axle_load"] and np.max(np.abs(r["planar_car_acc"])) > 0.02
+
+
+def test_coupled_dynamic_cases_in_the_verify_verb(capsys):
+    rc = main(["verify", "coupled-fryba", "coupled-vehicle-mass", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and len(out) == 7 and all(o["passed"] for o in out)
