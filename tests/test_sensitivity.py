@@ -135,9 +135,10 @@ def test_ks_within_bound_and_peaks_equal_the_production_path(example, forward):
     df = forward.drop_duplicates("measure").set_index("measure")
     gap = df["value"] - df["peak"]
     assert np.all(gap >= 0.0) and np.all(gap <= df["bound"])
-    # the same run through `simulate` (same step, same cubic record interpolant) gives the same peaks
+    # the same run through `simulate` (same step, same cubic record interpolant) gives the same peaks (without
+    # the EN 14363-style evaluation, which the peaks do not depend on: a smaller program to compile)
     system, motion = _system_and_motion(example)
-    res = simulate(system, motion.smooth(), dt=forward.attrs["dt"])
+    res = simulate(system, motion.smooth(), dt=forward.attrs["dt"], standard_evaluation=None)
     pk = res.peaks
     prod = {"derailment": float(pk.derailment.max()), "offload": float(pk.offload.max()),
             "car_acc_vertical": float(pk.car_acc_vertical.max()), "car_acc_lateral": float(pk.car_acc_lateral.max()),
