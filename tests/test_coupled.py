@@ -31,7 +31,7 @@ def test_embankment_to_deck_transition_is_smooth(curved_small):
     # the first wheelset enters the deck at t = 0: its normal force has no jump beyond the step-to-step
     # variation of the surrounding run
     system = curved_small
-    res = simulate(system, t_end=0.5, save_every=1)
+    res = simulate(system, t_end=0.5, save_every=1, standard_evaluation=None)  # peaks and history only
     t = np.asarray(res.history["time_s"])
     P = np.asarray(res.history["wheel_load"])[:, 0, 0]
     dP = np.abs(np.diff(P))
@@ -42,7 +42,7 @@ def test_embankment_to_deck_transition_is_smooth(curved_small):
 
 def test_failure_is_reported_not_raised(curved_small):
     # a step far above the stability limit: non-finite state, flagged in the status
-    res = simulate(curved_small, t_end=0.2, dt=0.05)
+    res = simulate(curved_small, t_end=0.2, dt=0.05, standard_evaluation=None)
     assert int(res.status) & STATUS_NONFINITE
     assert "non-finite" in status_text(res.status)
 
