@@ -1,6 +1,7 @@
 """The production model of the coupled runs against its exact counterparts: the rail table against the FE
-interpolant of the mode shapes, the linearised vehicle against the exact trajectory-frame kinematics, and the
-contact constraint's residual over a run under ground shaking (the rail kinks that made it drift are gone)."""
+interpolant of the mode shapes, the linearised vehicle against the exact trajectory-frame kinematics, the
+production run's histories against the adaptive reference path's, and the contact constraint's residual over a run under ground shaking (the
+rail kinks that made it drift are gone)."""
 
 import math
 
@@ -110,40 +111,71 @@ def test_linearised_vehicle_matches_exact_kinematics(curved):
             assert float(jnp.max(jnp.abs(x - y))) <= 2e-3 * float(jnp.max(jnp.abs(y)))
 
 
-def test_constraint_residual_bound_under_shaking(curved):
+@pytest.fixture(scope="module")
+def shaken(curved):
+    """(motion, result): the production run of `curved` (RK4, dt = 5 ms, linearised vehicle) under 0.15 g of
+    synthetic shaking to t = 3 s, with every step in its history; one compilation for the constraint residual
+    and the reference-path tests."""
+    motion = synthetic_ground_motion(seed=4, duration=4.0, pga_horizontal=0.15 * GRAVITY).without_metadata()
+    return motion, simulate(curved, motion, t_end=3.0, dt=5e-3, solver="rk4", save_every=1, standard_evaluation=None)
+
+
+def test_constraint_residual_bound_under_shaking(shaken):
     # the residual gap of every wheel over a run with 0.15 g shaking stays below 3 micrometres (coarse 6 m deck
     # elements; 0.9 um on the reference bridge's 1.5 m elements)
-    motion = synthetic_ground_motion(seed=4, duration=4.0, pga_horizontal=0.15 * GRAVITY).without_metadata()
-    res = simulate(curved, motion, t_end=3.0, dt=5e-3, solver="rk4")
+    _, res = shaken
     assert int(res.status) == 0
     assert float(res.peaks.max_gap) < 3e-6
+    assert float(np.max(np.abs(np.asarray(res.history["gap_m"])))) < 3e-6
 
 
-def test_reference_path_agrees_with_production(curved):
-    # the adaptive implicit reference path (Kvaerno5, PID on the scaled state) from the production state at
-    # t = -0.05 s over the first wheelsets' entry under shaking: peaks within 2 % (the paper's case is the
-    # `paths` study)
+#: the history signals compared, production against reference path
+HISTORY_SIGNALS = ("wheel_load", "lateral_force", "car_acc_vertical", "car_acc_lateral", "midspan_vertical_m",
+                   "midspan_radial_m", "qb")
+
+
+#: largest |production - reference| over the reference's peak |value|, per signal (measured, same equations on
+#: both sides: lateral_force 1.32e-3, car_acc_lateral 1.75e-3, wheel_load 2.3e-4, qb 1.7e-4, the others < 1e-4)
+HISTORY_TOLERANCE = {name: 1e-3 for name in HISTORY_SIGNALS} | {"lateral_force": 2e-3, "car_acc_lateral": 2.5e-3}
+
+
+def _history_errors(prod, ref) -> dict:
+    """Per signal of `HISTORY_SIGNALS`: the largest |production - reference| over the reference's save times
+    (the first rows of the production history), over the reference's largest |value|."""
+    t_ref = np.asarray(ref.history["time_s"])
+    n = t_ref.size
+    np.testing.assert_allclose(np.asarray(prod.history["time_s"])[:n], t_ref, rtol=0, atol=1e-9)
+    out = {}
+    for name in HISTORY_SIGNALS:
+        a, b = np.asarray(prod.history[name])[:n], np.asarray(ref.history[name])
+        out[name] = float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+    return out
+
+
+def test_reference_path_agrees_with_production(curved, shaken):
+    """The production run (RK4 at 5 ms) against the adaptive implicit reference path (Kvaerno5, PID on the
+    scaled state, rtol = atol = 1e-6) on the same equations (the linearised vehicle), both from steady
+    curving at the start of the settling run (-0.45 s) to 0.2 s under 0.15 g of shaking, the leading
+    wheelsets in flange contact (120 km/h, R = 750 m): the histories at every 5 ms step, each signal's
+    largest difference over its reference peak magnitude within `HISTORY_TOLERANCE`: 1e-3, except the
+    lateral wheel-rail force and the lateral car-body acceleration, measured 1.32e-3 and 1.75e-3 (the
+    others 0.8e-4 to 2.3e-4): the lateral response in flange contact is the one RK4 at 5 ms resolves least
+    well. (The exact vehicle model on the reference side costs more than 15 minutes of compilation and
+    integration here even with 2 vehicles over 0.65 s: not in the test suite.)"""
     from vbi_jax.coupled import simulate_reference
-
-    motion = synthetic_ground_motion(seed=5, duration=4.0, pga_horizontal=0.15 * GRAVITY).without_metadata()
-    t0 = float(curved.start_time())
-    n_a = int(np.ceil((-0.05 - t0) / 5e-3 - 1e-9))
-    t_a = t0 + n_a * 5e-3
-    start = simulate(curved, motion, t_end=t_a, dt=5e-3).final_state
-    prod = simulate(curved, motion, t_end=0.2, dt=5e-3)
-    ref = simulate_reference(curved, motion, t_end=0.2, initial=start, t_start=t_a, rtol=1e-4, atol=1e-4,
-                             save_dt=5e-3)
-    assert int(ref.status) == 0
-    # both paths agree through flange contact: the leading wheelsets (120 km/h, R = 750 m) run in the flange
     from vbi_jax.vehicle import dofs
 
-    y_lead = np.asarray(start.qv[:, dofs.wheelset_dof(0, "y")])
+    motion, prod = shaken
+    ref = simulate_reference(curved, motion, t_end=0.2, rtol=1e-6, atol=1e-6, save_dt=5e-3,
+                             standard_evaluation=None)
+    assert int(ref.status) == 0
+    assert np.asarray(ref.history["time_s"]).size == 130
+    err = _history_errors(prod, ref)
+    for name, e in err.items():
+        assert e <= HISTORY_TOLERANCE[name], (name, err)
+    # the leading wheelsets run in the flange in steady curving
+    y_lead = np.asarray(initial_state(curved).qv[:, dofs.wheelset_dof(0, "y")])
     assert np.all(np.abs(y_lead) > float(curved.train.vehicle.contact.flange_clearance) + 1e-3)
-    for a, b in ((prod.peaks.derailment, ref.peaks.derailment), (prod.peaks.offload, ref.peaks.offload),
-                 (prod.peaks.car_acc_lateral, ref.peaks.car_acc_lateral),
-                 (prod.peaks.midspan_radial_max - prod.peaks.midspan_radial_min,
-                  ref.peaks.midspan_radial_max - ref.peaks.midspan_radial_min)):
-        np.testing.assert_allclose(np.max(np.asarray(a)), np.max(np.asarray(b)), rtol=0.02)
 
 
 def test_with_irregularity_seed_equals_a_fresh_build(curved):
