@@ -431,7 +431,8 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
                 t = campaign_throughput(pool, workers, b, 2 * workers * b, timing=False, share=False)
                 t.pop("frames")
                 out["throughput"].append(t)
-            nb, of = 32, 32 * 32
+            nb = 16 if quick else 32
+            of = 32 * nb
             progress(f"timing campaign: {workers} workers, {workers} chunks of {nb} from a campaign of {of}, "
                      "arrival times over the passage: shared-schedule batches (the default), the exact path with "
                      "and without prefix sharing")
@@ -439,13 +440,15 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
                                         of=of)
             exact = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=True, of=of)
             plain = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=False, warm=False, of=of)
-            for key, t in (("timing_campaign", sched), ("timing_campaign_exact", exact),
+            for key, t in (("timing_campaign_shared", sched), ("timing_campaign", exact),
                            ("timing_campaign_without_prefix", plain)):
                 out[key] = {k: v for k, v in t.items() if k != "frames"}
             sf = pd.concat(sched["frames"])
-            out["timing_campaign"]["rows_run_again_exact"] = int((sf["schedule_offset_m"] > SCHEDULE_TOLERANCE_M).sum())
-            out["timing_campaign"]["largest_schedule_offset_m"] = float(sf["schedule_offset_m"].max())
-            out["timing_campaign_scenarios_per_minute"] = sched["scenarios_per_minute"]
+            out["timing_campaign_shared"]["rows_run_again_exact"] = int((sf["schedule_offset_m"] > SCHEDULE_TOLERANCE_M).sum())
+            out["timing_campaign_shared"]["largest_schedule_offset_m"] = float(sf["schedule_offset_m"].max())
+            # as the campaign verb runs it by default on a CPU (the exact path, prefixes shared, all cores)
+            out["timing_campaign_scenarios_per_minute"] = exact["scenarios_per_minute"]
+            out["timing_campaign_shared_scenarios_per_minute"] = sched["scenarios_per_minute"]
             out["shared_schedule_speedup"] = exact["wall_s"] / sched["wall_s"]
             out["prefix_speedup"] = plain["wall_s"] / exact["wall_s"]
             out["prefix_peak_difference"] = _peak_difference(pd.concat(exact["frames"]), pd.concat(plain["frames"]))
@@ -515,9 +518,11 @@ def format_table(res: dict) -> str:
                          f"{t['peak_rss_mib']:.0f} MiB (+{t['peak_rss_growth_mib']:.0f})")
     if "prefix_speedup" in res:
         lines.append(f"  timing campaign (arrivals over the passage): {res['timing_campaign_scenarios_per_minute']:.1f} "
-                     f"scenarios/min in shared-schedule batches ({res['shared_schedule_speedup']:.2f}x the exact path; "
-                     f"peaks within {res['shared_schedule_peak_error']:.1e} of it); exact path with prefix sharing "
-                     f"{res['prefix_speedup']:.2f}x over without (peaks equal to {res['prefix_peak_difference']:.1e})")
+                     f"scenarios/min (the exact path, prefixes shared: {res['prefix_speedup']:.2f}x over without, peaks "
+                     f"equal to {res['prefix_peak_difference']:.1e}); shared-schedule batches "
+                     f"{res['timing_campaign_shared_scenarios_per_minute']:.1f} scenarios/min "
+                     f"({res['shared_schedule_speedup']:.2f}x, compilation included; peaks within "
+                     f"{res['shared_schedule_peak_error']:.1e} of the exact path)")
     for w in res.get("scipy_bdf_windows", []):
         lines.append(f"  SciPy BDF over {w['window_s']} s: {w['speedup_vs_scipy_bdf']:.0f}x slower than production")
     b, k = res["scipy_bdf"], res["kvaerno5"]

@@ -45,14 +45,15 @@ def add_parser(sub):
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes on this machine, each with single-threaded XLA on the CPU (default: the "
                    "number of cores; 1 runs in this process)")
-    p.add_argument("--mode", choices=("shared", "sequential", "vmap"), default=None,
-                   help="how a chunk runs: shared (the CPU default: the scenarios with the same speed, "
-                   "irregularity and model parameters in shared-schedule batches, the rail evaluated once for "
-                   "the batch at the earthquake-free run's wheel positions, peaks within about 1e-4 of the "
-                   "exact path; a scenario whose wheelsets stray more than 0.1 m from them, or that drifts off "
-                   "the constraint, runs again exactly: column schedule_offset_m), sequential (the exact path, "
-                   "one scenario after the other) or vmap (the exact path as one vectorised batch; the GPU "
-                   "default)")
+    p.add_argument("--mode", choices=("sequential", "shared", "vmap"), default=None,
+                   help="how a chunk runs (default: the configuration's [campaign] mode, else sequential on a CPU, "
+                   "vmap on a GPU): sequential (the exact path, one scenario after the other), vmap (the exact "
+                   "path as one vectorised batch) or shared (the scenarios with the same speed, irregularity and "
+                   "model parameters in shared-schedule batches, the rail evaluated once for the batch at the "
+                   "earthquake-free run's wheel positions, peaks within about 1e-4 of the exact path; a scenario "
+                   "whose wheelsets stray more than 0.1 m from them, or that drifts off the constraint, runs "
+                   "again exactly: column schedule_offset_m; worth it for large batches of large campaigns, its "
+                   "program compiles several minutes)")
     p.add_argument("--no-prefix-sharing", action="store_true",
                    help="integrate every scenario from its start (otherwise scenarios with the same speed, "
                    "irregularity and model parameters continue one earthquake-free run up to their arrival: "

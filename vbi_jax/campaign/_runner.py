@@ -41,8 +41,8 @@ EXAMPLE_CONFIG = '''\
 [campaign]
 name = "example-timing"
 batch = 8                 # scenarios per chunk (one compiled batch); several chunks make resuming useful
-# mode = "shared"         # how chunks run: "shared" (CPU default: shared-schedule batches, peaks within about
-                          # 1e-4 of the exact path), "sequential" (the exact path) or "vmap" (GPU default)
+# mode = "sequential"     # how chunks run: "sequential" (CPU default: the exact path), "vmap" (GPU default) or
+                          # "shared" (shared-schedule batches: peaks within about 1e-4 of the exact path)
 
 [model]                   # the coupled system (SI units); anything not given takes the package defaults
 n_vehicles = 2            # the paper's train has 10
@@ -378,11 +378,12 @@ MODES = ("shared", "sequential", "vmap")
 
 
 def default_mode() -> str:
-    """`"shared"` on CPUs (the scenarios of a group in shared-schedule batches, `vbi_jax.coupled.shared`,
-    from the group's earthquake-free run at their earliest arrival; the rest one after the other: on a CPU
-    one single-threaded process per core beats wide vmapped batches), `"vmap"` on accelerators (wide
-    batches of the exact path)."""
-    return "shared" if jax.default_backend() == "cpu" else "vmap"
+    """`"sequential"` on CPUs (the exact path, one scenario after the other in one compiled program, with the
+    pre-earthquake runs shared: on a CPU one single-threaded process per core beats wide vmapped batches),
+    `"vmap"` on accelerators (wide batches of the exact path). `"shared"` (shared-schedule batches) is
+    opt-in: about 4x cheaper per scenario-evaluation at batch 32, but its program compiles about 4x longer
+    than a single run's (see docs/architecture.md)."""
+    return "sequential" if jax.default_backend() == "cpu" else "vmap"
 
 
 def quiet_steps(t0: float, dt: float, arrival: float, n_steps: int) -> int:
@@ -482,11 +483,12 @@ def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1
               batch: int | None = None, mode: str | None = None, share_prefix: bool = True) -> pd.DataFrame:
     """Run one chunk of scenarios (a DataFrame slice) and return its results rows (one per scenario, same
     order). Rows with input problems are not simulated: their `status` carries `STATUS_INPUT` and the reason.
-    `batch`: pad the chunk to this many scenarios (the compiled shape). `mode` (see `default_mode`):
-    `"shared"` (the CPU default: each group's scenarios in shared-schedule batches, the rest and the
-    scenarios the schedule does not fit (`SCHEDULE_TOLERANCE_M`, constraint drift) on the exact path one
-    after the other), `"sequential"` (the exact path, one scenario after the other in one program) or
-    `"vmap"` (the exact path, one vmapped batch; the accelerators' default). `share_prefix`: consecutive
+    `batch`: pad the chunk to this many scenarios (the compiled shape). `mode` (default `inputs.mode`, the
+    configuration's `[campaign] mode`, else `default_mode()`): `"sequential"` (the exact path, one scenario
+    after the other in one program; the CPU default), `"vmap"` (the exact path, one vmapped batch; the
+    accelerators' default) or `"shared"` (each group's scenarios in shared-schedule batches; the rest and
+    the scenarios the schedule does not fit, `SCHEDULE_TOLERANCE_M` or constraint drift, on the exact path
+    one after the other). `share_prefix`: consecutive
     scenarios of one `scenario_group` continue one earthquake-free run up to each one's arrival
     (`quiet_steps`) instead of integrating it again (sequential: the same results to rounding; shared: each
     batch starts at its earliest arrival)."""
