@@ -25,10 +25,10 @@ def rel_err(a, b) -> float:
     return abs(float(a) - float(b)) / abs(float(b))
 
 
-def tiny_campaign_toml(name: str = "tiny", batch: int = 3, mode: str | None = None) -> str:
-    """A campaign configuration on a tiny model (1 vehicle, modes to 8 Hz, 6 m deck elements, 10 m of
-    approach; synthetic records of 4 s at 10 ms; runs to t = 0.6 s), scenarios from `scenarios.csv` beside
-    it, in chunks of `batch`, run in `mode` (None: the default)."""
+def tiny_campaign_toml(name: str = "tiny", batch: int = 3, mode: str | None = None, n_vehicles: int = 1) -> str:
+    """A campaign configuration on a tiny model (`n_vehicles` (1), modes to 8 Hz, 6 m deck elements, 10 m
+    of approach; synthetic records of 4 s at 10 ms; runs to t = 0.6 s), scenarios from `scenarios.csv`
+    beside it, in chunks of `batch`, run in `mode` (None: the default)."""
     line = f'mode = "{mode}"' if mode else ""
     return textwrap.dedent(f"""
         [campaign]
@@ -37,7 +37,7 @@ def tiny_campaign_toml(name: str = "tiny", batch: int = 3, mode: str | None = No
         {line}
 
         [model]
-        n_vehicles = 1
+        n_vehicles = {n_vehicles}
         f_max = 8.0
         max_deck_element = 6.0
         pier_elements = 4

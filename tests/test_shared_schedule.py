@@ -5,8 +5,6 @@ batch of one on its own positions equal to `simulate`; a campaign chunk against 
 of arrival times and PGAs (earthquake-free members equal to rounding, shaken ones within 1e-3); contact
 loss found at the exact path's step; rows the schedule does not fit run again on the exact path."""
 
-import textwrap
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -19,28 +17,9 @@ from vbi_jax.coupled import simulate, simulate_shared, shared_accelerations, veh
 from vbi_jax.coupled._system import coupled_accelerations
 from vbi_jax.vehicle._dofs import WHEELSET_X
 
-CONFIG = textwrap.dedent("""
-    [campaign]
-    name = "shared"
-    batch = 9
+from helpers import tiny_campaign_toml
 
-    [model]
-    n_vehicles = 2
-    f_max = 8.0
-    max_deck_element = 6.0
-    pier_elements = 4
-    approach_length = 10.0
-
-    [ground]
-    duration_s = 4.0
-    dt = 0.01
-
-    [scenarios]
-    file = "scenarios.csv"
-
-    [run]
-    t_end = 0.6
-    """)
+CONFIG = tiny_campaign_toml("shared", batch=9, n_vehicles=2)
 
 # arrival times (s; the run starts at -0.3 s, t = 0 the first axle on the deck) before the run (the record is
 # over by then), at the start, on the approach, at the entry, on the deck, near the end and after it, with
