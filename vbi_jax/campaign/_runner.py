@@ -25,6 +25,7 @@ import pandas as pd
 from .._errors import VbiInputError, read_toml
 from ._scenarios import DEFAULT_SCENARIO, SYNTHETIC, sample_scenarios, scenario_grid, scenario_problems, scenarios_from_file
 from ._store import CampaignStore
+from ..coupled._step import quiet_steps
 
 G = 9.80665
 #: status bit of a scenario rejected before compute (bad input); its reason is in `status_text`
@@ -384,17 +385,6 @@ def default_mode() -> str:
     opt-in: about 4x cheaper per scenario-evaluation at batch 32, but its program compiles about 4x longer
     than a single run's (see docs/architecture.md)."""
     return "sequential" if jax.default_backend() == "cpu" else "vmap"
-
-
-def quiet_steps(t0: float, dt: float, arrival: float, n_steps: int) -> int:
-    """The number of steps k (0..n_steps) of a run starting at `t0` (s) with step `dt` (s) over which a ground
-    motion arriving at `arrival` (s) is still exactly zero: every RK stage of the first k steps and the
-    field at their end (the next step's first stage) lie before the arrival, to a millionth of a step. The
-    run's first k steps are then the earthquake-free run's."""
-    x = (float(arrival) - float(t0)) / float(dt)
-    if not math.isfinite(x):
-        return int(n_steps) if x > 0 else 0
-    return int(min(max(math.ceil(x - 1e-6) - 1, 0), int(n_steps)))
 
 
 @eqx.filter_jit

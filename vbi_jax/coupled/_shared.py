@@ -34,7 +34,7 @@ from ..ground import GroundMotion, ground_acceleration
 from ..vehicle import LinearVehicle, N_WHEELS, body_frame_ground_acceleration, vehicle_arc_lengths, wheel_arc_lengths
 from ..vehicle._dofs import SIDE_SIGN, WHEEL_ROWS, WHEELSET_OF_WHEEL, WHEELSET_X, car_body_dof
 from ..vehicle._dynamics import ContactForces, contact_parts, tangential_wheel_forces
-from ..vehicle._linear import _X_ROWS
+from ..vehicle._linear import _X_ROWS, contact_algebra
 from ._rail import rail_nodal_contact
 from ._step import Run, RunCarry
 from ._system import CoupledAux, CoupledState, CoupledSystem, _rail_inputs
@@ -56,7 +56,7 @@ def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: 
     `coupled_accelerations` with `linear` (its algebra precomputed); see the module's docstring."""
     tr, train = system.track, system.train
     params = train.vehicle
-    alg = linear.algebra
+    alg = contact_algebra(linear, params, tr) if linear.algebra is None else linear.algebra
     V = train.speed
     n = system.n_vehicles
     qv, qvd, qb, qbd = state.qv, state.qv_dot, state.qb, state.qb_dot
@@ -318,7 +318,7 @@ def simulate_shared(system: CoupledSystem, motions: GroundMotion, *, t_end: floa
     run, integrated in the batch as one more member, the same for every batch) or `"member"` (member 0's
     own: a batch of one is `simulate`'s run);
     `share_prefix`: start the batch from the earthquake-free run at the earliest step at which some member's
-    motion is non-zero (`vbi_jax.campaign.quiet_steps`) instead of the start (equal results to rounding).
+    motion is non-zero (`quiet_steps`) instead of the start (equal results to rounding).
 
     Returns (`SimulationResult` whose leaves have a leading batch axis, the schedule offsets (b,) (m): each
     member's largest distance between its wheelsets and the shared positions)."""
@@ -339,7 +339,7 @@ def simulate_shared(system: CoupledSystem, motions: GroundMotion, *, t_end: floa
     n_steps = max(int(math.ceil((t_end - t0) / dt - 1e-9)), 1)
     k_start = 0
     if share_prefix and schedule == "earthquake-free":
-        from ..campaign._runner import quiet_steps
+        from ._step import quiet_steps
 
         k_start = min(quiet_steps(t0, dt, float(a), n_steps) for a in np.atleast_1d(np.asarray(motions.t_start)))
     lin = _linear(system, "linear", linear)

@@ -17,6 +17,8 @@ means (`StandardObserver`), the KS aggregates of the sensitivity path. Each sees
 
 from __future__ import annotations
 
+import math
+
 import diffrax as dfx
 import equinox as eqx
 import jax
@@ -106,6 +108,17 @@ def run_until(run: Run, observers: tuple, carry: RunCarry, k_end) -> RunCarry:
     """The carry after stepping until `k_end` steps are taken (a traced count: a `while_loop`, so one
     compiled program serves runs of any length; nothing is done when carry.k >= k_end)."""
     return jax.lax.while_loop(lambda c: c.k < k_end, lambda c: step(run, observers, c)[0], carry)
+
+
+def quiet_steps(t0: float, dt: float, arrival: float, n_steps: int) -> int:
+    """The number of steps k (0..n_steps) of a run starting at `t0` (s) with step `dt` (s) over which a ground
+    motion arriving at `arrival` (s) is still exactly zero: every RK stage of the first k steps and the
+    field at their end (the next step's first stage) lie before the arrival, to a millionth of a step. The
+    run's first k steps are then the earthquake-free run's."""
+    x = (float(arrival) - float(t0)) / float(dt)
+    if not math.isfinite(x):
+        return int(n_steps) if x > 0 else 0
+    return int(min(max(math.ceil(x - 1e-6) - 1, 0), int(n_steps)))
 
 
 # ------------------------------------------------------------------------------------------ observers
