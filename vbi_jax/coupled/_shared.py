@@ -162,10 +162,9 @@ def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: 
     return qvdd, qbdd, aux
 
 
-def _shared_field(t, y: CoupledState, args) -> CoupledState:
-    system, motion, linear = args
-    qvdd, qbdd, _ = shared_accelerations(system, t, y, motion, linear, shared_positions(y.qv))
-    return CoupledState(y.qv_dot, qvdd, y.qb_dot, qbdd)
+def _shared_field(t, y: CoupledState, run) -> CoupledState:
+    """diffrax vector field of a batch on the `CoupledState` pytree; `args` is the `SharedRun`."""
+    return run.evaluate(t, y)[0]
 
 
 class SharedRun(eqx.Module):
@@ -191,10 +190,6 @@ class SharedRun(eqx.Module):
         qvdd, qbdd, aux = shared_accelerations(self.system, t, state, self.motion, self.linear,
                                                shared_positions(state.qv))
         return CoupledState(state.qv_dot, qvdd, state.qb_dot, qbdd), aux
-
-    def args(self):
-        return self.system, self.motion, self.linear
-
 
 def schedule_offset(state: CoupledState, x_shared) -> Float[Array, " b"]:
     """Per member (b,), the largest distance (m) between its wheelsets' longitudinal DOFs and the shared
@@ -233,7 +228,7 @@ def shared_step(run: SharedRun, observers: tuple, carry: SharedCarry) -> SharedC
     ta = run.time(carry.k)
     tb = ta + run.dt
     term = dfx.ODETerm(_shared_field)
-    y1, _, _, _, _ = run.solver.step(term, ta, tb, carry.state, run.args(), carry.solver_state, False)
+    y1, _, _, _, _ = run.solver.step(term, ta, tb, carry.state, run, carry.solver_state, False)
     f1, aux = run.evaluate(tb, y1)
     k1 = carry.k + 1
     mr = run.member_run()
