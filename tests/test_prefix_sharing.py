@@ -17,7 +17,7 @@ from vbi_jax.campaign import (load_config, order_for_sharing, prepare, quiet_ste
 from vbi_jax.campaign._runner import WORKER_XLA_FLAGS, _motion_for, worker_xla_flags
 from vbi_jax.ground import ground_acceleration
 
-TINY = tiny_campaign_toml("prefix", batch=7)
+TINY = tiny_campaign_toml("prefix", batch=7, mode="sequential")
 
 # arrival times (s, t = 0 the first axle on the deck; the run starts at -0.3 s): long before the run starts
 # (the record is over by then), shaking at the start (-0.5 s: no earthquake-free step, the next scenario

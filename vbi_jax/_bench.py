@@ -14,6 +14,7 @@ import os
 import resource
 import time
 
+from . import _jaxconfig  # noqa: F401  (float64 before any array)
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -38,13 +39,14 @@ def _timed(fn):
 
 
 def single_run(system, motion, t_end=None):
-    """(compile_s, run_s, simulated_s) of one production run: run_s the faster of two calls after the first
-    (this machine's timings scatter by 10-20 % from call to call), compile_s the first call minus run_s."""
+    """(compile_s, run_s, simulated_s) of one production run: run_s the fastest of three calls after the first
+    (this machine's timings scatter by 10-20 % from call to call, and the first calls after a compilation
+    run up to 1.6x slower), compile_s the first call minus run_s."""
     from .coupled import simulate
 
     f = lambda: simulate(system, motion, t_end=t_end).peaks.derailment  # noqa: E731
     _, first = _timed(f)
-    second = min(_timed(f)[1] for _ in range(2))
+    second = min(_timed(f)[1] for _ in range(3))
     t1 = float(system.passage_time()) if t_end is None else float(t_end)
     return max(first - second, 0.0), second, t1 - float(system.start_time())
 
@@ -434,13 +436,15 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
             nb = 16 if quick else 32
             of = 32 * nb
             progress(f"timing campaign: {workers} workers, {workers} chunks of {nb} from a campaign of {of}, "
-                     "arrival times over the passage: shared-schedule batches (the default), the exact path with "
+                     "arrival times over the passage: the exact path (the default) with "
                      "and without prefix sharing")
-            sched = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=True, mode="shared",
-                                        of=of)
+            # the exact path first: its warm-up compiles the program that shared batches fall back on, so
+            # that no compilation falls inside the shared batches' timing
             exact = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=True, of=of)
             plain = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=False, warm=False, of=of)
-            for key, t in (("timing_campaign_shared", sched), ("timing_campaign", exact),
+            sched = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=True, mode="shared",
+                                        of=of)
+            for key, t in (("timing_campaign", exact), ("timing_campaign_shared", sched),
                            ("timing_campaign_without_prefix", plain)):
                 out[key] = {k: v for k, v in t.items() if k != "frames"}
             sf = pd.concat(sched["frames"])
@@ -519,10 +523,10 @@ def format_table(res: dict) -> str:
     if "prefix_speedup" in res:
         lines.append(f"  timing campaign (arrivals over the passage): {res['timing_campaign_scenarios_per_minute']:.1f} "
                      f"scenarios/min (the exact path, prefixes shared: {res['prefix_speedup']:.2f}x over without, peaks "
-                     f"equal to {res['prefix_peak_difference']:.1e}); shared-schedule batches "
+                     f"equal to {res['prefix_peak_difference']:.1e}); shared-schedule batches (opt-in) "
                      f"{res['timing_campaign_shared_scenarios_per_minute']:.1f} scenarios/min "
-                     f"({res['shared_schedule_speedup']:.2f}x, compilation included; peaks within "
-                     f"{res['shared_schedule_peak_error']:.1e} of the exact path)")
+                     f"({res['shared_schedule_speedup']:.2f}x; peaks within {res['shared_schedule_peak_error']:.1e} "
+                     f"of the exact path)")
     for w in res.get("scipy_bdf_windows", []):
         lines.append(f"  SciPy BDF over {w['window_s']} s: {w['speedup_vs_scipy_bdf']:.0f}x slower than production")
     b, k = res["scipy_bdf"], res["kvaerno5"]

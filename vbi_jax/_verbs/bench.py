@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import json
+from .._json import dumps
+
 import sys
 
 
@@ -43,7 +44,7 @@ def run(args) -> int:
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     dump(res, args.out)
     if args.json:
-        print(json.dumps(res, default=float))
+        print(dumps(res))
     else:
         print(format_table(res))
         print(f"written {args.out}")
