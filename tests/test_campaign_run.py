@@ -244,8 +244,12 @@ def test_report_verb_json(tiny, uninterrupted, capsys):
     assert main(["report", str(tiny / "full"), "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["n_scenarios"] == 7 and rep["n_failed"] == 0
-    keys = {"metric", "limit", "vehicle", "probability", "ci_low", "ci_high"}
+    assert (rep["n_counted"], rep["n_contact_loss"], rep["failure_reasons"]) == (7, 0, {})
+    assert "contact loss" in rep["status_treatment"]
+    # each probability with the scenarios it counts (n) and its exceedances (k)
+    keys = {"metric", "limit", "vehicle", "probability", "ci_low", "ci_high", "n", "k"}
     assert rep["exceedance"] and all(set(e) == keys for e in rep["exceedance"])
+    assert all(e["n"] == 7 and 0 <= e["k"] <= 7 for e in rep["exceedance"])
     train_qp = [e for e in rep["exceedance"] if e["metric"] == "derailment" and e["vehicle"] == "train"][0]
     assert train_qp["probability"] == float((uninterrupted["derailment_v1"] > 0.8).mean())
     assert (tiny / "full" / "report" / "exceedance.png").is_file()

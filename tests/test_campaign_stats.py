@@ -19,6 +19,8 @@ from vbi_jax.campaign import (
     DEFAULT_LIMITS,
     Fragility,
     bootstrap_interval,
+    contact_loss_by_vehicle,
+    counted_results,
     convergence_curve,
     exceedance_by_bin,
     exceedance_probability,
@@ -183,10 +185,10 @@ def test_fragility_curve_frame():
 
 
 def _campaign_frame():
-    # 6 scenarios, 3 vehicles; the last scenario failed (status 2) and must not count
+    # 6 scenarios, 3 vehicles; the last scenario failed (status 1, non-finite, no contact loss): not counted
     return pd.DataFrame({
         "scenario_id": [0, 1, 2, 3, 4, 5],
-        "status": [0, 0, 0, 0, 0, 2],
+        "status": [0, 0, 0, 0, 0, 1],
         "derailment_v1": [0.1, 0.9, 0.2, 0.3, 0.85, 5.0],
         "derailment_v2": [0.1, 0.2, 0.95, 0.3, 0.1, 5.0],
         "derailment_v3": [0.1, 0.2, 0.3, 0.3, np.nan, 5.0],
@@ -273,3 +275,81 @@ def test_plots_return_figures(tmp_path):
     fig = plot_fragility(im, failed, fit_lognormal_fragility(im, failed), path=tmp_path / "fragility.png")
     assert len(fig.axes) == 1
     assert all((tmp_path / n).is_file() for n in ("convergence.png", "bins.png", "fragility.png"))
+
+
+# ------------------------------------------------------------------------------ statuses: contact loss
+
+
+def _loss_frame():
+    """The issue's case: 8 scenarios at 0.8 g, 2 vehicles; 4 lost contact (vehicle 2 in rows 0-2, both
+    vehicles in row 3, which then went non-finite), 3 of the other 4 exceed offload 0.6."""
+    nan, inf = np.nan, np.inf
+    return pd.DataFrame({
+        "scenario_id": np.arange(8),
+        "status": [8, 8, 8, 9, 0, 0, 0, 0],
+        "status_text": ["loss of wheel-rail contact"] * 3 + ["non-finite state; loss"] + ["ok"] * 4,
+        "pga_g": [0.8] * 8,
+        "arrival_time_s": [0.0, 1.0, 2.0, 3.0, 0.5, 1.5, 2.5, 3.5],
+        "offload_v1": [0.3, 0.2, 0.4, nan, 0.7, 0.9, 0.65, 0.1],
+        "offload_v2": [1.0, 1.0, 1.0, nan, 0.1, 0.1, 0.1, 0.1],
+        "derailment_v1": [0.1, 0.1, 0.1, nan, 0.1, 0.1, 0.1, 0.1],
+        "derailment_v2": [0.5, 0.5, 0.5, nan, 0.1, 0.1, 0.1, 0.1],
+        "car_acc_vertical_v1": [0.5, 0.5, 0.5, nan, 0.5, 0.5, 0.5, 0.5],
+        "car_acc_vertical_v2": [2.5, 0.5, 0.5, nan, 0.5, 0.5, 0.5, 0.5],
+        "contact_loss_time_s": [1.0, 2.0, 3.0, 4.0] + [nan] * 4,
+        "contact_loss_vehicle": [2, 2, 2, 1] + [nan] * 4,
+        "contact_loss_time_s_v1": [nan, nan, nan, 4.0] + [nan] * 4,
+        "contact_loss_time_s_v2": [1.0, 2.0, 3.0, 4.1] + [nan] * 4,
+    })
+
+
+def test_contact_loss_counts_as_exceeding_every_wheel_load_limit():
+    table = exceedance_table(_loss_frame()).set_index(["metric", "vehicle"])
+    # the train: 7 of 8 exceed offload 0.6 (before: 0.75 from the 4 without a loss)
+    assert table.loc[("offload", "train"), ["n", "k"]].tolist() == [8, 7]
+    assert table.loc[("offload", "train"), "probability"] == pytest.approx(7 / 8, rel=1e-15)
+    # per vehicle: vehicle 2 lost contact in rows 0-3, vehicle 1 only in row 3
+    assert table.loc[("offload", 2), ["n", "k"]].tolist() == [8, 4]
+    assert table.loc[("offload", 1), ["n", "k"]].tolist() == [8, 3 + 1]  # rows 4, 5, 6 and the loss of row 3
+    assert table.loc[("derailment", 2), ["n", "k"]].tolist() == [8, 4]  # Q/P 0.5 < 0.8, but contact was lost
+    assert table.loc[("derailment", "train"), ["n", "k"]].tolist() == [8, 4]
+    # the car-body accelerations are not wheel-load limits: their values as computed, NaN left out
+    assert table.loc[("car_acc_vertical", 2), ["n", "k"]].tolist() == [7, 1]
+    st = exceedance_table(_loss_frame()).attrs["status"]
+    assert (st["n_failed"], st["n_counted"], st["n_contact_loss"]) == (0, 8, 4)
+
+
+def test_only_numerical_failures_before_a_loss_leave_the_denominator():
+    df = _loss_frame()
+    df.loc[7, ["status", "status_text"]] = [1, "non-finite state"]       # non-finite, no loss: left out
+    df.loc[6, ["status", "status_text"]] = [2, "constraint drift above tolerance"]  # drift: kept
+    df.loc[5, ["status", "status_text"]] = [16, "input: unknown record 'x'"]         # not run: left out
+    out, info = counted_results(df)
+    assert list(out["scenario_id"]) == [0, 1, 2, 3, 4, 6]
+    assert (info["n_failed"], info["n_counted"], info["n_drift"], info["n_contact_loss"]) == (2, 6, 1, 4)
+    assert info["failure_reasons"] == {"non-finite state": 1, "input: unknown record 'x'": 1}
+    table = exceedance_table(df).set_index(["metric", "vehicle"])
+    assert table.loc[("offload", "train"), ["n", "k"]].tolist() == [6, 6]
+    assert table.attrs["n_excluded"] == 2
+
+
+def test_contact_loss_in_the_bins_and_without_per_vehicle_columns():
+    df = _loss_frame()
+    b = exceedance_by_bin(df, "offload", 0.6, "arrival_time_s", [0.0, 2.0, 4.0])
+    assert b[["n", "k"]].to_numpy().tolist() == [[4, 4], [4, 3]]
+    # an older table: only the first vehicle that lost contact and the status bit
+    old = df.drop(columns=["contact_loss_time_s_v1", "contact_loss_time_s_v2"])
+    lost = contact_loss_by_vehicle(old)
+    assert lost.tolist()[:4] == [[False, True], [False, True], [False, True], [True, False]]
+    t = exceedance_table(old).set_index(["metric", "vehicle"])
+    assert t.loc[("offload", "train"), ["n", "k"]].tolist() == [8, 7]
+
+
+def test_status_bits_are_the_solvers():
+    from vbi_jax.campaign import _stats
+    from vbi_jax.campaign._runner import STATUS_GRADIENT, STATUS_INPUT
+    from vbi_jax.coupled._simulate import STATUS_CONTACT_LOSS, STATUS_DRIFT, STATUS_NONFINITE, STATUS_SOLVER
+
+    assert (_stats.STATUS_NONFINITE, _stats.STATUS_DRIFT, _stats.STATUS_SOLVER, _stats.STATUS_CONTACT_LOSS,
+            _stats.STATUS_INPUT, _stats.STATUS_GRADIENT) == (STATUS_NONFINITE, STATUS_DRIFT, STATUS_SOLVER,
+                                                           STATUS_CONTACT_LOSS, STATUS_INPUT, STATUS_GRADIENT)

@@ -409,3 +409,35 @@ def test_from_files_equals_from_folder_and_time_axis():
     np.testing.assert_array_equal(np.asarray(m.acc), np.asarray(g.acc))
     np.testing.assert_allclose(np.asarray(m.time[:3]), [2.0, 2.005, 2.01], atol=1e-14)
     assert float(m.duration) == pytest.approx(7999 * 0.005)
+
+
+# ------------------------------------------------------------------------------------ input checks
+
+
+def test_ground_motion_checks_its_inputs():
+    import jax
+
+    from vbi_jax._errors import VbiInputError
+
+    z = np.zeros(50)
+    with pytest.raises(VbiInputError, match=r"lengths \[50, 49, 50\]"):
+        GroundMotion([z, z[:-1], z], 0.01)
+    with pytest.raises(VbiInputError, match="2 components"):
+        GroundMotion([z, z], 0.01)
+    acc = np.zeros((3, 50))
+    acc[1, 7] = np.nan
+    with pytest.raises(VbiInputError, match="component Y at index 7"):
+        GroundMotion(acc, 0.01)
+    acc[1, 7] = np.inf
+    with pytest.raises(VbiInputError, match="non-finite"):
+        GroundMotion(acc, 0.01)
+    for n_valid in (51, 1, 2.5):
+        with pytest.raises(VbiInputError, match="n_valid"):
+            GroundMotion(np.zeros((3, 50)), 0.01, n_valid=n_valid)
+    with pytest.raises(VbiInputError, match="t_start"):
+        GroundMotion(np.zeros((3, 50)), 0.01, t_start=np.nan)
+    ok = GroundMotion([z, z, z], 0.01, n_valid=50)
+    assert ok.acc.shape == (3, 50) and int(ok.n_valid) == 50
+    # traced inputs skip the checks (they cannot be looked at) and still build
+    n = jax.jit(lambda a, k: GroundMotion(a, 0.01, n_valid=k).n_valid)(jnp.zeros((3, 50)), 30)
+    assert int(n) == 30

@@ -238,14 +238,37 @@ def test_csv_round_trip(tmp_path_factory, vals, dt, sep, two_col, units, newline
     assert rec.dt == pytest.approx(dt, rel=1e-9)
 
 
-def test_csv_units_from_header_and_assumed(tmp_path):
+def test_csv_units_from_header_or_an_error(tmp_path):
     p = _write(tmp_path, "time (s), acc (g)\n0, 0.5\n0.01, -0.25\n0.02, 0.0\n")
     rec = read_csv_record(p)
     np.testing.assert_allclose(rec.acc, [0.5 * G, -0.25 * G, 0.0])
     assert rec.units == "g"
-    p2 = _write(tmp_path, "0 1.0\n0.01 2.0\n")
-    rec2 = read_csv_record(p2)
-    assert rec2.units == "m/s2 (assumed)" and rec2.pga == 2.0
+    # no units anywhere: an error naming the file and the way out, not m/s^2 assumed
+    p2 = _write(tmp_path, "0 1.0\n0.01 2.0\n", "bare.csv")
+    with pytest.raises(VbiInputError, match="bare.csv.*units") as e:
+        read_csv_record(p2)
+    assert "time_s,acc_g" in str(e.value)
+    assert read_csv_record(p2, units="gal").pga == pytest.approx(0.02)
+    # the argument wins over the header
+    assert read_csv_record(p, units="m/s2").pga == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("header, factor", [
+    ("time_s,acc_g", G), ("time_s, acc_G", G), ("t,g", G), ("time (s), acc (g)", G), ("t [s]; a [m/s^2]", 1.0),
+    ("time_s,acc_m/s2", 1.0), ("time,acc_mps2", 1.0), ("t s acc m/s/s", 1.0), ("# time, acc_cm/s2", 0.01),
+    ("time_s,acc_gal", 0.01), ("time-s,acc-cm/s^2", 0.01), ("t,a (Gal)", 0.01),
+])
+def test_csv_units_in_common_header_spellings(tmp_path, header, factor):
+    # the case: `time_s,acc_g` was read as m/s^2 (PGA 0.0102 g instead of 0.0998 g)
+    p = _write(tmp_path, f"{header}\n0,0.0998\n0.01,-0.05\n0.02,0.0\n")
+    rec = read_csv_record(p)
+    assert rec.pga == pytest.approx(0.0998 * factor, rel=1e-12)
+
+
+def test_csv_header_with_two_acceleration_units_is_an_error(tmp_path):
+    p = _write(tmp_path, "time_s,acc_g,acc_gal\n0,1\n0.01,2\n", "two.csv")
+    with pytest.raises(VbiInputError, match="two.csv.*different acceleration units"):
+        read_csv_record(p)
 
 
 # ---------------------------------------------------------------------------------------------- corruption
@@ -384,8 +407,22 @@ def test_record_verb_json(tmp_path, capsys):
     assert out[0]["station"] == "Calexico Fire Station" and out[0]["component"] == "225"
     gal = np.array([0, 100, -100, 50] * 5) * 7845 / 8223790
     assert out[1]["pga_g"] == pytest.approx(np.max(np.abs(gal - gal.mean())) * 0.01 / G, rel=1e-9)
-    for key in ("file", "format", "npts", "dt_s", "pga_g", "event", "station", "component"):
+    for key in ("file", "format", "npts", "dt_s", "pga_g", "event", "station", "component", "units"):
         assert key in out[1]
+    assert out[0]["units"] == "g"
+
+
+def test_record_verb_prints_the_units_of_a_csv_file(tmp_path, capsys):
+    p = _write(tmp_path, "time_s,acc_g\n0,0.0998\n0.01,-0.05\n0.02,0.0\n", "r.csv")
+    assert cli.main(["record", str(p)]) == 0
+    out = capsys.readouterr().out
+    assert "read in g" in out and "PGA 0.09980 g" in out
+    bare = _write(tmp_path, "0,0.0998\n0.01,-0.05\n", "bare.csv")
+    assert cli.main(["record", str(bare)]) == 2
+    assert "bare.csv" in capsys.readouterr().err
+    assert cli.main(["record", str(bare), "--units", "g", "--json"]) == 0
+    (o,) = json.loads(capsys.readouterr().out)
+    assert o["units"] == "g" and o["pga_g"] == pytest.approx(0.0998, rel=1e-12)
 
 
 def test_record_verb_table_and_bad_file(tmp_path, capsys):

@@ -133,10 +133,45 @@ def test_contact_loss_in_a_shared_batch(setup, chunks):
     hard = _motion_for(hard_row, inputs, {})
     sub = rows.copy()
     sub.loc[len(sub) - 1, ["seed", "pga_g", "arrival_time_s"]] = [4, 2.0, -0.2]
-    pk, status, t_loss, vehicle, wheel, _, _ = _shared_rows(sub, system, motions[:-1] + [hard], inputs, 1e-5, 9, True)
+    pk, status, t_loss, t_vehicles, wheel, _, _ = _shared_rows(sub, system, motions[:-1] + [hard], inputs, 1e-5, 9,
+                                                               True)
     ref = simulate(system, hard, t_end=0.6, standard_evaluation=None)
     assert np.isfinite(float(ref.contact_loss_time))
     assert abs(t_loss[-1] - float(ref.contact_loss_time)) <= inputs.dt + 1e-9  # within one step
-    assert int(vehicle[-1]) == int(ref.contact_loss_vehicle) and int(wheel[-1]) == int(ref.contact_loss_wheel)
+    assert int(np.argmin(t_vehicles[-1])) == int(ref.contact_loss_vehicle)
+    assert int(wheel[-1]) == int(ref.contact_loss_wheel)
+    # each vehicle's first loss too (inf where it kept contact)
+    ref_v = np.asarray(ref.contact_loss_vehicle_time)
+    assert np.array_equal(np.isfinite(t_vehicles[-1]), np.isfinite(ref_v))
+    both = np.isfinite(ref_v)
+    assert np.all(np.abs(t_vehicles[-1][both] - ref_v[both]) <= inputs.dt + 1e-9)
     assert status[-1] & 8 and not np.any(status[:-1] & 8)
     assert np.all(np.isinf(t_loss[:-1]))
+
+
+def test_a_row_that_lost_contact_counts_as_exceeding(setup, chunks):
+    from vbi_jax.campaign import exceedance_table
+
+    inputs, rows, system, motions = setup
+    hard = rows.iloc[:2].copy()
+    hard.loc[hard.index[1], ["seed", "pga_g", "arrival_time_s"]] = [4, 2.0, -0.2]
+    out = run_chunk(hard, inputs, batch=9, mode="sequential")
+    lost = out[[f"contact_loss_time_s_v{i}" for i in (1, 2)]].to_numpy()
+    assert np.isnan(lost[0]).all() and np.isfinite(lost[1]).any()
+    assert out["contact_loss_time_s"].iloc[1] == pytest.approx(np.nanmin(lost[1]), abs=1e-12)
+    assert out["contact_loss_vehicle"].iloc[1] == 1 + int(np.nanargmin(lost[1]))
+    table = exceedance_table(out).set_index(["metric", "vehicle"])
+    for metric in ("derailment", "offload"):
+        assert table.loc[(metric, "train"), ["n", "k"]].tolist() == [2, 1]
+        for i in (1, 2):  # each vehicle that lost contact exceeds
+            assert table.loc[(metric, i), "k"] >= int(np.isfinite(lost[1, i - 1]))
+
+
+def test_default_mode_and_schedule_tolerance():
+    from vbi_jax.campaign import default_mode
+    from vbi_jax.campaign._runner import SCHEDULE_TOLERANCE_M
+
+    # shared batches stay opt-in (slower inside the worker pool, see docs/architecture.md)
+    assert default_mode() == ("sequential" if jax.default_backend() == "cpu" else "vmap")
+    # the tolerance the docs and --help state (the paper's case stays within 2e-4 of the exact path with it)
+    assert SCHEDULE_TOLERANCE_M == 0.2

@@ -55,3 +55,76 @@ def test_every_verb_has_help(capsys):
         except SystemExit as e:
             assert e.code == 0
         assert "usage: vbi-jax " + verb in capsys.readouterr().out
+
+
+def test_help_does_not_import_jax():
+    """`vbi-jax --help` and every verb's `--help` answer without importing JAX, NumPy or pandas (the package
+    loads its subpackages on first use), so they answer at once."""
+    import subprocess
+    import sys
+
+    from vbi_jax.cli import VERBS
+
+    code = ("import sys, time\n"
+            "t = time.perf_counter()\n"
+            "from vbi_jax.cli import main\n"
+            "for argv in [['--help']] + [[v, '--help'] for v in sys.argv[1:]]:\n"
+            "    try:\n"
+            "        main(argv)\n"
+            "    except SystemExit as e:\n"
+            "        assert e.code == 0, (argv, e.code)\n"
+            "heavy = sorted(m for m in ('jax', 'numpy', 'pandas', 'scipy') if m in sys.modules)\n"
+            "print('HEAVY', heavy, 'SECONDS', time.perf_counter() - t)\n")
+    out = subprocess.run([sys.executable, "-c", code, *VERBS], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    line = [x for x in out.stdout.splitlines() if x.startswith("HEAVY")][0]
+    assert line.startswith("HEAVY []"), line
+    assert float(line.split()[-1]) < 5.0  # 0.03 s here; generous for a loaded CI machine
+
+
+def test_lazy_package_names_match_the_registries():
+    import vbi_jax
+    from vbi_jax._verbs.study import STUDY_NAMES
+    from vbi_jax._verbs.verify import CASE_NAMES
+    from vbi_jax.studies import STUDIES
+    from vbi_jax.verify._cases import _CASES
+
+    assert STUDY_NAMES == tuple(STUDIES)
+    # the package's own cases (tests may register more of their own)
+    builtin = {n for n, fn in _CASES.items() if getattr(fn, "__module__", "").startswith("vbi_jax")}
+    assert set(CASE_NAMES) == builtin
+    # the re-exported names resolve lazily, to the subpackages' objects
+    from vbi_jax.coupled import simulate
+    from vbi_jax.ground import GroundMotion
+
+    assert vbi_jax.simulate is simulate and vbi_jax.GroundMotion is GroundMotion
+    assert {"simulate", "GroundMotion", "GRAVITY", "VbiInputError"} <= set(vbi_jax.__all__)
+    assert "coupled" in dir(vbi_jax)
+    try:
+        vbi_jax.no_such_name
+    except AttributeError as e:
+        assert "no_such_name" in str(e)
+    else:
+        raise AssertionError("expected AttributeError")
+
+
+def test_summaries_are_strict_json(tmp_path):
+    """`summary.json` and every verb's --json hold null where a value is not finite (a contact loss that never
+    happened is inf in the run): standard JSON, which strict readers accept (no Infinity or NaN tokens)."""
+    import numpy as np
+
+    from vbi_jax._json import dumps, json_safe
+    from vbi_jax.studies._common import write_json
+
+    obj = {"contact_loss_time_s": float("inf"), "peaks": np.array([1.5, np.nan]), "n": np.int64(3),
+           "nested": ({"x": -np.inf},), "flag": np.bool_(True), "label": "synthetic"}
+    assert json_safe(obj) == {"contact_loss_time_s": None, "peaks": [1.5, None], "n": 3, "nested": [{"x": None}],
+                              "flag": True, "label": "synthetic"}
+    write_json(tmp_path / "summary.json", obj)
+
+    def refuse(token):
+        raise AssertionError(f"non-standard JSON token {token}")
+
+    back = json.loads((tmp_path / "summary.json").read_text(), parse_constant=refuse)
+    assert back["contact_loss_time_s"] is None and back["peaks"] == [1.5, None]
+    assert json.loads(dumps(obj), parse_constant=refuse)["nested"] == [{"x": None}]

@@ -19,32 +19,45 @@ one subpackage per physics stage (see `docs/architecture.md`):
 - `vbi_jax.verify`: the verification cases (`vbi-jax verify`); `vbi_jax.studies`: the paper's analyses.
 """
 
-from . import _jaxconfig  # noqa: F401  (float64 before anything else)
 from ._constants import GRAVITY
 from ._errors import VbiInputError
 
-from . import ground
-from .ground import *  # noqa: F401,F403
-from . import bridge
-from .bridge import *  # noqa: F401,F403
-from . import integrate
-from .integrate import *  # noqa: F401,F403
-from . import track
-from .track import *  # noqa: F401,F403
-from . import contact
-from .contact import *  # noqa: F401,F403
-from . import metrics
-from .metrics import *  # noqa: F401,F403
-from . import vehicle
-from .vehicle import *  # noqa: F401,F403
-from . import coupled
-from .coupled import *  # noqa: F401,F403
-from . import verify
-from . import campaign
-from . import sensitivity
-
 __version__ = "0.1.0"
 
-__all__ = (["GRAVITY", "VbiInputError", "__version__"] + list(ground.__all__) + list(bridge.__all__) + list(integrate.__all__)
-           + list(track.__all__) + list(contact.__all__) + list(metrics.__all__) + list(vehicle.__all__)
-           + list(coupled.__all__))
+# Subpackages load on first use (module `__getattr__`), so that `vbi-jax --help` and `import vbi_jax` do not
+# import JAX; each subpackage imports `_jaxconfig` (float64) before anything else.
+_SUBPACKAGES = ("ground", "bridge", "integrate", "track", "contact", "metrics", "vehicle", "coupled", "verify",
+                "campaign", "sensitivity", "studies")
+#: the subpackages whose public names are re-exported here, in the order a name is looked up
+_REEXPORTED = ("ground", "bridge", "integrate", "track", "contact", "metrics", "vehicle", "coupled")
+
+
+def _subpackage(name: str):
+    import importlib
+
+    return importlib.import_module(f"{__name__}.{name}")
+
+
+def __getattr__(name: str):
+    import importlib.util
+
+    if name in _SUBPACKAGES or (not name.startswith("__") and importlib.util.find_spec(f"{__name__}.{name}")):
+        return _subpackage(name)  # `from vbi_jax import cli` asks here before it imports the module
+    if name == "__all__":
+        names = ["GRAVITY", "VbiInputError", "__version__"]
+        for sub in _REEXPORTED:
+            names += list(_subpackage(sub).__all__)
+        globals()["__all__"] = names
+        return names
+    if not name.startswith("__"):
+        for sub in _REEXPORTED:
+            mod = _subpackage(sub)
+            if name in mod.__all__:
+                value = getattr(mod, name)
+                globals()[name] = value
+                return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_SUBPACKAGES) | set(__getattr__("__all__")))

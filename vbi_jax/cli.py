@@ -79,6 +79,18 @@ def main(argv: list[str] | None = None) -> int:
     except VbiInputError as exc:
         print(f"vbi-jax {args.verb}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"\nvbi-jax {args.verb}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # `vbi-jax report DIR | head`: the reader left; end quietly
+        import os
+
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except OSError:
+            pass
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-import json
+from .._json import dumps
+
+import sys
+
 
 
 #: The two running-safety definitions side by side (the campaign's and the report's --help)
@@ -47,13 +50,13 @@ def add_parser(sub):
                    "number of cores; 1 runs in this process)")
     p.add_argument("--mode", choices=("sequential", "shared", "vmap"), default=None,
                    help="how a chunk runs (default: the configuration's [campaign] mode, else sequential on a CPU, "
-                   "vmap on a GPU): sequential (the exact path, one scenario after the other), vmap (the exact "
-                   "path as one vectorised batch) or shared (the scenarios with the same speed, irregularity and "
-                   "model parameters in shared-schedule batches, the rail evaluated once for the batch at the "
-                   "earthquake-free run's wheel positions, peaks within about 1e-4 of the exact path; a scenario "
-                   "whose wheelsets stray more than 0.1 m from them, or that drifts off the constraint, runs "
-                   "again exactly: column schedule_offset_m; worth it for large batches of large campaigns, its "
-                   "program compiles several minutes)")
+                   "vmap on a GPU): shared (opt-in: the scenarios with the same speed, irregularity and model "
+                   "parameters in shared-schedule batches, the rail evaluated once for the batch at the "
+                   "earthquake-free run's wheel positions, peaks within about 2e-4 of the exact path; a "
+                   "scenario whose wheelsets stray more than 0.2 m from them, or that drifts off the "
+                   "constraint, and scenarios without group mates run exactly: column schedule_offset_m; its "
+                   "program compiles about a minute longer), sequential (the exact path, one scenario after "
+                   "the other: the reference) or vmap (the exact path as one vectorised batch)")
     p.add_argument("--no-prefix-sharing", action="store_true",
                    help="integrate every scenario from its start (otherwise scenarios with the same speed, "
                    "irregularity and model parameters continue one earthquake-free run up to their arrival: "
@@ -77,13 +80,43 @@ def run(args) -> int:
     cfg = load_config(args.config)
     out = args.out or f"vbi_out/{cfg['campaign'].get('name', 'campaign')}"
     workers = args.workers if args.workers is not None else default_workers()
-    df = run_campaign(cfg, out, batch=args.batch, scheduler=args.scheduler, progress=not args.no_progress,
-                      workers=workers, mode=args.mode, share_prefix=not args.no_prefix_sharing)
-    n_failed = int((df["status"] != 0).sum()) if len(df) else 0
-    summary = {"out": out, "n_scenarios": int(len(df)), "n_failed": n_failed}
+    try:
+        df = run_campaign(cfg, out, batch=args.batch, scheduler=args.scheduler, progress=not args.no_progress,
+                          workers=workers, mode=args.mode, share_prefix=not args.no_prefix_sharing)
+    except KeyboardInterrupt:
+        done, total = _finished(out)
+        print(f"\nvbi-jax campaign: interrupted after {done} of {total} scenarios; rerun the same command to "
+              "resume", file=sys.stderr)
+        return 130
+    from ..campaign import counted_results
+
+    _, status = counted_results(df)
+    flagged = df.loc[df["status"] != 0, "status_text"].value_counts() if len(df) else {}
+    summary = {"out": out, "n_scenarios": int(len(df)), "n_failed": status["n_failed"],
+               "n_flagged": int((df["status"] != 0).sum()) if len(df) else 0,
+               "n_contact_loss": status["n_contact_loss"], "flagged": {str(k): int(v) for k, v in dict(flagged).items()}}
     if args.json:
-        print(json.dumps(summary))
+        print(dumps(summary))
     else:
-        print(f"campaign: {len(df)} scenarios in {out}/results ({n_failed} flagged); "
-              f"`vbi-jax report {out}` for the statistics")
+        print(f"campaign: {len(df)} scenarios in {out}/results ({summary['n_flagged']} flagged, "
+              f"{status['n_failed']} of them left out of the statistics); `vbi-jax report {out}` for the statistics")
+        for why, k in summary["flagged"].items():
+            print(f"  {k} x {why}")
+    if len(df) and status["n_counted"] == 0:
+        print("vbi-jax campaign: no scenario could be run (see the reasons above)", file=sys.stderr)
+        return 1
     return 0
+
+
+def _finished(out) -> tuple:
+    """(scenarios in the finished chunks, scenarios of the campaign) under `out` ("?" where unknown)."""
+    from ..campaign import CampaignStore
+
+    done = total = "?"
+    try:
+        store = CampaignStore(out)
+        total = int(len(store.scenarios))
+        done = int(sum(len(store.chunk(i)) for i in store.finished()))
+    except Exception:  # noqa: BLE001  (interrupted before the store was written)
+        pass
+    return done, total

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
+from .._json import dumps
+
 from .._constants import GRAVITY
 
-import json
 import time
-
-from ..metrics import SafetyLimits
 
 
 def add_parser(sub):
@@ -36,6 +35,7 @@ def add_parser(sub):
 def run(args) -> int:
     from .._errors import VbiInputError
     from ..ground import synthetic_ground_motion
+    from ..metrics import SafetyLimits
     from ..studies import coupled_seismic_study
 
     if args.vehicles < 1:
@@ -69,7 +69,7 @@ def run(args) -> int:
     if "total_amplitude_mm" in s:
         summary["total_amplitude_midspan_mm"] = s["total_amplitude_mm"]
     if args.json:
-        print(json.dumps(summary))
+        print(dumps(summary))
     else:
         print(f"vbi-jax demo: {s['n_vehicles']} vehicles at {args.speed:g} km/h on the reference curved bridge "
               f"(R = 750 m), {s['n_modes']} modes, {summary['ground_motion']}")

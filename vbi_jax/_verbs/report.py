@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import json
+from .._json import dumps
+
 
 from .campaign import SAFETY_DEFINITIONS
 
@@ -16,7 +17,11 @@ def add_parser(sub):
         "and write plots to DIR/report/: the exceedance table, the estimator's convergence with sample size, "
         "exceedance against arrival time (the timing problem) and against PGA, and a lognormal fragility fit "
         "against PGA when it can be fitted. --metric en14363 evaluates the running safety as EN 14363 does "
-        "instead of the paper's instantaneous maxima (see below).",
+        "instead of the paper's instantaneous maxima (see below). Statuses: a scenario that lost wheel-rail "
+        "contact counts as exceeding every wheel-load limit (Q/P, offload, the EN 14363 measures) for each "
+        "vehicle that lost it and for the train, also when the run went non-finite afterwards; scenarios "
+        "that failed numerically before any loss of contact, or were not run (input problems), are left "
+        "out (n_failed, with their reasons); constraint drift is counted with its values and flagged.",
         epilog=SAFETY_DEFINITIONS,
     )
     p.add_argument("dir", help="campaign folder (the --out of `vbi-jax campaign`)")
@@ -28,8 +33,9 @@ def add_parser(sub):
                    "offload factor's sliding mean and the flange-climb flag, columns yq_en14363_v<i>, "
                    "offload_sliding_mean_v<i>, flange_climb_v<i>; the same limits 0.8 / 0.6)")
     p.add_argument("--json", action="store_true",
-                   help="print {n_scenarios, n_failed, exceedance: [{metric, limit, vehicle, probability, ci_low, "
-                   "ci_high}], definition}: definition the --metric used")
+                   help="print {n_scenarios, n_failed, n_counted, n_contact_loss, n_drift, failure_reasons, "
+                   "status_treatment, exceedance: [{metric, limit, vehicle, probability, ci_low, ci_high, n, k}], "
+                   "definition}: definition the --metric used, n the scenarios a probability counts")
     p.set_defaults(func=run)
     return p
 
@@ -39,13 +45,17 @@ def run(args) -> int:
 
     rep = campaign_report(args.dir, confidence=args.confidence, bins=args.bins, metric=args.metric)
     if args.json:
-        keep = ("metric", "limit", "vehicle", "probability", "ci_low", "ci_high")
+        keep = ("metric", "limit", "vehicle", "probability", "ci_low", "ci_high", "n", "k")
         ex = [{k: r[k] for k in keep} for r in rep["exceedance"]]
-        print(json.dumps({"n_scenarios": rep["n_scenarios"], "n_failed": rep["n_failed"], "exceedance": ex,
-                          "definition": rep["definition"]}, default=float))
+        out = {k: rep[k] for k in ("n_scenarios", "n_failed", "n_counted", "n_contact_loss", "n_drift",
+                                   "failure_reasons", "status_treatment")}
+        print(dumps({**out, "exceedance": ex, "definition": rep["definition"]}))
     else:
-        print(f"{rep['n_scenarios']} scenarios, {rep['n_failed']} flagged (excluded from the statistics); "
-              f"running-safety definition: {rep['definition']}")
+        print(f"{rep['n_scenarios']} scenarios: {rep['n_counted']} counted ({rep['n_contact_loss']} lost wheel-rail "
+              f"contact: exceeding every wheel-load limit; {rep['n_drift']} flagged for constraint drift), "
+              f"{rep['n_failed']} left out; running-safety definition: {rep['definition']}")
+        for why, k in rep["failure_reasons"].items():
+            print(f"  left out: {k} x {why}")
         print(rep["table"].to_string(index=False))
         print(f"plots: {rep['plots']}")
     return 0

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import json
+from .._json import dumps
+
 
 
 def add_parser(sub):
@@ -38,7 +39,7 @@ def run(args) -> int:
         keep = ["measure", "parameter", "value", "gradient", "finite_difference"]
         rows = [{k: (None if isinstance(v, float) and v != v else v) for k, v in r.items()}
                 for r in df[keep].to_dict(orient="records")]
-        print(json.dumps(rows))
+        print(dumps(rows))
     else:
         cols = ["measure", "parameter", "parameter_value", "value", "peak", "bound", "gradient"]
         if args.check_fd:

@@ -2,20 +2,24 @@
 
 from __future__ import annotations
 
-import json
+from .._json import dumps
+
 import sys
 
 
-def add_parser(sub):
-    from ..studies import STUDIES
+#: the studies' names, here so that `--help` need not import the package (tested equal to `studies.STUDIES`)
+STUDY_NAMES = ("modes", "bridge-seismic", "embankment", "no-earthquake", "coupled-seismic", "paths", "timing",
+               "record-suite", "arrival-positions", "sensitivity")
 
+
+def add_parser(sub):
     p = sub.add_parser(
         "study",
         help="run one of the paper's analyses (figures + tables)",
         description="Run a study, write its PNG figures and CSV/JSON tables to --out, print a summary. "
-        "Studies: " + ", ".join(STUDIES) + ".",
+        "Studies: " + ", ".join(STUDY_NAMES) + ".",
     )
-    p.add_argument("name", choices=sorted(STUDIES), help="which study")
+    p.add_argument("name", choices=sorted(STUDY_NAMES), help="which study")
     p.add_argument("--out", default=None, help="output folder (default: vbi_out/NAME)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--stiffness", choices=("uncracked", "effective"), default=None,
@@ -47,7 +51,7 @@ def run(args) -> int:
         kw["stiffness"] = args.stiffness
     summary = fn(**kw)
     if args.json:
-        print(json.dumps(summary, default=float))
+        print(dumps(summary))
     else:
         for k, v in summary.items():
             print(f"{k}: {v}")

@@ -6,16 +6,21 @@ import json
 import math
 
 
-def add_parser(sub):
-    from ..verify import registered_cases
+#: the built-in cases, here so that `--help` need not import the package (tested equal to the registry)
+CASE_NAMES = ("moving-force", "fryba-series", "sprung-mass", "integrators", "frequencies", "large-radius",
+              "dt-convergence", "mode-convergence", "coupled-static", "coupled-paths", "creepage-inclined-rail",
+              "creepage-translating-rail", "creepage-deck-slope", "gravity-car-sway", "gravity-load-transfer",
+              "coupled-fryba", "coupled-vehicle-mass")
 
+
+def add_parser(sub):
     p = sub.add_parser(
         "verify",
         help="run the verification cases (known answers) and report pass/fail",
         description="Run the verification cases of reference/verification.md with the project's own solver "
         "and print, per checked quantity, the computed value, the reference value, the error and the "
         "tolerance (relative unless the reference is 0). Exit status 1 when a check fails. "
-        "Cases: " + ", ".join(registered_cases()) + ". "
+        "Cases: " + ", ".join(CASE_NAMES) + ". "
         "`vbi-jax verify moving-force --alpha A` runs the moving force at speed parameter A = c / c_cr: "
         "peak midspan deflection during the passage over the static one, against Fryba's series "
         "(31 modes).",

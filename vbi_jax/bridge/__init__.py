@@ -5,6 +5,8 @@ Set-up (`BridgeSpec`, `assemble_bridge`, `import_bridge`) is NumPy/SciPy, run on
 `deck_point_modes` are the JAX side used per time step. SI units: m, kg, s, N, Pa, rad.
 """
 
+
+from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._sections import DeckSection, HollowRectangle, Material, hollow_rectangle
 from ._spec import AbutmentBearings, BridgeSpec, PierSpec, TrackSpec
 from ._fe import LOCAL_DOFS, BridgeModel, assemble_bridge, frame_mass, frame_stiffness, line_mass_matrix

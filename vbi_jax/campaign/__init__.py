@@ -10,6 +10,8 @@ section, `vbi_jax.metrics.StandardEvaluation`); the report uses the paper's by d
 `metric="en14363"` (docs/safety_evaluation.md).
 """
 
+
+from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._scenarios import DEFAULT_SCENARIO as DEFAULT_SCENARIO
 from ._scenarios import DISTRIBUTIONS as DISTRIBUTIONS
 from ._scenarios import SCENARIO_COLUMNS as SCENARIO_COLUMNS
@@ -30,6 +32,10 @@ from ._stats import definition_limits as definition_limits
 from ._stats import exceedance_by_bin as exceedance_by_bin
 from ._stats import exceedance_probability as exceedance_probability
 from ._stats import exceedance_table as exceedance_table
+from ._stats import contact_loss_by_vehicle as contact_loss_by_vehicle
+from ._stats import counted_results as counted_results
+from ._stats import STATUS_TREATMENT as STATUS_TREATMENT
+from ._stats import WHEEL_LOAD_METRICS as WHEEL_LOAD_METRICS
 from ._stats import fit_lognormal_fragility as fit_lognormal_fragility
 from ._stats import fragility_curve as fragility_curve
 from ._stats import plot_by_bin as plot_by_bin
@@ -95,6 +101,10 @@ __all__ = [
     "exceedance_by_bin",
     "exceedance_probability",
     "exceedance_table",
+    "contact_loss_by_vehicle",
+    "counted_results",
+    "STATUS_TREATMENT",
+    "WHEEL_LOAD_METRICS",
     "fit_lognormal_fragility",
     "fragility_curve",
     "package_version",

@@ -9,7 +9,8 @@ import numpy as np
 import pandas as pd
 
 from .._errors import VbiInputError
-from ._stats import (DEFAULT_LIMITS, METRIC_DEFINITIONS, convergence_curve, definition_limits, exceedance_by_bin,
+from ._stats import (DEFAULT_LIMITS, METRIC_DEFINITIONS, convergence_curve, counted_results, definition_limits,
+                     exceedance_by_bin,
                      exceedance_table, fit_lognormal_fragility, plot_by_bin, plot_convergence, plot_exceedance,
                      plot_fragility, vehicle_columns)
 from ._store import CampaignStore
@@ -23,7 +24,10 @@ def _train_max(df, metric):
 def campaign_report(directory, *, confidence: float = 0.95, bins: int = 8, limits=None, plots: bool = True,
                     metric: str = "paper") -> dict:
     """Statistics of the campaign in `directory`: `table` (exceedance per metric and vehicle and for the
-    train, Wilson intervals), `exceedance` (its rows as dicts), `n_scenarios`, `n_failed`, the convergence
+    train, Wilson intervals; `n` and `k` the scenarios each probability counts and its exceedances),
+    `exceedance` (its rows as dicts), `n_scenarios`, `n_failed` (left out: numerical failures before any loss
+    of contact, rows not run), `n_counted`, `n_contact_loss` (counted as exceeding every wheel-load limit),
+    `n_drift`, `failure_reasons` and `status_treatment` (`vbi_jax.campaign.counted_results`), the convergence
     of the whole-train Q/P and offload estimates, exceedance against arrival time and PGA, and a lognormal
     fragility fit of the train's "any limit exceeded" against PGA when the outcomes allow one. Plots and
     CSV tables go to `directory/report/`.
@@ -54,13 +58,16 @@ def campaign_report(directory, *, confidence: float = 0.95, bins: int = 8, limit
                                 field="metric")
         # car-body limits without columns are skipped as in the default table
         table_limits = {k: v for k, v in table_limits.items() if k in names.values() or vehicle_columns(df, k)}
-    ok = df[df["status"] == 0]
+    ok, status = counted_results(df)  # contact loss counts as exceeding; numerical failures are left out
     table = exceedance_table(df, table_limits if metric != "paper" else limits, confidence=confidence)
     outdir = Path(directory) / "report"
     outdir.mkdir(exist_ok=True)
     table.to_csv(outdir / "exceedance.csv", index=False)
-    rep = {"n_scenarios": int(len(df)), "n_failed": int((df["status"] != 0).sum()), "table": table,
-           "exceedance": table.to_dict(orient="records"), "plots": str(outdir), "definition": metric}
+    rep = {"n_scenarios": int(len(df)), "n_failed": status["n_failed"], "n_counted": status["n_counted"],
+           "n_contact_loss": status["n_contact_loss"], "n_drift": status["n_drift"],
+           "failure_reasons": status["failure_reasons"], "status_treatment": status["status_treatment"],
+           "table": table, "exceedance": table.to_dict(orient="records"), "plots": str(outdir),
+           "definition": metric}
     if plots:
         plot_exceedance(table, outdir / "exceedance.png")
     # any safety limit exceeded by any vehicle: the train's outcome

@@ -23,7 +23,8 @@ import numpy as np
 import pandas as pd
 
 from .._errors import VbiInputError, read_toml
-from ._scenarios import DEFAULT_SCENARIO, SYNTHETIC, sample_scenarios, scenario_grid, scenario_problems, scenarios_from_file
+from ._scenarios import (DEFAULT_SCENARIO, SYNTHETIC, sample_scenarios, scenario_grid, scenario_problems,
+                         scenarios_from_file, validate_scenarios)
 from ._store import CampaignStore
 from ..coupled._step import quiet_steps
 
@@ -43,7 +44,7 @@ EXAMPLE_CONFIG = '''\
 name = "example-timing"
 batch = 8                 # scenarios per chunk (one compiled batch); several chunks make resuming useful
 # mode = "sequential"     # how chunks run: "sequential" (CPU default: the exact path), "vmap" (GPU default) or
-                          # "shared" (shared-schedule batches: peaks within about 1e-4 of the exact path)
+                          # "shared" (shared-schedule batches: peaks within about 2e-4 of the exact path)
 
 [model]                   # the coupled system (SI units); anything not given takes the package defaults
 n_vehicles = 2            # the paper's train has 10
@@ -110,10 +111,11 @@ def load_config(path) -> dict:
 
 
 def check_config(cfg: dict, source: str = "config") -> None:
-    known = {"campaign", "model", "ground", "scenarios", "run", "sensitivity", "safety", "_base"}
-    for k in cfg:
-        if k not in known:
-            raise VbiInputError(f"unknown section [{k}]; expected one of {sorted(known - {'_base'})}", source=source)
+    """Every table and key known, typed and in range (`vbi_jax.campaign._schema.CAMPAIGN_SCHEMA`, listed in
+    docs/configuration.md), the scenarios' definition complete and a grid's values valid, before compute."""
+    from ._schema import CAMPAIGN_SCHEMA, check_keys
+
+    check_keys(cfg, CAMPAIGN_SCHEMA, source=source)
     b = cfg["campaign"].get("batch", 8)
     if not isinstance(b, int) or b < 1:
         raise VbiInputError(f"expected a positive integer, got {b!r}", source=source, field="campaign.batch")
@@ -125,6 +127,11 @@ def check_config(cfg: dict, source: str = "config") -> None:
     if len(modes) != 1:
         raise VbiInputError(f"give exactly one of scenarios.file, [scenarios.grid], [scenarios.distributions]; "
                             f"got {modes or 'none'}", source=source, field="scenarios")
+    if "grid" in sc:  # values given in the file: wrong ones are the file's error, before compute
+        try:
+            validate_scenarios(scenario_grid(**sc["grid"]))
+        except VbiInputError as exc:
+            raise VbiInputError(str(exc), source=source, field="scenarios.grid") from None
     sens = cfg.get("sensitivity")
     if sens is not None:
         from ..sensitivity import PARAMETERS
@@ -352,7 +359,7 @@ def _one(system, motion, linear, t0, t_stop, dt, n_steps, solver, drift_toleranc
 
     res = _production(system, motion, None, t0, dt, 1, n_steps, solver, drift_tolerance, False, linear, t_stop,
                       standard=standard)
-    return res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle, res.contact_loss_wheel, res.standard
+    return res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle_time, res.contact_loss_wheel, res.standard
 
 
 @eqx.filter_jit
@@ -379,11 +386,13 @@ MODES = ("shared", "sequential", "vmap")
 
 
 def default_mode() -> str:
-    """`"sequential"` on CPUs (the exact path, one scenario after the other in one compiled program, with the
-    pre-earthquake runs shared: on a CPU one single-threaded process per core beats wide vmapped batches),
-    `"vmap"` on accelerators (wide batches of the exact path). `"shared"` (shared-schedule batches) is
-    opt-in: about 4x cheaper per scenario-evaluation at batch 32, but its program compiles about 4x longer
-    than a single run's (see docs/architecture.md)."""
+    """`"sequential"` on CPUs (the exact path, one scenario after the other in one compiled program, the
+    earthquake-free runs shared), `"vmap"` on accelerators (wide batches of the exact path).
+
+    `"shared"` (shared-schedule batches) stays opt-in: in one process it runs the paper's timing campaign
+    1.9x faster than the exact path at batch 16 (peaks within 2e-4), two such processes pinned to the two
+    cores as well, but inside the campaign's worker pool its program ran several times slower than the
+    exact path (measured, not explained: see docs/architecture.md, Throughput work)."""
     return "sequential" if jax.default_backend() == "cpu" else "vmap"
 
 
@@ -425,7 +434,7 @@ def _run_sequential(systems, motions, linears, t0, t_stop, dt, n_steps, solver, 
     shape = jax.eval_shape(lambda: run_start(Run(s0, m0, lin0, a0, dt, solver), obs0, _start(s0, lin0, None)))
     init = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shape)  # never used: shared[0] is False
     _, res = jax.lax.scan(body, init, (systems, motions, linears, t0, t_stop, standards, quiet, shared, active))
-    return (res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle, res.contact_loss_wheel,
+    return (res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle_time, res.contact_loss_wheel,
             res.standard)
 
 
@@ -502,7 +511,7 @@ def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1
         sub = rows.iloc[good]
         systems = [_system_for(r, inputs, caches[0]) for _, r in sub.iterrows()]
         motions = [_motion_for(r, inputs, caches[1]) for _, r in sub.iterrows()]
-        pk, st, lt, lv, lw, sd, offset = _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode,
+        pk, st, lt, lvt, lw, sd, offset = _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode,
                                                         share_prefix)
         res["schedule_offset_m"][good] = offset
         rowsres = _peaks_columns(pk, n)
@@ -516,7 +525,11 @@ def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1
         for c, v in rowsres.items():
             res[c][good] = v
         res["contact_loss_time_s"][good] = lt
+        lvt = np.asarray(lvt, dtype=float).reshape(len(good), n)
+        lv = np.argmin(lvt, axis=1)  # the first to lose contact (the lowest number at a tie, as in the run)
         res["contact_loss_vehicle"][good] = np.where(np.isfinite(lt), lv + 1, np.nan)
+        for i in range(n):
+            res[f"contact_loss_time_s_v{i + 1}"][good] = np.where(np.isfinite(lvt[:, i]), lvt[:, i], np.nan)
         if inputs.sensitivity:
             grads = np.column_stack([rowsres[c] for c in rowsres if c.startswith("d_")])
             st = st | np.where(np.all(np.isfinite(grads), axis=1), 0, STATUS_GRADIENT)
@@ -524,11 +537,10 @@ def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1
             status[i] = int(st[j])
             text[i] = status_text(int(st[j])) if not st[j] & STATUS_GRADIENT else \
                 "; ".join(x for x in (status_text(int(st[j]) & ~STATUS_GRADIENT), "non-finite gradient") if x != "ok")
-    for c in list(cols) + [c for c in res if c not in cols]:
-        out[c] = res[c]
-    out["status"] = status
-    out["status_text"] = text
-    return out
+    names = list(cols) + [c for c in res if c not in cols]
+    new = pd.DataFrame({**{c: res[c] for c in names}, "status": status, "status_text": text}, index=out.index)
+    # one concatenation (a column at a time fragments the frame); result columns replace any of the input's
+    return pd.concat([out.drop(columns=[c for c in new.columns if c in out.columns]), new], axis=1)
 
 
 def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix):
@@ -587,14 +599,14 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
     res, off = _shared_production(system, M, _linearisation(system), jnp.asarray(t0), jnp.asarray(inputs.dt),
                                   jnp.asarray(inputs.n_steps), ScanRungeKutta.rk4(), jnp.asarray(drift_tolerance),
                                   jnp.asarray(t_stop), std, jnp.asarray(k))
-    out = (res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle, res.contact_loss_wheel,
+    out = (res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle_time, res.contact_loss_wheel,
            res.standard, off)
     return jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(sub)], out)
 
 
 #: shared-schedule batches: a scenario whose wheelsets strayed further than this (m) from the positions its
 #: rail was evaluated at, or that drifted off the constraint, is run again on the exact path
-SCHEDULE_TOLERANCE_M = 0.1
+SCHEDULE_TOLERANCE_M = 0.2
 #: the smallest group run as a shared-schedule batch (smaller ones run on the exact path)
 MIN_SHARED_GROUP = 2
 
@@ -716,6 +728,8 @@ RESULT_COLUMNS = {
     "adjacent_relative_m": "largest relative displacement of adjacent car bodies (m)",
     "contact_loss_time_s": "first time a wheel load reached 0 (s; NaN if never)",
     "contact_loss_vehicle": "the vehicle of that first loss of contact (1..n; NaN if never)",
+    "contact_loss_time_s_v{i}": "first time a wheel load of vehicle i reached 0 (s; NaN if never): the vehicle "
+                                "counts as exceeding every wheel-load limit (see exceedance_table)",
     "schedule_offset_m": "shared-schedule batches: the largest distance between the scenario's wheelsets and "
                          "the positions its rail was evaluated at (m; above SCHEDULE_TOLERANCE_M the row was "
                          "run again on the exact path; NaN for rows only run on the exact path)",
@@ -748,6 +762,7 @@ def _result_columns(n):
              "midspan_vertical_peak_mm", "midspan_radial_peak_mm", "deck_vertical_peak_mm",
              "max_constraint_residual_m", "adjacent_relative_m", "contact_loss_time_s", "contact_loss_vehicle",
              "schedule_offset_m"]
+    cols += [f"contact_loss_time_s_v{i + 1}" for i in range(n)]
     cols += [f"yq_en14363_v{i + 1}" for i in range(n)]
     cols += ["yq_en14363_max", "yq_en14363_vehicle", "yq_en14363_wheel", "yq_en14363_time_s", "yq_en14363_position_m"]
     cols += [f"offload_sliding_mean_v{i + 1}" for i in range(n)]
@@ -834,7 +849,10 @@ def worker_xla_flags(existing: str = "") -> str:
 
 
 def _worker_init(env: dict, cache_dir: str | None, parent: int | None = None):
+    import signal
+
     os.environ.update(env)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle (it stops the workers)
     if parent is not None:  # a worker whose parent was killed (SIGKILL: no clean shutdown) exits
         import threading
 
@@ -959,12 +977,18 @@ def run_campaign(cfg: dict, out, *, batch: int | None = None, scheduler: str | N
                 futs[pool.submit(_dask_chunk, store.chunk(i), cfg, inputs.dt, inputs.n_steps, drift_tolerance, batch,
                                  inputs.standard_size, mode, share_prefix)] = i
                 tics[i] = time.perf_counter()
-            for fut in cf.as_completed(futs):
-                df = fut.result()
-                store.write_chunk(futs[fut], df)
-                _log_timing(out, futs[fut], len(df), time.perf_counter() - tics[futs[fut]])
-                if bar is not None:
-                    bar.update(len(df))
+            try:
+                for fut in cf.as_completed(futs):
+                    df = fut.result()
+                    store.write_chunk(futs[fut], df)
+                    _log_timing(out, futs[fut], len(df), time.perf_counter() - tics[futs[fut]])
+                    if bar is not None:
+                        bar.update(len(df))
+            except KeyboardInterrupt:  # Ctrl-C: stop the workers now (they ignore it), keep the finished chunks
+                for proc in list(getattr(pool, "_processes", {}).values()):
+                    proc.terminate()
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
     else:
         caches = ({}, {})
         for i in pending:

@@ -33,6 +33,7 @@ import pandas as pd
 from scipy import stats
 
 from .._errors import VbiInputError, check_positive_int
+from ._schema import MAX_PGA_G, MAX_SPEED_KMH
 
 #: The standard scenario columns, in table order.
 SCENARIO_COLUMNS: tuple[str, ...] = ("scenario_id", "record", "seed", "pga_g", "scale", "incidence_deg",
@@ -360,19 +361,32 @@ def _problem_lists(df: pd.DataFrame, records, record_duration_s) -> list[list[tu
             bad = ~not_number & (~np.isfinite(values) | (values != np.round(values)) | (values < 0))
             flag(bad, col, lambda i, c=col: f"{c}={shown(c, i)!r}: expected an integer >= 0")
         elif col == "scale":
-            bad = ~not_number & (~np.isfinite(values) | (values < 0))
-            flag(bad, col, lambda i: f"scale={shown('scale', i)!r}: expected a finite scale factor >= 0")
-        elif col == "pga_g":
-            bad = ~not_number & ~nan & (~np.isfinite(values) | (values <= 0))
-            flag(bad, col, lambda i: f"pga_g={shown('pga_g', i)!r}: expected a finite target PGA > 0 g "
-                                     "(or NaN to use scale)")
-        elif col == "speed_kmh":
             bad = ~not_number & (~np.isfinite(values) | (values <= 0))
-            flag(bad, col, lambda i: f"speed_kmh={shown('speed_kmh', i)!r}: expected a finite speed > 0 km/h")
+            flag(bad, col, lambda i: f"scale={shown('scale', i)!r}: expected a finite scale factor > 0")
+        elif col == "pga_g":
+            bad = ~not_number & ~nan & (~np.isfinite(values) | (values <= 0) | (values > MAX_PGA_G))
+            flag(bad, col, lambda i: f"pga_g={shown('pga_g', i)!r}: expected a finite target PGA in "
+                                     f"(0, {MAX_PGA_G:g}] g (or NaN to use scale)")
+        elif col == "speed_kmh":
+            bad = ~not_number & (~np.isfinite(values) | (values <= 0) | (values > MAX_SPEED_KMH))
+            flag(bad, col, lambda i: f"speed_kmh={shown('speed_kmh', i)!r}: expected a finite speed in "
+                                     f"(0, {MAX_SPEED_KMH:g}] km/h")
         else:  # incidence_deg, arrival_time_s
             unit = "s" if col == "arrival_time_s" else "degrees"
             bad = ~not_number & ~np.isfinite(values)
             flag(bad, col, lambda i, c=col, u=unit: f"{c}={shown(c, i)!r}: expected a finite value in {u}")
+
+    # the model parameters a column may set (NaN: the configuration's value)
+    for col, high, what in (("bridge_damping_ratio", 1.0, "a damping ratio in (0, 1)"),
+                            ("primary_damping_scale", None, "a factor > 0"),
+                            ("secondary_damping_scale", None, "a factor > 0")):
+        if col not in df.columns:
+            continue
+        values, not_number = _numeric(df, col)
+        flag(not_number, col, lambda i, c=col: f"{c}={shown(c, i)!r}: expected a number")
+        finite = np.isfinite(values)
+        bad = ~not_number & ~np.isnan(values) & (~finite | (values <= 0) | ((values >= high) if high else False))
+        flag(bad, col, lambda i, c=col, w=what: f"{c}={shown(c, i)!r}: expected {w}")
 
     if "scenario_id" in df.columns:
         ids = df["scenario_id"].tolist()
@@ -420,8 +434,9 @@ def validate_scenarios(df: pd.DataFrame, *, records: Collection[str] | None = No
     """Check a scenario table before any compute; raise `VbiInputError` on the first bad row.
 
     The error names the row (`scenario <id>`, or `row <i>` without a `scenario_id` column), the column and the
-    value. Checked: `scale` finite and >= 0; `pga_g` > 0 and finite, or NaN (use `scale`); `speed_kmh` finite
-    and > 0; `arrival_time_s` and `incidence_deg` finite; `seed`, `irregularity_seed` and `scenario_id`
+    value. Checked: `scale` finite and > 0; `pga_g` in (0, `MAX_PGA_G`] (2 g), or NaN (use `scale`);
+    `speed_kmh` in (0, `MAX_SPEED_KMH`] (500 km/h); `arrival_time_s` and `incidence_deg` finite;
+    `bridge_damping_ratio` in (0, 1) and the damping scales > 0 where given (NaN: the configuration's); `seed`, `irregularity_seed` and `scenario_id`
     integers >= 0; `scenario_id` unique; `record` one of `records` (a collection of record names; "synthetic"
     is always known) when `records` is given; and, when `record_duration_s` (record name -> duration, s) is
     given, `arrival_time_s` >= -duration (else the shaking is over before the train reaches the deck). Missing

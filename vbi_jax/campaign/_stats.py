@@ -5,6 +5,13 @@ and lognormal fragility curves fitted by maximum likelihood.
 Everything here is NumPy, SciPy, pandas and matplotlib; nothing needs JAX. A scenario "exceeds" a limit when
 its value is strictly greater than the limit. NaN values (a scenario that produced no number) are never
 counted as exceedances or non-exceedances: they are excluded from `n` and reported separately.
+
+How a campaign row's `status` is treated (`counted_results`, used by every table, fit and plot here): a
+loss of wheel-rail contact is the most severe outcome, not a missing value: the vehicle that lost contact
+counts as exceeding every wheel-load limit (`WHEEL_LOAD_METRICS`: Q/P, offload, the EN 14363-style Y/Q,
+sliding-mean offload and flange climb), and so does the train, even when the run went non-finite after the
+loss. Only rows that failed numerically before any loss of contact (non-finite state, solver failure) or
+were not run (input problems) leave the denominator; constraint drift is flagged and its values kept.
 """
 
 from __future__ import annotations
@@ -204,15 +211,95 @@ def exceedance_probability(values, limit: float, confidence: float = 0.95, metho
 # --------------------------------------------------------------------------------------------------------------
 
 
-def _ok_rows(df: pd.DataFrame) -> tuple[pd.DataFrame, int]:
-    """The rows with status 0 (all rows when there is no `status` column) and the number left out."""
+#: status bits of a results row (the same values as `vbi_jax.coupled` and `vbi_jax.campaign` use; tested)
+STATUS_NONFINITE, STATUS_DRIFT, STATUS_SOLVER, STATUS_CONTACT_LOSS, STATUS_INPUT, STATUS_GRADIENT = 1, 2, 4, 8, 16, 32
+#: a row with one of these bits and no loss of contact leaves the statistics
+STATUS_FAILED = STATUS_NONFINITE | STATUS_SOLVER | STATUS_INPUT
+#: per-vehicle column prefixes judged on the wheel loads: a vehicle that lost contact exceeds all their limits
+WHEEL_LOAD_METRICS = ("derailment", "offload", "yq_en14363", "offload_sliding_mean", "flange_climb")
+#: how each status is treated, as the report states it
+STATUS_TREATMENT = {
+    "contact loss": "counted, as exceeding every wheel-load limit for each vehicle that lost contact and for the "
+                    "train (also when the run went non-finite after the loss)",
+    "non-finite state or solver failure before any loss of contact": "left out (n_failed)",
+    "input problem (not run)": "left out (n_failed)",
+    "constraint drift": "counted with its values, flagged (n_drift)",
+    "non-finite gradient": "counted with its values (only the gradient columns are missing)",
+}
+_FAILURE_NAMES = {STATUS_NONFINITE: "non-finite state", STATUS_SOLVER: "solver failure", STATUS_INPUT: "input"}
+
+
+def _status(df: pd.DataFrame) -> np.ndarray:
+    status = pd.to_numeric(df["status"], errors="coerce").to_numpy(dtype=float)
+    return np.where(np.isfinite(status), status, STATUS_INPUT).astype(np.int64)
+
+
+def contact_loss_by_vehicle(df: pd.DataFrame, n_vehicles: int | None = None) -> np.ndarray:
+    """(rows, vehicles) booleans: which vehicles of each row lost wheel-rail contact. From the columns
+    `contact_loss_time_s_v{i}` (finite: lost) when present; else the first vehicle to lose it
+    (`contact_loss_vehicle`, 1..n) of the rows whose status has the contact-loss bit, or every vehicle of
+    such a row when the table says not which."""
+    n = n_vehicles or max([0] + [max(vehicle_columns(df, m) or [0]) for m in WHEEL_LOAD_METRICS + (
+        "contact_loss_time_s",)])
+    n = max(int(n), 1)
+    per = vehicle_columns(df, "contact_loss_time_s")
+    lost = np.zeros((len(df), n), dtype=bool)
+    if per:
+        for i, c in per.items():
+            if i <= n:
+                lost[:, i - 1] = np.isfinite(pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float))
+        return lost
+    flagged = (_status(df) & STATUS_CONTACT_LOSS) != 0 if "status" in df.columns else np.zeros(len(df), bool)
+    first = (pd.to_numeric(df["contact_loss_vehicle"], errors="coerce").to_numpy(dtype=float)
+             if "contact_loss_vehicle" in df.columns else np.full(len(df), np.nan))
+    for r in np.nonzero(flagged)[0]:
+        if np.isfinite(first[r]) and 1 <= first[r] <= n:
+            lost[r, int(first[r]) - 1] = True
+        else:
+            lost[r, :] = True
+    return lost
+
+
+def counted_results(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
+    """The rows of a campaign table the statistics count, and how each status was treated (the rule in the
+    module docstring, `STATUS_TREATMENT`). In the returned rows the wheel-load columns
+    (`WHEEL_LOAD_METRICS`) of each vehicle that lost contact are +inf, so that every table, fit and plot
+    counts them as exceeding. The dict: `n_scenarios`, `n_counted`, `n_failed` (left out), `n_contact_loss`,
+    `n_drift`, `failure_reasons` ({reason: rows}) and `status_treatment`. A table without `status` counts
+    every row as it is."""
     if not isinstance(df, pd.DataFrame):
         raise VbiInputError(f"expected a pandas DataFrame, got {type(df).__name__}", field="df")
-    if "status" not in df.columns:
-        return df, 0
-    status = pd.to_numeric(df["status"], errors="coerce")
-    ok = status == 0
-    return df.loc[ok.to_numpy()], int((~ok).sum())
+    info = {"n_scenarios": int(len(df)), "n_counted": int(len(df)), "n_failed": 0, "n_contact_loss": 0,
+            "n_drift": 0, "failure_reasons": {}, "status_treatment": dict(STATUS_TREATMENT)}
+    if "status" not in df.columns or not len(df):
+        return df, info
+    status = _status(df)
+    lost = contact_loss_by_vehicle(df)
+    loss = lost.any(axis=1) | ((status & STATUS_CONTACT_LOSS) != 0)
+    failed = ((status & STATUS_FAILED) != 0) & ~loss
+    reasons: dict[str, int] = {}
+    texts = df["status_text"].astype(str).to_numpy() if "status_text" in df.columns else None
+    for r in np.nonzero(failed)[0]:
+        why = texts[r] if texts is not None and texts[r] not in ("", "nan", "None") else \
+            "; ".join(t for b, t in _FAILURE_NAMES.items() if status[r] & b)
+        reasons[why] = reasons.get(why, 0) + 1
+    keep = ~failed
+    out = df.loc[keep].copy()
+    lost_kept = lost[keep]
+    for metric in WHEEL_LOAD_METRICS:
+        for i, col in vehicle_columns(out, metric).items():
+            if i <= lost_kept.shape[1] and lost_kept[:, i - 1].any():
+                vals = pd.to_numeric(out[col], errors="coerce").to_numpy(dtype=float)
+                out[col] = np.where(lost_kept[:, i - 1], np.inf, vals)
+    info.update(n_counted=int(keep.sum()), n_failed=int(failed.sum()), n_contact_loss=int(loss.sum()),
+                n_drift=int(((status & STATUS_DRIFT) != 0).sum()), failure_reasons=reasons)
+    return out, info
+
+
+def _ok_rows(df: pd.DataFrame) -> tuple[pd.DataFrame, int]:
+    """`counted_results`' rows and the number left out."""
+    out, info = counted_results(df)
+    return out, info["n_failed"]
 
 
 def vehicle_columns(df: pd.DataFrame, metric: str) -> dict[int, str]:
@@ -242,8 +329,10 @@ def exceedance_table(df: pd.DataFrame, limits: Mapping[str, float] | None = None
 
     `df` is a campaign result table, one row per scenario, with per-vehicle columns `{metric}_v{i}` (i = 1..n,
     e.g. `derailment_v1`, `offload_v3`, `car_acc_vertical_v2`, `car_acc_lateral_v10`) and, optionally, an
-    integer `status` column: rows with a nonzero status (the scenario failed or was rejected) are left out of
-    every statistic; their number is `table.attrs["n_excluded"]`.
+    integer `status` column, treated as `counted_results` says: a vehicle that lost wheel-rail contact counts
+    as exceeding every wheel-load limit (and the train with it); rows that failed numerically before any
+    loss of contact, or were not run, are left out of every statistic (their number is
+    `table.attrs["n_excluded"]`); constraint drift is kept. `table.attrs["status"]` holds the counts.
 
     `limits` maps metric -> limit (same unit as the metric: dimensionless for Q/P and offload, m/s^2 for the
     car-body accelerations); default `DEFAULT_LIMITS`, of which metrics without columns in `df` are skipped
@@ -258,7 +347,8 @@ def exceedance_table(df: pd.DataFrame, limits: Mapping[str, float] | None = None
     """
     explicit = limits is not None
     limits = dict(DEFAULT_LIMITS if limits is None else limits)
-    ok, n_excluded = _ok_rows(df)
+    ok, info = counted_results(df)
+    n_excluded = info["n_failed"]
     rows = []
     for metric, limit in limits.items():
         cols = vehicle_columns(df, metric)
@@ -288,6 +378,7 @@ def exceedance_table(df: pd.DataFrame, limits: Mapping[str, float] | None = None
                                         "k"])
     table["vehicle"] = table["vehicle"].astype(object)
     table.attrs["n_excluded"] = n_excluded
+    table.attrs["status"] = info
     table.attrs["n_scenarios"] = int(len(df))
     table.attrs["confidence"] = float(confidence)
     return table
@@ -343,7 +434,7 @@ def exceedance_by_bin(df: pd.DataFrame, metric_column: str, limit: float, by: st
     is the column to bin, e.g. `arrival_time_s` (s; the earthquake-arrival timing problem) or `pga_g` (g;
     intensity). `bins` is a number of equal-width bins over the range of `by`, or a sequence of increasing
     edges; bins are [low, high) except the last, [low, high]; rows outside the edges, with a NaN `by` or a NaN
-    metric, and with a nonzero `status`, are left out.
+    metric, and those `counted_results` leaves out, are left out (a loss of contact counts as exceeding).
 
     Returns a DataFrame with columns `bin_low, bin_high, bin_mid, probability, ci_low, ci_high, n, k`, one row
     per bin (probability NaN for an empty bin).

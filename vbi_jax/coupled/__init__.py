@@ -2,6 +2,8 @@
 wheel-rail constraints, integrated with diffrax (production: fixed-step explicit RK with in-loop peaks;
 reference: adaptive Kvaerno5; shared-schedule batches of one system under many ground motions)."""
 
+
+from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._system import (
     CoupledAux,
     CoupledState,

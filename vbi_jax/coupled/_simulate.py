@@ -70,7 +70,7 @@ def status_text(status: int) -> str:
 class SimulationResult(eqx.Module):
     """Result of one coupled run: `peaks`, `status` (bit set, see `status_text`), `contact_loss_time` (s,
     first time a normal force <= 0; inf if never), `contact_loss_vehicle`, `contact_loss_wheel` (-1 if
-    never), `final_state`, `history` (a dict of arrays at the save times, or None), and `standard`: the
+    never), `contact_loss_vehicle_time` (n,): each vehicle's first loss (s, inf if never), `final_state`, `history` (a dict of arrays at the save times, or None), and `standard`: the
     EN 14363-style evaluation per wheel (`vbi_jax.metrics.StandardPeaks`: max of the 2 m sliding mean of the
     20 Hz-low-passed Y/Q with its time and position, the offload factor's sliding mean, the distance above
     Nadal's limit and the flange-climb flag; None when the run was asked for none). `peaks.derailment`
@@ -84,6 +84,7 @@ class SimulationResult(eqx.Module):
     final_state: CoupledState
     history: dict | None
     standard: StandardPeaks | None = None
+    contact_loss_vehicle_time: Float[Array, " n"] | None = None
 
 
 def _deck_watch(system: CoupledSystem):
@@ -173,6 +174,7 @@ def production_result(run: Run, observers: tuple, carry: RunCarry, drift_toleran
               | jnp.where(jnp.isfinite(w.loss.time), STATUS_CONTACT_LOSS, 0))
     return SimulationResult(peaks=w.peaks, status=status, contact_loss_time=w.loss.time,
                             contact_loss_vehicle=w.loss.vehicle, contact_loss_wheel=w.loss.wheel,
+                            contact_loss_vehicle_time=w.loss.vehicle_time,
                             final_state=carry.state, history=history, standard=sd)
 
 
@@ -287,7 +289,7 @@ def _reference(system, motion, y0, t0, t1, ts, rtol, atol, dt0, max_steps, drift
         t, st, ax = x
         return (update_peaks(pk, ax, st, system, mid, grid, t), record_loss(loss, ax, t)), None
 
-    loss0 = no_loss()
+    loss0 = no_loss(system.n_vehicles)
     (pk, loss), _ = jax.lax.scan(body, (_init_peaks(system.n_vehicles), loss0), (ts, states, aux))
     ok = sol.result == dfx.RESULTS.successful
     finite = jnp.all(jnp.isfinite(aux.P))
@@ -302,7 +304,7 @@ def _reference(system, motion, y0, t0, t1, ts, rtol, atol, dt0, max_steps, drift
         std = evaluate_standard_history(standard, ts, aux.Q, aux.P, pos, window_inside(standard, ts))
     return SimulationResult(peaks=pk, status=status, contact_loss_time=loss.time, contact_loss_vehicle=loss.vehicle,
                             contact_loss_wheel=loss.wheel, final_state=final, history=hist,
-                            standard=std), sol.stats["num_steps"]
+                            standard=std, contact_loss_vehicle_time=loss.vehicle_time), sol.stats["num_steps"]
 
 
 def simulate_reference(system: CoupledSystem, motion: GroundMotion | None = None, *, t_end: float | None = None,

@@ -147,11 +147,12 @@ class Peaks(eqx.Module):
 
 class ContactLoss(eqx.Module):
     """The first loss of wheel-rail contact (normal force <= 0): `time` (s, inf if never), `vehicle` and
-    `wheel` (-1 if never)."""
+    `wheel` (-1 if never), and `vehicle_time` (n,): each vehicle's first loss (s, inf if never)."""
 
     time: Float[Array, ""]
     vehicle: Int[Array, ""]
     wheel: Int[Array, ""]
+    vehicle_time: Float[Array, " n"]
 
 
 class Watch(eqx.Module):
@@ -205,14 +206,16 @@ def record_loss(loss: ContactLoss, aux: CoupledAux, t, t_stop=jnp.inf, t_start=0
     """`loss` after the sample at time `t` (s): the first wheel whose normal force is <= 0 in
     [`t_start` (0), `t_stop`]."""
     lost = aux.P <= 0.0
-    first = jnp.isinf(loss.time) & jnp.any(lost) & (t >= t_start) & (t <= t_stop)
+    inside = (t >= t_start) & (t <= t_stop)
+    first = jnp.isinf(loss.time) & jnp.any(lost) & inside
     idx = jnp.argmax(lost.reshape(-1))
+    per = jnp.where(jnp.isinf(loss.vehicle_time) & jnp.any(lost, axis=1) & inside, t, loss.vehicle_time)
     return ContactLoss(jnp.where(first, t, loss.time), jnp.where(first, idx // 8, loss.vehicle),
-                       jnp.where(first, idx % 8, loss.wheel))
+                       jnp.where(first, idx % 8, loss.wheel), per)
 
 
-def no_loss() -> ContactLoss:
-    return ContactLoss(jnp.asarray(jnp.inf), jnp.asarray(-1), jnp.asarray(-1))
+def no_loss(n_vehicles: int) -> ContactLoss:
+    return ContactLoss(jnp.asarray(jnp.inf), jnp.asarray(-1), jnp.asarray(-1), jnp.full(n_vehicles, jnp.inf))
 
 
 def _stop(t_stop, dt):
@@ -238,7 +241,7 @@ class PeakObserver(eqx.Module):
         t0 = _from(run.dt)
         pk = update_peaks(_init_peaks(run.system.n_vehicles), aux, state, run.system, self.mid, self.grid, t,
                           t_start=t0)
-        return Watch(pk, record_loss(no_loss(), aux, t, t_start=t0), jnp.asarray(False))
+        return Watch(pk, record_loss(no_loss(run.system.n_vehicles), aux, t, t_start=t0), jnp.asarray(False))
 
     def update(self, run: Run, w: Watch, k, t, state, aux) -> Watch:
         finite = jnp.all(jnp.isfinite(aux.P)) & jnp.all(jnp.isfinite(state.qb))

@@ -14,7 +14,7 @@ import dataclasses
 import math
 import re
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -375,6 +375,41 @@ def read_knet(path) -> ComponentRecord:
 
 _SPLIT = re.compile(r"[,;\s]+")
 _UNITS_HINT = re.compile(r"[\(\[]\s*([A-Za-z/\^*0-9]+)\s*[\)\]]")
+# unit spellings of a header's names (lower case, no spaces) -> the `unit_factor` key
+_HEADER_UNITS = {**{k: k for k in _UNIT_FACTORS}, "mps2": "m/s2", "ms2": "m/s2", "ms-2": "m/s2", "m.s-2": "m/s2",
+                 "m/s**2": "m/s2", "cms2": "cm/s2", "cm.s-2": "cm/s2", "gals": "gal"}
+
+
+def header_units(header: Sequence[str], *, source: str | None = None) -> str | None:
+    """The acceleration units a CSV header names (a `unit_factor` spelling), or None when it names none.
+
+    Each header line is split into names at commas, semicolons, tabs and spaces; a name gives units when it
+    is one (`g`, `gal`, `m/s2`, `m/s^2`, `cm/s2`, ...; case-insensitive), ends in one after an underscore
+    or a hyphen (`acc_g`, `acc-m/s2`, `a_cm/s2`, `accel_gal`), or holds one in brackets (`acc (g)`,
+    `a[m/s^2]`). Time units (`s`, `time_s`) are not acceleration units and are passed over. Two different
+    acceleration units in one header raise `VbiInputError`."""
+    found: list[str] = []
+    for line in header:
+        line = line.lstrip("#")
+        cands = [m.group(1) for m in _UNITS_HINT.finditer(line)]
+        for name in _SPLIT.split(_UNITS_HINT.sub(" ", line)):
+            name = name.strip().strip("\"'")
+            if not name:
+                continue
+            cands.append(name)
+            for sep in ("_", "-"):
+                if sep in name:
+                    cands.append(name.rsplit(sep, 1)[1])
+        for c in cands:
+            key = c.strip().lower().replace(" ", "")
+            if key in _HEADER_UNITS and key != "s":
+                found.append(_HEADER_UNITS[key])
+    distinct = sorted({f for f in found}, key=found.index)
+    same = {_UNIT_FACTORS[f] for f in distinct}
+    if len(same) > 1:
+        raise VbiInputError(f"the header names different acceleration units {distinct}; pass units to choose",
+                            source=source, field="units")
+    return distinct[0] if distinct else None
 
 
 def read_csv_record(
@@ -390,11 +425,13 @@ def read_csv_record(
 
     Two layouts: two columns `time, acceleration` (dt from the time column, which must be uniform), or one
     column of accelerations with `dt` (s) given. Separators: comma, semicolon, tab or spaces. Lines starting
-    with `#` and header lines before the first numeric row are skipped; a header may carry the units in
-    brackets, e.g. `time (s), acc (g)`.
+    with `#` and header lines before the first numeric row are skipped.
 
-    `units`: `"g"`, `"m/s2"`, `"gal"`, `"cm/s2"` (see `unit_factor`). When neither `units` nor the header
-    says, m/s^2 is assumed and `units` reads `"m/s2 (assumed)"`.
+    `units`: `"g"`, `"m/s2"`, `"gal"`, `"cm/s2"` (see `unit_factor`), else taken from the header, which may
+    name them in brackets (`time (s), acc (g)`), after an underscore (`time_s,acc_g`, `acc_m/s2`,
+    `a_cm/s2`) or as a column of their own (`t s acc gal`) (`header_units`). When neither says, or the
+    header names two different acceleration units, `VbiInputError`: a record in g read as m/s^2 is off
+    by 9.81 without a sign of it. `units` given wins over the header.
     """
     text, src = _read_text(path)
     lines = text.splitlines()
@@ -434,13 +471,13 @@ def read_csv_record(
     vals = _parse_floats(toks, where, src, "a number").reshape(-1, ncol)
 
     if units is None:
-        hint = None
-        for h in header:
-            for m in _UNITS_HINT.finditer(h):
-                if m.group(1).strip().lower().replace(" ", "") in _UNIT_FACTORS and m.group(1).lower() != "s":
-                    hint = m.group(1)
-        units_used = hint if hint is not None else "m/s2"
-        units_label = units_used if hint is not None else "m/s2 (assumed)"
+        found = header_units(header, source=src)
+        if found is None:
+            raise VbiInputError(
+                "the header does not name the acceleration units; pass units ('g', 'm/s2', 'gal', 'cm/s2'; "
+                "`vbi-jax record --units`) or name them in the header, e.g. 'time_s,acc_g' or 'time (s), acc (g)'",
+                source=src, field="units")
+        units_used = units_label = found
     else:
         units_used = units_label = units
     factor = unit_factor(units_used, source=src, field="units")

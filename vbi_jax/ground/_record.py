@@ -87,6 +87,13 @@ class GroundMotion(eqx.Module):
         notes: Sequence[str] = (),
         interpolation: str = "linear",
     ):
+        if isinstance(acc, (list, tuple)):
+            lengths = [int(np.size(a)) if np.ndim(a) <= 1 else tuple(np.shape(a)) for a in acc]
+            if len(acc) != 3 or any(np.ndim(a) != 1 for a in acc) or len(set(lengths)) > 1:
+                raise VbiInputError(
+                    f"acc has {len(acc)} components of lengths {lengths}; expected 3 one-dimensional components "
+                    "(X, Y, Z) of one length (zero-pad the shorter ones, or use GroundMotion.from_components)",
+                    source="GroundMotion", field="acc")
         acc = jnp.asarray(acc, dtype=jnp.float64)
         if acc.ndim != 2 or acc.shape[0] != 3 or acc.shape[1] < 2:
             raise VbiInputError(
@@ -96,6 +103,23 @@ class GroundMotion(eqx.Module):
             )
         if not isinstance(dt, jax.core.Tracer):
             check_positive(np.asarray(dt).reshape(-1)[0] if np.ndim(dt) else dt, "dt", source="GroundMotion")
+        if not isinstance(acc, jax.core.Tracer):  # concrete inputs only: traced ones are checked where made
+            bad = ~np.isfinite(np.asarray(acc))
+            if bad.any():
+                c, k = (int(v[0]) for v in np.nonzero(bad))
+                raise VbiInputError(
+                    f"acc has {int(bad.sum())} non-finite sample(s), the first in component {AXES[c]} at index {k} "
+                    f"({float(np.asarray(acc)[c, k])}); expected finite accelerations (m/s^2)",
+                    source="GroundMotion", field="acc")
+        if n_valid is not None and not isinstance(n_valid, jax.core.Tracer):
+            nv = np.asarray(n_valid)
+            if nv.ndim != 0 or not np.issubdtype(nv.dtype, np.integer) and float(nv) != int(nv) \
+                    or not 2 <= int(nv) <= acc.shape[1]:
+                raise VbiInputError(f"n_valid = {n_valid!r}; expected an integer from 2 to the {acc.shape[1]} "
+                                    "samples of acc", source="GroundMotion", field="n_valid")
+        if not isinstance(t_start, jax.core.Tracer) and np.ndim(t_start) == 0 and not np.isfinite(float(t_start)):
+            raise VbiInputError(f"t_start = {t_start!r}; expected a finite time (s)", source="GroundMotion",
+                                field="t_start")
         self.acc = acc
         self.dt = jnp.asarray(dt, dtype=jnp.float64)
         self.t_start = jnp.asarray(t_start, dtype=jnp.float64)

@@ -6,6 +6,8 @@
   field in the compiled program), as a diffrax solver.
 """
 
+
+from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._structural import GeneralizedAlpha, ScanRungeKutta, StructuralTerm
 
 __all__ = ["GeneralizedAlpha", "ScanRungeKutta", "StructuralTerm"]

@@ -2,6 +2,8 @@
 sigmoid exceedance) for gradients of peak measures, and the EN 14363-style evaluation (20 Hz low-pass, 2 m
 sliding mean of Y/Q, Nadal's flange-climb limit; see docs/safety_evaluation.md)."""
 
+
+from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._safety import SafetyLimits as SafetyLimits
 from ._safety import derailment_factor as derailment_factor
 from ._safety import offload_factor as offload_factor

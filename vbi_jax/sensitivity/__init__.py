@@ -2,6 +2,8 @@
 gradients with respect to speed, damping and any scalar model input, by forward or reverse mode, checked
 against central finite differences; smoothed exceedance probabilities over a batch."""
 
+
+from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._gradients import batch_jacobian as batch_jacobian
 from ._gradients import fd_steps as fd_steps
 from ._gradients import sensitivities as sensitivities

@@ -42,8 +42,6 @@ fd_step = 1e-7            # relative step of the central differences (--check-fd
 n_steps = 0               # RK4 steps over the run (0: the production step, about 5 ms)
 '''
 
-_KNOWN = {"model", "ground", "scenario", "sensitivity"}
-_OPTIONS = {"parameters", "mode", "rho", "fd_step", "n_steps"}
 
 
 def load_sensitivity_config(path) -> dict:
@@ -51,14 +49,10 @@ def load_sensitivity_config(path) -> dict:
     the field."""
     p = Path(path)
     cfg = read_toml(p, "sensitivity configuration")
-    for k in cfg:
-        if k not in _KNOWN:
-            raise VbiInputError(f"unknown section [{k}]; expected one of {sorted(_KNOWN)}", source=str(p))
+    from ..campaign._schema import SENSITIVITY_SCHEMA, check_keys
+
+    check_keys(cfg, SENSITIVITY_SCHEMA, source=str(p))  # every table and key known, typed, in range
     sens = cfg.setdefault("sensitivity", {})
-    for k in sens:
-        if k not in _OPTIONS:
-            raise VbiInputError(f"unknown option {k!r}; expected one of {sorted(_OPTIONS)}", source=str(p),
-                                field=f"sensitivity.{k}")
     params = sens.setdefault("parameters", ["speed_kmh"])
     if not (isinstance(params, list) and params and all(isinstance(x, str) for x in params)):
         raise VbiInputError(f"expected a non-empty list of parameter names, got {params!r}", source=str(p),

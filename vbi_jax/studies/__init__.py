@@ -1,6 +1,8 @@
 """The paper's analyses as functions: each writes CSV/PNG (and JSON) to an output folder and returns a
 summary dict. Used by the `studies/` scripts and by `vbi-jax study NAME`."""
 
+
+from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._common import find_records_dir, paper_record
 from ._bridge import bridge_seismic_study, modes_study
 from ._coupled import PAPER_VALUES, coupled_seismic_study, no_earthquake_study

@@ -76,7 +76,7 @@ def bridge_seismic_study(out="vbi_out/bridge_seismic", *, records=None, motion=N
     if stiffness is not None:
         spec = spec.replace(stiffness=stiffness)
     d = out_dir(out)
-    label = "user-given motion"
+    label = motion.label if motion is not None and motion.label else "the ground motion passed in"
     if motion is None:
         motion, label = paper_record(records)
     model = assemble_bridge(spec)

@@ -69,7 +69,9 @@ def out_dir(path) -> Path:
 
 
 def write_json(path: Path, obj) -> None:
-    path.write_text(json.dumps(obj, indent=2, default=float) + "\n")
+    from .._json import dumps
+
+    path.write_text(dumps(obj, indent=2) + "\n")  # valid JSON: NaN and inf written as null
 
 
 def plt():

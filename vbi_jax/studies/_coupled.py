@@ -164,7 +164,7 @@ def coupled_seismic_study(out="vbi_out/coupled-seismic", *, records=None, motion
     them)."""
     spec = (BridgeSpec() if spec is None else spec).replace(stiffness=stiffness)
     d = out_dir(out)
-    label = "user-given motion"
+    label = motion.label if motion is not None and motion.label else "the ground motion passed in"
     if motion is None:
         motion, label = paper_record(records)
     motion = motion.without_metadata().with_arrival(t_eq)

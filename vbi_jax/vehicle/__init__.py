@@ -3,6 +3,8 @@ in moving trajectory coordinates (paper Section 2.2), its wheel-rail contact wit
 Lagrange multipliers (Section 2.3), trains of independent vehicles, steady curving, hunting stability and the
 simulation on the rigid embankment."""
 
+
+from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from . import _dofs as dofs
 from ._params import VehicleParameters as VehicleParameters
 from ._params import vehicle_parameters as vehicle_parameters

@@ -27,6 +27,8 @@ print(float(s.peak_midspan), float(s.peak_acceleration))
 ```
 """
 
+
+from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._moving import (
     GRAVITY,
     MovingForceResponse,

@@ -1,0 +1,120 @@
+"""Strict configuration files: unknown tables and keys (with the nearest known key), wrong types and values out
+of range fail before any compute, naming the file and the key; docs/configuration.md lists exactly the
+schema's keys, whose defaults are the code's."""
+
+import dataclasses
+import inspect
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from vbi_jax._errors import VbiInputError
+from vbi_jax.campaign import load_config, scenario_problems
+from vbi_jax.campaign._schema import CAMPAIGN_SCHEMA, SENSITIVITY_SCHEMA, configuration_markdown
+from vbi_jax.sensitivity._config import EXAMPLE_SENSITIVITY_CONFIG, load_sensitivity_config
+
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
+
+GRID = textwrap.dedent("""
+    [campaign]
+    name = "t"
+    batch = 4
+
+    [model]
+    n_vehicles = 1
+
+    [ground]
+    duration_s = 4.0
+
+    [scenarios.grid]
+    arrival_time_s = [0.0, 1.0, 2.0]
+    pga_g = [0.1]
+    """)
+
+
+def _write(tmp_path, text, name="campaign.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_the_reference_page_lists_exactly_the_schema():
+    assert DOCS.read_text() == configuration_markdown() + "\n", "regenerate docs/configuration.md"
+    text = DOCS.read_text()
+    for schema in (CAMPAIGN_SCHEMA, SENSITIVITY_SCHEMA):
+        for table, keys in schema.items():
+            assert f"### [{table}]" in text
+            for k in keys:
+                assert f"| `{k}` |" in text
+
+
+def test_schema_defaults_are_the_codes():
+    from vbi_jax.bridge import BridgeSpec
+    from vbi_jax.coupled import build_coupled_system
+    from vbi_jax.metrics import StandardEvaluation
+
+    sig = {k: v.default for k, v in inspect.signature(build_coupled_system).parameters.items()
+           if k not in ("spec", "modal", "vehicle", "speed")}  # speed: the scenarios' speed_kmh
+    spec = BridgeSpec()
+    model = CAMPAIGN_SCHEMA["model"]
+    assert set(model) == set(sig) | {"max_deck_element", "pier_elements", "stiffness"}
+    for k, v in sig.items():
+        assert model[k].default == v, k
+    for k in ("max_deck_element", "pier_elements", "stiffness"):
+        assert model[k].default == getattr(spec, k), k
+    fields = {f.name: f.default for f in dataclasses.fields(StandardEvaluation)}
+    assert {k: key.default for k, key in CAMPAIGN_SCHEMA["safety"].items()} == fields
+
+
+@pytest.mark.parametrize("edit, match", [
+    (("arrival_time_s = [", "arival_time_s = ["), r"unknown scenario column 'arival_time_s'.*did you mean 'arrival_time_s'"),
+    (("batch = 4", "bach = 4"), r"unknown key 'bach' in \[campaign\].*did you mean 'batch'"),
+    (("duration_s = 4.0", "duraton_s = 4.0"), r"unknown key 'duraton_s' in \[ground\].*did you mean 'duration_s'"),
+    (("[ground]", "[grond]"), r"unknown table \[grond\].*did you mean 'ground'"),
+    (("n_vehicles = 1", "n_vehicle = 1"), r"unknown key 'n_vehicle' in \[model\].*did you mean 'n_vehicles'"),
+    (("batch = 4", 'batch = "4"'), r"campaign.batch: expected an int, got '4'"),
+    (("batch = 4", "batch = 0"), r"campaign.batch: expected a finite value \[1, 100000\], got 0"),
+    (("duration_s = 4.0", "duration_s = -4.0"), r"ground.duration_s: expected a finite value > 0 s, got -4.0"),
+    (("n_vehicles = 1", "n_vehicles = 1\nstiffness = \"cracked\""), r"expected one of \['effective', 'uncracked'\]"),
+    (("pga_g = [0.1]", "pga_g = [0.1, 1e6]"), r"scenarios.grid: scenario 1: pga_g: pga_g=1000000.0: expected a "
+                                              r"finite target PGA in \(0, 2\] g"),
+    (("pga_g = [0.1]", "pga_g = [0.1]\nspeed_kmh = [-120.0]"), r"speed_kmh=-120.0: expected a finite speed"),
+])
+def test_bad_campaign_files_fail_before_compute(tmp_path, edit, match):
+    p = _write(tmp_path, GRID.replace(*edit))
+    with pytest.raises(VbiInputError, match=match) as e:
+        load_config(p)
+    assert str(p) in str(e.value)  # the file
+
+
+def test_good_campaign_file_loads(tmp_path):
+    cfg = load_config(_write(tmp_path, GRID))
+    assert cfg["campaign"]["batch"] == 4
+
+
+def test_bad_sensitivity_files_fail_before_compute(tmp_path):
+    for old, new, match in (("rho = 100.0", "rhoo = 100.0", r"unknown key 'rhoo' in \[sensitivity\].*did you mean 'rho'"),
+                            ("mode = \"auto\"", "mode = \"backward\"", r"expected one of \['forward', 'reverse', 'auto'\]"),
+                            ("fd_step = 1e-7", "fd_step = 0.0", r"sensitivity.fd_step: expected a finite value > 0, got 0.0"),
+                            ("[scenario]", "[scenarios]", r"unknown table \[scenarios\].*did you mean 'scenario'")):
+        assert old in EXAMPLE_SENSITIVITY_CONFIG
+        p = _write(tmp_path, EXAMPLE_SENSITIVITY_CONFIG.replace(old, new), "s.toml")
+        with pytest.raises(VbiInputError, match=match):
+            load_sensitivity_config(p)
+    assert load_sensitivity_config(_write(tmp_path, EXAMPLE_SENSITIVITY_CONFIG, "ok.toml"))["sensitivity"]["rho"] == 100.0
+
+
+def test_scenario_rows_out_of_range_are_flagged():
+    df = pd.DataFrame({"scenario_id": [0, 1, 2, 3, 4, 5], "pga_g": [0.1, 1e6, 2.0, 0.1, 0.1, np.nan],
+                       "scale": [1.0, 1.0, 1.0, 1.0, 1.0, 0.0],
+                       "bridge_damping_ratio": [0.02, 0.02, 0.02, 1.5, np.nan, 0.02],
+                       "secondary_damping_scale": [1.0, 1.0, 1.0, 1.0, -1.0, 1.0]})
+    p = scenario_problems(df).tolist()
+    assert p[0] == "" and p[2] == ""  # 2 g is the bound, inside it
+    assert "pga_g=1000000.0" in p[1] and "(0, 2] g" in p[1]
+    assert "bridge_damping_ratio=1.5: expected a damping ratio in (0, 1)" in p[3]
+    assert "secondary_damping_scale=-1.0: expected a factor > 0" in p[4]
+    assert "scale=0.0: expected a finite scale factor > 0" in p[5]
