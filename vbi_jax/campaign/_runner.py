@@ -381,8 +381,7 @@ def _run_batch(systems, motions, linears, t0, t_stop, dt, n_steps, solver, drift
         systems, motions, linears, t0, t_stop, standards)
 
 
-#: execution modes of a chunk (`run_chunk(mode=...)`)
-MODES = ("shared", "sequential", "vmap")
+from ._schema import MODES  # noqa: E402  (execution modes of a chunk, `run_chunk(mode=...)`)
 
 
 def default_mode() -> str:

@@ -19,6 +19,8 @@ from .._errors import VbiInputError
 MAX_PGA_G = 2.0
 #: the largest train speed (km/h) a scenario may ask for
 MAX_SPEED_KMH = 500.0
+#: execution modes of a campaign chunk (`run_chunk(mode=...)`, `[campaign] mode`)
+MODES = ("shared", "sequential", "vmap")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -134,7 +136,7 @@ CAMPAIGN_SCHEMA: dict[str, dict[str, Key]] = {
                     high=100_000),
         "mode": Key("str", None, "-", "how chunks run (default: sequential on a CPU, vmap on a GPU): "
                                       "sequential (the exact path), shared (shared-schedule batches), vmap",
-                    choices=("shared", "sequential", "vmap")),
+                    choices=MODES),
     },
     "model": _MODEL,
     "ground": _GROUND,
