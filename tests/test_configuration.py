@@ -118,3 +118,20 @@ def test_scenario_rows_out_of_range_are_flagged():
     assert "bridge_damping_ratio=1.5: expected a damping ratio in (0, 1)" in p[3]
     assert "secondary_damping_scale=-1.0: expected a factor > 0" in p[4]
     assert "scale=0.0: expected a finite scale factor > 0" in p[5]
+
+
+def test_a_set_up_error_leaves_nothing_behind(tmp_path):
+    # a configuration that passes the key checks but fails in the set-up (no bridge mode below 0.01 Hz):
+    # nothing is written, so the corrected run into the same folder is not refused as a different campaign
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from helpers import tiny_campaign_toml
+    from vbi_jax.campaign import run_campaign
+
+    p = _write(tmp_path, tiny_campaign_toml("setup").replace("f_max = 8.0", "f_max = 0.01"))
+    pd.DataFrame({"scenario_id": [0], "record": "synthetic", "seed": [1], "pga_g": 0.1, "arrival_time_s": 0.0,
+                  "speed_kmh": 120.0}).to_csv(tmp_path / "scenarios.csv", index=False)
+    with pytest.raises(VbiInputError, match="f_max"):
+        run_campaign(load_config(p), tmp_path / "out", progress=False, workers=1)
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())

@@ -45,14 +45,22 @@ def run(args) -> int:
     s = coupled_seismic_study(args.out, motion=motion, speed_kmh=args.speed, n_vehicles=args.vehicles,
                               conventional=args.conventional)
     lim = SafetyLimits()
-    checks = [
-        ("peak derailment factor Q/P", s["peak_derailment_factor"], float(lim.derailment_factor), ""),
-        ("peak offload factor dP/P0", s["peak_offload_factor"], float(lim.offload_factor), ""),
-        ("peak car-body acceleration, vertical (vehicle 1)", s["peak_carbody_acc_vertical_ms2"],
-         float(lim.car_body_acc_vertical), "m/s2"),
-        ("peak car-body acceleration, lateral (vehicle 1)", s["peak_carbody_acc_lateral_ms2"],
-         float(lim.car_body_acc_lateral), "m/s2"),
-    ]
+
+    def worst(key):  # every limit over every vehicle (each vehicle's value its worst wheel's), naming which
+        values = [float(v) for v in s[key]]
+        i = max(range(len(values)), key=lambda j: values[j] if values[j] == values[j] else float("-inf"))
+        return values[i], i + 1
+
+    checks = []
+    for name, key, limit, unit in (
+            ("peak derailment factor Q/P", "peak_derailment_factor_per_vehicle", lim.derailment_factor, ""),
+            ("peak offload factor dP/P0", "peak_offload_factor_per_vehicle", lim.offload_factor, ""),
+            ("peak car-body acceleration, vertical", "peak_carbody_acc_vertical_all_ms2", lim.car_body_acc_vertical,
+             "m/s2"),
+            ("peak car-body acceleration, lateral", "peak_carbody_acc_lateral_all_ms2", lim.car_body_acc_lateral,
+             "m/s2")):
+        v, veh = worst(key)
+        checks.append((f"{name} (vehicle {veh} of {len(s[key])})", v, float(limit), unit))
     summary = {
         "ground_motion": f"synthetic Clough-Penzien, seed {args.seed}, PGA {args.pga} g horizontal",
         "n_vehicles": s["n_vehicles"], "n_modes": s["n_modes"], "speed_kmh": args.speed,
@@ -78,7 +86,8 @@ def run(args) -> int:
             print(f"  {c['metric']}: {c['value']:.3f} {c['unit']} (limit {c['limit']:g}) {flag}")
         for k in ("peak_midspan_vertical_mm", "peak_midspan_radial_mm", "peak_deck_vertical_mm",
                   "max_constraint_residual_m", "status"):
-            print(f"  {k}: {summary[k]}")
+            v = summary[k]
+            print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")  # meaningful digits
         print(f"  wall time: {summary['total_wall_time_s']:.1f} s (run incl. compilation {s['wall_time_s']:.1f} s)")
         print(f"  figures and tables: {args.out}")
     return 0

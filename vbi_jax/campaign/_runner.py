@@ -941,6 +941,9 @@ def run_campaign(cfg: dict, out, *, batch: int | None = None, scheduler: str | N
         raise VbiInputError(f"no scenario can run; first problem: {probs.iloc[0]}", field="scenarios")
     store = CampaignStore(out)
     public = {k: v for k, v in cfg.items() if not k.startswith("_")}
+    # a new campaign is set up (system, records, step) before its folder is written: a set-up error
+    # leaves nothing behind that a corrected run would refuse as "a different campaign"
+    inputs = None if store.config_path.is_file() else prepare(cfg, scen)
     store.initialise(public, scen, batch)
     pending = store.pending()
     if max_chunks is not None:
@@ -953,7 +956,7 @@ def run_campaign(cfg: dict, out, *, batch: int | None = None, scheduler: str | N
 
         n_todo = sum(len(store.chunk(i)) for i in pending)
         bar = tqdm(total=n_todo, unit="scenario", desc="campaign", smoothing=0.1)
-    inputs = prepare(cfg, scen)
+    inputs = inputs or prepare(cfg, scen)
     if scheduler:
         from distributed import Client, as_completed
 
