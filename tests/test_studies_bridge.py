@@ -1,6 +1,7 @@
 """The bridge studies and the verbs that run them, on small settings."""
 
 import json
+import sys
 
 import numpy as np
 
@@ -128,3 +129,29 @@ def test_summaries_are_strict_json(tmp_path):
     back = json.loads((tmp_path / "summary.json").read_text(), parse_constant=refuse)
     assert back["contact_loss_time_s"] is None and back["peaks"] == [1.5, None]
     assert json.loads(dumps(obj), parse_constant=refuse)["nested"] == [{"x": None}]
+
+
+def test_interrupt_and_closed_pipe_end_quietly(tmp_path, monkeypatch, capsys):
+    """Ctrl-C in the campaign verb: the resume message and exit status 130, no traceback; a reader that
+    closed the pipe (`vbi-jax ... | head`) ends the command quietly with status 0."""
+    import io
+
+    import vbi_jax.campaign as campaign
+    from vbi_jax.campaign import EXAMPLE_CONFIG
+
+    (tmp_path / "c.toml").write_text(EXAMPLE_CONFIG)
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(campaign, "run_campaign", interrupted)
+    assert main(["campaign", str(tmp_path / "c.toml"), "--out", str(tmp_path / "out")]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted after" in err and "rerun the same command to resume" in err and "Traceback" not in err
+
+    class ClosedPipe(io.StringIO):
+        def write(self, s):
+            raise BrokenPipeError
+
+    monkeypatch.setattr(sys, "stdout", ClosedPipe())
+    assert main(["campaign", "--example"]) == 0
