@@ -115,13 +115,7 @@ def check_config(cfg: dict, source: str = "config") -> None:
     docs/configuration.md), the scenarios' definition complete and a grid's values valid, before compute."""
     from ._schema import CAMPAIGN_SCHEMA, check_keys
 
-    check_keys(cfg, CAMPAIGN_SCHEMA, source=source)
-    b = cfg["campaign"].get("batch", 8)
-    if not isinstance(b, int) or b < 1:
-        raise VbiInputError(f"expected a positive integer, got {b!r}", source=source, field="campaign.batch")
-    mode = cfg["campaign"].get("mode")
-    if mode is not None and mode not in MODES:
-        raise VbiInputError(f"expected one of {MODES}, got {mode!r}", source=source, field="campaign.mode")
+    check_keys(cfg, CAMPAIGN_SCHEMA, source=source)  # types and ranges of every key (batch, mode, ground, ...)
     sc = cfg.get("scenarios", {})
     modes = [k for k in ("file", "grid", "distributions") if k in sc]
     if len(modes) != 1:
@@ -136,21 +130,13 @@ def check_config(cfg: dict, source: str = "config") -> None:
     if sens is not None:
         from ..sensitivity import PARAMETERS
 
-        params = sens.get("parameters")
-        if not (isinstance(params, list) and params and all(isinstance(x, str) for x in params)):
-            raise VbiInputError(f"expected a non-empty list of parameter names, got {params!r}", source=source,
+        if "parameters" not in sens:
+            raise VbiInputError("expected a non-empty list of parameter names", source=source,
                                 field="sensitivity.parameters")
-        for nm in params:
+        for nm in sens["parameters"]:
             if nm not in PARAMETERS and "." not in nm:
                 raise VbiInputError(f"unknown parameter {nm!r}; expected one of {sorted(PARAMETERS)} or a path "
                                     "into the system", source=source, field="sensitivity.parameters")
-        rho = sens.get("rho", 100.0)
-        if not (isinstance(rho, (int, float)) and rho > 0):
-            raise VbiInputError(f"expected a positive number, got {rho!r}", source=source, field="sensitivity.rho")
-    g = cfg.get("ground", {})
-    for key in ("duration_s", "dt"):
-        if key in g and not (isinstance(g[key], (int, float)) and g[key] > 0):
-            raise VbiInputError(f"expected a positive number, got {g[key]!r}", source=source, field=f"ground.{key}")
     standard_evaluation(cfg, source=source)
 
 

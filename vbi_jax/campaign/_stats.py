@@ -296,12 +296,6 @@ def counted_results(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
     return out, info
 
 
-def _ok_rows(df: pd.DataFrame) -> tuple[pd.DataFrame, int]:
-    """`counted_results`' rows and the number left out."""
-    out, info = counted_results(df)
-    return out, info["n_failed"]
-
-
 def vehicle_columns(df: pd.DataFrame, metric: str) -> dict[int, str]:
     """The per-vehicle columns `{metric}_v{i}` of `df`, as {i: column name} sorted by vehicle number i."""
     pattern = re.compile(re.escape(metric) + r"_v(\d+)$")
@@ -439,7 +433,7 @@ def exceedance_by_bin(df: pd.DataFrame, metric_column: str, limit: float, by: st
     Returns a DataFrame with columns `bin_low, bin_high, bin_mid, probability, ci_low, ci_high, n, k`, one row
     per bin (probability NaN for an empty bin).
     """
-    ok, _ = _ok_rows(df)
+    ok, _ = counted_results(df)
     if by not in df.columns:
         raise VbiInputError(f"no column {by!r} in the table (columns: {list(df.columns)})", field="by")
     x = pd.to_numeric(ok[by], errors="coerce").to_numpy(dtype=float)

@@ -53,17 +53,7 @@ def load_sensitivity_config(path) -> dict:
 
     check_keys(cfg, SENSITIVITY_SCHEMA, source=str(p))  # every table and key known, typed, in range
     sens = cfg.setdefault("sensitivity", {})
-    params = sens.setdefault("parameters", ["speed_kmh"])
-    if not (isinstance(params, list) and params and all(isinstance(x, str) for x in params)):
-        raise VbiInputError(f"expected a non-empty list of parameter names, got {params!r}", source=str(p),
-                            field="sensitivity.parameters")
-    for key in ("rho", "fd_step"):
-        v = sens.get(key, 1.0)
-        if not (isinstance(v, (int, float)) and v > 0):
-            raise VbiInputError(f"expected a positive number, got {v!r}", source=str(p), field=f"sensitivity.{key}")
-    n = sens.get("n_steps", 0)
-    if not (isinstance(n, int) and n >= 0):
-        raise VbiInputError(f"expected an integer >= 0, got {n!r}", source=str(p), field="sensitivity.n_steps")
+    sens.setdefault("parameters", ["speed_kmh"])
     cfg["_base"] = str(p.resolve().parent)
     cfg.setdefault("scenario", {})
     return cfg
