@@ -20,7 +20,7 @@ from helpers import tiny_campaign_toml
 
 import vbi_jax as vj
 from vbi_jax.campaign import STATUS_INPUT, CampaignStore, load_config, prepare, run_campaign, run_chunk
-from vbi_jax.campaign._runner import _motion_for, _system_for
+from vbi_jax.scenario import InputCache, scenario_inputs
 from vbi_jax.coupled import simulate
 
 REPO = Path(__file__).resolve().parents[1]
@@ -65,8 +65,8 @@ def test_batch_equals_single_runs(tiny, uninterrupted):
     inputs = prepare(cfg, scen)
     for i in (1, 4):  # scenarios of the 1st and 2nd chunk, different speeds
         row = scen.iloc[i]
-        system = _system_for(row, inputs, {})
-        motion = _motion_for(row, inputs, {})
+        sc = scenario_inputs(row, inputs)
+        system, motion = sc.system, sc.motion
         res = simulate(system, motion, t_end=0.6, dt=inputs.dt)
         # the same step count as the campaign (its slowest scenario): shorter runs stop their peaks at t_end
         got = uninterrupted.iloc[i]
@@ -132,8 +132,8 @@ def test_numerically_failing_scenario_is_flagged_and_the_rest_complete(tiny, uni
 def test_gradient_columns_match_central_differences_across_rows(tiny, uninterrupted):
     # [sensitivity] adds KS columns and their forward-mode gradients; rows 1 and 2 perturb row 0's secondary
     # damping by -/+ h, so the central difference of their KS columns must equal row 0's gradient column
-    cfg = load_config(tiny / "campaign.toml")
-    cfg["sensitivity"] = {"parameters": ["speed_kmh", "secondary_damping_scale"]}
+    cfg = load_config(tiny / "campaign.toml").updated(
+        {"sensitivity": {"parameters": ["speed_kmh", "secondary_damping_scale"]}})
     h = 1e-6
     scen = _scenarios(1)
     scen = pd.concat([scen] * 3, ignore_index=True)
@@ -165,8 +165,7 @@ def test_unreadable_record_is_reported(tiny, uninterrupted, tmp_path):
     (folder / "X_H1.AT2").write_text("PEER NGA STRONG MOTION DATABASE RECORD\nTest, 1/1/2000, Nowhere, 90\n"
                                      "ACCELERATION TIME SERIES IN UNITS OF G\nNPTS=    5, DT=   .0100 SEC\n"
                                      "  .1E-01  .2E-01 -.1E-01  .0E+00  .1E-01\n")
-    cfg = load_config(tiny / "campaign.toml")
-    cfg["ground"]["records"] = str(tmp_path / "records")
+    cfg = load_config(tiny / "campaign.toml").updated({"ground": {"records": str(tmp_path / "records")}})
     scen = _scenarios(3)
     scen.loc[0, "record"] = "one-component"
     out = run_chunk(scen, prepare(cfg, scen), batch=3)
@@ -210,7 +209,7 @@ def test_memory_does_not_grow_from_chunk_to_chunk(tiny, uninterrupted):
     # resident memory after each of 6 further chunks of the same shape: flat once the program is compiled
     cfg = load_config(tiny / "campaign.toml")
     inputs = prepare(cfg, _scenarios())
-    caches = ({}, {})
+    caches = InputCache()
     rss = []
     for k in range(6):
         scen = _scenarios(3).assign(seed=lambda d, k=k: d["seed"] + 100 * k)
@@ -279,7 +278,7 @@ def test_campaign_verb_example_parses(tmp_path, capsys):
     (tmp_path / "ex.toml").write_text(text)
     cfg = load_config(tmp_path / "ex.toml")
     scen = vj.campaign.campaign_scenarios(cfg)
-    assert len(scen) >= 20 and len(scen) > cfg["campaign"]["batch"]  # several chunks: resuming is exercised
+    assert len(scen) >= 20 and len(scen) > cfg.campaign.batch  # several chunks: resuming is exercised
 
 
 def test_bad_config_is_rejected_before_compute(tmp_path):
@@ -291,3 +290,15 @@ def test_bad_config_is_rejected_before_compute(tmp_path):
     (tmp_path / "bad_safety.toml").write_text('[scenarios]\nfile = "x.csv"\n[safety]\ncutoff_hz = -20.0\n')
     with pytest.raises(vj.VbiInputError, match="safety.cutoff_hz"):
         load_config(tmp_path / "bad_safety.toml")
+
+
+def test_campaign_shows_set_up_and_compilation(tiny, uninterrupted, capfd):
+    # progress before the first scenario is done: the set-up and the first chunk (its compilation) each
+    # on a line that counts the seconds and says how long it took
+    out = run_campaign(load_config(tiny / "campaign.toml"), tiny / "shown", progress=True, max_chunks=1)
+    err = capfd.readouterr().err
+    assert "set-up: bridge FE model, modes, train and track: done in" in err
+    assert "first chunk: compiling the run program, then 3 scenarios: done in" in err
+    same = uninterrupted.set_index("scenario_id").loc[out["scenario_id"], "derailment_v1"].to_numpy()
+    assert len(out) == 3
+    np.testing.assert_allclose(out["derailment_v1"].to_numpy(), same, rtol=1e-12)

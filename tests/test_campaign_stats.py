@@ -353,3 +353,59 @@ def test_status_bits_are_the_solvers():
     assert (_stats.STATUS_NONFINITE, _stats.STATUS_DRIFT, _stats.STATUS_SOLVER, _stats.STATUS_CONTACT_LOSS,
             _stats.STATUS_INPUT, _stats.STATUS_GRADIENT) == (STATUS_NONFINITE, STATUS_DRIFT, STATUS_SOLVER,
                                                            STATUS_CONTACT_LOSS, STATUS_INPUT, STATUS_GRADIENT)
+
+
+def _synthetic_store(tmp_path, n=40, separated=True):
+    """A finished campaign folder without compute: PGA and speed swept, the outcome set by PGA."""
+    from vbi_jax.campaign import CampaignStore
+
+    rng = np.random.default_rng(4)
+    pga = np.linspace(0.05, 0.5, n)
+    speed = np.tile([100.0, 160.0], n // 2)
+    qp = np.where(pga > 0.3, 0.9, 0.3) if separated else rng.uniform(0.2, 1.2, n) * pga / pga.mean()
+    scen = pd.DataFrame({"scenario_id": np.arange(n), "record": "synthetic", "pga_g": pga, "speed_kmh": speed,
+                         "arrival_time_s": rng.uniform(-2, 2, n)})
+    res = scen.assign(derailment_v1=qp, offload_v1=0.1, car_acc_vertical_v1=0.1, car_acc_lateral_v1=0.1,
+                      contact_loss_time_s=np.nan, contact_loss_time_s_v1=np.nan, contact_loss_vehicle=np.nan,
+                      status=0, status_text="ok")
+    store = CampaignStore(tmp_path / "c")
+    store.initialise({"campaign": {"name": "synthetic"}}, scen, n)
+    store.write_chunk(0, res)
+    return tmp_path / "c", res
+
+
+def test_report_says_why_no_fragility_and_plots_each_swept_parameter(tmp_path):
+    from vbi_jax.campaign import campaign_report
+
+    d, res = _synthetic_store(tmp_path)
+    rep = campaign_report(d)
+    # every Q/P exceedance above 0.3 g, none below: perfect separation, no maximum-likelihood fit
+    assert "perfectly separated" in rep["fragility"]["note"] and rep["fragility"]["note"].startswith("not fitted")
+    assert (d / "report" / "fragility_pga.png").is_file()  # the outcomes, with the reason on the plot
+    assert rep["train_event"] == "any vehicle: derailment > 0.8 or offload > 0.6"
+    # speed is swept: exceedance against speed, with its counts (20 scenarios at each speed)
+    by_speed = pd.DataFrame(rep["exceedance_by_speed_kmh"])
+    assert by_speed["n"].sum() == 40 and (d / "report" / "exceedance_by_speed_kmh.png").is_file()
+    exact = (res["derailment_v1"] > 0.8).groupby(res["speed_kmh"]).mean().to_numpy()
+    np.testing.assert_allclose(by_speed.loc[by_speed["n"] > 0, "probability"].to_numpy(), exact, rtol=1e-12)
+    assert "exceedance_by_incidence_deg" not in rep  # not varied: no plot
+
+
+def test_report_fits_fragility_when_outcomes_overlap(tmp_path):
+    from vbi_jax.campaign import campaign_report
+
+    d, res = _synthetic_store(tmp_path, separated=False)
+    rep = campaign_report(d, plots=False)
+    assert rep["fragility"]["n"] == 40 and 0.05 < rep["fragility"]["theta_g"] < 1.0
+
+
+def test_plot_titles_name_event_limit_and_interval(tmp_path):
+    df = pd.DataFrame({"derailment_v1": [0.1, 0.9, 0.5], "offload_v1": [0.1, 0.2, 0.7]})
+    table = exceedance_table(df, {"derailment": 0.8, "offload": 0.6})
+    fig = plot_exceedance(table, title="P(peak > limit); 95% Wilson intervals")
+    assert fig._suptitle.get_text() == "P(peak > limit); 95% Wilson intervals"
+    assert [a.get_title() for a in fig.axes] == ["derailment > 0.8", "offload > 0.6"]
+    im, failed = np.array([0.1, 0.2, 0.3, 0.4]), np.array([0, 0, 1, 1])
+    fig = plot_fragility(im, failed, None, why_not="perfectly separated", title="fragility", xlabel="PGA (g)")
+    texts = [t.get_text() for t in fig.axes[0].texts]
+    assert any("perfectly separated" in t for t in texts) and fig.axes[0].get_xlabel() == "PGA (g)"

@@ -13,7 +13,7 @@ import pytest
 
 from vbi_jax._errors import VbiInputError
 from vbi_jax.campaign import load_config, scenario_problems
-from vbi_jax.campaign._schema import CAMPAIGN_SCHEMA, SENSITIVITY_SCHEMA, configuration_markdown
+from vbi_jax.scenario import CAMPAIGN_SCHEMA, SENSITIVITY_SCHEMA, configuration_markdown
 from vbi_jax.sensitivity._config import EXAMPLE_SENSITIVITY_CONFIG, load_sensitivity_config
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
@@ -92,7 +92,7 @@ def test_bad_campaign_files_fail_before_compute(tmp_path, edit, match):
 
 def test_good_campaign_file_loads(tmp_path):
     cfg = load_config(_write(tmp_path, GRID))
-    assert cfg["campaign"]["batch"] == 4
+    assert cfg.campaign.batch == 4
 
 
 def test_bad_sensitivity_files_fail_before_compute(tmp_path):
@@ -104,7 +104,7 @@ def test_bad_sensitivity_files_fail_before_compute(tmp_path):
         p = _write(tmp_path, EXAMPLE_SENSITIVITY_CONFIG.replace(old, new), "s.toml")
         with pytest.raises(VbiInputError, match=match):
             load_sensitivity_config(p)
-    assert load_sensitivity_config(_write(tmp_path, EXAMPLE_SENSITIVITY_CONFIG, "ok.toml"))["sensitivity"]["rho"] == 100.0
+    assert load_sensitivity_config(_write(tmp_path, EXAMPLE_SENSITIVITY_CONFIG, "ok.toml")).sensitivity.rho == 100.0
 
 
 def test_scenario_rows_out_of_range_are_flagged():
@@ -135,3 +135,60 @@ def test_a_set_up_error_leaves_nothing_behind(tmp_path):
     with pytest.raises(VbiInputError, match="f_max"):
         run_campaign(load_config(p), tmp_path / "out", progress=False, workers=1)
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_typed_sections_are_the_schema():
+    # every section's fields are its table's keys, with the schema's defaults; the objects are frozen
+    from vbi_jax.scenario import (CampaignOptions, GroundConfig, ModelConfig, RunConfig, SafetyConfig,
+                                  ScenariosConfig, SensitivityOptions)
+
+    for cls, keys in ((CampaignOptions, CAMPAIGN_SCHEMA["campaign"]), (ModelConfig, CAMPAIGN_SCHEMA["model"]),
+                      (GroundConfig, CAMPAIGN_SCHEMA["ground"]), (ScenariosConfig, CAMPAIGN_SCHEMA["scenarios"]),
+                      (RunConfig, CAMPAIGN_SCHEMA["run"]), (SafetyConfig, CAMPAIGN_SCHEMA["safety"]),
+                      (SensitivityOptions, SENSITIVITY_SCHEMA["sensitivity"])):
+        fields = {f.name: f.default for f in dataclasses.fields(cls)}
+        assert set(fields) == set(keys), cls.__name__
+        for k, key in keys.items():
+            if key.default is not None and k != "parameters":
+                assert fields[k] == key.default, (cls.__name__, k)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ModelConfig().n_vehicles = 3
+
+
+def test_campaign_config_is_typed_and_rechecked(tmp_path):
+    from vbi_jax.campaign import CampaignConfig
+
+    text = GRID.replace("n_vehicles = 1", "n_vehicles = 1\nspacing = 26")  # a TOML int for a float key
+    cfg = load_config(_write(tmp_path, text))
+    assert isinstance(cfg, CampaignConfig) and cfg.model.spacing == 26.0 and isinstance(cfg.model.spacing, float)
+    assert cfg.ground.duration_s == 4.0 and cfg.ground.dt == 0.005  # given / the default
+    assert cfg.scenarios.grid["arrival_time_s"] == [0.0, 1.0, 2.0] and cfg.sensitivity is None
+    assert cfg.base_dir == str(tmp_path.resolve()) and cfg.public()["campaign"] == {"name": "t", "batch": 4}
+    wider = cfg.updated({"ground": {"duration_s": 8.0}})
+    assert wider.ground.duration_s == 8.0 and cfg.ground.duration_s == 4.0  # a new object; the old one unchanged
+    with pytest.raises(VbiInputError, match=r"ground.duration_s: expected a finite value > 0 s, got -1.0"):
+        cfg.updated({"ground": {"duration_s": -1.0}})
+    with pytest.raises(VbiInputError, match=r"unknown key 'bach' in \[campaign\]"):
+        CampaignConfig.from_tables({"campaign": {"bach": 3}, "scenarios": {"file": "x.csv"}})
+
+
+def test_sensitivity_config_is_typed(tmp_path):
+    from vbi_jax.sensitivity import SensitivityConfig
+
+    cfg = load_sensitivity_config(_write(tmp_path, EXAMPLE_SENSITIVITY_CONFIG, "s.toml"))
+    assert isinstance(cfg, SensitivityConfig)
+    assert cfg.sensitivity.parameters[0] == "speed_kmh" and cfg.sensitivity.rho == 100.0
+    assert cfg.model.n_vehicles == 1 and cfg.scenario["speed_kmh"] == 120.0
+    bare = load_sensitivity_config(_write(tmp_path, "[scenario]\nspeed_kmh = 90.0\n", "bare.toml"))
+    assert bare.sensitivity.parameters == ("speed_kmh",) and bare.model.n_vehicles == 10  # the defaults
+
+
+def test_model_section_builds_what_the_keywords_build():
+    # the typed [model] passes every key to build_coupled_system / BridgeSpec: its defaults are theirs
+    from vbi_jax.scenario import ModelConfig
+
+    m = ModelConfig.from_table({"n_vehicles": 2, "spectrum": "high"})
+    kw = m.system_kwargs()
+    assert kw["n_vehicles"] == 2 and kw["spectrum"] == "high" and "n_modes" not in kw
+    assert set(m.bridge_kwargs()) == {"max_deck_element", "pier_elements", "stiffness"}
+    assert ModelConfig.from_table({"n_modes": 12}).system_kwargs()["n_modes"] == 12

@@ -74,3 +74,28 @@ def test_a_lost_contact_counts_as_exceeding(lifted):
         assert table.loc[(metric, 1), ["n", "k"]].tolist() == [3, 2]
     _, info = counted_results(df)
     assert (info["n_failed"], info["n_contact_loss"]) == (0, 2)
+
+
+def test_critical_wheel_histories_are_the_peaks(lifted, tmp_path):
+    # the demo's figure shows the Q/P and offload histories of the wheels that reached the peaks: with a
+    # history at every step, their maxima are the in-loop peaks (a second evaluation of the same forces)
+    from vbi_jax.studies import critical_wheels, wheel_name
+    from vbi_jax.studies._coupled import _history_frame, _plot_histories
+
+    system, t_arrival, _ = lifted
+    acc = np.zeros((3, 200))
+    acc[1], acc[2] = 0.5 * GRAVITY, -0.3 * GRAVITY  # mild: contact kept (same shapes: the same program)
+    res = simulate(system, GroundMotion(acc, 0.005, t_start=t_arrival), t_end=t_arrival + 0.03, dt=DT,
+                   save_every=1, standard_evaluation=None)
+    assert int(res.status) == 0
+    crit = critical_wheels(res)
+    hist = _history_frame(res, system)
+    for key in ("derailment", "offload"):
+        v, k = crit[key]
+        col = f"{key}_car{v}_wheel{k}"
+        peaks = np.asarray(getattr(res.peaks, key))
+        assert peaks[v - 1, k - 1] == peaks.max()
+        np.testing.assert_allclose(hist[col].max(), peaks.max(), rtol=1e-12)
+    assert wheel_name(1, 4) == "vehicle 1, wheelset 2, right wheel"
+    _plot_histories(hist, tmp_path / "h.png", "test", last=True)
+    assert (tmp_path / "h.png").stat().st_size > 10_000

@@ -5,6 +5,7 @@ KS aggregates within their bound and their peaks equal to the production path's,
 position, creep-saturation derivatives at beta = 0 and 3, the smoothed exceedance probability's
 gradient against a closed form, and the verb."""
 
+import dataclasses
 import json
 import os
 
@@ -35,21 +36,20 @@ def example(tmp_path_factory):
 @pytest.fixture(scope="module")
 def forward(example):
     cfg = load_sensitivity_config(example)
-    cfg["sensitivity"]["parameters"] = PARAMS
+    cfg = dataclasses.replace(cfg, sensitivity=dataclasses.replace(cfg.sensitivity, parameters=tuple(PARAMS)))
     return run_sensitivity(cfg, check_fd=True)
 
 
 def _system_and_motion(example):
-    from vbi_jax.campaign._runner import _Inputs, _base_system, _motion_for, _system_for
-    from vbi_jax.campaign._scenarios import scenario_table
     import pandas as pd
 
+    from vbi_jax.campaign import scenario_table
+    from vbi_jax.scenario import scenario_inputs, scenario_setup
+
     cfg = load_sensitivity_config(example)
-    row = scenario_table(pd.DataFrame([cfg["scenario"]])).iloc[0]
-    g = cfg["ground"]
-    inp = _Inputs(base=_base_system(cfg), records={}, duration=g["duration_s"], gdt=g["dt"], dt=0.0, n_steps=0,
-                  t_end_fixed=None, system_kwargs={})
-    return _system_for(row, inp, {}), _motion_for(row, inp, {})
+    row = scenario_table(pd.DataFrame([cfg.scenario])).iloc[0]
+    sc = scenario_inputs(row, scenario_setup(cfg.model, cfg.ground, cfg.base_dir))
+    return sc.system, sc.motion
 
 
 def test_forward_gradients_match_central_differences(forward):

@@ -12,6 +12,8 @@ one subpackage per physics stage (see `docs/architecture.md`):
   Shen-Hedrick-Elkins creep and flange contact; safety and comfort metrics and smooth aggregates;
 - `vbi_jax.vehicle`: the 38-DOF vehicle in trajectory coordinates, its wheel-rail constraint, trains;
 - `vbi_jax.coupled`: the coupled train-bridge-earthquake solver (production and reference paths);
+- `vbi_jax.scenario`: the configuration files' keys and typed sections, and a scenario's inputs (coupled
+  system and ground motion) from a row of a scenario table;
 - `vbi_jax.campaign`: scenario tables, the resumable Parquet results store, exceedance statistics and
   fragility fits;
 - `vbi_jax.sensitivity`: smooth (KS) response measures and their gradients with respect to speed, damping
@@ -27,7 +29,7 @@ __version__ = "0.1.0"
 # Subpackages load on first use (module `__getattr__`), so that `vbi-jax --help` and `import vbi_jax` do not
 # import JAX; each subpackage imports `_jaxconfig` (float64) before anything else.
 _SUBPACKAGES = ("ground", "bridge", "integrate", "track", "contact", "metrics", "vehicle", "coupled", "verify",
-                "campaign", "sensitivity", "studies")
+                "scenario", "campaign", "sensitivity", "studies")
 #: the subpackages whose public names are re-exported here, in the order a name is looked up
 _REEXPORTED = ("ground", "bridge", "integrate", "track", "contact", "metrics", "vehicle", "coupled")
 

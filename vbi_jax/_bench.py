@@ -57,6 +57,7 @@ def throughput(batch: int, n_chunks: int = 2) -> dict:
     import pandas as pd
 
     from .campaign import prepare, run_chunk
+    from .scenario import InputCache
 
     cfg = {"campaign": {"batch": batch}, "model": {"n_vehicles": 10, "f_max": 30.0},
            "ground": {"duration_s": 30.0, "dt": 0.005}, "scenarios": {"file": "-"}}
@@ -65,7 +66,7 @@ def throughput(batch: int, n_chunks: int = 2) -> dict:
                          "pga_g": 0.1, "arrival_time_s": np.linspace(-4.0, 6.0, n), "speed_kmh": 120.0})
     inputs = prepare(cfg, scen)
     walls, rss = [], []
-    caches = ({}, {})  # as `run_campaign`: the irregularity table (2-3 s of NumPy set-up) is built once
+    caches = InputCache()  # as `run_campaign`: the irregularity table (2-3 s of NumPy set-up) is built once
     for c in range(n_chunks):
         tic = time.perf_counter()
         run_chunk(scen.iloc[c * batch:(c + 1) * batch], inputs, batch=batch, caches=caches)

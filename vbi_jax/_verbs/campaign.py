@@ -78,7 +78,7 @@ def run(args) -> int:
     if not args.config:
         raise VbiInputError("expected CONFIG.toml (or --example)", field="config")
     cfg = load_config(args.config)
-    out = args.out or f"vbi_out/{cfg['campaign'].get('name', 'campaign')}"
+    out = args.out or f"vbi_out/{cfg.campaign.name}"
     workers = args.workers if args.workers is not None else default_workers()
     try:
         df = run_campaign(cfg, out, batch=args.batch, scheduler=args.scheduler, progress=not args.no_progress,

@@ -28,6 +28,7 @@ def add_parser(sub):
     p.add_argument("--speed", type=float, default=120.0, help="train speed, km/h (default 120)")
     p.add_argument("--conventional", action="store_true", help="also run the bridge-only analyses (0 and 0.3 Q_k)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--no-progress", action="store_true", help="no progress display (on stderr) while it works")
     p.set_defaults(func=run)
     return p
 
@@ -43,7 +44,7 @@ def run(args) -> int:
     t0 = time.perf_counter()
     motion = synthetic_ground_motion(seed=args.seed, pga_horizontal=args.pga * GRAVITY)
     s = coupled_seismic_study(args.out, motion=motion, speed_kmh=args.speed, n_vehicles=args.vehicles,
-                              conventional=args.conventional)
+                              conventional=args.conventional, progress=not args.no_progress)
     lim = SafetyLimits()
 
     def worst(key):  # every limit over every vehicle (each vehicle's value its worst wheel's), naming which
@@ -60,7 +61,14 @@ def run(args) -> int:
             ("peak car-body acceleration, lateral", "peak_carbody_acc_lateral_all_ms2", lim.car_body_acc_lateral,
              "m/s2")):
         v, veh = worst(key)
-        checks.append((f"{name} (vehicle {veh} of {len(s[key])})", v, float(limit), unit))
+        where = f"vehicle {veh} of {len(s[key])}"
+        factor = key.split("_factor")[0].replace("peak_", "") if "_factor_" in key else None
+        if factor and f"peak_{factor}_factor_wheel" in s:  # the wheel, too (its vehicle is the worst one's)
+            from ..studies import wheel_name
+
+            where = wheel_name(s[f"peak_{factor}_factor_vehicle"], s[f"peak_{factor}_factor_wheel"]) + \
+                f" (of {len(s[key])} vehicles)"
+        checks.append((f"{name}, {where}", v, float(limit), unit))
     summary = {
         "ground_motion": f"synthetic Clough-Penzien, seed {args.seed}, PGA {args.pga} g horizontal",
         "n_vehicles": s["n_vehicles"], "n_modes": s["n_modes"], "speed_kmh": args.speed,

@@ -51,7 +51,10 @@ from ._runner import RESULT_COLUMNS as RESULT_COLUMNS
 from ._runner import STATUS_GRADIENT as STATUS_GRADIENT
 from ._runner import STATUS_INPUT as STATUS_INPUT
 from ._runner import campaign_scenarios as campaign_scenarios
-from ._runner import load_config as load_config
+from ._config import CampaignConfig as CampaignConfig
+from ._config import check_config as check_config
+from ._config import load_config as load_config
+from ._runner import available_records as available_records
 from ._runner import prepare as prepare
 from ._runner import run_campaign as run_campaign
 from ._runner import run_chunk as run_chunk
@@ -75,6 +78,9 @@ __all__ = [
     "campaign_report",
     "campaign_scenarios",
     "load_config",
+    "CampaignConfig",
+    "check_config",
+    "available_records",
     "prepare",
     "run_campaign",
     "run_chunk",

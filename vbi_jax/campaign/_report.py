@@ -16,6 +16,19 @@ from ._stats import (DEFAULT_LIMITS, METRIC_DEFINITIONS, convergence_curve, coun
 from ._store import CampaignStore
 
 
+#: scenario columns the report bins the train's exceedance by, when the campaign varies them, with their
+#: axis labels: the timing, the intensity and the swept parameters (exceedance against parameter)
+BIN_COLUMNS = {
+    "arrival_time_s": "earthquake arrival time (s)",
+    "pga_g": "PGA (g)",
+    "speed_kmh": "train speed (km/h)",
+    "incidence_deg": "incidence of the record (degrees)",
+    "bridge_damping_ratio": "bridge modal damping ratio (-)",
+    "primary_damping_scale": "primary suspension damping factor (-)",
+    "secondary_damping_scale": "secondary suspension damping factor (-)",
+}
+
+
 def _train_max(df, metric):
     cols = list(vehicle_columns(df, metric).values())
     return df[cols].max(axis=1) if cols else None
@@ -68,8 +81,12 @@ def campaign_report(directory, *, confidence: float = 0.95, bins: int = 8, limit
            "failure_reasons": status["failure_reasons"], "status_treatment": status["status_treatment"],
            "table": table, "exceedance": table.to_dict(orient="records"), "plots": str(outdir),
            "definition": metric}
+    interval = f"{confidence:.0%} Wilson intervals"
+    n_text = f"{status['n_counted']} of {len(df)} scenarios counted ({status['n_contact_loss']} lost contact)"
     if plots:
-        plot_exceedance(table, outdir / "exceedance.png")
+        plot_exceedance(table, outdir / "exceedance.png",
+                        title=f"P(peak > limit) per vehicle and for the train ({metric} definition); {n_text}; "
+                              f"{interval}")
     # any safety limit exceeded by any vehicle: the train's outcome
     qp, off = _train_max(ok, names["derailment"]), _train_max(ok, names["offload"])
     if qp is not None and off is not None and len(ok):
@@ -77,29 +94,41 @@ def campaign_report(directory, *, confidence: float = 0.95, bins: int = 8, limit
         if "flange_climb" in names:
             unsafe = unsafe | (_train_max(ok, names["flange_climb"]) > 0.5)
         failed = unsafe.astype(float).to_numpy()
+        event = (f"any vehicle: {names['derailment']} > {limits['derailment']:g} or {names['offload']} > "
+                 f"{limits['offload']:g}" + (" or flange climb" if "flange_climb" in names else ""))
+        rep["train_event"] = event
         curve = convergence_curve(failed, confidence=confidence)
         curve.to_csv(outdir / "convergence.csv", index=False)
         rep["convergence"] = curve.to_dict(orient="records")
         if plots:
-            plot_convergence(curve, outdir / "convergence.png")
+            plot_convergence(curve, outdir / "convergence.png",
+                             title=f"P({event}); {interval.replace('Wilson intervals', 'Wilson band')}")
         work = ok.assign(train_unsafe=failed)
-        for col, label in (("arrival_time_s", "earthquake arrival time (s)"), ("pga_g", "PGA (g)")):
+        # the timing and intensity, and every other scenario parameter the campaign sweeps
+        for col, label in BIN_COLUMNS.items():
             if col in work and work[col].notna().sum() > 1 and work[col].nunique() > 1:
                 b = exceedance_by_bin(work, "train_unsafe", 0.5, col, min(bins, int(work[col].nunique())),
                                       confidence=confidence)
                 b.to_csv(outdir / f"exceedance_by_{col}.csv", index=False)
                 rep[f"exceedance_by_{col}"] = b.to_dict(orient="records")
                 if plots:
-                    plot_by_bin(b, label, outdir / f"exceedance_by_{col}.png")
+                    plot_by_bin(b, label, outdir / f"exceedance_by_{col}.png",
+                                title=f"P({event}) per bin of {label}; {interval}")
         im = work["pga_g"].to_numpy(dtype=float) if "pga_g" in work else np.array([])
         good = np.isfinite(im) & (im > 0)
+        frag_title = f"lognormal fragility of P({event}) against PGA"
         try:
             frag = fit_lognormal_fragility(im[good], failed[good])
             rep["fragility"] = {"theta_g": frag.theta, "beta": frag.beta, "n": frag.n}
             if plots:
-                plot_fragility(im[good], failed[good], frag, outdir / "fragility_pga.png")
+                plot_fragility(im[good], failed[good], frag, outdir / "fragility_pga.png", title=frag_title,
+                               xlabel="PGA (g)")
         except VbiInputError as exc:
-            rep["fragility"] = {"note": f"not fitted: {exc}"}
+            why = str(exc).split(": ", 1)[-1] if str(exc).startswith("failed") else str(exc)
+            rep["fragility"] = {"note": f"not fitted: {why}"}
+            if plots and good.any():  # the outcomes, and why no curve
+                plot_fragility(im[good], failed[good], None, outdir / "fragility_pga.png", title=frag_title,
+                               why_not=why, xlabel="PGA (g)")
     smooth = smoothed_exceedance_table(ok, limits)
     if smooth is not None:
         smooth.to_csv(outdir / "smoothed_exceedance.csv", index=False)

@@ -10,6 +10,7 @@ chunks. Finished chunks are written atomically to the `CampaignStore`; a rerun r
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -22,9 +23,12 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from .._errors import VbiInputError, read_toml
-from ._scenarios import (DEFAULT_SCENARIO, SYNTHETIC, sample_scenarios, scenario_grid, scenario_problems,
-                         scenarios_from_file, validate_scenarios)
+from .._errors import VbiInputError
+from .._progress import Stage
+from ..scenario import (DEFAULT_SCENARIO, PARAMETER_COLUMNS, SYNTHETIC, InputCache, ScenarioSetup, complete_row,
+                        scenario_inputs, scenario_setup)
+from ._config import CampaignConfig, as_config, check_config, load_config  # noqa: F401  (re-exported)
+from ._scenarios import sample_scenarios, scenario_grid, scenario_problems, scenarios_from_file
 from ._store import CampaignStore
 from ..coupled._step import quiet_steps
 
@@ -92,249 +96,80 @@ dt = 0.0                  # time step, s (0: the production default, 5 ms at 60 
 # rho = 100.0
 '''
 
-#: model parameters a scenario column may set (beyond the standard scenario columns)
-PARAMETER_COLUMNS = {
-    "bridge_damping_ratio": "modal damping ratio of every bridge mode (-)",
-    "primary_damping_scale": "factor on the primary suspension damping (-)",
-    "secondary_damping_scale": "factor on the secondary suspension damping (-)",
-}
-
-
-def load_config(path) -> dict:
-    """Read and check a campaign TOML file (see `EXAMPLE_CONFIG`); errors name the file and the field."""
-    p = Path(path)
-    cfg = read_toml(p, "campaign configuration")
-    cfg.setdefault("campaign", {})
-    cfg["_base"] = str(p.resolve().parent)
-    check_config(cfg, source=str(p))
-    return cfg
-
-
-def check_config(cfg: dict, source: str = "config") -> None:
-    """Every table and key known, typed and in range (`vbi_jax.campaign._schema.CAMPAIGN_SCHEMA`, listed in
-    docs/configuration.md), the scenarios' definition complete and a grid's values valid, before compute."""
-    from ._schema import CAMPAIGN_SCHEMA, check_keys
-
-    check_keys(cfg, CAMPAIGN_SCHEMA, source=source)  # types and ranges of every key (batch, mode, ground, ...)
-    sc = cfg.get("scenarios", {})
-    modes = [k for k in ("file", "grid", "distributions") if k in sc]
-    if len(modes) != 1:
-        raise VbiInputError(f"give exactly one of scenarios.file, [scenarios.grid], [scenarios.distributions]; "
-                            f"got {modes or 'none'}", source=source, field="scenarios")
-    if "grid" in sc:  # values given in the file: wrong ones are the file's error, before compute
-        try:
-            validate_scenarios(scenario_grid(**sc["grid"]))
-        except VbiInputError as exc:
-            raise VbiInputError(str(exc), source=source, field="scenarios.grid") from None
-    sens = cfg.get("sensitivity")
-    if sens is not None:
-        from ..sensitivity import PARAMETERS
-
-        if "parameters" not in sens:
-            raise VbiInputError("expected a non-empty list of parameter names", source=source,
-                                field="sensitivity.parameters")
-        for nm in sens["parameters"]:
-            if nm not in PARAMETERS and "." not in nm:
-                raise VbiInputError(f"unknown parameter {nm!r}; expected one of {sorted(PARAMETERS)} or a path "
-                                    "into the system", source=source, field="sensitivity.parameters")
-    standard_evaluation(cfg, source=source)
-
-
-def standard_evaluation(cfg: dict, source: str = "config"):
-    """The campaign's `vbi_jax.metrics.StandardEvaluation` from its `[safety]` section (the defaults without
-    one); bad keys or values raise `VbiInputError` naming `safety.<field>`."""
+def standard_evaluation(cfg=None):
+    """The `vbi_jax.metrics.StandardEvaluation` of a campaign configuration's `[safety]` section (the
+    defaults for None or without one)."""
     from ..metrics import StandardEvaluation
 
-    return StandardEvaluation.from_dict(cfg.get("safety", {}) or {}, source=source)
+    return StandardEvaluation() if cfg is None else as_config(cfg).evaluation()
 
 
-def campaign_scenarios(cfg: dict) -> pd.DataFrame:
+def campaign_scenarios(cfg) -> pd.DataFrame:
     """The campaign's scenario table (explicit file, grid or sample)."""
-    sc = cfg["scenarios"]
-    if "file" in sc:
-        f = Path(sc["file"])
+    cfg = as_config(cfg)
+    sc = cfg.scenarios
+    if sc.file is not None:
+        f = Path(sc.file)
         if not f.is_absolute():
-            f = Path(cfg.get("_base", ".")) / f
+            f = Path(cfg.base_dir) / f
         return scenarios_from_file(f)
-    if "grid" in sc:
-        return scenario_grid(**sc["grid"])
-    return sample_scenarios(int(sc.get("n", 10)), sc["distributions"], seed=int(sc.get("seed", 0)),
-                            method=sc.get("method", "monte-carlo"))
+    if sc.grid is not None:
+        return scenario_grid(**sc.grid)
+    return sample_scenarios(sc.n, sc.distributions, seed=sc.seed, method=sc.method)
 
 
 # ------------------------------------------------------------------------------------------ inputs
 
 
-@dataclass
-class _Inputs:
-    """What a campaign holds fixed: the base system, the ground-motion set-up, the step."""
+@dataclass(kw_only=True)
+class _Inputs(ScenarioSetup):
+    """What a campaign holds fixed: a scenario's set-up (`vbi_jax.scenario.ScenarioSetup`), the step `dt`
+    (s) and step count, the fixed end time (None: each scenario's passage), the gradient columns'
+    `sensitivity` options, the `[safety]` evaluation and the size of its sliding-mean ring buffer, and how
+    chunks run (`mode`)."""
 
-    base: object
-    records: dict
-    duration: float
-    gdt: float
     dt: float
     n_steps: int
-    t_end_fixed: float | None
-    arias_start: float = 0.05
-    system_kwargs: dict | None = None
-    bad_records: dict | None = None
-    sensitivity: dict | None = None
+    t_end_fixed: float | None = None
+    sensitivity: object = None  # vbi_jax.scenario.SensitivityOptions or None
     standard: object = None  # the StandardEvaluation of the [safety] section
     standard_size: int = 1  # ring buffer of its sliding mean (samples): the slowest scenario's window
     mode: str | None = None  # [campaign] mode: how chunks run (None: `default_mode()`)
 
 
-def _record_folder(cfg) -> Path | None:
-    r = cfg.get("ground", {}).get("records", "")
-    if not r:
-        return None
-    p = Path(r)
-    if not p.is_absolute():
-        p = Path(cfg.get("_base", ".")) / p
-    if not p.is_dir():
-        raise VbiInputError("records folder not found", source=str(p), field="ground.records")
-    return p
-
-
-def check_records(folders: dict, names) -> dict:
-    """record name -> reason, for the records among `names` whose folder cannot be read as a three-component
-    record (e.g. a missing component file): those scenarios are reported, not run."""
-    from ..ground import GroundMotion
-
-    bad = {}
-    for name in sorted(set(names) - {SYNTHETIC}):
-        if name not in folders:
-            continue
-        try:
-            GroundMotion.from_folder(folders[name])
-        except VbiInputError as exc:
-            bad[name] = f"record {name!r} unreadable: {exc}"
-    return bad
-
-
 def available_records(cfg) -> dict:
     """record name -> folder, for the campaign's records folder (empty without one)."""
-    p = _record_folder(cfg)
-    if p is None:
-        return {}
-    return {d.name: d for d in sorted(p.iterdir()) if d.is_dir()}
+    from ..scenario import record_folders
+
+    cfg = as_config(cfg)
+    return record_folders(cfg.ground, cfg.base_dir, source=cfg.source)
 
 
-def _base_system(cfg):
-    from ..bridge import BridgeSpec
-    from ..coupled import build_coupled_system
+def prepare(cfg, scenarios: pd.DataFrame) -> _Inputs:
+    """Set-up shared by every chunk (NumPy, once): the scenarios' set-up (`vbi_jax.scenario.scenario_setup`:
+    base system, records), the step and the step count."""
+    from ..coupled import default_time_step, run_standard_setup
 
-    m = dict(cfg.get("model", {}))
-    spec_kw = {k: m.pop(k) for k in ("max_deck_element", "pier_elements", "stiffness") if k in m}
-    try:
-        spec = BridgeSpec().replace(**spec_kw)
-        return build_coupled_system(spec, **m)
-    except TypeError as exc:
-        raise VbiInputError(f"unknown model parameter: {exc}", source="config", field="model") from None
-
-
-def _complete_row(row):
-    full = dict(DEFAULT_SCENARIO)
-    full.update({k: v for k, v in dict(row).items() if not (k in DEFAULT_SCENARIO and _isnan(v) and k != "pga_g")})
-    return full
-
-
-def _isnan(v):
-    try:
-        return bool(np.isnan(v))
-    except TypeError:
-        return False
-
-
-def _motion_for(row, inputs: _Inputs, cache: dict):
-    """The scenario's GroundMotion on the campaign's (dt, n) grid, scaled, rotated, arriving at its time."""
-    from ..ground import GroundMotion, synthetic_ground_motion
-
-    row = _complete_row(row)
-
-    n = int(round(inputs.duration / inputs.gdt)) + 1
-    rec = str(row["record"])
-    pga = float(row["pga_g"])
-    if rec == SYNTHETIC:
-        target = pga * G if math.isfinite(pga) else 0.1 * G * float(row["scale"])
-        m = synthetic_ground_motion(seed=int(row["seed"]), duration=inputs.duration, dt=inputs.gdt,
-                                    pga_horizontal=target)
-        acc = np.asarray(m.acc)[:, :n]
-    else:
-        if rec not in cache:
-            m = GroundMotion.from_folder(inputs.records[rec])
-            raw = np.asarray(m.acc)[:, : int(m.n_valid)]
-            arias = np.cumsum(raw[0] ** 2 + raw[1] ** 2)
-            i0 = int(np.searchsorted(arias, inputs.arias_start * arias[-1])) if arias[-1] > 0 else 0
-            cut = GroundMotion(jnp.asarray(raw[:, i0:]), m.dt, 0.0).resample(inputs.gdt)
-            a = np.zeros((3, n))
-            v = np.asarray(cut.acc)[:, : min(n, int(cut.n_valid))]
-            a[:, : v.shape[1]] = v
-            cache[rec] = a
-        acc = cache[rec]
-        hp = float(np.max(np.abs(acc[:2])))
-        f = (pga * G / hp) if math.isfinite(pga) else float(row["scale"])
-        acc = acc * f
-    if acc.shape[1] < n:
-        acc = np.pad(acc, ((0, 0), (0, n - acc.shape[1])))
-    m = GroundMotion(jnp.asarray(acc), inputs.gdt, 0.0)
-    return m.rotate(math.radians(float(row["incidence_deg"]))).with_arrival(float(row["arrival_time_s"]))
-
-
-def _system_for(row, inputs: _Inputs, cache: dict):
-    """The scenario's CoupledSystem: the base with its speed, irregularity and model parameters."""
-    row = _complete_row(row)
-    base = inputs.base
-    key = int(row["irregularity_seed"])
-    if key not in cache:
-        from ..coupled import with_irregularity_seed
-
-        kw = {k: inputs.system_kwargs[k] for k in ("spectrum", "taper_length") if k in inputs.system_kwargs}
-        cache[key] = with_irregularity_seed(base, key, **kw).track
-    s = eqx.tree_at(lambda x: (x.track, x.train.speed), base, (cache[key], jnp.asarray(float(row["speed_kmh"]) / 3.6)))
-    if "bridge_damping_ratio" in row and math.isfinite(float(row["bridge_damping_ratio"])):
-        s = eqx.tree_at(lambda x: x.modal.zeta, s, jnp.full_like(s.modal.zeta, float(row["bridge_damping_ratio"])))
-    for col, attr in (("primary_damping_scale", "primary_damping"), ("secondary_damping_scale", "secondary_damping")):
-        if col in row and math.isfinite(float(row[col])):
-            s = eqx.tree_at(lambda x, a=attr: getattr(x.train.vehicle, a), s,
-                            getattr(s.train.vehicle, attr) * float(row[col]))
-    return s
-
-
-def prepare(cfg: dict, scenarios: pd.DataFrame) -> _Inputs:
-    """Set-up shared by every chunk (NumPy, once): base system, records, the step and the step count."""
-    from ..coupled import default_time_step
-
-    base = _base_system(cfg)
-    g = cfg.get("ground", {})
-    run = cfg.get("run", {})
+    cfg = as_config(cfg)
+    setup = scenario_setup(cfg.model, cfg.ground, cfg.base_dir, record_names=scenarios["record"],
+                           source=cfg.source)
+    base = setup.system
     speeds = scenarios["speed_kmh"].to_numpy(dtype=float) / 3.6
     speeds = speeds[np.isfinite(speeds) & (speeds > 0)]
     vmin = float(speeds.min()) if speeds.size else float(base.train.speed)
-    dt = float(run.get("dt", 0.0)) or default_time_step(eqx.tree_at(lambda x: x.train.speed, base, jnp.asarray(vmin)))
-    # the slowest scenario has the longest settling run and passage: it fixes the step count
     slow = eqx.tree_at(lambda x: x.train.speed, base, jnp.asarray(vmin))
-    t_end = float(run.get("t_end", 0.0)) or float(slow.passage_time())
+    dt = cfg.run.dt or default_time_step(slow)
+    # the slowest scenario has the longest settling run and passage: it fixes the step count
+    t_end = cfg.run.t_end or float(slow.passage_time())
     n_steps = max(int(math.ceil((t_end - float(slow.start_time())) / dt - 1e-9)), 1)
-    m = dict(cfg.get("model", {}))
-    for k in ("max_deck_element", "pier_elements", "stiffness", "irregularity_seed"):
-        m.pop(k, None)
-    folders = available_records(cfg)
     # the standard's evaluation: one ring-buffer size for the whole campaign (the slowest scenario has the
     # longest window in steps), so that every chunk runs the same compiled program; checked here (e.g. a
     # cut-off above the Nyquist frequency of the step), before compute
-    from ..coupled import run_standard_setup
-
-    std = standard_evaluation(cfg)
+    std = cfg.evaluation()
     size = int(run_standard_setup(slow, dt, std).size)
-    return _Inputs(base=base, records=folders, bad_records=check_records(folders, scenarios["record"]),
-                   duration=float(g.get("duration_s", 30.0)),
-                   gdt=float(g.get("dt", 0.005)), dt=dt, n_steps=n_steps,
-                   t_end_fixed=float(run["t_end"]) if run.get("t_end") else None,
-                   arias_start=float(g.get("arias_start", 0.05)), system_kwargs=m,
-                   sensitivity=cfg.get("sensitivity"), standard=std, standard_size=size,
-                   mode=cfg.get("campaign", {}).get("mode"))
+    return _Inputs(**{f.name: getattr(setup, f.name) for f in dataclasses.fields(ScenarioSetup)},
+                   dt=dt, n_steps=n_steps, t_end_fixed=cfg.run.t_end or None, sensitivity=cfg.sensitivity,
+                   standard=std, standard_size=size, mode=cfg.campaign.mode)
 
 
 # ------------------------------------------------------------------------------------------ the batch
@@ -367,7 +202,7 @@ def _run_batch(systems, motions, linears, t0, t_stop, dt, n_steps, solver, drift
         systems, motions, linears, t0, t_stop, standards)
 
 
-from ._schema import MODES  # noqa: E402  (execution modes of a chunk, `run_chunk(mode=...)`)
+from ..scenario import MODES  # noqa: E402  (execution modes of a chunk, `run_chunk(mode=...)`)
 
 
 def default_mode() -> str:
@@ -426,11 +261,11 @@ def _run_sequential(systems, motions, linears, t0, t_stop, dt, n_steps, solver, 
 def scenario_group(row) -> tuple:
     """The key of the scenarios whose coupled systems are identical (speed, irregularity sample, model
     parameters): they share their earthquake-free run."""
-    row = _complete_row(row)
+    row = complete_row(row)
     key = [float(row["speed_kmh"]), int(row["irregularity_seed"])]
     for col in PARAMETER_COLUMNS:
         v = row.get(col, np.nan)
-        key.append(float(v) if v is not None and not _isnan(v) else float("nan"))
+        key.append(float(v) if v is not None and not np.isnan(float(v)) else float("nan"))
     return tuple("nan" if isinstance(k, float) and math.isnan(k) else k for k in key)
 
 
@@ -478,7 +313,7 @@ def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1
     batch starts at its earliest arrival)."""
     from ..coupled import status_text
 
-    caches = caches if caches is not None else ({}, {})
+    caches = caches if caches is not None else InputCache()
     mode = mode or inputs.mode or default_mode()
     if mode not in MODES:
         raise VbiInputError(f"expected mode in {MODES}, got {mode!r}", field="mode")
@@ -486,7 +321,7 @@ def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1
     bad = inputs.bad_records or {}
     problems = [p or bad.get(str(r), "") for p, r in zip(problems, rows["record"])]
     good = [i for i, p in enumerate(problems) if not p]
-    n = inputs.base.n_vehicles
+    n = inputs.system.n_vehicles
     out = rows.reset_index(drop=True).copy()
     cols = _result_columns(n)
     res = {c: np.full(len(rows), np.nan) for c in cols}
@@ -494,8 +329,8 @@ def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1
     text = [f"input: {p}" if p else "" for p in problems]
     if good:
         sub = rows.iloc[good]
-        systems = [_system_for(r, inputs, caches[0]) for _, r in sub.iterrows()]
-        motions = [_motion_for(r, inputs, caches[1]) for _, r in sub.iterrows()]
+        pairs = [scenario_inputs(r, inputs, caches) for _, r in sub.iterrows()]
+        systems, motions = [p.system for p in pairs], [p.motion for p in pairs]
         pk, st, lt, lvt, lw, sd, offset = _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode,
                                                         share_prefix)
         res["schedule_offset_m"][good] = offset
@@ -545,7 +380,7 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
     t0s = [float(s.start_time()) for s in systems]
     tstops = [inputs.t_end_fixed if inputs.t_end_fixed else float(s.passage_time()) for s in systems]
     # the standard's evaluation: each scenario's window in steps at its speed, one ring-buffer size
-    ev = inputs.standard if inputs.standard is not None else standard_evaluation({})
+    ev = inputs.standard if inputs.standard is not None else standard_evaluation()
     size = max(inputs.standard_size, 1)
     stds = [run_standard_setup(s, inputs.dt, ev, size=size) for s in systems]
     S, M = _shard(_stack(systems), n_dev), _shard(_stack(motions), n_dev)
@@ -575,11 +410,11 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
     M = _stack(list(motions) + [motions[-1]] * pad)
     t0 = float(system.start_time())
     t_stop = inputs.t_end_fixed if inputs.t_end_fixed else float(system.passage_time())
-    ev = inputs.standard if inputs.standard is not None else standard_evaluation({})
+    ev = inputs.standard if inputs.standard is not None else standard_evaluation()
     std = run_standard_setup(system, inputs.dt, ev, size=max(inputs.standard_size, 1))
     k = 0
     if share_prefix:
-        k = min(quiet_steps(t0, inputs.dt, float(_complete_row(r)["arrival_time_s"]), inputs.n_steps)
+        k = min(quiet_steps(t0, inputs.dt, float(complete_row(r)["arrival_time_s"]), inputs.n_steps)
                 for _, r in sub.iterrows())
     res, off = _shared_production(system, M, _linearisation(system), jnp.asarray(t0), jnp.asarray(inputs.dt),
                                   jnp.asarray(inputs.n_steps), ScanRungeKutta.rk4(), jnp.asarray(drift_tolerance),
@@ -660,7 +495,7 @@ def _sharing(sub: pd.DataFrame, t0s, inputs: _Inputs, pad: int, share: bool):
     earthquake-free step there)."""
     quiet, shared, prev = [], [], None
     for (_, r), t0 in zip(sub.iterrows(), t0s):
-        r = _complete_row(r)
+        r = complete_row(r)
         k = quiet_steps(t0, inputs.dt, float(r["arrival_time_s"]), inputs.n_steps) if share else 0
         g = scenario_group(r)
         # a carry after 0 steps holds the start's evaluation with the previous motion (which may be on at t0)
@@ -680,12 +515,12 @@ def _gradient_columns(systems, M, inputs: _Inputs, n_good: int) -> dict:
     from ..sensitivity import MEASURES, batch_jacobian, end_position, parameter_value, window_start
 
     sens = inputs.sensitivity
-    names = tuple(sens["parameters"])
+    names = tuple(sens.parameters)
     thetas = np.array([[parameter_value(nm, s) for nm in names] for s in systems])
     ends = np.array([end_position(s, inputs.t_end_fixed) for s in systems])
     k0 = np.array([window_start(s, inputs.n_steps, e) for s, e in zip(systems, ends)])
     resp, jac = batch_jacobian(_stack(systems), M, names, jnp.asarray(thetas), inputs.n_steps, jnp.asarray(k0),
-                               jnp.asarray(ends), float(sens.get("rho", 100.0)))
+                               jnp.asarray(ends), float(sens.rho))
     ks, jac = np.asarray(resp.ks)[:n_good], np.asarray(jac)[:n_good]
     out = {}
     for i, m in enumerate(MEASURES):
@@ -808,10 +643,11 @@ def _peaks_columns(pk, n) -> dict:
 def _dask_chunk(rows, cfg, dt, n_steps, drift_tolerance, batch, standard_size=1, mode=None, share_prefix=True):
     """A chunk on a worker (Dask or `worker_pool`): its own set-up (cached per worker process), the
     campaign's step (and ring buffer of the standard's sliding mean)."""
-    key = repr(sorted((k, repr(v)) for k, v in cfg.items()))
+    cfg = as_config(cfg)
+    key = repr(cfg) + repr(sorted(cfg.tables.items()))
     inp = _WORKER_CACHE.get(key)
     if inp is None:
-        inp = _WORKER_CACHE[key] = (prepare(cfg, rows), ({}, {}))
+        inp = _WORKER_CACHE[key] = (prepare(cfg, rows), InputCache())
     inp[0].dt, inp[0].n_steps, inp[0].standard_size = dt, n_steps, standard_size
     return run_chunk(rows, inp[0], drift_tolerance=drift_tolerance, caches=inp[1], batch=batch, mode=mode,
                      share_prefix=share_prefix)
@@ -895,10 +731,60 @@ def _rss_mib() -> float:
         return float("nan")
 
 
-def run_campaign(cfg: dict, out, *, batch: int | None = None, scheduler: str | None = None, progress: bool = True,
+def _shape_key(cfg, batch, mode, workers) -> tuple[str, str]:
+    """Keys of the set-up and of the first chunk (compilation) for the times kept by `Stage`: what sets
+    their cost (the model; and its run's shapes and how chunks run)."""
+    import hashlib
+
+    def h(x):
+        return hashlib.sha1(repr(x).encode()).hexdigest()[:12]
+
+    model = (cfg.model, cfg.ground)
+    return h(model), h((model, cfg.run, cfg.sensitivity, cfg.safety, batch, mode or cfg.campaign.mode, workers))
+
+
+class _Progress:
+    """The campaign's progress: until the first chunk is back, a `Stage` ("compiling the run program and
+    running the first chunk", with the time left from the last such wait on this machine); then a bar over
+    the scenarios whose time left comes from the chunks after the first (compilation left out)."""
+
+    def __init__(self, enabled: bool, total: int, key: str, first: int):
+        self.enabled, self.total, self.done = enabled, total, 0
+        self.stage = Stage(f"first chunk: compiling the run program, then {first} scenarios", key=key,
+                           enabled=enabled)
+        self.bar = None
+
+    def __enter__(self):
+        self.stage.__enter__()
+        return self
+
+    def update(self, n: int):
+        self.done += n
+        if self.bar is None and self.stage is not None:
+            self.stage.__exit__(None, None, None)
+            self.stage = None
+            if self.enabled and self.done < self.total:
+                from tqdm.auto import tqdm
+
+                # `initial`: the rate (and the time left) counts the scenarios after the first chunk only
+                self.bar = tqdm(total=self.total, initial=self.done, unit="scenario", desc="campaign",
+                                smoothing=0.1, dynamic_ncols=True)
+            return
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def __exit__(self, exc_type, exc, tb):
+        if self.stage is not None:
+            self.stage.__exit__(exc_type, exc, tb)
+        if self.bar is not None:
+            self.bar.close()
+        return False
+
+
+def run_campaign(cfg, out, *, batch: int | None = None, scheduler: str | None = None, progress: bool = True,
                  drift_tolerance: float = 1e-5, max_chunks: int | None = None, workers: int = 1,
                  mode: str | None = None, share_prefix: bool = True) -> pd.DataFrame:
-    """Run (or resume) the campaign `cfg` into the folder `out`: scenarios validated before any compute,
+    """Run (or resume) the campaign `cfg` (a `CampaignConfig`, or its tables) into the folder `out`: scenarios validated before any compute,
     chunks of `batch` (default `campaign.batch`) run and written one by one (atomically) under
     `out/results/`, finished chunks skipped. The scenarios are stored and chunked in the order of
     `order_for_sharing` (grouped by system, by arrival time within a group).
@@ -916,8 +802,9 @@ def run_campaign(cfg: dict, out, *, batch: int | None = None, scheduler: str | N
         raise VbiInputError(f"expected workers >= 1, got {workers}", field="workers")
     if mode is not None and mode not in MODES:
         raise VbiInputError(f"expected mode in {MODES}, got {mode!r}", field="mode")
+    cfg = as_config(cfg)
     scen = order_for_sharing(campaign_scenarios(cfg))
-    batch = int(batch or cfg["campaign"].get("batch", 8))
+    batch = int(batch or cfg.campaign.batch)
     if batch < 1:
         raise VbiInputError(f"expected --batch >= 1, got {batch}", field="batch")
     # validate before compute: unknown record names and bad values are reported per row; a campaign in
@@ -926,34 +813,39 @@ def run_campaign(cfg: dict, out, *, batch: int | None = None, scheduler: str | N
     if len(scen) and all(p for p in probs):
         raise VbiInputError(f"no scenario can run; first problem: {probs.iloc[0]}", field="scenarios")
     store = CampaignStore(out)
-    public = {k: v for k, v in cfg.items() if not k.startswith("_")}
+    public = cfg.public()
+    shape = _shape_key(cfg, batch, mode, workers if not scheduler else 0)
+    setup = Stage("set-up: bridge FE model, modes, train and track", key=f"campaign-setup:{shape[0]}",
+                  enabled=progress)
+
     # a new campaign is set up (system, records, step) before its folder is written: a set-up error
     # leaves nothing behind that a corrected run would refuse as "a different campaign"
-    inputs = None if store.config_path.is_file() else prepare(cfg, scen)
+    inputs = None
+    if not store.config_path.is_file():
+        with setup:
+            inputs = prepare(cfg, scen)
     store.initialise(public, scen, batch)
     pending = store.pending()
     if max_chunks is not None:
         pending = pending[:max_chunks]
     if not pending:
         return store.results()
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        n_todo = sum(len(store.chunk(i)) for i in pending)
-        bar = tqdm(total=n_todo, unit="scenario", desc="campaign", smoothing=0.1)
-    inputs = inputs or prepare(cfg, scen)
+    if inputs is None:
+        with setup:
+            inputs = prepare(cfg, scen)
+    n_todo = sum(len(store.chunk(i)) for i in pending)
+    progress_ = _Progress(progress, n_todo, f"campaign-first-chunk:{shape[1]}", len(store.chunk(pending[0])))
     if scheduler:
         from distributed import Client, as_completed
 
         client = Client(scheduler)
         futs = {client.submit(_dask_chunk, store.chunk(i), cfg, inputs.dt, inputs.n_steps, drift_tolerance, batch,
                               inputs.standard_size, mode, share_prefix, pure=False): i for i in pending}
-        for fut in as_completed(futs):
-            df = fut.result()
-            store.write_chunk(futs[fut], df)
-            if bar is not None:
-                bar.update(len(df))
+        with progress_:
+            for fut in as_completed(futs):
+                df = fut.result()
+                store.write_chunk(futs[fut], df)
+                progress_.update(len(df))
         client.close()
     elif workers > 1:
         import concurrent.futures as cf
@@ -966,27 +858,25 @@ def run_campaign(cfg: dict, out, *, batch: int | None = None, scheduler: str | N
                                  inputs.standard_size, mode, share_prefix)] = i
                 tics[i] = time.perf_counter()
             try:
-                for fut in cf.as_completed(futs):
-                    df = fut.result()
-                    store.write_chunk(futs[fut], df)
-                    _log_timing(out, futs[fut], len(df), time.perf_counter() - tics[futs[fut]])
-                    if bar is not None:
-                        bar.update(len(df))
+                with progress_:
+                    for fut in cf.as_completed(futs):
+                        df = fut.result()
+                        store.write_chunk(futs[fut], df)
+                        _log_timing(out, futs[fut], len(df), time.perf_counter() - tics[futs[fut]])
+                        progress_.update(len(df))
             except KeyboardInterrupt:  # Ctrl-C: stop the workers now (they ignore it), keep the finished chunks
                 for proc in list(getattr(pool, "_processes", {}).values()):
                     proc.terminate()
                 pool.shutdown(wait=False, cancel_futures=True)
                 raise
     else:
-        caches = ({}, {})
-        for i in pending:
-            tc = time.perf_counter()
-            df = run_chunk(store.chunk(i), inputs, drift_tolerance=drift_tolerance, caches=caches, batch=batch,
-                           mode=mode, share_prefix=share_prefix)
-            store.write_chunk(i, df)
-            _log_timing(out, i, len(df), time.perf_counter() - tc)
-            if bar is not None:
-                bar.update(len(df))
-    if bar is not None:
-        bar.close()
+        caches = InputCache()
+        with progress_:
+            for i in pending:
+                tc = time.perf_counter()
+                df = run_chunk(store.chunk(i), inputs, drift_tolerance=drift_tolerance, caches=caches, batch=batch,
+                               mode=mode, share_prefix=share_prefix)
+                store.write_chunk(i, df)
+                _log_timing(out, i, len(df), time.perf_counter() - tc)
+                progress_.update(len(df))
     return store.results()

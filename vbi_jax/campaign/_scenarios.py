@@ -33,26 +33,14 @@ import pandas as pd
 from scipy import stats
 
 from .._errors import VbiInputError, check_positive_int
-from ._schema import MAX_PGA_G, MAX_SPEED_KMH
+from ..scenario import DEFAULT_SCENARIO, MAX_PGA_G, MAX_SPEED_KMH, SYNTHETIC
 
 #: The standard scenario columns, in table order.
 SCENARIO_COLUMNS: tuple[str, ...] = ("scenario_id", "record", "seed", "pga_g", "scale", "incidence_deg",
                                      "arrival_time_s", "speed_kmh", "irregularity_seed")
 
-#: Defaults of the standard columns (`scenario_id` has none: it is the row position).
-DEFAULT_SCENARIO: dict = {
-    "record": "synthetic",
-    "seed": 0,
-    "pga_g": 0.1,
-    "scale": 1.0,
-    "incidence_deg": 0.0,
-    "arrival_time_s": 0.0,
-    "speed_kmh": 120.0,
-    "irregularity_seed": 0,
-}
-
-#: The name of the synthetic ground motion in the `record` column (always a known record).
-SYNTHETIC = "synthetic"
+# DEFAULT_SCENARIO (defaults of the standard columns) and SYNTHETIC (the synthetic motion's record name)
+# are `vbi_jax.scenario`'s: the layer that builds a scenario's inputs from a row
 
 _INT_COLUMNS = ("scenario_id", "seed", "irregularity_seed")
 _FLOAT_COLUMNS = ("pga_g", "scale", "incidence_deg", "arrival_time_s", "speed_kmh")

@@ -4,6 +4,10 @@ against central finite differences; smoothed exceedance probabilities over a bat
 
 
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
+from ._config import EXAMPLE_SENSITIVITY_CONFIG as EXAMPLE_SENSITIVITY_CONFIG
+from ._config import SensitivityConfig as SensitivityConfig
+from ._config import load_sensitivity_config as load_sensitivity_config
+from ._config import run_sensitivity as run_sensitivity
 from ._gradients import batch_jacobian as batch_jacobian
 from ._gradients import fd_steps as fd_steps
 from ._gradients import sensitivities as sensitivities
@@ -22,6 +26,10 @@ from ._response import smooth_response as smooth_response
 from ._response import window_start as window_start
 
 __all__ = [
+    "EXAMPLE_SENSITIVITY_CONFIG",
+    "SensitivityConfig",
+    "load_sensitivity_config",
+    "run_sensitivity",
     "MEASURES",
     "MEASURE_DOCS",
     "PARAMETERS",

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pandas as pd
 
 from .._errors import VbiInputError, read_toml
+from ..scenario import (SENSITIVITY_SCHEMA, SYNTHETIC, GroundConfig, ModelConfig, SensitivityOptions,
+                        check_keys)
 
 EXAMPLE_SENSITIVITY_CONFIG = '''\
 # vbi-jax sensitivity: gradients of the smooth (KS) peak measures of one scenario (about two minutes on a
@@ -43,45 +46,55 @@ n_steps = 0               # RK4 steps over the run (0: the production step, abou
 '''
 
 
+@dataclasses.dataclass(frozen=True)
+class SensitivityConfig:
+    """A checked sensitivity configuration: `[model]`, `[ground]`, the one `[scenario]` (a campaign row:
+    {column: value}) and the `[sensitivity]` options (docs/configuration.md). `base_dir`: the file's
+    folder (relative record paths start there); `source`: the file, for error messages."""
 
-def load_sensitivity_config(path) -> dict:
-    """Read and check a sensitivity TOML file (see `EXAMPLE_SENSITIVITY_CONFIG`); errors name the file and
-    the field."""
+    model: ModelConfig
+    ground: GroundConfig
+    scenario: dict
+    sensitivity: SensitivityOptions
+    base_dir: str = "."
+    source: str = "config"
+
+    @classmethod
+    def from_tables(cls, tables, *, source: str = "config", base_dir: str = ".") -> "SensitivityConfig":
+        """Check `tables` (a parsed TOML file) and parse it."""
+        check_keys(tables, SENSITIVITY_SCHEMA, source=source)  # every table and key known, typed, in range
+        return cls(model=ModelConfig.from_table(tables.get("model")),
+                   ground=GroundConfig.from_table(tables.get("ground")),
+                   scenario=dict(tables.get("scenario") or {}),
+                   sensitivity=SensitivityOptions.from_table(tables.get("sensitivity")),
+                   base_dir=str(base_dir), source=source)
+
+
+def load_sensitivity_config(path) -> SensitivityConfig:
+    """Read and check a sensitivity TOML file (see `EXAMPLE_SENSITIVITY_CONFIG`); errors name the file, the
+    table and the key."""
     p = Path(path)
-    cfg = read_toml(p, "sensitivity configuration")
-    from ..campaign._schema import SENSITIVITY_SCHEMA, check_keys
-
-    check_keys(cfg, SENSITIVITY_SCHEMA, source=str(p))  # every table and key known, typed, in range
-    sens = cfg.setdefault("sensitivity", {})
-    sens.setdefault("parameters", ["speed_kmh"])
-    cfg["_base"] = str(p.resolve().parent)
-    cfg.setdefault("scenario", {})
-    return cfg
+    return SensitivityConfig.from_tables(read_toml(p, "sensitivity configuration"), source=str(p),
+                                         base_dir=str(p.resolve().parent))
 
 
-def run_sensitivity(cfg: dict, *, check_fd: bool = False) -> pd.DataFrame:
-    """The gradients of the configuration's scenario (see `sensitivities`), checked before any compute."""
-    from ..campaign._runner import _Inputs, _base_system, _motion_for, _system_for, available_records
-    from ..campaign._scenarios import scenario_problems, scenario_table
+def run_sensitivity(cfg: SensitivityConfig, *, check_fd: bool = False) -> pd.DataFrame:
+    """The gradients of the configuration's scenario (see `sensitivities`), checked before any compute. The
+    scenario's system and motion come from `vbi_jax.scenario.scenario_inputs`, as a campaign row's do."""
+    from ..campaign import scenario_problems, scenario_table
+    from ..scenario import record_folders, scenario_inputs, scenario_setup
     from ._gradients import sensitivities
     from ._parameters import parameter
 
-    row = scenario_table(pd.DataFrame([cfg["scenario"]]))
-    folders = available_records(cfg)
-    prob = scenario_problems(row, records=set(folders) | {"synthetic"})
+    row = scenario_table(pd.DataFrame([cfg.scenario]))
+    folders = record_folders(cfg.ground, cfg.base_dir, source=cfg.source)
+    prob = scenario_problems(row, records=set(folders) | {SYNTHETIC})
     if prob.iloc[0]:
-        raise VbiInputError(prob.iloc[0], field="scenario")
-    base = _base_system(cfg)
-    g = cfg.get("ground", {})
-    inputs = _Inputs(base=base, records=folders, duration=float(g.get("duration_s", 30.0)),
-                     gdt=float(g.get("dt", 0.005)), dt=0.0, n_steps=0, t_end_fixed=None,
-                     arias_start=float(g.get("arias_start", 0.05)), system_kwargs={})
-    r = row.iloc[0]
-    system = _system_for(r, inputs, {})
-    motion = _motion_for(r, inputs, {})
-    s = cfg["sensitivity"]
-    for nm in s["parameters"]:
-        parameter(nm, system)
-    return sensitivities(system, motion, {nm: None for nm in s["parameters"]}, mode=s.get("mode", "auto"),
-                         rho=float(s.get("rho", 100.0)), n_steps=int(s.get("n_steps", 0)) or None,
-                         check_fd=check_fd, fd_step=float(s.get("fd_step", 1e-7)))
+        raise VbiInputError(prob.iloc[0], source=cfg.source, field="scenario")
+    setup = scenario_setup(cfg.model, cfg.ground, cfg.base_dir, source=cfg.source)
+    inputs = scenario_inputs(row.iloc[0], setup)
+    s = cfg.sensitivity
+    for nm in s.parameters:
+        parameter(nm, inputs.system)
+    return sensitivities(inputs.system, inputs.motion, {nm: None for nm in s.parameters}, mode=s.mode, rho=s.rho,
+                         n_steps=s.n_steps or None, check_fd=check_fd, fd_step=s.fd_step)

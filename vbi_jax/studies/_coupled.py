@@ -78,11 +78,34 @@ def _peaks_summary(system, res) -> dict:
         "contact_loss_time_s": float(res.contact_loss_time),
         "n_vehicles": system.n_vehicles,
         "n_modes": system.n_modes,
+        **{f"peak_{k}_factor_{what}": vk[i] for k, vk in critical_wheels(res).items()
+           for i, what in enumerate(("vehicle", "wheel"))},
         **_standard_summary(res),
     }
 
 
-def _history_frame(res) -> pd.DataFrame:
+def wheel_name(vehicle: int, wheel: int) -> str:
+    """A wheel by its place: vehicle and wheel 1-based (wheel k = 2 (wheelset - 1) + side + 1, side 0 the
+    left wheel, on the +y side), e.g. "vehicle 7, wheelset 3, right wheel"."""
+    return f"vehicle {vehicle}, wheelset {(wheel - 1) // 2 + 1}, {'left' if (wheel - 1) % 2 == 0 else 'right'} wheel"
+
+
+def critical_wheels(res) -> dict:
+    """The wheel that reached the run's largest derailment factor and the one that reached its largest
+    offload factor (from the in-loop peaks, every step): {"derailment": (vehicle, wheel), "offload": ...},
+    1-based."""
+    out = {}
+    for key, a in (("derailment", res.peaks.derailment), ("offload", res.peaks.offload)):
+        a = np.asarray(a, dtype=float)
+        v, k = np.unravel_index(int(np.nanargmax(np.where(np.isfinite(a), a, -np.inf))), a.shape)
+        out[key] = (int(v) + 1, int(k) + 1)
+    return out
+
+
+def _history_frame(res, system=None) -> pd.DataFrame:
+    """The saved histories as a table; with `system`, also the derailment factor Q/P and the offload
+    factor of the critical wheels (`critical_wheels`), columns `derailment_car{v}_wheel{k}` and
+    `offload_car{v}_wheel{k}` (sampled as the history is; the peaks are every step's)."""
     h = res.history
     df = pd.DataFrame({"time_s": np.asarray(h["time_s"]),
                        "midspan_vertical_mm": np.asarray(h["midspan_vertical_m"]) * 1e3,
@@ -95,6 +118,15 @@ def _history_frame(res) -> pd.DataFrame:
     # the paper's Figure 16 (e, f): wheel 2 (inner, here the left wheel of the leading wheelset) of vehicle 1
     df["car1_wheel2_normal_kN"] = P[:, 0, 0] / 1e3
     df["car1_wheel2_lateral_kN"] = Q[:, 0, 0] / 1e3
+    if system is not None:
+        from ..metrics import derailment_factor, offload_factor
+
+        crit = critical_wheels(res)
+        v, k = crit["derailment"]
+        df[f"derailment_car{v}_wheel{k}"] = np.asarray(derailment_factor(Q[:, v - 1, k - 1], P[:, v - 1, k - 1]))
+        v, k = crit["offload"]
+        P0 = float(system.train.vehicle.nominal_wheel_load)
+        df[f"offload_car{v}_wheel{k}"] = np.asarray(offload_factor(P[:, v - 1, k - 1], P0))
     return df
 
 
@@ -111,13 +143,25 @@ def _shapes(system, res, times) -> pd.DataFrame:
     return pd.concat(rows, ignore_index=True)
 
 
-def _run(spec, motion, *, speed_kmh, n_vehicles, dt, irregularity_seed, f_max, save_every):
-    system = build_coupled_system(spec, n_vehicles=n_vehicles, speed=speed_kmh / 3.6, f_max=f_max,
-                                  irregularity_seed=irregularity_seed)
+def _run(spec, motion, *, speed_kmh, n_vehicles, dt, irregularity_seed, f_max, save_every, progress=False):
+    from .._progress import Stage
+
+    key = repr((spec, n_vehicles, f_max))
+    with Stage("set-up: bridge FE model, modes, train and track", key=f"study-setup:{_h(key)}", enabled=progress):
+        system = build_coupled_system(spec, n_vehicles=n_vehicles, speed=speed_kmh / 3.6, f_max=f_max,
+                                      irregularity_seed=irregularity_seed)
     t0 = time.perf_counter()
-    res = simulate(system, motion, dt=dt, save_every=save_every)
-    jax.block_until_ready(res.status)
+    run_key = repr((key, speed_kmh, dt, save_every, motion is None))
+    with Stage("coupled run: compiling, then the passage", key=f"study-run:{_h(run_key)}", enabled=progress):
+        res = simulate(system, motion, dt=dt, save_every=save_every)
+        jax.block_until_ready(res.status)
     return system, res, time.perf_counter() - t0
+
+
+def _h(text: str) -> str:
+    import hashlib
+
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
 def no_earthquake_study(out="vbi_out/no-earthquake", *, stiffness: str = "effective", speed_kmh: float = 120.0,
@@ -132,7 +176,7 @@ def no_earthquake_study(out="vbi_out/no-earthquake", *, stiffness: str = "effect
     system, res, wall = _run(spec, None, speed_kmh=speed_kmh, n_vehicles=n_vehicles, dt=dt,
                              irregularity_seed=irregularity_seed, f_max=f_max, save_every=2)
     summary = {"stiffness": stiffness, "speed_kmh": speed_kmh, **_peaks_summary(system, res), "wall_time_s": wall}
-    hist = _history_frame(res)
+    hist = _history_frame(res, system)
     hist.to_csv(d / "histories.csv", index=False)
     shapes = _shapes(system, res, (1.1, 3.1, 6.2))
     shapes.to_csv(d / "deformed_shapes.csv", index=False)
@@ -155,13 +199,17 @@ def no_earthquake_study(out="vbi_out/no-earthquake", *, stiffness: str = "effect
 def coupled_seismic_study(out="vbi_out/coupled-seismic", *, records=None, motion=None, t_eq: float = 0.0,
                           stiffness: str = "effective", speed_kmh: float = 120.0, n_vehicles: int = 10,
                           dt: float | None = None, irregularity_seed: int = 0, f_max: float = 30.0,
-                          spec: BridgeSpec | None = None, plot: bool = True, conventional: bool = True) -> dict:
+                          spec: BridgeSpec | None = None, plot: bool = True, conventional: bool = True,
+                          progress: bool = False) -> dict:
     """Figures 12, 13, 16 (and one record of Figure 14): the coupled seismic analysis, the earthquake
     striking at `t_eq` (s) after the first axle enters the deck (0: as it enters, as in the paper). The
     paper's Nakagawa record is replaced by `paper_record` (a Table I-magnitude K-NET record scaled to the
     Nakagawa PGAs, or the synthetic generator). Beside it, the conventional bridge-only analysis with and
     without 0.3 Q_k, for the damping effect of the running train on the deck (`conventional=False` skips
-    them)."""
+    them). `progress`: show each stage (set-up, compilation and run, the bridge-only analyses, figures) with
+    its elapsed time and the time probably left."""
+    from .._progress import Stage
+
     spec = (BridgeSpec() if spec is None else spec).replace(stiffness=stiffness)
     d = out_dir(out)
     label = motion.label if motion is not None and motion.label else "the ground motion passed in"
@@ -169,21 +217,23 @@ def coupled_seismic_study(out="vbi_out/coupled-seismic", *, records=None, motion
         motion, label = paper_record(records)
     motion = motion.without_metadata().with_arrival(t_eq)
     system, res, wall = _run(spec, motion, speed_kmh=speed_kmh, n_vehicles=n_vehicles, dt=dt,
-                             irregularity_seed=irregularity_seed, f_max=f_max, save_every=2)
+                             irregularity_seed=irregularity_seed, f_max=f_max, save_every=2, progress=progress)
     summary = {"record": label, "t_eq_s": t_eq, "stiffness": stiffness, "speed_kmh": speed_kmh,
                **_peaks_summary(system, res), "wall_time_s": wall}
-    hist = _history_frame(res)
+    hist = _history_frame(res, system)
     hist.to_csv(d / "histories.csv", index=False)
     shapes = _shapes(system, res, (1.1, 3.1, 6.2))
     shapes.to_csv(d / "deformed_shapes.csv", index=False)
     # Figure 14 for this record: total midspan amplitude, three approaches (over the same window)
     if conventional:
         t_end = float(system.passage_time())
-        model = assemble_bridge(spec)
-        conv = {}
-        for key, mdl in (("bridge_only", model), ("bridge_with_0.3Q", traffic_mass_model(model))):
-            r = bridge_seismic_response(modal_reduction(mdl, f_max=f_max), motion, t_end=t_end)
-            conv[key] = r.peaks
+        with Stage("bridge-only analyses (without and with 0.3 Q_k)", key=f"study-conventional:{_h(repr((spec, f_max)))}",
+                   enabled=progress):
+            model = assemble_bridge(spec)
+            conv = {}
+            for key, mdl in (("bridge_only", model), ("bridge_with_0.3Q", traffic_mass_model(model))):
+                r = bridge_seismic_response(modal_reduction(mdl, f_max=f_max), motion, t_end=t_end)
+                conv[key] = r.peaks
         summary["total_amplitude_mm"] = {
             "vbi": {"vertical": summary["total_amplitude_midspan_vertical_mm"],
                     "radial": summary["total_amplitude_midspan_radial_mm"]},
@@ -191,16 +241,30 @@ def coupled_seismic_study(out="vbi_out/coupled-seismic", *, records=None, motion
                for k, v in conv.items()},
         }
     if plot:
-        _plot_histories(hist, d / "figure12_16_coupled_seismic.png", f"Coupled seismic ({label})", last=True)
-        _plot_shape_snapshots(shapes, d / "figure13_deformed_shapes.png")
+        with Stage("figures", key="study-figures", enabled=progress):
+            _plot_histories(hist, d / "figure12_16_coupled_seismic.png", f"Coupled seismic ({label})", last=True)
+            _plot_shape_snapshots(shapes, d / "figure13_deformed_shapes.png")
     write_json(d / "summary.json", summary)
     return summary
 
 
+def _limit_lines(ax, value, label, both=False):
+    kw = dict(color="tab:red", ls="--", lw=0.9)
+    ax.axhline(value, label=label, **kw)
+    if both:
+        ax.axhline(-value, **kw)
+
+
 def _plot_histories(hist, path, title, last=False):
+    """Deck midspan, car bodies (vehicle 1 and, with `last`, the last one) with the comfort limits, the
+    critical wheels' Q/P and offload factor with the safety limits (car and wheel named), and the wheel
+    forces of the paper's Figure 16 (e, f)."""
+    from ..metrics import SafetyLimits
+
+    lim = SafetyLimits()
     pyplot = plt()
     cars = [1] + ([int(c.split("_")[0][3:]) for c in hist.columns if c.endswith("_acc_vertical_ms2")][-1:] if last else [])
-    fig, ax = pyplot.subplots(3, 2, figsize=(11, 8))
+    fig, ax = pyplot.subplots(4, 2, figsize=(11, 10.5))
     ax[0, 0].plot(hist.time_s, hist.midspan_vertical_mm, lw=0.8)
     ax[0, 0].set_ylabel("midspan vertical (mm)")
     ax[0, 1].plot(hist.time_s, hist.midspan_radial_mm, lw=0.8)
@@ -208,13 +272,30 @@ def _plot_histories(hist, path, title, last=False):
     for c in sorted(set(cars)):
         ax[1, 0].plot(hist.time_s, hist[f"car{c}_acc_vertical_ms2"], lw=0.6, label=f"vehicle {c}")
         ax[1, 1].plot(hist.time_s, hist[f"car{c}_acc_lateral_ms2"], lw=0.6, label=f"vehicle {c}")
+    _limit_lines(ax[1, 0], lim.car_body_acc_vertical, f"limit +/-{lim.car_body_acc_vertical:g} m/s2", both=True)
+    _limit_lines(ax[1, 1], lim.car_body_acc_lateral, f"limit +/-{lim.car_body_acc_lateral:g} m/s2", both=True)
     ax[1, 0].set_ylabel("car body vertical (m/s2)")
     ax[1, 1].set_ylabel("car body lateral (m/s2)")
     ax[1, 0].legend(fontsize=7)
-    ax[2, 0].plot(hist.time_s, hist.car1_wheel2_normal_kN, lw=0.6)
-    ax[2, 0].set_ylabel("wheel normal force (kN)")
-    ax[2, 1].plot(hist.time_s, hist.car1_wheel2_lateral_kN, lw=0.6)
-    ax[2, 1].set_ylabel("wheel lateral force (kN)")
+    ax[1, 1].legend(fontsize=7)
+    for a, prefix, limit, label in ((ax[2, 0], "derailment_car", lim.derailment_factor, "derailment factor Q/P"),
+                                    (ax[2, 1], "offload_car", lim.offload_factor, "offload factor dP/P0")):
+        col = next((c for c in hist.columns if c.startswith(prefix)), None)
+        if col is None:
+            a.set_visible(False)
+            continue
+        v, k = (int(x) for x in col[len(prefix):].split("_wheel"))
+        a.plot(hist.time_s, hist[col], lw=0.6, label="critical wheel")
+        _limit_lines(a, limit, f"limit {limit:g}")
+        a.set_ylabel(label)
+        a.set_title(f"critical wheel: {wheel_name(v, k)}", fontsize=8)
+        a.legend(fontsize=7)
+    ax[3, 0].plot(hist.time_s, hist.car1_wheel2_normal_kN, lw=0.6)
+    ax[3, 0].set_ylabel("wheel normal force (kN)")
+    ax[3, 0].set_title(f"{wheel_name(1, 1)} (the paper's Figure 16)", fontsize=8)
+    ax[3, 1].plot(hist.time_s, hist.car1_wheel2_lateral_kN, lw=0.6)
+    ax[3, 1].set_ylabel("wheel lateral force (kN)")
+    ax[3, 1].set_title(f"{wheel_name(1, 1)} (the paper's Figure 16)", fontsize=8)
     for a in ax[-1]:
         a.set_xlabel("time (s), 0 = first axle on the deck")
     fig.suptitle(title)

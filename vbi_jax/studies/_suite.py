@@ -16,7 +16,7 @@ import pandas as pd
 
 from ..bridge import BridgeSpec, assemble_bridge, bridge_seismic_response, modal_reduction, traffic_mass_model
 from ..campaign import prepare, run_campaign, scenario_table
-from ..campaign._runner import _motion_for, check_records
+from ..scenario import InputCache, check_records, scenario_motion
 from ._common import find_records_dir, out_dir, plt, write_json
 
 
@@ -49,16 +49,16 @@ def record_suite_study(out="vbi_out/record-suite", *, records=None, pga_g: float
     df = run_campaign(cfg, d / "campaign", batch=batch)
     # the two conventional approaches on the same motions (bridge only, over the passage window)
     inputs = prepare(cfg, scen)
-    system = inputs.base
+    system = inputs.system
     spec = BridgeSpec()
     model = assemble_bridge(spec)
     modal0 = modal_reduction(model, f_max=30.0)
     modalq = modal_reduction(traffic_mass_model(model), f_max=30.0)
     t_end = float(system.passage_time())
     conv = []
-    cache = {}
+    cache = InputCache()
     for _, r in scen.iterrows():
-        m = _motion_for(r, inputs, cache)
+        m = scenario_motion(r, inputs, cache)
         a = bridge_seismic_response(modal0, m, t_end=t_end).peaks
         b = bridge_seismic_response(modalq, m, t_end=t_end).peaks
         conv.append({"bridge_only_vertical_mm": a["total_amplitude_midspan_vertical_mm"],
@@ -111,7 +111,7 @@ def arrival_positions_study(out="vbi_out/arrival-positions", *, record: str = "K
     folder, names = _suite_names(records)
     rec = record if record in names else "synthetic"
     probe = prepare(_cfg(folder, d, n_vehicles, batch) | {"scenarios": {"file": "x"}}, scenario_table([{}]))
-    T = float(probe.base.passage_time())
+    T = float(probe.system.passage_time())
     times = np.linspace(0.0, T, n_positions)
     scen = scenario_table([{"record": rec, "pga_g": pga_g, "seed": 13, "arrival_time_s": float(t)} for t in times])
     scen.to_csv(d / "scenarios.csv", index=False)

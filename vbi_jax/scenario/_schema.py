@@ -22,6 +22,28 @@ MAX_SPEED_KMH = 500.0
 #: execution modes of a campaign chunk (`run_chunk(mode=...)`, `[campaign] mode`)
 MODES = ("shared", "sequential", "vmap")
 
+#: The name of the synthetic ground motion in the `record` column (always a known record).
+SYNTHETIC = "synthetic"
+
+#: Defaults of the standard scenario columns (`scenario_id` has none: it is the row position).
+DEFAULT_SCENARIO: dict = {
+    "record": SYNTHETIC,
+    "seed": 0,
+    "pga_g": 0.1,
+    "scale": 1.0,
+    "incidence_deg": 0.0,
+    "arrival_time_s": 0.0,
+    "speed_kmh": 120.0,
+    "irregularity_seed": 0,
+}
+
+#: model parameters a scenario column may set (beyond the standard scenario columns)
+PARAMETER_COLUMNS = {
+    "bridge_damping_ratio": "modal damping ratio of every bridge mode (-)",
+    "primary_damping_scale": "factor on the primary suspension damping (-)",
+    "secondary_damping_scale": "factor on the secondary suspension damping (-)",
+}
+
 
 @dataclasses.dataclass(frozen=True)
 class Key:
@@ -252,7 +274,7 @@ def configuration_markdown() -> str:
     """docs/configuration.md: every key of both configuration files with its unit, default and range."""
     out = ["# Configuration files", "",
            "Every key of the two configuration files, with its unit (SI), default and range. Generated from "
-           "`vbi_jax/campaign/_schema.py` (`configuration_markdown()`; a test checks that this page lists exactly "
+           "`vbi_jax/scenario/_schema.py` (`configuration_markdown()`; a test checks that this page lists exactly "
            "its keys). Unknown tables and keys, values of the wrong type and values out of range are errors "
            "before any compute, naming the file, the table and the key (with the nearest known key).", ""]
     for title, schema, verb in (("Campaign (`vbi-jax campaign FILE`)", CAMPAIGN_SCHEMA, "campaign"),

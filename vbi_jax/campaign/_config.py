@@ -1,0 +1,119 @@
+"""The campaign configuration, parsed once into a frozen, typed object (`CampaignConfig`)."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from collections.abc import Mapping
+from pathlib import Path
+
+from .._errors import VbiInputError, read_toml
+from ..scenario import (CAMPAIGN_SCHEMA, CampaignOptions, GroundConfig, ModelConfig, RunConfig, SafetyConfig,
+                        ScenariosConfig, SensitivityOptions, check_keys)
+
+
+@dataclasses.dataclass(frozen=True)
+class CampaignConfig:
+    """A checked campaign configuration (`[campaign]`, `[model]`, `[ground]`, `[scenarios]`, `[run]`,
+    `[safety]`, `[sensitivity]`; every key in docs/configuration.md). `sensitivity` is None without that
+    table. `base_dir`: the configuration file's folder (relative paths start there); `source`: the file,
+    for error messages; `tables`: the tables as given (what the results folder stores as config.json and
+    compares on a resume). Build it with `load_config(path)` or `CampaignConfig.from_tables(dict)`; change
+    it with `updated`."""
+
+    campaign: CampaignOptions
+    model: ModelConfig
+    ground: GroundConfig
+    scenarios: ScenariosConfig
+    run: RunConfig
+    safety: SafetyConfig
+    sensitivity: SensitivityOptions | None
+    base_dir: str = "."
+    source: str = "config"
+    tables: dict = dataclasses.field(default_factory=dict, repr=False)
+
+    @classmethod
+    def from_tables(cls, tables: Mapping, *, source: str = "config", base_dir=None) -> "CampaignConfig":
+        """Check `tables` (a parsed TOML file: {table: {key: value}}) and parse it. A `_base` entry (the
+        folder of relative paths) is taken as `base_dir` when that is not given."""
+        tables = copy.deepcopy(dict(tables))
+        base = tables.pop("_base", None)
+        base_dir = str(base_dir if base_dir is not None else (base if base is not None else "."))
+        tables.setdefault("campaign", {})
+        check_config(tables, source=source)
+        sens = tables.get("sensitivity")
+        return cls(campaign=CampaignOptions.from_table(tables.get("campaign")),
+                   model=ModelConfig.from_table(tables.get("model")),
+                   ground=GroundConfig.from_table(tables.get("ground")),
+                   scenarios=ScenariosConfig.from_table(tables.get("scenarios")),
+                   run=RunConfig.from_table(tables.get("run")),
+                   safety=SafetyConfig.from_table(tables.get("safety")),
+                   sensitivity=None if sens is None else SensitivityOptions.from_table(sens),
+                   base_dir=base_dir, source=source, tables=tables)
+
+    def updated(self, changes: Mapping) -> "CampaignConfig":
+        """A new configuration with `changes` ({table: {key: value}} merged key by key; a table given as
+        None is removed), checked again."""
+        tables = copy.deepcopy(self.tables)
+        for table, body in changes.items():
+            if body is None:
+                tables.pop(table, None)
+            else:
+                tables.setdefault(table, {}).update(copy.deepcopy(dict(body)))
+        return CampaignConfig.from_tables(tables, source=self.source, base_dir=self.base_dir)
+
+    def public(self) -> dict:
+        """The tables as given (a copy): what the results folder stores."""
+        return copy.deepcopy(self.tables)
+
+    def evaluation(self):
+        """The `vbi_jax.metrics.StandardEvaluation` of `[safety]` (its defaults without one)."""
+        from ..metrics import StandardEvaluation
+
+        return StandardEvaluation.from_dict(self.tables.get("safety", {}) or {}, source=self.source)
+
+
+def as_config(cfg) -> CampaignConfig:
+    """`cfg` itself if it is a `CampaignConfig`, else the checked configuration of those tables."""
+    return cfg if isinstance(cfg, CampaignConfig) else CampaignConfig.from_tables(cfg)
+
+
+def load_config(path) -> CampaignConfig:
+    """Read and check a campaign TOML file (see `EXAMPLE_CONFIG`); errors name the file, the table and the
+    key, before any compute."""
+    p = Path(path)
+    tables = read_toml(p, "campaign configuration")
+    return CampaignConfig.from_tables(tables, source=str(p), base_dir=str(p.resolve().parent))
+
+
+def check_config(tables: Mapping, source: str = "config") -> None:
+    """Every table and key known, typed and in range (`vbi_jax.scenario.CAMPAIGN_SCHEMA`, listed in
+    docs/configuration.md), the scenarios' definition complete, a grid's values valid, the sensitivity
+    parameters and the `[safety]` evaluation known, before compute."""
+    from ._scenarios import scenario_grid, validate_scenarios
+
+    check_keys(tables, CAMPAIGN_SCHEMA, source=source)  # types and ranges of every key (batch, mode, ground, ...)
+    sc = tables.get("scenarios", {})
+    modes = [k for k in ("file", "grid", "distributions") if k in sc]
+    if len(modes) != 1:
+        raise VbiInputError(f"give exactly one of scenarios.file, [scenarios.grid], [scenarios.distributions]; "
+                            f"got {modes or 'none'}", source=source, field="scenarios")
+    if "grid" in sc:  # values given in the file: wrong ones are the file's error, before compute
+        try:
+            validate_scenarios(scenario_grid(**sc["grid"]))
+        except VbiInputError as exc:
+            raise VbiInputError(str(exc), source=source, field="scenarios.grid") from None
+    sens = tables.get("sensitivity")
+    if sens is not None:
+        from ..sensitivity import PARAMETERS
+
+        if "parameters" not in sens:
+            raise VbiInputError("expected a non-empty list of parameter names", source=source,
+                                field="sensitivity.parameters")
+        for nm in sens["parameters"]:
+            if nm not in PARAMETERS and "." not in nm:
+                raise VbiInputError(f"unknown parameter {nm!r}; expected one of {sorted(PARAMETERS)} or a path "
+                                    "into the system", source=source, field="sensitivity.parameters")
+    from ..metrics import StandardEvaluation
+
+    StandardEvaluation.from_dict(tables.get("safety", {}) or {}, source=source)
