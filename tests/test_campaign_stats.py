@@ -1,9 +1,12 @@
-"""Campaign statistics: Wilson intervals on closed-form and published values, coverage, bootstrap, lognormal
+"""Campaign statistics: Wilson intervals (SciPy) against the closed form on a grid and published values, coverage,
+bootstrap (SciPy) against a NumPy one and on degenerate samples, lognormal
 fragility maximum likelihood, exceedance tables and bins on hand-counted tables, plots."""
 
 from __future__ import annotations
 
 import math
+import statistics
+import warnings
 
 import matplotlib
 
@@ -83,6 +86,63 @@ def test_wilson_vectorised_and_empty():
         wilson_interval(1, 10, confidence=95)
 
 
+def _wilson_closed_form(k, n, confidence):
+    """The Wilson interval from its closed form, vectorised, with z from the standard library (independent of
+    the SciPy code under test); k = 0 and k = n at their exact end points."""
+    z = statistics.NormalDist().inv_cdf(0.5 + 0.5 * confidence)
+    k, n = np.asarray(k, float), np.asarray(n, float)
+    p = k / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2.0 * n)) / denom
+    half = z * np.sqrt(p * (1.0 - p) / n + z * z / (4.0 * n * n)) / denom
+    return np.where(k == 0, 0.0, centre - half), np.where(k == n, 1.0, centre + half)
+
+
+def test_wilson_matches_closed_form_on_a_grid():
+    # every k of n = 1..30, and 0, 1, 2, n - 2, n - 1, n and ten between for some n up to 400, at four
+    # confidences: the SciPy-based interval equals the closed form to 1e-12 (the values are in [0, 1], so
+    # absolute); n = 0 is the uninformative (0, 1). (About 1 ms per (k, n) pair: binomtest also computes a
+    # p-value, hence not every k of every n.)
+    k_of = {m: np.arange(m + 1) for m in range(1, 31)}
+    for m in (57, 100, 137, 250, 399, 400):
+        k_of[m] = np.unique(np.concatenate([[0, 1, 2, m - 2, m - 1, m], np.linspace(3, m - 3, 10).round()]))
+    k = np.concatenate(list(k_of.values()))
+    n = np.concatenate([np.full(v.size, m) for m, v in k_of.items()])
+    worst = 0.0
+    for confidence in (0.5, 0.9, 0.95, 0.999):
+        low, high = wilson_interval(k, n, confidence)
+        lo_ref, hi_ref = _wilson_closed_form(k, n, confidence)
+        worst = max(worst, np.abs(low - lo_ref).max(), np.abs(high - hi_ref).max())
+        assert np.all(low[k == 0] == 0.0) and np.all(high[k == n] == 1.0)
+        assert np.all((0.0 < low[k > 0]) & (high[k < n] < 1.0)) and np.all(low < high)
+        empty_low, empty_high = wilson_interval(np.zeros(3, int), np.zeros(3, int), confidence)
+        assert np.all(empty_low == 0.0) and np.all(empty_high == 1.0)
+    assert worst < 1e-12
+    assert k.size > 550
+
+
+def test_wilson_published_newcombe():
+    # Newcombe (1998), Statistics in Medicine 17:857, Table I, method 3 (score interval without continuity
+    # correction), 95 %
+    for (k, n), ref in {(81, 263): (0.2553, 0.3662), (15, 148): (0.0624, 0.1605), (0, 20): (0.0, 0.1611),
+                        (1, 29): (0.0061, 0.1718)}.items():
+        assert wilson_interval(k, n) == pytest.approx(ref, abs=6e-5)
+
+
+def test_wilson_shapes_and_integer_counts():
+    # broadcasting (2, 1) against (3,), repeated pairs, and an empty array keep their shapes
+    low, high = wilson_interval(np.array([[0], [2]]), np.array([2, 3, 3]))
+    assert low.shape == high.shape == (2, 3)
+    assert (low[1, 1], high[1, 1]) == pytest.approx(_wilson_by_hand(2, 3), abs=1e-12)
+    assert low[1, 1] == low[1, 2] and high[0, 0] == pytest.approx(Z95**2 / (2 + Z95**2), abs=1e-12)
+    e_low, e_high = wilson_interval(np.array([], int), np.array([], int))
+    assert e_low.shape == e_high.shape == (0,)
+    assert wilson_interval(0, 0) == (0.0, 1.0) and isinstance(wilson_interval(3, 7)[0], float)
+    assert wilson_interval(3.0, 7.0) == pytest.approx(_wilson_by_hand(3, 7), abs=1e-12)
+    with pytest.raises(VbiInputError, match="integer counts"):
+        wilson_interval(2.5, 10)
+
+
 def test_wilson_coverage():
     # 4000 binomial(200, 0.1) experiments: the nominal 95 % interval covers p about 95 % of the time
     rng = np.random.default_rng(12345)
@@ -101,6 +161,65 @@ def test_bootstrap_close_to_wilson_at_large_n():
     assert bl == pytest.approx(wl, abs=0.003)
     assert bh == pytest.approx(wh, abs=0.003)
     assert bootstrap_interval(x, seed=1) == bootstrap_interval(x, seed=1)
+
+
+def _percentile_bootstrap_numpy(x, confidence, n_boot, seed):
+    """The percentile bootstrap of the mean written out with NumPy (the implementation before SciPy's)."""
+    rng = np.random.default_rng(seed)
+    means = x[rng.integers(0, x.size, size=(n_boot, x.size))].mean(axis=1)
+    alpha = 1.0 - confidence
+    return np.quantile(means, [alpha / 2.0, 1.0 - alpha / 2.0])
+
+
+@pytest.mark.parametrize("kind", ["bernoulli", "lognormal"])
+def test_bootstrap_matches_numpy_percentile_bootstrap(kind):
+    # SciPy's percentile bootstrap and a NumPy one, with different seeds, agree within resampling error.
+    # The q-quantile of B resampled means has a standard error sqrt(q (1 - q) / B) / f(x_q), with f the
+    # (about normal, sd s / sqrt(n)) density of the mean; the difference of two independent estimates has
+    # sqrt(2) times that. We allow 5 of these, plus one grid step 1/n for 0/1 data (its resampled means lie
+    # on k / n, so the two percentiles can land on neighbouring grid points).
+    rng = np.random.default_rng(11)
+    n, n_boot, confidence = (1000, 20000, 0.95) if kind == "bernoulli" else (400, 20000, 0.95)
+    x = (rng.random(n) < 0.2).astype(float) if kind == "bernoulli" else rng.lognormal(0.0, 0.5, n)
+    new = np.array(bootstrap_interval(x, confidence, n_boot=n_boot, seed=3))
+    ref = _percentile_bootstrap_numpy(x, confidence, n_boot, seed=4)
+    q = 0.5 * (1.0 - confidence)
+    sd_mean = x.std() / math.sqrt(n)
+    se_quantile = math.sqrt(q * (1 - q) / n_boot) * sd_mean / stats.norm.pdf(stats.norm.ppf(q))
+    tol = 5.0 * math.sqrt(2.0) * se_quantile + (1.0 / n if kind == "bernoulli" else 0.0)
+    assert np.abs(new - ref).max() < tol
+    # the tolerance is small against the interval (a 90 % interval instead would fail)
+    width = ref[1] - ref[0]
+    assert tol < 0.2 * width
+    assert np.abs(np.array(bootstrap_interval(x, 0.9, n_boot=n_boot, seed=3)) - ref).max() > tol
+    # and the interval is about the normal one, mean +- 1.96 s / sqrt(n)
+    assert new == pytest.approx(x.mean() + np.array([-1, 1]) * Z95 * sd_mean, abs=0.1 * width)
+
+
+def test_bootstrap_degenerate_samples():
+    # 0/1 data with no exceedance (or only exceedances) give the collapsed (0, 0) ((1, 1)), without a SciPy
+    # warning or NaN; a constant sample and a single value give (value, value)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert bootstrap_interval(np.zeros(50)) == (0.0, 0.0)
+        assert bootstrap_interval(np.ones(50)) == (1.0, 1.0)
+        assert bootstrap_interval(np.full(7, 0.3)) == (0.3, 0.3)
+        assert bootstrap_interval([2.5]) == (2.5, 2.5)
+        assert bootstrap_interval([np.nan, 1.0, np.nan]) == (1.0, 1.0)
+        # one exceedance in 50: a proper interval, low at 0 and high near 3/50 (the 97.5 % point of
+        # binomial(50, 1/50) / 50)
+        one = np.zeros(50)
+        one[0] = 1.0
+        low, high = bootstrap_interval(one, n_boot=4000, seed=0)
+        assert low == 0.0 and high == pytest.approx(stats.binom.ppf(0.975, 50, 0.02) / 50, abs=0.021)
+        r = exceedance_probability(np.zeros(20), 0.5, method="bootstrap")
+        assert (r["k"], r["ci_low"], r["ci_high"]) == (0, 0.0, 0.0)
+    with pytest.raises(VbiInputError, match="indicator"):
+        bootstrap_interval([np.nan])
+    with pytest.raises(VbiInputError, match="n_boot"):
+        bootstrap_interval([0.0, 1.0], n_boot=0)
+    with pytest.raises(VbiInputError, match="confidence"):
+        bootstrap_interval([0.0, 1.0], confidence=1.5)
 
 
 def test_exceedance_probability_nan_and_strict():

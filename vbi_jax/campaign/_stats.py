@@ -17,6 +17,7 @@ were not run (input problems) leave the denominator; constraint drift is flagged
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -97,14 +98,15 @@ def _z(confidence: float) -> float:
 
 
 def wilson_interval(k, n, confidence: float = 0.95):
-    """Wilson score interval for a binomial proportion k / n.
+    """Wilson score interval for a binomial proportion k / n, from SciPy
+    (`scipy.stats.binomtest(k, n).proportion_ci(confidence, method="wilson")`).
 
     With z the two-sided normal quantile of `confidence` (1.959964 at 95 %) and p = k / n:
 
         centre = (p + z^2 / (2 n)) / (1 + z^2 / n)
         half   = z sqrt(p (1 - p) / n + z^2 / (4 n^2)) / (1 + z^2 / n)
 
-    and the interval is (centre - half, centre + half), clipped to [0, 1]; it is exactly 0 at k = 0 and exactly
+    and the interval is (centre - half, centre + half), within [0, 1]; it is exactly 0 at k = 0 and exactly
     1 at k = n. Unlike the normal-approximation interval it never collapses to a point and keeps close to its
     nominal coverage at small n or p near 0 or 1, which is where exceedance probabilities live.
 
@@ -112,62 +114,75 @@ def wilson_interval(k, n, confidence: float = 0.95):
     broadcast; n = 0 gives the uninformative (0, 1). Returns `(low, high)`: floats for scalar input, else
     arrays of the broadcast shape.
     """
-    z = _z(confidence)
+    _z(confidence)  # validates confidence
+    c = float(confidence)
     k_arr = np.asarray(k, dtype=float)
     n_arr = np.asarray(n, dtype=float)
     if np.any(~np.isfinite(k_arr)) or np.any(~np.isfinite(n_arr)):
         raise VbiInputError(f"expected finite counts, got k={k!r}, n={n!r}", field="k, n")
     if np.any(n_arr < 0) or np.any(k_arr < 0) or np.any(k_arr > n_arr):
         raise VbiInputError(f"expected 0 <= k <= n, got k={k!r}, n={n!r}", field="k, n")
+    if np.any(k_arr != np.round(k_arr)) or np.any(n_arr != np.round(n_arr)):
+        raise VbiInputError(f"expected integer counts, got k={k!r}, n={n!r}", field="k, n")
     k_arr, n_arr = np.broadcast_arrays(k_arr, n_arr)
-    empty = n_arr == 0
-    nn = np.where(empty, 1.0, n_arr)
-    p = k_arr / nn
-    z2 = z * z
-    denom = 1.0 + z2 / nn
-    centre = (p + z2 / (2.0 * nn)) / denom
-    half = z * np.sqrt(p * (1.0 - p) / nn + z2 / (4.0 * nn * nn)) / denom
-    low = np.clip(centre - half, 0.0, 1.0)
-    high = np.clip(centre + half, 0.0, 1.0)
-    low = np.where(k_arr == 0, 0.0, low)
-    high = np.where(k_arr == n_arr, 1.0, high)
-    low = np.where(empty, 0.0, low)
-    high = np.where(empty, 1.0, high)
+    # binomtest is scalar: one call per distinct (k, n) pair (few: these are counts, not a hot path)
+    pairs = np.stack([k_arr.ravel(), n_arr.ravel()], axis=1).astype(np.int64)
+    unique, inverse = np.unique(pairs, axis=0, return_inverse=True)
+    lo_u, hi_u = np.zeros(len(unique)), np.ones(len(unique))  # n = 0 keeps the uninformative (0, 1)
+    for i, (ki, ni) in enumerate(unique):
+        if ni > 0:
+            ci = stats.binomtest(int(ki), int(ni)).proportion_ci(confidence_level=c, method="wilson")
+            lo_u[i], hi_u[i] = ci.low, ci.high
+    inverse = np.asarray(inverse).ravel()
+    # SciPy sets the end points at k = 0 and k = n exactly; the clip guards the others against rounding
+    low = np.clip(lo_u[inverse].reshape(k_arr.shape), 0.0, 1.0)
+    high = np.clip(hi_u[inverse].reshape(k_arr.shape), 0.0, 1.0)
     if low.ndim == 0:
         return float(low), float(high)
     return low, high
 
 
+def _bootstrap(data, n_boot: int, confidence: float, batch: int, seed):
+    """`scipy.stats.bootstrap` of the mean, percentile method, seeded with `numpy.random.default_rng(seed)`."""
+    # the generator's keyword is `rng` from SciPy 1.15, `random_state` before
+    key = "rng" if "rng" in inspect.signature(stats.bootstrap).parameters else "random_state"
+    return stats.bootstrap((data,), np.mean, n_resamples=n_boot, confidence_level=confidence,
+                           method="percentile", batch=batch, vectorized=True,
+                           **{key: np.random.default_rng(seed)})
+
+
 def bootstrap_interval(indicator, confidence: float = 0.95, n_boot: int = 2000, seed: int = 0):
-    """Percentile bootstrap interval of the mean of `indicator`.
+    """Percentile bootstrap interval of the mean of `indicator`, from `scipy.stats.bootstrap`
+    (`method="percentile"`).
 
     `indicator` is a 1-D array, typically 0/1 exceedance outcomes (then the mean is the exceedance probability),
     but any values work; NaN values are dropped. `n_boot` resamples of the same size, drawn with replacement
     with `numpy.random.default_rng(seed)` (deterministic for a given seed), give the `(1 - confidence) / 2` and
     `(1 + confidence) / 2` percentiles of the resampled means. Returns `(low, high)` as floats.
 
-    For 0/1 data the percentile bootstrap collapses to (0, 0) when no exceedance was seen; prefer
-    `wilson_interval` for small counts.
+    For 0/1 data the percentile bootstrap collapses to (0, 0) when no exceedance was seen (and to (1, 1) when
+    every scenario exceeded); prefer `wilson_interval` for small counts. More generally, when every value is
+    the same (a single value included) every resample has that mean and the interval is (value, value),
+    returned without resampling.
     """
     _z(confidence)  # validates confidence
     x = np.asarray(indicator, dtype=float).ravel()
     x = x[~np.isnan(x)]
     if x.size == 0:
         raise VbiInputError("expected at least one non-NaN value", field="indicator")
-    if int(n_boot) < 1:
+    try:
+        n_boot = int(n_boot)
+    except (TypeError, ValueError):
+        raise VbiInputError(f"expected a positive number of resamples, got {n_boot!r}", field="n_boot") from None
+    if n_boot < 1:
         raise VbiInputError(f"expected a positive number of resamples, got {n_boot!r}", field="n_boot")
-    n_boot = int(n_boot)
-    rng = np.random.default_rng(seed)
-    means = np.empty(n_boot)
-    # resample in blocks of about 4 M indices, to bound the memory at large n
-    block = max(1, 4_000_000 // x.size)
-    for start in range(0, n_boot, block):
-        stop = min(n_boot, start + block)
-        idx = rng.integers(0, x.size, size=(stop - start, x.size))
-        means[start:stop] = x[idx].mean(axis=1)
-    alpha = 1.0 - float(confidence)
-    low, high = np.quantile(means, [alpha / 2.0, 1.0 - alpha / 2.0])
-    return float(low), float(high)
+    if np.all(x == x[0]):
+        # degenerate sample (SciPy refuses a single value): the bootstrap distribution is the point x[0]
+        return float(x[0]), float(x[0])
+    # resample in batches of about 4 M values, to bound the memory at large n
+    batch = max(1, 4_000_000 // x.size)
+    ci = _bootstrap(x, n_boot, float(confidence), batch, seed).confidence_interval
+    return float(ci.low), float(ci.high)
 
 
 def exceedance_probability(values, limit: float, confidence: float = 0.95, method: str = "wilson") -> dict:
