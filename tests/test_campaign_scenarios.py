@@ -1,5 +1,7 @@
 """Campaign scenario tables (grids, sampling, files, validation) and the resumable Parquet results store,
-including a SIGKILLed writer that is resumed."""
+including a SIGKILLed writer that is resumed. Each sampling distribution, under Monte Carlo and Latin hypercube,
+is tested against its `scipy.stats` counterpart (Kolmogorov-Smirnov, or chi-square for the discrete ones), and
+deliberately wrong distributions are rejected by the same tests."""
 
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats
 
 from vbi_jax._errors import VbiInputError
 from vbi_jax.campaign import (
@@ -93,6 +96,99 @@ def test_latin_hypercube_stratified():
     # plain Monte Carlo of the same size almost surely leaves strata empty
     mc = sample_scenarios(n, specs, seed=11)
     assert len(set(np.floor(mc["u1"].to_numpy() * n).astype(int))) < n
+
+
+# ------------------------------------------------------------------------------------------------ distributions
+
+N_DIST = 2000
+P_MIN = 1e-3  # a correct distribution fails a test with this probability (Monte Carlo; never under LHS)
+
+#: every continuous distribution of `sample_scenarios` with its documented parameters, and the matching
+#: frozen `scipy.stats` distribution (lognormal: median and standard deviation of the logarithm)
+CONTINUOUS = {
+    "arrival_time_s": ({"dist": "uniform", "low": -5.0, "high": 10.0}, stats.uniform(loc=-5.0, scale=15.0)),
+    "scale": ({"dist": "loguniform", "low": 0.5, "high": 4.0}, stats.loguniform(0.5, 4.0)),
+    "speed_kmh": ({"dist": "normal", "mean": 120.0, "std": 5.0}, stats.norm(loc=120.0, scale=5.0)),
+    "pga_g": ({"dist": "lognormal", "median": 0.1, "beta": 0.5}, stats.lognorm(s=0.5, scale=0.1)),
+}
+INTEGERS = ({"dist": "integers", "low": 3, "high": 13}, stats.randint(3, 13))  # 3..12, numpy's [low, high)
+CHOICE = {"dist": "choice", "values": ["a", "b", "c"], "p": [0.5, 0.3, 0.2]}
+
+
+def _sample_all(method, seed=2024):
+    specs = {col: spec for col, (spec, _) in CONTINUOUS.items()}
+    specs["seed"] = INTEGERS[0]
+    specs["record"] = CHOICE
+    specs["bridge_damping_ratio"] = {"dist": "constant", "value": 0.02}
+    return sample_scenarios(N_DIST, specs, seed=seed, method=method)
+
+
+@pytest.mark.parametrize("method", ["monte-carlo", "latin-hypercube"])
+def test_continuous_distributions_match_scipy(method):
+    s = _sample_all(method)
+    for col, (_, frozen) in CONTINUOUS.items():
+        x = s[col].to_numpy()
+        assert x.dtype == np.float64 and x.size == N_DIST
+        result = stats.kstest(x, frozen.cdf)
+        assert result.pvalue > P_MIN, (col, result)
+        # and the moments agree to about 4 standard errors of the mean (LHS: much closer)
+        assert abs(x.mean() - frozen.mean()) < 4.0 * frozen.std() / np.sqrt(N_DIST), col
+    assert (s["bridge_damping_ratio"] == 0.02).all()
+
+
+@pytest.mark.parametrize("method", ["monte-carlo", "latin-hypercube"])
+def test_discrete_distributions_match_scipy(method):
+    # KS is not exact for discrete data: chi-square on the counts, and the empirical CDF against the
+    # discrete uniform's at every support point (within the DKW band at 1e-3, sqrt(ln(2 / 1e-3) / (2 n)))
+    s = _sample_all(method)
+    spec, frozen = INTEGERS
+    k = s["seed"].to_numpy()
+    assert k.dtype == np.int64 and k.min() >= 3 and k.max() <= 12
+    support = np.arange(3, 13)
+    counts = np.array([(k == v).sum() for v in support])
+    assert counts.sum() == N_DIST  # nothing outside [low, high)
+    assert stats.chisquare(counts, N_DIST * frozen.pmf(support)).pvalue > P_MIN
+    ecdf = np.array([(k <= v).mean() for v in support])
+    dkw = np.sqrt(np.log(2.0 / P_MIN) / (2.0 * N_DIST))
+    assert np.abs(ecdf - frozen.cdf(support)).max() < dkw
+    rec = s["record"].to_numpy()
+    counts = np.array([(rec == v).sum() for v in CHOICE["values"]])
+    assert counts.sum() == N_DIST
+    assert stats.chisquare(counts, N_DIST * np.array(CHOICE["p"])).pvalue > P_MIN
+
+
+@pytest.mark.parametrize("method", ["monte-carlo", "latin-hypercube"])
+def test_sampled_columns_independent(method):
+    # one uniform column per spec: no rank correlation between the columns (|Spearman rho| of independent
+    # columns is about 1 / sqrt(n) = 0.022)
+    s = _sample_all(method)
+    cols = list(CONTINUOUS) + ["seed"]
+    rho = stats.spearmanr(s[cols].to_numpy()).statistic
+    off = rho[~np.eye(len(cols), dtype=bool)]
+    assert np.abs(off).max() < 4.0 / np.sqrt(N_DIST)
+
+
+def test_wrong_distributions_rejected():
+    # the same tests have power: plausible mistakes (a shifted median, beta read as a variance, std read as a
+    # variance, an inclusive upper bound for integers, a uniform on a log axis read linearly, swapped choice
+    # weights) give p-values far below the threshold
+    s = _sample_all("monte-carlo")
+    wrong = {
+        "pga_g": [stats.lognorm(s=0.5, scale=0.11), stats.lognorm(s=np.sqrt(0.5), scale=0.1)],
+        "speed_kmh": [stats.norm(loc=120.0, scale=np.sqrt(5.0)), stats.norm(loc=121.0, scale=5.0)],
+        "scale": [stats.uniform(loc=0.5, scale=3.5)],
+        "arrival_time_s": [stats.uniform(loc=-5.0, scale=16.5)],  # high 11.5
+    }
+    for col, dists in wrong.items():
+        for frozen in dists:
+            assert stats.kstest(s[col].to_numpy(), frozen.cdf).pvalue < 1e-6, (col, frozen.kwds, frozen.args)
+    k = s["seed"].to_numpy()
+    support = np.arange(3, 14)  # 3..13: high included
+    counts = np.array([(k == v).sum() for v in support])
+    assert stats.chisquare(counts, N_DIST * stats.randint(3, 14).pmf(support)).pvalue < 1e-6
+    rec = s["record"].to_numpy()
+    counts = np.array([(rec == v).sum() for v in CHOICE["values"]])
+    assert stats.chisquare(counts, N_DIST * np.array([0.3, 0.5, 0.2])).pvalue < 1e-6
 
 
 def test_from_file_fills_defaults(tmp_path):
