@@ -13,10 +13,28 @@ SHARED = Path(os.environ.get("VBI_SHARED", REPO.parent / "shared"))
 RECORDS = SHARED / "records"
 
 
+#: Set to 1 where the records must be there (CI, which has ../shared): a test that needs them then fails
+#: instead of skipping, so that a moved or missing folder cannot pass the suite unnoticed. Unset or 0: skip.
+REQUIRE_RECORDS = "VBI_REQUIRE_RECORDS"
+
+
+def records_required() -> bool:
+    """Whether `$VBI_REQUIRE_RECORDS` asks for the records: "1" yes; unset, empty or "0" no; anything else
+    fails the test (a typo must not quietly turn the requirement off)."""
+    value = os.environ.get(REQUIRE_RECORDS, "").strip()
+    if value not in ("", "0", "1"):
+        pytest.fail(f"{REQUIRE_RECORDS}: expected 0 or 1, got {value!r}", pytrace=False)
+    return value == "1"
+
+
 def records_dir() -> Path:
-    """The shared accelerogram folder, or skip the test cleanly when it is absent."""
+    """The shared accelerogram folder. When it is absent: skip the test cleanly, or fail it when
+    `$VBI_REQUIRE_RECORDS` is 1."""
     if not RECORDS.is_dir():
-        pytest.skip("../shared/records is not present on this machine")
+        reason = f"{RECORDS} (../shared/records, or $VBI_SHARED/records) is not present on this machine"
+        if records_required():
+            pytest.fail(f"{reason}, and {REQUIRE_RECORDS}=1 requires it", pytrace=False)
+        pytest.skip(reason)
     return RECORDS
 
 
