@@ -153,9 +153,34 @@ def test_gradient_columns_match_central_differences_across_rows(tiny, uninterrup
     # the report turns the gradient columns into a smoothed exceedance probability and its gradient
     from vbi_jax.campaign._report import smoothed_exceedance_table
 
-    t = smoothed_exceedance_table(out, {"derailment": float(out["ks_derailment"].mean())})
-    assert set(t["parameter"]) == {"speed_kmh", "secondary_damping_scale"}
-    assert np.all(np.isfinite(t["gradient"])) and 0.0 < t["probability_smooth"].iloc[0] < 1.0
+    # At the limit L = the median KS (row 0's: rows 1, 2 are within h of it) every z = (KS - L) / w is about
+    # 0, so P_s is about 1/2 and its gradient about sigmoid'(0) dKS/dtheta / w = dKS/dtheta / (4 w), far from 0
+    ks = out["ks_derailment"].to_numpy()
+    limit = float(np.median(ks))
+
+    def table(rows):
+        t = smoothed_exceedance_table(out.loc[rows], {"derailment": limit})
+        return t.set_index("parameter")
+
+    t = table([0, 1, 2])
+    assert set(t.index) == {"speed_kmh", "secondary_damping_scale"} and (t["n"] == 3).all()
+    w = float(t["width"].iloc[0])
+    assert w == pytest.approx(0.05 * limit, rel=1e-12)
+    assert t["probability_smooth"].iloc[0] == pytest.approx(0.5, abs=1e-3)
+    g0 = out.loc[0, "d_derailment__d_secondary_damping_scale"]
+    grad = t.loc["secondary_damping_scale", "gradient"]
+    assert abs(g0) > 1e-6 * out.loc[0, "ks_derailment"]  # the KS gradient itself is not negligible
+    assert grad == pytest.approx(g0 / (4.0 * w), rel=1e-6)
+    assert t.loc["speed_kmh", "gradient"] == pytest.approx(out.loc[0, "d_derailment__d_speed_kmh"] / (4.0 * w),
+                                                           rel=1e-6)
+    # central difference of the one-scenario P_s over rows 1 and 2 (theta -/+ h) against row 0's gradient,
+    # to the accuracy of the KS central difference above
+    p_minus = table([1])["probability_smooth"].iloc[0]
+    p_plus = table([2])["probability_smooth"].iloc[0]
+    fd = (p_plus - p_minus) / (2 * h)
+    grad0 = table([0]).loc["secondary_damping_scale", "gradient"]
+    assert grad0 == pytest.approx(fd, rel=1e-4), (grad0, fd)
+    assert grad == pytest.approx(grad0, rel=1e-6)
 
 
 def test_unreadable_record_is_reported(tiny, uninterrupted, tmp_path):
