@@ -141,7 +141,7 @@ def test_discrete_distributions_match_scipy(method):
     # KS is not exact for discrete data: chi-square on the counts, and the empirical CDF against the
     # discrete uniform's at every support point (within the DKW band at 1e-3, sqrt(ln(2 / 1e-3) / (2 n)))
     s = _sample_all(method)
-    spec, frozen = INTEGERS
+    _, frozen = INTEGERS
     k = s["seed"].to_numpy()
     assert k.dtype == np.int64 and k.min() >= 3 and k.max() <= 12
     support = np.arange(3, 13)
