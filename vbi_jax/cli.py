@@ -13,6 +13,7 @@ import sys
 # verb name -> module under vbi_jax._verbs
 VERBS = {
     "record": "record",
+    "records": "records",
     "modal": "modal",
     "study": "study",
     "demo": "demo",

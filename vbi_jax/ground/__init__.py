@@ -7,6 +7,7 @@ Fourier and response spectra.
   enters jitted code; `ground_acceleration` / `ground_velocity` / `ground_displacement` evaluate it at an
   analysis time t (s), zero before the arrival time `t_start`.
 - `RecordSuite` pads several records to one length and dt for vmap.
+- `survey_records` lists what a records folder holds and which records make a three-component run.
 - `synthetic_ground_motion` is the embedded default input (Clough-Penzien filtered noise).
 """
 
@@ -29,6 +30,7 @@ from ._record import (
     ground_displacement,
     ground_velocity,
 )
+from ._survey import format_survey, survey_record_folder, survey_records, survey_table
 from ._spectra import (
     ResponseSpectrum,
     fourier_amplitude_spectrum,
@@ -74,4 +76,8 @@ __all__ = [
     "response_spectrum",
     "ResponseSpectrum",
     "nigam_jennings_coefficients",
+    "format_survey",
+    "survey_record_folder",
+    "survey_records",
+    "survey_table",
 ]

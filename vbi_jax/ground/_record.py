@@ -214,23 +214,9 @@ class GroundMotion(eqx.Module):
         """
         folder = Path(path)
         src = str(folder)
-        if not folder.is_dir():
-            raise VbiInputError("expected a folder of record files", source=src)
-        recs: list[ComponentRecord] = []
-        ignored: list[str] = []
-        for f in sorted(p for p in folder.iterdir() if p.is_file() and not p.name.startswith(".")):
-            try:
-                text, _ = _read_text(f)
-                fmt = detect_format(text)
-            except VbiInputError:
-                ignored.append(f.name)
-                continue
-            if fmt == "CSV":
-                ignored.append(f.name)
-                continue
-            recs.append(read_record_file(f))
-        vert = [r for r in recs if _is_vertical(r)]
-        horiz = [r for r in recs if not _is_vertical(r)]
+        files, ignored = folder_record_files(folder)
+        recs = [read_record_file(f) for f in files]
+        horiz, vert = split_components(recs)
         found = ", ".join(Path(r.source).name for r in recs) or "none"
         if len(vert) > 1 or len(horiz) != 2:
             raise VbiInputError(
@@ -386,6 +372,35 @@ class GroundMotion(eqx.Module):
                 f"{method!r}; expected 'acceleration' or 'velocity'", source="baseline_correct", field="method"
             )
         return self._rebuild(a - corr, dt, notes=(f"baseline corrected ({method}, order {order})",))
+
+
+def folder_record_files(folder) -> tuple[list[Path], list[str]]:
+    """The accelerogram files of one station folder as `GroundMotion.from_folder` takes them: the PEER AT2
+    and K-NET files by content, in sorted file-name order; and the names of the other files (CSV by
+    content, empty or unreadable as text), which it ignores. Hidden files are skipped."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise VbiInputError("expected a folder of record files", source=str(folder))
+    files: list[Path] = []
+    ignored: list[str] = []
+    for f in sorted(p for p in folder.iterdir() if p.is_file() and not p.name.startswith(".")):
+        try:
+            text, _ = _read_text(f)
+            fmt = detect_format(text)
+        except VbiInputError:
+            ignored.append(f.name)
+            continue
+        if fmt == "CSV":
+            ignored.append(f.name)
+            continue
+        files.append(f)
+    return files, ignored
+
+
+def split_components(recs: Sequence[ComponentRecord]) -> tuple[list[ComponentRecord], list[ComponentRecord]]:
+    """(horizontals, verticals) of a station's components, each in the given order; vertical as
+    `GroundMotion.from_folder` decides it (header component or file name, see there)."""
+    return [r for r in recs if not _is_vertical(r)], [r for r in recs if _is_vertical(r)]
 
 
 def _resample_linear(a: np.ndarray, dt_old: float, dt_new: float) -> np.ndarray:
