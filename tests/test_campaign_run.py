@@ -271,6 +271,57 @@ def test_report_en14363_metric(tiny, uninterrupted, capsys):
         vj.campaign.campaign_report(tiny / "full", metric="uic", plots=False)
 
 
+def test_growing_a_monte_carlo_campaign_runs_only_the_new_scenarios(tmp_path, monkeypatch):
+    """n 4 -> 7 of a Monte Carlo sample into the same --out: the 4 finished rows are kept bit for bit (their
+    chunks are not run again), only the 3 new ones run; a Latin hypercube's n cannot grow."""
+    import vbi_jax.campaign._runner as runner
+
+    def config(n, method="monte-carlo"):
+        sampled = textwrap.dedent(f"""
+            [scenarios]
+            n = {n}
+            method = "{method}"
+            seed = 5
+
+            [scenarios.distributions]
+            arrival_time_s = {{ dist = "uniform", low = -1.0, high = 0.5 }}
+            pga_g = {{ dist = "uniform", low = 0.05, high = 0.3 }}
+            seed = {{ dist = "integers", low = 0, high = 1000 }}
+            """)
+        text = TINY.replace('[scenarios]\nfile = "scenarios.csv"\n', sampled)
+        assert "distributions" in text
+        path = tmp_path / f"grow-{n}-{method}.toml"
+        path.write_text(text)
+        return load_config(path)
+
+    ran = []
+    original = runner.run_chunk
+    monkeypatch.setattr(runner, "run_chunk", lambda rows, *a, **k: ran.append(rows["scenario_id"].tolist())
+                        or original(rows, *a, **k))
+    out = tmp_path / "grown"
+    first = run_campaign(config(4), out, progress=False)
+    assert sorted(sum(ran, [])) == [0, 1, 2, 3]
+    ran.clear()
+    grown = run_campaign(config(7), out, progress=False)
+    assert sorted(sum(ran, [])) == [4, 5, 6]  # only the new scenarios were computed
+    assert grown["scenario_id"].tolist() == list(range(7)) and (grown["status"] == 0).all()
+    pd.testing.assert_frame_equal(grown[grown["scenario_id"] < 4].reset_index(drop=True), first, check_exact=True)
+    # the stored table: the first 4 rows of the sample of 7, unchanged
+    expected = vj.campaign.sample_scenarios(7, config(7)["scenarios"]["distributions"], seed=5)
+    pd.testing.assert_frame_equal(CampaignStore(out).scenarios.sort_values("scenario_id").reset_index(drop=True),
+                                  expected, check_exact=True)
+    ran.clear()
+    again = run_campaign(config(7), out, progress=False)  # resuming the grown campaign: nothing to run
+    assert ran == [] and again.equals(grown)
+    with pytest.raises(vj.VbiInputError, match="different campaign"):
+        run_campaign(config(5), out, progress=False)  # shrinking is another campaign
+
+    lhs = tmp_path / "lhs"
+    run_campaign(config(3, "latin-hypercube"), lhs, progress=False, max_chunks=0)
+    with pytest.raises(vj.VbiInputError, match="a Latin hypercube of 6 does not contain the one of 3"):
+        run_campaign(config(6, "latin-hypercube"), lhs, progress=False)
+
+
 def test_campaign_verb_example_parses(tmp_path, capsys):
     from vbi_jax.cli import main
 

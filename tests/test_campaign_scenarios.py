@@ -297,3 +297,89 @@ def test_store_survives_sigkill(tmp_path):
     pd.testing.assert_frame_equal(
         pd.read_parquet(killed / "results").sort_values("scenario_id").reset_index(drop=True), reference)
     assert not [p for p in (killed / "results").iterdir() if p.name.startswith(".")]
+
+
+# ---------------------------------------------------------------------------------------- growing a campaign
+
+
+def test_monte_carlo_sample_nests_latin_hypercube_does_not():
+    # the first 24 rows of a Monte Carlo sample do not change when n grows to 32 (one stream, row by row)
+    pd.testing.assert_frame_equal(sample_scenarios(32, SPECS, seed=3).iloc[:24], sample_scenarios(24, SPECS, seed=3),
+                                  check_exact=True)
+    lhs24 = sample_scenarios(24, SPECS, seed=3, method="latin-hypercube")
+    lhs32 = sample_scenarios(32, SPECS, seed=3, method="latin-hypercube")
+    assert not lhs32.iloc[:24]["arrival_time_s"].equals(lhs24["arrival_time_s"])
+
+
+def _sampled(n, method="monte-carlo", seed=3, specs=None):
+    specs = SPECS if specs is None else specs
+    cfg = {"campaign": {"name": "grow"}, "scenarios": {"n": n, "seed": seed, "method": method,
+                                                       "distributions": specs}}
+    return cfg, sample_scenarios(n, specs, seed=seed, method=method)
+
+
+def test_store_grows_when_only_n_of_a_monte_carlo_sample_grows(tmp_path):
+    from vbi_jax.campaign._grow import grow_campaign
+
+    out = tmp_path / "camp"
+    cfg5, s5 = _sampled(5)
+    store = CampaignStore(out)
+    assert store.initialise(cfg5, grow_campaign(store, cfg5, s5, 2), chunk_size=2) is False
+    for i, chunk in store.chunks():  # rows 0-1, 2-3, 4: the last chunk is short
+        store.write_chunk(i, _dummy_results(chunk))
+    before = {p.name: p.read_bytes() for p in (out / "results").iterdir()}
+
+    cfg8, s8 = _sampled(8)
+    s8 = s8.iloc[::-1].reset_index(drop=True)  # the runner orders the table anew: the rows matter, not the order
+    grown = CampaignStore(out)
+    table = grow_campaign(grown, cfg8, s8, 2)
+    assert table["scenario_id"].tolist() == [0, 1, 2, 3, 4, 7, 6, 5]  # stored rows first, new ones as given
+    assert grown.initialise(cfg8, table, chunk_size=2) is True
+    # the finished chunks are kept as they are; the new rows make chunks of their own
+    assert grown.finished() == [0, 1, 2] and grown.pending() == [3, 4]
+    assert [grown.chunk(i)["scenario_id"].tolist() for i in (3, 4)] == [[7, 6], [5]]
+    assert {p.name: p.read_bytes() for p in (out / "results").iterdir()} == before
+    for i in grown.pending():
+        grown.write_chunk(i, _dummy_results(grown.chunk(i)))
+    pd.testing.assert_frame_equal(grown.results(), _dummy_results(s8.sort_values("scenario_id")).reset_index(drop=True),
+                                  check_exact=True)
+    reopened = CampaignStore(out)
+    assert reopened.config["scenarios"]["n"] == 8 and reopened.n_chunks == 5 and reopened.is_complete()
+    # rerun of the grown campaign, the table in yet another order: resumes (nothing to do)
+    again = CampaignStore(out)
+    assert again.initialise(cfg8, grow_campaign(again, cfg8, s8.sample(frac=1.0, random_state=1), 2), 2) is True
+    assert again.pending() == []
+
+    # shrinking, or changing anything else besides n, is another campaign, as before
+    for cfg, scen in (_sampled(6), _sampled(10, seed=4)):
+        with pytest.raises(VbiInputError, match=r"different campaign \(configuration differs in \['scenarios'\]"):
+            s = CampaignStore(out)
+            s.initialise(cfg, grow_campaign(s, cfg, scen, 2), chunk_size=2)
+    cfg10, s10 = _sampled(10)
+    with pytest.raises(VbiInputError, match="different campaign"):  # another batch: not grown
+        s = CampaignStore(out)
+        s.initialise(cfg10, grow_campaign(s, cfg10, s10, 3), chunk_size=3)
+    assert CampaignStore(out).config["scenarios"]["n"] == 8 and len(CampaignStore(out).scenarios) == 8
+
+
+def test_store_growth_refused_for_latin_hypercube_and_a_slower_train(tmp_path):
+    from vbi_jax.campaign._grow import grow_campaign
+
+    cfg, scen = _sampled(5, method="latin-hypercube")
+    store = CampaignStore(tmp_path / "lhs")
+    store.initialise(cfg, scen, chunk_size=2)
+    cfg8, s8 = _sampled(8, method="latin-hypercube")
+    with pytest.raises(VbiInputError, match="a Latin hypercube of 8 does not contain the one of 5.*keep n = 5") as e:
+        grow_campaign(CampaignStore(tmp_path / "lhs"), cfg8, s8, 2)
+    assert e.value.field == "scenarios.n" and e.value.source == str(tmp_path / "lhs")
+    assert CampaignStore(tmp_path / "lhs").config["scenarios"]["n"] == 5  # nothing written
+
+    # a new row with a slower train would change the step and step count of the whole campaign
+    specs = {**SPECS, "speed_kmh": {"dist": "uniform", "low": 80.0, "high": 200.0}}
+    cfg, scen = _sampled(3, specs=specs)
+    cfg8, s8 = _sampled(8, specs=specs)
+    assert s8["speed_kmh"].min() < scen["speed_kmh"].min()  # the sample's premise
+    store = CampaignStore(tmp_path / "slow")
+    store.initialise(cfg, scen, chunk_size=2)
+    with pytest.raises(VbiInputError, match="slower train"):
+        grow_campaign(CampaignStore(tmp_path / "slow"), cfg8, s8, 2)

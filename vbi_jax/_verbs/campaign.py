@@ -37,8 +37,9 @@ def add_parser(sub):
         "other, sharing the earthquake-free run before each arrival; on accelerators vmapped and sharded over "
         "the local devices), in --workers processes (default: one per core) or on a Dask cluster with "
         "--scheduler. Each finished chunk is written atomically to "
-        "DIR/results/; rerunning the same command resumes. --example prints a small configuration that runs "
-        "as it is.",
+        "DIR/results/; rerunning the same command resumes, and rerunning it with a larger [scenarios] n of a "
+        "Monte Carlo sample keeps the finished scenarios and runs only the new ones (a Latin hypercube does "
+        "not nest: refused). --example prints a small configuration that runs as it is.",
         epilog=SAFETY_DEFINITIONS,
     )
     p.add_argument("config", nargs="?", help="campaign configuration (TOML)")

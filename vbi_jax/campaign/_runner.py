@@ -930,6 +930,9 @@ def run_campaign(cfg: dict, out, *, batch: int | None = None, scheduler: str | N
     # a new campaign is set up (system, records, step) before its folder is written: a set-up error
     # leaves nothing behind that a corrected run would refuse as "a different campaign"
     inputs = None if store.config_path.is_file() else prepare(cfg, scen)
+    from ._grow import grow_campaign  # only n of a nested sample grew: the finished rows kept, the new appended
+
+    scen = grow_campaign(store, public, scen, batch)
     store.initialise(public, scen, batch)
     pending = store.pending()
     if max_chunks is not None:

@@ -8,6 +8,11 @@ Layout of a campaign directory `DIR`:
 - `DIR/results/chunk-00000.parquet`, `chunk-00001.parquet`, ...: one file per finished chunk of `chunk_size`
   consecutive scenarios.
 
+A campaign grown with `extend` (more scenarios appended, e.g. a larger Monte Carlo sample) records in
+`config.json` its `segments`: the row count after each growth (`[24, 32]`). Chunks never straddle a segment
+boundary, so the chunks finished before the growth keep their rows and files; `scenarios.parquet` rows past
+the last segment do not belong to the campaign (a growth interrupted between its two writes).
+
 Every file is written atomically: to a temporary file `.<name>.tmp-<random>` in the same folder, flushed and
 fsynced, then renamed over the final name with `os.replace`. A process killed at any moment (SIGKILL included)
 leaves either no chunk file or a complete one, never a partial one; the temporary names start with "." and do
@@ -149,7 +154,8 @@ class CampaignStore:
         if self.config_path.is_file():
             self._check_same(meta, new_scenarios)
             self._clean_temporaries()
-            self._meta, self._scenarios = self._read_meta(), self._read_scenarios()
+            self._meta = self._read_meta()
+            self._scenarios = self._read_scenarios(self._meta)
             return True
 
         if self.directory.is_dir():
@@ -219,8 +225,42 @@ class CampaignStore:
         except ValueError as e:
             raise VbiInputError(f"unreadable {CONFIG_FILE}: {e}", source=str(self.directory)) from None
 
-    def _read_scenarios(self) -> pd.DataFrame:
-        return pd.read_parquet(self.scenarios_path)
+    def _read_scenarios(self, meta: dict | None = None) -> pd.DataFrame:
+        frame = pd.read_parquet(self.scenarios_path)
+        segments = (meta if meta is not None else self._read_meta()).get("segments")
+        return frame.iloc[:int(segments[-1])] if segments else frame
+
+    def extend(self, config: dict, scenarios: pd.DataFrame) -> pd.DataFrame:
+        """Grow the campaign: append the rows `scenarios` (new `scenario_id`s, the stored columns) after the
+        stored ones as a new segment (its own chunks; the finished chunks stay as they are) and store `config`
+        as the campaign's configuration. Returns the whole scenario table. Deciding that the grown campaign is
+        the same campaign (e.g. only a nested sample's size grew) is the caller's job.
+
+        Three atomic writes, each leaving a consistent campaign if the process dies after it: `config.json`
+        with the present segments, `scenarios.parquet` with the new rows, `config.json` with the new
+        configuration and segments."""
+        meta = self._read_meta()
+        old = self._read_scenarios(meta)
+        if not isinstance(scenarios, pd.DataFrame) or list(scenarios.columns) != list(old.columns):
+            got = list(scenarios.columns) if isinstance(scenarios, pd.DataFrame) else type(scenarios).__name__
+            raise VbiInputError(f"the new scenarios need the stored columns {list(old.columns)}, got {got}",
+                                source=str(self.directory), field="scenarios")
+        clash = sorted(set(scenarios["scenario_id"].tolist()) & set(old["scenario_id"].tolist()))
+        if clash or scenarios["scenario_id"].duplicated().any():
+            raise VbiInputError(f"the new scenarios repeat scenario_id {clash[:5] or 'among themselves'}",
+                                source=str(self.directory), field="scenario_id")
+        segments = [int(x) for x in meta.get("segments", [len(old)])]
+        if "segments" not in meta:  # first: the rows that belong to the campaign now, before the table grows
+            marked = {**meta, "segments": segments}
+            text = json.dumps(marked, indent=2, sort_keys=True).encode()
+            _atomic_write(self.config_path, lambda f: f.write(text))
+        table = self._roundtrip(pd.concat([old, scenarios], ignore_index=True))
+        _atomic_write(self.scenarios_path, lambda f: table.to_parquet(f, index=False))
+        grown = {**meta, "config": _normalise(config), "segments": segments + [len(table)]}
+        text = json.dumps(grown, indent=2, sort_keys=True).encode()
+        _atomic_write(self.config_path, lambda f: f.write(text))
+        self._meta, self._scenarios = grown, table
+        return table
 
     # ------------------------------------------------------------------------------------------------ reading
 
@@ -249,20 +289,32 @@ class CampaignStore:
     def scenarios(self) -> pd.DataFrame:
         """The full scenario table."""
         if self._scenarios is None:
-            self._read_meta()
-            self._scenarios = self._read_scenarios()
+            if self._meta is None:
+                self._meta = self._read_meta()
+            self._scenarios = self._read_scenarios(self._meta)
         return self._scenarios
+
+    def _chunk_bounds(self) -> list[tuple[int, int]]:
+        """(first row, end row) of each chunk: `chunk_size` consecutive rows, restarting at each segment."""
+        cs = self.chunk_size
+        ends = self._meta.get("segments") or [len(self.scenarios)]
+        bounds, start = [], 0
+        for end in ends:
+            bounds += [(a, min(a + cs, int(end))) for a in range(start, int(end), cs)]
+            start = int(end)
+        return bounds
 
     @property
     def n_chunks(self) -> int:
-        """Number of chunks, ceil(n_scenarios / chunk_size)."""
-        return -(-len(self.scenarios) // self.chunk_size)
+        """Number of chunks, ceil(n_scenarios / chunk_size) (per segment of a grown campaign)."""
+        return len(self._chunk_bounds())
 
     def chunk(self, index: int) -> pd.DataFrame:
-        """The scenario rows of chunk `index` (rows index*chunk_size up to (index+1)*chunk_size)."""
+        """The scenario rows of chunk `index` (rows index*chunk_size up to (index+1)*chunk_size; in a grown
+        campaign, counted from the start of the chunk's segment)."""
         index = self._check_index(index)
-        cs = self.chunk_size
-        return self.scenarios.iloc[index * cs:(index + 1) * cs]
+        a, b = self._chunk_bounds()[index]
+        return self.scenarios.iloc[a:b]
 
     def chunks(self) -> list[tuple[int, pd.DataFrame]]:
         """All chunks as (chunk_index, scenario DataFrame slice), in order."""
