@@ -255,6 +255,29 @@ def test_report_verb_json(tiny, uninterrupted, capsys):
     assert (tiny / "full" / "report" / "exceedance.png").is_file()
 
 
+def test_report_csv_is_the_per_scenario_table(tiny, uninterrupted, capsys):
+    from vbi_jax.cli import main
+
+    d = tiny / "full"
+    csv = d / "report" / "scenarios.csv"
+    csv.unlink(missing_ok=True)
+    assert main(["report", str(d), "--csv"]) == 0
+    assert f"per-scenario table: {csv}" in capsys.readouterr().out.splitlines()
+    stored = pd.read_parquet(d / "results").sort_values("scenario_id").reset_index(drop=True)
+    back = pd.read_csv(csv)
+    assert list(back.columns) == list(stored.columns) and len(back) == 7
+    for col in stored.columns:  # numbers to the last bit (shortest round-trip repr); text with "" as empty
+        if pd.api.types.is_numeric_dtype(stored[col]) or pd.api.types.is_bool_dtype(stored[col]):
+            np.testing.assert_array_equal(back[col].to_numpy(dtype=float), stored[col].to_numpy(dtype=float),
+                                          err_msg=col)
+        else:
+            assert back[col].fillna("").astype(str).tolist() == stored[col].fillna("").astype(str).tolist(), col
+    assert main(["report", str(d), "--json", "--csv"]) == 0
+    assert json.loads(capsys.readouterr().out)["csv"] == str(csv)
+    assert main(["report", str(d), "--json"]) == 0
+    assert "csv" not in json.loads(capsys.readouterr().out)  # only when asked
+
+
 def test_report_en14363_metric(tiny, uninterrupted, capsys):
     # the standard's definition is selectable; the paper's stays the default (test_report_verb_json)
     from vbi_jax.cli import main

@@ -36,6 +36,9 @@ def add_parser(sub):
                    help="print {n_scenarios, n_failed, n_counted, n_contact_loss, n_drift, failure_reasons, "
                    "status_treatment, exceedance: [{metric, limit, vehicle, probability, ci_low, ci_high, n, k}], "
                    "definition}: definition the --metric used, n the scenarios a probability counts")
+    p.add_argument("--csv", action="store_true",
+                   help="also write the per-scenario table (every finished scenario's parameters, results and "
+                   "status, as in DIR/results/) to DIR/report/scenarios.csv, and say where (--json: key csv)")
     p.set_defaults(func=run)
     return p
 
@@ -43,13 +46,14 @@ def add_parser(sub):
 def run(args) -> int:
     from ..campaign import campaign_report
 
-    rep = campaign_report(args.dir, confidence=args.confidence, bins=args.bins, metric=args.metric)
+    rep = campaign_report(args.dir, confidence=args.confidence, bins=args.bins, metric=args.metric, csv=args.csv)
     if args.json:
         keep = ("metric", "limit", "vehicle", "probability", "ci_low", "ci_high", "n", "k")
         ex = [{k: r[k] for k in keep} for r in rep["exceedance"]]
         out = {k: rep[k] for k in ("n_scenarios", "n_failed", "n_counted", "n_contact_loss", "n_drift",
                                    "failure_reasons", "status_treatment")}
-        print(dumps({**out, "exceedance": ex, "definition": rep["definition"]}))
+        extra = {"csv": rep["csv"]} if "csv" in rep else {}
+        print(dumps({**out, "exceedance": ex, "definition": rep["definition"], **extra}))
     else:
         print(f"{rep['n_scenarios']} scenarios: {rep['n_counted']} counted ({rep['n_contact_loss']} lost wheel-rail "
               f"contact: exceeding every wheel-load limit; {rep['n_drift']} flagged for constraint drift), "
@@ -58,4 +62,6 @@ def run(args) -> int:
             print(f"  left out: {k} x {why}")
         print(rep["table"].to_string(index=False))
         print(f"plots: {rep['plots']}")
+        if "csv" in rep:
+            print(f"per-scenario table: {rep['csv']}")
     return 0

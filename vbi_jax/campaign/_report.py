@@ -21,8 +21,12 @@ def _train_max(df, metric):
     return df[cols].max(axis=1) if cols else None
 
 
+#: the per-scenario table's CSV file in the report folder (`campaign_report(..., csv=True)`)
+SCENARIOS_CSV = "scenarios.csv"
+
+
 def campaign_report(directory, *, confidence: float = 0.95, bins: int = 8, limits=None, plots: bool = True,
-                    metric: str = "paper") -> dict:
+                    metric: str = "paper", csv: bool = False) -> dict:
     """Statistics of the campaign in `directory`: `table` (exceedance per metric and vehicle and for the
     train, Wilson intervals; `n` and `k` the scenarios each probability counts and its exceedances),
     `exceedance` (its rows as dicts), `n_scenarios`, `n_failed` (left out: numerical failures before any loss
@@ -37,7 +41,11 @@ def campaign_report(directory, *, confidence: float = 0.95, bins: int = 8, limit
     `"en14363"` (Y/Q as EN 14363 evaluates it, the offload factor's sliding mean and the flange-climb flag,
     columns `yq_en14363_v{i}`, `offload_sliding_mean_v{i}`, `flange_climb_v{i}`), against the same `limits`
     (keyed `derailment`, `offload`, `car_acc_vertical`, `car_acc_lateral`; default `DEFAULT_LIMITS`). The
-    chosen definition is `rep["definition"]`."""
+    chosen definition is `rep["definition"]`.
+
+    `csv`: also write the per-scenario table (every finished scenario's row of `DIR/results/`, sorted by
+    `scenario_id`: its parameters, results and status) to `directory/report/scenarios.csv`, its path in
+    `rep["csv"]`; missing values are empty cells."""
     if metric not in METRIC_DEFINITIONS:
         raise VbiInputError(f"expected one of {sorted(METRIC_DEFINITIONS)}, got {metric!r}", field="metric")
     store = CampaignStore(directory)
@@ -63,11 +71,15 @@ def campaign_report(directory, *, confidence: float = 0.95, bins: int = 8, limit
     outdir = Path(directory) / "report"
     outdir.mkdir(exist_ok=True)
     table.to_csv(outdir / "exceedance.csv", index=False)
+    if csv:  # the raw rows, as stored (before contact loss is counted as an exceedance)
+        df.to_csv(outdir / SCENARIOS_CSV, index=False)
     rep = {"n_scenarios": int(len(df)), "n_failed": status["n_failed"], "n_counted": status["n_counted"],
            "n_contact_loss": status["n_contact_loss"], "n_drift": status["n_drift"],
            "failure_reasons": status["failure_reasons"], "status_treatment": status["status_treatment"],
            "table": table, "exceedance": table.to_dict(orient="records"), "plots": str(outdir),
            "definition": metric}
+    if csv:
+        rep["csv"] = str(outdir / SCENARIOS_CSV)
     if plots:
         plot_exceedance(table, outdir / "exceedance.png")
     # any safety limit exceeded by any vehicle: the train's outcome
