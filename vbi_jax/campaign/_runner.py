@@ -824,6 +824,9 @@ def run_campaign(cfg, out, *, batch: int | None = None, scheduler: str | None = 
     if not store.config_path.is_file():
         with setup:
             inputs = prepare(cfg, scen)
+    from ._grow import grow_campaign  # only n of a nested sample grew: the finished rows kept, the new appended
+
+    scen = grow_campaign(store, public, scen, batch)
     store.initialise(public, scen, batch)
     pending = store.pending()
     if max_chunks is not None:
