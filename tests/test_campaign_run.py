@@ -354,7 +354,7 @@ def test_growing_a_monte_carlo_campaign_runs_only_the_new_scenarios(tmp_path, mo
     assert grown["scenario_id"].tolist() == list(range(7)) and (grown["status"] == 0).all()
     pd.testing.assert_frame_equal(grown[grown["scenario_id"] < 4].reset_index(drop=True), first, check_exact=True)
     # the stored table: the first 4 rows of the sample of 7, unchanged
-    expected = vj.campaign.sample_scenarios(7, config(7)["scenarios"]["distributions"], seed=5)
+    expected = vj.campaign.sample_scenarios(7, config(7).scenarios.distributions, seed=5)
     pd.testing.assert_frame_equal(CampaignStore(out).scenarios.sort_values("scenario_id").reset_index(drop=True),
                                   expected, check_exact=True)
     ran.clear()
