@@ -192,3 +192,20 @@ def test_model_section_builds_what_the_keywords_build():
     assert kw["n_vehicles"] == 2 and kw["spectrum"] == "high" and "n_modes" not in kw
     assert set(m.bridge_kwargs()) == {"max_deck_element", "pier_elements", "stiffness"}
     assert ModelConfig.from_table({"n_modes": 12}).system_kwargs()["n_modes"] == 12
+
+
+@pytest.mark.parametrize("arrivals, match", [
+    ("[0.0, 50.0]", r"scenarios.grid.arrival_time_s: 1 of 2 scenarios: arrival_time_s=50 s is after the run ends "
+                    r"\(\d+\.?\d* s: the last axle leaves the deck at 120 km/h\)"),
+    ("[-9.0, 0.0]", r"scenarios.grid.arrival_time_s: 1 of 2 scenarios: arrival_time_s=-9 s < -4 s \(\[ground\] "
+                    r"duration_s\): the shaking is over"),
+])
+def test_arrival_outside_the_run_fails_before_compute(tmp_path, arrivals, match):
+    from vbi_jax.campaign import run_campaign
+
+    text = GRID.replace("[0.0, 1.0, 2.0]", arrivals).replace("n_vehicles = 1", "n_vehicles = 1\nf_max = 8.0\n"
+                                                              "max_deck_element = 6.0\npier_elements = 4")
+    cfg = load_config(_write(tmp_path, text))
+    with pytest.raises(VbiInputError, match=match):
+        run_campaign(cfg, tmp_path / "out", progress=False)
+    assert not (tmp_path / "out").exists()  # nothing left behind

@@ -298,6 +298,51 @@ def _shard(tree, n_dev):
     return jax.tree_util.tree_map(lambda x: jax.device_put(x, sh) if getattr(x, "ndim", 0) >= 1 else x, tree)
 
 
+def arrival_problems(rows: pd.DataFrame, inputs: _Inputs) -> list[str]:
+    """Per row, "" or why its earthquake cannot act on the run: it arrives after the run ends (the last
+    axle leaves the deck at the row's speed, or `[run] t_end`), or its shaking (`[ground] duration_s`
+    long) is over before the first axle reaches the deck."""
+    if not len(rows):
+        return []
+    full = [complete_row(r) for _, r in rows.iterrows()]
+    arrival = np.array([float(r["arrival_time_s"]) for r in full])
+    speed = np.array([float(r["speed_kmh"]) for r in full]) / 3.6
+    base = inputs.system
+    length = float(base.passage_time()) * float(base.train.speed)  # the passage's track length, m
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_stop = np.full(len(full), inputs.t_end_fixed) if inputs.t_end_fixed else length / speed
+    out = []
+    for a, t, v in zip(arrival, t_stop, speed):
+        if np.isfinite(a) and np.isfinite(t) and a > t:
+            end = ("[run] t_end" if inputs.t_end_fixed else
+                   f"the last axle leaves the deck at {v * 3.6:g} km/h")
+            out.append(f"arrival_time_s={a:g} s is after the run ends ({t:.4g} s: {end}): no shaking in the run")
+        elif np.isfinite(a) and a < -inputs.duration_s:
+            out.append(f"arrival_time_s={a:g} s < -{inputs.duration_s:g} s ([ground] duration_s): the shaking is "
+                       "over before the train reaches the deck")
+        else:
+            out.append("")
+    return out
+
+
+def check_arrivals(cfg, scenarios: pd.DataFrame, inputs: _Inputs) -> None:
+    """Before compute: the arrival times a `[scenarios.grid]` or `[scenarios.distributions]` gives must act
+    on the run (`arrival_problems`), else `VbiInputError` naming the file, the table and the key. The rows
+    of a scenario file run as given (an arrival after the run has the earthquake-free run's outcome), unless
+    none of them can act on the run: then it is an error too."""
+    cfg = as_config(cfg)
+    problems = arrival_problems(scenarios, inputs)
+    bad = [p for p in problems if p]
+    if not bad:
+        return
+    table = "grid" if cfg.scenarios.grid is not None else "distributions" if cfg.scenarios.distributions else None
+    if table is not None:
+        raise VbiInputError(f"{len(bad)} of {len(problems)} scenarios: {bad[0]}", source=cfg.source,
+                            field=f"scenarios.{table}.arrival_time_s")
+    if len(bad) == len(problems):
+        raise VbiInputError(f"no scenario can run; first problem: {bad[0]}", source=cfg.source, field="scenarios")
+
+
 def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1e-5, caches=None,
               batch: int | None = None, mode: str | None = None, share_prefix: bool = True) -> pd.DataFrame:
     """Run one chunk of scenarios (a DataFrame slice) and return its results rows (one per scenario, same
@@ -824,6 +869,7 @@ def run_campaign(cfg, out, *, batch: int | None = None, scheduler: str | None = 
     if not store.config_path.is_file():
         with setup:
             inputs = prepare(cfg, scen)
+        check_arrivals(cfg, scen, inputs)
     from ._grow import grow_campaign  # only n of a nested sample grew: the finished rows kept, the new appended
 
     scen = grow_campaign(store, public, scen, batch)
