@@ -19,7 +19,7 @@ if __name__ == "__main__":
     from vbi_jax._bench import _motion, _paper_system
     from vbi_jax.coupled import run_standard_setup, vehicle_linearisation
     from vbi_jax.coupled._shared import SharedRun, shared_accelerations, shared_start, shared_step
-    from vbi_jax.coupled._simulate import _start, production_observers
+    from vbi_jax.coupled._simulate import start_state, production_observers
     from vbi_jax.coupled._system import coupled_accelerations
     from vbi_jax.integrate import ScanRungeKutta
     from vbi_jax.metrics import StandardEvaluation
@@ -27,7 +27,7 @@ if __name__ == "__main__":
 
     system, motion = _paper_system(), _motion()
     lin = jax.jit(vehicle_linearisation)(system)
-    y = _start(system, lin, None)
+    y = start_state(system, lin, None)
     t = 1.0
 
     def per_call(f, *a, n=100):

@@ -10,7 +10,6 @@ import textwrap
 import time
 from pathlib import Path
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
@@ -20,7 +19,7 @@ from helpers import tiny_campaign_toml
 
 import vbi_jax as vj
 from vbi_jax.campaign import STATUS_INPUT, CampaignStore, load_config, prepare, run_campaign, run_chunk
-from vbi_jax.campaign._runner import _motion_for, _system_for
+from vbi_jax.campaign._runner import motion_for, system_for
 from vbi_jax.coupled import simulate
 
 REPO = Path(__file__).resolve().parents[1]
@@ -65,8 +64,8 @@ def test_batch_equals_single_runs(tiny, uninterrupted):
     inputs = prepare(cfg, scen)
     for i in (1, 4):  # scenarios of the 1st and 2nd chunk, different speeds
         row = scen.iloc[i]
-        system = _system_for(row, inputs, {})
-        motion = _motion_for(row, inputs, {})
+        system = system_for(row, inputs, {})
+        motion = motion_for(row, inputs, {})
         res = simulate(system, motion, t_end=0.6, dt=inputs.dt)
         # the same step count as the campaign (its slowest scenario): shorter runs stop their peaks at t_end
         got = uninterrupted.iloc[i]
@@ -80,15 +79,15 @@ def test_batch_equals_single_runs(tiny, uninterrupted):
         # campaign's common ring buffer (the slowest scenario's). The campaign counts peaks up to t_stop =
         # t_end and its last step lands a rounding error past 0.6 s; the single run's own last step counts:
         # the same compiled run with the campaign's t_stop
-        from vbi_jax.coupled._simulate import _linearisation, _production, run_standard_setup
+        from vbi_jax.coupled import jitted_linearisation, production_run, run_standard_setup
         from vbi_jax.integrate import ScanRungeKutta
 
         assert int(res.standard.window_steps) == (14, 13)[i == 4]
         n_steps = int(np.ceil((0.6 - float(system.start_time())) / inputs.dt - 1e-9))
         setup = run_standard_setup(system, inputs.dt, vj.StandardEvaluation())
-        sd = _production(system, motion, None, jnp.asarray(float(system.start_time())), jnp.asarray(inputs.dt), 1,
-                         n_steps, ScanRungeKutta.rk4(), jnp.asarray(1e-5), False, _linearisation(system),
-                         jnp.asarray(0.6), standard=setup).standard
+        sd = production_run(system, motion, None, jnp.asarray(float(system.start_time())), jnp.asarray(inputs.dt), 1,
+                            n_steps, ScanRungeKutta.rk4(), jnp.asarray(1e-5), False, jitted_linearisation(system),
+                            jnp.asarray(0.6), standard=setup).standard
         worst = vj.metrics.worst_wheel(sd)
         np.testing.assert_allclose(got["yq_en14363_v1"], worst["value"], rtol=1e-9)
         np.testing.assert_allclose(got["offload_sliding_mean_v1"], float(jnp.max(sd.offload)), rtol=1e-9)

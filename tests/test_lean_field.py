@@ -85,10 +85,10 @@ def test_run_equals_reference_run(case, monkeypatch):
     lean = simulate(system, motion, **kw)
     # the same run with the reference field: a fresh compilation of the production path (a new function
     # object, so no cached trace of the lean field answers) that calls it
-    f = _simulate._production.__wrapped__
+    f = _simulate.production_run.__wrapped__
     fresh = types.FunctionType(f.__code__, f.__globals__, f.__name__, f.__defaults__, f.__closure__)
     monkeypatch.setattr(_step, "coupled_accelerations", _coupled_accelerations_reference)
-    monkeypatch.setattr(_simulate, "_production", eqx.filter_jit(fresh))
+    monkeypatch.setattr(_simulate, "production_run", eqx.filter_jit(fresh))
     ref = simulate(system, motion, **kw)
     assert int(lean.status) == int(ref.status) == 0
     # the runs differ in round-off (a vacuous comparison of one run with itself would give exact zeros)

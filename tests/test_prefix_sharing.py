@@ -14,7 +14,7 @@ from helpers import tiny_campaign_toml
 
 from vbi_jax.campaign import (load_config, order_for_sharing, prepare, quiet_steps, run_campaign, run_chunk,
                               scenario_group)
-from vbi_jax.campaign._runner import WORKER_XLA_FLAGS, _motion_for, worker_xla_flags
+from vbi_jax.campaign._runner import WORKER_XLA_FLAGS, motion_for, worker_xla_flags
 from vbi_jax.ground import ground_acceleration
 
 TINY = tiny_campaign_toml("prefix", batch=7, mode="sequential")
@@ -51,14 +51,14 @@ def both(setup):
 
 
 def test_full_runs_equal_simulate(setup, both):
-    from vbi_jax.campaign._runner import _system_for
+    from vbi_jax.campaign._runner import system_for
     from vbi_jax.coupled import simulate
 
     _, _, inputs = setup
     rows, _, full = both
     for i in (1, 3):  # shaking from the start; arriving on the deck
         r = rows.iloc[i]
-        res = simulate(_system_for(r, inputs, {}), _motion_for(r, inputs, {}), t_end=0.6, dt=inputs.dt,
+        res = simulate(system_for(r, inputs, {}), motion_for(r, inputs, {}), t_end=0.6, dt=inputs.dt,
                        standard_evaluation=None)
         np.testing.assert_allclose(full.loc[i, "derailment_v1"], float(jnp.max(res.peaks.derailment)), rtol=1e-9)
         np.testing.assert_allclose(full.loc[i, "car_acc_lateral_v1"], float(res.peaks.car_acc_lateral[0]), rtol=1e-9)
@@ -83,7 +83,7 @@ def test_quiet_steps_are_exactly_earthquake_free():
 def test_motion_is_zero_over_the_quiet_steps(setup):
     _, _, inputs = setup
     row = _table().iloc[3]
-    motion = _motion_for(row, inputs, {})
+    motion = motion_for(row, inputs, {})
     t0 = -10.0 / (120.0 / 3.6)
     k = quiet_steps(t0, inputs.dt, float(row["arrival_time_s"]), inputs.n_steps)
     ts = t0 + inputs.dt * np.concatenate([np.arange(k) + f for f in (0.0, 0.5, 1.0)])

@@ -195,14 +195,14 @@ def curved_small():
 def test_in_loop_evaluation_equals_offline_on_the_history(curved_small):
     from scipy import signal
 
-    from vbi_jax.coupled._simulate import _linearisation
+    from vbi_jax.coupled import jitted_linearisation
 
     system = curved_small
     res = simulate(system, t_end=0.5, save_every=1)
     sd = res.standard
     h = res.history
     # the forces at the run's start (the evaluation starts steady there), then every step's end
-    lin = _linearisation(system)
+    lin = jitted_linearisation(system)
     t0 = float(system.start_time())
     y0 = initial_state(system, lin)
     aux0 = jax.jit(coupled_accelerations)(system, t0, y0, None, lin)[2]

@@ -40,16 +40,16 @@ def forward(example):
 
 
 def _system_and_motion(example):
-    from vbi_jax.campaign._runner import _Inputs, _base_system, _motion_for, _system_for
+    from vbi_jax.campaign._runner import CampaignInputs, base_system, motion_for, system_for
     from vbi_jax.campaign._scenarios import scenario_table
     import pandas as pd
 
     cfg = load_sensitivity_config(example)
     row = scenario_table(pd.DataFrame([cfg["scenario"]])).iloc[0]
     g = cfg["ground"]
-    inp = _Inputs(base=_base_system(cfg), records={}, duration=g["duration_s"], gdt=g["dt"], dt=0.0, n_steps=0,
+    inp = CampaignInputs(base=base_system(cfg), records={}, duration=g["duration_s"], gdt=g["dt"], dt=0.0, n_steps=0,
                   t_end_fixed=None, system_kwargs={})
-    return _system_for(row, inp, {}), _motion_for(row, inp, {})
+    return system_for(row, inp, {}), motion_for(row, inp, {})
 
 
 def test_forward_gradients_match_central_differences(forward):

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from vbi_jax.campaign import load_config, order_for_sharing, prepare, run_chunk
-from vbi_jax.campaign._runner import _motion_for, _stack, _system_for
+from vbi_jax.campaign._runner import motion_for, _stack, system_for
 from vbi_jax.coupled import simulate, simulate_shared, shared_accelerations, vehicle_linearisation
 from vbi_jax.coupled._system import coupled_accelerations
 from vbi_jax.vehicle._dofs import WHEELSET_X
@@ -42,9 +42,9 @@ def setup(tmp_path_factory):
     cfg = load_config(d / "campaign.toml")
     inputs = prepare(cfg, _table())
     rows = order_for_sharing(_table())
-    system = _system_for(rows.iloc[0], inputs, {})
+    system = system_for(rows.iloc[0], inputs, {})
     cache = {}
-    motions = [_motion_for(r, inputs, cache) for _, r in rows.iterrows()]
+    motions = [motion_for(r, inputs, cache) for _, r in rows.iterrows()]
     return inputs, rows, system, motions
 
 
@@ -130,7 +130,7 @@ def test_contact_loss_in_a_shared_batch(setup, chunks):
     # the chunk's batch with its last member replaced by a vertical ground acceleration well above g that
     # lifts the wheels: the batch finds the loss at the exact path's step, with the vehicle and wheel
     hard_row = pd.Series({"record": "synthetic", "seed": 4, "pga_g": 2.0, "arrival_time_s": -0.2, "speed_kmh": 120.0})
-    hard = _motion_for(hard_row, inputs, {})
+    hard = motion_for(hard_row, inputs, {})
     sub = rows.copy()
     sub.loc[len(sub) - 1, ["seed", "pga_g", "arrival_time_s"]] = [4, 2.0, -0.2]
     pk, status, t_loss, t_vehicles, wheel, _, _ = _shared_rows(sub, system, motions[:-1] + [hard], inputs, 1e-5, 9,

@@ -18,7 +18,7 @@ from vbi_jax.vehicle import (
 )
 from vbi_jax._constants import GRAVITY
 from vbi_jax.vehicle import dofs
-from vbi_jax.vehicle._dynamics import _body_arrays, body_heights, body_offsets, poses, suspension_preloads
+from vbi_jax.vehicle._dynamics import sprung_body_inertia, body_heights, body_offsets, poses, suspension_preloads
 from vbi_jax.vehicle._kinematics import body_kinematics, frame_curvatures, global_to_frame, relative_frame
 
 G = GRAVITY
@@ -28,7 +28,7 @@ steady = jax.jit(steady_state)
 
 
 def _masses_heights():
-    m = np.concatenate([np.asarray(_body_arrays(P)[0]), [float(P.wheelset_mass)] * 4])
+    m = np.concatenate([np.asarray(sprung_body_inertia(P)[0]), [float(P.wheelset_mass)] * 4])
     return m, np.asarray(body_heights(P))
 
 

@@ -224,9 +224,9 @@ def _peak_difference(a, b) -> float:
 def _flat_field(system, motion):
     """The coupled vector field on a flat state, jitted, and its Jacobian (for SciPy)."""
     from .coupled import CoupledState
-    from .coupled._simulate import _linearisation, _vector_field
+    from .coupled._simulate import jitted_linearisation, vector_field
 
-    linear = _linearisation(system)
+    linear = jitted_linearisation(system)
     n, m = system.n_vehicles, system.n_modes
     sizes = [n * 38, n * 38, m, m]
 
@@ -235,7 +235,7 @@ def _flat_field(system, motion):
         return CoupledState(parts[0].reshape(n, 38), parts[1].reshape(n, 38), parts[2], parts[3])
 
     def f(t, y):
-        out = _vector_field(t, unflat(y), (system, motion, linear))
+        out = vector_field(t, unflat(y), (system, motion, linear))
         return jnp.concatenate([o.reshape(-1) for o in jax.tree_util.tree_leaves(out)])
 
     return jax.jit(f), jax.jit(jax.jacfwd(f, argnums=1)), linear
@@ -249,10 +249,10 @@ def scipy_bdf(system, motion, window: float, rtol: float = 1e-4) -> dict:
     from scipy.integrate import solve_ivp
 
     from .coupled import simulate
-    from .coupled._simulate import _start, _state_scales
+    from .coupled._simulate import start_state, _state_scales
 
     f, jac, linear = _flat_field(system, motion)
-    y0s = _start(system, linear, None)
+    y0s = start_state(system, linear, None)
     y0 = np.concatenate([np.asarray(x).reshape(-1) for x in (y0s.qv, y0s.qv_dot, y0s.qb, y0s.qb_dot)])
     scale = np.concatenate([np.asarray(s).reshape(-1) for s in jax.tree_util.tree_leaves(_state_scales(system))])
     t0 = float(system.start_time())

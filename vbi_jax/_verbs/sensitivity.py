@@ -27,7 +27,7 @@ def add_parser(sub):
 
 def run(args) -> int:
     from .._errors import VbiInputError
-    from ..sensitivity._config import EXAMPLE_SENSITIVITY_CONFIG, load_sensitivity_config, run_sensitivity
+    from ..sensitivity import EXAMPLE_SENSITIVITY_CONFIG, load_sensitivity_config, run_sensitivity
 
     if args.example:
         print(EXAMPLE_SENSITIVITY_CONFIG, end="")

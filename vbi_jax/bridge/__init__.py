@@ -10,7 +10,7 @@ from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._sections import DeckSection, HollowRectangle, Material, hollow_rectangle
 from ._spec import AbutmentBearings, BridgeSpec, PierSpec, TrackSpec
 from ._fe import LOCAL_DOFS, BridgeModel, assemble_bridge, frame_mass, frame_stiffness, line_mass_matrix
-from ._modal import ModalBridge, deck_point_modes, describe_mode, modal_reduction, mode_table
+from ._modal import ModalBridge, deck_interp_element, deck_point_modes, describe_mode, modal_reduction, mode_table
 from ._seismic import (
     PSI_21,
     REFERENCE_TRAFFIC_MASS_PER_LENGTH,
@@ -60,6 +60,7 @@ __all__ = [
     "PierSpec",
     "TrackSpec",
     "assemble_bridge",
+    "deck_interp_element",
     "deck_point_modes",
     "describe_mode",
     "frame_mass",

@@ -120,13 +120,13 @@ def _deck_interp(deck_dofs, deck_s, deck_psi, s, lateral, height):
     nd = deck_s.shape[0]
     e = jnp.clip(jnp.searchsorted(deck_s, s, side="right") - 1, 0, nd - 2)
     xi = (s - deck_s[e]) / (deck_s[e + 1] - deck_s[e])
-    out = _deck_interp_element(deck_dofs, deck_s, deck_psi, e, xi, lateral, height)
+    out = deck_interp_element(deck_dofs, deck_s, deck_psi, e, xi, lateral, height)
     inside = (s >= deck_s[0]) & (s <= deck_s[-1])
     return jnp.where(inside, out, 0.0)
 
 
-def _deck_interp_element(deck_dofs, deck_s, deck_psi, e, xi, lateral, height):
-    """`_deck_interp` inside chord element `e` at local coordinate `xi` in [0, 1] (no range check)."""
+def deck_interp_element(deck_dofs, deck_s, deck_psi, e, xi, lateral, height):
+    """`_deck_interp` (the deck point modes at arc length s) inside chord element `e` at local coordinate `xi` in [0, 1] (no range check)."""
     h = deck_s[e + 1] - deck_s[e]
     pi_, pj = deck_psi[e], deck_psi[e + 1]
     pc = 0.5 * (pi_ + pj)

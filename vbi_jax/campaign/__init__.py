@@ -63,6 +63,15 @@ from ._runner import quiet_steps as quiet_steps
 from ._runner import scenario_group as scenario_group
 from ._runner import worker_pool as worker_pool
 from ._runner import standard_evaluation as standard_evaluation
+# the set-up of one scenario's run, shared with `vbi_jax.sensitivity` and the studies
+from ._runner import CampaignInputs as CampaignInputs
+from ._runner import available_records as available_records
+from ._runner import base_system as base_system
+from ._runner import check_records as check_records
+from ._runner import motion_for as motion_for
+from ._runner import system_for as system_for
+from ._schema import SENSITIVITY_SCHEMA as SENSITIVITY_SCHEMA
+from ._schema import check_keys as check_keys
 from ._store import CampaignStore as CampaignStore
 from ._store import package_version as package_version
 
@@ -120,4 +129,12 @@ __all__ = [
     "validate_scenarios",
     "vehicle_columns",
     "wilson_interval",
+    "CampaignInputs",
+    "available_records",
+    "base_system",
+    "check_records",
+    "motion_for",
+    "system_for",
+    "SENSITIVITY_SCHEMA",
+    "check_keys",
 ]

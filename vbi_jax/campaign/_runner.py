@@ -26,7 +26,7 @@ from .._errors import VbiInputError, read_toml
 from ._scenarios import (DEFAULT_SCENARIO, SYNTHETIC, sample_scenarios, scenario_grid, scenario_problems,
                          scenarios_from_file, validate_scenarios)
 from ._store import CampaignStore
-from ..coupled._step import quiet_steps
+from ..coupled import quiet_steps
 
 G = 9.80665
 #: status bit of a scenario rejected before compute (bad input); its reason is in `status_text`
@@ -166,7 +166,7 @@ def campaign_scenarios(cfg: dict) -> pd.DataFrame:
 
 
 @dataclass
-class _Inputs:
+class CampaignInputs:
     """What a campaign holds fixed: the base system, the ground-motion set-up, the step."""
 
     base: object
@@ -221,7 +221,8 @@ def available_records(cfg) -> dict:
     return {d.name: d for d in sorted(p.iterdir()) if d.is_dir()}
 
 
-def _base_system(cfg):
+def base_system(cfg):
+    """The campaign's base CoupledSystem from the configuration's [model] table (the scenarios vary it)."""
     from ..bridge import BridgeSpec
     from ..coupled import build_coupled_system
 
@@ -247,7 +248,7 @@ def _isnan(v):
         return False
 
 
-def _motion_for(row, inputs: _Inputs, cache: dict):
+def motion_for(row, inputs: CampaignInputs, cache: dict):
     """The scenario's GroundMotion on the campaign's (dt, n) grid, scaled, rotated, arriving at its time."""
     from ..ground import GroundMotion, synthetic_ground_motion
 
@@ -282,7 +283,7 @@ def _motion_for(row, inputs: _Inputs, cache: dict):
     return m.rotate(math.radians(float(row["incidence_deg"]))).with_arrival(float(row["arrival_time_s"]))
 
 
-def _system_for(row, inputs: _Inputs, cache: dict):
+def system_for(row, inputs: CampaignInputs, cache: dict):
     """The scenario's CoupledSystem: the base with its speed, irregularity and model parameters."""
     row = _complete_row(row)
     base = inputs.base
@@ -302,11 +303,11 @@ def _system_for(row, inputs: _Inputs, cache: dict):
     return s
 
 
-def prepare(cfg: dict, scenarios: pd.DataFrame) -> _Inputs:
+def prepare(cfg: dict, scenarios: pd.DataFrame) -> CampaignInputs:
     """Set-up shared by every chunk (NumPy, once): base system, records, the step and the step count."""
     from ..coupled import default_time_step
 
-    base = _base_system(cfg)
+    base = base_system(cfg)
     g = cfg.get("ground", {})
     run = cfg.get("run", {})
     speeds = scenarios["speed_kmh"].to_numpy(dtype=float) / 3.6
@@ -328,7 +329,7 @@ def prepare(cfg: dict, scenarios: pd.DataFrame) -> _Inputs:
 
     std = standard_evaluation(cfg)
     size = int(run_standard_setup(slow, dt, std).size)
-    return _Inputs(base=base, records=folders, bad_records=check_records(folders, scenarios["record"]),
+    return CampaignInputs(base=base, records=folders, bad_records=check_records(folders, scenarios["record"]),
                    duration=float(g.get("duration_s", 30.0)),
                    gdt=float(g.get("dt", 0.005)), dt=dt, n_steps=n_steps,
                    t_end_fixed=float(run["t_end"]) if run.get("t_end") else None,
@@ -341,10 +342,10 @@ def prepare(cfg: dict, scenarios: pd.DataFrame) -> _Inputs:
 
 
 def _one(system, motion, linear, t0, t_stop, dt, n_steps, solver, drift_tolerance, standard=None):
-    from ..coupled._simulate import _production
+    from ..coupled import production_run
 
-    res = _production(system, motion, None, t0, dt, 1, n_steps, solver, drift_tolerance, False, linear, t_stop,
-                      standard=standard)
+    res = production_run(system, motion, None, t0, dt, 1, n_steps, solver, drift_tolerance, False, linear, t_stop,
+                         standard=standard)
     return res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle_time, res.contact_loss_wheel, res.standard
 
 
@@ -392,18 +393,17 @@ def _run_sequential(systems, motions, linears, t0, t_stop, dt, n_steps, solver, 
     The observers (peaks, flags, the standard's windows) ride in the carry, so every scenario's result
     equals its full run's. Step counts are traced (`while_loop`): one program for every arrival time. A
     scenario not `active` (the padding of a short chunk) takes no step."""
-    from ..coupled._simulate import _start, production_observers, production_result
-    from ..coupled._step import Run, run_start, step
+    from ..coupled import Run, production_observers, production_result, run_start, run_step, start_state
 
     def body(prev, x):
         s, m, lin, a, b, sd, kq, same, act = x
         observers = production_observers(s, b, sd)
         run = Run(s, m, lin, a, dt, solver)
-        fresh = run_start(run, observers, _start(s, lin, None))
+        fresh = run_start(run, observers, start_state(s, lin, None))
         carry = jax.tree_util.tree_map(lambda p, f: jnp.where(same, p, f), prev, fresh)
 
         def advance(c):
-            c1 = step(run, observers, c[0])[0]
+            c1 = run_step(run, observers, c[0])[0]
             keep = c1.k == kq
             return c1, jax.tree_util.tree_map(lambda new, old: jnp.where(keep, new, old), c1, c[1])
 
@@ -416,7 +416,7 @@ def _run_sequential(systems, motions, linears, t0, t_stop, dt, n_steps, solver, 
 
     s0, m0, lin0, a0, b0, sd0 = first((systems, motions, linears, t0, t_stop, standards))
     obs0 = production_observers(s0, b0, sd0)
-    shape = jax.eval_shape(lambda: run_start(Run(s0, m0, lin0, a0, dt, solver), obs0, _start(s0, lin0, None)))
+    shape = jax.eval_shape(lambda: run_start(Run(s0, m0, lin0, a0, dt, solver), obs0, start_state(s0, lin0, None)))
     init = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shape)  # never used: shared[0] is False
     _, res = jax.lax.scan(body, init, (systems, motions, linears, t0, t_stop, standards, quiet, shared, active))
     return (res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle_time, res.contact_loss_wheel,
@@ -463,7 +463,7 @@ def _shard(tree, n_dev):
     return jax.tree_util.tree_map(lambda x: jax.device_put(x, sh) if getattr(x, "ndim", 0) >= 1 else x, tree)
 
 
-def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1e-5, caches=None,
+def run_chunk(rows: pd.DataFrame, inputs: CampaignInputs, *, drift_tolerance: float = 1e-5, caches=None,
               batch: int | None = None, mode: str | None = None, share_prefix: bool = True) -> pd.DataFrame:
     """Run one chunk of scenarios (a DataFrame slice) and return its results rows (one per scenario, same
     order). Rows with input problems are not simulated: their `status` carries `STATUS_INPUT` and the reason.
@@ -494,8 +494,8 @@ def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1
     text = [f"input: {p}" if p else "" for p in problems]
     if good:
         sub = rows.iloc[good]
-        systems = [_system_for(r, inputs, caches[0]) for _, r in sub.iterrows()]
-        motions = [_motion_for(r, inputs, caches[1]) for _, r in sub.iterrows()]
+        systems = [system_for(r, inputs, caches[0]) for _, r in sub.iterrows()]
+        motions = [motion_for(r, inputs, caches[1]) for _, r in sub.iterrows()]
         pk, st, lt, lvt, lw, sd, offset = _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode,
                                                         share_prefix)
         res["schedule_offset_m"][good] = offset
@@ -566,9 +566,7 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
 def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_prefix):
     """One group's rows `sub` (sorted by arrival) as one shared-schedule batch padded to `batch` members
     (`vbi_jax.coupled.simulate_shared`), started from the group's earthquake-free run at the earliest arrival."""
-    from ..coupled import run_standard_setup
-    from ..coupled._shared import _shared_production
-    from ..coupled._simulate import _linearisation
+    from ..coupled import jitted_linearisation, run_standard_setup, shared_production_run
     from ..integrate import ScanRungeKutta
 
     pad = max(batch or 0, len(motions)) - len(motions)
@@ -581,9 +579,9 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
     if share_prefix:
         k = min(quiet_steps(t0, inputs.dt, float(_complete_row(r)["arrival_time_s"]), inputs.n_steps)
                 for _, r in sub.iterrows())
-    res, off = _shared_production(system, M, _linearisation(system), jnp.asarray(t0), jnp.asarray(inputs.dt),
-                                  jnp.asarray(inputs.n_steps), ScanRungeKutta.rk4(), jnp.asarray(drift_tolerance),
-                                  jnp.asarray(t_stop), std, jnp.asarray(k))
+    res, off = shared_production_run(system, M, jitted_linearisation(system), jnp.asarray(t0),
+                                     jnp.asarray(inputs.dt), jnp.asarray(inputs.n_steps), ScanRungeKutta.rk4(),
+                                     jnp.asarray(drift_tolerance), jnp.asarray(t_stop), std, jnp.asarray(k))
     out = (res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle_time, res.contact_loss_wheel,
            res.standard, off)
     return jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(sub)], out)
@@ -623,7 +621,7 @@ def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, 
                 continue
             parts.append((part, _shared_rows(sub.iloc[part], systems[part[0]], [motions[i] for i in part], inputs,
                                              drift_tolerance, size, share_prefix)))
-    from ..coupled._simulate import STATUS_DRIFT
+    from ..coupled import STATUS_DRIFT
 
     out = None
     offset = np.full(len(sub), np.nan)
@@ -654,7 +652,7 @@ def _scatter(out, idx, r, n):
     return jax.tree_util.tree_map(put, out, r)
 
 
-def _sharing(sub: pd.DataFrame, t0s, inputs: _Inputs, pad: int, share: bool):
+def _sharing(sub: pd.DataFrame, t0s, inputs: CampaignInputs, pad: int, share: bool):
     """Per scenario of a chunk (padding included): its earthquake-free steps (`quiet_steps`) and whether it
     continues the previous scenario's earthquake-free run (same group, no earlier arrival, and at least one
     earthquake-free step there)."""
@@ -668,12 +666,13 @@ def _sharing(sub: pd.DataFrame, t0s, inputs: _Inputs, pad: int, share: bool):
         quiet.append(k)
         prev = (g, k)
     for _ in range(pad):  # copies of the last scenario continue its run (nothing left before the arrival)
-        quiet.append(quiet[-1]); shared.append(bool(share and quiet[-1] > 0))
+        quiet.append(quiet[-1])
+        shared.append(bool(share and quiet[-1] > 0))
     shared[0] = False
     return np.asarray(quiet, dtype=np.int64), np.asarray(shared, dtype=bool)
 
 
-def _gradient_columns(systems, M, inputs: _Inputs, n_good: int) -> dict:
+def _gradient_columns(systems, M, inputs: CampaignInputs, n_good: int) -> dict:
     """KS aggregates and their gradients (forward mode, `vbi_jax.sensitivity.batch_jacobian`) per scenario:
     columns `ks_<measure>` and `d_<measure>__d_<parameter>` (per unit of the parameter; scale factors
     relative to the scenario's own values)."""

@@ -19,7 +19,17 @@ from ._system import (
 )
 from ._rail import RailTable, build_rail_table
 from ._shared import REFINEMENT_STEPS, SharedRun, schedule_offset, shared_accelerations, shared_positions, simulate_shared
+# the fixed-step run's building blocks, for the drivers outside this package (the campaign's batches,
+# `vbi_jax.sensitivity.smooth_response`, the verification cases)
+from ._step import Run, quiet_steps, run_start, run_step, vector_field
+from ._shared import shared_production_run
 from ._simulate import (
+    deck_watch,
+    jitted_linearisation,
+    production_observers,
+    production_result,
+    production_run,
+    start_state,
     STATUS_CONTACT_LOSS,
     STATUS_DRIFT,
     STATUS_NONFINITE,
@@ -66,4 +76,16 @@ __all__ = [
     "status_text",
     "vehicle_linearisation",
     "with_irregularity_seed",
+    "Run",
+    "deck_watch",
+    "jitted_linearisation",
+    "production_observers",
+    "production_result",
+    "production_run",
+    "quiet_steps",
+    "run_start",
+    "run_step",
+    "shared_production_run",
+    "start_state",
+    "vector_field",
 ]

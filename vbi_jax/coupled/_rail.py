@@ -27,7 +27,7 @@ from jaxtyping import Array, Float, Int
 
 from scipy.interpolate import CubicSpline
 
-from ..bridge._modal import ModalBridge, _deck_interp_element
+from ..bridge import ModalBridge, deck_interp_element
 
 _DEGREE = 5
 _N_FIT = 10
@@ -108,7 +108,7 @@ def _fit_deck(modal: ModalBridge, deck_dofs, rail_lateral, rail_height, cant_ang
     ca, sa = float(np.cos(cant_angle)), float(np.sin(cant_angle))
     xi = 0.5 - 0.5 * np.cos(np.pi * (np.arange(_N_FIT) + 0.5) / _N_FIT)  # Chebyshev points in (0, 1)
     dd = jnp.asarray(deck_dofs)
-    ev = jax.jit(jax.vmap(jax.vmap(lambda e, x, lt, ht: _deck_interp_element(dd, modal.deck_s,
+    ev = jax.jit(jax.vmap(jax.vmap(lambda e, x, lt, ht: deck_interp_element(dd, modal.deck_s,
                                                                               modal.deck_psi, e, x, lt, ht),
                                    in_axes=(None, 0, None, None)), in_axes=(0, None, None, None)))
     V = np.vander(xi, _DEGREE + 1, increasing=True)  # (N_FIT, 6)
@@ -195,7 +195,7 @@ def _nodal_rail(modal: ModalBridge, rail_lateral, rail_height, cant_angle, trans
     rec = np.einsum("erkcj,ejm->erkcm", weights[cls], win)
     ref = coeffs.reshape(rec.shape)
     err = np.max(np.abs(rec - ref)) / max(np.max(np.abs(ref)), 1e-300)
-    if not err <= 1e3 * tol:  # noqa: the factorisation is exact: a failure is a bug, not a tolerance
+    if not err <= 1e3 * tol:  # (`not <=`: NaN fails too) the factorisation is exact: a failure is a bug, not a tolerance
         raise RuntimeError(f"nodal rail table differs from the fitted table by {err:.2e} (relative)")
     return NodalRail(windows=jnp.asarray(win), weights=jnp.asarray(weights), weight_class=jnp.asarray(cls))
 
@@ -215,7 +215,7 @@ def build_rail_table(modal: ModalBridge, rail_lateral, rail_height, cant_angle,
     h = np.diff(deck_s)
     ca, sa = float(np.cos(cant_angle)), float(np.sin(cant_angle))
     xi = 0.5 - 0.5 * np.cos(np.pi * (np.arange(_N_FIT) + 0.5) / _N_FIT)  # Chebyshev points in (0, 1)
-    ev = jax.jit(jax.vmap(jax.vmap(lambda e, x, lt, ht: _deck_interp_element(modal.deck_modes, modal.deck_s,
+    ev = jax.jit(jax.vmap(jax.vmap(lambda e, x, lt, ht: deck_interp_element(modal.deck_modes, modal.deck_s,
                                                                               modal.deck_psi, e, x, lt, ht),
                                    in_axes=(None, 0, None, None)), in_axes=(0, None, None, None)))
     V = np.vander(xi, _DEGREE + 1, increasing=True)  # (N_FIT, 6)

@@ -32,9 +32,7 @@ from jaxtyping import Array, Float, Int
 
 from ..ground import GroundMotion, ground_acceleration
 from ..vehicle import LinearVehicle, N_WHEELS, body_frame_ground_acceleration, vehicle_arc_lengths, wheel_arc_lengths
-from ..vehicle._dofs import SIDE_SIGN, WHEEL_ROWS, WHEELSET_OF_WHEEL, WHEELSET_X, car_body_dof
-from ..vehicle._dynamics import ContactForces, contact_parts, tangential_wheel_forces
-from ..vehicle._linear import _X_ROWS, contact_algebra
+from ..vehicle import ContactForces, contact_algebra, contact_parts, dofs, tangential_wheel_forces
 from ._rail import rail_nodal_contact
 from ._step import Run, RunCarry
 from ._system import CoupledAux, CoupledState, CoupledSystem, _rail_inputs
@@ -45,7 +43,7 @@ REFINEMENT_STEPS = 3
 
 def shared_positions(qv: Float[Array, "b n 38"]) -> Float[Array, "n 4"]:
     """Where a batch evaluates its rail: member 0's wheelset longitudinal DOFs (n, 4) (m)."""
-    return qv[0][:, WHEELSET_X]
+    return qv[0][:, dofs.WHEELSET_X]
 
 
 def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: GroundMotion | None,
@@ -65,19 +63,19 @@ def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: 
     ag = jnp.zeros((B, 3)) if motion is None else jax.vmap(ground_acceleration, (0, None))(motion, t)
 
     sigma = jax.vmap(lambda q: wheel_arc_lengths(train, t, q))(qv)  # (b, n, 8): each member's own wheels
-    sigma_dot = V + qvd[..., WHEELSET_X][..., WHEELSET_OF_WHEEL]
-    q_shared = jnp.zeros((n, qv.shape[-1])).at[:, WHEELSET_X].set(x_shared)
+    sigma_dot = V + qvd[..., dofs.WHEELSET_X][..., dofs.WHEELSET_OF_WHEEL]
+    q_shared = jnp.zeros((n, qv.shape[-1])).at[:, dofs.WHEELSET_X].set(x_shared)
     s_shared = wheel_arc_lengths(train, t, q_shared)[:, ::2]  # (n, 4): the wheelsets' shared arc lengths
     Q = jnp.stack([qb, qbd], axis=-1).transpose(1, 0, 2).reshape(m, 2 * B)  # member b's [q_B, q_B'] at 2b, 2b+1
     rc = rail_nodal_contact(system.rail_table, s_shared * system.deck_scale, system.deck_scale, Q)
     proj = jnp.moveaxis(rc.proj.reshape(rc.proj.shape[:-1] + (B, 2)), -2, 0)  # (b, n, 8, 3, 2, 2)
     # the deck under each member's own wheels: Taylor from the shared position (r, r', r'' known there)
-    ds = (qv[..., WHEELSET_X] - x_shared)[..., WHEELSET_OF_WHEEL][..., None, None]  # (b, n, 8, 1, 1)
+    ds = (qv[..., dofs.WHEELSET_X] - x_shared)[..., dofs.WHEELSET_OF_WHEEL][..., None, None]  # (b, n, 8, 1, 1)
     p0, p1, p2 = proj[:, :, :, 0], proj[:, :, :, 1], proj[:, :, :, 2]
     proj = jnp.stack([p0 + ds * (p1 + 0.5 * ds * p2), p1 + ds * p2, p2], axis=3)
     rails = jax.vmap(lambda s, sd, p: _rail_inputs(system, s, sd, p))(sigma, sigma_dot, proj)
     arc = vehicle_arc_lengths(train, t)
-    rows = jnp.asarray(WHEEL_ROWS)
+    rows = jnp.asarray(dofs.WHEEL_ROWS)
     parts = jax.vmap(jax.vmap(lambda q, qd, rail: contact_parts(params, tr, q, qd, rail, V)))
     cols, gap, rate_rail, bias = parts(qv, qvd, rails)
     x = cols[..., 0]  # (b, n, 8): the irregularity (and deck) slopes, W's only varying entries
@@ -94,14 +92,14 @@ def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: 
     z = jnp.concatenate([qv - linear.q_ref, qvd, agf.reshape(B, n, -1)], axis=-1)  # (b, n, 97)
     MiFb = alg.acc_ref + z @ alg.body_map
     kalker = linear.kalker
-    xr = jnp.asarray(_X_ROWS)
+    xr = jnp.asarray(dofs.WHEEL_ROWS[:, 0])
 
     def w_transpose(X):  # W^T X per member and vehicle (b, n, 8)
         return X @ alg.w0 + x * X[..., xr]
 
     a = system.baumgarte
     stab = bias + 2.0 * a * rate + a * a * gap  # (b, n, 8)
-    sig = jnp.asarray(SIDE_SIGN)
+    sig = jnp.asarray(dofs.SIDE_SIGN)
     lam_c = params.contact.conicity
     vw, vw1 = rc.value_weights, rc.slope_weights  # (n, 4, 2, 3, 14), shared
 
@@ -157,8 +155,8 @@ def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: 
     cf = jax.vmap(jax.vmap(lambda l, t, g: ContactForces.assemble(params, l, t, g)))(lam, tf, gap)
     ag_f = agf[:, :, 0]
     aux = CoupledAux(P=cf.wheel_load, Q=cf.lateral, Fx=tf.creep[..., 0], gap=gap,
-                     car_acc_vertical=qvdd[..., car_body_dof("z")] + ag_f[..., 2],
-                     car_acc_lateral=qvdd[..., car_body_dof("y")] + ag_f[..., 1])
+                     car_acc_vertical=qvdd[..., dofs.car_body_dof("z")] + ag_f[..., 2],
+                     car_acc_lateral=qvdd[..., dofs.car_body_dof("y")] + ag_f[..., 1])
     return qvdd, qbdd, aux
 
 
@@ -194,7 +192,7 @@ class SharedRun(eqx.Module):
 def schedule_offset(state: CoupledState, x_shared) -> Float[Array, " b"]:
     """Per member (b,), the largest distance (m) between its wheelsets' longitudinal DOFs and the shared
     ones `x_shared` (n, 4): how far from its wheels its rail was evaluated."""
-    return jnp.max(jnp.abs(state.qv[..., WHEELSET_X] - x_shared), axis=(-2, -1))
+    return jnp.max(jnp.abs(state.qv[..., dofs.WHEELSET_X] - x_shared), axis=(-2, -1))
 
 
 class SharedCarry(eqx.Module):
@@ -264,19 +262,19 @@ def quiet_motion(motions: GroundMotion) -> GroundMotion:
 
 
 @eqx.filter_jit
-def _shared_production(system, motions, linear, t0, dt, n_steps, solver, drift_tolerance, t_stop, standard,
-                       k_start, reference: bool = True):
+def shared_production_run(system, motions, linear, t0, dt, n_steps, solver, drift_tolerance, t_stop, standard,
+                          k_start, reference: bool = True):
     """A shared-schedule batch of one group. With `reference` (the default schedule), the batch's member 0 is
     the group's earthquake-free run and the rail follows its wheelsets; it runs alone (batch 1, the
     production field) for the first `k_start` steps (traced; every member's motion is zero before), then the
     batch continues its carry to `n_steps` (from the start, with the members' own first evaluation, when
     `k_start` is 0). Without, member 0 is the first scenario and the batch starts at step 0.
     Returns (`SimulationResult` with a leading batch axis over `motions`, schedule offsets (b,) m)."""
-    from ._simulate import _start, production_observers, production_result
+    from ._simulate import start_state, production_observers, production_result
     from ._step import run_start, run_until
 
     observers = production_observers(system, t_stop, standard)
-    y0 = _start(system, linear, None)
+    y0 = start_state(system, linear, None)
     if reference:
         motions = jax.tree_util.tree_map(lambda q, m: jnp.concatenate([q[None], m]), quiet_motion(motions), motions)
     b = jax.tree_util.tree_leaves(motions)[0].shape[0]
@@ -339,6 +337,6 @@ def simulate_shared(system: CoupledSystem, motions: GroundMotion, *, t_end: floa
         k_start = min(quiet_steps(t0, dt, float(a), n_steps) for a in np.atleast_1d(np.asarray(motions.t_start)))
     lin = _linear(system, "linear", linear)
     std = run_standard_setup(system, dt, standard_evaluation)
-    return _shared_production(system, motions, lin, jnp.asarray(t0), jnp.asarray(dt), n_steps, _solver(solver),
+    return shared_production_run(system, motions, lin, jnp.asarray(t0), jnp.asarray(dt), n_steps, _solver(solver),
                               jnp.asarray(drift_tolerance), jnp.asarray(jnp.inf), std, jnp.asarray(k_start),
                               schedule == "earthquake-free")

@@ -34,7 +34,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float, Int
+from jaxtyping import Array, Float, Int
 
 from .._errors import VbiInputError, check_positive
 from ..bridge import deck_point_modes
@@ -43,8 +43,8 @@ from ..integrate import ScanRungeKutta
 from ..metrics import (StandardEvaluation, StandardPeaks, StandardSetup, evaluate_standard_history,
                        standard_setup, window_inside)
 from ..vehicle import LinearVehicle, steady_state, wheel_arc_lengths
-from ._step import (ContactLoss, Peaks, PeakObserver, Run, RunCarry, StandardObserver, _init_peaks, _vector_field,
-                    no_loss, record_loss, run_start, step, update_peaks)
+from ._step import (Peaks, PeakObserver, Run, RunCarry, StandardObserver, _init_peaks, vector_field,
+                    no_loss, record_loss, run_start, run_step, update_peaks)
 from ._system import (CoupledAux, CoupledState, CoupledSystem, coupled_accelerations,
                       initial_state_from, vehicle_linearisation)
 
@@ -87,7 +87,7 @@ class SimulationResult(eqx.Module):
     contact_loss_vehicle_time: Float[Array, " n"] | None = None
 
 
-def _deck_watch(system: CoupledSystem):
+def deck_watch(system: CoupledSystem):
     """Mode shapes at the midpoint (m, 4) and along the deck grid (ng, m, 4) on the deck axis."""
     modal = system.modal
     mid = deck_point_modes(modal, 0.5 * modal.length)
@@ -104,7 +104,8 @@ def _check_vehicle_model(name):
     return name
 
 
-_linearisation = eqx.filter_jit(vehicle_linearisation)
+#: `vehicle_linearisation` jitted (compiled once per shape and process, shared by every run that needs it)
+jitted_linearisation = eqx.filter_jit(vehicle_linearisation)
 
 
 def _linear(system, vehicle_model, linear=None):
@@ -112,10 +113,10 @@ def _linear(system, vehicle_model, linear=None):
     linearisation (compiled once per shape and process, shared by every run), or None for "exact"."""
     if vehicle_model != "linear":
         return None
-    return _linearisation(system) if linear is None else linear
+    return jitted_linearisation(system) if linear is None else linear
 
 
-def _start(system, linear, y0):
+def start_state(system, linear, y0):
     """The initial state inside the run (so the steady state is solved once, and differentiably)."""
     if y0 is not None:
         return y0
@@ -161,7 +162,7 @@ def _history_row(t, state: CoupledState, aux: CoupledAux, mid):
 def production_observers(system: CoupledSystem, t_stop=jnp.inf, standard: StandardSetup | None = None) -> tuple:
     """The production path's observers: the peaks and failure flags over [0, `t_stop`] (s), and the
     EN 14363-style evaluation when `standard` is given."""
-    mid, grid = _deck_watch(system)
+    mid, grid = deck_watch(system)
     peaks = PeakObserver(mid, grid, jnp.asarray(t_stop, dtype=float))
     return (peaks,) if standard is None else (peaks, StandardObserver(standard, jnp.asarray(t_stop, dtype=float)))
 
@@ -179,16 +180,19 @@ def production_result(run: Run, observers: tuple, carry: RunCarry, drift_toleran
 
 
 @eqx.filter_jit
-def _production(system, motion, y0, t0, dt, n_chunks, save_every, solver, drift_tolerance, keep_history,
-                linear, t_stop=jnp.inf, standard: StandardSetup | None = None):
+def production_run(system, motion, y0, t0, dt, n_chunks, save_every, solver, drift_tolerance, keep_history,
+                   linear, t_stop=jnp.inf, standard: StandardSetup | None = None):
+    """The production path, jitted (`simulate` checks and prepares its arguments): `n_chunks` chunks of
+    `save_every` fixed steps of `solver` from `y0` (None: the steady state, `start_state`), the observers'
+    peaks over [0, `t_stop`] and, with `keep_history`, a history row per chunk."""
     run = Run(system, motion, linear, t0, dt, solver)
     observers = production_observers(system, t_stop, standard)
-    carry = run_start(run, observers, _start(system, linear, y0))
+    carry = run_start(run, observers, start_state(system, linear, y0))
     mid = observers[0].mid
 
     def chunk(carry, _):
         # the step index rides in the carry (no per-step input array: memory independent of the step count)
-        carry, (tb, st, aux) = jax.lax.scan(lambda c, _: step(run, observers, c), carry, None, length=save_every)
+        carry, (tb, st, aux) = jax.lax.scan(lambda c, _: run_step(run, observers, c), carry, None, length=save_every)
         row = _history_row(tb[-1], jax.tree_util.tree_map(lambda x: x[-1], st),
                            jax.tree_util.tree_map(lambda x: x[-1], aux), mid) if keep_history else None
         return carry, row
@@ -249,7 +253,7 @@ def simulate(system: CoupledSystem, motion: GroundMotion | None = None, *, t_end
     std = run_standard_setup(system, dt, standard_evaluation)
     # t_stop (no end to the peaks' window) passed as an array, as the campaign's: a run with another t_stop
     # is the same compiled program
-    return _production(system, motion, initial, jnp.asarray(t0), jnp.asarray(dt), n_chunks, se, _solver(solver),
+    return production_run(system, motion, initial, jnp.asarray(t0), jnp.asarray(dt), n_chunks, se, _solver(solver),
                        jnp.asarray(drift_tolerance), keep, _linear(system, _check_vehicle_model(vehicle_model), linear),
                        jnp.asarray(jnp.inf), standard=std)
 
@@ -268,20 +272,20 @@ def _state_scales(system: CoupledSystem, length: float = 1e-3, velocity: float =
 def _scaled_field(t, z, args):
     system, motion, linear, S = args
     y = jax.tree_util.tree_map(lambda a, b: a * b, z, S)
-    f = _vector_field(t, y, (system, motion, linear))
+    f = vector_field(t, y, (system, motion, linear))
     return jax.tree_util.tree_map(lambda a, b: a / b, f, S)
 
 
 @eqx.filter_jit
 def _reference(system, motion, y0, t0, t1, ts, rtol, atol, dt0, max_steps, drift_tolerance, linear, standard=None):
-    y0 = _start(system, linear, y0)
+    y0 = start_state(system, linear, y0)
     S = _state_scales(system)
     z0 = jax.tree_util.tree_map(lambda a, b: a / b, y0, S)
     sol = dfx.diffeqsolve(dfx.ODETerm(_scaled_field), dfx.Kvaerno5(), t0, t1, dt0, z0, args=(system, motion, linear, S),
                           saveat=dfx.SaveAt(ts=ts), stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
                           max_steps=max_steps, throw=False)
     states = jax.tree_util.tree_map(lambda a, b: a * b, sol.ys, S)
-    mid, grid = _deck_watch(system)
+    mid, grid = deck_watch(system)
     aux = jax.vmap(lambda t, st: coupled_accelerations(system, t, st, motion, linear)[2])(ts, states)
 
     def body(carry, x):

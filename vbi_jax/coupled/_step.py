@@ -1,11 +1,11 @@
 """One step of the production path, and the observers that watch it.
 
 Every fixed-step driver (`simulate`, the campaign's batches and its shared pre-earthquake runs,
-`vbi_jax.sensitivity.smooth_response`) is a short loop over `step`:
+`vbi_jax.sensitivity.smooth_response`) is a short loop over `run_step`:
 
     run = Run.make(system, motion, linear, t0, dt, solver)
     carry = run_start(run, observers, y0)               # RunCarry at t0, steady observers
-    carry, _ = jax.lax.scan(lambda c, _: step(run, observers, c), carry, None, length=n)
+    carry, _ = jax.lax.scan(lambda c, _: run_step(run, observers, c), carry, None, length=n)
     result = [o.finalise(run, x) for o, x in zip(observers, carry.observed)]
 
 `observers` is a tuple of objects with `init(run, t, state, aux)`, `update(run, value, k, t, state, aux)` and
@@ -29,12 +29,11 @@ from ..ground import GroundMotion
 from ..integrate import ScanRungeKutta
 from ..metrics import (StandardPeaks, StandardSetup, standard_initial_state, standard_peaks_init,
                        standard_peaks_update, standard_step, window_inside)
-from ..vehicle import LinearVehicle, wheel_arc_lengths
-from ..vehicle._dofs import car_body_dof
+from ..vehicle import LinearVehicle, dofs, wheel_arc_lengths
 from ._system import CoupledAux, CoupledState, CoupledSystem, coupled_accelerations
 
 
-def _vector_field(t, y: CoupledState, args) -> CoupledState:
+def vector_field(t, y: CoupledState, args) -> CoupledState:
     """diffrax vector field on the `CoupledState` pytree; `args` = (system, motion, linear)."""
     system, motion, linear = args
     qvdd, qbdd, _ = coupled_accelerations(system, t, y, motion, linear)
@@ -85,17 +84,17 @@ def run_start(run: Run, observers: tuple, y0: CoupledState, k0=0) -> RunCarry:
     """The carry at step `k0` (default 0, time t0 + k0 dt) from the state `y0`; the observers start there."""
     t = run.time(k0)
     f0, aux0 = run.evaluate(t, y0)
-    term = dfx.ODETerm(_vector_field)
+    term = dfx.ODETerm(vector_field)
     sstate = f0 if run.reuses_field else run.solver.init(term, t, t + run.dt, y0, run.args())
     observed = tuple(o.init(run, t, y0, aux0) for o in observers)
     return RunCarry(jnp.asarray(k0), y0, sstate, observed)
 
 
-def step(run: Run, observers: tuple, carry: RunCarry):
+def run_step(run: Run, observers: tuple, carry: RunCarry):
     """One step: (the carry after it, (its end time, state, aux))."""
     ta = run.time(carry.k)
     tb = ta + run.dt
-    term = dfx.ODETerm(_vector_field)
+    term = dfx.ODETerm(vector_field)
     y1, _, _, ss1, _ = run.solver.step(term, ta, tb, carry.state, run.args(), carry.solver_state, False)
     f1, aux = run.evaluate(tb, y1)
     ss1 = f1 if run.reuses_field else ss1
@@ -107,7 +106,7 @@ def step(run: Run, observers: tuple, carry: RunCarry):
 def run_until(run: Run, observers: tuple, carry: RunCarry, k_end) -> RunCarry:
     """The carry after stepping until `k_end` steps are taken (a traced count: a `while_loop`, so one
     compiled program serves runs of any length; nothing is done when carry.k >= k_end)."""
-    return jax.lax.while_loop(lambda c: c.k < k_end, lambda c: step(run, observers, c)[0], carry)
+    return jax.lax.while_loop(lambda c: c.k < k_end, lambda c: run_step(run, observers, c)[0], carry)
 
 
 def quiet_steps(t0: float, dt: float, arrival: float, n_steps: int) -> int:
@@ -178,7 +177,7 @@ def _peaks_now(pk: Peaks, aux: CoupledAux, state: CoupledState, system: CoupledS
     off = (P0 - P) / P0
     dm = mid.T @ state.qb  # (4,)
     dg = jnp.einsum("gmc,m->gc", grid, state.qb)
-    car = state.qv[:, car_body_dof("x"):car_body_dof("z") + 1]  # the car bodies' positions
+    car = state.qv[:, dofs.car_body_dof("x"):dofs.car_body_dof("z") + 1]  # the car bodies' positions
     rel = jnp.max(jnp.linalg.norm(car[1:] - car[:-1], axis=-1)) if system.n_vehicles > 1 else jnp.asarray(0.0)
     return Peaks(
         derailment=jnp.maximum(pk.derailment, qp), offload=jnp.maximum(pk.offload, off),

@@ -39,24 +39,18 @@ from ..track import TabulatedIrregularity, Track, sample_irregularity, tabulate_
 from ..vehicle import (
     N_DOF,
     N_WHEELS,
-    RailInput,
     Train,
     VehicleParameters,
     contact_constraint,
     rail_on_embankment,
     steady_state,
     vehicle_arc_lengths,
-    vehicle_forces,
     vehicle_mass_matrix,
     wheel_arc_lengths,
 )
 from ..vehicle import LinearVehicle, body_frame_ground_acceleration, linear_body_forces, linearised_steady_curving
-from ..vehicle._dofs import (SIDE_SIGN, WHEEL_ROWS, WHEELSET_OF_WHEEL, WHEELSET_ROWS, WHEELSET_X, car_body_dof,
-                             wheelset_dof)
-from ..vehicle._dynamics import (ContactForces, _body_forces, contact_parts, kalker_nominal, tangential_forces,
-                                 tangential_wheel_forces)
-from ..vehicle._linear import _X_ROWS, contact_algebra
-from ..vehicle._kinematics import frame_curvatures, global_to_frame
+from ..vehicle import (ContactForces, body_forces, contact_algebra, contact_parts, dofs, frame_curvatures,
+                       global_to_frame, kalker_nominal, tangential_forces, tangential_wheel_forces)
 from ._rail import RailTable, build_rail_table, rail_nodal_contact, rail_table_contact, rail_table_modes
 
 
@@ -269,7 +263,7 @@ class RailModes(eqx.Module):
 def rail_modes(system: CoupledSystem, sigma: Float[Array, "n 8"]) -> RailModes:
     """Rail modal vectors at the wheels' track arc lengths `sigma` (n, 8) (m), from the fitted
     `system.rail_table` (what the run uses)."""
-    rail = jnp.asarray((np.asarray(SIDE_SIGN) < 0).astype(np.int32))
+    rail = jnp.asarray((np.asarray(dofs.SIDE_SIGN) < 0).astype(np.int32))
     return RailModes(*rail_table_modes(system.rail_table, sigma * system.deck_scale, rail, system.deck_scale))
 
 
@@ -278,7 +272,7 @@ def rail_modes_exact(system: CoupledSystem, sigma: Float[Array, "n 8"]) -> RailM
     through `deck_point_modes` and forward-mode derivatives (the check of `rail_modes`)."""
     alpha, _, _ = frame_curvatures(system.track)
     ca, sa = jnp.cos(alpha), jnp.sin(alpha)
-    side = jnp.asarray(SIDE_SIGN) > 0
+    side = jnp.asarray(dofs.SIDE_SIGN) > 0
     lat = jnp.where(side, system.rail_lateral[0], system.rail_lateral[1])
     hgt = jnp.where(side, system.rail_height[0], system.rail_height[1])
     c = system.deck_scale
@@ -318,8 +312,8 @@ class CoupledAux(eqx.Module):
     car_acc_lateral: Float[Array, " n"]
 
 
-_WHEEL_ROWS = WHEEL_ROWS  # (8, 5): the DOFs each wheel's gap uses
-_WHEELSET_ROWS = WHEELSET_ROWS  # (20,)
+_WHEEL_ROWS = dofs.WHEEL_ROWS  # (8, 5): the DOFs each wheel's gap uses
+_WHEELSET_ROWS = dofs.WHEELSET_ROWS  # (20,)
 
 
 def _rail_inputs(system: CoupledSystem, sigma, sigma_dot, proj):
@@ -365,7 +359,7 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
     ag = jnp.zeros(3) if motion is None else ground_acceleration(motion, t)
 
     sigma = wheel_arc_lengths(train, t, qv)  # (n, 8)
-    sigma_dot = V + qvd[:, WHEELSET_X][:, WHEELSET_OF_WHEEL]
+    sigma_dot = V + qvd[:, dofs.WHEELSET_X][:, dofs.WHEELSET_OF_WHEEL]
     # the rail in nodal space: both wheels of a wheelset share the element, one gather of 14 rows
     rc = rail_nodal_contact(system.rail_table, sigma[:, ::2] * system.deck_scale, system.deck_scale,
                             jnp.stack([qb, qbd], axis=1))
@@ -384,14 +378,14 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
     z = jnp.concatenate([qv - linear.q_ref, qvd, agf.reshape(n, -1)], axis=1)  # (n, 97)
     MiFb = alg.acc_ref + z @ alg.body_map
     kalker = linear.kalker
-    xr = jnp.asarray(_X_ROWS)
+    xr = jnp.asarray(dofs.WHEEL_ROWS[:, 0])
 
     def w_transpose(X):  # W^T X per vehicle (n, 8)
         return X @ alg.w0 + x * X[:, xr]
 
     a = system.baumgarte
     stab = bias + 2.0 * a * rate + a * a * gap  # (n, 8)
-    sig = jnp.asarray(SIDE_SIGN)
+    sig = jnp.asarray(dofs.SIDE_SIGN)
     lam_c = params.contact.conicity
     vw = rc.value_weights  # (n, 4, 2, 3, 14): the rows' weights in the wheels' (Y, N, T)
     w_wb = sig.reshape(4, 2)[None, :, :, None] * lam_c * vw[..., 0, :] - vw[..., 1, :]  # dg/dq_B = -N + s lam Y
@@ -433,8 +427,8 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
     # ground acceleration in the car body's frame is the first of the body-frame ones (offset 0)
     ag_f = agf[:, 0]
     aux = CoupledAux(P=cf.wheel_load, Q=cf.lateral, Fx=tf.creep[..., 0], gap=gap,
-                     car_acc_vertical=qvdd[:, car_body_dof("z")] + ag_f[:, 2],
-                     car_acc_lateral=qvdd[:, car_body_dof("y")] + ag_f[:, 1])
+                     car_acc_vertical=qvdd[:, dofs.car_body_dof("z")] + ag_f[:, 2],
+                     car_acc_lateral=qvdd[:, dofs.car_body_dof("y")] + ag_f[:, 1])
     return qvdd, qbdd, aux
 
 
@@ -460,8 +454,8 @@ def _coupled_accelerations_reference(system: CoupledSystem, t, state: CoupledSta
     ag = jnp.zeros(3) if motion is None else ground_acceleration(motion, t)
 
     sigma = wheel_arc_lengths(train, t, qv)  # (n, 8)
-    sigma_dot = V + qvd[:, WHEELSET_X][:, WHEELSET_OF_WHEEL]
-    rail_side = jnp.asarray((np.asarray(SIDE_SIGN) < 0).astype(np.int32))
+    sigma_dot = V + qvd[:, dofs.WHEELSET_X][:, dofs.WHEELSET_OF_WHEEL]
+    rail_side = jnp.asarray((np.asarray(dofs.SIDE_SIGN) < 0).astype(np.int32))
     vals, proj = rail_table_contact(system.rail_table, sigma * system.deck_scale, rail_side, system.deck_scale,
                                     jnp.stack([qb, qbd], axis=1))
     rY, rN, rT = vals[:, :, 0], vals[:, :, 1], vals[:, :, 2]  # (n, 8, m)
@@ -473,7 +467,7 @@ def _coupled_accelerations_reference(system: CoupledSystem, t, state: CoupledSta
         # exact kinematics: mass matrix factorised per vehicle, forces from the nonlinear frames
         lu = jax.vmap(lambda q: jax.scipy.linalg.lu_factor(vehicle_mass_matrix(params, tr, q)))(qv)
         minv = lambda F: jax.vmap(jax.scipy.linalg.lu_solve)(lu, F)  # noqa: E731  (n, 38) or (n, 38, k)
-        F_base = jax.vmap(lambda q, qd, s: _body_forces(params, tr, q, qd, V, s, ag, system.heading_reference_s))(
+        F_base = jax.vmap(lambda q, qd, s: body_forces(params, tr, q, qd, V, s, ag, system.heading_reference_s))(
             qv, qvd, arc)
         kalker = kalker_nominal(params)
         # one solve for both right-hand sides: two batched LAPACK calls side by side can deadlock the pool
@@ -499,7 +493,7 @@ def _coupled_accelerations_reference(system: CoupledSystem, t, state: CoupledSta
         w_transpose = lambda X: jnp.einsum("nka,nka->nk", cols, X[:, rows])  # noqa: E731
     a = system.baumgarte
     stab = ck.bias + 2.0 * a * ck.rate + a * a * ck.gap  # (n, 8)
-    sig = jnp.asarray(SIDE_SIGN)
+    sig = jnp.asarray(dofs.SIDE_SIGN)
     lam_c = params.contact.conicity
     WB = -rN + sig[None, :, None] * lam_c * rY  # dg/dq_B (n, 8, m)
     WBf = WB.reshape(n * N_WHEELS, -1)
@@ -536,8 +530,8 @@ def _coupled_accelerations_reference(system: CoupledSystem, t, state: CoupledSta
     Rg = jax.vmap(lambda s: global_to_frame(tr, s, system.heading_reference_s))(arc)  # (n, 3, 3)
     ag_f = jnp.einsum("nij,j->ni", Rg, ag)
     aux = CoupledAux(P=cf.wheel_load, Q=cf.lateral, Fx=tf.creep[..., 0], gap=ck.gap,
-                     car_acc_vertical=qvdd[:, car_body_dof("z")] + ag_f[:, 2],
-                     car_acc_lateral=qvdd[:, car_body_dof("y")] + ag_f[:, 1])
+                     car_acc_vertical=qvdd[:, dofs.car_body_dof("z")] + ag_f[:, 2],
+                     car_acc_lateral=qvdd[:, dofs.car_body_dof("y")] + ag_f[:, 1])
     return qvdd, qbdd, aux
 
 
@@ -578,7 +572,8 @@ def initial_state_from(system: CoupledSystem, q0: Float[Array, "38"]) -> Coupled
     sigma = wheel_arc_lengths(train, system.start_time(), qv)
     rails = jax.vmap(lambda s: rail_on_embankment(tr, s))(sigma)
     # wheelset z and phi of each of the 4 wheelsets: the 8 DOFs that make the 8 x 8 block of W_N regular
-    idx = jnp.asarray(np.array([[wheelset_dof(w, "z"), wheelset_dof(w, "roll")] for w in range(4)]).reshape(-1))
+    idx = jnp.asarray(np.array([[dofs.wheelset_dof(w, "z"), dofs.wheelset_dof(w, "roll")] for w in range(4)])
+                      .reshape(-1))
 
     def fix(q, qd, rail):
         ck = contact_constraint(params, tr, q, qd, rail, train.speed)

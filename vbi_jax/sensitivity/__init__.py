@@ -4,6 +4,9 @@ against central finite differences; smoothed exceedance probabilities over a bat
 
 
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
+from ._config import EXAMPLE_SENSITIVITY_CONFIG as EXAMPLE_SENSITIVITY_CONFIG
+from ._config import load_sensitivity_config as load_sensitivity_config
+from ._config import run_sensitivity as run_sensitivity
 from ._gradients import batch_jacobian as batch_jacobian
 from ._gradients import fd_steps as fd_steps
 from ._gradients import sensitivities as sensitivities
@@ -38,4 +41,7 @@ __all__ = [
     "smooth_response",
     "smoothed_exceedance",
     "window_start",
+    "EXAMPLE_SENSITIVITY_CONFIG",
+    "load_sensitivity_config",
+    "run_sensitivity",
 ]

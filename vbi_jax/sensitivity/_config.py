@@ -49,7 +49,7 @@ def load_sensitivity_config(path) -> dict:
     the field."""
     p = Path(path)
     cfg = read_toml(p, "sensitivity configuration")
-    from ..campaign._schema import SENSITIVITY_SCHEMA, check_keys
+    from ..campaign import SENSITIVITY_SCHEMA, check_keys
 
     check_keys(cfg, SENSITIVITY_SCHEMA, source=str(p))  # every table and key known, typed, in range
     sens = cfg.setdefault("sensitivity", {})
@@ -61,8 +61,8 @@ def load_sensitivity_config(path) -> dict:
 
 def run_sensitivity(cfg: dict, *, check_fd: bool = False) -> pd.DataFrame:
     """The gradients of the configuration's scenario (see `sensitivities`), checked before any compute."""
-    from ..campaign._runner import _Inputs, _base_system, _motion_for, _system_for, available_records
-    from ..campaign._scenarios import scenario_problems, scenario_table
+    from ..campaign import (CampaignInputs, available_records, base_system, motion_for, scenario_problems,
+                            scenario_table, system_for)
     from ._gradients import sensitivities
     from ._parameters import parameter
 
@@ -71,14 +71,14 @@ def run_sensitivity(cfg: dict, *, check_fd: bool = False) -> pd.DataFrame:
     prob = scenario_problems(row, records=set(folders) | {"synthetic"})
     if prob.iloc[0]:
         raise VbiInputError(prob.iloc[0], field="scenario")
-    base = _base_system(cfg)
+    base = base_system(cfg)
     g = cfg.get("ground", {})
-    inputs = _Inputs(base=base, records=folders, duration=float(g.get("duration_s", 30.0)),
+    inputs = CampaignInputs(base=base, records=folders, duration=float(g.get("duration_s", 30.0)),
                      gdt=float(g.get("dt", 0.005)), dt=0.0, n_steps=0, t_end_fixed=None,
                      arias_start=float(g.get("arias_start", 0.05)), system_kwargs={})
     r = row.iloc[0]
-    system = _system_for(r, inputs, {})
-    motion = _motion_for(r, inputs, {})
+    system = system_for(r, inputs, {})
+    motion = motion_for(r, inputs, {})
     s = cfg["sensitivity"]
     for nm in s["parameters"]:
         parameter(nm, system)

@@ -26,10 +26,8 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
-from ..coupled import CoupledSystem, vehicle_linearisation
-from ..coupled._simulate import (STATUS_CONTACT_LOSS, STATUS_DRIFT, STATUS_NONFINITE, _deck_watch, _start,
-                                 default_time_step)
-from ..coupled._step import Run, run_start, step
+from ..coupled import (STATUS_CONTACT_LOSS, STATUS_DRIFT, STATUS_NONFINITE, CoupledSystem, Run, deck_watch,
+                       default_time_step, run_start, run_step, start_state, vehicle_linearisation)
 from ..integrate import ScanRungeKutta
 
 #: the smooth measures, in this order in every array of `SmoothResponse`
@@ -155,19 +153,19 @@ def smooth_response(system: CoupledSystem, motion=None, *, n_steps: int, k_start
     t1 = system.passage_time() if end is None else end / system.train.speed
     dt = (t1 - t0) / n_steps
     run = Run(system, motion, linear, t0, dt, ScanRungeKutta.rk4())
-    mid, _ = _deck_watch(system)
+    mid, _ = deck_watch(system)
     observers = (KSObserver(mid, jnp.asarray(rho, dtype=float), jnp.asarray(k_start)),)
     n_outer, n_inner = _split(n_steps)
 
     @jax.checkpoint
     def one(carry, _):
-        return step(run, observers, carry)[0], None
+        return run_step(run, observers, carry)[0], None
 
     @jax.checkpoint
     def chunk(carry, _):
         return jax.lax.scan(one, carry, None, length=n_inner)[0], None
 
-    carry = run_start(run, observers, _start(system, linear, None))
+    carry = run_start(run, observers, start_state(system, linear, None))
     carry, _ = jax.lax.scan(chunk, carry, None, length=n_outer)
     lse, pk, gap, bad, lost = carry.observed[0]
     scales = jnp.asarray(MEASURE_SCALES)

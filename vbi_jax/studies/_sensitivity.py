@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from ..campaign._stats import DEFAULT_LIMITS
+from ..campaign import DEFAULT_LIMITS
 from ._common import out_dir, write_json
 
 SWEEP_PARAMETERS = ("speed_kmh", "bridge_damping_scale", "primary_damping_scale", "secondary_damping_scale",

@@ -16,7 +16,7 @@ import pandas as pd
 
 from ..bridge import BridgeSpec, assemble_bridge, bridge_seismic_response, modal_reduction, traffic_mass_model
 from ..campaign import prepare, run_campaign, scenario_table
-from ..campaign._runner import _motion_for, check_records
+from ..campaign import check_records, motion_for
 from ._common import find_records_dir, out_dir, plt, write_json
 
 
@@ -58,7 +58,7 @@ def record_suite_study(out="vbi_out/record-suite", *, records=None, pga_g: float
     conv = []
     cache = {}
     for _, r in scen.iterrows():
-        m = _motion_for(r, inputs, cache)
+        m = motion_for(r, inputs, cache)
         a = bridge_seismic_response(modal0, m, t_end=t_end).peaks
         b = bridge_seismic_response(modalq, m, t_end=t_end).peaks
         conv.append({"bridge_only_vertical_mm": a["total_amplitude_midspan_vertical_mm"],

@@ -30,7 +30,7 @@ def timing_campaign_study(out="vbi_out/timing", *, n: int = 64, batch: int = 8, 
     d = out_dir(out)
     folder = find_records_dir(records)
     names = sorted(p.name for p in folder.iterdir() if p.is_dir()) if folder is not None else []
-    from ..campaign._runner import check_records
+    from ..campaign import check_records
 
     skipped = check_records({nm: folder / nm for nm in names}, names) if names else {}
     choices = [nm for nm in names if nm not in skipped] + ["synthetic"]

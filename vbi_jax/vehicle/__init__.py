@@ -22,6 +22,21 @@ from ._dynamics import suspension_deflections as suspension_deflections
 from ._dynamics import vehicle_forces as vehicle_forces
 from ._dynamics import vehicle_mass_matrix as vehicle_mass_matrix
 from ._dynamics import body_frame_ground_acceleration as body_frame_ground_acceleration
+# the building blocks of the vehicle's forces and wheel-rail constraint that the coupled solver and the
+# verification cases assemble in their own way
+from ._dynamics import body_forces as body_forces
+from ._dynamics import body_heights as body_heights
+from ._dynamics import body_offsets as body_offsets
+from ._dynamics import contact_parts as contact_parts
+from ._dynamics import kalker_nominal as kalker_nominal
+from ._dynamics import poses as poses
+from ._dynamics import sprung_body_inertia as sprung_body_inertia
+from ._dynamics import suspension_springs as suspension_springs
+from ._dynamics import tangential_forces as tangential_forces
+from ._dynamics import tangential_wheel_forces as tangential_wheel_forces
+from ._kinematics import frame_curvatures as frame_curvatures
+from ._kinematics import global_to_frame as global_to_frame
+from ._kinematics import relative_frame as relative_frame
 from ._linear import ContactAlgebra as ContactAlgebra
 from ._linear import LinearVehicle as LinearVehicle
 from ._linear import contact_algebra as contact_algebra
@@ -77,4 +92,17 @@ __all__ = [
     "vehicle_mass_matrix",
     "vehicle_parameters",
     "wheel_arc_lengths",
+    "body_forces",
+    "body_heights",
+    "body_offsets",
+    "contact_parts",
+    "kalker_nominal",
+    "poses",
+    "sprung_body_inertia",
+    "suspension_springs",
+    "tangential_forces",
+    "tangential_wheel_forces",
+    "frame_curvatures",
+    "global_to_frame",
+    "relative_frame",
 ]

@@ -193,7 +193,8 @@ class ContactKinematics(eqx.Module):
 # ---------------------------------------------------------------------------------------- inertia
 
 
-def _body_arrays(params: VehicleParameters):
+def sprung_body_inertia(params: VehicleParameters):
+    """(masses (3,) kg, inertias (3, 3) kg m^2) of the car body and the two bogies."""
     m = jnp.stack([params.car_mass, params.bogie_mass, params.bogie_mass])
     inertia = jnp.stack([params.car_inertia, params.bogie_inertia, params.bogie_inertia])
     return m, inertia
@@ -204,7 +205,7 @@ def vehicle_mass_matrix(params: VehicleParameters, track, q: Float[Array, "38"])
     through k_i = 1 - c_y y_i - c_z (h_i + z_i) and the angles in H; velocity-independent."""
     _, cy, cz = frame_curvatures(track)
     heights = body_heights(params)
-    m, inertia = _body_arrays(params)
+    m, inertia = sprung_body_inertia(params)
     zero6 = jnp.zeros(6)
 
     def blk_body(qi, mi, Ii, hi):
@@ -240,7 +241,7 @@ def _inertial_forces_frames(params, track, q, qd, speed, ag):
     _, cy, cz = frame_curvatures(track)
     heights = body_heights(params)
     gvec = gravity_in_frame(track)
-    m, inertia = _body_arrays(params)
+    m, inertia = sprung_body_inertia(params)
     qb, qdb = sprung_poses(q), sprung_poses(qd)
     qw, qdw = wheelset_poses(q), wheelset_poses(qd)
 
@@ -268,7 +269,7 @@ def kinetic_energy(params: VehicleParameters, track, q, qd, speed) -> Float[Arra
     above (J). On a straight track 1/2 q'^T M q' is the part that, with the potential, is conserved."""
     _, cy, cz = frame_curvatures(track)
     heights = body_heights(params)
-    m, inertia = _body_arrays(params)
+    m, inertia = sprung_body_inertia(params)
     qb, qdb = sprung_poses(q), sprung_poses(qd)
     qw, qdw = wheelset_poses(q), wheelset_poses(qd)
 
@@ -295,11 +296,11 @@ def kinetic_energy(params: VehicleParameters, track, q, qd, speed) -> Float[Arra
 # ---------------------------------------------------------------------------------------- suspension
 
 
-def _springs(params: VehicleParameters):
+def suspension_springs(params: VehicleParameters):
     """Attachment list: body A, body B (static ints) and per spring rho_A, rho_B (m, body axes), K, C (3,)."""
     hs, hw = params.half_bogie_spacing, params.half_wheelbase
     bp, bs, by = params.primary_half_span, params.secondary_half_span, params.yaw_damper_half_span
-    hb, hc, r = params.bogie_height, params.car_height, params.wheel_radius
+    hb, hc = params.bogie_height, params.car_height
     A, B, rA, rB, K, C = [], [], [], [], [], []
     z3 = jnp.zeros(3)
     for w in range(4):  # primary: bogie (A) to axle box (B)
@@ -345,7 +346,7 @@ def suspension_deflections(params: VehicleParameters, track, q: Float[Array, "38
     (P-delta) stiffness. A car body rolling by phi over springs h1 below its centre of mass loses
     m g h1 of roll stiffness, and a body shifted sideways over its springs moves its weight's line of action
     onto the body below (the wheel-load transfer of the centre of gravity's shift)."""
-    A, B, rA, rB, _, _ = _springs(params)
+    A, B, rA, rB, _, _ = suspension_springs(params)
     d = body_offsets(params)
     h = body_heights(params)
     P = poses(q)
@@ -380,7 +381,7 @@ def suspension_forces(params: VehicleParameters, track, q, qd) -> tuple[Float[Ar
     """Generalised suspension forces -dV/dq - J^T C J q' (N, N m) and the elastic energy V (J) of the preloaded
     springs, V = sum (1/2 K d^2 + F_pre d) (`suspension_preloads`; the preload's work through the second-order
     geometry of `suspension_deflections` is the geometric stiffness)."""
-    _, _, _, _, K, C = _springs(params)
+    _, _, _, _, K, C = suspension_springs(params)
     pre = suspension_preloads(params)
     fn = lambda qq: suspension_deflections(params, track, qq)
     dfl, lin = jax.linearize(fn, q)
@@ -394,7 +395,7 @@ def potential_energy(params: VehicleParameters, track, q) -> Float[Array, ""]:
     _, e = suspension_forces(params, track, q, jnp.zeros_like(q))
     g = gravity_in_frame(track)
     P = poses(q)
-    m = jnp.concatenate([_body_arrays(params)[0], jnp.full(4, 1.0) * params.wheelset_mass])
+    m = jnp.concatenate([sprung_body_inertia(params)[0], jnp.full(4, 1.0) * params.wheelset_mass])
     om = 2.0 * jnp.pi * params.traction_frequency
     e_trac = 0.5 * params.total_mass * om * om * q[CAR_X] ** 2
     return e + e_trac - jnp.sum(m * (P[:, 1] * g[1] + P[:, 2] * g[2]))
@@ -530,12 +531,12 @@ def vehicle_forces(
     Returns (F, `TangentialForces`)."""
     z8 = jnp.zeros(N_WHEELS)
     nl = params.nominal_wheel_load + z8 if normal_load is None else normal_load
-    F = _body_forces(params, track, q, qd, speed, arc_length, ground_acc, heading_reference_s)
+    F = body_forces(params, track, q, qd, speed, arc_length, ground_acc, heading_reference_s)
     Ft, tf = tangential_forces(params, track, q, qd, rail, speed, nl)
     return F + Ft, tf
 
 
-def _body_forces(params, track, q, qd, speed, arc_length, ground_acc, heading_reference_s):
+def body_forces(params, track, q, qd, speed, arc_length, ground_acc, heading_reference_s):
     """The part of `vehicle_forces` that does not depend on the normal forces."""
     ag = jnp.zeros(3) if ground_acc is None else jnp.asarray(ground_acc, dtype=float)
     agf = body_frame_ground_acceleration(params, track, arc_length, ag, heading_reference_s, q)
@@ -543,7 +544,7 @@ def _body_forces(params, track, q, qd, speed, arc_length, ground_acc, heading_re
 
 
 def _body_forces_frames(params, track, q, qd, speed, ag):
-    """`_body_forces` with the ground acceleration given in each body's frame, `ag` (7, 3)."""
+    """`body_forces` with the ground acceleration given in each body's frame, `ag` (7, 3)."""
     F = _inertial_forces_frames(params, track, q, qd, speed, ag)
     Fs, _ = suspension_forces(params, track, q, qd)
     om = 2.0 * jnp.pi * params.traction_frequency
@@ -580,7 +581,7 @@ def constrained_accelerations(
     ck = contact_constraint(params, track, q, qd, rail, speed)
     W = ck.W
     stab = ck.bias + 2.0 * baumgarte * ck.rate + baumgarte * baumgarte * ck.gap
-    Fb = _body_forces(params, track, q, qd, speed, arc_length, ground_acc, heading_reference_s)
+    Fb = body_forces(params, track, q, qd, speed, arc_length, ground_acc, heading_reference_s)
     # every factorisation and solve in one chain of data dependencies: jaxlib's batched CPU LAPACK kernels
     # share XLA's intra-op pool, and two of them running side by side (vmapped) can deadlock it
     lu = jax.scipy.linalg.lu_factor(M)

@@ -94,9 +94,9 @@ def coupled_paths_case():
     import jax.numpy as jnp
 
     from ..bridge import BridgeSpec
-    from ..coupled import (CoupledState, build_coupled_system, coupled_accelerations, initial_state, simulate,
+    from ..coupled import (build_coupled_system, coupled_accelerations, initial_state, simulate,
                            vehicle_linearisation)
-    from ..coupled._simulate import _vector_field
+    from ..coupled import vector_field
     from ..ground import synthetic_ground_motion
 
     system = build_coupled_system(BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=2, n_modes=6,
@@ -106,7 +106,7 @@ def coupled_paths_case():
     linear = jax.jit(vehicle_linearisation)(system)
     y0 = initial_state(system, linear)
     ts = jnp.asarray(prod.history["time_s"])
-    sol = dfx.diffeqsolve(dfx.ODETerm(_vector_field), dfx.Tsit5(), float(system.start_time()), float(ts[-1]), 1e-4,
+    sol = dfx.diffeqsolve(dfx.ODETerm(vector_field), dfx.Tsit5(), float(system.start_time()), float(ts[-1]), 1e-4,
                           y0, args=(system, motion, linear), saveat=dfx.SaveAt(ts=ts),
                           stepsize_controller=dfx.PIDController(rtol=1e-8, atol=1e-10), max_steps=200_000)
     aux = jax.vmap(lambda t, st: coupled_accelerations(system, t, st, motion, linear)[2])(ts, sol.ys)

@@ -51,7 +51,7 @@ def _creep_check(name, params, track, q, qd, rail, speed, heading, scale_slope, 
     import jax
 
     from ..vehicle import vehicle_forces
-    from ..vehicle._dynamics import kalker_nominal
+    from ..vehicle import kalker_nominal
 
     @jax.jit
     def creep_jit(q, qd, rail):
@@ -80,7 +80,7 @@ def creepage_inclined_rail_case(theta: float = 1e-3):
 
     from ..track import Track
     from ..vehicle import RailInput, VehicleParameters, dofs
-    from ..vehicle._dynamics import body_offsets
+    from ..vehicle import body_offsets
 
     params = VehicleParameters()
     track = Track.straight()
@@ -182,7 +182,7 @@ def gravity_car_sway_case():
     from ..track import Track
     from ..vehicle import (VehicleParameters, dofs, potential_energy, steady_state, suspension_deflections,
                            vehicle_mass_matrix)
-    from ..vehicle._dynamics import _springs
+    from ..vehicle import suspension_springs
 
     params, track = VehicleParameters(), Track.straight()
     idx = np.array([dofs.car_body_dof("y"), dofs.car_body_dof("roll")])
@@ -195,7 +195,7 @@ def gravity_car_sway_case():
         jnp.zeros(2)))
     # without gravity the springs carry no preload: the elastic stiffness J^T K J at the nominal state
     J = np.asarray(jax.jit(jax.jacfwd(lambda q: suspension_deflections(params, track, q)))(jnp.zeros(dofs.N_DOF)))
-    Ks = np.asarray(_springs(params)[4])
+    Ks = np.asarray(suspension_springs(params)[4])
     K_el = np.einsum("eia,ei,eib->ab", J, Ks, J)[np.ix_(idx, idx)]
     f_g, f_0 = _sway_model(M, K_grav), _sway_model(M, K_el)
     h_g, h_0 = car_sway_hand(params, GRAVITY), car_sway_hand(params, 0.0)
@@ -221,14 +221,13 @@ def curving_moment_balance(params, track, speed):
 
     from .._constants import GRAVITY
     from ..vehicle import steady_state
-    from ..vehicle._dynamics import _body_arrays, body_heights, body_offsets, poses
-    from ..vehicle._kinematics import relative_frame
+    from ..vehicle import body_heights, body_offsets, poses, relative_frame, sprung_body_inertia
 
     q, cf = jax.jit(steady_state)(params, track, speed)
     c, phi, v = float(track.curvature), float(track.cant), float(speed)
     a = v * v * c * np.cos(phi) - GRAVITY * np.sin(phi)
     gn = GRAVITY * np.cos(phi) + v * v * c * np.sin(phi)
-    m = np.concatenate([np.asarray(_body_arrays(params)[0]), [float(params.wheelset_mass)] * 4])
+    m = np.concatenate([np.asarray(sprung_body_inertia(params)[0]), [float(params.wheelset_mass)] * 4])
     h, d, ps = np.asarray(body_heights(params)), np.asarray(body_offsets(params)), np.asarray(poses(q))
     b, r0, Iyy = float(track.half_gauge), float(params.wheel_radius), float(params.wheelset_inertia[1])
     sig = np.array([1.0, -1.0] * 4)
