@@ -1,19 +1,14 @@
 """The coupled train-bridge solver on small cases: the embankment-deck transition, failure reporting, bad
 input, batching. (Its checks against independent references are verification cases: see test_verify.py.)"""
 
-import math
 
-import diffrax as dfx
-import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import vbi_jax  # noqa: F401
-from vbi_jax.bridge import BridgeSpec, PierSpec, TrackSpec, assemble_bridge, modal_reduction
-from vbi_jax.coupled import (STATUS_NONFINITE, build_coupled_system, coupled_accelerations, initial_state, simulate,
+from vbi_jax.bridge import BridgeSpec
+from vbi_jax.coupled import (STATUS_NONFINITE, build_coupled_system, simulate,
                              status_text)
-from vbi_jax.ground import synthetic_ground_motion
 
 # The quasi-static crossing (weight, static FE deflection, constraint) and the production path against an
 # adaptive integrator are registered verification cases ("coupled-static", "coupled-paths"): they run in

@@ -6,7 +6,7 @@ import sys
 import numpy as np
 
 import vbi_jax
-from vbi_jax.bridge import BridgeSpec, assemble_bridge, modal_reduction
+from vbi_jax.bridge import BridgeSpec, assemble_bridge
 from vbi_jax.cli import main
 from vbi_jax.ground import synthetic_ground_motion
 from vbi_jax.studies import bridge_seismic_study, modes_study
@@ -84,7 +84,6 @@ def test_help_does_not_import_jax():
 
 
 def test_lazy_package_names_match_the_registries():
-    import vbi_jax
     from vbi_jax._verbs.study import STUDY_NAMES
     from vbi_jax._verbs.verify import CASE_NAMES
     from vbi_jax.studies import STUDIES

@@ -7,7 +7,6 @@ import pytest
 
 import vbi_jax
 
-import vbi_jax  # noqa: F401
 from vbi_jax._errors import VbiInputError
 from vbi_jax.track import Track
 from vbi_jax.vehicle import Train, VehicleParameters, simulate_embankment, vehicle_parameters

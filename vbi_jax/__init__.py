@@ -19,8 +19,8 @@ one subpackage per physics stage (see `docs/architecture.md`):
 - `vbi_jax.verify`: the verification cases (`vbi-jax verify`); `vbi_jax.studies`: the paper's analyses.
 """
 
-from ._constants import GRAVITY
-from ._errors import VbiInputError
+from ._constants import GRAVITY as GRAVITY
+from ._errors import VbiInputError as VbiInputError
 
 __version__ = "0.1.0"
 

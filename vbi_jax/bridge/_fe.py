@@ -92,12 +92,18 @@ def line_mass_matrix(mu: float, ey: float, ez: float, L) -> np.ndarray:
         h1, h2, h3, h4 = 1 - 3 * x**2 + 2 * x**3, x - 2 * x**2 + x**3, 3 * x**2 - 2 * x**3, -x**2 + x**3
         d1, d2, d3, d4 = -6 * x + 6 * x**2, 1 - 4 * x + 3 * x**2, 6 * x - 6 * x**2, -2 * x + 3 * x**2
         for e, Le in enumerate(L):
-            Nu = np.zeros(12); Nu[0], Nu[6] = 1 - x, x
-            Nrx = np.zeros(12); Nrx[3], Nrx[9] = 1 - x, x
-            Nv = np.zeros(12); Nv[1], Nv[5], Nv[7], Nv[11] = h1, h2 * Le, h3, h4 * Le
-            Nrz = np.zeros(12); Nrz[1], Nrz[5], Nrz[7], Nrz[11] = d1 / Le, d2, d3 / Le, d4
-            Nw = np.zeros(12); Nw[2], Nw[4], Nw[8], Nw[10] = h1, -h2 * Le, h3, -h4 * Le
-            Nry = np.zeros(12); Nry[2], Nry[4], Nry[8], Nry[10] = -d1 / Le, d2, -d3 / Le, d4
+            Nu = np.zeros(12)
+            Nu[0], Nu[6] = 1 - x, x
+            Nrx = np.zeros(12)
+            Nrx[3], Nrx[9] = 1 - x, x
+            Nv = np.zeros(12)
+            Nv[1], Nv[5], Nv[7], Nv[11] = h1, h2 * Le, h3, h4 * Le
+            Nrz = np.zeros(12)
+            Nrz[1], Nrz[5], Nrz[7], Nrz[11] = d1 / Le, d2, d3 / Le, d4
+            Nw = np.zeros(12)
+            Nw[2], Nw[4], Nw[8], Nw[10] = h1, -h2 * Le, h3, -h4 * Le
+            Nry = np.zeros(12)
+            Nry[2], Nry[4], Nry[8], Nry[10] = -d1 / Le, d2, -d3 / Le, d4
             P = np.stack([Nu + Nry * ez - Nrz * ey, Nv - Nrx * ez, Nw + Nrx * ey])
             out[e] += mu * Le * w * (P.T @ P)
     return out

@@ -152,7 +152,7 @@ class SlidingMean(eqx.Module):
     position of the newest one. The buffer's size is static (the shape); the window's length in samples
     (`count` of `sliding_mean_step`) may be smaller and traced."""
 
-    buffer: Float[Array, "size *s"]
+    buffer: Float[Array, " size *s"]
     index: Int[Array, ""]
 
 
@@ -407,8 +407,8 @@ def standard_peaks_update(setup: StandardSetup, peaks: StandardPeaks, state: Sta
 
 
 def evaluate_standard_history(setup: StandardSetup, t: Float[ArrayLike, " n_t"],
-                              lateral_force: Float[ArrayLike, "n_t *w"], vertical_force: Float[ArrayLike, "n_t *w"],
-                              position: Float[ArrayLike, "n_t *w"], active: Bool[ArrayLike, " n_t"] | None = None,
+                              lateral_force: Float[ArrayLike, " n_t *w"], vertical_force: Float[ArrayLike, " n_t *w"],
+                              position: Float[ArrayLike, " n_t *w"], active: Bool[ArrayLike, " n_t"] | None = None,
                               initial: tuple | None = None) -> StandardPeaks:
     """The same evaluation over saved histories (leading axis time, samples every setup's dt): a `lax.scan`
     of `standard_step`. The state starts steady at the first sample (or at `initial` = (lateral, vertical)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from .._constants import GRAVITY
 
-import json
 import os
 from pathlib import Path
 

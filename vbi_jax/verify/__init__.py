@@ -36,7 +36,6 @@ from ._moving import (
     moving_force_batch,
     moving_force_response,
     sprung_mass_response,
-    sprung_mass_response,
     stack_modal,
 )
 from ._cases import (
@@ -106,7 +105,7 @@ from ._coupled_cases import coupled_paths_case, coupled_static_case, slow_crossi
 __all__ += ["coupled_paths_case", "coupled_static_case", "slow_crossing", "static_fe_deflection"]
 
 # the vehicle's wheel-rail kinematics and gravitational terms (registered at import)
-from ._vehicle_cases import (car_sway_hand, creepage_deck_slope_case, creepage_inclined_rail_case,
+from ._vehicle_cases import (car_sway_hand, creepage_deck_slope_case, creepage_inclined_rail_case,  # noqa: E402
                              creepage_translating_rail_case, curving_moment_balance, gravity_car_sway_case,
                              gravity_load_transfer_case)
 
