@@ -66,6 +66,10 @@ from ._runner import quiet_steps as quiet_steps
 from ._runner import scenario_group as scenario_group
 from ._runner import worker_pool as worker_pool
 from ._runner import standard_evaluation as standard_evaluation
+# what `prepare` returns: a scenario set-up (`vbi_jax.scenario.ScenarioSetup`) with the campaign's step
+from ._runner import CampaignInputs as CampaignInputs
+from ._runner import arrival_problems as arrival_problems
+from ._runner import check_arrivals as check_arrivals
 from ._store import CampaignStore as CampaignStore
 from ._store import package_version as package_version
 
@@ -126,4 +130,7 @@ __all__ = [
     "validate_scenarios",
     "vehicle_columns",
     "wilson_interval",
+    "CampaignInputs",
+    "arrival_problems",
+    "check_arrivals",
 ]

@@ -30,7 +30,7 @@ from ..scenario import (DEFAULT_SCENARIO, PARAMETER_COLUMNS, SYNTHETIC, InputCac
 from ._config import CampaignConfig, as_config, check_config, load_config  # noqa: F401  (re-exported)
 from ._scenarios import sample_scenarios, scenario_grid, scenario_problems, scenarios_from_file
 from ._store import CampaignStore
-from ..coupled._step import quiet_steps
+from ..coupled import quiet_steps
 
 G = 9.80665
 #: status bit of a scenario rejected before compute (bad input); its reason is in `status_text`
@@ -122,7 +122,7 @@ def campaign_scenarios(cfg) -> pd.DataFrame:
 
 
 @dataclass(kw_only=True)
-class _Inputs(ScenarioSetup):
+class CampaignInputs(ScenarioSetup):
     """What a campaign holds fixed: a scenario's set-up (`vbi_jax.scenario.ScenarioSetup`), the step `dt`
     (s) and step count, the fixed end time (None: each scenario's passage), the gradient columns'
     `sensitivity` options, the `[safety]` evaluation and the size of its sliding-mean ring buffer, and how
@@ -145,7 +145,7 @@ def available_records(cfg) -> dict:
     return record_folders(cfg.ground, cfg.base_dir, source=cfg.source)
 
 
-def prepare(cfg, scenarios: pd.DataFrame) -> _Inputs:
+def prepare(cfg, scenarios: pd.DataFrame) -> CampaignInputs:
     """Set-up shared by every chunk (NumPy, once): the scenarios' set-up (`vbi_jax.scenario.scenario_setup`:
     base system, records), the step and the step count."""
     from ..coupled import default_time_step, run_standard_setup
@@ -167,7 +167,7 @@ def prepare(cfg, scenarios: pd.DataFrame) -> _Inputs:
     # cut-off above the Nyquist frequency of the step), before compute
     std = cfg.evaluation()
     size = int(run_standard_setup(slow, dt, std).size)
-    return _Inputs(**{f.name: getattr(setup, f.name) for f in dataclasses.fields(ScenarioSetup)},
+    return CampaignInputs(**{f.name: getattr(setup, f.name) for f in dataclasses.fields(ScenarioSetup)},
                    dt=dt, n_steps=n_steps, t_end_fixed=cfg.run.t_end or None, sensitivity=cfg.sensitivity,
                    standard=std, standard_size=size, mode=cfg.campaign.mode)
 
@@ -176,10 +176,10 @@ def prepare(cfg, scenarios: pd.DataFrame) -> _Inputs:
 
 
 def _one(system, motion, linear, t0, t_stop, dt, n_steps, solver, drift_tolerance, standard=None):
-    from ..coupled._simulate import _production
+    from ..coupled import production_run
 
-    res = _production(system, motion, None, t0, dt, 1, n_steps, solver, drift_tolerance, False, linear, t_stop,
-                      standard=standard)
+    res = production_run(system, motion, None, t0, dt, 1, n_steps, solver, drift_tolerance, False, linear, t_stop,
+                         standard=standard)
     return res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle_time, res.contact_loss_wheel, res.standard
 
 
@@ -227,18 +227,17 @@ def _run_sequential(systems, motions, linears, t0, t_stop, dt, n_steps, solver, 
     The observers (peaks, flags, the standard's windows) ride in the carry, so every scenario's result
     equals its full run's. Step counts are traced (`while_loop`): one program for every arrival time. A
     scenario not `active` (the padding of a short chunk) takes no step."""
-    from ..coupled._simulate import _start, production_observers, production_result
-    from ..coupled._step import Run, run_start, step
+    from ..coupled import Run, production_observers, production_result, run_start, run_step, start_state
 
     def body(prev, x):
         s, m, lin, a, b, sd, kq, same, act = x
         observers = production_observers(s, b, sd)
         run = Run(s, m, lin, a, dt, solver)
-        fresh = run_start(run, observers, _start(s, lin, None))
+        fresh = run_start(run, observers, start_state(s, lin, None))
         carry = jax.tree_util.tree_map(lambda p, f: jnp.where(same, p, f), prev, fresh)
 
         def advance(c):
-            c1 = step(run, observers, c[0])[0]
+            c1 = run_step(run, observers, c[0])[0]
             keep = c1.k == kq
             return c1, jax.tree_util.tree_map(lambda new, old: jnp.where(keep, new, old), c1, c[1])
 
@@ -251,7 +250,7 @@ def _run_sequential(systems, motions, linears, t0, t_stop, dt, n_steps, solver, 
 
     s0, m0, lin0, a0, b0, sd0 = first((systems, motions, linears, t0, t_stop, standards))
     obs0 = production_observers(s0, b0, sd0)
-    shape = jax.eval_shape(lambda: run_start(Run(s0, m0, lin0, a0, dt, solver), obs0, _start(s0, lin0, None)))
+    shape = jax.eval_shape(lambda: run_start(Run(s0, m0, lin0, a0, dt, solver), obs0, start_state(s0, lin0, None)))
     init = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shape)  # never used: shared[0] is False
     _, res = jax.lax.scan(body, init, (systems, motions, linears, t0, t_stop, standards, quiet, shared, active))
     return (res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle_time, res.contact_loss_wheel,
@@ -298,7 +297,7 @@ def _shard(tree, n_dev):
     return jax.tree_util.tree_map(lambda x: jax.device_put(x, sh) if getattr(x, "ndim", 0) >= 1 else x, tree)
 
 
-def arrival_problems(rows: pd.DataFrame, inputs: _Inputs) -> list[str]:
+def arrival_problems(rows: pd.DataFrame, inputs: CampaignInputs) -> list[str]:
     """Per row, "" or why its earthquake cannot act on the run: it arrives after the run ends (the last
     axle leaves the deck at the row's speed, or `[run] t_end`), or its shaking (`[ground] duration_s`
     long) is over before the first axle reaches the deck."""
@@ -325,7 +324,7 @@ def arrival_problems(rows: pd.DataFrame, inputs: _Inputs) -> list[str]:
     return out
 
 
-def check_arrivals(cfg, scenarios: pd.DataFrame, inputs: _Inputs) -> None:
+def check_arrivals(cfg, scenarios: pd.DataFrame, inputs: CampaignInputs) -> None:
     """Before compute: the arrival times a `[scenarios.grid]` or `[scenarios.distributions]` gives must act
     on the run (`arrival_problems`), else `VbiInputError` naming the file, the table and the key. The rows
     of a scenario file run as given (an arrival after the run has the earthquake-free run's outcome), unless
@@ -343,7 +342,7 @@ def check_arrivals(cfg, scenarios: pd.DataFrame, inputs: _Inputs) -> None:
         raise VbiInputError(f"no scenario can run; first problem: {bad[0]}", source=cfg.source, field="scenarios")
 
 
-def run_chunk(rows: pd.DataFrame, inputs: _Inputs, *, drift_tolerance: float = 1e-5, caches=None,
+def run_chunk(rows: pd.DataFrame, inputs: CampaignInputs, *, drift_tolerance: float = 1e-5, caches=None,
               batch: int | None = None, mode: str | None = None, share_prefix: bool = True) -> pd.DataFrame:
     """Run one chunk of scenarios (a DataFrame slice) and return its results rows (one per scenario, same
     order). Rows with input problems are not simulated: their `status` carries `STATUS_INPUT` and the reason.
@@ -446,9 +445,7 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
 def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_prefix):
     """One group's rows `sub` (sorted by arrival) as one shared-schedule batch padded to `batch` members
     (`vbi_jax.coupled.simulate_shared`), started from the group's earthquake-free run at the earliest arrival."""
-    from ..coupled import run_standard_setup
-    from ..coupled._shared import _shared_production
-    from ..coupled._simulate import _linearisation
+    from ..coupled import jitted_linearisation, run_standard_setup, shared_production_run
     from ..integrate import ScanRungeKutta
 
     pad = max(batch or 0, len(motions)) - len(motions)
@@ -461,9 +458,9 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
     if share_prefix:
         k = min(quiet_steps(t0, inputs.dt, float(complete_row(r)["arrival_time_s"]), inputs.n_steps)
                 for _, r in sub.iterrows())
-    res, off = _shared_production(system, M, _linearisation(system), jnp.asarray(t0), jnp.asarray(inputs.dt),
-                                  jnp.asarray(inputs.n_steps), ScanRungeKutta.rk4(), jnp.asarray(drift_tolerance),
-                                  jnp.asarray(t_stop), std, jnp.asarray(k))
+    res, off = shared_production_run(system, M, jitted_linearisation(system), jnp.asarray(t0),
+                                     jnp.asarray(inputs.dt), jnp.asarray(inputs.n_steps), ScanRungeKutta.rk4(),
+                                     jnp.asarray(drift_tolerance), jnp.asarray(t_stop), std, jnp.asarray(k))
     out = (res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle_time, res.contact_loss_wheel,
            res.standard, off)
     return jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(sub)], out)
@@ -503,7 +500,7 @@ def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, 
                 continue
             parts.append((part, _shared_rows(sub.iloc[part], systems[part[0]], [motions[i] for i in part], inputs,
                                              drift_tolerance, size, share_prefix)))
-    from ..coupled._simulate import STATUS_DRIFT
+    from ..coupled import STATUS_DRIFT
 
     out = None
     offset = np.full(len(sub), np.nan)
@@ -534,7 +531,7 @@ def _scatter(out, idx, r, n):
     return jax.tree_util.tree_map(put, out, r)
 
 
-def _sharing(sub: pd.DataFrame, t0s, inputs: _Inputs, pad: int, share: bool):
+def _sharing(sub: pd.DataFrame, t0s, inputs: CampaignInputs, pad: int, share: bool):
     """Per scenario of a chunk (padding included): its earthquake-free steps (`quiet_steps`) and whether it
     continues the previous scenario's earthquake-free run (same group, no earlier arrival, and at least one
     earthquake-free step there)."""
@@ -548,12 +545,13 @@ def _sharing(sub: pd.DataFrame, t0s, inputs: _Inputs, pad: int, share: bool):
         quiet.append(k)
         prev = (g, k)
     for _ in range(pad):  # copies of the last scenario continue its run (nothing left before the arrival)
-        quiet.append(quiet[-1]); shared.append(bool(share and quiet[-1] > 0))
+        quiet.append(quiet[-1])
+        shared.append(bool(share and quiet[-1] > 0))
     shared[0] = False
     return np.asarray(quiet, dtype=np.int64), np.asarray(shared, dtype=bool)
 
 
-def _gradient_columns(systems, M, inputs: _Inputs, n_good: int) -> dict:
+def _gradient_columns(systems, M, inputs: CampaignInputs, n_good: int) -> dict:
     """KS aggregates and their gradients (forward mode, `vbi_jax.sensitivity.batch_jacobian`) per scenario:
     columns `ks_<measure>` and `d_<measure>__d_<parameter>` (per unit of the parameter; scale factors
     relative to the scenario's own values)."""
