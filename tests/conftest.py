@@ -19,6 +19,11 @@ os.environ.setdefault("VBI_JAX_CACHE", str(_CACHE))
 from vbi_jax.campaign._runner import worker_xla_flags  # noqa: E402
 
 os.environ["XLA_FLAGS"] = worker_xla_flags(os.environ.get("XLA_FLAGS", ""))
+# the tests' cost is XLA:CPU compilation, most of it LLVM's optimisation of the generated code: without it a
+# test compiles about 1.5x faster and runs its (small) models a little slower; the results agree to the
+# tests' tolerances. VBI_TEST_XLA_OPT=1 keeps XLA's default (the production code path, as `vbi-jax bench`).
+if os.environ.get("VBI_TEST_XLA_OPT", "0") != "1" and "xla_backend_optimization_level" not in os.environ["XLA_FLAGS"]:
+    os.environ["XLA_FLAGS"] += " --xla_backend_optimization_level=0"
 
 import jax  # noqa: E402
 
