@@ -3,8 +3,19 @@ subprocesses it starts (command-line tests, the kill-and-resume test, campaign w
 program compiled once is not compiled again; single-threaded XLA as in the campaign's workers."""
 
 import os
+import sys
 import tempfile
 from pathlib import Path
+
+# the package's jaxtyping array annotations checked during the tests (`shape_check.check_shapes`, at trace
+# time under jit / vmap); VBI_TEST_SHAPE_CHECK=0 turns it off. The hook must be in place before vbi_jax is
+# first imported (just below).
+if os.environ.get("VBI_TEST_SHAPE_CHECK", "1") != "0":
+    if "vbi_jax" in sys.modules:
+        raise RuntimeError("vbi_jax was imported before tests/conftest.py: its annotations cannot be checked")
+    from jaxtyping import install_import_hook
+
+    install_import_hook("vbi_jax", "shape_check.check_shapes")
 
 # one cache per pytest-xdist worker: JAX writes an entry in place, and a process reading it half-written aborts
 _CACHE = (Path(os.environ.get("VBI_TEST_XLA_CACHE", Path(tempfile.gettempdir()) / "vbi-jax-test-xla-cache"))

@@ -35,7 +35,7 @@ def creep_forces(
     creepage: Float[ArrayLike, "*wheels 3"],
     normal_force: Float[ArrayLike, "*wheels"],
     coeffs: KalkerCoefficients,
-    mu: float | Float[ArrayLike, "*wheels"],
+    mu: float | Float[ArrayLike, "*#wheels"],  # one for all wheels (broadcast), or one each
     normal_force_smoothing: float = 1.0,
 ) -> Float[Array, "*wheels 3"]:
     """Saturated creep forces `(F_x, F_y, M_z)` (N, N, N m) on the **wheel**, from the creepages

@@ -12,9 +12,9 @@ from ._params import ContactParameters
 
 def flange_force(
     y_rel: Float[ArrayLike, "*batch"],
-    clearance: float | Float[ArrayLike, "*batch"] = 9.1e-3,
-    stiffness: float | Float[ArrayLike, "*batch"] = 1.823e7,
-    smoothing: float | Float[ArrayLike, "*batch"] = 0.5e-3,
+    clearance: float | Float[ArrayLike, "*#batch"] = 9.1e-3,
+    stiffness: float | Float[ArrayLike, "*#batch"] = 1.823e7,
+    smoothing: float | Float[ArrayLike, "*#batch"] = 0.5e-3,
 ) -> Float[Array, "*batch"]:
     """Lateral flange force on the wheelset, N, for its lateral displacement `y_rel` relative to the track, m.
 
@@ -46,7 +46,7 @@ def _side_sign(side):
 
 def rolling_radius(
     y_rel: Float[ArrayLike, "*batch"],
-    side: str | float | Float[ArrayLike, "*batch"],
+    side: str | float | Float[ArrayLike, "*#batch"],
     params: ContactParameters,
 ) -> Float[Array, "*batch"]:
     """Rolling radius of a wheel on a knife-edge rail, m: r0 + conicity y for the left wheel and
@@ -57,7 +57,7 @@ def rolling_radius(
 
 
 def contact_angle(
-    side: str | float | Float[ArrayLike, "*batch"], params: ContactParameters
+    side: str | float | Float[ArrayLike, "*#batch"], params: ContactParameters
 ) -> Float[Array, "*batch"]:
     """Contact angle of a wheel on a knife-edge rail, rad: the tread slope, equal to the conicity
     (small-angle), the same on both wheels. The contact normal of each wheel leans towards the track centre

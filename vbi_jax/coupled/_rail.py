@@ -294,7 +294,7 @@ def _power_rows(x, d1, inside, nk):
     return jnp.where(inside[..., None, None], pw, 0.0)
 
 
-def rail_table_modes(table: RailTable, s: Float[Array, "n 8"], rail: Float[Array, " 8"], scale):
+def rail_table_modes(table: RailTable, s: Float[Array, "n 8"], rail: Int[Array, " 8"], scale):
     """Rail modal vectors at deck arc lengths `s` (n, 8) (m) for wheels on rail `rail` (8,) (0 left, 1 right):
     (Y, N, T, dY, dN, d2Y, d2N), each (n, 8, m), derivatives along the TRACK arc length (deck arc length
     per track arc length `scale`). Zero off the deck."""
@@ -308,7 +308,7 @@ def rail_table_modes(table: RailTable, s: Float[Array, "n 8"], rail: Float[Array
             out[:, :, 2, 1])
 
 
-def rail_table_contact(table: RailTable, s: Float[Array, "n 8"], rail: Float[Array, " 8"], scale,
+def rail_table_contact(table: RailTable, s: Float[Array, "n 8"], rail: Int[Array, " 8"], scale,
                        Q: Float[Array, "m j"]):
     """What the coupled field needs of the rail under the wheels, with one gather of the table rows:
     `vals` (n, 8, 3, m), the modal vectors (lateral Y, normal N, tangential T) at deck arc lengths `s`, and

@@ -58,10 +58,11 @@ class CoupledState(eqx.Module):
     """State of the coupled system: vehicle DOFs `qv`, `qv_dot` (n, 38) (m, rad, m/s, rad/s) and modal
     coordinates `qb`, `qb_dot` (m,) (m kg^1/2 for mass-normalised modes)."""
 
-    qv: Float[Array, "n 38"]
-    qv_dot: Float[Array, "n 38"]
-    qb: Float[Array, " m"]
-    qb_dot: Float[Array, " m"]
+    # *b: the members of a shared-schedule batch (`simulate_shared`)
+    qv: Float[Array, "*b n 38"]
+    qv_dot: Float[Array, "*b n 38"]
+    qb: Float[Array, "*b m"]
+    qb_dot: Float[Array, "*b m"]
 
 
 class CoupledSystem(eqx.Module):
@@ -304,12 +305,13 @@ class CoupledAux(eqx.Module):
     plane, + left; EN 14363's Y), longitudinal creep `Fx` (N), gap (m); per vehicle (n,) car-body accelerations
     (m/s^2) normal to and in the track plane (relative to steady curving, ground acceleration included)."""
 
-    P: Float[Array, "n 8"]
-    Q: Float[Array, "n 8"]
-    Fx: Float[Array, "n 8"]
-    gap: Float[Array, "n 8"]
-    car_acc_vertical: Float[Array, " n"]
-    car_acc_lateral: Float[Array, " n"]
+    # *b: the members of a shared-schedule batch (`shared_accelerations`)
+    P: Float[Array, "*b n 8"]
+    Q: Float[Array, "*b n 8"]
+    Fx: Float[Array, "*b n 8"]
+    gap: Float[Array, "*b n 8"]
+    car_acc_vertical: Float[Array, "*b n"]
+    car_acc_lateral: Float[Array, "*b n"]
 
 
 _WHEEL_ROWS = dofs.WHEEL_ROWS  # (8, 5): the DOFs each wheel's gap uses

@@ -30,7 +30,7 @@ def derailment_factor(
     return jnp.abs(Q) / jnp.where(P > p_floor, P, p_floor)
 
 
-def offload_factor(P: Float[ArrayLike, "*batch"], P0: Float[ArrayLike, "*batch"]) -> Float[Array, "*batch"]:
+def offload_factor(P: Float[ArrayLike, "*batch"], P0: Float[ArrayLike, "*#batch"]) -> Float[Array, "*batch"]:
     """Offload factor (P0 - P) / P0 per wheel: P the dynamic vertical wheel force, P0 the static one (N,
     the nominal static wheel load, vehicle weight / 8; or the quasi-static load at speed)."""
     P0 = jnp.asarray(P0, dtype=float)
@@ -40,7 +40,7 @@ def offload_factor(P: Float[ArrayLike, "*batch"], P0: Float[ArrayLike, "*batch"]
 def peak_metrics(
     Q: Float[ArrayLike, "*batch"],
     P: Float[ArrayLike, "*batch"],
-    P0: Float[ArrayLike, "*batch"],
+    P0: Float[ArrayLike, "*#batch"],  # the static wheel load: one for all wheels (broadcast) or one each
     acc_v: Float[ArrayLike, "*t"],
     acc_l: Float[ArrayLike, "*t"],
     limits: SafetyLimits = SafetyLimits(),

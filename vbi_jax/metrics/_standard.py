@@ -53,7 +53,7 @@ def nadal_limit(flange_angle: Float[ArrayLike, "*b"], mu: Float[ArrayLike, "*b"]
 
 
 def distance_over_limit_step(distance: Float[ArrayLike, "*w"], value: Float[ArrayLike, "*w"],
-                             limit: Float[ArrayLike, "*w"], step_length: Float[ArrayLike, ""]) -> Float[Array, "*w"]:
+                             limit: Float[ArrayLike, "*#w"], step_length: Float[ArrayLike, ""]) -> Float[Array, "*w"]:
     """The running distance (m) over which `value` has stayed strictly above `limit`, after one more
     sample: `distance + step_length` (m, the track covered in one step) where `value > limit`, else 0."""
     d = jnp.asarray(distance, dtype=float)

@@ -75,9 +75,9 @@ class Irregularity(eqx.Module):
     `spectrum` and `components` (static, for the record).
     """
 
-    wavenumbers: Float[Array, "4 n"]
-    amplitudes: Float[Array, "4 n"]
-    phases: Float[Array, "4 n"]
+    wavenumbers: Float[Array, "*batch 4 n"]  # *batch: samples stacked by `stack_irregularities`
+    amplitudes: Float[Array, "*batch 4 n"]
+    phases: Float[Array, "*batch 4 n"]
     half_gauge: float = eqx.field(static=True, default=0.75)
     spectrum: str = eqx.field(static=True, default="low")
     components: tuple[str, ...] = eqx.field(static=True, default=COMPONENTS)

@@ -518,7 +518,7 @@ def vehicle_forces(
     *,
     heading_reference_s,
     normal_load=None,
-) -> tuple[Float[Array, "38"], tuple]:
+) -> tuple[Float[Array, "38"], TangentialForces]:
     """All generalised forces on the vehicle except the normal-contact multipliers (N, N m), (38,):
     suspension (springs, dampers, yaw dampers), speed holding, gravity, the quadratic-velocity inertial
     forces (Eq. 10), the seismic forces -m L^T a_g (Eq. 9), creep and flange forces.
