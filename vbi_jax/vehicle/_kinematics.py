@@ -37,7 +37,7 @@ With c -> 0 every term reduces to the straight-track model (L = I, gamma_R = gam
 from __future__ import annotations
 
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float
 
 from .._constants import GRAVITY
 
@@ -62,7 +62,7 @@ def _rot_z(a):
     return jnp.array([[ca, -sa, z], [sa, ca, z], [z, z, o]])
 
 
-def relative_frame(track, ds: Float[Array, ""]) -> tuple[Float[Array, "3 3"], Float[Array, "3"]]:
+def relative_frame(track, ds: Float[ArrayLike, ""]) -> tuple[Float[Array, "3 3"], Float[Array, "3"]]:
     """Exact pose of the trajectory frame at s + ds in the frame at s (both canted), on the circular curve.
 
     Returns (R, p): a vector with components v in the frame at s + ds has components R v in the frame at s,
