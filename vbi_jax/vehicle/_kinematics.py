@@ -79,7 +79,7 @@ def relative_frame(track, ds: Float[ArrayLike, ""]) -> tuple[Float[Array, "3 3"]
     return R, p
 
 
-def global_to_frame(track, s: Float[Array, ""], heading_reference_s) -> Float[Array, "3 3"]:
+def global_to_frame(track, s: Float[ArrayLike, ""], heading_reference_s) -> Float[Array, "3 3"]:
     """Rows t, n', u' of the trajectory frame at arc length `s` (m) in global (X, Y, Z): multiplies a global
     vector into frame components. The tangent's heading from global X is c (s - `heading_reference_s`), so
     at s = heading_reference_s the track runs along +X (for the reference bridge 103.5 m, its midpoint)."""
