@@ -3,3 +3,94 @@
 import jax
 
 jax.config.update("jax_enable_x64", True)
+
+
+
+def pin_to_one_cpu(index: int) -> int | None:
+    """Run this process on one CPU from now on: the `index`-th (modulo their count) of the CPUs it may run
+    on. Returns that CPU (None where the platform cannot pin, or XLA's client already exists).
+
+    Why: XLA sizes its CPU client's intra-op pool from the CPUs the process may run on when the client is
+    created, and no XLA flag turns it off (`--xla_cpu_multi_thread_eigen=false` does not). A process alone
+    on two cores runs its program on two threads, so two campaign workers on two cores ran four busy
+    threads and slowed each other down: measured here, a shared-schedule chunk of the paper's case took
+    2x-4x longer beside a second worker than alone. Pinned, each worker has one core and a one-thread pool
+    (the task affinity is the way JAX's maintainers give to limit its threads, jax-ml/jax#1539). Call it
+    before the first computation."""
+    import os
+
+    from jax._src import xla_bridge
+
+    initialised = getattr(xla_bridge, "backends_are_initialized", lambda: bool(getattr(xla_bridge, "_backends", {})))
+    if initialised() or not hasattr(os, "sched_setaffinity"):
+        return None
+    cpus = sorted(os.sched_getaffinity(0))
+    cpu = cpus[int(index) % len(cpus)]
+    single_threaded_blas()
+    os.sched_setaffinity(0, {cpu})
+    # every thread: jaxlib starts some at import, and a thread's affinity is its own (new ones inherit it)
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = []
+    for tid in tids:
+        try:
+            os.sched_setaffinity(tid, {cpu})
+        except OSError:  # a thread that ended meanwhile
+            pass
+    return cpu
+
+
+#: the thread-count setters of the OpenBLAS builds that NumPy and SciPy wheels bundle (symbol prefixes vary)
+_OPENBLAS_SETTERS = ("scipy_openblas_set_num_threads", "scipy_openblas_set_num_threads64_",
+                     "openblas_set_num_threads", "openblas_set_num_threads64_")
+
+
+def single_threaded_blas() -> list[str]:
+    """Run every OpenBLAS loaded in this process (SciPy's is loaded first) on one thread; returns the
+    libraries set.
+
+    Why: jaxlib's CPU LAPACK kernels (the Cholesky factorisation and triangular solves of the contact's
+    Schur complement) call SciPy's OpenBLAS, whose own thread pool splits a solve with many right-hand
+    sides and busy-waits for its pieces. Beside a second busy process (a campaign worker on each core, or
+    XLA's own pool thread on the same core) those waits spin against the thread they wait for: measured
+    here, a two-worker pool ran a shared-schedule chunk of the paper's case 2x-20x slower than one worker
+    alone (native stacks in `exec_blas_async_wait` under `lapack_dtrsm_ffi`). One process per core wants
+    one BLAS thread. `OPENBLAS_NUM_THREADS=1` does the same when set before the libraries load."""
+    import ctypes
+
+    import scipy.linalg.cython_lapack  # noqa: F401  (loads SciPy's OpenBLAS, which jaxlib's kernels call)
+
+    paths = _loaded_openblas()
+    if not paths:  # not Linux: the environment variable is the way there
+        return []
+    done = []
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in _OPENBLAS_SETTERS:
+            setter = getattr(lib, name, None)
+            if setter is not None:
+                setter(ctypes.c_int(1))
+                done.append(path)
+                break
+    return done
+
+
+def _loaded_openblas() -> list[str]:
+    """The OpenBLAS libraries mapped into this process (Linux: /proc/self/maps; elsewhere none)."""
+    import os
+
+    paths = set()
+    try:
+        with open("/proc/self/maps") as maps:
+            for line in maps:
+                parts = line.split(maxsplit=5)
+                path = parts[5].strip() if len(parts) == 6 else ""
+                if "openblas" in os.path.basename(path).lower() and os.path.isfile(path):
+                    paths.add(path)
+    except OSError:
+        return []
+    return sorted(paths)

@@ -712,7 +712,7 @@ def worker_xla_flags(existing: str = "") -> str:
     return " ".join(parts)
 
 
-def _worker_init(env: dict, cache_dir: str | None, parent: int | None = None):
+def _worker_init(env: dict, cache_dir: str | None, parent: int | None = None, slots=None):
     import signal
 
     os.environ.update(env)
@@ -729,6 +729,13 @@ def _worker_init(env: dict, cache_dir: str | None, parent: int | None = None):
     if cache_dir:
         jax.config.update("jax_compilation_cache_dir", cache_dir)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    if slots is not None:  # a CPU worker: a core of its own (`pin_to_one_cpu`), the next in turn
+        from .._jaxconfig import pin_to_one_cpu
+
+        with slots.get_lock():
+            slot = slots.value
+            slots.value += 1
+        pin_to_one_cpu(slot)
 
 
 def default_workers() -> int:
@@ -742,16 +749,21 @@ def default_workers() -> int:
         return max(os.cpu_count() or 1, 1)
 
 
-def worker_pool(n: int):
+def worker_pool(n: int, pin: bool = True):
     """A pool of `n` spawned processes that run campaign chunks with single-threaded XLA on the CPU (the
-    accelerators keep their defaults), sharing this process's persistent compilation cache."""
+    accelerators keep their defaults), sharing this process's persistent compilation cache. On the CPU
+    each worker runs on a core of its own (`pin`: `vbi_jax._jaxconfig.pin_to_one_cpu`, in turn over the
+    cores this process may use)."""
     import concurrent.futures as cf
     import multiprocessing as mp
 
-    env = {"XLA_FLAGS": worker_xla_flags(os.environ.get("XLA_FLAGS", ""))} if jax.default_backend() == "cpu" else {}
+    cpu = jax.default_backend() == "cpu"
+    env = {"XLA_FLAGS": worker_xla_flags(os.environ.get("XLA_FLAGS", ""))} if cpu else {}
+    ctx = mp.get_context("spawn")
     # set by the initializer, before the worker's first computation creates its XLA client (which reads it)
-    pool = cf.ProcessPoolExecutor(max_workers=int(n), mp_context=mp.get_context("spawn"), initializer=_worker_init,
-                                  initargs=(env, jax.config.jax_compilation_cache_dir, os.getpid()))
+    pool = cf.ProcessPoolExecutor(max_workers=int(n), mp_context=ctx, initializer=_worker_init,
+                                  initargs=(env, jax.config.jax_compilation_cache_dir, os.getpid(),
+                                            ctx.Value("i", 0) if cpu and pin else None))
     return pool
 
 
