@@ -172,7 +172,7 @@ def test_default_mode_and_schedule_tolerance():
     from vbi_jax.campaign import default_mode
     from vbi_jax.campaign._runner import SCHEDULE_TOLERANCE_M
 
-    # shared batches stay opt-in (slower inside the worker pool, see docs/architecture.md)
-    assert default_mode() == ("sequential" if jax.default_backend() == "cpu" else "vmap")
+    # shared batches on CPUs (the campaign's worker processes, pinned); wide exact batches on accelerators
+    assert default_mode() == ("shared" if jax.default_backend() == "cpu" else "vmap")
     # the tolerance the docs and --help state (the paper's case stays within 2e-4 of the exact path with it)
     assert SCHEDULE_TOLERANCE_M == 0.2

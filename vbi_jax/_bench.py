@@ -437,8 +437,8 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
             nb = 16 if quick else 32
             of = 32 * nb
             progress(f"timing campaign: {workers} workers, {workers} chunks of {nb} from a campaign of {of}, "
-                     "arrival times over the passage: the exact path (the default) with "
-                     "and without prefix sharing")
+                     "arrival times over the passage: the exact path with and without prefix sharing, and "
+                     "shared-schedule batches (the default)")
             # the exact path first: its warm-up compiles the program that shared batches fall back on, so
             # that no compilation falls inside the shared batches' timing
             exact = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=True, of=of)
@@ -451,9 +451,10 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
             sf = pd.concat(sched["frames"])
             out["timing_campaign_shared"]["rows_run_again_exact"] = int((sf["schedule_offset_m"] > SCHEDULE_TOLERANCE_M).sum())
             out["timing_campaign_shared"]["largest_schedule_offset_m"] = float(sf["schedule_offset_m"].max())
-            # as the campaign verb runs it by default on a CPU (the exact path, prefixes shared, all cores)
-            out["timing_campaign_scenarios_per_minute"] = exact["scenarios_per_minute"]
+            # as the campaign verb runs it by default on a CPU (shared-schedule batches, prefixes shared, all cores)
+            out["timing_campaign_scenarios_per_minute"] = sched["scenarios_per_minute"]
             out["timing_campaign_shared_scenarios_per_minute"] = sched["scenarios_per_minute"]
+            out["timing_campaign_exact_scenarios_per_minute"] = exact["scenarios_per_minute"]
             out["shared_schedule_speedup"] = exact["wall_s"] / sched["wall_s"]
             out["prefix_speedup"] = plain["wall_s"] / exact["wall_s"]
             out["prefix_peak_difference"] = _peak_difference(pd.concat(exact["frames"]), pd.concat(plain["frames"]))
@@ -468,7 +469,7 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
             pool.shutdown()
     best = max(out["throughput"], key=lambda x: x["scenarios_per_minute"])
     out.update({"scenarios_per_minute": best["scenarios_per_minute"], "best_batch": best["batch"]})
-    windows = (0.25, 0.5, 1.0) if quick else (0.25, 0.5, 1.0, 2.0, 4.0)
+    windows = (0.5, 1.0) if quick else (0.25, 0.5, 1.0, 2.0, 4.0)
     out["scipy_bdf_windows"] = []
     for wdw in windows:
         progress(f"SciPy BDF over {wdw} s")
@@ -476,6 +477,13 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
     out["scipy_bdf"] = out["scipy_bdf_windows"][-1]
     # the ratio over the longest window (BDF's start-up dominates short ones; see scipy_bdf_windows)
     out["speedup_vs_scipy_bdf"] = out["scipy_bdf"]["speedup_vs_scipy_bdf"]
+    # where the ratio goes: BDF's cost of its last window's extra simulated time (its start-up left out)
+    # against the production path's cost per simulated second over the whole passage (`single_run_s`)
+    a, b = out["scipy_bdf_windows"][-2:]
+    out["production_s_per_simulated_s_whole_run"] = out["single_run_s"] / out["simulated_s"]
+    out["bdf_marginal_s_per_simulated_s"] = (b["bdf_s"] - a["bdf_s"]) / (b["window_s"] - a["window_s"])
+    out["speedup_vs_scipy_bdf_marginal"] = (out["bdf_marginal_s_per_simulated_s"]
+                                            / out["production_s_per_simulated_s_whole_run"])
     kw = 0.1
     progress(f"Kvaerno5 over {kw} s")
     out["kvaerno5"] = kvaerno5(system, motion, kw)
@@ -523,13 +531,15 @@ def format_table(res: dict) -> str:
                          f"{t['peak_rss_mib']:.0f} MiB (+{t['peak_rss_growth_mib']:.0f})")
     if "prefix_speedup" in res:
         lines.append(f"  timing campaign (arrivals over the passage): {res['timing_campaign_scenarios_per_minute']:.1f} "
-                     f"scenarios/min (the exact path, prefixes shared: {res['prefix_speedup']:.2f}x over without, peaks "
-                     f"equal to {res['prefix_peak_difference']:.1e}); shared-schedule batches (opt-in) "
-                     f"{res['timing_campaign_shared_scenarios_per_minute']:.1f} scenarios/min "
-                     f"({res['shared_schedule_speedup']:.2f}x; peaks within {res['shared_schedule_peak_error']:.1e} "
-                     f"of the exact path)")
+                     f"scenarios/min in shared-schedule batches (the default; {res['shared_schedule_speedup']:.2f}x the "
+                     f"exact path, peaks within {res['shared_schedule_peak_error']:.1e} of it); the exact path "
+                     f"{res['timing_campaign_exact_scenarios_per_minute']:.1f} scenarios/min with prefixes shared "
+                     f"({res['prefix_speedup']:.2f}x over without, peaks equal to {res['prefix_peak_difference']:.1e})")
     for w in res.get("scipy_bdf_windows", []):
         lines.append(f"  SciPy BDF over {w['window_s']} s: {w['speedup_vs_scipy_bdf']:.0f}x slower than production")
+    if "speedup_vs_scipy_bdf_marginal" in res:
+        lines.append(f"  SciPy BDF's last window's extra time: {res['bdf_marginal_s_per_simulated_s']:.2f} s per simulated "
+                     f"s, {res['speedup_vs_scipy_bdf_marginal']:.0f}x the production path's over the whole passage")
     b, k = res["scipy_bdf"], res["kvaerno5"]
     lines.append(f"  over {b['window_s']} s (BDF), {k['window_s']} s (Kvaerno5): production {b['production_s_per_simulated_s']:.2f} s/s, SciPy BDF "
                  f"{b['bdf_s_per_simulated_s']:.1f} s/s ({b['bdf_steps']} steps), Kvaerno5 "

@@ -16,7 +16,7 @@ def add_parser(sub):
         "and in a single-threaded worker process, how campaigns run on a CPU), campaign throughput with "
         "--workers processes on full-passage scenarios (the exact path), a timing campaign (arrival times "
         "uniform over the passage, PGAs varied; one chunk of 32 per worker (16 --quick) from a campaign of 32 chunks) in shared-schedule batches "
-        "(opt-in: --mode shared) and on the exact path (the CPU default) with and without the shared earthquake-free runs, "
+        "(the CPU default) and on the exact path with and without the shared earthquake-free runs, "
         "with the largest peak difference between the two paths, SciPy solve_ivp BDF (right-hand side "
         "through NumPy) over windows of growing length (its cost per simulated second settles) and diffrax "
         "Kvaerno5 over 0.1 s on the same equations, scaling with vehicles, modes and simulated time, and the "

@@ -50,8 +50,8 @@ def add_parser(sub):
                    help="worker processes on this machine, each with single-threaded XLA on the CPU (default: the "
                    "number of cores; 1 runs in this process)")
     p.add_argument("--mode", choices=("sequential", "shared", "vmap"), default=None,
-                   help="how a chunk runs (default: the configuration's [campaign] mode, else sequential on a CPU, "
-                   "vmap on a GPU): shared (opt-in: the scenarios with the same speed, irregularity and model "
+                   help="how a chunk runs (default: the configuration's [campaign] mode, else shared on a CPU, "
+                   "vmap on a GPU): shared (the scenarios with the same speed, irregularity and model "
                    "parameters in shared-schedule batches, the rail evaluated once for the batch at the "
                    "earthquake-free run's wheel positions, peaks within about 2e-4 of the exact path; a "
                    "scenario whose wheelsets stray more than 0.2 m from them, or that drifts off the "

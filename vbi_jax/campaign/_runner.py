@@ -47,8 +47,8 @@ EXAMPLE_CONFIG = '''\
 [campaign]
 name = "example-timing"
 batch = 8                 # scenarios per chunk (one compiled batch); several chunks make resuming useful
-# mode = "sequential"     # how chunks run: "sequential" (CPU default: the exact path), "vmap" (GPU default) or
-                          # "shared" (shared-schedule batches: peaks within about 2e-4 of the exact path)
+# mode = "shared"         # how chunks run: "shared" (CPU default: shared-schedule batches, peaks within about
+                          # 2e-4 of the exact path), "sequential" (the exact path) or "vmap" (GPU default)
 
 [model]                   # the coupled system (SI units); anything not given takes the package defaults
 n_vehicles = 2            # the paper's train has 10
@@ -206,14 +206,14 @@ from ..scenario import MODES  # noqa: E402  (execution modes of a chunk, `run_ch
 
 
 def default_mode() -> str:
-    """`"sequential"` on CPUs (the exact path, one scenario after the other in one compiled program, the
-    earthquake-free runs shared), `"vmap"` on accelerators (wide batches of the exact path).
+    """`"shared"` on CPUs (each group of scenarios with the same system, `scenario_group`, in shared-schedule
+    batches, the earthquake-free runs shared; groups too small for a batch and the scenarios the schedule
+    does not fit on the exact path), `"vmap"` on accelerators (wide batches of the exact path).
 
-    `"shared"` (shared-schedule batches) stays opt-in: in one process it runs the paper's timing campaign
-    1.9x faster than the exact path at batch 16 (peaks within 2e-4), two such processes pinned to the two
-    cores as well, but inside the campaign's worker pool its program ran several times slower than the
-    exact path (measured, not explained: see docs/architecture.md, Throughput work)."""
-    return "sequential" if jax.default_backend() == "cpu" else "vmap"
+    Measured on the paper's timing campaign (2 workers, chunks of 16, arrival times over the passage):
+    122.6 scenarios a minute in shared batches against 79.8 on the exact path, peaks within 5.4e-5 of it
+    (`vbi-jax bench --quick`). `"sequential"` is the exact path, the reference."""
+    return "shared" if jax.default_backend() == "cpu" else "vmap"
 
 
 @eqx.filter_jit
@@ -348,8 +348,8 @@ def run_chunk(rows: pd.DataFrame, inputs: CampaignInputs, *, drift_tolerance: fl
     order). Rows with input problems are not simulated: their `status` carries `STATUS_INPUT` and the reason.
     `batch`: pad the chunk to this many scenarios (the compiled shape). `mode` (default `inputs.mode`, the
     configuration's `[campaign] mode`, else `default_mode()`): `"sequential"` (the exact path, one scenario
-    after the other in one program; the CPU default), `"vmap"` (the exact path, one vmapped batch; the
-    accelerators' default) or `"shared"` (each group's scenarios in shared-schedule batches; the rest and
+    after the other in one program), `"vmap"` (the exact path, one vmapped batch; the accelerators'
+    default) or `"shared"` (the CPU default: each group's scenarios in shared-schedule batches; the rest and
     the scenarios the schedule does not fit, `SCHEDULE_TOLERANCE_M` or constraint drift, on the exact path
     one after the other). `share_prefix`: consecutive
     scenarios of one `scenario_group` continue one earthquake-free run up to each one's arrival
@@ -752,8 +752,9 @@ def default_workers() -> int:
 def worker_pool(n: int, pin: bool = True):
     """A pool of `n` spawned processes that run campaign chunks with single-threaded XLA on the CPU (the
     accelerators keep their defaults), sharing this process's persistent compilation cache. On the CPU
-    each worker runs on a core of its own (`pin`: `vbi_jax._jaxconfig.pin_to_one_cpu`, in turn over the
-    cores this process may use)."""
+    each worker runs on a core of its own with one BLAS thread (`pin`: `vbi_jax._jaxconfig.pin_to_one_cpu`,
+    in turn over the cores this process may use; `pin=False` leaves the threads as XLA and OpenBLAS make
+    them, which on a small machine makes the workers spin against each other)."""
     import concurrent.futures as cf
     import multiprocessing as mp
 

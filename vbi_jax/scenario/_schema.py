@@ -156,8 +156,8 @@ CAMPAIGN_SCHEMA: dict[str, dict[str, Key]] = {
         "name": Key("str", "campaign", "-", "the campaign's name (in its config.json)"),
         "batch": _i(8, "-", "scenarios per chunk (one compiled program; resuming skips finished chunks)", low=1,
                     high=100_000),
-        "mode": Key("str", None, "-", "how chunks run (default: sequential on a CPU, vmap on a GPU): "
-                                      "sequential (the exact path), shared (shared-schedule batches), vmap",
+        "mode": Key("str", None, "-", "how chunks run (default: shared on a CPU, vmap on a GPU): "
+                                      "shared (shared-schedule batches), sequential (the exact path), vmap",
                     choices=MODES),
     },
     "model": _MODEL,
