@@ -14,7 +14,7 @@ import vbi_jax  # noqa: F401
 from vbi_jax._constants import GRAVITY
 from vbi_jax.bridge import BridgeSpec, TrackSpec
 from vbi_jax.coupled import (CoupledState, build_coupled_system, coupled_accelerations, initial_state, rail_modes,
-                             rail_modes_exact, simulate, vehicle_linearisation)
+                             rail_modes_exact, simulate, jitted_linearisation)
 from vbi_jax.ground import synthetic_ground_motion
 
 COMPONENTS = ("Y", "N", "T", "dY", "dN", "d2Y", "d2N")
@@ -102,7 +102,7 @@ def test_linearised_vehicle_matches_exact_kinematics(curved):
     st = CoupledState(y0.qv + 1e-3 * jax.random.normal(k1, y0.qv.shape), 1e-2 * jax.random.normal(k2, y0.qv.shape),
                       y0.qb + 1e-3, y0.qb_dot - 1e-3)
     motion = synthetic_ground_motion(seed=2, duration=4.0).without_metadata()
-    lin = jax.jit(vehicle_linearisation)(system)
+    lin = jitted_linearisation(system)
     f = jax.jit(coupled_accelerations)
     for t in (0.3, 1.2):
         a = f(system, t, st, motion, lin)

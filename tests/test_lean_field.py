@@ -11,7 +11,7 @@ import pytest
 
 import vbi_jax  # noqa: F401
 from vbi_jax.bridge import BridgeSpec
-from vbi_jax.coupled import CoupledState, build_coupled_system, initial_state, simulate, vehicle_linearisation
+from vbi_jax.coupled import CoupledState, build_coupled_system, initial_state, jitted_linearisation, simulate
 from vbi_jax.coupled import _simulate, _step
 from vbi_jax.coupled._system import _coupled_accelerations_reference, coupled_accelerations
 from vbi_jax.ground import synthetic_ground_motion
@@ -30,7 +30,7 @@ def _max_rel(a, b):
 def case():
     system = build_coupled_system(BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=2, n_modes=6,
                                   approach_length=15.0)
-    linear = jax.jit(vehicle_linearisation)(system)
+    linear = jitted_linearisation(system)
     motion = synthetic_ground_motion(seed=2, duration=4.0, pga_horizontal=2.0).without_metadata()
     return system, linear, motion
 

@@ -14,7 +14,7 @@ import pytest
 from vbi_jax.campaign import load_config, order_for_sharing, prepare, run_chunk
 from vbi_jax.campaign._runner import _stack
 from vbi_jax.scenario import InputCache, scenario_motion, scenario_system
-from vbi_jax.coupled import simulate, simulate_shared, shared_accelerations, vehicle_linearisation
+from vbi_jax.coupled import jitted_linearisation, simulate, simulate_shared, shared_accelerations
 from vbi_jax.coupled._system import coupled_accelerations
 from vbi_jax.vehicle._dofs import WHEELSET_X
 
@@ -56,7 +56,7 @@ def _relative(a, b):
 
 def test_field_at_the_shared_positions_and_near_them(setup):
     inputs, rows, system, motions = setup
-    lin = vehicle_linearisation(system)
+    lin = jitted_linearisation(system)
     t = 0.25
     y = simulate(system, motions[3], t_end=t, standard_evaluation=None).final_state  # under shaking since 0
     exact = jax.jit(lambda y, m: coupled_accelerations(system, t, y, m, lin))

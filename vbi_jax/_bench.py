@@ -91,12 +91,12 @@ def field_before_after(system=None, motion=None, n_loop: int = 200, rounds: int 
     relative difference over every output. `calls` > 0: also the median of that many calls of each jitted
     field alone (`block_until_ready` after each, dispatch included), in the same rounds (`before_call_us`,
     `after_call_us`)."""
-    from .coupled import initial_state, vehicle_linearisation
+    from .coupled import initial_state, jitted_linearisation
     from .coupled._system import _coupled_accelerations_reference, coupled_accelerations
 
     system = _paper_system_cached() if system is None else system
     motion = _motion() if motion is None else motion
-    linear = jax.jit(vehicle_linearisation)(system)
+    linear = jitted_linearisation(system)
     y0 = initial_state(system, linear)
     k = jax.random.split(jax.random.PRNGKey(0), 2)
     state = _perturbed_state(y0, k)

@@ -94,8 +94,7 @@ def coupled_paths_case():
     import jax.numpy as jnp
 
     from ..bridge import BridgeSpec
-    from ..coupled import (build_coupled_system, coupled_accelerations, initial_state, simulate,
-                           vehicle_linearisation)
+    from ..coupled import build_coupled_system, coupled_accelerations, initial_state, jitted_linearisation, simulate
     from ..coupled import vector_field
     from ..ground import synthetic_ground_motion
 
@@ -103,7 +102,7 @@ def coupled_paths_case():
                                   approach_length=15.0)
     motion = synthetic_ground_motion(seed=1, duration=3.0).without_metadata()
     prod = simulate(system, motion, t_end=1.0, save_every=2)  # the production default: RK4, dt = 5 ms
-    linear = jax.jit(vehicle_linearisation)(system)
+    linear = jitted_linearisation(system)  # simulate's own compiled linearisation: compiled once
     y0 = initial_state(system, linear)
     ts = jnp.asarray(prod.history["time_s"])
     sol = dfx.diffeqsolve(dfx.ODETerm(vector_field), dfx.Tsit5(), float(system.start_time()), float(ts[-1]), 1e-4,
