@@ -1,7 +1,6 @@
 """Session set-up: one persistent XLA compilation cache for the test run (per pytest-xdist worker) and the
 subprocesses it starts (command-line tests, the kill-and-resume test, campaign worker processes), so a
-program compiled once is not compiled again; single-threaded XLA and BLAS on a core per xdist worker, as in
-the campaign's workers."""
+program compiled once is not compiled again; single-threaded XLA as in the campaign's workers."""
 
 import os
 import sys
@@ -36,14 +35,6 @@ os.environ["XLA_FLAGS"] = worker_xla_flags(os.environ.get("XLA_FLAGS", ""))
 # tests' tolerances. VBI_TEST_XLA_OPT=1 keeps XLA's default (the production code path, as `vbi-jax bench`).
 if os.environ.get("VBI_TEST_XLA_OPT", "0") != "1" and "xla_backend_optimization_level" not in os.environ["XLA_FLAGS"]:
     os.environ["XLA_FLAGS"] += " --xla_backend_optimization_level=0"
-
-# each pytest-xdist worker on a core of its own, with one XLA pool thread and one BLAS thread, as the
-# campaign's workers run (two unpinned workers on two cores spin against each other's threads);
-# VBI_TEST_PIN=0 leaves them unpinned
-if os.environ.get("PYTEST_XDIST_WORKER", "").startswith("gw") and os.environ.get("VBI_TEST_PIN", "1") != "0":
-    from vbi_jax._jaxconfig import pin_to_one_cpu  # noqa: E402
-
-    pin_to_one_cpu(int(os.environ["PYTEST_XDIST_WORKER"][2:]))
 
 import jax  # noqa: E402
 
@@ -94,3 +85,17 @@ def _release_compiled_programs():
 
         jax.clear_caches()
         gc.collect()
+
+
+# The heaviest files first (measured: their set-up and compilation take 40-200 s each), so that pytest-xdist
+# (`--dist loadfile`: a file to one process) does not end on one long file while the other process idles;
+# the rest keep their order, and every file keeps its own.
+_HEAVY_FIRST = ("test_verify.py", "test_campaign_run.py", "test_sensitivity.py", "test_vehicle_dynamics.py",
+                "test_shared_schedule.py", "00b_train_on_embankment.ipynb", "test_prefix_sharing.py",
+                "02_timing_campaign.ipynb", "test_coupled_model.py", "01_coupled_analysis.ipynb", "test_bench.py",
+                "03_sensitivities.ipynb", "test_lean_field.py")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: i for i, name in enumerate(_HEAVY_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
