@@ -1,22 +1,21 @@
-"""float64 everywhere: set before any array is created."""
+"""float64 everywhere (set before any array is created), and the threads of a CPU campaign worker."""
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
 
 
-
 def pin_to_one_cpu(index: int) -> int | None:
-    """Run this process on one CPU from now on: the `index`-th (modulo their count) of the CPUs it may run
-    on. Returns that CPU (None where the platform cannot pin, or XLA's client already exists).
+    """Run this process, every thread of it, on one CPU from now on: the `index`-th (modulo their count) of
+    the CPUs it may run on; and its OpenBLAS on one thread (`single_threaded_blas`). Returns that CPU (None
+    where the platform cannot pin, or XLA's client already exists). Call it before the first computation.
 
     Why: XLA sizes its CPU client's intra-op pool from the CPUs the process may run on when the client is
-    created, and no XLA flag turns it off (`--xla_cpu_multi_thread_eigen=false` does not). A process alone
-    on two cores runs its program on two threads, so two campaign workers on two cores ran four busy
-    threads and slowed each other down: measured here, a shared-schedule chunk of the paper's case took
-    2x-4x longer beside a second worker than alone. Pinned, each worker has one core and a one-thread pool
-    (the task affinity is the way JAX's maintainers give to limit its threads, jax-ml/jax#1539). Call it
-    before the first computation."""
+    created, and no XLA flag turns it off (`--xla_cpu_multi_thread_eigen=false` does not): a process on two
+    cores runs its program on two threads, and two campaign workers on two cores ran four or more busy
+    threads that waited for each other (measured here: two `simulate` runs side by side 3.4-3.8 s each,
+    2.26-2.36 s pinned, as one alone). Pinned, each worker has one core and a one-thread pool; the task
+    affinity is how JAX's maintainers say to limit its threads (jax-ml/jax#1539)."""
     import os
 
     from jax._src import xla_bridge

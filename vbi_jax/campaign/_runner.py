@@ -685,13 +685,9 @@ def _peaks_columns(pk, n) -> dict:
 
 def _dask_chunk(rows, cfg, dt, n_steps, drift_tolerance, batch, standard_size=1, mode=None, share_prefix=True):
     """A chunk on a worker (Dask or `worker_pool`): its own set-up (cached per worker process), the
-    campaign's step (and ring buffer of the standard's sliding mean). On the CPU the worker's OpenBLAS runs
-    single-threaded from its first chunk on (`vbi_jax._jaxconfig.single_threaded_blas`: a Dask cluster's
-    workers are its own processes, which this does not pin; give them `--nthreads 1`, one per core)."""
-    if not _WORKER_CACHE and jax.default_backend() == "cpu":
-        from .._jaxconfig import single_threaded_blas
-
-        single_threaded_blas()
+    campaign's step (and ring buffer of the standard's sliding mean). A Dask cluster's workers are its own
+    processes, not pinned here: on a CPU give them one thread each (`--nthreads 1`, one worker per core) and
+    `OPENBLAS_NUM_THREADS=1` (see `worker_pool` for why)."""
     cfg = as_config(cfg)
     key = repr(cfg) + repr(sorted(cfg.tables.items()))
     inp = _WORKER_CACHE.get(key)
