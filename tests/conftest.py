@@ -1,6 +1,7 @@
 """Session set-up: one persistent XLA compilation cache for the test run (per pytest-xdist worker) and the
 subprocesses it starts (command-line tests, the kill-and-resume test, campaign worker processes), so a
-program compiled once is not compiled again; single-threaded XLA as in the campaign's workers."""
+program compiled once is not compiled again; single-threaded XLA and BLAS on a core per xdist worker, as in
+the campaign's workers."""
 
 import os
 import sys
@@ -35,6 +36,18 @@ os.environ["XLA_FLAGS"] = worker_xla_flags(os.environ.get("XLA_FLAGS", ""))
 # tests' tolerances. VBI_TEST_XLA_OPT=1 keeps XLA's default (the production code path, as `vbi-jax bench`).
 if os.environ.get("VBI_TEST_XLA_OPT", "0") != "1" and "xla_backend_optimization_level" not in os.environ["XLA_FLAGS"]:
     os.environ["XLA_FLAGS"] += " --xla_backend_optimization_level=0"
+
+# each pytest-xdist worker on a core of its own, with one XLA pool thread and one BLAS thread, as the
+# campaign's workers run. Not for speed (the same suite time either way) but for equal results: XLA:CPU
+# compiles a program for its client's thread count (it splits large loops into parallel tasks), which the
+# persistent cache's key leaves out, so a program compiled in a two-thread test process and one compiled in
+# a pinned worker can round differently (3e-11 seen between two in-process runs of one chunk, the program
+# of one of them loaded from the cache that the campaign workers of an earlier test wrote).
+# VBI_TEST_PIN=0 leaves them unpinned.
+if os.environ.get("PYTEST_XDIST_WORKER", "").startswith("gw") and os.environ.get("VBI_TEST_PIN", "1") != "0":
+    from vbi_jax._jaxconfig import pin_to_one_cpu  # noqa: E402
+
+    pin_to_one_cpu(int(os.environ["PYTEST_XDIST_WORKER"][2:]))
 
 import jax  # noqa: E402
 
