@@ -27,10 +27,13 @@ def _openblas_threads() -> dict:
 
 
 def _probe():
+    import time
+
     import jax.numpy as jnp
 
     x = jnp.ones((300, 300))
     (x @ x).block_until_ready()
+    time.sleep(1.0)  # busy a while, so that the other task goes to the other worker
     names = []
     for tid in os.listdir("/proc/self/task"):
         try:
@@ -39,7 +42,7 @@ def _probe():
         except (OSError, IndexError):
             continue
         names[-1] = (names[-1], allowed)
-    return sorted(os.sched_getaffinity(0)), names, _openblas_threads()
+    return sorted(os.sched_getaffinity(0)), names, _openblas_threads(), os.getpid()
 
 
 def test_each_worker_has_one_core_one_xla_thread_and_one_blas_thread():
@@ -48,7 +51,8 @@ def test_each_worker_has_one_core_one_xla_thread_and_one_blas_thread():
         # two at once, so that both workers start
         futs = [pool.submit(_probe) for _ in range(2)]
         got = [f.result() for f in futs]
-    for affinity, threads, blas in got:
+    assert got[0][3] != got[1][3]  # two workers
+    for affinity, threads, blas, _ in got:
         assert len(affinity) == 1 and affinity[0] in cpus
         # every thread of the worker on that core (threads started at import included)
         assert {a for _, a in threads} == {str(affinity[0])}, threads

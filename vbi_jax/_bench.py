@@ -469,7 +469,8 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
             pool.shutdown()
     best = max(out["throughput"], key=lambda x: x["scenarios_per_minute"])
     out.update({"scenarios_per_minute": best["scenarios_per_minute"], "best_batch": best["batch"]})
-    windows = (0.5, 1.0) if quick else (0.25, 0.5, 1.0, 2.0, 4.0)
+    # the first window also absorbs BDF's first-call costs, so the marginal cost below uses the last two
+    windows = (0.25, 0.5, 1.0) if quick else (0.25, 0.5, 1.0, 2.0, 4.0)
     out["scipy_bdf_windows"] = []
     for wdw in windows:
         progress(f"SciPy BDF over {wdw} s")
