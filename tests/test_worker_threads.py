@@ -69,10 +69,4 @@ def test_single_threaded_blas_in_this_process_is_reversible():
         assert single_threaded_blas()
         assert set(_openblas_threads().values()) == {1}
     finally:  # give this test process its threads back
-        for path in _loaded_openblas():
-            lib = ctypes.CDLL(path)
-            for name in _OPENBLAS_SETTERS:
-                setter = getattr(lib, name, None)
-                if setter is not None:
-                    setter(ctypes.c_int(before[os.path.basename(path)]))
-                    break
+        single_threaded_blas(max(before.values()))

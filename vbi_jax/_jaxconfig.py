@@ -45,9 +45,9 @@ _OPENBLAS_SETTERS = ("scipy_openblas_set_num_threads", "scipy_openblas_set_num_t
                      "openblas_set_num_threads", "openblas_set_num_threads64_")
 
 
-def single_threaded_blas() -> list[str]:
-    """Run every OpenBLAS loaded in this process (SciPy's is loaded first) on one thread; returns the
-    libraries set.
+def single_threaded_blas(threads: int = 1) -> list[str]:
+    """Run every OpenBLAS loaded in this process (SciPy's is loaded first) on one thread (or `threads`);
+    returns the libraries set.
 
     Why: jaxlib's CPU LAPACK kernels (the Cholesky factorisation and triangular solves of the contact's
     Schur complement) call SciPy's OpenBLAS, whose own thread pool splits a solve with many right-hand
@@ -72,7 +72,7 @@ def single_threaded_blas() -> list[str]:
         for name in _OPENBLAS_SETTERS:
             setter = getattr(lib, name, None)
             if setter is not None:
-                setter(ctypes.c_int(1))
+                setter(ctypes.c_int(int(threads)))
                 done.append(path)
                 break
     return done
