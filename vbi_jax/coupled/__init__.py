@@ -18,7 +18,7 @@ from ._system import (
     with_irregularity_seed,
 )
 from ._rail import RailTable, build_rail_table
-from ._shared import REFINEMENT_STEPS, SharedRun, schedule_offset, shared_accelerations, shared_positions, simulate_shared
+from ._shared import FIRST_PASS_REFINEMENT_STEPS, REFINEMENT_STEPS, SharedRun, schedule_offset, shared_accelerations, shared_positions, simulate_shared
 # the fixed-step run's building blocks, for the drivers outside this package (the campaign's batches,
 # `vbi_jax.sensitivity.smooth_response`, the verification cases)
 from ._step import Run, quiet_steps, run_start, run_step, vector_field
@@ -51,6 +51,7 @@ __all__ = [
     "Peaks",
     "RailModes",
     "RailTable",
+    "FIRST_PASS_REFINEMENT_STEPS",
     "REFINEMENT_STEPS",
     "SharedRun",
     "STATUS_CONTACT_LOSS",

@@ -330,6 +330,10 @@ def rail_table_contact(table: RailTable, s: Float[Array, "n 8"], rail: Int[Array
     return vals, proj
 
 
+#: at most this many columns of Q: matrix-vector products instead of one narrow dot
+_NARROW = 4
+
+
 class RailContact(eqx.Module):
     """The rail under the wheels in nodal space (`rail_nodal_contact`), per vehicle and wheelset (n, 4).
 
@@ -361,7 +365,10 @@ def rail_nodal_contact(table: RailTable, s: Float[Array, "n 4"], scale, Q: Float
     pw = _power_rows(x, ih * scale, inside, nk)  # (n, 4, 3, 6)
     # the basis against the weights: a sum of 6 products (thousands of tiny dots are slow on XLA's CPU)
     K = sum(pw[:, :, None, :, k, None, None] * Wc[:, :, :, None, k] for k in range(nk))  # (n, 4, 2, 3, 3, 14)
-    Rq = jnp.einsum("nwjm,mq->nwjq", rows, Q)  # (n, 4, 14, j)
+    if Q.shape[1] <= _NARROW:  # a few columns (one run): matrix-vector products, 2.6x faster than XLA's narrow dot
+        Rq = jnp.stack([rows @ Q[:, c] for c in range(Q.shape[1])], axis=-1)  # (n, 4, 14, j)
+    else:
+        Rq = jnp.einsum("nwjm,mq->nwjq", rows, Q)
     proj = jnp.einsum("nwrdcj,nwjq->nwrdcq", K[..., :2, :], Rq)
     n = s.shape[0]
     return RailContact(rows=rows, value_weights=K[:, :, :, 0], proj=proj.reshape((n, 8) + proj.shape[3:]),

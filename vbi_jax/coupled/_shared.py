@@ -12,7 +12,9 @@ irregularity at its own wheels, the deck's displacement under them (one (rows x 
 the batch), gaps and rates, the body forces as one product, creep and flange forces, and the normal forces
 from the shared factor with `REFINEMENT_STEPS` refinement steps for the member's own blocks (G = G0 +
 blockdiag(dG_v) + the change of W_B W_B^T; relative corrections of about 1e-3, so the refined solve is
-exact to rounding).
+exact to rounding; the first pass, whose normal forces only saturate the second pass's creep forces, takes
+`FIRST_PASS_REFINEMENT_STEPS`). The rails' modal vectors and their slopes at the shared positions are formed
+once per evaluation; W_B, its slope and the reactions' map to the deck are their combinations.
 
 The approximation: each member's deck is seen from the shared positions, corrected to its own wheels by a
 second-order Taylor step for the deck's displacement under them (r, r' and r'' are known at the shared
@@ -39,6 +41,8 @@ from ._system import CoupledAux, CoupledState, CoupledSystem, _rail_inputs
 
 #: refinement steps of the shared Schur solve (each one more factor of about 1e-3 on its error)
 REFINEMENT_STEPS = 3
+#: those of the first pass, whose normal forces only saturate the creep forces of the second
+FIRST_PASS_REFINEMENT_STEPS = 1
 
 
 def shared_positions(qv: Float[Array, "b n 38"]) -> Float[Array, "n 4"]:
@@ -106,11 +110,14 @@ def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: 
     def wb_rows(v):  # dg/dq_B = -N + s lam Y, on the window rows
         return sig.reshape(4, 2)[None, :, :, None] * lam_c * v[..., 0, :] - v[..., 1, :]
 
-    WB = jnp.einsum("nwsj,nwjm->nwsm", wb_rows(vw), rc.rows).reshape(n * N_WHEELS, m)  # (8n, m), shared
-    WB1 = jnp.einsum("nwsj,nwjm->nwsm", wb_rows(vw1), rc.rows).reshape(n * N_WHEELS, m)  # its slope (1/m)
+    # the rails' (Y, N, T) modal vectors and their slopes at the shared positions, (n, 4, 2, 3, m) each, once
+    # per evaluation: W_B's rows and the reactions' map to the deck are their combinations
+    VR = jnp.einsum("nwvscj,nwjm->nwvscm", jnp.stack([vw, vw1], axis=2), rc.rows)  # (n, 4, 2, 2, 3, m)
+    WB = wb_rows(VR[:, :, 0]).reshape(n * N_WHEELS, m)  # (8n, m), shared
+    WB1 = wb_rows(VR[:, :, 1]).reshape(n * N_WHEELS, m)  # its slope (1/m)
+    VRf = jnp.moveaxis(VR, 2, 0).reshape(2 * n * N_WHEELS * 3, m)  # rows (value/slope, n, w, side, Y/N/T)
     dsw = ds[..., 0, 0].reshape(B, -1)  # (b, 8n): each wheel's distance from the shared position (m)
     # member b's W_B = WB + diag(ds_b) WB1 (first order); G_b = G0 + blockdiag(dG_v) + (W_B W_B^T - WB WB^T)
-    rows_f = rc.rows.reshape(-1, m)  # (n 4 14, m)
     F_B0 = -2.0 * modal.zeta * modal.omega * qbd - modal.omega**2 * qb - ag @ modal.participation.T
     iv = jnp.arange(n)
     G0 = (WB @ WB.T).reshape(n, N_WHEELS, n, N_WHEELS).at[iv, :, iv, :].add(G_v0).reshape(n * N_WHEELS, -1)
@@ -122,15 +129,15 @@ def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: 
     def wb(u):  # W_B u per member (b, 8n)
         return u @ WB.T + dsw * (u @ WB1.T)
 
-    def schur_solve(rhs):  # G_b y = rhs per member (b, 8n): refined from G0's factor
+    def schur_solve(rhs, steps):  # G_b y = rhs per member (b, 8n): refined from G0's factor
         y = jax.scipy.linalg.cho_solve(cho, rhs.T).T
-        for _ in range(REFINEMENT_STEPS):
+        for _ in range(steps):
             corr = (jnp.einsum("bnij,bnj->bni", dG, y.reshape(B, n, N_WHEELS)).reshape(B, -1)
                     + wb(wb_t(y)) - (y @ WB) @ WB.T)
             y = jax.scipy.linalg.cho_solve(cho, (rhs - corr).T).T
         return y
 
-    def solve(normal_load):
+    def solve(normal_load, steps):
         forces = jax.vmap(jax.vmap(lambda q, qd, rail, nl: tangential_wheel_forces(params, tr, q, qd, rail, V, nl,
                                                                                    kalker)))
         gen, tf = forces(qv, qvd, rails, normal_load)  # gen (b, n, 8, 5)
@@ -139,19 +146,18 @@ def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: 
         lat = creep[..., 1] + tf.flange
         react = jnp.stack([lat, tf.flange_vertical, creep[..., 0]], axis=-1).reshape(B, n, 4, 2, 3)
         # at each member's own wheels: the weights to first order in its distance from the shared position
-        rr = (jnp.einsum("nwscj,bnwsc->bnwj", vw, react)
-              + jnp.einsum("nwscj,bnwsc->bnwj", vw1, ds.reshape(B, n, 4, 2, 1) * react)).reshape(B, -1)
-        F_B = F_B0 - rr @ rows_f
+        F_B = F_B0 - jnp.concatenate([react.reshape(B, -1), (ds.reshape(B, n, 4, 2, 1) * react).reshape(B, -1)],
+                                     axis=1) @ VRf
         r = w_transpose(MiF) + stab
         rhs = r.reshape(B, -1) + wb(F_B)
-        lam = -schur_solve(rhs)  # (b, 8n)
+        lam = -schur_solve(rhs, steps)  # (b, 8n)
         lam_w = lam.reshape(B, n, N_WHEELS)
         qvdd = MiF + lam_w @ alg.p0.T + (x * lam_w) @ alg.p1.T
         qbdd = F_B + wb_t(lam)
         return qvdd, qbdd, lam_w, tf
 
-    _, _, lam1, _ = solve(linear.wheel_load_ref + jnp.zeros((B, n, N_WHEELS)))
-    qvdd, qbdd, lam, tf = solve(lam1)
+    _, _, lam1, _ = solve(linear.wheel_load_ref + jnp.zeros((B, n, N_WHEELS)), FIRST_PASS_REFINEMENT_STEPS)
+    qvdd, qbdd, lam, tf = solve(lam1, REFINEMENT_STEPS)
     cf = jax.vmap(jax.vmap(lambda l, t, g: ContactForces.assemble(params, l, t, g)))(lam, tf, gap)
     ag_f = agf[:, :, 0]
     aux = CoupledAux(P=cf.wheel_load, Q=cf.lateral, Fx=tf.creep[..., 0], gap=gap,

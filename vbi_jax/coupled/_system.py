@@ -411,13 +411,12 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
         # the rail's (Y, N, T) vectors: summed on the window rows first, then one product with the rows
         react = jnp.stack([lat, tf.flange_vertical, creep[..., 0]], axis=-1).reshape(n, 4, 2, 3)  # on (Y, N, T)
         rr = jnp.einsum("nwscj,nwsc->nwj", vw, react)  # (n, 4, 14): the reactions on the window rows
-        # per wheelset, then summed: batched like WB's product (a single dot made XLA copy the rows)
-        F_B = F_B0 - jnp.sum(jnp.einsum("nwj,nwjm->nwm", rr, rc.rows), axis=(0, 1))
+        F_B = F_B0 - rr.reshape(-1) @ rc.rows.reshape(-1, rc.rows.shape[-1])
         r = w_transpose(MiF) + stab
         rhs = r.reshape(-1) + WBf @ F_B
         lam = -jax.scipy.linalg.cho_solve(cho, rhs).reshape(n, N_WHEELS)
         qvdd = MiF + lam @ alg.p0.T + (x * lam) @ alg.p1.T
-        qbdd = F_B + jnp.einsum("nkm,nk->m", WB, lam)
+        qbdd = F_B + lam.reshape(-1) @ WBf
         return qvdd, qbdd, lam, tf
 
     # the first pass saturates the creep at steady curving's tread loads, so that steady running reproduces
@@ -519,7 +518,7 @@ def _coupled_accelerations_reference(system: CoupledSystem, t, state: CoupledSta
         rhs = r.reshape(-1) + WBf @ F_B
         lam = -jax.scipy.linalg.cho_solve(cho, rhs).reshape(n, N_WHEELS)
         qvdd = MiF + jnp.einsum("ndk,nk->nd", MiW, lam)
-        qbdd = F_B + jnp.einsum("nkm,nk->m", WB, lam)
+        qbdd = F_B + lam.reshape(-1) @ WBf
         return qvdd, qbdd, lam, tf
 
     # the first pass saturates the creep at steady curving's tread loads (the linearised vehicle's), so that
