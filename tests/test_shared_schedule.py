@@ -101,6 +101,7 @@ def test_shared_chunk_against_the_exact_path(setup, chunks):
     cols = [c for c in exact.columns if c.startswith(PEAKS)]
     assert (shared["status"] == exact["status"]).all()
     assert np.all(shared["schedule_offset_m"] < 0.1)  # none needed the exact path here
+    assert np.all(shared["schedule_run_again"] == 0.0) and exact["schedule_run_again"].isna().all()
     scale = exact[cols].abs().max()
     diff = ((shared[cols] - exact[cols]).abs() / scale).max(axis=1).to_numpy()
     quiet = rows["arrival_time_s"].isin([-5.0, 3.0]).to_numpy()  # no shaking inside the run
@@ -122,6 +123,7 @@ def test_rows_the_schedule_does_not_fit_run_exact(setup, chunks):
     np.testing.assert_allclose(strict[cols].to_numpy(float), again[cols].to_numpy(float), rtol=1e-9, atol=1e-12)
     assert (strict["status"] == again["status"]).all()
     assert np.all(strict["schedule_offset_m"].to_numpy() >= 0.0)  # the shared batch's offsets kept
+    assert np.all(strict["schedule_run_again"] == 1.0)  # and each row says it was run again
 
 
 def test_contact_loss_in_a_shared_batch(setup, chunks):

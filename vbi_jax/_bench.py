@@ -389,7 +389,6 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
     import pandas as pd
 
     from .campaign import default_workers, worker_pool
-    from .campaign._runner import SCHEDULE_TOLERANCE_M
     from .coupled import default_time_step
 
     workers = default_workers() if workers is None else int(workers)
@@ -449,7 +448,7 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
                            ("timing_campaign_without_prefix", plain)):
                 out[key] = {k: v for k, v in t.items() if k != "frames"}
             sf = pd.concat(sched["frames"])
-            out["timing_campaign_shared"]["rows_run_again_exact"] = int((sf["schedule_offset_m"] > SCHEDULE_TOLERANCE_M).sum())
+            out["timing_campaign_shared"]["rows_run_again_exact"] = int(np.nansum(sf["schedule_run_again"]))
             out["timing_campaign_shared"]["largest_schedule_offset_m"] = float(sf["schedule_offset_m"].max())
             # as the campaign verb runs it by default on a CPU (shared-schedule batches, prefixes shared, all cores)
             out["timing_campaign_scenarios_per_minute"] = sched["scenarios_per_minute"]

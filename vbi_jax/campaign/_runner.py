@@ -375,9 +375,11 @@ def run_chunk(rows: pd.DataFrame, inputs: CampaignInputs, *, drift_tolerance: fl
         sub = rows.iloc[good]
         pairs = [scenario_inputs(r, inputs, caches) for _, r in sub.iterrows()]
         systems, motions = [p.system for p in pairs], [p.motion for p in pairs]
-        pk, st, lt, lvt, lw, sd, offset = _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode,
+        pk, st, lt, lvt, lw, sd, offset, again = _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch,
+                                                                mode,
                                                         share_prefix)
         res["schedule_offset_m"][good] = offset
+        res["schedule_run_again"][good] = again
         rowsres = _peaks_columns(pk, n)
         rowsres.update(_standard_columns(sd, n))
         if inputs.sensitivity:
@@ -474,13 +476,15 @@ MIN_SHARED_GROUP = 2
 
 
 def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix):
-    """(peaks, status, loss time, vehicle, wheel, standard peaks, schedule offsets) of rows `sub`, numpy arrays
-    with a leading axis over the rows. `"shared"`: each run of consecutive rows of one `scenario_group` with
+    """(peaks, status, loss time, vehicle, wheel, standard peaks, schedule offsets, run again) of rows `sub`,
+    numpy arrays with a leading axis over the rows (run again: 1 for a row of a shared batch run again on the
+    exact path, 0 for one whose shared result stands, NaN for rows only run on the exact path). `"shared"`: each run of consecutive rows of one `scenario_group` with
     in shared-schedule batches of up to `batch` (a batch of fewer than `MIN_SHARED_GROUP` or a quarter of
     `batch` rows runs on the exact path instead); the other rows, and those beyond `SCHEDULE_TOLERANCE_M`
     or flagged for drift, on the exact path (sequential)."""
     if mode != "shared":
-        return _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix)
+        return _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix) + (
+            np.full(len(sub), np.nan),)
     keys = [scenario_group(r) for _, r in sub.iterrows()]
     runs, start = [], 0
     for i in range(1, len(keys) + 1):
@@ -504,10 +508,12 @@ def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, 
 
     out = None
     offset = np.full(len(sub), np.nan)
+    again = np.full(len(sub), np.nan)
     for part, r in parts:
         out = _scatter(out, part, r, len(sub))
         offset[part] = r[6]
         bad = (r[6] > SCHEDULE_TOLERANCE_M) | ((r[1] & STATUS_DRIFT) != 0) | ~np.isfinite(r[6])
+        again[part] = bad.astype(float)
         exact += [i for i, b_ in zip(part, bad) if b_]
     if exact:
         exact = sorted(exact)
@@ -515,7 +521,7 @@ def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, 
                         drift_tolerance, batch, "sequential", share_prefix)
         out = _scatter(out, exact, r, len(sub))
     # the shared batches' offsets stay on the rows run again: why they were
-    return out[:6] + (offset,)
+    return out[:6] + (offset, again)
 
 
 def _scatter(out, idx, r, n):
@@ -596,6 +602,9 @@ RESULT_COLUMNS = {
     "schedule_offset_m": "shared-schedule batches: the largest distance between the scenario's wheelsets and "
                          "the positions its rail was evaluated at (m; above SCHEDULE_TOLERANCE_M the row was "
                          "run again on the exact path; NaN for rows only run on the exact path)",
+    "schedule_run_again": "shared-schedule batches: 1 if the row was run again on the exact path (its offset above "
+                          "SCHEDULE_TOLERANCE_M, or its constraint drift above the tolerance in the shared batch), "
+                          "0 if its shared result stands, NaN for rows only run on the exact path",
     "yq_en14363_v{i}": "Y/Q as EN 14363 evaluates it: max over the run and the vehicle's 8 wheels of the "
                        "[safety] window_m (2 m) sliding mean of |Y| / Q formed from the cutoff_hz (20 Hz) "
                        "low-passed wheel forces (-)",
@@ -624,7 +633,7 @@ def _result_columns(n):
     cols += ["min_wheel_load_kN", "midspan_vertical_amplitude_mm", "midspan_radial_amplitude_mm",
              "midspan_vertical_peak_mm", "midspan_radial_peak_mm", "deck_vertical_peak_mm",
              "max_constraint_residual_m", "adjacent_relative_m", "contact_loss_time_s", "contact_loss_vehicle",
-             "schedule_offset_m"]
+             "schedule_offset_m", "schedule_run_again"]
     cols += [f"contact_loss_time_s_v{i + 1}" for i in range(n)]
     cols += [f"yq_en14363_v{i + 1}" for i in range(n)]
     cols += ["yq_en14363_max", "yq_en14363_vehicle", "yq_en14363_wheel", "yq_en14363_time_s", "yq_en14363_position_m"]
