@@ -518,7 +518,7 @@ def _coupled_accelerations_reference(system: CoupledSystem, t, state: CoupledSta
         rhs = r.reshape(-1) + WBf @ F_B
         lam = -jax.scipy.linalg.cho_solve(cho, rhs).reshape(n, N_WHEELS)
         qvdd = MiF + jnp.einsum("ndk,nk->nd", MiW, lam)
-        qbdd = F_B + lam.reshape(-1) @ WBf
+        qbdd = F_B + jnp.einsum("nkm,nk->m", WB, lam)
         return qvdd, qbdd, lam, tf
 
     # the first pass saturates the creep at steady curving's tread loads (the linearised vehicle's), so that
