@@ -375,8 +375,8 @@ def run_chunk(rows: pd.DataFrame, inputs: CampaignInputs, *, drift_tolerance: fl
         sub = rows.iloc[good]
         pairs = [scenario_inputs(r, inputs, caches) for _, r in sub.iterrows()]
         systems, motions = [p.system for p in pairs], [p.motion for p in pairs]
-        pk, st, lt, lvt, lw, sd, offset, again = _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch,
-                                                                mode,
+        pk, st, lt, lvt, lw, sd, offset, again = _simulate_rows(sub, systems, motions, inputs, drift_tolerance,
+                                                                batch, mode,
                                                         share_prefix)
         res["schedule_offset_m"][good] = offset
         res["schedule_run_again"][good] = again
@@ -478,7 +478,8 @@ MIN_SHARED_GROUP = 2
 def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix):
     """(peaks, status, loss time, vehicle, wheel, standard peaks, schedule offsets, run again) of rows `sub`,
     numpy arrays with a leading axis over the rows (run again: 1 for a row of a shared batch run again on the
-    exact path, 0 for one whose shared result stands, NaN for rows only run on the exact path). `"shared"`: each run of consecutive rows of one `scenario_group` with
+    exact path, 0 for one whose shared result stands, NaN for rows only run on the exact path).
+    `"shared"`: each run of consecutive rows of one `scenario_group` with
     in shared-schedule batches of up to `batch` (a batch of fewer than `MIN_SHARED_GROUP` or a quarter of
     `batch` rows runs on the exact path instead); the other rows, and those beyond `SCHEDULE_TOLERANCE_M`
     or flagged for drift, on the exact path (sequential)."""
