@@ -376,8 +376,7 @@ def run_chunk(rows: pd.DataFrame, inputs: CampaignInputs, *, drift_tolerance: fl
         pairs = [scenario_inputs(r, inputs, caches) for _, r in sub.iterrows()]
         systems, motions = [p.system for p in pairs], [p.motion for p in pairs]
         pk, st, lt, lvt, lw, sd, offset, again = _simulate_rows(sub, systems, motions, inputs, drift_tolerance,
-                                                                batch, mode,
-                                                        share_prefix)
+                                                                batch, mode, share_prefix)
         res["schedule_offset_m"][good] = offset
         res["schedule_run_again"][good] = again
         rowsres = _peaks_columns(pk, n)
