@@ -1,6 +1,7 @@
 """Sensitivity gradients on a small model (1 vehicle, modes up to 8 Hz, 6 m deck elements) under a synthetic
 earthquake: forward mode against central differences on the same function, reverse mode against forward
-mode (opt-in, VBI_SLOW_TESTS=1: its compilation takes minutes, on the example and on a tiny 0.3 s run), the
+mode (opt-in here, VBI_SLOW_TESTS=1: its compilation takes minutes; `test_sensitivity_reverse.py` runs it on a
+tiny 0.3 s run), the
 KS aggregates within their bound and their peaks equal to the production path's, the speed grid fixed in
 position, creep-saturation derivatives at beta = 0 and 3, the smoothed exceedance probability's
 gradient against a closed form, and the verb."""
@@ -80,55 +81,6 @@ def test_reverse_mode_equals_forward_mode(example, forward):
     f = forward.set_index(["measure", "parameter"])["gradient"]
     for _, r in df.iterrows():
         np.testing.assert_allclose(r["gradient"], f[r["measure"], r["parameter"]], rtol=1e-8, atol=1e-14)
-
-
-@pytest.fixture(scope="module")
-def tiny_run():
-    """The smooth measures as a function of (speed, bridge damping scale, secondary damping scale) on a tiny
-    system: 1 vehicle, 4 modes, 5 m of approach, 60 RK4 steps of 5 ms from the start of the settling run
-    (-0.15 s) to the first axle 5 m onto the deck (0.15 s), under 0.15 g of synthetic shaking arriving at
-    -0.2 s."""
-    from vbi_jax._constants import GRAVITY
-    from vbi_jax.bridge import BridgeSpec
-    from vbi_jax.coupled import build_coupled_system
-    from vbi_jax.ground import synthetic_ground_motion
-    from vbi_jax.sensitivity import parameter_value, smooth_response
-
-    system = build_coupled_system(BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=1, n_modes=4,
-                                  approach_length=5.0)
-    motion = synthetic_ground_motion(seed=3, duration=2.0, pga_horizontal=0.15 * GRAVITY).with_arrival(-0.2)
-    motion = motion.without_metadata()
-    names = ("speed_kmh", "bridge_damping_scale", "secondary_damping_scale")
-    theta = jnp.asarray([parameter_value(nm, system) for nm in names])
-    n_steps, end = 60, 5.0
-    k0 = window_start(system, n_steps, end)
-
-    def f(th):
-        return smooth_response(apply_parameters(system, names, th, system), motion, n_steps=n_steps, k_start=k0,
-                               end=end).ks
-
-    return f, theta
-
-
-@pytest.mark.skipif(os.environ.get("VBI_SLOW_TESTS") != "1",
-                    reason="even on this tiny run reverse mode compiles for minutes (measured 504 s, forward mode "
-                    "208 s, on 2 cores shared with other jobs); VBI_SLOW_TESTS=1 runs it")
-def test_reverse_mode_equals_forward_mode_on_a_tiny_run(tiny_run):
-    """Reverse mode (one pullback per measure, `jax.vjp`) against forward mode (one tangent per parameter,
-    `jax.jvp`) on the same function, `smooth_response` over a 0.3 s run of a tiny system (`tiny_run`): every
-    entry of the 6 x 3 Jacobian to 1e-8 of the largest entry of its row (measured: 7.5e-13). The compile
-    time does not shrink with the run (the steps are a scan), so a shorter run would not bring it down."""
-    f, theta = tiny_run
-    fwd = jax.jit(lambda th, v: jax.jvp(f, (th,), (v,))[1])
-    rev = jax.jit(lambda th, c: jax.vjp(f, th)[1](c)[0])
-    eye_p, eye_m = jnp.eye(theta.shape[0]), jnp.eye(len(MEASURES))
-    J_fwd = np.stack([np.asarray(fwd(theta, eye_p[j])) for j in range(theta.shape[0])], axis=1)
-    J_rev = np.stack([np.asarray(rev(theta, eye_m[i])) for i in range(len(MEASURES))])
-    assert J_fwd.shape == J_rev.shape == (len(MEASURES), theta.shape[0])
-    assert np.all(np.isfinite(J_fwd)) and np.all(np.abs(J_fwd).max(axis=1) > 0)
-    scale = np.abs(J_fwd).max(axis=1, keepdims=True)
-    err = np.abs(J_rev - J_fwd) / scale
-    assert err.max() < 1e-8, err
 
 
 def test_ks_within_bound_and_peaks_equal_the_production_path(example, forward):

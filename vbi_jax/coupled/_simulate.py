@@ -104,8 +104,27 @@ def _check_vehicle_model(name):
     return name
 
 
-#: `vehicle_linearisation` jitted (compiled once per shape and process, shared by every run that needs it)
-jitted_linearisation = eqx.filter_jit(vehicle_linearisation)
+#: XLA options of the jitted linearisation on the CPU: it runs once per run (tens of ms) but its program (the
+#: exact vehicle forces, their Jacobian and the steady-curving Newton loop) took 10-11 s of a cold run's
+#: compilation at the default optimisation level; level 0 compiles it in about 6 s and runs it in 70 ms
+LINEARISATION_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
+
+
+def _linearise_parts(dynamic, static):
+    return vehicle_linearisation(eqx.combine(dynamic, static))
+
+
+_jit_linearisation = {"cpu": jax.jit(_linearise_parts, static_argnums=1,
+                                     compiler_options=LINEARISATION_COMPILER_OPTIONS),
+                      "other": jax.jit(_linearise_parts, static_argnums=1)}
+
+
+def jitted_linearisation(system: CoupledSystem) -> LinearVehicle:
+    """`vehicle_linearisation` jitted (compiled once per shape and process, shared by every run that needs
+    it; as `equinox.filter_jit`: the system's arrays traced, the rest static), on the CPU with
+    `LINEARISATION_COMPILER_OPTIONS`."""
+    dynamic, static = eqx.partition(system, eqx.is_array)
+    return _jit_linearisation["cpu" if jax.default_backend() == "cpu" else "other"](dynamic, static)
 
 
 def _linear(system, vehicle_model, linear=None):

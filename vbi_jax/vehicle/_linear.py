@@ -31,7 +31,6 @@ from ._dynamics import (
     _body_forces_frames,
     contact_constraint,
     tangential_forces,
-    _inertial_forces_frames,
     body_frame_ground_acceleration,
     kalker_nominal,
     vehicle_mass_matrix,
@@ -69,13 +68,16 @@ class LinearVehicle(eqx.Module):
 
 def linearise_vehicle(params: VehicleParameters, track, speed, q_ref: Float[Array, "38"]) -> LinearVehicle:
     """Linearise the vehicle's body forces about `q_ref` (steady curving at `speed`, m/s, on `track`)."""
-    z = jnp.zeros(N_DOF)
-    a0 = jnp.zeros((7, 3))
-    f = lambda q, qd: _body_forces_frames(params, track, q, qd, speed, a0)  # noqa: E731
-    F0 = f(q_ref, z)
-    K = -jax.jacfwd(f, argnums=0)(q_ref, z)
-    C = -jax.jacfwd(f, argnums=1)(q_ref, z)
-    S = jax.jacfwd(lambda a: _inertial_forces_frames(params, track, q_ref, z, speed, a))(a0)
+    # one forward-mode Jacobian over u = [q, q', a_g] (38 + 38 + 21) rather than three: the body forces
+    # appear once in the traced program (with their tangents), not three times, which halves the
+    # linearisation's share of the compiled run (and more of its derivatives' programs)
+    def f(u):
+        return _body_forces_frames(params, track, u[:N_DOF], u[N_DOF:2 * N_DOF], speed, u[2 * N_DOF:].reshape(7, 3))
+
+    u0 = jnp.concatenate([q_ref, jnp.zeros(N_DOF), jnp.zeros((7, 3)).reshape(-1)])
+    tangents = jnp.eye(u0.shape[0], dtype=u0.dtype)
+    F0, J = jax.vmap(lambda t: jax.jvp(f, (u0,), (t,)), out_axes=(None, 1))(tangents)
+    K, C, S = -J[:, :N_DOF], -J[:, N_DOF:2 * N_DOF], J[:, 2 * N_DOF:].reshape(N_DOF, 7, 3)
     M = vehicle_mass_matrix(params, track, q_ref)
     return LinearVehicle(q_ref=q_ref, force_ref=F0, stiffness=K, damping=C, mass_inverse=jnp.linalg.inv(M),
                          seismic=S, kalker=kalker_nominal(params),
