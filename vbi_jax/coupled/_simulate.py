@@ -104,27 +104,10 @@ def _check_vehicle_model(name):
     return name
 
 
-#: XLA options of the jitted linearisation on the CPU: it runs once per run (tens of ms) but its program (the
-#: exact vehicle forces, their Jacobian and the steady-curving Newton loop) took 10-11 s of a cold run's
-#: compilation at the default optimisation level; level 0 compiles it in about 6 s and runs it in 70 ms
-LINEARISATION_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
-
-
-def _linearise_parts(dynamic, static):
-    return vehicle_linearisation(eqx.combine(dynamic, static))
-
-
-_jit_linearisation = {"cpu": jax.jit(_linearise_parts, static_argnums=1,
-                                     compiler_options=LINEARISATION_COMPILER_OPTIONS),
-                      "other": jax.jit(_linearise_parts, static_argnums=1)}
-
-
-def jitted_linearisation(system: CoupledSystem) -> LinearVehicle:
-    """`vehicle_linearisation` jitted (compiled once per shape and process, shared by every run that needs
-    it; as `equinox.filter_jit`: the system's arrays traced, the rest static), on the CPU with
-    `LINEARISATION_COMPILER_OPTIONS`."""
-    dynamic, static = eqx.partition(system, eqx.is_array)
-    return _jit_linearisation["cpu" if jax.default_backend() == "cpu" else "other"](dynamic, static)
+#: `vehicle_linearisation` jitted (compiled once per shape and process, shared by every run that needs it).
+#: XLA's optimisation level 0 would compile it in 6 s instead of 10-11 s but run it in 70 ms instead of
+#: 22-39, which every run pays: not used
+jitted_linearisation = eqx.filter_jit(vehicle_linearisation)
 
 
 def _linear(system, vehicle_model, linear=None):
