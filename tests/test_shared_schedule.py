@@ -178,3 +178,43 @@ def test_default_mode_and_schedule_tolerance():
     assert default_mode() == ("shared" if jax.default_backend() == "cpu" else "vmap")
     # the tolerance the docs and --help state (the paper's case stays within 2e-4 of the exact path with it)
     assert SCHEDULE_TOLERANCE_M == 0.2
+
+
+def test_member_deck_equals_the_deck_at_its_own_wheels(setup):
+    """`member_deck` against the rail evaluated at each member's own wheelsets (`rail_nodal_contact`): members
+    2 cm to 0.18 m ahead of and behind shared positions placed 1 cm before deck nodes, so that some cross the
+    node, on a random modal state of the deck. r, r', r'' within 1e-12 of each quantity's largest magnitude
+    inside an element (measured 1.6e-14), 1e-7 across a node (the elements' difference beyond third order
+    in the distance is left out; measured 2.2e-11 at 2 cm, 8e-9 at 0.18 m); the second-order Taylor step
+    from the shared position that it replaces is off by 3.4e-3 to 0.2 in the curvature."""
+    from vbi_jax.coupled._rail import rail_nodal_contact
+    from vbi_jax.coupled._shared import member_deck
+
+    _, _, system, _ = setup
+    table, scale = system.rail_table, float(system.deck_scale)
+    nodes = np.asarray(table.deck_s)
+    inner = nodes[2:-2]
+    pick = inner[np.linspace(0, inner.size - 1, 4 * system.n_vehicles).astype(int)]
+    s_shared = jnp.asarray((pick - 0.01) / scale).reshape(system.n_vehicles, 4)  # track arc length
+    steps = np.array([0.02, -0.02, 0.05, -0.05, 0.18, -0.18])
+    B = steps.size
+    ds = jnp.broadcast_to(jnp.asarray(steps)[:, None, None], (B,) + s_shared.shape)
+    m = system.n_modes
+    rng = np.random.default_rng(5)
+    Q = jnp.asarray(rng.standard_normal((m, 2 * B)))
+    _, proj = member_deck(system, s_shared, Q, ds)
+    exact = jnp.stack([rail_nodal_contact(table, (s_shared + ds[b]) * scale, scale, Q[:, 2 * b:2 * b + 2]).proj
+                       for b in range(B)])  # (b, n, 8, 3, 2, 2)
+    scale_q = jnp.max(jnp.abs(exact), axis=(0, 1, 2), keepdims=True)
+    err = np.asarray(jnp.max(jnp.abs(proj - exact) / scale_q, axis=(1, 2, 3, 4, 5)))
+    crossing = steps > 0.01  # every shared position is 1 cm before its node
+    assert err[~crossing].max() < 1e-12, err
+    assert err[crossing].max() < 1e-7, err
+    # the second-order step it replaces: r, r' and r'' from the shared position's r, r', r''
+    rc3 = rail_nodal_contact(table, s_shared * scale, scale, Q)
+    p3 = jnp.moveaxis(rc3.proj.reshape(rc3.proj.shape[:-1] + (B, 2)), -2, 0)
+    d = ds[..., None].repeat(2, -1).reshape(B, system.n_vehicles, 8)[..., None, None]
+    r0, r1, r2 = p3[:, :, :, 0], p3[:, :, :, 1], p3[:, :, :, 2]
+    old = jnp.stack([r0 + d * (r1 + 0.5 * d * r2), r1 + d * r2, r2], axis=3)
+    old_err = np.asarray(jnp.max(jnp.abs(old - exact)[:, :, :, 2] / scale_q[:, :, :, 2], axis=(1, 2, 3, 4)))
+    assert old_err.min() > 1e-3, old_err

@@ -70,12 +70,20 @@ class NodalRail(eqx.Module):
       the second derivatives);
     - `weights` (nw, 2, 6, 3, 14): per weight class and rail (0 left, 1 right), power of xi, component (Y, N,
       T) and window row;
-    - `weight_class` (ne,): each element's class.
+    - `weight_class` (ne,): each element's class;
+    - `node_jumps` (ne + 1, 12, m): per node, the jumps of the rails' (Y, N) modal slope, curvature and
+      third derivative along the deck arc length from the element before the node to the one after it
+      (rows: derivative 1-3, then left Y, left N, right Y, right N; m^-(j-1) per unit modal coordinate;
+      at the table's two ends, from and to zero). The interpolant is continuous in value only: on the
+      curved deck its slope jumps by up to 0.3 % of a mode's slope at a node (adjacent elements' chord
+      frames), its curvature as the FE bending interpolant's. Shared-schedule batches need them for a member
+      whose wheel lies across a node from its shared position (`rail_node_jumps`).
     """
 
     windows: Float[Array, "ne 14 m"]
     weights: Float[Array, "nw 2 6 3 14"]
     weight_class: Int[Array, " ne"]
+    node_jumps: Float[Array, "ne1 12 m"]
 
 
 def _transition(p0, p1, p2, h, entry: bool):
@@ -151,10 +159,11 @@ def _with_transitions(coeffs, deck_s, lt):
     return np.concatenate([entry[None], coeffs, exit_[None]], 0)
 
 
-def _nodal_rail(modal: ModalBridge, rail_lateral, rail_height, cant_angle, transition_length, coeffs,
+def _nodal_rail(modal: ModalBridge, rail_lateral, rail_height, cant_angle, transition_length, coeffs, deck_s_ext,
                 tol: float = 1e-13) -> NodalRail:
-    """The table `coeffs` (ne', 2, 6, 3, m) in nodal space (`NodalRail`), built by the same fit applied to
-    unit nodal mode shapes; checked against `coeffs` (relative `tol`)."""
+    """The table `coeffs` (ne', 2, 6, 3, m) on the element ends `deck_s_ext` (ne' + 1,) (m, the transitions
+    included) in nodal space (`NodalRail`), built by the same fit applied to unit nodal mode shapes; checked
+    against `coeffs` (relative `tol`)."""
     deck_s = np.asarray(modal.deck_s)
     nd, ne = deck_s.size, deck_s.size - 1
     h = np.diff(deck_s)
@@ -197,7 +206,30 @@ def _nodal_rail(modal: ModalBridge, rail_lateral, rail_height, cant_angle, trans
     err = np.max(np.abs(rec - ref)) / max(np.max(np.abs(ref)), 1e-300)
     if not err <= 1e3 * tol:  # (`not <=`: NaN fails too) the factorisation is exact: a failure is a bug, not a tolerance
         raise RuntimeError(f"nodal rail table differs from the fitted table by {err:.2e} (relative)")
-    return NodalRail(windows=jnp.asarray(win), weights=jnp.asarray(weights), weight_class=jnp.asarray(cls))
+    return NodalRail(windows=jnp.asarray(win), weights=jnp.asarray(weights), weight_class=jnp.asarray(cls),
+                     node_jumps=jnp.asarray(_node_jumps(ref, np.asarray(deck_s_ext))))
+
+
+#: the derivative orders of the rail's jumps at the deck nodes (`NodalRail.node_jumps`)
+_JUMP_ORDERS = (1, 2, 3)
+
+
+def _node_jumps(coeffs, deck_s):
+    """`NodalRail.node_jumps` from the table's coefficients `coeffs` (ne, 2, 6, 3, m) on the element ends
+    `deck_s` (ne + 1,) (m): the derivatives at the start of element e minus those at the end of element
+    e - 1 (zero before the first element and after the last)."""
+    h = np.diff(deck_s)[:, None, None, None]
+    k = np.arange(coeffs.shape[2])
+    yn = coeffs[:, :, :, :2]  # (ne, 2, 6, 2, m): Y and N
+    ne = yn.shape[0]
+    jumps = np.zeros((ne + 1, len(_JUMP_ORDERS)) + yn.shape[1:2] + yn.shape[3:])
+    for i, j in enumerate(_JUMP_ORDERS):
+        falling = np.prod([k - q for q in range(j)], axis=0).astype(float)  # k! / (k - j)!
+        start = falling[j] * yn[:, :, j] / h**j  # at xi = 0 only the x^j term remains
+        end = np.einsum("k,erkcm->ercm", falling, yn) / h**j
+        jumps[:-1, i] += start
+        jumps[1:, i] -= end
+    return jumps.reshape(ne + 1, -1, yn.shape[-1])
 
 
 def build_rail_table(modal: ModalBridge, rail_lateral, rail_height, cant_angle,
@@ -259,7 +291,7 @@ def build_rail_table(modal: ModalBridge, rail_lateral, rail_height, cant_angle,
     n_cell = int(np.ceil((deck_s[-1] - deck_s[0]) / cell)) + 1
     starts = deck_s[0] + cell * np.arange(n_cell)
     cell_element = np.clip(np.searchsorted(deck_s, starts, side="right") - 1, 0, deck_s.size - 2)
-    nodal = _nodal_rail(modal, rail_lateral, rail_height, cant_angle, float(transition_length), coeffs)
+    nodal = _nodal_rail(modal, rail_lateral, rail_height, cant_angle, float(transition_length), coeffs, deck_s)
     return RailTable(deck_s=jnp.asarray(deck_s), inv_h=jnp.asarray(1.0 / np.diff(deck_s)), coeffs=jnp.asarray(coeffs),
                      inv_cell=jnp.asarray(1.0 / cell), cell_element=jnp.asarray(cell_element.astype(np.int32)),
                      nodal=nodal)
@@ -278,19 +310,21 @@ def _element_coordinates(table: RailTable, s):
     return e, (s - table.deck_s[e]) * ih, ih, inside
 
 
-def _power_rows(x, d1, inside, nk):
-    """The polynomial's basis and its first two derivatives per unit track arc length (..., 3, nk), zero off
-    the table."""
+def _power_rows(x, d1, inside, nk, nd: int = 3):
+    """The polynomial's basis and its first `nd` - 1 derivatives per unit track arc length (..., nd, nk),
+    zero off the table."""
     k = np.arange(nk)
     powers = [jnp.ones_like(x)]
     for _ in range(nk - 1):  # products, not pow (exp and log)
         powers.append(powers[-1] * x)
     xp = jnp.stack(powers, axis=-1)
-    lower = jnp.concatenate([jnp.zeros_like(xp[..., :1]), xp[..., :-1]], axis=-1)  # x^(k-1)
-    lower2 = jnp.concatenate([jnp.zeros_like(xp[..., :2]), xp[..., :-2]], axis=-1)  # x^(k-2)
-    pw1 = jnp.asarray(k, float) * lower
-    pw2 = jnp.asarray(k * (k - 1), float) * lower2
-    pw = jnp.stack([xp, pw1 * d1[..., None], pw2 * (d1 * d1)[..., None]], axis=-2)
+    out, dj = [xp], None
+    for j in range(1, nd):
+        lower = jnp.concatenate([jnp.zeros_like(xp[..., :j]), xp[..., :-j]], axis=-1)  # x^(k-j)
+        falling = np.prod([k - i for i in range(j)], axis=0)  # k! / (k - j)!
+        dj = d1 if j == 1 else dj * d1
+        out.append(jnp.asarray(falling, float) * lower * dj[..., None])
+    pw = jnp.stack(out, axis=-2)
     return jnp.where(inside[..., None, None], pw, 0.0)
 
 
@@ -340,31 +374,34 @@ class RailContact(eqx.Module):
     - `rows` (n, 4, 14, m): the nodal rows of the window of the element under the wheelset;
     - `value_weights` (n, 4, 2, 3, 14): per wheel (left, right) the weights of the rows in its rail's (Y, N,
       T) modal vectors: Y = value_weights[..., 0, :] @ rows (m per unit modal coordinate), and so on;
-    - `proj` (n, 8, 3, 2, j): as `rail_table_contact`'s, the projections on the columns of Q of (Y, N) and
-      their first two derivatives along the track arc length;
+    - `proj` (n, 8, nd, 2, j): as `rail_table_contact`'s, the projections on the columns of Q of (Y, N) and
+      their first nd - 1 derivatives along the track arc length (nd = 3 but in shared batches);
     - `slope_weights` (n, 4, 2, 3, 14): the weights of the vectors' derivatives along the track arc length
       (1/m), as `value_weights`.
     """
 
     rows: Float[Array, "n 4 14 m"]
     value_weights: Float[Array, "n 4 2 3 14"]
-    proj: Float[Array, "n 8 3 2 j"]
+    proj: Float[Array, "n 8 nd 2 j"]
     slope_weights: Float[Array, "n 4 2 3 14"]
 
 
-def rail_nodal_contact(table: RailTable, s: Float[Array, "n 4"], scale, Q: Float[Array, "m j"]) -> RailContact:
+def rail_nodal_contact(table: RailTable, s: Float[Array, "n 4"], scale, Q: Float[Array, "m j"],
+                       n_derivatives: int = 3) -> RailContact:
     """`rail_table_contact` in nodal space (`NodalRail`): the wheelsets at deck arc lengths `s` (n, 4) (m; both
     wheels of a wheelset share the element), their left and right wheels on rails 0 and 1. One gather of 14
     rows per wheelset; the modal vectors themselves are never formed, only their weights on the rows (the
-    caller contracts with `rows` what it needs: the constraint's deck part, the reactions)."""
+    caller contracts with `rows` what it needs: the constraint's deck part, the reactions). `proj` holds
+    the derivatives up to order `n_derivatives` - 1 (static; 3: r, r', r''; up to 6, the polynomial's
+    degree + 1)."""
     nr = table.nodal
     nk = nr.weights.shape[2]
     e, x, ih, inside = _element_coordinates(table, s)
     rows = nr.windows[e]  # (n, 4, 14, m): one contiguous block per wheelset
     Wc = nr.weights[nr.weight_class[e]]  # (n, 4, 2, 6, 3, 14), from a table of a few classes
-    pw = _power_rows(x, ih * scale, inside, nk)  # (n, 4, 3, 6)
+    pw = _power_rows(x, ih * scale, inside, nk, n_derivatives)  # (n, 4, nd, 6)
     # the basis against the weights: a sum of 6 products (thousands of tiny dots are slow on XLA's CPU)
-    K = sum(pw[:, :, None, :, k, None, None] * Wc[:, :, :, None, k] for k in range(nk))  # (n, 4, 2, 3, 3, 14)
+    K = sum(pw[:, :, None, :, k, None, None] * Wc[:, :, :, None, k] for k in range(nk))  # (n, 4, 2, nd, 3, 14)
     if Q.shape[1] <= _NARROW:  # a few columns (one run): matrix-vector products, 2.6x faster than XLA's narrow dot
         Rq = jnp.stack([rows @ Q[:, c] for c in range(Q.shape[1])], axis=-1)  # (n, 4, 14, j)
     else:
@@ -373,3 +410,21 @@ def rail_nodal_contact(table: RailTable, s: Float[Array, "n 4"], scale, Q: Float
     n = s.shape[0]
     return RailContact(rows=rows, value_weights=K[:, :, :, 0], proj=proj.reshape((n, 8) + proj.shape[3:]),
                        slope_weights=K[:, :, :, 1])
+
+
+def rail_node_jumps(table: RailTable, s: Float[Array, "n 4"], scale, Q: Float[Array, "m j"]):
+    """At the node nearest each wheelset (deck arc lengths `s` (n, 4), m): (the node's deck arc length
+    (n, 4) (m), the jumps of the rails' (Y, N) derivatives of orders 1-3 there projected on the columns of
+    `Q` (m, j), (n, 8, 3, 2, j): wheel, order, Y / N, column; per unit TRACK arc length to the order's power
+    (deck arc length per track arc length `scale`)). `NodalRail.node_jumps`: 12 rows per wheelset."""
+    e, x, _, _ = _element_coordinates(table, s)
+    node = e + (x >= 0.5).astype(e.dtype)
+    rows = table.nodal.node_jumps[node]  # (n, 4, 12, m)
+    if Q.shape[1] <= _NARROW:
+        J = jnp.stack([rows @ Q[:, c] for c in range(Q.shape[1])], axis=-1)
+    else:
+        J = jnp.einsum("nwrm,mq->nwrq", rows, Q)
+    no = len(_JUMP_ORDERS)
+    J = J.reshape(s.shape + (no, 2, 2, Q.shape[1]))
+    J = J * jnp.stack([scale**j for j in _JUMP_ORDERS]).reshape(1, 1, no, 1, 1, 1)
+    return table.deck_s[node], jnp.moveaxis(J, 3, 2).reshape((s.shape[0], 8, no, 2, Q.shape[1]))

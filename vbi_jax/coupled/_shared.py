@@ -16,12 +16,15 @@ exact to rounding; the first pass, whose normal forces only saturate the second 
 `FIRST_PASS_REFINEMENT_STEPS`). The rails' modal vectors and their slopes at the shared positions are formed
 once per evaluation; W_B, its slope and the reactions' map to the deck are their combinations.
 
-The approximation: each member's deck is seen from the shared positions, corrected to its own wheels by a
-second-order Taylor step for the deck's displacement under them (r, r' and r'' are known at the shared
-position) and to first order for the contact Jacobian W_B and the reactions' point of action (their slopes
-are known there too). The distance x - x_s is a few centimetres under shaking (`schedule_offset` records
-its maximum per member). Member 0 itself (x_s its own x) sees the exact production field. The constraint
-drift and contact-loss flags are those of the field as evaluated.
+The approximation: each member's deck is seen from the shared positions. The deck's displacement under
+its own wheels (r, r', r'') is the shared element's quintic evaluated there by its Taylor series (exact
+within the element) plus, for a wheel across a node from its shared position, the jumps of slope,
+curvature and third derivative at the node (the two elements' difference to third order in the distance
+past it; `member_deck`). The contact
+Jacobian W_B and the reactions' point of action are corrected to first order (their slopes are known at
+the shared position). The distance x - x_s is a few centimetres under shaking, up to about 0.2 m
+(`schedule_offset` records its maximum per member). Member 0 itself (x_s its own x) sees the exact
+production field. The constraint drift and contact-loss flags are those of the field as evaluated.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ from jaxtyping import Array, Float, Int
 from ..ground import GroundMotion, ground_acceleration
 from ..vehicle import LinearVehicle, N_WHEELS, body_frame_ground_acceleration, vehicle_arc_lengths, wheel_arc_lengths
 from ..vehicle import ContactForces, contact_algebra, contact_parts, dofs, tangential_wheel_forces
-from ._rail import rail_nodal_contact
+from ._rail import rail_node_jumps, rail_nodal_contact
 from ._step import Run, RunCarry
 from ._system import CoupledAux, CoupledState, CoupledSystem, _rail_inputs
 
@@ -43,11 +46,54 @@ from ._system import CoupledAux, CoupledState, CoupledSystem, _rail_inputs
 REFINEMENT_STEPS = 3
 #: those of the first pass, whose normal forces only saturate the creep forces of the second
 FIRST_PASS_REFINEMENT_STEPS = 1
+#: derivatives of the deck's displacement formed at the shared positions: all six of the rail table's
+#: quintics, so that a member's deck is its shared element's polynomial evaluated exactly at its wheels
+DECK_DERIVATIVES = 6
 
 
 def shared_positions(qv: Float[Array, "b n 38"]) -> Float[Array, "n 4"]:
     """Where a batch evaluates its rail: member 0's wheelset longitudinal DOFs (n, 4) (m)."""
     return qv[0][:, dofs.WHEELSET_X]
+
+
+def member_deck(system: CoupledSystem, s_shared: Float[Array, "n 4"], Q: Float[Array, "m j"],
+                ds: Float[Array, "b n 4"]):
+    """The deck under each member's own wheels, seen from the shared positions: (`RailContact` at the shared
+    wheelset positions `s_shared` (n, 4) (track arc length, m), the members' projections (b, n, 8, 3, 2, 2):
+    member, vehicle, wheel, r / r' / r'' (along the track arc length), Y / N, column q_B / q_B').
+
+    `Q` (m, 2b): member b's [q_B, q_B'] at columns 2b, 2b + 1; `ds` (b, n, 4) (m): each member's wheelsets
+    past the shared positions. The shared element's quintic is evaluated at the member's wheels by its
+    Taylor series from the shared position (`DECK_DERIVATIVES` derivatives, exact within the element); a
+    member across the nearest node from its shared position gets the difference of the two elements'
+    polynomials from the jumps of orders 1-3 there (`rail_node_jumps`). Where a member's deck is only a
+    second-order Taylor step from the shared position (r, r', r''), the curvature r'' it leaves at zeroth
+    order enters the constraint's bias as V^2 r'' and made the constraint drift above 1e-5 m 0.18 m from
+    the schedule."""
+    B = ds.shape[0]
+    nd = DECK_DERIVATIVES
+    table, scale = system.rail_table, system.deck_scale
+    rc = rail_nodal_contact(table, s_shared * scale, scale, Q, nd)
+    pd = jnp.moveaxis(rc.proj.reshape(rc.proj.shape[:-1] + (B, 2)), -2, 0)  # (b, n, 8, nd, 2, 2)
+    dw = ds[..., dofs.WHEELSET_OF_WHEEL, None, None]  # (b, n, 8, 1, 1)
+
+    def taylor(d):  # sum_k ds^k / k! r^(d + k), by Horner's rule
+        acc = pd[:, :, :, nd - 1]
+        for j in range(nd - 1, d, -1):
+            acc = pd[:, :, :, j - 1] + (dw / (j - d)) * acc
+        return acc
+
+    proj = jnp.stack([taylor(0), taylor(1), taylor(2)], axis=3)  # (b, n, 8, 3, 2, 2)
+    node_s, jump = rail_node_jumps(table, s_shared * scale, scale, Q)
+    d_sh = s_shared - node_s / scale  # (n, 4): the shared position past its nearest node (track, m)
+    d_b = d_sh + ds  # (b, n, 4): each member's wheelsets past it
+    side = jnp.where((d_b > 0.0) != (d_sh > 0.0), jnp.sign(d_b), 0.0)[..., dofs.WHEELSET_OF_WHEEL, None, None]
+    db = d_b[..., dofs.WHEELSET_OF_WHEEL, None, None]  # (b, n, 8, 1, 1)
+    jb = side[:, :, :, None] * jnp.moveaxis(jump.reshape(jump.shape[:-1] + (B, 2)), -2, 0)  # (b, n, 8, 3, 2, 2)
+    j1, j2, j3 = jb[:, :, :, 0], jb[:, :, :, 1], jb[:, :, :, 2]
+    proj = proj + jnp.stack([db * (j1 + db * (0.5 * j2 + db * j3 / 6.0)), j1 + db * (j2 + 0.5 * db * j3),
+                             j2 + db * j3], axis=3)
+    return rc, proj
 
 
 def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: GroundMotion | None,
@@ -71,12 +117,8 @@ def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: 
     q_shared = jnp.zeros((n, qv.shape[-1])).at[:, dofs.WHEELSET_X].set(x_shared)
     s_shared = wheel_arc_lengths(train, t, q_shared)[:, ::2]  # (n, 4): the wheelsets' shared arc lengths
     Q = jnp.stack([qb, qbd], axis=-1).transpose(1, 0, 2).reshape(m, 2 * B)  # member b's [q_B, q_B'] at 2b, 2b+1
-    rc = rail_nodal_contact(system.rail_table, s_shared * system.deck_scale, system.deck_scale, Q)
-    proj = jnp.moveaxis(rc.proj.reshape(rc.proj.shape[:-1] + (B, 2)), -2, 0)  # (b, n, 8, 3, 2, 2)
-    # the deck under each member's own wheels: Taylor from the shared position (r, r', r'' known there)
     ds = (qv[..., dofs.WHEELSET_X] - x_shared)[..., dofs.WHEELSET_OF_WHEEL][..., None, None]  # (b, n, 8, 1, 1)
-    p0, p1, p2 = proj[:, :, :, 0], proj[:, :, :, 1], proj[:, :, :, 2]
-    proj = jnp.stack([p0 + ds * (p1 + 0.5 * ds * p2), p1 + ds * p2, p2], axis=3)
+    rc, proj = member_deck(system, s_shared, Q, ds[..., ::2, 0, 0])
     rails = jax.vmap(lambda s, sd, p: _rail_inputs(system, s, sd, p))(sigma, sigma_dot, proj)
     arc = vehicle_arc_lengths(train, t)
     rows = jnp.asarray(dofs.WHEEL_ROWS)
