@@ -38,23 +38,17 @@ def tiny_run():
     return f, theta
 
 
-#: the tiny run's derivative programs are compiled at XLA's optimisation level 0: the same derivatives (equal
-#: to rounding), in about two thirds of the compile time (measured: reverse 55 s against 61 s, forward 19 s
-#: against 26 s, on top of 19 s and 7 s of tracing); they run for under a second
-_QUICK_COMPILE = {"xla_backend_optimization_level": 0}
-
-
 def test_reverse_mode_equals_forward_mode_on_a_tiny_run(tiny_run):
     """Reverse mode (one pullback per measure, `jax.vjp`) against forward mode (one tangent per parameter,
     `jax.jvp`) on the same function, `smooth_response` over a 0.3 s run of a tiny system (`tiny_run`), the
     vehicle's linearisation about steady curving differentiated with the run: every entry of the 6 x 3
     Jacobian to 1e-8 of the largest entry of its row (measured: 7.5e-13). The compile time does not shrink
-    with the run (the steps are a scan): about 100 s of this suite's time, the one test of the reverse path
-    that `mode="auto"` takes above 6 parameters."""
+    with the run (the steps are a scan): about 2 minutes of this suite's time (at the suite's XLA level 0,
+    `conftest.py`), the one test of the reverse path that `mode="auto"` takes above 6 parameters."""
     f, theta = tiny_run
     eye_p, eye_m = jnp.eye(theta.shape[0]), jnp.eye(len(MEASURES))
-    fwd = jax.jit(lambda th, v: jax.jvp(f, (th,), (v,))[1]).lower(theta, eye_p[0]).compile(_QUICK_COMPILE)
-    rev = jax.jit(lambda th, c: jax.vjp(f, th)[1](c)[0]).lower(theta, eye_m[0]).compile(_QUICK_COMPILE)
+    fwd = jax.jit(lambda th, v: jax.jvp(f, (th,), (v,))[1])
+    rev = jax.jit(lambda th, c: jax.vjp(f, th)[1](c)[0])
     J_fwd = np.stack([np.asarray(fwd(theta, eye_p[j])) for j in range(theta.shape[0])], axis=1)
     J_rev = np.stack([np.asarray(rev(theta, eye_m[i])) for i in range(len(MEASURES))])
     assert J_fwd.shape == J_rev.shape == (len(MEASURES), theta.shape[0])

@@ -242,6 +242,10 @@ def _flat_field(system, motion):
     return jax.jit(f), jax.jit(jax.jacfwd(f, argnums=1)), linear
 
 
+#: SciPy BDF's first step (s)
+BDF_FIRST_STEP_S = 1e-3
+
+
 def scipy_bdf(system, motion, window: float, rtol: float = 1e-4) -> dict:
     """SciPy `solve_ivp(method="BDF")` over `window` s from the start of the run, the right-hand side and
     its Jacobian evaluated through NumPy (jitted JAX functions called with NumPy arrays), tolerances on the
@@ -261,7 +265,11 @@ def scipy_bdf(system, motion, window: float, rtol: float = 1e-4) -> dict:
     jfun = lambda t, y: np.asarray(jac(t, y))  # noqa: E731
     fun(t0, y0), jfun(t0, y0)  # compile outside the timing
     tic = time.perf_counter()
-    sol = solve_ivp(fun, (t0, t0 + window), y0, method="BDF", jac=jfun, rtol=rtol, atol=rtol * scale)
+    # BDF's own first step, chosen from a field that vanishes at steady curving (|f| ~ 1e-13), once set it
+    # on a path whose Newton iterations collapsed the step to 1e-14 s after 2 ms (a round-off change of the
+    # linearisation was enough); from 1 ms it runs the windows in the same number of steps as before
+    sol = solve_ivp(fun, (t0, t0 + window), y0, method="BDF", jac=jfun, rtol=rtol, atol=rtol * scale,
+                    first_step=BDF_FIRST_STEP_S)
     bdf = time.perf_counter() - tic
     r = simulate(system, motion, t_end=t0 + window)
     jax.block_until_ready(r.final_state.qv)
@@ -274,7 +282,9 @@ def scipy_bdf(system, motion, window: float, rtol: float = 1e-4) -> dict:
     diff = float(np.max(np.abs(qv_b - qv_p)) / max(np.max(np.abs(qv_p)), 1e-12))
     return {"window_s": window, "bdf_s": bdf, "bdf_steps": int(sol.t.size - 1), "bdf_rhs_calls": int(sol.nfev),
             "bdf_status": int(sol.status), "production_s": prod, "bdf_s_per_simulated_s": bdf / window,
-            "production_s_per_simulated_s": prod / window, "speedup_vs_scipy_bdf": bdf / prod,
+            "production_s_per_simulated_s": prod / window,
+            # a failed BDF run stopped early: no ratio
+            "speedup_vs_scipy_bdf": bdf / prod if sol.status == 0 else float("nan"),
             "final_state_relative_difference": diff}
 
 
@@ -481,7 +491,8 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
     # against the production path's cost per simulated second over the whole passage (`single_run_s`)
     a, b = out["scipy_bdf_windows"][-2:]
     out["production_s_per_simulated_s_whole_run"] = out["single_run_s"] / out["simulated_s"]
-    out["bdf_marginal_s_per_simulated_s"] = (b["bdf_s"] - a["bdf_s"]) / (b["window_s"] - a["window_s"])
+    out["bdf_marginal_s_per_simulated_s"] = ((b["bdf_s"] - a["bdf_s"]) / (b["window_s"] - a["window_s"])
+                                             if a["bdf_status"] == b["bdf_status"] == 0 else float("nan"))
     out["speedup_vs_scipy_bdf_marginal"] = (out["bdf_marginal_s_per_simulated_s"]
                                             / out["production_s_per_simulated_s_whole_run"])
     kw = 0.1
