@@ -211,7 +211,7 @@ def default_mode() -> str:
     does not fit on the exact path), `"vmap"` on accelerators (wide batches of the exact path).
 
     Measured on the paper's timing campaign (2 workers, chunks of 16, arrival times over the passage):
-    136.5 scenarios a minute in shared batches against 90.4 on the exact path, peaks within 5.4e-5 of it
+    180 scenarios a minute in shared batches against 85.5 on the exact path, peaks within 7.7e-6 of it
     (`vbi-jax bench --quick`). `"sequential"` is the exact path, the reference."""
     return "shared" if jax.default_backend() == "cpu" else "vmap"
 

@@ -368,6 +368,14 @@ def rail_table_contact(table: RailTable, s: Float[Array, "n 8"], rail: Int[Array
 _NARROW = 4
 
 
+def _project(rows: Float[Array, "n w r m"], Q: Float[Array, "m j"]) -> Float[Array, "n w r j"]:
+    """Gathered table rows times the deck columns `Q`: for a few columns (one run) matrix-vector products,
+    2.6x faster than XLA's narrow dot on the CPU; one contraction otherwise."""
+    if Q.shape[1] <= _NARROW:
+        return jnp.stack([rows @ Q[:, c] for c in range(Q.shape[1])], axis=-1)
+    return jnp.einsum("nwjm,mq->nwjq", rows, Q)
+
+
 class RailContact(eqx.Module):
     """The rail under the wheels in nodal space (`rail_nodal_contact`), per vehicle and wheelset (n, 4).
 
@@ -402,10 +410,7 @@ def rail_nodal_contact(table: RailTable, s: Float[Array, "n 4"], scale, Q: Float
     pw = _power_rows(x, ih * scale, inside, nk, n_derivatives)  # (n, 4, nd, 6)
     # the basis against the weights: a sum of 6 products (thousands of tiny dots are slow on XLA's CPU)
     K = sum(pw[:, :, None, :, k, None, None] * Wc[:, :, :, None, k] for k in range(nk))  # (n, 4, 2, nd, 3, 14)
-    if Q.shape[1] <= _NARROW:  # a few columns (one run): matrix-vector products, 2.6x faster than XLA's narrow dot
-        Rq = jnp.stack([rows @ Q[:, c] for c in range(Q.shape[1])], axis=-1)  # (n, 4, 14, j)
-    else:
-        Rq = jnp.einsum("nwjm,mq->nwjq", rows, Q)
+    Rq = _project(rows, Q)  # (n, 4, 14, j)
     proj = jnp.einsum("nwrdcj,nwjq->nwrdcq", K[..., :2, :], Rq)
     n = s.shape[0]
     return RailContact(rows=rows, value_weights=K[:, :, :, 0], proj=proj.reshape((n, 8) + proj.shape[3:]),
@@ -420,10 +425,7 @@ def rail_node_jumps(table: RailTable, s: Float[Array, "n 4"], scale, Q: Float[Ar
     e, x, _, _ = _element_coordinates(table, s)
     node = e + (x >= 0.5).astype(e.dtype)
     rows = table.nodal.node_jumps[node]  # (n, 4, 12, m)
-    if Q.shape[1] <= _NARROW:
-        J = jnp.stack([rows @ Q[:, c] for c in range(Q.shape[1])], axis=-1)
-    else:
-        J = jnp.einsum("nwrm,mq->nwrq", rows, Q)
+    J = _project(rows, Q)
     no = len(_JUMP_ORDERS)
     J = J.reshape(s.shape + (no, 2, 2, Q.shape[1]))
     J = J * jnp.stack([scale**j for j in _JUMP_ORDERS]).reshape(1, 1, no, 1, 1, 1)
