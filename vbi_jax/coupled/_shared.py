@@ -20,9 +20,8 @@ The approximation: each member's deck is seen from the shared positions. The dec
 its own wheels (r, r', r'') is the shared element's quintic evaluated there by its Taylor series (exact
 within the element) plus, for a wheel across a node from its shared position, the jumps of slope,
 curvature and third derivative at the node (the two elements' difference to third order in the distance
-past it; `member_deck`). The contact
-Jacobian W_B and the reactions' point of action are corrected to first order (their slopes are known at
-the shared position). The distance x - x_s is a few centimetres under shaking, up to about 0.2 m
+past it; `member_deck`). The contact Jacobian W_B and the reactions' point of action are corrected to
+first order (their slopes are known at the shared position). The distance x - x_s is a few centimetres under shaking, up to about 0.2 m
 (`schedule_offset` records its maximum per member). Member 0 itself (x_s its own x) sees the exact
 production field. The constraint drift and contact-loss flags are those of the field as evaluated.
 """
