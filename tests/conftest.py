@@ -100,13 +100,23 @@ def _release_compiled_programs():
         gc.collect()
 
 
-# The heaviest files first (measured: their set-up and compilation take 40-200 s each), so that pytest-xdist
-# (`--dist loadfile`: a file to one process) does not end on one long file while the other process idles;
-# the rest keep their order, and every file keeps its own.
-_HEAVY_FIRST = ("test_verify.py", "test_campaign_run.py", "test_sensitivity.py", "test_vehicle_dynamics.py",
-                "test_shared_schedule.py", "00b_train_on_embankment.ipynb", "test_prefix_sharing.py",
-                "02_timing_campaign.ipynb", "test_coupled_model.py", "01_coupled_analysis.ipynb", "test_bench.py",
-                "03_sensitivities.ipynb", "test_lean_field.py")
+# The heaviest files first, longest first (the longest-processing-time rule; measured with `--durations`:
+# each file's tests in seconds on this 2-core machine, set-up and compilation included), so that
+# pytest-xdist (`--dist loadfile`: a file to one process) does not end on one long file while the other
+# process idles; the rest keep their order, and every file keeps its own.
+_HEAVY_FIRST = ("test_campaign_run.py", "test_sensitivity_reverse.py", "test_vehicle_dynamics.py", "test_verify.py",
+                "test_shared_schedule.py", "test_coupled_model.py", "test_sensitivity.py", "test_prefix_sharing.py",
+                "00b_train_on_embankment.ipynb", "test_bench.py", "test_lean_field.py", "01_coupled_analysis.ipynb",
+                "02_timing_campaign.ipynb", "test_vehicle_statics.py", "03_sensitivities.ipynb", "test_coupled.py",
+                "test_safety_standard.py", "test_contact_loss.py")
+
+
+def pytest_configure(config):
+    # pytest-xdist re-sorts the files by their number of tests (most first) unless told not to, which sent
+    # the one-test files of 1-4 minutes (the reverse-mode test, the notebooks) to the end of the run: keep
+    # the order above
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
 
 
 def pytest_collection_modifyitems(session, config, items):
