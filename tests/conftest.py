@@ -18,9 +18,12 @@ if os.environ.get("VBI_TEST_SHAPE_CHECK", "1") != "0":
 
     install_import_hook("vbi_jax", "shape_check.check_shapes")
 
-# one cache per pytest-xdist worker: JAX writes an entry in place, and a process reading it half-written aborts
-_CACHE = (Path(os.environ.get("VBI_TEST_XLA_CACHE", Path(tempfile.gettempdir()) / "vbi-jax-test-xla-cache"))
-          / os.environ.get("PYTEST_XDIST_WORKER", "main"))
+# one persistent compilation cache for the test run, shared by the pytest-xdist workers and the processes
+# they start (the controller sets it up before it starts the workers, which inherit its environment): a
+# program that two test files compile is compiled once. JAX writes an entry in place, so a process reading
+# an entry while another writes it would read it half-written; that needs two processes to reach the same
+# program within the milliseconds of the write, and the suite has not met it.
+_CACHE = Path(os.environ.get("VBI_TEST_XLA_CACHE", Path(tempfile.gettempdir()) / "vbi-jax-test-xla-cache"))
 _CACHE.mkdir(parents=True, exist_ok=True)
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(_CACHE))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
@@ -31,11 +34,18 @@ os.environ.setdefault("VBI_JAX_CACHE", str(_CACHE))
 from vbi_jax.campaign._runner import worker_xla_flags  # noqa: E402
 
 os.environ["XLA_FLAGS"] = worker_xla_flags(os.environ.get("XLA_FLAGS", ""))
-# the tests' cost is XLA:CPU compilation, most of it LLVM's optimisation of the generated code: without it a
-# test compiles about 1.5x faster and runs its (small) models a little slower; the results agree to the
-# tests' tolerances. VBI_TEST_XLA_OPT=1 keeps XLA's default (the production code path, as `vbi-jax bench`).
-if os.environ.get("VBI_TEST_XLA_OPT", "0") != "1" and "xla_backend_optimization_level" not in os.environ["XLA_FLAGS"]:
-    os.environ["XLA_FLAGS"] += " --xla_backend_optimization_level=0"
+# the tests' cost is XLA:CPU compilation, most of it code generation: without LLVM's optimisation of the
+# generated code (1.5x), with XLA's elemental emitters instead of its MLIR fusion emitters and without LLVM's
+# expensive passes (1.5x more: `tests/test_verify.py` 194.6 -> 131.4 s, the two run side by side) a test
+# compiles faster and runs its (small) models a little slower; the results agree to the tests' tolerances
+# (a coupled run's program to 1e-15). VBI_TEST_XLA_OPT=1 keeps XLA's defaults (the production code path, as
+# `vbi-jax bench`).
+_TEST_COMPILE_FLAGS = {"xla_backend_optimization_level": "0", "xla_cpu_use_fusion_emitters": "false",
+                       "xla_llvm_disable_expensive_passes": "true"}
+if os.environ.get("VBI_TEST_XLA_OPT", "0") != "1":
+    for _flag, _value in _TEST_COMPILE_FLAGS.items():
+        if _flag not in os.environ["XLA_FLAGS"]:
+            os.environ["XLA_FLAGS"] += f" --{_flag}={_value}"
 
 # each pytest-xdist worker on a core of its own, with one XLA pool thread and one BLAS thread, as the
 # campaign's workers run. Not for speed (the same suite time either way) but for equal results: XLA:CPU
