@@ -36,10 +36,11 @@ from vbi_jax.campaign._runner import worker_xla_flags  # noqa: E402
 os.environ["XLA_FLAGS"] = worker_xla_flags(os.environ.get("XLA_FLAGS", ""))
 # the tests' cost is XLA:CPU compilation, most of it code generation: without LLVM's optimisation of the
 # generated code (1.5x), with XLA's elemental emitters instead of its MLIR fusion emitters and without LLVM's
-# expensive passes (1.5x more: `tests/test_verify.py` 194.6 -> 131.4 s, the vehicle-dynamics and
-# coupled-model files 476.6 -> 323.9 s, each pair run side by side) a test compiles faster and runs its
-# (small) models a little slower; the results agree to the tests' tolerances (a coupled run's program to
-# 1e-15). VBI_TEST_XLA_OPT=1 keeps XLA's defaults (the production code path, as `vbi-jax bench`).
+# expensive passes (1.5x more on the files that compile coupled and vehicle runs: `tests/test_verify.py`
+# 194.6 -> 131.4 s, the vehicle-dynamics and coupled-model files 476.6 -> 323.9 s, each pair run side by
+# side; nothing on the gradient and shared-schedule files) a test compiles faster and runs its (small)
+# models a little slower; the results agree to the tests' tolerances (a coupled run's program to 1e-15).
+# VBI_TEST_XLA_OPT=1 keeps XLA's defaults (the production code path, as `vbi-jax bench`).
 _TEST_COMPILE_FLAGS = {"xla_backend_optimization_level": "0", "xla_cpu_use_fusion_emitters": "false",
                        "xla_llvm_disable_expensive_passes": "true"}
 if os.environ.get("VBI_TEST_XLA_OPT", "0") != "1":
