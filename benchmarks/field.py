@@ -2,7 +2,7 @@
 reference implementation it restructures, in the same process, and print their largest relative difference:
 `vbi_jax._bench.field_before_after` (what `vbi-jax bench` reports) on the system chosen here.
 
-    taskset -c 1 env XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1" \\
+    taskset -c 1 env XLA_FLAGS="--xla_cpu_multi_thread_eigen=false" \\
         JAX_PLATFORMS=cpu python benchmarks/field.py [--small] [--calls 2000] [--loop 200] [--rounds 10]
 
 Default: the paper's case, `build_coupled_system()` (reference bridge, 10 vehicles, modes to 30 Hz); `--small`:

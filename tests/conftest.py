@@ -54,8 +54,12 @@ if os.environ.get("VBI_TEST_XLA_OPT", "0") != "1":
 # persistent cache's key leaves out, so a program compiled in a two-thread test process and one compiled in
 # a pinned worker can round differently (3e-11 seen between two in-process runs of one chunk, the program
 # of one of them loaded from the cache that the campaign workers of an earlier test wrote).
-# VBI_TEST_PIN=0 leaves them unpinned.
-if os.environ.get("PYTEST_XDIST_WORKER", "").startswith("gw") and os.environ.get("VBI_TEST_PIN", "1") != "0":
+# A session without xdist is pinned to the first CPU alike (`pytest_configure`: not the xdist controller,
+# whose workers would inherit its CPU): unpinned on two cores with `--xla_cpu_multi_thread_eigen=false`, the
+# explicit reference run of `tests/test_coupled_model.py` hung in XLA:CPU's executor (every thread waiting,
+# reproduced outside pytest; pinned it never did). VBI_TEST_PIN=0 leaves them unpinned.
+_PIN = os.environ.get("VBI_TEST_PIN", "1") != "0"
+if _PIN and os.environ.get("PYTEST_XDIST_WORKER", "").startswith("gw"):
     from vbi_jax._jaxconfig import pin_to_one_cpu  # noqa: E402
 
     pin_to_one_cpu(int(os.environ["PYTEST_XDIST_WORKER"][2:]))
@@ -128,6 +132,11 @@ def pytest_configure(config):
     # the order above
     if hasattr(config.option, "loadscopereorder"):
         config.option.loadscopereorder = False
+    xdist = getattr(config.option, "numprocesses", None) or getattr(config.option, "dist", "no") != "no"
+    if _PIN and "PYTEST_XDIST_WORKER" not in os.environ and not xdist:
+        from vbi_jax._jaxconfig import pin_to_one_cpu
+
+        pin_to_one_cpu(0)
 
 
 def pytest_collection_modifyitems(session, config, items):

@@ -13,8 +13,9 @@ import pytest
 import vbi_jax  # noqa: F401
 from vbi_jax._constants import GRAVITY
 from vbi_jax.bridge import BridgeSpec, TrackSpec
-from vbi_jax.coupled import (CoupledState, build_coupled_system, coupled_accelerations, initial_state, rail_modes,
-                             rail_modes_exact, simulate, jitted_linearisation)
+from vbi_jax.coupled import (HISTORY_SIGNALS, CoupledState, build_coupled_system, coupled_accelerations,
+                             history_differences, initial_state, jitted_linearisation, rail_modes, rail_modes_exact,
+                             simulate)
 from vbi_jax.ground import synthetic_ground_motion
 
 COMPONENTS = ("Y", "N", "T", "dY", "dN", "d2Y", "d2N")
@@ -129,27 +130,9 @@ def test_constraint_residual_bound_under_shaking(shaken):
     assert float(np.max(np.abs(np.asarray(res.history["gap_m"])))) < 3e-6
 
 
-#: the history signals compared, production against reference path
-HISTORY_SIGNALS = ("wheel_load", "lateral_force", "car_acc_vertical", "car_acc_lateral", "midspan_vertical_m",
-                   "midspan_radial_m", "qb")
-
-
 #: largest |production - reference| over the reference's peak |value|, per signal (measured, same equations on
 #: both sides: lateral_force 1.32e-3, car_acc_lateral 1.75e-3, wheel_load 2.3e-4, qb 1.7e-4, the others < 1e-4)
 HISTORY_TOLERANCE = {name: 1e-3 for name in HISTORY_SIGNALS} | {"lateral_force": 2e-3, "car_acc_lateral": 2.5e-3}
-
-
-def _history_errors(prod, ref) -> dict:
-    """Per signal of `HISTORY_SIGNALS`: the largest |production - reference| over the reference's save times
-    (the first rows of the production history), over the reference's largest |value|."""
-    t_ref = np.asarray(ref.history["time_s"])
-    n = t_ref.size
-    np.testing.assert_allclose(np.asarray(prod.history["time_s"])[:n], t_ref, rtol=0, atol=1e-9)
-    out = {}
-    for name in HISTORY_SIGNALS:
-        a, b = np.asarray(prod.history[name])[:n], np.asarray(ref.history[name])
-        out[name] = float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
-    return out
 
 
 def test_reference_path_agrees_with_production(curved, shaken):
@@ -170,12 +153,66 @@ def test_reference_path_agrees_with_production(curved, shaken):
                              standard_evaluation=None)
     assert int(ref.status) == 0
     assert np.asarray(ref.history["time_s"]).size == 130
-    err = _history_errors(prod, ref)
+    err = history_differences(prod, ref)
     for name, e in err.items():
         assert e <= HISTORY_TOLERANCE[name], (name, err)
     # the leading wheelsets run in the flange in steady curving
     y_lead = np.asarray(initial_state(curved).qv[:, dofs.wheelset_dof(0, "y")])
     assert np.all(np.abs(y_lead) > float(curved.train.vehicle.contact.flange_clearance) + 1e-3)
+
+
+#: largest |production - exact-vehicle reference| over the reference's peak |value| over 1 s of 0.15 g shaking
+#: (measured: lateral_force 7.3e-3, car_acc_lateral 3.5e-3, car_acc_vertical 1.15e-3, wheel_load 8.3e-4, the
+#: deck and modal signals 1.1e-5 or less; the production path with the exact vehicle at the same RK4 step:
+#: 2.3e-3, 5.8e-4, 1.0e-5, 5.0e-4 and 4.8e-6: the excess over those is the vehicle's linearisation)
+EXACT_VEHICLE_TOLERANCE = {name: 1e-3 for name in HISTORY_SIGNALS} | {
+    "lateral_force": 1e-2, "car_acc_lateral": 5e-3, "car_acc_vertical": 2e-3,
+    "midspan_vertical_m": 1e-4, "midspan_radial_m": 1e-4, "qb": 1e-4}
+
+
+def test_production_against_the_exact_vehicle_reference(curved, shaken):
+    """The production run (the linearised vehicle, RK4 at 5 ms) against the reference path with the exact
+    nonlinear trajectory-frame vehicle model (diffrax's explicit `Tsit5` at rtol = atol = 1e-8 on the scaled
+    state: the implicit Kvaerno5 would compile the exact model's Jacobian for many minutes), both from
+    steady curving at the start of the settling run (-0.45 s) to 1 s, under 0.15 g of shaking from t = 0 and
+    in flange contact: the histories at every 5 ms step, each signal's largest difference over its
+    reference peak within `EXACT_VEHICLE_TOLERANCE`. The issue's 1e-3 holds for the wheel loads and the
+    deck, not for the lateral wheel-rail force (7.3e-3) nor the car bodies' accelerations (3.5e-3 lateral,
+    1.15e-3 vertical): the linearisation about steady curving costs that much on the lateral response
+    under shaking."""
+    from vbi_jax.coupled import simulate_reference
+
+    motion, prod = shaken
+    ref = simulate_reference(curved, motion, t_end=1.0, rtol=1e-8, atol=1e-8, save_dt=5e-3, solver="tsit5",
+                             vehicle_model="exact", standard_evaluation=None)
+    assert int(ref.status) == 0
+    assert np.asarray(ref.history["time_s"]).size == 290
+    err = history_differences(prod, ref)
+    for name, e in err.items():
+        assert e <= EXACT_VEHICLE_TOLERANCE[name], (name, err)
+    # not trivially equal: the linearisation shows in the lateral response
+    assert err["lateral_force"] > 1e-3
+
+
+def test_history_differences_need_the_same_time_grid():
+    from types import SimpleNamespace
+
+    from vbi_jax import VbiInputError
+
+    ref = SimpleNamespace(history={"time_s": np.array([0.1, 0.2]), "qb": np.array([1.0, -2.0])})
+    run = SimpleNamespace(history={"time_s": np.array([0.1, 0.2, 0.3]), "qb": np.array([1.0, -1.5, 9.0])})
+    assert history_differences(run, ref, ("qb",)) == {"qb": 0.25}
+    run.history["time_s"] = np.array([0.1, 0.25, 0.3])
+    with pytest.raises(VbiInputError, match="save times"):
+        history_differences(run, ref, ("qb",))
+
+
+def test_reference_solver_is_checked():
+    from vbi_jax import VbiInputError
+    from vbi_jax.coupled import simulate_reference
+
+    with pytest.raises(VbiInputError, match="solver"):
+        simulate_reference(None, solver="euler")
 
 
 def test_with_irregularity_seed_equals_a_fresh_build(curved):

@@ -103,7 +103,7 @@ def test_shared_prefix_equals_full_runs(both):
     assert np.array_equal(np.isnan(a), np.isnan(b))
     both_finite = np.isfinite(a) & np.isfinite(b)
     scale = np.maximum(np.max(np.where(both_finite, np.abs(b), 0.0), axis=0), 1e-30)
-    err = np.max(np.where(both_finite, np.abs(np.where(both_finite, a - b, 0.0)), 0.0) / scale)
+    err = np.max(np.abs(np.subtract(a, b, out=np.zeros_like(a), where=both_finite)) / scale)
     assert err < 1e-9, err
     assert np.array_equal(np.isinf(a), np.isinf(b))
     assert list(shared["status"]) == list(full["status"])
@@ -134,7 +134,26 @@ def test_worker_flags():
     assert worker_xla_flags("") == WORKER_XLA_FLAGS
     # the user's own setting of a flag is kept
     got = worker_xla_flags("--xla_cpu_multi_thread_eigen=true --foo=1")
-    assert "--xla_cpu_multi_thread_eigen=true" in got and "--foo=1" in got and "intra_op_parallelism_threads=1" in got
+    assert got.split() == ["--xla_cpu_multi_thread_eigen=true", "--foo=1"]
+    # a token that is not a --flag is dropped: XLA would ignore every flag after it
+    with pytest.warns(UserWarning, match="intra_op_parallelism_threads"):
+        got = worker_xla_flags("intra_op_parallelism_threads=1 --xla_dump_to=d")
+    assert got.split() == ["--xla_dump_to=d", "--xla_cpu_multi_thread_eigen=false"]
+
+
+def test_every_flag_of_the_session_reaches_xla(tmp_path):
+    # XLA's parser ignores every flag after a token that is not a --flag: with this session's XLA_FLAGS
+    # (the workers', and the test compile flags of conftest.py) and a dump directory last, XLA must dump
+    import os
+    import subprocess
+    import sys
+
+    assert all(p.startswith("--") for p in os.environ["XLA_FLAGS"].split()), os.environ["XLA_FLAGS"]
+    env = dict(os.environ, XLA_FLAGS=os.environ["XLA_FLAGS"] + f" --xla_dump_to={tmp_path / 'dump'}",
+               JAX_PLATFORMS="cpu")
+    subprocess.run([sys.executable, "-c", "import jax; jax.jit(lambda x: 2 * x)(1.0)"], env=env, check=True,
+                   timeout=120)
+    assert any((tmp_path / "dump").iterdir())
 
 
 def test_worker_processes_give_the_in_process_table(setup, both, tmp_path):

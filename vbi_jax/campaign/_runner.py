@@ -14,6 +14,7 @@ import dataclasses
 import math
 import os
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -709,14 +710,24 @@ def _dask_chunk(rows, cfg, dt, n_steps, drift_tolerance, batch, standard_size=1,
 
 _WORKER_CACHE: dict = {}
 
-#: XLA flags of a worker process: no intra-op thread pool (one process per core instead; the pool's
-#: batched LAPACK calls can also wait for each other on small machines)
-WORKER_XLA_FLAGS = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+#: XLA flags of a worker process: no Eigen intra-op threads (one process per core instead, each pinned to
+#: its core: `pin_to_one_cpu`, which is what sizes XLA's own pool; the pool's batched LAPACK calls can also
+#: wait for each other on small machines)
+WORKER_XLA_FLAGS = "--xla_cpu_multi_thread_eigen=false"
 
 
 def worker_xla_flags(existing: str = "") -> str:
-    """`existing` XLA_FLAGS with the single-threaded flags of `WORKER_XLA_FLAGS` added where not set."""
-    parts = existing.split()
+    """`existing` XLA_FLAGS with the single-threaded flags of `WORKER_XLA_FLAGS` added where not set.
+    A token that is not a `--flag` is dropped with a warning: XLA's parser silently ignores it and every
+    flag after it (so `--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1 --xla_dump_to=d`,
+    a common recipe, never dumps)."""
+    parts = []
+    for p in existing.split():
+        if p.startswith("--"):
+            parts.append(p)
+        else:
+            warnings.warn(f"XLA_FLAGS: dropped {p!r}, which is not a --flag (XLA would ignore it and every flag "
+                          f"after it)", stacklevel=2)
     for f in WORKER_XLA_FLAGS.split():
         if f.split("=")[0] not in {p.split("=")[0] for p in parts}:
             parts.append(f)

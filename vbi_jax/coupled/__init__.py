@@ -41,6 +41,8 @@ from ._simulate import (
     run_standard_setup,
     simulate,
     simulate_reference,
+    history_differences,
+    HISTORY_SIGNALS,
     status_text,
 )
 
@@ -73,6 +75,8 @@ __all__ = [
     "shared_positions",
     "simulate",
     "simulate_reference",
+    "history_differences",
+    "HISTORY_SIGNALS",
     "simulate_shared",
     "status_text",
     "vehicle_linearisation",

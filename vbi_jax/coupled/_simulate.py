@@ -278,12 +278,27 @@ def _scaled_field(t, z, args):
     return jax.tree_util.tree_map(lambda a, b: a / b, f, S)
 
 
+#: the reference path's adaptive solvers: implicit (the dense Jacobian of the whole field, factorised) or
+#: explicit (no Jacobian: compiles the exact vehicle model in seconds rather than many minutes)
+_REFERENCE_SOLVERS = {"kvaerno5": dfx.Kvaerno5, "tsit5": dfx.Tsit5, "dopri5": dfx.Dopri5, "dopri8": dfx.Dopri8}
+
+
+def _reference_solver(solver):
+    if isinstance(solver, dfx.AbstractAdaptiveSolver):
+        return solver
+    if solver not in _REFERENCE_SOLVERS:
+        raise VbiInputError(f"expected one of {sorted(_REFERENCE_SOLVERS)} or an adaptive diffrax solver, "
+                            f"got {solver!r}", field="solver")
+    return _REFERENCE_SOLVERS[solver]()
+
+
 @eqx.filter_jit
-def _reference(system, motion, y0, t0, t1, ts, rtol, atol, dt0, max_steps, drift_tolerance, linear, standard=None):
+def _reference(system, motion, y0, t0, t1, ts, rtol, atol, dt0, max_steps, drift_tolerance, linear, standard=None,
+               solver=dfx.Kvaerno5()):
     y0 = start_state(system, linear, y0)
     S = _state_scales(system)
     z0 = jax.tree_util.tree_map(lambda a, b: a / b, y0, S)
-    sol = dfx.diffeqsolve(dfx.ODETerm(_scaled_field), dfx.Kvaerno5(), t0, t1, dt0, z0, args=(system, motion, linear, S),
+    sol = dfx.diffeqsolve(dfx.ODETerm(_scaled_field), solver, t0, t1, dt0, z0, args=(system, motion, linear, S),
                           saveat=dfx.SaveAt(ts=ts), stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
                           max_steps=max_steps, throw=False)
     states = jax.tree_util.tree_map(lambda a, b: a * b, sol.ys, S)
@@ -318,15 +333,22 @@ def simulate_reference(system: CoupledSystem, motion: GroundMotion | None = None
                        max_steps: int = 2_000_000, drift_tolerance: float = 1e-5,
                        initial: CoupledState | None = None, vehicle_model: str = "linear",
                        t_start: float | None = None,
-                       standard_evaluation: StandardEvaluation | None = StandardEvaluation()) -> SimulationResult:
-    """Reference path: the same run with the adaptive implicit `diffrax.Kvaerno5` under a PID controller, on
-    the state scaled by `_state_scales` (so `rtol`, `atol` are relative to 1 mm, 1 cm/s and each mode's 1 mm
-    of deck displacement). Peaks are taken at the save times (`save_dt`, s); the whole history is returned.
-    The dense Jacobian of the whole system is factorised by the solver: use small systems (the test suite)
-    or be patient (the studies). The number of accepted+rejected steps is in `result.history["n_steps"]`.
-    `vehicle_model` as in `simulate` (the same equations as the production path by default); `t_start` and
-    `initial` as in `simulate`; `standard_evaluation` as in `simulate`, on the save times (every `save_dt`),
-    the state steady at the first one."""
+                       standard_evaluation: StandardEvaluation | None = StandardEvaluation(),
+                       solver="kvaerno5") -> SimulationResult:
+    """Reference path: the same run with an adaptive solver under a PID controller, on the state scaled by
+    `_state_scales` (so `rtol`, `atol` are relative to 1 mm, 1 cm/s and each mode's 1 mm of deck
+    displacement). Peaks are taken at the save times (`save_dt`, s); the whole history is returned. The
+    number of accepted+rejected steps is in `result.history["n_steps"]`.
+    `solver`: `"kvaerno5"` (default: diffrax's implicit `Kvaerno5`; it factorises the dense Jacobian of
+    the whole system, so use small systems or be patient, and the exact vehicle model's Jacobian takes
+    many minutes to compile), `"tsit5"`, `"dopri5"` or `"dopri8"` (explicit: no Jacobian, the choice for
+    `vehicle_model="exact"`; at tight tolerances they take the steps the wheelsets' creep damping needs), or
+    an adaptive diffrax solver instance.
+    `vehicle_model` as in `simulate` (the same equations as the production path by default; `"exact"`
+    starts from the exact model's steady curving, equal to the linearised model's to round-off); `t_start`
+    and `initial` as in `simulate`; `standard_evaluation` as in `simulate`, on the save times (every
+    `save_dt`), the state steady at the first one."""
+    solver = _reference_solver(solver)
     save_dt = check_positive(save_dt, "save_dt")
     if t_end is None:
         t_end = float(system.passage_time())
@@ -337,7 +359,27 @@ def simulate_reference(system: CoupledSystem, motion: GroundMotion | None = None
     res, n_steps = _reference(system, motion, y0, jnp.asarray(t0), jnp.asarray(t0 + n * save_dt), ts,
                               float(rtol), float(atol), float(dt0), int(max_steps), jnp.asarray(drift_tolerance),
                               _linear(system, _check_vehicle_model(vehicle_model)),
-                              run_standard_setup(system, save_dt, standard_evaluation))
+                              run_standard_setup(system, save_dt, standard_evaluation), solver)
     hist = dict(res.history)
     hist["n_steps"] = n_steps
     return eqx.tree_at(lambda r: r.history, res, hist)
+
+
+#: the signals `history_differences` compares by default
+HISTORY_SIGNALS = ("wheel_load", "lateral_force", "car_acc_vertical", "car_acc_lateral", "midspan_vertical_m",
+                   "midspan_radial_m", "qb")
+
+
+def history_differences(run: SimulationResult, ref: SimulationResult, signals=HISTORY_SIGNALS) -> dict:
+    """Per signal of `signals` (keys of both results' `history`): the largest |run - ref| over `ref`'s save
+    times, over `ref`'s largest |value| (dimensionless). `ref`'s times must be the first rows of `run`'s
+    (e.g. a production run with `save_every=1` against a reference with `save_dt` its step); raises
+    `VbiInputError` otherwise."""
+    t_ref = np.asarray(ref.history["time_s"])
+    t_run = np.asarray(run.history["time_s"])[:t_ref.size]
+    if t_run.size != t_ref.size or np.max(np.abs(t_run - t_ref)) > 1e-9:
+        raise VbiInputError(f"expected the reference's {t_ref.size} save times to be the first rows of the run's "
+                            f"history ({t_run.size} rows compared)", field="history")
+    n = t_ref.size
+    return {name: float(np.max(np.abs(np.asarray(run.history[name])[:n] - np.asarray(ref.history[name])))
+                        / np.max(np.abs(np.asarray(ref.history[name])))) for name in signals}

@@ -10,6 +10,12 @@ vehicles interact only through the deck, and the second one (25 m behind at 120 
 whole train (patience). Both paths start at `t_start` from the same state (the production
 path's settling run on the approach), and their peaks over t >= 0 are compared; each reference tolerance
 is also compared with the next tighter one (the convergence of the reference itself).
+
+With `exact_vehicle` (default) the study also runs the reference with the exact nonlinear vehicle model
+(diffrax's explicit Tsit5 at rtol = atol = `exact_tolerance`: the implicit solver would compile the exact
+model's Jacobian for many minutes), and the production step with the exact vehicle, and compares the
+histories at every production step: production against the exact-vehicle reference is the linearisation
+and the integrator together, the exact vehicle at the production step against it the integrator alone.
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ import jax
 import numpy as np
 
 from ..bridge import BridgeSpec
-from ..coupled import build_coupled_system, default_time_step, simulate, simulate_reference
+from ..coupled import build_coupled_system, default_time_step, history_differences, simulate, simulate_reference
 from ..ground import synthetic_ground_motion
 from ._common import out_dir, write_json
 
@@ -42,12 +48,16 @@ def _peaks(res) -> dict:
 def reference_vs_production_study(out="vbi_out/paths", *, n_vehicles: int = 1, t_start: float = -0.3,
                                   t_end: float = 0.9, t_eq: float = -1.0, seed: int = 0,
                                   tolerances=(1e-4, 1e-5), tolerance: float = 0.02, spec: BridgeSpec | None = None,
+                                  exact_vehicle: bool = True, exact_tolerance: float = 1e-8,
                                   plot: bool = True) -> dict:
     """Run the production path (defaults: RK4, 5 ms) from the start of the settling run to `t_end` (s), and the
     reference path at each of `tolerances` (rtol = atol on the scaled state) from the production state at
     `t_start` (s) to `t_end`, on the paper's bridge under the synthetic motion (`seed`, 0.1 g) arriving at
     `t_eq` (s). Writes `paths.json`; the summary holds the peaks of each path, their relative differences,
-    wall times, step counts and whether every peak agrees within `tolerance` (relative)."""
+    wall times, step counts and whether every peak agrees within `tolerance` (relative); with
+    `exact_vehicle`, `exact_vehicle` holds the exact-vehicle reference's peaks and each history signal's
+    largest difference over its reference peak (`history_errors`), for the production path and for the
+    exact vehicle at the production step."""
     del plot
     d = out_dir(out)
     system = build_coupled_system(spec, n_vehicles=n_vehicles)
@@ -89,5 +99,27 @@ def reference_vs_production_study(out="vbi_out/paths", *, n_vehicles: int = 1, t
     summary["max_relative_difference"] = max(rel.values())
     summary["agree_within_tolerance"] = bool(max(rel.values()) <= tolerance)
     summary["tolerance"] = tolerance
+    if exact_vehicle:
+        summary["exact_vehicle"] = _exact_vehicle_comparison(system, motion, start, t_a, t_end, dt, exact_tolerance)
     write_json(d / "paths.json", summary)
     return summary
+
+
+def _exact_vehicle_comparison(system, motion, start, t_a, t_end, dt, tol) -> dict:
+    """Production (linearised vehicle) and production-step exact-vehicle runs from `start` at `t_a`, every
+    step in their history, against the exact-vehicle Tsit5 reference saved on the same steps."""
+    out = {"rtol": tol, "atol": tol, "solver": "tsit5"}
+    t0 = time.perf_counter()
+    ref = simulate_reference(system, motion, t_end=t_end, rtol=tol, atol=tol, save_dt=dt, initial=start,
+                             t_start=t_a, solver="tsit5", vehicle_model="exact", standard_evaluation=None)
+    jax.block_until_ready(ref.status)
+    out |= {"wall_s": time.perf_counter() - t0, "n_steps": int(ref.history["n_steps"]), "status": int(ref.status),
+            "peaks": _peaks(ref)}
+    for name, model in (("production", "linear"), ("exact_vehicle_at_production_step", "exact")):
+        run = simulate(system, motion, t_end=t_end, initial=start, t_start=t_a, save_every=1, vehicle_model=model,
+                       standard_evaluation=None)
+        pk = _peaks(run)
+        out[name] = {"status": int(run.status), "history_errors": history_differences(run, ref),
+                     "peak_relative_differences": {k: abs(pk[k] - out["peaks"][k]) / abs(out["peaks"][k])
+                                                   for k in pk}}
+    return out
