@@ -343,7 +343,10 @@ def simulate_reference(system: CoupledSystem, motion: GroundMotion | None = None
     the whole system, so use small systems or be patient, and the exact vehicle model's Jacobian takes
     many minutes to compile), `"tsit5"`, `"dopri5"` or `"dopri8"` (explicit: no Jacobian, the choice for
     `vehicle_model="exact"`; at tight tolerances they take the steps the wheelsets' creep damping needs), or
-    an adaptive diffrax solver instance.
+    an adaptive diffrax solver instance. Run the exact-vehicle Tsit5 reference in a process pinned to one
+    core (`taskset -c 0`, or `vbi_jax._jaxconfig.pin_to_one_cpu(0)` before the first computation): on two
+    cores XLA:CPU (jaxlib 0.10.2) at times never completed it, every thread idle (4 of 5 tries; with
+    `scan_kind="lax"` 3 of 3); pinned it always did.
     `vehicle_model` as in `simulate` (the same equations as the production path by default; `"exact"`
     starts from the exact model's steady curving, equal to the linearised model's to round-off); `t_start`
     and `initial` as in `simulate`; `standard_evaluation` as in `simulate`, on the save times (every

@@ -59,6 +59,8 @@ def reference_vs_production_study(out="vbi_out/paths", *, n_vehicles: int = 1, t
     largest difference over its reference peak (`history_errors`), for the production path and for the
     exact vehicle at the production step."""
     del plot
+    if exact_vehicle:
+        _one_core_for_the_exact_reference()
     d = out_dir(out)
     system = build_coupled_system(spec, n_vehicles=n_vehicles)
     motion = synthetic_ground_motion(seed=seed).without_metadata().with_arrival(t_eq)
@@ -103,6 +105,21 @@ def reference_vs_production_study(out="vbi_out/paths", *, n_vehicles: int = 1, t
         summary["exact_vehicle"] = _exact_vehicle_comparison(system, motion, start, t_a, t_end, dt, exact_tolerance)
     write_json(d / "paths.json", summary)
     return summary
+
+
+def _one_core_for_the_exact_reference():
+    """Pin this process to one CPU before its first computation: on two or more cores XLA:CPU (jaxlib
+    0.10.2) at times never completes the exact-vehicle Tsit5 program (every thread idle; 4 of 5 tries
+    here), pinned it always did. Warns where the process can no longer be pinned."""
+    import os
+    import warnings
+
+    from .._jaxconfig import pin_to_one_cpu
+
+    if hasattr(os, "sched_getaffinity") and len(os.sched_getaffinity(0)) > 1 and pin_to_one_cpu(0) is None:
+        warnings.warn("the exact-vehicle reference runs in a process on several cores, where XLA:CPU has been seen "
+                      "to hang on it; run the study in a fresh process (it pins itself to one core) or pass "
+                      "exact_vehicle=False", RuntimeWarning, stacklevel=3)
 
 
 def _exact_vehicle_comparison(system, motion, start, t_a, t_end, dt, tol) -> dict:
