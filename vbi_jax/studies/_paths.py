@@ -16,6 +16,8 @@ With `exact_vehicle` (default) the study also runs the reference with the exact 
 model's Jacobian for many minutes), and the production step with the exact vehicle, and compares the
 histories at every production step: production against the exact-vehicle reference is the linearisation
 and the integrator together, the exact vehicle at the production step against it the integrator alone.
+The study then pins its process to one core before its first computation (its wall times are
+single-core): XLA:CPU has been seen to hang on the exact-vehicle Tsit5 program on two cores.
 """
 
 from __future__ import annotations
