@@ -104,10 +104,28 @@ def _check_vehicle_model(name):
     return name
 
 
-#: `vehicle_linearisation` jitted (compiled once per shape and process, shared by every run that needs it).
-#: XLA's optimisation level 0 would compile it in 6 s instead of 10-11 s but run it in 70 ms instead of
-#: 22-39, which every run pays: not used
-jitted_linearisation = eqx.filter_jit(vehicle_linearisation)
+#: compile options of `jitted_linearisation` on the CPU: XLA's elemental emitters instead of its MLIR fusion
+#: emitters compile the paper case's linearisation in 9.2 s against 18.4 s and run it in 18.9 ms against
+#: 21.8 ms, equal to 3.4e-16 (side by side, one core each, no cache). XLA's optimisation level 0 would
+#: compile it faster still but run it in 70 ms, which every run pays: not used
+_LINEARISATION_CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+_LINEARISATION_COMPILED: dict = {}
+
+
+def jitted_linearisation(system: CoupledSystem) -> LinearVehicle:
+    """`vehicle_linearisation(system)` compiled once per shape and process (with `_LINEARISATION_CPU_OPTIONS`
+    on the CPU) and shared by every run that needs it; inside a traced function it is traced inline."""
+    dyn, static = eqx.partition(system, eqx.is_array)
+    leaves, treedef = jax.tree_util.tree_flatten(dyn)
+    if any(isinstance(x, jax.core.Tracer) for x in leaves):
+        return vehicle_linearisation(system)
+    key = (treedef, tuple((np.shape(x), np.result_type(x)) for x in leaves), static, jax.default_backend())
+    compiled = _LINEARISATION_COMPILED.get(key)
+    if compiled is None:
+        options = _LINEARISATION_CPU_OPTIONS if jax.default_backend() == "cpu" else {}
+        lowered = jax.jit(lambda d: vehicle_linearisation(eqx.combine(d, static))).lower(dyn)
+        compiled = _LINEARISATION_COMPILED[key] = lowered.compile(compiler_options=options)
+    return compiled(dyn)
 
 
 def _linear(system, vehicle_model, linear=None):
