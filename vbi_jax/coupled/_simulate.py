@@ -119,7 +119,7 @@ def jitted_linearisation(system: CoupledSystem) -> LinearVehicle:
     leaves, treedef = jax.tree_util.tree_flatten(dyn)
     if any(isinstance(x, jax.core.Tracer) for x in leaves):
         return vehicle_linearisation(system)
-    key = (treedef, tuple((np.shape(x), np.result_type(x)) for x in leaves), static, jax.default_backend())
+    key = (treedef, tuple((x.shape, x.dtype) for x in leaves), static, jax.default_backend())
     compiled = _LINEARISATION_COMPILED.get(key)
     if compiled is None:
         options = _LINEARISATION_CPU_OPTIONS if jax.default_backend() == "cpu" else {}
