@@ -5,6 +5,8 @@ batch of one on its own positions equal to `simulate`; a campaign chunk against 
 of arrival times and PGAs (earthquake-free members equal to rounding, shaken ones within 1e-3); contact
 loss found at the exact path's step; rows the schedule does not fit run again on the exact path."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -111,6 +113,23 @@ def test_shared_chunk_against_the_exact_path(setup, chunks):
     # the constraint as the batch enforces it: within a tenth of the drift tolerance of the exact path's
     # (measured: 4e-7 against 9.5e-7 at most)
     assert np.all(shared["max_constraint_residual_m"] < exact["max_constraint_residual_m"] + 1e-6)
+
+
+def test_a_later_batch_continues_the_groups_earthquake_free_run(setup):
+    # a process's chunks come in arrival order: the second batch of a group starts from the carry the
+    # first left (its earthquake-free run after 59 steps), not from the start, and gets the same result
+    inputs, rows, _, _ = setup
+    first, second = rows.iloc[3:5], rows.iloc[5:]  # arrivals 0.0, 0.05 s; then 0.1 s and later
+    fresh = dataclasses.replace(inputs, prefixes={})
+    run_chunk(first, fresh, batch=9, mode="shared")
+    (key, carried), = fresh.prefixes.items()
+    assert int(carried.k) == 59  # the first batch's start: 0.3 s of approach at 5 ms, less the stage's step
+    continued = run_chunk(second, fresh, batch=9, mode="shared")
+    assert int(fresh.prefixes[key].k) > int(carried.k)
+    again = run_chunk(second, dataclasses.replace(inputs, prefixes={}), batch=9, mode="shared")
+    cols = [c for c in again.columns if c.startswith(PEAKS)] + ["max_constraint_residual_m", "schedule_offset_m"]
+    np.testing.assert_allclose(continued[cols].to_numpy(float), again[cols].to_numpy(float), rtol=1e-12, atol=0)
+    assert (continued["status"] == again["status"]).all()
 
 
 def test_rows_the_schedule_does_not_fit_run_exact(setup, chunks):

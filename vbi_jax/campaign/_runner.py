@@ -47,7 +47,9 @@ EXAMPLE_CONFIG = '''\
 
 [campaign]
 name = "example-timing"
-batch = 8                 # scenarios per chunk (one compiled batch); several chunks make resuming useful
+batch = 8                 # scenarios per chunk (one compiled batch); several chunks make resuming useful;
+                          # for large timing campaigns in shared batches 32 (per scenario about 1.3x
+                          # cheaper than 16 on the paper's case)
 # mode = "shared"         # how chunks run: "shared" (CPU default: shared-schedule batches, peaks within about
                           # 2e-4 of the exact path), "sequential" (the exact path) or "vmap" (GPU default)
 
@@ -136,6 +138,9 @@ class CampaignInputs(ScenarioSetup):
     standard: object = None  # the StandardEvaluation of the [safety] section
     standard_size: int = 1  # ring buffer of its sliding mean (samples): the slowest scenario's window
     mode: str | None = None  # [campaign] mode: how chunks run (None: `default_mode()`)
+    # each group's earthquake-free carry at the last shared batch's start, continued by the next batch of
+    # the group in this process (`_shared_rows`): not an input, a cache
+    prefixes: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
 
 def available_records(cfg) -> dict:
@@ -446,8 +451,10 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
 
 def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_prefix):
     """One group's rows `sub` (sorted by arrival) as one shared-schedule batch padded to `batch` members
-    (`vbi_jax.coupled.simulate_shared`), started from the group's earthquake-free run at the earliest arrival."""
-    from ..coupled import jitted_linearisation, run_standard_setup, shared_production_run
+    (`vbi_jax.coupled.simulate_shared`), started from the group's earthquake-free run at the earliest arrival.
+    That run continues the one an earlier batch of the group left in `inputs.prefixes` (this process's chunks
+    come in arrival order: each worker integrates its groups' earthquake-free runs once, not once a chunk)."""
+    from ..coupled import jitted_linearisation, prefix_placeholder, run_standard_setup, shared_production_run
     from ..integrate import ScanRungeKutta
 
     pad = max(batch or 0, len(motions)) - len(motions)
@@ -460,13 +467,27 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
     if share_prefix:
         k = min(quiet_steps(t0, inputs.dt, float(complete_row(r)["arrival_time_s"]), inputs.n_steps)
                 for _, r in sub.iterrows())
-    res, off = shared_production_run(system, M, jitted_linearisation(system), jnp.asarray(t0),
-                                     jnp.asarray(inputs.dt), jnp.asarray(inputs.n_steps), ScanRungeKutta.rk4(),
-                                     jnp.asarray(drift_tolerance), jnp.asarray(t_stop), std, jnp.asarray(k))
+    linear = jitted_linearisation(system)
+    args = (jnp.asarray(t0), jnp.asarray(inputs.dt))
+    key = (repr(scenario_group(complete_row(sub.iloc[0]))), float(inputs.dt), int(inputs.n_steps), float(t_stop),
+           int(std.size) if std is not None else 0)
+    prefix = inputs.prefixes.get(key)
+    if prefix is None or int(prefix.k) > k:
+        prefix = prefix_placeholder(system, linear, *args, ScanRungeKutta.rk4(), jnp.asarray(t_stop), std)
+    res, off, pre = shared_production_run(system, M, linear, *args, jnp.asarray(inputs.n_steps), ScanRungeKutta.rk4(),
+                                          jnp.asarray(drift_tolerance), jnp.asarray(t_stop), std, jnp.asarray(k),
+                                          prefix=prefix)
+    inputs.prefixes.pop(key, None)
+    while len(inputs.prefixes) >= MAX_CACHED_PREFIXES:  # the oldest groups' first
+        inputs.prefixes.pop(next(iter(inputs.prefixes)))
+    inputs.prefixes[key] = jax.tree_util.tree_map(np.asarray, pre)
     out = (res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle_time, res.contact_loss_wheel,
            res.standard, off)
     return jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(sub)], out)
 
+
+#: the groups whose earthquake-free carry a process keeps for the group's next shared batch
+MAX_CACHED_PREFIXES = 16
 
 #: shared-schedule batches: a scenario whose wheelsets strayed further than this (m) from the positions its
 #: rail was evaluated at, or that drifted off the constraint, is run again on the exact path

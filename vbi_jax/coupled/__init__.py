@@ -22,7 +22,7 @@ from ._shared import FIRST_PASS_REFINEMENT_STEPS, REFINEMENT_STEPS, SharedRun, s
 # the fixed-step run's building blocks, for the drivers outside this package (the campaign's batches,
 # `vbi_jax.sensitivity.smooth_response`, the verification cases)
 from ._step import Run, quiet_steps, run_start, run_step, vector_field
-from ._shared import shared_production_run
+from ._shared import prefix_placeholder, shared_production_run
 from ._simulate import (
     deck_watch,
     jitted_linearisation,
@@ -90,6 +90,7 @@ __all__ = [
     "quiet_steps",
     "run_start",
     "run_step",
+    "prefix_placeholder",
     "shared_production_run",
     "start_state",
     "vector_field",

@@ -310,13 +310,17 @@ def quiet_motion(motions: GroundMotion) -> GroundMotion:
 
 @eqx.filter_jit
 def shared_production_run(system, motions, linear, t0, dt, n_steps, solver, drift_tolerance, t_stop, standard,
-                          k_start, reference: bool = True):
+                          k_start, reference: bool = True, prefix: RunCarry | None = None):
     """A shared-schedule batch of one group. With `reference` (the default schedule), the batch's member 0 is
     the group's earthquake-free run and the rail follows its wheelsets; it runs alone (batch 1, the
     production field) for the first `k_start` steps (traced; every member's motion is zero before), then the
     batch continues its carry to `n_steps` (from the start, with the members' own first evaluation, when
     `k_start` is 0). Without, member 0 is the first scenario and the batch starts at step 0.
-    Returns (`SimulationResult` with a leading batch axis over `motions`, schedule offsets (b,) m)."""
+    `prefix` (with `reference`): the group's earthquake-free carry after `prefix.k` steps, from an earlier
+    batch (the third value returned), continued instead of starting again when `prefix.k` <= `k_start`
+    (otherwise, e.g. `prefix_placeholder`'s, ignored): the same steps by the same program, so the same result.
+    Returns (`SimulationResult` with a leading batch axis over `motions`, schedule offsets (b,) m), and with
+    `prefix` the earthquake-free carry after `k_start` steps."""
     from ._simulate import start_state, production_observers, production_result
     from ._step import run_start, run_until
 
@@ -329,7 +333,11 @@ def shared_production_run(system, motions, linear, t0, dt, n_steps, solver, drif
     fresh = shared_start(srun, observers, jax.tree_util.tree_map(lambda v: jnp.broadcast_to(v, (b,) + v.shape), y0))
     if reference:
         ref = Run(system, None, linear, t0, dt, solver)
-        pre = run_until(ref, observers, run_start(ref, observers, y0), k_start)
+        begin = run_start(ref, observers, y0)
+        if prefix is not None:
+            use = prefix.k <= k_start
+            begin = jax.tree_util.tree_map(lambda p, f: jnp.where(use, p, f).astype(f.dtype), prefix, begin)
+        pre = run_until(ref, observers, begin, k_start)
         cont = broadcast_carry(srun, pre, b)
         carry = jax.tree_util.tree_map(lambda f, c: jnp.where(k_start > 0, c, f), fresh, cont)
     else:
@@ -340,8 +348,27 @@ def shared_production_run(system, motions, linear, t0, dt, n_steps, solver, drif
         end.state, end.solver_state, end.observed)
     if reference:
         res, off = jax.tree_util.tree_map(lambda v: v[1:], (res, end.offset))
-        return res, off
+        return (res, off) if prefix is None else (res, off, pre)
     return res, end.offset
+
+
+def prefix_placeholder(system, linear, t0, dt, solver, t_stop, standard) -> RunCarry:
+    """A `prefix` for `shared_production_run` that it ignores (its step count is the largest integer): the
+    shape of the earthquake-free carry, as NumPy zeros (traced, not compiled)."""
+    import numpy as np
+
+    from ._simulate import start_state, production_observers
+    from ._step import run_start
+
+    def begin(system, linear, t0, dt, t_stop):
+        observers = production_observers(system, t_stop, standard)
+        ref = Run(system, None, linear, t0, dt, solver)
+        return run_start(ref, observers, start_state(system, linear, None))
+
+    dyn, static = eqx.partition((system, linear, t0, dt, t_stop), eqx.is_array)
+    shape = jax.eval_shape(lambda d: begin(*eqx.combine(d, static)), dyn)
+    out = jax.tree_util.tree_map(lambda x: np.zeros(x.shape, x.dtype), shape)
+    return eqx.tree_at(lambda c: c.k, out, np.asarray(np.iinfo(out.k.dtype).max, out.k.dtype))
 
 
 def simulate_shared(system: CoupledSystem, motions: GroundMotion, *, t_end: float | None = None,
