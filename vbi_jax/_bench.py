@@ -179,16 +179,46 @@ def _paper_system_cached():
     return _SYSTEM[0]
 
 
+def _chunks_in_turn(chunks, *args) -> tuple[list, list]:
+    """`chunks` (row slices) run one after the other in this (worker) process as `run_campaign` runs each
+    (`_dask_chunk` with `args`): (their results tables, the seconds each took)."""
+    from .campaign._runner import _dask_chunk
+
+    frames, seconds = [], []
+    for rows in chunks:
+        tic = time.perf_counter()
+        frames.append(_dask_chunk(rows, *args))
+        seconds.append(time.perf_counter() - tic)
+    return frames, seconds
+
+
+def balanced_shares(n_chunks: int, workers: int) -> list[list[int]]:
+    """The chunk indices each worker runs, one after the other: chunk j with chunk n_chunks - 1 - j, the
+    pairs dealt round the workers. For chunks sampled at evenly spaced places of a campaign sorted by arrival
+    (a chunk's cost falls about linearly with its place: the later the arrival, the shorter the run after
+    it), every worker gets the same work, as in a long campaign whose many chunks keep every worker busy."""
+    pairs = [[j, n_chunks - 1 - j] if j != n_chunks - 1 - j else [j] for j in range((n_chunks + 1) // 2)]
+    shares = [[] for _ in range(min(workers, len(pairs)))]
+    for i, pr in enumerate(pairs):
+        shares[i % len(shares)].extend(pr)
+    return shares
+
+
 def campaign_throughput(pool, workers: int, batch: int, n: int, timing: bool, share: bool,
-                        warm: bool = True, mode: str = "sequential", of: int | None = None) -> dict:
+                        warm: bool = True, mode: str = "sequential", of: int | None = None,
+                        picks: list[int] | None = None, balanced: bool = False, rows: int | None = None) -> dict:
     """Scenarios per minute of `n` scenarios of the paper's case (`_paper_campaign`) run as the campaign
     runs them on `workers` processes of `pool` (`vbi_jax.campaign.worker_pool`): chunks of `batch`
     scenarios in `mode` (`vbi_jax.campaign.run_chunk`: `"sequential"`, the exact path one scenario after the
     other, or `"shared"`, shared-schedule batches), the earthquake-free run shared when `share`. `of`: the
     `n` scenarios are the chunks at evenly spaced places of a campaign of `of` scenarios (sorted by arrival
     as the campaign stores them: each chunk's arrivals lie close together, as in a large campaign, and the
-    chunks' mean cost is the campaign's). `warm`: one chunk per worker first (compilation), outside the
-    timing."""
+    chunks' mean cost is the campaign's), or those of its chunks numbered `picks`. `balanced`: each worker
+    runs its `balanced_shares` of the chunks one after the other (a timing campaign's chunks differ in
+    cost: a few of them, one per worker, would time the slowest chunk); otherwise each chunk is a task of
+    the pool. `rows`: only the first that many rows of each chunk (padded to `batch`: the padding takes no
+    step). `warm`: one chunk per worker first (compilation), outside the timing. Returns the wall time,
+    scenarios per minute, each chunk's seconds (`chunk_s`, in the worker) and the results tables (`frames`)."""
     import pandas as pd
 
     from .campaign import order_for_sharing, prepare
@@ -198,26 +228,41 @@ def campaign_throughput(pool, workers: int, batch: int, n: int, timing: bool, sh
     scen = order_for_sharing(scen)
     if of:
         k, m = of // batch, n // batch
-        picks = [int((j + 0.5) * k / m) for j in range(m)]
+        picks = picks if picks is not None else [int((j + 0.5) * k / m) for j in range(m)]
         scen = pd.concat([scen.iloc[p * batch:(p + 1) * batch] for p in picks], ignore_index=True)
     inputs = prepare(cfg, scen)
     args = (cfg, inputs.dt, inputs.n_steps, 1e-5, batch, inputs.standard_size, mode, share)
     if warm:  # a quarter chunk of the same compiled shape (the smallest that a chunk runs shared)
         for f in [pool.submit(_dask_chunk, scen.iloc[:max(batch // 4, 2)], *args) for _ in range(workers)]:
             f.result()
+        if mode == "shared":  # and the exact program of the same shape that rows run again on
+            ex = args[:6] + ("sequential", share)
+            for f in [pool.submit(_dask_chunk, scen.iloc[:2], *ex) for _ in range(workers)]:
+                f.result()
+    chunks = [scen.iloc[i:i + batch].iloc[:rows] for i in range(0, len(scen), batch)]
+    n = sum(len(c) for c in chunks)
+    shares = balanced_shares(len(chunks), workers) if balanced else [[i] for i in range(len(chunks))]
     tic = time.perf_counter()
-    futs = [pool.submit(_dask_chunk, scen.iloc[i:i + batch], *args) for i in range(0, n, batch)]
-    frames = [f.result() for f in futs]
+    futs = [pool.submit(_chunks_in_turn, [chunks[i] for i in sh], *args) for sh in shares]
+    done = [f.result() for f in futs]
     wall = time.perf_counter() - tic
-    return {"workers": workers, "batch": batch, "n_scenarios": n, "of_campaign": of, "timing_campaign": timing,
-            "prefix_sharing": share, "mode": mode, "wall_s": wall, "scenarios_per_minute": 60.0 * n / wall, "frames": frames}
+    frames, seconds = [None] * len(chunks), [None] * len(chunks)
+    for sh, (fr, sec) in zip(shares, done):
+        for i, f, t in zip(sh, fr, sec):
+            frames[i], seconds[i] = f, t
+    return {"workers": workers, "batch": batch, "n_scenarios": n, "of_campaign": of, "picks": picks,
+            "timing_campaign": timing, "prefix_sharing": share, "mode": mode, "balanced": balanced,
+            "wall_s": wall, "chunk_s": seconds, "scenarios_per_minute": 60.0 * n / wall, "frames": frames}
 
 
 def _peak_difference(a, b) -> float:
-    """Largest relative difference of the peak columns of two results tables of the same scenarios."""
+    """Largest relative difference of the peak columns of two results tables over their common scenarios."""
     cols = [c for c in a.columns if c.startswith(("derailment_v", "offload_v", "car_acc_", "midspan_", "deck_"))]
-    a = a.sort_values("scenario_id")[cols].to_numpy(float)
-    b = b.sort_values("scenario_id")[cols].to_numpy(float)
+    common = np.intersect1d(a["scenario_id"], b["scenario_id"])
+    if not len(common):
+        raise ValueError("the two results tables have no scenario in common")
+    a = a[a["scenario_id"].isin(common)].sort_values("scenario_id")[cols].to_numpy(float)
+    b = b[b["scenario_id"].isin(common)].sort_values("scenario_id")[cols].to_numpy(float)
     scale = np.maximum(np.abs(b).max(axis=0), 1e-12)
     return float(np.nanmax(np.abs(a - b) / scale))
 
@@ -246,11 +291,17 @@ def _flat_field(system, motion):
 BDF_FIRST_STEP_S = 1e-3
 
 
-def scipy_bdf(system, motion, window: float, rtol: float = 1e-4) -> dict:
+def scipy_bdf(system, motion, window: float, rtol: float = 1e-4, checkpoints=(0.25, 0.5, 1.0),
+              production_s_per_simulated_s: float | None = None) -> dict:
     """SciPy `solve_ivp(method="BDF")` over `window` s from the start of the run, the right-hand side and
     its Jacobian evaluated through NumPy (jitted JAX functions called with NumPy arrays), tolerances on the
-    production path's state scales; and the production path over the same window. Cost per simulated
-    second of each, and the largest difference of the final vehicle state relative to its range."""
+    production path's state scales, in one run whose cost is read at each of `checkpoints` (s from the
+    start, and the window's end): the wall time up to its first call at or past it. The production path
+    runs the same window once in this process (`production_s`; the final vehicle states compared relative
+    to their range). The ratio over each window is BDF's cost there over the production path's for as much
+    simulated time at `production_s_per_simulated_s` (the fixed step's cost is proportional to the
+    simulated time; default this process's rate over the window); `marginal`: BDF's cost per simulated
+    second over the window's second half, its start-up left out."""
     from scipy.integrate import solve_ivp
 
     from .coupled import simulate
@@ -261,31 +312,64 @@ def scipy_bdf(system, motion, window: float, rtol: float = 1e-4) -> dict:
     y0 = np.concatenate([np.asarray(x).reshape(-1) for x in (y0s.qv, y0s.qv_dot, y0s.qb, y0s.qb_dot)])
     scale = np.concatenate([np.asarray(s).reshape(-1) for s in jax.tree_util.tree_leaves(_state_scales(system))])
     t0 = float(system.start_time())
-    fun = lambda t, y: np.asarray(f(t, y))  # noqa: E731
-    jfun = lambda t, y: np.asarray(jac(t, y))  # noqa: E731
+    calls = []  # (t, wall) of every right-hand side and Jacobian call
+
+    # t as a Python float in every call: SciPy passes NumPy scalars, whose type (not weak) would compile both
+    # functions again inside the timing (3-5 s each for the paper's case, which the earlier windows included)
+    def fun(t, y):
+        calls.append((float(t), time.perf_counter()))
+        return np.asarray(f(float(t), y))
+
+    def jfun(t, y):
+        calls.append((float(t), time.perf_counter()))
+        return np.asarray(jac(float(t), y))
+
     fun(t0, y0), jfun(t0, y0)  # compile outside the timing
-    tic = time.perf_counter()
+    calls.clear()
+    start = time.perf_counter()
     # BDF's own first step, chosen from a field that vanishes at steady curving (|f| ~ 1e-13), once set it
     # on a path whose Newton iterations collapsed the step to 1e-14 s after 2 ms (a round-off change of the
     # linearisation was enough); from 1 ms it runs the windows in the same number of steps as before
     sol = solve_ivp(fun, (t0, t0 + window), y0, method="BDF", jac=jfun, rtol=rtol, atol=rtol * scale,
                     first_step=BDF_FIRST_STEP_S)
-    bdf = time.perf_counter() - tic
+    bdf = time.perf_counter() - start
     r = simulate(system, motion, t_end=t0 + window)
     jax.block_until_ready(r.final_state.qv)
     tic = time.perf_counter()
     r = simulate(system, motion, t_end=t0 + window)
     jax.block_until_ready(r.final_state.qv)
     prod = time.perf_counter() - tic
+    rate = prod / window if production_s_per_simulated_s is None else float(production_s_per_simulated_s)
+    ok = sol.status == 0  # a failed BDF run stopped early: no ratio
     qv_b = sol.y[: system.n_vehicles * 38, -1]
     qv_p = np.asarray(r.final_state.qv).reshape(-1)
     diff = float(np.max(np.abs(qv_b - qv_p)) / max(np.max(np.abs(qv_p)), 1e-12))
+    t_calls = np.asarray([c[0] for c in calls]) - t0
+    w_calls = np.asarray([c[1] for c in calls]) - start
+
+    def cost(c):
+        hit = np.nonzero(t_calls >= c - 1e-12)[0]
+        return float(w_calls[hit[0]]) if hit.size and c < window else bdf
+
+    def steps_to(c):
+        return int(np.searchsorted(sol.t - t0, c - 1e-12))
+
+    windows = []
+    for c in sorted({float(x) for x in checkpoints if 0 < x < window} | {float(window)}):
+        cs = cost(c)
+        windows.append({"window_s": c, "bdf_s": cs, "bdf_steps": steps_to(c), "bdf_s_per_simulated_s": cs / c,
+                        "production_s_per_simulated_s": rate,
+                        "speedup_vs_scipy_bdf": cs / (c * rate) if ok else float("nan")})
+    half = cost(window / 2)
+    marginal = (bdf - half) / (window / 2)
     return {"window_s": window, "bdf_s": bdf, "bdf_steps": int(sol.t.size - 1), "bdf_rhs_calls": int(sol.nfev),
-            "bdf_status": int(sol.status), "production_s": prod, "bdf_s_per_simulated_s": bdf / window,
-            "production_s_per_simulated_s": prod / window,
-            # a failed BDF run stopped early: no ratio
-            "speedup_vs_scipy_bdf": bdf / prod if sol.status == 0 else float("nan"),
-            "final_state_relative_difference": diff}
+            "bdf_jacobian_calls": int(sol.njev), "bdf_status": int(sol.status), "production_s": prod,
+            "production_s_per_simulated_s_this_process": prod / window, "production_s_per_simulated_s": rate,
+            "bdf_s_per_simulated_s": bdf / window, "speedup_vs_scipy_bdf": bdf / (window * rate) if ok else float("nan"),
+            "speedup_vs_scipy_bdf_this_process": bdf / prod if ok else float("nan"),
+            "bdf_marginal_s_per_simulated_s": marginal if ok else float("nan"),
+            "speedup_vs_scipy_bdf_marginal": marginal / rate if ok else float("nan"),
+            "final_state_relative_difference": diff, "windows": windows}
 
 
 def kvaerno5(system, motion, window: float) -> dict:
@@ -394,8 +478,8 @@ def batch_memory(batch: int, n_steps: int, system=None, motion=None) -> dict:
 def run_bench(quick: bool = False, batches=None, progress=print, workers: int | None = None) -> dict:
     """The whole benchmark (see the module docstring). On a CPU the campaign figures are measured the way
     `vbi-jax campaign` runs by default: `workers` single-threaded processes (default: the cores), chunks run
-    sequentially. `quick`: batch 4 only, BDF windows up to 1 s, no scaling runs (about 6 minutes on 2
-    cores)."""
+    sequentially. `quick`: batch 4 only, timing chunks of 16, BDF over 2 s, no scaling runs (about 5-6
+    minutes on 2 cores)."""
     import pandas as pd
 
     from .campaign import default_workers, worker_pool
@@ -443,17 +527,25 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
                 t = campaign_throughput(pool, workers, b, 2 * workers * b, timing=False, share=False)
                 t.pop("frames")
                 out["throughput"].append(t)
-            nb = 16 if quick else 32
-            of = 32 * nb
-            progress(f"timing campaign: {workers} workers, {workers} chunks of {nb} from a campaign of {of}, "
-                     "arrival times over the passage: the exact path with and without prefix sharing, and "
-                     "shared-schedule batches (the default)")
-            # the exact path first: its warm-up compiles the program that shared batches fall back on, so
-            # that no compilation falls inside the shared batches' timing
-            exact = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=True, of=of)
-            plain = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=False, warm=False, of=of)
-            sched = campaign_throughput(pool, workers, nb, workers * nb, timing=True, share=True, mode="shared",
-                                        of=of)
+            # shared batches in chunks of 32 (per scenario about 1.3x cheaper than 16 on the paper's case), the
+            # exact path in chunks of 16 (--quick; they are the first halves of the shared chunks) or 32
+            ns, nb = 32, 16 if quick else 32
+            of = 32 * ns
+            m = 2 * workers
+            spicks = [int((j + 0.5) * (of // ns) / m) for j in range(m)]
+            epicks = [p * (ns // nb) for p in spicks]
+            progress(f"timing campaign: {workers} workers, {m} chunks from a campaign of {of} sorted by arrival "
+                     f"(arrival times over the passage), each worker running an equal share: the exact path with "
+                     f"and without prefix sharing (chunks of {nb}), and shared-schedule batches (the default; "
+                     f"chunks of {ns})")
+            # (the shared batches' warm-up also compiles the exact program that their rows run again on)
+            exact = campaign_throughput(pool, workers, nb, m * nb, timing=True, share=True, of=of, picks=epicks,
+                                        balanced=True)
+            # without prefixes every scenario costs a whole passage: a chunk a worker, its first rows (--quick 4)
+            plain = campaign_throughput(pool, workers, nb, m * nb, timing=True, share=False, warm=False, of=of,
+                                        picks=epicks[::2], rows=4 if quick else None)
+            sched = campaign_throughput(pool, workers, ns, m * ns, timing=True, share=True, mode="shared",
+                                        of=of, picks=spicks, balanced=True)
             for key, t in (("timing_campaign", exact), ("timing_campaign_shared", sched),
                            ("timing_campaign_without_prefix", plain)):
                 out[key] = {k: v for k, v in t.items() if k != "frames"}
@@ -464,8 +556,9 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
             out["timing_campaign_scenarios_per_minute"] = sched["scenarios_per_minute"]
             out["timing_campaign_shared_scenarios_per_minute"] = sched["scenarios_per_minute"]
             out["timing_campaign_exact_scenarios_per_minute"] = exact["scenarios_per_minute"]
-            out["shared_schedule_speedup"] = exact["wall_s"] / sched["wall_s"]
-            out["prefix_speedup"] = plain["wall_s"] / exact["wall_s"]
+            out["shared_schedule_speedup"] = sched["scenarios_per_minute"] / exact["scenarios_per_minute"]
+            # time per scenario without sharing over with it (the samples differ in size: rates)
+            out["prefix_speedup"] = exact["scenarios_per_minute"] / plain["scenarios_per_minute"]
             out["prefix_peak_difference"] = _peak_difference(pd.concat(exact["frames"]), pd.concat(plain["frames"]))
             out["shared_schedule_peak_error"] = _peak_difference(sf, pd.concat(exact["frames"]))
         else:
@@ -478,23 +571,20 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
             pool.shutdown()
     best = max(out["throughput"], key=lambda x: x["scenarios_per_minute"])
     out.update({"scenarios_per_minute": best["scenarios_per_minute"], "best_batch": best["batch"]})
-    # the first window also absorbs BDF's first-call costs, so the marginal cost below uses the last two
-    windows = (0.25, 0.5, 1.0) if quick else (0.25, 0.5, 1.0, 2.0, 4.0)
-    out["scipy_bdf_windows"] = []
-    for wdw in windows:
-        progress(f"SciPy BDF over {wdw} s")
-        out["scipy_bdf_windows"].append(scipy_bdf(system, motion, wdw))
-    out["scipy_bdf"] = out["scipy_bdf_windows"][-1]
-    # the ratio over the longest window (BDF's start-up dominates short ones; see scipy_bdf_windows)
-    out["speedup_vs_scipy_bdf"] = out["scipy_bdf"]["speedup_vs_scipy_bdf"]
-    # where the ratio goes: BDF's cost of its last window's extra simulated time (its start-up left out)
-    # against the production path's cost per simulated second over the whole passage (`single_run_s`)
-    a, b = out["scipy_bdf_windows"][-2:]
+    # one BDF run, its cost read at growing windows: its cost per simulated second settles (its start-up
+    # dominates a short window); the production path's at its rate over the whole passage, run as campaigns
+    # run it (the single-threaded worker's `single_run_s`)
+    window = 2.0 if quick else 4.0
     out["production_s_per_simulated_s_whole_run"] = out["single_run_s"] / out["simulated_s"]
-    out["bdf_marginal_s_per_simulated_s"] = ((b["bdf_s"] - a["bdf_s"]) / (b["window_s"] - a["window_s"])
-                                             if a["bdf_status"] == b["bdf_status"] == 0 else float("nan"))
-    out["speedup_vs_scipy_bdf_marginal"] = (out["bdf_marginal_s_per_simulated_s"]
-                                            / out["production_s_per_simulated_s_whole_run"])
+    progress(f"SciPy BDF over {window} s (its cost read at 0.25, 0.5, 1 ... s)")
+    bdf = scipy_bdf(system, motion, window, checkpoints=(0.25, 0.5, 1.0, 2.0),
+                    production_s_per_simulated_s=out["production_s_per_simulated_s_whole_run"])
+    out["scipy_bdf_windows"] = bdf.pop("windows")
+    out["scipy_bdf"] = bdf
+    # the ratio over the whole window, and over its second half (BDF's start-up left out: the settled ratio)
+    out["speedup_vs_scipy_bdf"] = bdf["speedup_vs_scipy_bdf"]
+    out["bdf_marginal_s_per_simulated_s"] = bdf["bdf_marginal_s_per_simulated_s"]
+    out["speedup_vs_scipy_bdf_marginal"] = bdf["speedup_vs_scipy_bdf_marginal"]
     kw = 0.1
     progress(f"Kvaerno5 over {kw} s")
     out["kvaerno5"] = kvaerno5(system, motion, kw)
@@ -549,8 +639,8 @@ def format_table(res: dict) -> str:
     for w in res.get("scipy_bdf_windows", []):
         lines.append(f"  SciPy BDF over {w['window_s']} s: {w['speedup_vs_scipy_bdf']:.0f}x slower than production")
     if "speedup_vs_scipy_bdf_marginal" in res:
-        lines.append(f"  SciPy BDF's last window's extra time: {res['bdf_marginal_s_per_simulated_s']:.2f} s per simulated "
-                     f"s, {res['speedup_vs_scipy_bdf_marginal']:.0f}x the production path's over the whole passage")
+        lines.append(f"  SciPy BDF over the second half of its run: {res['bdf_marginal_s_per_simulated_s']:.2f} s per "
+                     f"simulated s, {res['speedup_vs_scipy_bdf_marginal']:.0f}x the production path's (the settled ratio)")
     b, k = res["scipy_bdf"], res["kvaerno5"]
     lines.append(f"  over {b['window_s']} s (BDF), {k['window_s']} s (Kvaerno5): production {b['production_s_per_simulated_s']:.2f} s/s, SciPy BDF "
                  f"{b['bdf_s_per_simulated_s']:.1f} s/s ({b['bdf_steps']} steps), Kvaerno5 "

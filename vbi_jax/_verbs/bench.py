@@ -15,13 +15,14 @@ def add_parser(sub):
         "whole passage, a synthetic record): compilation and run (in this process with XLA's default threading, "
         "and in a single-threaded worker process, how campaigns run on a CPU), campaign throughput with "
         "--workers processes on full-passage scenarios (the exact path), a timing campaign (arrival times "
-        "uniform over the passage, PGAs varied; one chunk of 32 per worker (16 --quick) from a campaign of 32 chunks) in shared-schedule batches "
+        "uniform over the passage, PGAs varied; two chunks of 32 per worker (16 --quick) from a campaign of 32 chunks sorted by arrival, each worker an "
+        "equal share) in shared-schedule batches "
         "(the CPU default) and on the exact path with and without the shared earthquake-free runs, "
         "with the largest peak difference between the two paths, SciPy solve_ivp BDF (right-hand side "
-        "through NumPy) over windows of growing length (its cost per simulated second settles) and diffrax "
+        "through NumPy) over 4 s (2 s --quick), its cost read at growing windows (its cost per simulated second "
+        "settles), and diffrax "
         "Kvaerno5 over 0.1 s on the same equations, scaling with vehicles, modes and simulated time, and the "
-        "arithmetic rate reached. --quick: chunks of 4, BDF windows up to 1 s, no scaling (about 6 minutes on "
-        "2 cores).",
+        "arithmetic rate reached. --quick: chunks of 4, BDF over 2 s, no scaling (about 5-6 minutes on 2 cores).",
     )
     p.add_argument("--quick", action="store_true", help="the reduced run (about 6 minutes)")
     p.add_argument("--batches", default=None,
