@@ -3,7 +3,9 @@ microseconds per call (and per member) of `shared_accelerations` at the given ba
 `coupled_accelerations` at batch 1, then per member and evaluation inside the step loop with the
 production observers (peaks and the EN 14363-style evaluation).
 
-    taskset -c 1 python benchmarks/shared_field.py 8 17 33
+    taskset -c 1 python benchmarks/shared_field.py 8 17 33 [--refinement N]
+
+`--refinement N`: the shared Schur solve's refinement steps (`REFINEMENT_STEPS`) for this run.
 """
 
 import os
@@ -24,6 +26,13 @@ if __name__ == "__main__":
     from vbi_jax.integrate import ScanRungeKutta
     from vbi_jax.metrics import StandardEvaluation
     from vbi_jax.vehicle._dofs import WHEELSET_X
+    from vbi_jax.coupled import _shared
+
+    argv = sys.argv[1:]
+    if "--refinement" in argv:
+        i = argv.index("--refinement")
+        _shared.REFINEMENT_STEPS = int(argv[i + 1])
+        del argv[i:i + 2]
 
     system, motion = _paper_system(), _motion()
     lin = jax.jit(vehicle_linearisation)(system)
@@ -43,7 +52,7 @@ if __name__ == "__main__":
     std = run_standard_setup(system, 0.005, StandardEvaluation())
     observers = production_observers(system, 20.0, std)
     n_loop = 100
-    for b in [int(x) for x in sys.argv[1:]] or [8, 17, 33]:
+    for b in [int(x) for x in argv] or [8, 17, 33]:
         Y = jax.tree_util.tree_map(lambda v: jnp.broadcast_to(v, (b,) + v.shape), y)
         M = jax.tree_util.tree_map(lambda v: jnp.broadcast_to(v, (b,) + v.shape), motion)
         field = jax.jit(lambda Y, M: shared_accelerations(system, t, Y, M, lin, Y.qv[0][:, WHEELSET_X]))

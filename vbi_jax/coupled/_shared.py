@@ -41,8 +41,9 @@ from ._rail import rail_node_jumps, rail_nodal_contact
 from ._step import Run, RunCarry
 from ._system import CoupledAux, CoupledState, CoupledSystem, _rail_inputs
 
-#: refinement steps of the shared Schur solve (each one more factor of about 1e-3 on its error)
-REFINEMENT_STEPS = 3
+#: refinement steps of the shared Schur solve (each one more factor of about 1e-3 on its error; a third
+#: step changed the peaks of the bench's timing chunks, members up to 0.17 m off the schedule, by 3.8e-12)
+REFINEMENT_STEPS = 2
 #: those of the first pass, whose normal forces only saturate the creep forces of the second
 FIRST_PASS_REFINEMENT_STEPS = 1
 #: derivatives of the deck's displacement formed at the shared positions: all six of the rail table's
