@@ -472,8 +472,13 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
     key = (repr(scenario_group(complete_row(sub.iloc[0]))), float(inputs.dt), int(inputs.n_steps), float(t_stop),
            int(std.size) if std is not None else 0)
     prefix = inputs.prefixes.get(key)
-    if prefix is None or int(prefix.k) > k:
-        prefix = prefix_placeholder(system, linear, *args, ScanRungeKutta.rk4(), jnp.asarray(t_stop), std)
+    if prefix is None or int(prefix.k) > k:  # one placeholder per shape (tracing it costs a field's trace)
+        shape = (jax.tree_util.tree_structure((system, linear, std)),
+                 tuple(np.shape(x) for x in jax.tree_util.tree_leaves((system, linear, std))))
+        if shape not in _PLACEHOLDERS:
+            _PLACEHOLDERS[shape] = prefix_placeholder(system, linear, *args, ScanRungeKutta.rk4(),
+                                                      jnp.asarray(t_stop), std)
+        prefix = _PLACEHOLDERS[shape]
     res, off, pre = shared_production_run(system, M, linear, *args, jnp.asarray(inputs.n_steps), ScanRungeKutta.rk4(),
                                           jnp.asarray(drift_tolerance), jnp.asarray(t_stop), std, jnp.asarray(k),
                                           prefix=prefix)
@@ -488,6 +493,7 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
 
 #: the groups whose earthquake-free carry a process keeps for the group's next shared batch
 MAX_CACHED_PREFIXES = 16
+_PLACEHOLDERS: dict = {}  # `prefix_placeholder` per shape of (system, linearisation, standard set-up)
 
 #: shared-schedule batches: a scenario whose wheelsets strayed further than this (m) from the positions its
 #: rail was evaluated at, or that drifted off the constraint, is run again on the exact path
