@@ -300,8 +300,9 @@ def scipy_bdf(system, motion, window: float, rtol: float = 1e-4, checkpoints=(0.
     runs the same window once in this process (`production_s`; the final vehicle states compared relative
     to their range). The ratio over each window is BDF's cost there over the production path's for as much
     simulated time at `production_s_per_simulated_s` (the fixed step's cost is proportional to the
-    simulated time; default this process's rate over the window); `marginal`: BDF's cost per simulated
-    second over the window's second half, its start-up left out."""
+    simulated time; default this process's rate over the window); `bdf_marginal_s_per_simulated_s`: BDF's
+    cost per simulated second over the window's second half, its start-up (the Jacobians of its first
+    steps) left out, and `speedup_vs_scipy_bdf_marginal` its ratio."""
     from scipy.integrate import solve_ivp
 
     from .coupled import simulate
@@ -571,9 +572,10 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
             pool.shutdown()
     best = max(out["throughput"], key=lambda x: x["scenarios_per_minute"])
     out.update({"scenarios_per_minute": best["scenarios_per_minute"], "best_batch": best["batch"]})
-    # one BDF run, its cost read at growing windows: its cost per simulated second settles (its start-up
-    # dominates a short window); the production path's at its rate over the whole passage, run as campaigns
-    # run it (the single-threaded worker's `single_run_s`)
+    # one BDF run, its cost read at growing windows (its Jacobians fall in its first steps, and its steps
+    # shorten once the record arrives, 0.8 s into the window); the production path's cost at its rate over
+    # the whole passage, run as campaigns run it (the single-threaded worker's `single_run_s`), which is also
+    # the rate the Kvaerno5 ratio below uses
     window = 2.0 if quick else 4.0
     out["production_s_per_simulated_s_whole_run"] = out["single_run_s"] / out["simulated_s"]
     progress(f"SciPy BDF over {window} s (its cost read at 0.25, 0.5, 1 ... s)")
