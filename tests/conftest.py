@@ -33,20 +33,22 @@ os.environ.setdefault("VBI_JAX_CACHE", str(_CACHE))
 # the workers a test starts find the programs compiled here in the persistent cache, whose key includes them)
 from vbi_jax.campaign._runner import worker_xla_flags  # noqa: E402
 
-os.environ["XLA_FLAGS"] = worker_xla_flags(os.environ.get("XLA_FLAGS", ""))
 # the tests' cost is XLA:CPU compilation, most of it code generation: without LLVM's optimisation of the
 # generated code (1.5x), with XLA's elemental emitters instead of its MLIR fusion emitters and without LLVM's
 # expensive passes (1.5x more on the files that compile coupled and vehicle runs: `tests/test_verify.py`
 # 194.6 -> 131.4 s, the vehicle-dynamics and coupled-model files 476.6 -> 323.9 s, each pair run side by
 # side; nothing on the gradient and shared-schedule files) a test compiles faster and runs its (small)
 # models a little slower; the results agree to the tests' tolerances (a coupled run's program to 1e-15).
-# VBI_TEST_XLA_OPT=1 keeps XLA's defaults (the production code path, as `vbi-jax bench`).
+# VBI_TEST_XLA_OPT=1 compiles as the campaign's workers do (`WORKER_XLA_FLAGS`, as `vbi-jax bench`).
 _TEST_COMPILE_FLAGS = {"xla_backend_optimization_level": "0", "xla_cpu_use_fusion_emitters": "false",
                        "xla_llvm_disable_expensive_passes": "true"}
+# (set before the workers' flags, whose -O2 they replace; a flag already in XLA_FLAGS is kept)
+os.environ["XLA_FLAGS"] = os.environ.get("XLA_FLAGS", "")
 if os.environ.get("VBI_TEST_XLA_OPT", "0") != "1":
     for _flag, _value in _TEST_COMPILE_FLAGS.items():
         if _flag not in os.environ["XLA_FLAGS"]:
             os.environ["XLA_FLAGS"] += f" --{_flag}={_value}"
+os.environ["XLA_FLAGS"] = worker_xla_flags(os.environ["XLA_FLAGS"])
 
 # each pytest-xdist worker on a core of its own, with one XLA pool thread and one BLAS thread, as the
 # campaign's workers run. Not for speed (the same suite time either way) but for equal results: XLA:CPU

@@ -133,12 +133,13 @@ def test_scenarios_are_chunked_by_group_and_arrival():
 def test_worker_flags():
     assert worker_xla_flags("") == WORKER_XLA_FLAGS
     # the user's own setting of a flag is kept
-    got = worker_xla_flags("--xla_cpu_multi_thread_eigen=true --foo=1")
-    assert got.split() == ["--xla_cpu_multi_thread_eigen=true", "--foo=1"]
+    assert WORKER_XLA_FLAGS.split() == ["--xla_cpu_multi_thread_eigen=false", "--xla_backend_optimization_level=2"]
+    got = worker_xla_flags("--xla_cpu_multi_thread_eigen=true --foo=1 --xla_backend_optimization_level=0")
+    assert got.split() == ["--xla_cpu_multi_thread_eigen=true", "--foo=1", "--xla_backend_optimization_level=0"]
     # a token that is not a --flag is dropped: XLA would ignore every flag after it
     with pytest.warns(UserWarning, match="intra_op_parallelism_threads"):
         got = worker_xla_flags("intra_op_parallelism_threads=1 --xla_dump_to=d")
-    assert got.split() == ["--xla_dump_to=d", "--xla_cpu_multi_thread_eigen=false"]
+    assert got.split() == ["--xla_dump_to=d", "--xla_cpu_multi_thread_eigen=false", "--xla_backend_optimization_level=2"]
 
 
 def test_every_flag_of_the_session_reaches_xla(tmp_path):

@@ -739,8 +739,10 @@ _WORKER_CACHE: dict = {}
 
 #: XLA flags of a worker process: no Eigen intra-op threads (one process per core instead, each pinned to
 #: its core: `pin_to_one_cpu`, which is what sizes XLA's own pool; the pool's batched LAPACK calls can also
-#: wait for each other on small machines)
-WORKER_XLA_FLAGS = "--xla_cpu_multi_thread_eigen=false"
+#: wait for each other on small machines), and LLVM's -O2 for the generated code instead of XLA's default
+#: -O3: the paper's production run 1.06x faster, shared-schedule batches 1.07x, the same results to 2e-11
+#: (one program compiled both ways in one process, `benchmarks/xla_options.py`)
+WORKER_XLA_FLAGS = "--xla_cpu_multi_thread_eigen=false --xla_backend_optimization_level=2"
 
 
 def worker_xla_flags(existing: str = "") -> str:
