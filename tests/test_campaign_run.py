@@ -379,6 +379,32 @@ def test_campaign_verb_example_parses(tmp_path, capsys):
     assert len(scen) >= 20 and len(scen) > cfg.campaign.batch  # several chunks: resuming is exercised
 
 
+def test_default_batch_sizes():
+    from vbi_jax.campaign import default_batch
+
+    assert default_batch("sequential", 1000, 2) == 8  # the exact path: chunks are only for resuming
+    assert default_batch("shared", 1024, 2) == 32  # wide shared batches for a large campaign
+    assert default_batch("vmap", 1024, 1) == 32
+    assert default_batch("shared", 40, 2) == 24  # 20 a worker, rounded up to 8: two chunks, one per worker
+    assert default_batch("shared", 10, 2) == 8  # never below 8
+    assert default_batch("shared", 17, 1) == 24
+
+
+def test_a_campaign_without_batch_takes_the_default_and_keeps_it(tmp_path):
+    (tmp_path / "campaign.toml").write_text(tiny_campaign_toml("auto", batch=None, mode="shared"))
+    df = pd.concat([_scenarios()] * 3, ignore_index=True)
+    df["scenario_id"] = np.arange(len(df))
+    df.to_csv(tmp_path / "scenarios.csv", index=False)
+    cfg = load_config(tmp_path / "campaign.toml")
+    assert cfg.campaign.batch is None
+    run_campaign(cfg, tmp_path / "out", progress=False, workers=2, max_chunks=0)  # set up, nothing run
+    store = vj.campaign.CampaignStore(tmp_path / "out")
+    assert store.chunk_size == 16 and store.n_chunks == 2  # 21 scenarios: 11 a worker, rounded up to 16
+    # resumed with one worker (whose default would be 24): the stored chunks are kept, not "a different campaign"
+    run_campaign(cfg, tmp_path / "out", progress=False, workers=1, max_chunks=0)
+    assert vj.campaign.CampaignStore(tmp_path / "out").chunk_size == 16
+
+
 def test_bad_config_is_rejected_before_compute(tmp_path):
     (tmp_path / "bad.toml").write_text('[campaign]\nbatch = 0\n[scenarios]\nfile = "x.csv"\n')
     with pytest.raises(vj.VbiInputError, match="campaign.batch"):

@@ -44,7 +44,8 @@ def add_parser(sub):
     )
     p.add_argument("config", nargs="?", help="campaign configuration (TOML)")
     p.add_argument("--out", default=None, help="output folder (default: vbi_out/<campaign name>)")
-    p.add_argument("--batch", type=int, default=None, help="scenarios per chunk (default: the config's)")
+    p.add_argument("--batch", type=int, default=None, help="scenarios per chunk (default: the config's, else 32 in shared-schedule and vmapped "
+                   "chunks, at most each worker's share rounded up to 8, and 8 on the exact path)")
     p.add_argument("--scheduler", default=None, help="Dask distributed scheduler address (e.g. tcp://host:8786)")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes on this machine, each with single-threaded XLA on the CPU (default: the "

@@ -59,6 +59,7 @@ from ._runner import prepare as prepare
 from ._runner import run_campaign as run_campaign
 from ._runner import run_chunk as run_chunk
 from ._runner import MODES as MODES
+from ._runner import default_batch as default_batch
 from ._runner import default_mode as default_mode
 from ._runner import default_workers as default_workers
 from ._runner import order_for_sharing as order_for_sharing
@@ -89,6 +90,7 @@ __all__ = [
     "run_campaign",
     "run_chunk",
     "MODES",
+    "default_batch",
     "default_mode",
     "default_workers",
     "order_for_sharing",

@@ -47,9 +47,9 @@ EXAMPLE_CONFIG = '''\
 
 [campaign]
 name = "example-timing"
-batch = 8                 # scenarios per chunk (one compiled batch); several chunks make resuming useful;
-                          # for large timing campaigns in shared batches 32 (per scenario about 1.3x
-                          # cheaper than 16 on the paper's case)
+batch = 8                 # scenarios per chunk (one compiled batch); several chunks make resuming useful.
+                          # Without it: 32 in shared batches (per scenario about 1.3x cheaper than 16 on the
+                          # paper's case; at most each worker's share, rounded up to 8), 8 on the exact path
 # mode = "shared"         # how chunks run: "shared" (CPU default: shared-schedule batches, peaks within about
                           # 2e-4 of the exact path), "sequential" (the exact path) or "vmap" (GPU default)
 
@@ -220,6 +220,22 @@ def default_mode() -> str:
     180 scenarios a minute in shared batches against 85.5 on the exact path, peaks within 7.7e-6 of it
     (`vbi-jax bench --quick`). `"sequential"` is the exact path, the reference."""
     return "shared" if jax.default_backend() == "cpu" else "vmap"
+
+
+#: the default chunk of shared-schedule and vmapped campaigns: on the paper's timing campaign a scenario in a
+#: shared batch of 32 costs 1.32x less than in one of 16 (`benchmarks/shared_batch_size.py 16 32`)
+WIDE_BATCH = 32
+
+
+def default_batch(mode: str, n_scenarios: int, workers: int = 1) -> int:
+    """The chunk size of a campaign that names none (`campaign.batch`, `--batch`): on the exact path
+    (`"sequential"`, one scenario after the other) 8; in shared-schedule and vmapped chunks `WIDE_BATCH`,
+    but no more than each worker's share of the scenarios rounded up to a multiple of 8 (at least 8), so
+    that a small campaign is not padded to a wide batch and every worker gets a chunk."""
+    if mode == "sequential":
+        return 8
+    share = -(-int(n_scenarios) // max(int(workers), 1))
+    return int(min(WIDE_BATCH, max(8, 8 * -(-share // 8))))
 
 
 @eqx.filter_jit
@@ -892,7 +908,7 @@ def run_campaign(cfg, out, *, batch: int | None = None, scheduler: str | None = 
                  drift_tolerance: float = 1e-5, max_chunks: int | None = None, workers: int = 1,
                  mode: str | None = None, share_prefix: bool = True) -> pd.DataFrame:
     """Run (or resume) the campaign `cfg` (a `CampaignConfig`, or its tables) into the folder `out`: scenarios validated before any compute,
-    chunks of `batch` (default `campaign.batch`) run and written one by one (atomically) under
+    chunks of `batch` (default `campaign.batch`, else `default_batch`) run and written one by one (atomically) under
     `out/results/`, finished chunks skipped. The scenarios are stored and chunked in the order of
     `order_for_sharing` (grouped by system, by arrival time within a group).
 
@@ -911,7 +927,12 @@ def run_campaign(cfg, out, *, batch: int | None = None, scheduler: str | None = 
         raise VbiInputError(f"expected mode in {MODES}, got {mode!r}", field="mode")
     cfg = as_config(cfg)
     scen = order_for_sharing(campaign_scenarios(cfg))
-    batch = int(batch or cfg.campaign.batch)
+    store = CampaignStore(out)
+    batch = batch or cfg.campaign.batch
+    if batch is None:  # a campaign that is resumed or grown keeps its chunks
+        batch = (store.chunk_size if store.config_path.is_file()
+                 else default_batch(mode or cfg.campaign.mode or default_mode(), len(scen), workers))
+    batch = int(batch)
     if batch < 1:
         raise VbiInputError(f"expected --batch >= 1, got {batch}", field="batch")
     # validate before compute: unknown record names and bad values are reported per row; a campaign in
@@ -919,7 +940,6 @@ def run_campaign(cfg, out, *, batch: int | None = None, scheduler: str | None = 
     probs = scenario_problems(scen, records=set(available_records(cfg)) | {SYNTHETIC})
     if len(scen) and all(p for p in probs):
         raise VbiInputError(f"no scenario can run; first problem: {probs.iloc[0]}", field="scenarios")
-    store = CampaignStore(out)
     public = cfg.public()
     shape = _shape_key(cfg, batch, mode, workers if not scheduler else 0)
     setup = Stage("set-up: bridge FE model, modes, train and track", key=f"campaign-setup:{shape[0]}",

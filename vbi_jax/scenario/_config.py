@@ -102,7 +102,7 @@ class CampaignOptions(_Section):
     _keys: ClassVar = CAMPAIGN_SCHEMA["campaign"]
 
     name: str = "campaign"
-    batch: int = 8
+    batch: int | None = None  # None: `vbi_jax.campaign.default_batch`
     mode: str | None = None  # None: `vbi_jax.campaign.default_mode()`
 
 

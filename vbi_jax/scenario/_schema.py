@@ -154,8 +154,9 @@ _SENS_CAMPAIGN = {
 CAMPAIGN_SCHEMA: dict[str, dict[str, Key]] = {
     "campaign": {
         "name": Key("str", "campaign", "-", "the campaign's name (in its config.json)"),
-        "batch": _i(8, "-", "scenarios per chunk (one compiled program; resuming skips finished chunks)", low=1,
-                    high=100_000),
+        "batch": _i(None, "-", "scenarios per chunk (one compiled program; resuming skips finished chunks); "
+                    "default: 32 in shared-schedule and vmapped chunks (at most the scenarios per worker, rounded "
+                    "up to 8), 8 on the exact path", low=1, high=100_000),
         "mode": Key("str", None, "-", "how chunks run (default: shared on a CPU, vmap on a GPU): "
                                       "shared (shared-schedule batches), sequential (the exact path), vmap",
                     choices=MODES),
