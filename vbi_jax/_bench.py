@@ -483,7 +483,7 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
     minutes on 2 cores)."""
     import pandas as pd
 
-    from .campaign import default_workers, worker_pool
+    from .campaign import default_batch, default_workers, worker_pool
     from .coupled import default_time_step
 
     workers = default_workers() if workers is None else int(workers)
@@ -528,10 +528,12 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
                 t = campaign_throughput(pool, workers, b, 2 * workers * b, timing=False, share=False)
                 t.pop("frames")
                 out["throughput"].append(t)
-            # shared batches in chunks of 32 (per scenario about 1.3x cheaper than 16 on the paper's case), the
-            # exact path in chunks of 16 (--quick; they are the first halves of the shared chunks) or 32
-            ns, nb = 32, 16 if quick else 32
-            of = 32 * ns
+            # shared batches in the campaign verb's default chunks for a campaign of 1024 (`default_batch`: 32;
+            # per scenario about 1.3x cheaper than 16 on the paper's case), the exact path in chunks of 16
+            # (--quick; they are the first halves of the shared chunks) or as wide as the shared ones
+            of = 1024
+            ns = default_batch("shared", of, workers)
+            nb = ns // 2 if quick else ns
             m = 2 * workers
             spicks = [int((j + 0.5) * (of // ns) / m) for j in range(m)]
             epicks = [p * (ns // nb) for p in spicks]
