@@ -222,8 +222,8 @@ def default_mode() -> str:
     return "shared" if jax.default_backend() == "cpu" else "vmap"
 
 
-#: the default chunk of shared-schedule and vmapped campaigns: on the paper's timing campaign a scenario in a
-#: shared batch of 32 costs 1.32x less than in one of 16 (`benchmarks/shared_batch_size.py 16 32`)
+#: the default chunk of shared-schedule and vmapped campaigns: on the paper's timing campaign a scenario
+#: costs 1.32x more in a shared batch of 16 than in one of 32 (`benchmarks/shared_batch_size.py 16 32`)
 WIDE_BATCH = 32
 
 
