@@ -130,6 +130,12 @@ def test_a_later_batch_continues_the_groups_earthquake_free_run(setup):
     cols = [c for c in again.columns if c.startswith(PEAKS)] + ["max_constraint_residual_m", "schedule_offset_m"]
     np.testing.assert_allclose(continued[cols].to_numpy(float), again[cols].to_numpy(float), rtol=1e-12, atol=0)
     assert (continued["status"] == again["status"]).all()
+    # a carry past a batch's start (the group's later carry, then an earlier batch) is ignored: as a fresh run
+    assert int(fresh.prefixes[key].k) > 59
+    stale = run_chunk(first, fresh, batch=9, mode="shared")
+    first_again = run_chunk(first, dataclasses.replace(inputs, prefixes={}), batch=9, mode="shared")
+    np.testing.assert_allclose(stale[cols].to_numpy(float), first_again[cols].to_numpy(float), rtol=1e-12, atol=0)
+    assert (stale["status"] == first_again["status"]).all()
 
 
 def test_rows_the_schedule_does_not_fit_run_exact(setup, chunks):

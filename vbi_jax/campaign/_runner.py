@@ -487,8 +487,9 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
     args = (jnp.asarray(t0), jnp.asarray(inputs.dt))
     key = (repr(scenario_group(complete_row(sub.iloc[0]))), float(inputs.dt), int(inputs.n_steps), float(t_stop),
            int(std.size) if std is not None else 0)
+    # a carry past this batch's start is ignored inside the run, as the placeholder is
     prefix = inputs.prefixes.get(key)
-    if prefix is None or int(prefix.k) > k:  # one placeholder per shape (tracing it costs a field's trace)
+    if prefix is None:  # one placeholder per shape (tracing it costs a field's trace)
         shape = (jax.tree_util.tree_structure((system, linear, std)),
                  tuple(np.shape(x) for x in jax.tree_util.tree_leaves((system, linear, std))))
         if shape not in _PLACEHOLDERS:
