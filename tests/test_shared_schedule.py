@@ -115,6 +115,23 @@ def test_shared_chunk_against_the_exact_path(setup, chunks):
     assert np.all(shared["max_constraint_residual_m"] < exact["max_constraint_residual_m"] + 1e-6)
 
 
+def test_a_shared_chunk_from_the_start_without_prefixes(setup, chunks):
+    # the bench's full-passage figure in the campaign's default mode: every member integrated from the run's
+    # start (the same compiled program, started at step 0), against the exact path and the chunk with prefixes
+    inputs, rows, _, _ = setup
+    shared, exact = chunks
+    plain = run_chunk(rows, dataclasses.replace(inputs, prefixes={}), batch=9, mode="shared", share_prefix=False)
+    cols = [c for c in exact.columns if c.startswith(PEAKS)]
+    assert (plain["status"] == exact["status"]).all() and np.all(plain["schedule_run_again"] == 0.0)
+    scale = exact[cols].abs().max()
+    diff = ((plain[cols] - exact[cols]).abs() / scale).max(axis=1).to_numpy()
+    quiet = rows["arrival_time_s"].isin([-5.0, 3.0]).to_numpy()
+    assert np.all(diff[quiet] < 1e-9) and np.all(diff < 1e-3), diff
+    # this chunk's earliest arrival (-5 s) precedes the run, so with prefixes it starts at step 0 as well
+    same = ((plain[cols] - shared[cols]).abs() / scale).max(axis=1).to_numpy()
+    assert np.all(same < 1e-9), same
+
+
 def test_a_later_batch_continues_the_groups_earthquake_free_run(setup):
     # a process's chunks come in arrival order: the second batch of a group starts from the carry the
     # first left (its earthquake-free run after 59 steps), not from the start, and gets the same result

@@ -70,3 +70,26 @@ def test_single_threaded_blas_in_this_process_is_reversible():
         assert set(_openblas_threads().values()) == {1}
     finally:  # give this test process its threads back
         single_threaded_blas(max(before.values()))
+
+
+def test_the_command_line_compiles_at_llvm_o2_unless_told_otherwise():
+    # in a fresh process (XLA not started yet) a verb adds MAIN_XLA_FLAGS; a level in XLA_FLAGS wins; once XLA
+    # has started nothing changes (XLA_FLAGS would no longer apply)
+    import subprocess
+    import sys
+
+    from vbi_jax.cli import MAIN_XLA_FLAGS
+
+    assert MAIN_XLA_FLAGS == "--xla_backend_optimization_level=2"
+    code = ("import os, sys\nfrom vbi_jax import cli\n"
+            "rc = cli.main(['record', os.path.join(sys.argv[1], 'missing.AT2')])\n"
+            "print(rc, os.environ.get('XLA_FLAGS', ''), sep='|')\n"
+            "import jax.numpy as jnp\njnp.ones(1).block_until_ready()\nprint(cli.use_main_xla_flags())\n")
+    for given, want in (("", "--xla_backend_optimization_level=2"),
+                        ("--xla_cpu_multi_thread_eigen=false", "--xla_cpu_multi_thread_eigen=false "
+                                                               "--xla_backend_optimization_level=2"),
+                        ("--xla_backend_optimization_level=0", "--xla_backend_optimization_level=0")):
+        env = dict(os.environ, XLA_FLAGS=given, JAX_PLATFORMS="cpu")
+        out = subprocess.run([sys.executable, "-c", code, os.devnull], env=env, capture_output=True, text=True,
+                             timeout=120, check=True).stdout.splitlines()
+        assert out == [f"2|{want}", "None"], (given, out)

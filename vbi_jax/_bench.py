@@ -1,6 +1,6 @@
 """Benchmarks of the paper's case (`vbi-jax bench`, `benchmarks/run.py`): compile and run time of one
-scenario, campaign throughput against batch size, a timing campaign in shared-schedule batches and on the
-exact path, the SciPy BDF counterpart and diffrax Kvaerno5 on the same
+scenario, campaign throughput against batch size, full passages as the campaign runs them by default, a
+timing campaign in shared-schedule batches and on the exact path, the SciPy BDF counterpart and diffrax Kvaerno5 on the same
 equations, scaling with vehicles, modes and simulated time, and the arithmetic rate reached. Not part of
 the test suite."""
 
@@ -483,7 +483,7 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
     minutes on 2 cores)."""
     import pandas as pd
 
-    from .campaign import default_batch, default_workers, worker_pool
+    from .campaign import default_batch, default_mode, default_workers, worker_pool
     from .coupled import default_time_step
 
     workers = default_workers() if workers is None else int(workers)
@@ -564,6 +564,23 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
             out["prefix_speedup"] = exact["scenarios_per_minute"] / plain["scenarios_per_minute"]
             out["prefix_peak_difference"] = _peak_difference(pd.concat(exact["frames"]), pd.concat(plain["frames"]))
             out["shared_schedule_peak_error"] = _peak_difference(sf, pd.concat(exact["frames"]))
+            # full-passage scenarios as the campaign verb runs them by default here (`default_mode()`: shared-
+            # schedule batches in its default chunks, the programs the timing campaign compiled), prefixes not
+            # shared: one chunk a worker (--quick; two otherwise), and the exact path on the first 4 rows of
+            # each chunk for the peaks' difference
+            nf = default_batch(default_mode(), 1024, workers)
+            n_full = workers * nf * (1 if quick else 2)
+            progress(f"full-passage scenarios as the campaign runs them by default ({default_mode()}, chunks of {nf}), "
+                     f"no prefix sharing; the exact path on 4 rows of each chunk")
+            full = campaign_throughput(pool, workers, nf, n_full, timing=False, share=False, mode=default_mode(),
+                                        warm=nf != ns)
+            check = campaign_throughput(pool, workers, 4, 4 * (n_full // nf), timing=False, share=False, of=n_full,
+                                        picks=[j * (nf // 4) for j in range(n_full // nf)], warm=False)
+            ff = pd.concat(full.pop("frames"))
+            full.update(rows_run_again_exact=int(np.nansum(ff["schedule_run_again"])) if "schedule_run_again" in ff else 0,
+                        peak_error=_peak_difference(ff, pd.concat(check.pop("frames"))))
+            out["full_passage_default_mode"] = full
+            out["full_passage_default_mode_scenarios_per_minute"] = full["scenarios_per_minute"]
         else:
             batches = batches or ((1, 4) if quick else (1, 8, 32, 128))
             for b in batches:
@@ -634,6 +651,11 @@ def format_table(res: dict) -> str:
         else:
             lines.append(f"  batch {t['batch']:4d}: {t['scenarios_per_minute']:.1f} scenarios/min, peak RSS "
                          f"{t['peak_rss_mib']:.0f} MiB (+{t['peak_rss_growth_mib']:.0f})")
+    fp = res.get("full_passage_default_mode")
+    if fp:
+        lines.append(f"  the same full passages as the campaign runs them by default ({fp['mode']}, chunks of "
+                     f"{fp['batch']}): {fp['scenarios_per_minute']:.1f} scenarios/min, peaks within "
+                     f"{fp['peak_error']:.1e} of the exact path ({fp['rows_run_again_exact']} rows run again on it)")
     if "prefix_speedup" in res:
         lines.append(f"  timing campaign (arrivals over the passage): {res['timing_campaign_scenarios_per_minute']:.1f} "
                      f"scenarios/min in shared-schedule batches (the default; {res['shared_schedule_speedup']:.2f}x the "

@@ -5,6 +5,34 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 
+def backends_initialised() -> bool:
+    """Whether XLA's clients exist in this process (from then on XLA_FLAGS and the CPU affinity that sizes
+    the CPU client's pool no longer apply)."""
+    from jax._src import xla_bridge
+
+    return getattr(xla_bridge, "backends_are_initialized", lambda: bool(getattr(xla_bridge, "_backends", {})))()
+
+
+def merge_xla_flags(existing: str, flags: str) -> str:
+    """`existing` XLA_FLAGS with each of `flags` added where `existing` does not set that flag already
+    (the user's own setting wins). A token of `existing` that is not a `--flag` is dropped with a warning:
+    XLA's parser silently ignores it and every flag after it (so `--xla_cpu_multi_thread_eigen=false
+    intra_op_parallelism_threads=1 --xla_dump_to=d`, a common recipe, never dumps)."""
+    import warnings
+
+    parts = []
+    for p in existing.split():
+        if p.startswith("--"):
+            parts.append(p)
+        else:
+            warnings.warn(f"XLA_FLAGS: dropped {p!r}, which is not a --flag (XLA would ignore it and every flag "
+                          f"after it)", stacklevel=3)
+    for f in flags.split():
+        if f.split("=")[0] not in {p.split("=")[0] for p in parts}:
+            parts.append(f)
+    return " ".join(parts)
+
+
 def pin_to_one_cpu(index: int) -> int | None:
     """Run this process, every thread of it, on one CPU from now on: the `index`-th (modulo their count) of
     the CPUs it may run on; and its OpenBLAS on one thread (`single_threaded_blas`). Returns that CPU (None
@@ -18,10 +46,7 @@ def pin_to_one_cpu(index: int) -> int | None:
     affinity is how JAX's maintainers say to limit its threads (jax-ml/jax#1539)."""
     import os
 
-    from jax._src import xla_bridge
-
-    initialised = getattr(xla_bridge, "backends_are_initialized", lambda: bool(getattr(xla_bridge, "_backends", {})))
-    if initialised() or not hasattr(os, "sched_setaffinity"):
+    if backends_initialised() or not hasattr(os, "sched_setaffinity"):
         return None
     cpus = sorted(os.sched_getaffinity(0))
     cpu = cpus[int(index) % len(cpus)]

@@ -60,10 +60,31 @@ def enable_compilation_cache() -> str | None:
     return str(path)
 
 
+#: XLA flags of the command line's own process (a verb's runs, the bench's in-process figures): LLVM's -O2
+#: as in the campaign's workers (`vbi_jax.campaign.WORKER_XLA_FLAGS`; the paper's production run 1.06x
+#: faster than at XLA's default -O3, the same peaks to 2e-11, `benchmarks/xla_options.py`). Its threads
+#: stay XLA's default: one run uses the machine's cores
+MAIN_XLA_FLAGS = "--xla_backend_optimization_level=2"
+
+
+def use_main_xla_flags() -> str | None:
+    """Add `MAIN_XLA_FLAGS` to this process's XLA_FLAGS where they are not set (a level in XLA_FLAGS
+    wins), before XLA starts; returns the XLA_FLAGS in force, or None when XLA had already started."""
+    import os
+
+    from ._jaxconfig import backends_initialised, merge_xla_flags
+
+    if backends_initialised():
+        return None
+    os.environ["XLA_FLAGS"] = merge_xla_flags(os.environ.get("XLA_FLAGS", ""), MAIN_XLA_FLAGS)
+    return os.environ["XLA_FLAGS"]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.verb is not None:
+        use_main_xla_flags()
         enable_compilation_cache()
     if args.version:
         from . import __version__

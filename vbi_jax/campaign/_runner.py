@@ -14,7 +14,6 @@ import dataclasses
 import math
 import os
 import time
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -763,21 +762,11 @@ WORKER_XLA_FLAGS = "--xla_cpu_multi_thread_eigen=false --xla_backend_optimizatio
 
 
 def worker_xla_flags(existing: str = "") -> str:
-    """`existing` XLA_FLAGS with the single-threaded flags of `WORKER_XLA_FLAGS` added where not set.
-    A token that is not a `--flag` is dropped with a warning: XLA's parser silently ignores it and every
-    flag after it (so `--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1 --xla_dump_to=d`,
-    a common recipe, never dumps)."""
-    parts = []
-    for p in existing.split():
-        if p.startswith("--"):
-            parts.append(p)
-        else:
-            warnings.warn(f"XLA_FLAGS: dropped {p!r}, which is not a --flag (XLA would ignore it and every flag "
-                          f"after it)", stacklevel=2)
-    for f in WORKER_XLA_FLAGS.split():
-        if f.split("=")[0] not in {p.split("=")[0] for p in parts}:
-            parts.append(f)
-    return " ".join(parts)
+    """`existing` XLA_FLAGS with the single-threaded flags of `WORKER_XLA_FLAGS` added where not set
+    (`vbi_jax._jaxconfig.merge_xla_flags`: a token that is not a `--flag` is dropped with a warning)."""
+    from .._jaxconfig import merge_xla_flags
+
+    return merge_xla_flags(existing, WORKER_XLA_FLAGS)
 
 
 def _worker_init(env: dict, cache_dir: str | None, parent: int | None = None, slots=None):
