@@ -577,7 +577,7 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
             check = campaign_throughput(pool, workers, 4, 4 * (n_full // nf), timing=False, share=False, of=n_full,
                                         picks=[j * (nf // 4) for j in range(n_full // nf)], warm=False)
             ff = pd.concat(full.pop("frames"))
-            full.update(rows_run_again_exact=int(np.nansum(ff["schedule_run_again"])) if "schedule_run_again" in ff else 0,
+            full.update(rows_run_again_exact=int(np.nansum(ff["schedule_run_again"])),
                         peak_error=_peak_difference(ff, pd.concat(check.pop("frames"))))
             out["full_passage_default_mode"] = full
             out["full_passage_default_mode_scenarios_per_minute"] = full["scenarios_per_minute"]
