@@ -61,9 +61,9 @@ def enable_compilation_cache() -> str | None:
 
 
 #: XLA flags of the command line's own process (a verb's runs, the bench's in-process figures): LLVM's -O2
-#: as in the campaign's workers (`vbi_jax.campaign.WORKER_XLA_FLAGS`; the paper's production run 1.06x
-#: faster than at XLA's default -O3, the same peaks to 2e-11, `benchmarks/xla_options.py`). Its threads
-#: stay XLA's default: one run uses the machine's cores
+#: as in the campaign's workers (`vbi_jax.campaign.WORKER_XLA_FLAGS`). The paper's production run is 1.018x
+#: faster than at XLA's default -O3 with XLA's default threading (1.06x single-threaded), the same peaks to
+#: 2e-11 (`benchmarks/xla_options.py`). Its threads stay XLA's default: one run uses the machine's cores
 MAIN_XLA_FLAGS = "--xla_backend_optimization_level=2"
 
 
