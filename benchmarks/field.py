@@ -34,12 +34,15 @@ def main():
     args = ap.parse_args()
     t0 = time.perf_counter()
     if args.small:
-        system = build_coupled_system(BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=2, n_modes=6,
-                                      approach_length=15.0)
+        system = build_coupled_system(
+            BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=2, n_modes=6, approach_length=15.0
+        )
     else:
         system = build_coupled_system()
-    print(f"system: {system.n_vehicles} vehicles, {system.n_modes} modes, "
-          f"{system.rail_table.inv_h.shape[0]} table elements (built in {time.perf_counter() - t0:.0f} s)")
+    print(
+        f"system: {system.n_vehicles} vehicles, {system.n_modes} modes, "
+        f"{system.rail_table.inv_h.shape[0]} table elements (built in {time.perf_counter() - t0:.0f} s)"
+    )
     motion = synthetic_ground_motion(seed=2, duration=8.0).without_metadata()
     r = field_before_after(system, motion, n_loop=args.loop, rounds=args.rounds, calls=args.calls)
     print(f"max relative difference (qvdd, qbdd, every aux field): {r['max_relative_difference']:.2e}")

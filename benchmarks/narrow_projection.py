@@ -28,9 +28,22 @@ if __name__ == "__main__":
     system, motion = _paper_system(), _motion()
     t0, dt = float(system.start_time()), S.default_time_step(system)
     n_steps = int(np.ceil((float(system.passage_time()) - t0) / dt - 1e-9))
-    std = S.run_standard_setup(system, dt, S.StandardEvaluation())
-    args = (system, motion, None, jnp.asarray(t0), jnp.asarray(dt), 1, n_steps, S._solver("rk4"), jnp.asarray(1e-5),
-            False, jitted_linearisation(system), jnp.asarray(jnp.inf), std)
+    std = S.run_en14363_setup(system, dt, S.EN14363Evaluation())
+    args = (
+        system,
+        motion,
+        None,
+        jnp.asarray(t0),
+        jnp.asarray(dt),
+        1,
+        n_steps,
+        S._solver("rk4"),
+        jnp.asarray(1e-5),
+        False,
+        jitted_linearisation(system),
+        jnp.asarray(jnp.inf),
+        std,
+    )
     static = (5, 6, 7, 9)
     dyn = [a for i, a in enumerate(args) if i not in static]
     progs, peaks, times = {}, {}, {}
@@ -48,7 +61,11 @@ if __name__ == "__main__":
     for name, ts in times.items():
         print(f"{name}: {' '.join(f'{t:.3f}' for t in ts)} s (median {np.median(ts):.3f})")
     a, b = (jax.tree_util.tree_leaves(p) for p in peaks.values())
-    diff = max(float(np.max(np.abs(np.asarray(x) - np.asarray(y)) / np.maximum(np.abs(np.asarray(x)), 1e-12)))
-               for x, y in zip(a, b))
-    print(f"one dot / matrix-vector: {np.median(times['one dot']) / np.median(times['matrix-vector']):.3f}; "
-          f"largest relative peak difference {diff:.1e}")
+    diff = max(
+        float(np.max(np.abs(np.asarray(x) - np.asarray(y)) / np.maximum(np.abs(np.asarray(x)), 1e-12)))
+        for x, y in zip(a, b)
+    )
+    print(
+        f"one dot / matrix-vector: {np.median(times['one dot']) / np.median(times['matrix-vector']):.3f}; "
+        f"largest relative peak difference {diff:.1e}"
+    )

@@ -1,6 +1,6 @@
 """Benchmarks of the paper's case (not part of the test suite): the same as `vbi-jax bench`.
 
-    python benchmarks/run.py [--quick] [--json] [--batches 1,8,32,128] [--out vbi_out/bench.json]
+python benchmarks/run.py [--quick] [--json] [--batches 1,8,32,128] [--out vbi_out/bench.json]
 """
 
 import sys

@@ -32,16 +32,19 @@ if __name__ == "__main__":
     for batch in [int(x) for x in sys.argv[1:]] or [16, 32]:
         k = n // batch
         picks = [int((j + 0.5) * k / 4) for j in range(4)]
-        args = (cfg, inputs.dt, inputs.n_steps, 1e-5, batch, inputs.standard_size, "shared", True)
+        args = (cfg, inputs.dt, inputs.n_steps, 1e-5, batch, inputs.en14363_size, "shared", True)
         tic = time.perf_counter()
-        _runner._dask_chunk(scen.iloc[:batch // 4], *args)
+        _runner._dask_chunk(scen.iloc[: batch // 4], *args)
         warm = time.perf_counter() - tic
         walls, again = [], 0
         for p in picks:
             tic = time.perf_counter()
-            df = _runner._dask_chunk(scen.iloc[p * batch:(p + 1) * batch], *args)
+            df = _runner._dask_chunk(scen.iloc[p * batch : (p + 1) * batch], *args)
             walls.append(time.perf_counter() - tic)
             again += int(np.nansum(df["schedule_run_again"]))
         per = sum(walls) / (4 * batch)
-        print(f"batch {batch}: warm-up {warm:.1f} s, chunks {[round(w, 2) for w in walls]} s, {per:.3f} s per "
-              f"scenario ({60 / per:.0f} a minute on one core); rows run again {again}", flush=True)
+        print(
+            f"batch {batch}: warm-up {warm:.1f} s, chunks {[round(w, 2) for w in walls]} s, {per:.3f} s per "
+            f"scenario ({60 / per:.0f} a minute on one core); rows run again {again}",
+            flush=True,
+        )

@@ -31,11 +31,11 @@ if __name__ == "__main__":
     picks = [3, 9, 16, 22, 28]
 
     def run(mode):
-        args = (cfg, inputs.dt, inputs.n_steps, 1e-5, batch, inputs.standard_size, mode, True)
+        args = (cfg, inputs.dt, inputs.n_steps, 1e-5, batch, inputs.en14363_size, mode, True)
         frames, walls = [], []
         for p in picks:
             tic = time.perf_counter()
-            frames.append(_runner._dask_chunk(scen.iloc[p * batch:(p + 1) * batch], *args))
+            frames.append(_runner._dask_chunk(scen.iloc[p * batch : (p + 1) * batch], *args))
             walls.append(time.perf_counter() - tic)
         return pd.concat(frames), walls
 
@@ -47,7 +47,10 @@ if __name__ == "__main__":
         if i == 0:
             run("shared")
         shared, ts = run("shared")
-        print(f"shared batches, tolerance {tol} m: {sum(ts):.2f} s ({', '.join(f'{w:.2f}' for w in ts)}), "
-              f"{sum(te) / sum(ts):.2f}x; rows run again exactly {int((shared.schedule_offset_m > tol).sum())} "
-              f"of {len(shared)}, largest offset {shared.schedule_offset_m.max():.3f} m, largest peak difference "
-              f"{_bench._peak_difference(shared, exact):.1e}", flush=True)
+        print(
+            f"shared batches, tolerance {tol} m: {sum(ts):.2f} s ({', '.join(f'{w:.2f}' for w in ts)}), "
+            f"{sum(te) / sum(ts):.2f}x; rows run again exactly {int((shared.schedule_offset_m > tol).sum())} "
+            f"of {len(shared)}, largest offset {shared.schedule_offset_m.max():.3f} m, largest peak difference "
+            f"{_bench._peak_difference(shared, exact):.1e}",
+            flush=True,
+        )

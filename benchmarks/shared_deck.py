@@ -46,7 +46,7 @@ if __name__ == "__main__":
     b = int(args[0]) if args else 17
     system, motion = _bench._paper_system(), _bench._motion()
     lin = jitted_linearisation(system)
-    y0 = simulate(system, motion, t_end=4.95, standard_evaluation=None).final_state
+    y0 = simulate(system, motion, t_end=4.95, en14363_evaluation=None).final_state
     t = jnp.asarray(4.95)
     rng = np.random.default_rng(0)
     M = jax.tree_util.tree_map(lambda v: jnp.broadcast_to(v, (b,) + v.shape), motion)
@@ -59,6 +59,7 @@ if __name__ == "__main__":
         def body(i, Y):
             qvdd, qbdd, _ = _shared.shared_accelerations(s, tt, Y, M, lin, _shared.shared_positions(Y.qv))
             return eqx.tree_at(lambda y: (y.qv_dot, y.qb_dot), Y, (Y.qv_dot + 1e-9 * qvdd, Y.qb_dot + 1e-9 * qbdd))
+
         return jax.lax.fori_loop(0, K, body, Y)
 
     progs, loads = {}, {}
@@ -66,8 +67,9 @@ if __name__ == "__main__":
         _shared.member_deck = deck
         jax.clear_caches()
         progs[name] = jax.jit(loop).lower(system, t, Y, M, lin).compile()
-        one = jax.jit(lambda s, tt, Y, M, lin: _shared.shared_accelerations(s, tt, Y, M, lin,
-                                                                            _shared.shared_positions(Y.qv)))
+        one = jax.jit(
+            lambda s, tt, Y, M, lin: _shared.shared_accelerations(s, tt, Y, M, lin, _shared.shared_positions(Y.qv))
+        )
         loads[name] = np.asarray(one(system, t, Y, M, lin)[2].P)
     times = {name: [] for name in progs}
     for _ in range(8):
@@ -80,9 +82,11 @@ if __name__ == "__main__":
     for name, ts in times.items():
         print(f"{name}: median {np.median(ts):.0f} us per evaluation of the batch of {b} (min {min(ts):.0f})")
     names = list(decks)
-    print(f"member_deck / second-order step: {np.median(times[names[1]]) / np.median(times[names[0]]):.3f}; "
-          f"largest wheel-load difference {np.max(np.abs(loads[names[0]] - loads[names[1]])):.2f} N "
-          f"(member 0, on its own positions: {np.max(np.abs(loads[names[0]][0] - loads[names[1]][0])):.1e} N)")
+    print(
+        f"member_deck / second-order step: {np.median(times[names[1]]) / np.median(times[names[0]]):.3f}; "
+        f"largest wheel-load difference {np.max(np.abs(loads[names[0]] - loads[names[1]])):.2f} N "
+        f"(member 0, on its own positions: {np.max(np.abs(loads[names[0]][0] - loads[names[1]][0])):.1e} N)"
+    )
 
     if "--drift" in sys.argv:
         from vbi_jax.campaign import _runner, order_for_sharing, prepare
@@ -91,7 +95,7 @@ if __name__ == "__main__":
         cfg, scen = _bench._paper_campaign(32 * 16, timing=True)
         scen = order_for_sharing(scen)
         inputs = prepare(cfg, scen)
-        sub = scen.iloc[15 * 16:16 * 16]
+        sub = scen.iloc[15 * 16 : 16 * 16]
         caches = _runner.InputCache()
         rows = [_runner.scenario_inputs(sub.iloc[i], inputs, caches) for i in (8, 3)]
         mot = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *[r.motion for r in rows])

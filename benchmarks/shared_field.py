@@ -19,12 +19,12 @@ if __name__ == "__main__":
     import jax.numpy as jnp
 
     from vbi_jax._bench import _motion, _paper_system
-    from vbi_jax.coupled import run_standard_setup, vehicle_linearisation
+    from vbi_jax.coupled import run_en14363_setup, vehicle_linearisation
     from vbi_jax.coupled._shared import SharedRun, shared_accelerations, shared_start, shared_step
     from vbi_jax.coupled._simulate import start_state, production_observers
     from vbi_jax.coupled._system import coupled_accelerations
     from vbi_jax.integrate import ScanRungeKutta
-    from vbi_jax.metrics import StandardEvaluation
+    from vbi_jax.metrics import EN14363Evaluation
     from vbi_jax.vehicle._dofs import WHEELSET_X
     from vbi_jax.coupled import _shared
 
@@ -32,7 +32,7 @@ if __name__ == "__main__":
     if "--refinement" in argv:
         i = argv.index("--refinement")
         _shared.REFINEMENT_STEPS = int(argv[i + 1])
-        del argv[i:i + 2]
+        del argv[i : i + 2]
 
     system, motion = _paper_system(), _motion()
     lin = jax.jit(vehicle_linearisation)(system)
@@ -49,7 +49,7 @@ if __name__ == "__main__":
 
     exact = jax.jit(lambda y: coupled_accelerations(system, t, y, motion, lin))
     print(f"exact field, batch 1: {per_call(exact, y):.0f} us per call", flush=True)
-    std = run_standard_setup(system, 0.005, StandardEvaluation())
+    std = run_en14363_setup(system, 0.005, EN14363Evaluation())
     observers = production_observers(system, 20.0, std)
     n_loop = 100
     for b in [int(x) for x in argv] or [8, 17, 33]:
@@ -68,5 +68,8 @@ if __name__ == "__main__":
         tic = time.perf_counter()
         jax.block_until_ready(loop(Y, M))
         step = (time.perf_counter() - tic) / n_loop
-        print(f"shared field, batch {b}: {us:.0f} us per call, {us / b:.0f} per member; in the step loop "
-              f"{step * 1e3:.2f} ms per step, {step / b / 4 * 1e6:.0f} us per member and evaluation", flush=True)
+        print(
+            f"shared field, batch {b}: {us:.0f} us per call, {us / b:.0f} per member; in the step loop "
+            f"{step * 1e3:.2f} ms per step, {step / b / 4 * 1e6:.0f} us per member and evaluation",
+            flush=True,
+        )

@@ -30,15 +30,23 @@ def main():
     scen.to_csv(src / "scenarios.csv", index=False)
     cfg["scenarios"] = {"file": str((src / "scenarios.csv").resolve())}
     tic = time.perf_counter()
-    res = run_campaign(CampaignConfig.from_tables(cfg, base_dir=str(src)), out, batch=batch, workers=2,
-                       progress=False)
+    res = run_campaign(CampaignConfig.from_tables(cfg, base_dir=str(src)), out, batch=batch, workers=2, progress=False)
     wall = time.perf_counter() - tic
     log = sorted((json.loads(line) for line in open(out / "timing.jsonl")), key=lambda r: r["wall_s"])
     after = sum(r["n_scenarios"] for r in log[2:])
-    print(json.dumps({"n": n, "batch": batch, "wall_s": wall, "per_minute_end_to_end": 60 * n / wall,
-                      "per_minute_after_two_chunks": 60 * after / (log[-1]["wall_s"] - log[1]["wall_s"]),
-                      "rows_run_again_exact": float(np.nansum(res["schedule_run_again"])),
-                      "status_not_ok": int((res["status"] != 0).sum())}))
+    print(
+        json.dumps(
+            {
+                "n": n,
+                "batch": batch,
+                "wall_s": wall,
+                "per_minute_end_to_end": 60 * n / wall,
+                "per_minute_after_two_chunks": 60 * after / (log[-1]["wall_s"] - log[1]["wall_s"]),
+                "rows_run_again_exact": float(np.nansum(res["schedule_run_again"])),
+                "status_not_ok": int((res["status"] != 0).sum()),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -39,11 +39,11 @@ if __name__ == "__main__":
     cfg, scen = _bench._paper_campaign(32 * a.batch, timing=True)
     scen = order_for_sharing(scen)
     inputs = prepare(cfg, scen)
-    args = (cfg, inputs.dt, inputs.n_steps, 1e-5, a.batch, inputs.standard_size, a.mode, True)
+    args = (cfg, inputs.dt, inputs.n_steps, 1e-5, a.batch, inputs.en14363_size, a.mode, True)
     with _runner.worker_pool(2, pin=not a.no_pin) as pool:
         for rnd in ("first (loads or compiles)", "second"):
             tic = time.perf_counter()
-            futs = [pool.submit(timed, scen.iloc[p * a.batch:(p + 1) * a.batch], *args) for p in a.chunks]
+            futs = [pool.submit(timed, scen.iloc[p * a.batch : (p + 1) * a.batch], *args) for p in a.chunks]
             for p, f in zip(a.chunks, futs):
                 w, (pid, cpus), _ = f.result()
                 print(f"{rnd}: chunk {p}: {w:.1f} s in worker {pid} on CPUs {cpus}", flush=True)

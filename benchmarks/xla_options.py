@@ -29,7 +29,7 @@ if __name__ == "__main__":
     if "--rounds" in argv:
         i = argv.index("--rounds")
         rounds = int(argv[i + 1])
-        del argv[i:i + 2]
+        del argv[i : i + 2]
     option_sets = [{}] + [json.loads(a) for a in argv]
 
     # the arguments `simulate` passes to the jitted production run, taken from one call of it
@@ -66,8 +66,12 @@ if __name__ == "__main__":
         print(f"compiled {json.dumps(opts)} in {time.perf_counter() - tic:.1f} s", flush=True)
 
     def peaks(exe):
-        return np.concatenate([np.ravel(np.asarray(x, float))
-                               for x in jax.tree_util.tree_leaves(jax.block_until_ready(exe(*args, **kwargs)).peaks)])
+        return np.concatenate(
+            [
+                np.ravel(np.asarray(x, float))
+                for x in jax.tree_util.tree_leaves(jax.block_until_ready(exe(*args, **kwargs)).peaks)
+            ]
+        )
 
     ref = peaks(programs[0][1])
     ok = np.isfinite(ref)
@@ -81,5 +85,8 @@ if __name__ == "__main__":
     base = float(np.median(times[0]))
     for i, (opts, _) in enumerate(programs):
         med = float(np.median(times[i]))
-        print(f"{json.dumps(opts) or '{}'}: median {med:.3f} s (fastest {min(times[i]):.3f} s), "
-              f"{base / med:.3f}x the defaults, peaks within {diffs[i]:.1e}", flush=True)
+        print(
+            f"{json.dumps(opts) or '{}'}: median {med:.3f} s (fastest {min(times[i]):.3f} s), "
+            f"{base / med:.3f}x the defaults, peaks within {diffs[i]:.1e}",
+            flush=True,
+        )

@@ -1,6 +1,6 @@
 """Figure 3 of the paper: the first six modes of the reference bridge, uncracked and effective stiffness.
 
-    python studies/fig03_modes.py [OUT_DIR]
+python studies/fig03_modes.py [OUT_DIR]
 """
 
 import json

@@ -12,9 +12,17 @@ from vbi_jax.studies import speed_sweep_study
 
 if __name__ == "__main__":
     s = speed_sweep_study(sys.argv[1] if len(sys.argv) > 1 else "vbi_out/sensitivity")
-    keep = ["speed_kmh", "mean_ks_derailment", "mean_d_derailment__d_speed_kmh", "p_smooth_derailment",
-            "dp_smooth_derailment__d_speed_kmh", "mean_ks_offload", "mean_d_offload__d_speed_kmh",
-            "mean_d_derailment__d_secondary_damping_scale", "mean_d_midspan_radial__d_car_mass_scale"]
+    keep = [
+        "speed_kmh",
+        "mean_ks_derailment",
+        "mean_d_derailment__d_speed_kmh",
+        "p_smooth_derailment",
+        "dp_smooth_derailment__d_speed_kmh",
+        "mean_ks_offload",
+        "mean_d_offload__d_speed_kmh",
+        "mean_d_derailment__d_secondary_damping_scale",
+        "mean_d_midspan_radial__d_car_mass_scale",
+    ]
     for r in s["table"]:
         print("  ".join(f"{k}={r[k]:.4g}" for k in keep))
     print(json.dumps({k: v for k, v in s.items() if k != "table"}, default=float))

@@ -40,8 +40,11 @@ from vbi_jax.campaign._runner import worker_xla_flags  # noqa: E402
 # side; nothing on the gradient and shared-schedule files) a test compiles faster and runs its (small)
 # models a little slower; the results agree to the tests' tolerances (a coupled run's program to 1e-15).
 # VBI_TEST_XLA_OPT=1 compiles as the campaign's workers do (`WORKER_XLA_FLAGS`, as `vbi-jax bench`).
-_TEST_COMPILE_FLAGS = {"xla_backend_optimization_level": "0", "xla_cpu_use_fusion_emitters": "false",
-                       "xla_llvm_disable_expensive_passes": "true"}
+_TEST_COMPILE_FLAGS = {
+    "xla_backend_optimization_level": "0",
+    "xla_cpu_use_fusion_emitters": "false",
+    "xla_llvm_disable_expensive_passes": "true",
+}
 # (set before the workers' flags, whose -O2 they replace; a flag already in XLA_FLAGS is kept)
 os.environ["XLA_FLAGS"] = os.environ.get("XLA_FLAGS", "")
 if os.environ.get("VBI_TEST_XLA_OPT", "0") != "1":
@@ -121,11 +124,26 @@ def _release_compiled_programs():
 # each file's tests in seconds on this 2-core machine, set-up and compilation included), so that
 # pytest-xdist (`--dist loadfile`: a file to one process) does not end on one long file while the other
 # process idles; the rest keep their order, and every file keeps its own.
-_HEAVY_FIRST = ("test_campaign_run.py", "test_sensitivity_reverse.py", "test_vehicle_dynamics.py", "test_verify.py",
-                "test_shared_schedule.py", "test_coupled_model.py", "test_sensitivity.py", "test_prefix_sharing.py",
-                "00b_train_on_embankment.ipynb", "test_bench.py", "test_lean_field.py", "01_coupled_analysis.ipynb",
-                "02_timing_campaign.ipynb", "test_vehicle_statics.py", "03_sensitivities.ipynb", "test_coupled.py",
-                "test_safety_standard.py", "test_contact_loss.py")
+_HEAVY_FIRST = (
+    "test_campaign_run.py",
+    "test_sensitivity_reverse.py",
+    "test_vehicle_dynamics.py",
+    "test_verify.py",
+    "test_shared_schedule.py",
+    "test_coupled_model.py",
+    "test_sensitivity.py",
+    "test_prefix_sharing.py",
+    "00b_train_on_embankment.ipynb",
+    "test_bench.py",
+    "test_lean_field.py",
+    "01_coupled_analysis.ipynb",
+    "02_timing_campaign.ipynb",
+    "test_vehicle_statics.py",
+    "03_sensitivities.ipynb",
+    "test_coupled.py",
+    "test_safety_standard.py",
+    "test_contact_loss.py",
+)
 
 
 def pytest_configure(config):

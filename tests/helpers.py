@@ -43,8 +43,7 @@ def rel_err(a, b) -> float:
     return abs(float(a) - float(b)) / abs(float(b))
 
 
-def tiny_campaign_toml(name: str = "tiny", batch: int | None = 3, mode: str | None = None,
-                       n_vehicles: int = 1) -> str:
+def tiny_campaign_toml(name: str = "tiny", batch: int | None = 3, mode: str | None = None, n_vehicles: int = 1) -> str:
     """A campaign configuration on a tiny model (`n_vehicles` (1), modes to 8 Hz, 6 m deck elements, 10 m
     of approach; synthetic records of 4 s at 10 ms; runs to t = 0.6 s), scenarios from `scenarios.csv`
     beside it, in chunks of `batch` (None: the default), run in `mode` (None: the default)."""

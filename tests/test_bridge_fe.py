@@ -28,8 +28,12 @@ A, J, IV, IH = 13.2, 48.81, 29.87, 205.66
 
 def beam(L, bearings=AbutmentBearings(), max_el=1.5, stiffness="uncracked", extra=()):
     """A straight single-span deck without piers."""
-    return assemble_bridge(BridgeSpec(spans=(L,), piers=(), radius=math.inf, bearings=bearings,
-                                      max_deck_element=max_el, stiffness=stiffness), extra_restraints=extra)
+    return assemble_bridge(
+        BridgeSpec(
+            spans=(L,), piers=(), radius=math.inf, bearings=bearings, max_deck_element=max_el, stiffness=stiffness
+        ),
+        extra_restraints=extra,
+    )
 
 
 def freqs_by_direction(model, n=40):
@@ -83,8 +87,8 @@ def test_two_span_continuous():
     by = freqs_by_direction(m)
     for k, I in ((2, IV), (1, IH)):
         c = math.sqrt(E * I / MU) / (2 * math.pi)
-        assert rel_err(by[k][0], (math.pi / L) ** 2 * c) < 1e-4   # = the simple span
-        assert rel_err(by[k][1], (3.9266 / L) ** 2 * c) < 1e-4    # clamped-pinned span
+        assert rel_err(by[k][0], (math.pi / L) ** 2 * c) < 1e-4  # = the simple span
+        assert rel_err(by[k][1], (3.9266 / L) ** 2 * c) < 1e-4  # clamped-pinned span
 
 
 def test_cantilever_bending_torsion_axial():
@@ -107,8 +111,13 @@ def test_cantilever_bending_torsion_axial():
 def _pier_model(stiffness="uncracked"):
     # a uniform pier under a very short free deck: the pier top sees the load alone
     pier = PierSpec(height=20.0, tangential_base=4.0)
-    spec = BridgeSpec(spans=(0.5, 0.5), piers=(pier,), radius=math.inf, stiffness=stiffness,
-                      bearings=AbutmentBearings(radial=False, vertical=False, torsion=False))
+    spec = BridgeSpec(
+        spans=(0.5, 0.5),
+        piers=(pier,),
+        radius=math.inf,
+        stiffness=stiffness,
+        bearings=AbutmentBearings(radial=False, vertical=False, torsion=False),
+    )
     return assemble_bridge(spec), pier
 
 
@@ -119,10 +128,12 @@ def test_pier_top_flexibility(stiffness):
     sec = pier.section_at(0.0)
     H = pier.height
     f = 0.5 if stiffness == "effective" else 1.0
-    expected = {0: H**3 / (3 * E * f * sec.inertia_tangential),  # force along the tangent
-                1: H**3 / (3 * E * f * sec.inertia_radial),      # radial
-                2: H / (E * sec.area),                           # vertical (axial)
-                5: H / (G * sec.torsion_constant)}               # torque about the vertical
+    expected = {
+        0: H**3 / (3 * E * f * sec.inertia_tangential),  # force along the tangent
+        1: H**3 / (3 * E * f * sec.inertia_radial),  # radial
+        2: H / (E * sec.area),  # vertical (axial)
+        5: H / (G * sec.torsion_constant),
+    }  # torque about the vertical
     for dof, flex in expected.items():
         load = np.zeros(m.n_dofs)
         load[m.dof_index(top, dof)] = 1.0
@@ -262,16 +273,24 @@ def test_rigid_body_motions_store_no_strain_energy():
     for k in range(3):
         th = np.eye(3)[k]
         u = np.cross(th, x - np.array([0.0, SPEC.radius, 0.0]))  # rotation about the centre of curvature
-        r = np.where(dofs[:, 1] < 3, np.einsum("nij,nj->ni", F, u)[dofs[:, 0], dofs[:, 1] % 3],
-                     (F @ th)[dofs[:, 0], dofs[:, 1] % 3])
+        r = np.where(
+            dofs[:, 1] < 3,
+            np.einsum("nij,nj->ni", F, u)[dofs[:, 0], dofs[:, 1] % 3],
+            (F @ th)[dofs[:, 0], dofs[:, 1] % 3],
+        )
         assert np.abs(m.full_K @ r).max() < 1e-9 * kmax * np.abs(r).max()
 
 
 def test_tapered_pier_flexibility_vs_integral():
     # delta = int_0^H (H - z)^2 / (E I(z)) dz for a tip force; FE uses I at each element's mid-height
     pier = PierSpec(height=39.5, tangential_base=4.79)
-    spec = BridgeSpec(spans=(0.5, 0.5), piers=(pier,), radius=math.inf, stiffness="uncracked",
-                      bearings=AbutmentBearings(radial=False, vertical=False, torsion=False))
+    spec = BridgeSpec(
+        spans=(0.5, 0.5),
+        piers=(pier,),
+        radius=math.inf,
+        stiffness="uncracked",
+        bearings=AbutmentBearings(radial=False, vertical=False, torsion=False),
+    )
     m = assemble_bridge(spec)
     top = m.pier_nodes[0][-1]
     z = np.linspace(0.0, pier.height, 4001)
@@ -288,8 +307,7 @@ def test_mass_of_random_layouts():
     from hypothesis import given, settings, strategies as st
 
     @settings(max_examples=6, deadline=None)
-    @given(st.lists(st.floats(8.0, 30.0), min_size=2, max_size=3), st.floats(80.0, 1e4),
-           st.floats(5.0, 25.0))
+    @given(st.lists(st.floats(8.0, 30.0), min_size=2, max_size=3), st.floats(80.0, 1e4), st.floats(5.0, 25.0))
     def check(spans, radius, height):
         piers = tuple(PierSpec(height=height, tangential_base=4.3) for _ in spans[:-1])
         spec = BridgeSpec(spans=tuple(spans), piers=piers, radius=radius, max_deck_element=3.0, pier_elements=4)
@@ -309,8 +327,7 @@ def test_curved_span_out_of_plane_vs_closed_form():
     # coupled bending-torsion equations exactly; per n a 2 x 2 eigenproblem with
     # U = 1/2 int EI (w'' - phi/R)^2 + GJ (phi' + w'/R)^2 ds, T = 1/2 int mu w_t^2 + I_m phi_t^2 ds
     L, R = 45.0, 100.0
-    spec = BridgeSpec(spans=(L,), piers=(), radius=R, stiffness="uncracked",
-                      bearings=AbutmentBearings(tangential=True))
+    spec = BridgeSpec(spans=(L,), piers=(), radius=R, stiffness="uncracked", bearings=AbutmentBearings(tangential=True))
     modal = modal_reduction(assemble_bridge(spec), 30)
     fr = np.asarray(modal.direction_fractions)
     fe = np.asarray(modal.frequencies)[fr[:, 2] + fr[:, 3] > 0.99]  # out-of-plane modes
@@ -319,7 +336,8 @@ def test_curved_span_out_of_plane_vs_closed_form():
     for n in range(1, 6):
         k = n * math.pi / L
         K = EI * np.array([[k**4, k**2 / R], [k**2 / R, 1 / R**2]]) + GJ * k**2 * np.array(
-            [[1 / R**2, 1 / R], [1 / R, 1.0]])
+            [[1 / R**2, 1 / R], [1 / R, 1.0]]
+        )
         exact += list(np.sqrt(scipy.linalg.eigh(K, np.diag([MU, IM]), eigvals_only=True)) / (2 * math.pi))
     exact = np.sort(exact)[:6]
     assert rel_err(fe[0], exact[0]) < 1e-4

@@ -29,12 +29,15 @@ def _sym(n=37, seed=0):
     return sp.csc_matrix(A)
 
 
-@pytest.mark.parametrize("fmt", [
-    dict(ptr_format="(8I10)", ind_format="(8I10)", val_format="(4E20.12)"),
-    dict(ptr_format="(16I5)", ind_format="(16I5)", val_format="(1P,4E20.12)"),
-    dict(ptr_format="(10I8)", ind_format="(10I8)", val_format="(3D25.16)"),
-    dict(ptr_format="(8I10)", ind_format="(8I10)", val_format="(1P4E25.16)", exponent="D"),
-])
+@pytest.mark.parametrize(
+    "fmt",
+    [
+        dict(ptr_format="(8I10)", ind_format="(8I10)", val_format="(4E20.12)"),
+        dict(ptr_format="(16I5)", ind_format="(16I5)", val_format="(1P,4E20.12)"),
+        dict(ptr_format="(10I8)", ind_format="(10I8)", val_format="(3D25.16)"),
+        dict(ptr_format="(8I10)", ind_format="(8I10)", val_format="(1P4E25.16)", exponent="D"),
+    ],
+)
 def test_hb_rsa_round_trip(tmp_path, fmt):
     A = _sym()
     path = tmp_path / "k.hb"
@@ -70,8 +73,12 @@ def test_matrix_market_round_trip(tmp_path):
 
 @pytest.fixture(scope="module")
 def small_model():
-    spec = BridgeSpec(spans=(24.0, 30.0, 24.0), piers=(PierSpec(height=10.0), PierSpec(height=14.0)),
-                      radius=150.0, max_deck_element=3.0)
+    spec = BridgeSpec(
+        spans=(24.0, 30.0, 24.0),
+        piers=(PierSpec(height=10.0), PierSpec(height=14.0)),
+        radius=150.0,
+        max_deck_element=3.0,
+    )
     return assemble_bridge(spec)
 
 
@@ -87,8 +94,9 @@ def test_imported_copy_gives_same_modes(tmp_path, small_model, ext):
     assert imp.n_dofs == m.n_dofs
     a, b = modal_reduction(m, 10), modal_reduction(imp, 10)
     np.testing.assert_allclose(np.asarray(b.omega), np.asarray(a.omega), rtol=1e-8)
-    np.testing.assert_allclose(np.asarray(b.deck_modes), np.asarray(a.deck_modes), atol=1e-8 * float(
-        np.abs(a.deck_modes).max()))
+    np.testing.assert_allclose(
+        np.asarray(b.deck_modes), np.asarray(a.deck_modes), atol=1e-8 * float(np.abs(a.deck_modes).max())
+    )
     np.testing.assert_allclose(np.asarray(b.participation), np.asarray(a.participation), rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(imp.total_mass(), m.total_mass(), rtol=1e-10)
     np.testing.assert_allclose(imp.deck_psi, m.deck_psi, atol=1e-12)
@@ -158,16 +166,17 @@ def test_bad_files_raise_naming_the_file(tmp_path, small_model):
 def test_dof_map_plain_rows_and_base(tmp_path):
     # the three-field form `node label row` and 0-based rows
     p = tmp_path / "map.txt"
-    p.write_text("base,0\n7 UZ 0\n7 ROTX 1\n8 UZ 2\n8 ROTX 3\nnode 7 0 0 0\nnode 8 10 0 0\n"
-                 "deck 7 0.0\ndeck 8 10.0\n")
+    p.write_text("base,0\n7 UZ 0\n7 ROTX 1\n8 UZ 2\n8 ROTX 3\nnode 7 0 0 0\nnode 8 10 0 0\ndeck 7 0.0\ndeck 8 10.0\n")
     dm = read_dof_map(p)
     assert list(dm.node_ids) == [7, 8] and list(dm.row_dof) == [2, 3, 2, 3] and list(dm.row_node) == [0, 0, 1, 1]
 
 
 def test_ansys_mapping_file_with_separate_node_file(tmp_path):
     # HBMAT's .mapping layout (equation, node, DOF label, with a header line) + a node/deck file
-    (tmp_path / "job.mapping").write_text(" Matrix Eqn   Node   DOF\n      1      10     UY\n      2      10   ROTZ\n"
-                                          "      3      11     UY\n      4      11   ROTZ\n")
+    (tmp_path / "job.mapping").write_text(
+        " Matrix Eqn   Node   DOF\n      1      10     UY\n      2      10   ROTZ\n"
+        "      3      11     UY\n      4      11   ROTZ\n"
+    )
     (tmp_path / "nodes.csv").write_text("node,10,0.0,0.0,0.0\nnode,11,5.0,0.0,0.0\ndeck,10,0.0\ndeck,11,5.0\n")
     dm = read_dof_map([tmp_path / "job.mapping", tmp_path / "nodes.csv"])
     assert list(dm.row_dof) == [1, 5, 1, 5] and list(dm.node_ids[dm.row_node]) == [10, 10, 11, 11]

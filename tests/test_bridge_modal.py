@@ -22,8 +22,13 @@ from vbi_jax.bridge import (
     mode_table,
 )
 
-SMALL = BridgeSpec(spans=(20.0, 25.0, 20.0), piers=(PierSpec(height=12.0), PierSpec(height=15.0)),
-                   radius=120.0, max_deck_element=2.5, pier_elements=8)
+SMALL = BridgeSpec(
+    spans=(20.0, 25.0, 20.0),
+    piers=(PierSpec(height=12.0), PierSpec(height=15.0)),
+    radius=120.0,
+    max_deck_element=2.5,
+    pier_elements=8,
+)
 
 
 @pytest.fixture(scope="module")
@@ -49,16 +54,18 @@ def test_modal_bridge_fields(ref):
     np.testing.assert_allclose(np.diag(phi.T @ model.K @ phi), np.asarray(modal.omega) ** 2, rtol=1e-8)
     # zeta from Rayleigh: 5 % in modes 1 and 2, equal to the modal projection of C
     np.testing.assert_allclose(np.asarray(modal.zeta[:2]), 0.05, rtol=1e-8)
-    np.testing.assert_allclose(np.diag(phi.T @ model.C @ phi) / (2 * np.asarray(modal.omega)),
-                               np.asarray(modal.zeta), rtol=1e-8)
+    np.testing.assert_allclose(
+        np.diag(phi.T @ model.C @ phi) / (2 * np.asarray(modal.omega)), np.asarray(modal.zeta), rtol=1e-8
+    )
     np.testing.assert_allclose(np.asarray(modal.participation), phi.T @ model.M @ model.influence, rtol=1e-12)
     assert float(modal.length) == pytest.approx(207.0)
 
 
 def test_effective_masses_sum_to_total_with_all_modes():
     # completeness of the modes: sum of Gamma^2 over all modes = r^T M r (a conservation law)
-    spec = BridgeSpec(spans=(10.0, 12.0), piers=(PierSpec(height=6.0),), radius=50.0,
-                      max_deck_element=2.0, pier_elements=3)
+    spec = BridgeSpec(
+        spans=(10.0, 12.0), piers=(PierSpec(height=6.0),), radius=50.0, max_deck_element=2.0, pier_elements=3
+    )
     model = assemble_bridge(spec)
     modal = modal_reduction(model, model.n_dofs)
     np.testing.assert_allclose(np.asarray(modal.effective_mass.sum(0)), model.total_mass(), rtol=1e-8)
@@ -70,7 +77,7 @@ def test_truncation_by_frequency(ref):
     cut = modal_reduction(model, f_max=6.0)
     f = np.asarray(modal.frequencies)
     assert cut.n_modes == int(np.sum(f <= 6.0))
-    np.testing.assert_allclose(np.asarray(cut.omega), np.asarray(modal.omega[:cut.n_modes]), rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(cut.omega), np.asarray(modal.omega[: cut.n_modes]), rtol=1e-9)
 
 
 def test_point_modes_equal_nodal_values(small):
@@ -82,10 +89,10 @@ def test_point_modes_equal_nodal_values(small):
         # offset rule at the node from the nodal values: u + rot x (0, lat, h)
         lat, h = -2.5, 2.0
         d = np.asarray(modal.deck_modes[:, k])
-        want = np.stack([d[:, 0] + d[:, 4] * h - d[:, 5] * lat, d[:, 1] - d[:, 3] * h, d[:, 2] + d[:, 3] * lat,
-                         d[:, 3]], -1)
-        np.testing.assert_allclose(np.asarray(f(modal, model.deck_s[k], lat, h)), want,
-                                   atol=1e-14)
+        want = np.stack(
+            [d[:, 0] + d[:, 4] * h - d[:, 5] * lat, d[:, 1] - d[:, 3] * h, d[:, 2] + d[:, 3] * lat, d[:, 3]], -1
+        )
+        np.testing.assert_allclose(np.asarray(f(modal, model.deck_s[k], lat, h)), want, atol=1e-14)
     # the deck-frame values are the nodal DOFs of the full mode matrix (built model: nodal frame = deck frame)
     k = 5
     node = model.deck_nodes[k]
@@ -129,10 +136,18 @@ def test_point_modes_slope_is_nodal_rotation():
 def _hand_modal(deck, model):
     n = deck.shape[0]
     z = jnp.zeros((n, 3))
-    return ModalBridge(omega=jnp.ones(n), zeta=jnp.zeros(n), deck_modes=jnp.asarray(deck),
-                       deck_s=jnp.asarray(model.deck_s), deck_psi=jnp.asarray(model.deck_psi),
-                       participation=z, effective_mass=z, total_mass=jnp.ones(3),
-                       direction_fractions=jnp.zeros((n, 4)), length=jnp.asarray(model.length))
+    return ModalBridge(
+        omega=jnp.ones(n),
+        zeta=jnp.zeros(n),
+        deck_modes=jnp.asarray(deck),
+        deck_s=jnp.asarray(model.deck_s),
+        deck_psi=jnp.asarray(model.deck_psi),
+        participation=z,
+        effective_mass=z,
+        total_mass=jnp.ones(3),
+        direction_fractions=jnp.zeros((n, 4)),
+        length=jnp.asarray(model.length),
+    )
 
 
 def test_rigid_motions_are_interpolated_exactly():
@@ -141,10 +156,18 @@ def test_rigid_motions_are_interpolated_exactly():
     deck = model.deck_dofs(model.influence.T)  # (3, nd, 6); bearings' restrained DOFs are zero there
     full = np.zeros((3, model.deck_s.size, 6))
     for d in range(3):
-        full[d, :, :3] = np.einsum("kij,j->ki", np.stack([np.stack([np.cos(model.deck_psi), np.sin(model.deck_psi),
-                                   0 * model.deck_psi], -1), np.stack([-np.sin(model.deck_psi),
-                                   np.cos(model.deck_psi), 0 * model.deck_psi], -1),
-                                   np.tile([0.0, 0.0, 1.0], (model.deck_s.size, 1))], 1), np.eye(3)[d])
+        full[d, :, :3] = np.einsum(
+            "kij,j->ki",
+            np.stack(
+                [
+                    np.stack([np.cos(model.deck_psi), np.sin(model.deck_psi), 0 * model.deck_psi], -1),
+                    np.stack([-np.sin(model.deck_psi), np.cos(model.deck_psi), 0 * model.deck_psi], -1),
+                    np.tile([0.0, 0.0, 1.0], (model.deck_s.size, 1)),
+                ],
+                1,
+            ),
+            np.eye(3)[d],
+        )
     np.testing.assert_allclose(deck[:, 1:-1], full[:, 1:-1], atol=1e-15)
     modal = _hand_modal(full, model)
     R = SMALL.radius
@@ -157,8 +180,11 @@ def test_rigid_motions_are_interpolated_exactly():
 
 def test_offset_rule_hand_built():
     # straight deck; mode 1: uniform twist 0.01 rad; mode 2: rigid rotation 0.01 rad about the vertical at s = 0
-    model = assemble_bridge(BridgeSpec(spans=(20.0,), piers=(), radius=math.inf, max_deck_element=5.0,
-                                       bearings=AbutmentBearings(tangential=True)))
+    model = assemble_bridge(
+        BridgeSpec(
+            spans=(20.0,), piers=(), radius=math.inf, max_deck_element=5.0, bearings=AbutmentBearings(tangential=True)
+        )
+    )
     nd = model.deck_s.size
     deck = np.zeros((2, nd, 6))
     deck[0, :, 3] = 0.01

@@ -7,8 +7,13 @@ import pytest
 
 import vbi_jax  # noqa: F401
 from vbi_jax.bridge import (
-    BridgeSpec, assemble_bridge, bridge_seismic_response, direct_seismic_response, modal_reduction,
-    traffic_mass_model, REFERENCE_TRAFFIC_MASS_PER_LENGTH,
+    BridgeSpec,
+    assemble_bridge,
+    bridge_seismic_response,
+    direct_seismic_response,
+    modal_reduction,
+    traffic_mass_model,
+    REFERENCE_TRAFFIC_MASS_PER_LENGTH,
 )
 from vbi_jax.ground import GroundMotion, synthetic_ground_motion
 
@@ -55,8 +60,12 @@ def test_truncated_modal_model_converges_to_direct_integration(coarse, direct, m
     errs = []
     for modal in (modal_reduction(model, f_max=10.0), modal30):
         rm = bridge_seismic_response(modal, motion, t_end=T_END, dt=0.005)
-        errs.append(max(np.max(np.abs(rm.midspan[k] - rd.midspan[k])) / np.max(np.abs(rd.midspan[k]))
-                        for k in ("vertical_m", "radial_m")))
+        errs.append(
+            max(
+                np.max(np.abs(rm.midspan[k] - rd.midspan[k])) / np.max(np.abs(rd.midspan[k]))
+                for k in ("vertical_m", "radial_m")
+            )
+        )
     assert errs[1] < errs[0]
     assert errs[1] < 0.02, errs  # modes up to 30 Hz: within 2 % of the full system
 
@@ -78,6 +87,7 @@ def test_single_mode_under_harmonic_ground_motion_matches_closed_form(coarse):
     q_ss = abs(gamma) * a0 / (2 * z * w**2)
     phi_mid = abs(float(r.midspan["radial_m"].abs().max()))  # includes the mode-shape value at midspan
     from vbi_jax.bridge import deck_point_modes
+
     shape = abs(float(deck_point_modes(modal, 0.5 * float(modal.length))[0, 1]))
     late = r.midspan["radial_m"].to_numpy()[t[: r.time.size] > 45.0]
     assert abs(np.max(np.abs(late)) / (q_ss * shape) - 1.0) < 0.01

@@ -36,9 +36,15 @@ def test_shipped_toml_equals_default():
 
 
 def test_toml_round_trip_of_modified_spec(tmp_path):
-    s = BridgeSpec(spans=(30.0, 40.0), radius=math.inf, stiffness="uncracked", torsional_mass=5e5,
-                   piers=(PierSpec(height=12.0, position=31.5, tangential_base=4.2),),
-                   track=TrackSpec(outward_offset=-2.5), deck=DeckSection(area=10.0))
+    s = BridgeSpec(
+        spans=(30.0, 40.0),
+        radius=math.inf,
+        stiffness="uncracked",
+        torsional_mass=5e5,
+        piers=(PierSpec(height=12.0, position=31.5, tangential_base=4.2),),
+        track=TrackSpec(outward_offset=-2.5),
+        deck=DeckSection(area=10.0),
+    )
     p = tmp_path / "b.toml"
     s.to_toml(p)
     assert BridgeSpec.from_toml(p) == s
@@ -68,31 +74,38 @@ def test_taper_linear_in_height():
     assert p.section_at(5.0).tangential == pytest.approx(4.6)
 
 
-@pytest.mark.parametrize("make, field", [
-    (lambda: BridgeSpec(spans=(36.0, -45.0, 45.0, 45.0, 36.0)), "spans[1]"),
-    (lambda: BridgeSpec(spans=()), "spans"),
-    (lambda: BridgeSpec(radius=-750.0), "radius"),
-    (lambda: BridgeSpec(radius=20.0), "radius"),
-    (lambda: BridgeSpec(piers=BridgeSpec().piers[:3]), "piers"),
-    (lambda: BridgeSpec(spans=(100.0,), piers=(PierSpec(height=10.0, position=120.0),)), "piers[0].position"),
-    (lambda: BridgeSpec(spans=(100.0,), piers=(PierSpec(height=10.0, position=60.0),
-                                               PierSpec(height=10.0, position=40.0))), "piers[1].position"),
-    (lambda: PierSpec(height=10.0, wall_thickness=2.5), "wall_thickness"),
-    (lambda: PierSpec(height=0.0), "height"),
-    (lambda: PierSpec(height=10.0, tangential_base=-1.0), "tangential_base"),
-    (lambda: DeckSection(area=0.0), "area"),
-    (lambda: DeckSection(inertia_vertical=-29.87), "inertia_vertical"),
-    (lambda: Material(youngs_modulus=-1.0), "youngs_modulus"),
-    (lambda: Material(poisson_ratio=0.6), "poisson_ratio"),
-    (lambda: BridgeSpec(stiffness="cracked"), "stiffness"),
-    (lambda: BridgeSpec(damping_modes=(1, 1)), "damping_modes"),
-    (lambda: BridgeSpec(damping_ratio=1.5), "damping_ratio"),
-    (lambda: BridgeSpec(max_deck_element=0.0), "max_deck_element"),
-    (lambda: BridgeSpec(pier_elements=0), "pier_elements"),
-    (lambda: BridgeSpec(effective_pier_flexure_factor=2.0), "effective_pier_flexure_factor"),
-    (lambda: BridgeSpec(superimposed_mass=-1.0), "superimposed_mass"),
-    (lambda: TrackSpec(cant=1.0), "cant"),
-])
+@pytest.mark.parametrize(
+    "make, field",
+    [
+        (lambda: BridgeSpec(spans=(36.0, -45.0, 45.0, 45.0, 36.0)), "spans[1]"),
+        (lambda: BridgeSpec(spans=()), "spans"),
+        (lambda: BridgeSpec(radius=-750.0), "radius"),
+        (lambda: BridgeSpec(radius=20.0), "radius"),
+        (lambda: BridgeSpec(piers=BridgeSpec().piers[:3]), "piers"),
+        (lambda: BridgeSpec(spans=(100.0,), piers=(PierSpec(height=10.0, position=120.0),)), "piers[0].position"),
+        (
+            lambda: BridgeSpec(
+                spans=(100.0,), piers=(PierSpec(height=10.0, position=60.0), PierSpec(height=10.0, position=40.0))
+            ),
+            "piers[1].position",
+        ),
+        (lambda: PierSpec(height=10.0, wall_thickness=2.5), "wall_thickness"),
+        (lambda: PierSpec(height=0.0), "height"),
+        (lambda: PierSpec(height=10.0, tangential_base=-1.0), "tangential_base"),
+        (lambda: DeckSection(area=0.0), "area"),
+        (lambda: DeckSection(inertia_vertical=-29.87), "inertia_vertical"),
+        (lambda: Material(youngs_modulus=-1.0), "youngs_modulus"),
+        (lambda: Material(poisson_ratio=0.6), "poisson_ratio"),
+        (lambda: BridgeSpec(stiffness="cracked"), "stiffness"),
+        (lambda: BridgeSpec(damping_modes=(1, 1)), "damping_modes"),
+        (lambda: BridgeSpec(damping_ratio=1.5), "damping_ratio"),
+        (lambda: BridgeSpec(max_deck_element=0.0), "max_deck_element"),
+        (lambda: BridgeSpec(pier_elements=0), "pier_elements"),
+        (lambda: BridgeSpec(effective_pier_flexure_factor=2.0), "effective_pier_flexure_factor"),
+        (lambda: BridgeSpec(superimposed_mass=-1.0), "superimposed_mass"),
+        (lambda: TrackSpec(cant=1.0), "cant"),
+    ],
+)
 def test_bad_input_names_the_field(make, field):
     with pytest.raises(VbiInputError) as e:
         make()

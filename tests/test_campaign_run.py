@@ -30,9 +30,16 @@ TINY = tiny_campaign_toml("tiny", batch=3, mode="sequential")
 
 def _scenarios(n=7):
     rng = np.random.default_rng(0)
-    df = pd.DataFrame({"scenario_id": np.arange(7), "record": "synthetic", "seed": np.arange(7) + 10,
-                       "pga_g": rng.uniform(0.05, 0.3, 7), "arrival_time_s": rng.uniform(-1.0, 0.5, 7),
-                       "speed_kmh": [120.0, 100.0, 140.0, 120.0, 110.0, 130.0, 120.0]})
+    df = pd.DataFrame(
+        {
+            "scenario_id": np.arange(7),
+            "record": "synthetic",
+            "seed": np.arange(7) + 10,
+            "pga_g": rng.uniform(0.05, 0.3, 7),
+            "arrival_time_s": rng.uniform(-1.0, 0.5, 7),
+            "speed_kmh": [120.0, 100.0, 140.0, 120.0, 110.0, 130.0, 120.0],
+        }
+    )
     return df.iloc[:n].copy()
 
 
@@ -72,28 +79,45 @@ def test_batch_equals_single_runs(tiny, uninterrupted):
         np.testing.assert_allclose(got["derailment_v1"], float(jnp.max(res.peaks.derailment)), rtol=1e-9)
         np.testing.assert_allclose(got["offload_v1"], float(jnp.max(res.peaks.offload)), rtol=1e-9)
         np.testing.assert_allclose(got["car_acc_lateral_v1"], float(res.peaks.car_acc_lateral[0]), rtol=1e-9)
-        np.testing.assert_allclose(got["midspan_radial_peak_mm"],
-                                   1e3 * max(abs(float(res.peaks.midspan_radial_max)),
-                                             abs(float(res.peaks.midspan_radial_min))), rtol=1e-9)
+        np.testing.assert_allclose(
+            got["midspan_radial_peak_mm"],
+            1e3 * max(abs(float(res.peaks.midspan_radial_max)), abs(float(res.peaks.midspan_radial_min))),
+            rtol=1e-9,
+        )
         # the EN 14363-style columns: each scenario's own window in steps (14 at 100, 13 at 110 km/h) in the
         # campaign's common ring buffer (the slowest scenario's). The campaign counts peaks up to t_stop =
         # t_end and its last step lands a rounding error past 0.6 s; the single run's own last step counts:
         # the same compiled run with the campaign's t_stop
-        from vbi_jax.coupled import jitted_linearisation, production_run, run_standard_setup
+        from vbi_jax.coupled import jitted_linearisation, production_run, run_en14363_setup
         from vbi_jax.integrate import ScanRungeKutta
 
-        assert int(res.standard.window_steps) == (14, 13)[i == 4]
+        assert int(res.en14363.window_steps) == (14, 13)[i == 4]
         n_steps = int(np.ceil((0.6 - float(system.start_time())) / inputs.dt - 1e-9))
-        setup = run_standard_setup(system, inputs.dt, vj.StandardEvaluation())
-        sd = production_run(system, motion, None, jnp.asarray(float(system.start_time())), jnp.asarray(inputs.dt), 1,
-                            n_steps, ScanRungeKutta.rk4(), jnp.asarray(1e-5), False, jitted_linearisation(system),
-                            jnp.asarray(0.6), standard=setup).standard
+        setup = run_en14363_setup(system, inputs.dt, vj.EN14363Evaluation())
+        sd = production_run(
+            system,
+            motion,
+            None,
+            jnp.asarray(float(system.start_time())),
+            jnp.asarray(inputs.dt),
+            1,
+            n_steps,
+            ScanRungeKutta.rk4(),
+            jnp.asarray(1e-5),
+            False,
+            jitted_linearisation(system),
+            jnp.asarray(0.6),
+            en14363=setup,
+        ).en14363
         worst = vj.metrics.worst_wheel(sd)
         np.testing.assert_allclose(got["yq_en14363_v1"], worst["value"], rtol=1e-9)
         np.testing.assert_allclose(got["offload_sliding_mean_v1"], float(jnp.max(sd.offload)), rtol=1e-9)
         assert (got["yq_en14363_vehicle"], got["yq_en14363_wheel"]) == (worst["vehicle"] + 1, worst["wheel"] + 1)
-        np.testing.assert_allclose(got[["yq_en14363_time_s", "yq_en14363_position_m"]].to_numpy(float),
-                                   [worst["time_s"], worst["position_m"]], rtol=1e-9)
+        np.testing.assert_allclose(
+            got[["yq_en14363_time_s", "yq_en14363_position_m"]].to_numpy(float),
+            [worst["time_s"], worst["position_m"]],
+            rtol=1e-9,
+        )
         assert got["yq_en14363_max"] == got["yq_en14363_v1"]
         assert got["flange_climb"] == 0.0 and abs(got["nadal_limit"] - 1.3416) < 1e-4
 
@@ -123,16 +147,19 @@ def test_numerically_failing_scenario_is_flagged_and_the_rest_complete(tiny, uni
     assert "non-finite" in out.loc[1, "status_text"]
     for i in (0, 2):
         assert out.loc[i, "status"] == 0
-        np.testing.assert_allclose(out.loc[i, ["derailment_v1", "offload_v1", "car_acc_lateral_v1"]].to_numpy(float),
-                                   uninterrupted.loc[i, ["derailment_v1", "offload_v1", "car_acc_lateral_v1"]]
-                                   .to_numpy(float), rtol=1e-9)
+        np.testing.assert_allclose(
+            out.loc[i, ["derailment_v1", "offload_v1", "car_acc_lateral_v1"]].to_numpy(float),
+            uninterrupted.loc[i, ["derailment_v1", "offload_v1", "car_acc_lateral_v1"]].to_numpy(float),
+            rtol=1e-9,
+        )
 
 
 def test_gradient_columns_match_central_differences_across_rows(tiny, uninterrupted):
     # [sensitivity] adds KS columns and their forward-mode gradients; rows 1 and 2 perturb row 0's secondary
     # damping by -/+ h, so the central difference of their KS columns must equal row 0's gradient column
     cfg = load_config(tiny / "campaign.toml").updated(
-        {"sensitivity": {"parameters": ["speed_kmh", "secondary_damping_scale"]}})
+        {"sensitivity": {"parameters": ["speed_kmh", "secondary_damping_scale"]}}
+    )
     h = 1e-6
     scen = _scenarios(1)
     scen = pd.concat([scen] * 3, ignore_index=True)
@@ -170,8 +197,9 @@ def test_gradient_columns_match_central_differences_across_rows(tiny, uninterrup
     grad = t.loc["secondary_damping_scale", "gradient"]
     assert abs(g0) > 1e-6 * out.loc[0, "ks_derailment"]  # the KS gradient itself is not negligible
     assert grad == pytest.approx(g0 / (4.0 * w), rel=1e-6)
-    assert t.loc["speed_kmh", "gradient"] == pytest.approx(out.loc[0, "d_derailment__d_speed_kmh"] / (4.0 * w),
-                                                           rel=1e-6)
+    assert t.loc["speed_kmh", "gradient"] == pytest.approx(
+        out.loc[0, "d_derailment__d_speed_kmh"] / (4.0 * w), rel=1e-6
+    )
     # central difference of the one-scenario P_s over rows 1 and 2 (theta -/+ h) against row 0's gradient,
     # to the accuracy of the KS central difference above
     p_minus = table([1])["probability_smooth"].iloc[0]
@@ -186,9 +214,11 @@ def test_unreadable_record_is_reported(tiny, uninterrupted, tmp_path):
     # a record folder with one horizontal component only: its scenarios are flagged, the others run
     folder = tmp_path / "records" / "one-component"
     folder.mkdir(parents=True)
-    (folder / "X_H1.AT2").write_text("PEER NGA STRONG MOTION DATABASE RECORD\nTest, 1/1/2000, Nowhere, 90\n"
-                                     "ACCELERATION TIME SERIES IN UNITS OF G\nNPTS=    5, DT=   .0100 SEC\n"
-                                     "  .1E-01  .2E-01 -.1E-01  .0E+00  .1E-01\n")
+    (folder / "X_H1.AT2").write_text(
+        "PEER NGA STRONG MOTION DATABASE RECORD\nTest, 1/1/2000, Nowhere, 90\n"
+        "ACCELERATION TIME SERIES IN UNITS OF G\nNPTS=    5, DT=   .0100 SEC\n"
+        "  .1E-01  .2E-01 -.1E-01  .0E+00  .1E-01\n"
+    )
     cfg = load_config(tiny / "campaign.toml").updated({"ground": {"records": str(tmp_path / "records")}})
     scen = _scenarios(3)
     scen.loc[0, "record"] = "one-component"
@@ -200,8 +230,7 @@ def test_unreadable_record_is_reported(tiny, uninterrupted, tmp_path):
 
 def test_kill_and_resume_gives_the_same_table(tiny, uninterrupted, tmp_path):
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "vbi_jax", "campaign", str(tiny / "campaign.toml"), "--out", str(out),
-           "--no-progress"]
+    cmd = [sys.executable, "-m", "vbi_jax", "campaign", str(tiny / "campaign.toml"), "--out", str(out), "--no-progress"]
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     results = out / "results"
     t0 = time.time()
@@ -224,8 +253,9 @@ def test_kill_and_resume_gives_the_same_table(tiny, uninterrupted, tmp_path):
 def test_dask_local_cluster(tiny, uninterrupted, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as c:
-        df = run_campaign(load_config(tiny / "campaign.toml"), tmp_path / "dask", scheduler=c.scheduler_address,
-                          progress=False)
+        df = run_campaign(
+            load_config(tiny / "campaign.toml"), tmp_path / "dask", scheduler=c.scheduler_address, progress=False
+        )
     pd.testing.assert_frame_equal(df.reset_index(drop=True), uninterrupted.reset_index(drop=True))
 
 
@@ -291,8 +321,9 @@ def test_report_csv_is_the_per_scenario_table(tiny, uninterrupted, capsys):
     assert list(back.columns) == list(stored.columns) and len(back) == 7
     for col in stored.columns:  # numbers to the last bit (shortest round-trip repr); text with "" as empty
         if pd.api.types.is_numeric_dtype(stored[col]) or pd.api.types.is_bool_dtype(stored[col]):
-            np.testing.assert_array_equal(back[col].to_numpy(dtype=float), stored[col].to_numpy(dtype=float),
-                                          err_msg=col)
+            np.testing.assert_array_equal(
+                back[col].to_numpy(dtype=float), stored[col].to_numpy(dtype=float), err_msg=col
+            )
         else:
             assert back[col].fillna("").astype(str).tolist() == stored[col].fillna("").astype(str).tolist(), col
     assert main(["report", str(d), "--json", "--csv"]) == 0
@@ -342,8 +373,9 @@ def test_growing_a_monte_carlo_campaign_runs_only_the_new_scenarios(tmp_path, mo
 
     ran = []
     original = runner.run_chunk
-    monkeypatch.setattr(runner, "run_chunk", lambda rows, *a, **k: ran.append(rows["scenario_id"].tolist())
-                        or original(rows, *a, **k))
+    monkeypatch.setattr(
+        runner, "run_chunk", lambda rows, *a, **k: ran.append(rows["scenario_id"].tolist()) or original(rows, *a, **k)
+    )
     out = tmp_path / "grown"
     first = run_campaign(config(4), out, progress=False)
     assert sorted(sum(ran, [])) == [0, 1, 2, 3]
@@ -354,8 +386,9 @@ def test_growing_a_monte_carlo_campaign_runs_only_the_new_scenarios(tmp_path, mo
     pd.testing.assert_frame_equal(grown[grown["scenario_id"] < 4].reset_index(drop=True), first, check_exact=True)
     # the stored table: the first 4 rows of the sample of 7, unchanged
     expected = vj.campaign.sample_scenarios(7, config(7).scenarios.distributions, seed=5)
-    pd.testing.assert_frame_equal(CampaignStore(out).scenarios.sort_values("scenario_id").reset_index(drop=True),
-                                  expected, check_exact=True)
+    pd.testing.assert_frame_equal(
+        CampaignStore(out).scenarios.sort_values("scenario_id").reset_index(drop=True), expected, check_exact=True
+    )
     ran.clear()
     again = run_campaign(config(7), out, progress=False)  # resuming the grown campaign: nothing to run
     assert ran == [] and again.equals(grown)

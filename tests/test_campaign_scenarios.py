@@ -86,8 +86,11 @@ def test_sampling_reproducible():
 
 def test_latin_hypercube_stratified():
     n = 40
-    specs = {"u1": {"dist": "uniform", "low": 0, "high": 1}, "u2": {"dist": "uniform", "low": 0, "high": 1},
-             "seed": {"dist": "integers", "low": 0, "high": n}}
+    specs = {
+        "u1": {"dist": "uniform", "low": 0, "high": 1},
+        "u2": {"dist": "uniform", "low": 0, "high": 1},
+        "seed": {"dist": "integers", "low": 0, "high": n},
+    }
     s = sample_scenarios(n, specs, seed=11, method="latin-hypercube")
     for col in ("u1", "u2"):
         strata = np.floor(s[col].to_numpy() * n).astype(int)
@@ -264,8 +267,14 @@ def test_scenario_problems_flags_bad_rows_only():
 
 def _dummy_results(chunk: pd.DataFrame) -> pd.DataFrame:
     sid = chunk["scenario_id"].to_numpy()
-    return pd.DataFrame({"scenario_id": sid, "status": np.zeros(len(sid), dtype=np.int64),
-                         "derailment_v1": 0.01 * sid, "message": [f"ok {i}" for i in sid]})
+    return pd.DataFrame(
+        {
+            "scenario_id": sid,
+            "status": np.zeros(len(sid), dtype=np.int64),
+            "derailment_v1": 0.01 * sid,
+            "message": [f"ok {i}" for i in sid],
+        }
+    )
 
 
 def test_store_initialise_resume_pending(tmp_path):
@@ -324,7 +333,10 @@ def test_store_atomic_and_read_parquet(tmp_path, monkeypatch):
     monkeypatch.undo()
     assert not store.chunk_path(2).exists() and store.pending() == [2]
     assert sorted(p.name for p in (out / "results").iterdir()) == [
-        "chunk-00000.parquet", "chunk-00001.parquet", "chunk-00003.parquet"]
+        "chunk-00000.parquet",
+        "chunk-00001.parquet",
+        "chunk-00003.parquet",
+    ]
     # a SIGKILL leaves its temporary file behind: simulate one; readers ignore it, the next start removes it
     stale = out / "results" / ".chunk-00002.parquet.tmp-deadbeef"
     stale.write_bytes(b"PAR1 partial")
@@ -364,8 +376,9 @@ _WORKER = textwrap.dedent("""
 def test_store_survives_sigkill(tmp_path):
     killed, clean = tmp_path / "killed", tmp_path / "clean"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
-    proc = subprocess.Popen([sys.executable, "-c", _WORKER, str(killed), "0.3"], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _WORKER, str(killed), "0.3"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
     try:
         deadline = time.monotonic() + 60.0
         while time.monotonic() < deadline and proc.poll() is None:
@@ -391,7 +404,8 @@ def test_store_survives_sigkill(tmp_path):
     assert len(resumed) == 46 and resumed["scenario_id"].tolist() == list(range(46))
     pd.testing.assert_frame_equal(resumed, reference)
     pd.testing.assert_frame_equal(
-        pd.read_parquet(killed / "results").sort_values("scenario_id").reset_index(drop=True), reference)
+        pd.read_parquet(killed / "results").sort_values("scenario_id").reset_index(drop=True), reference
+    )
     assert not [p for p in (killed / "results").iterdir() if p.name.startswith(".")]
 
 
@@ -400,8 +414,9 @@ def test_store_survives_sigkill(tmp_path):
 
 def test_monte_carlo_sample_nests_latin_hypercube_does_not():
     # the first 24 rows of a Monte Carlo sample do not change when n grows to 32 (one stream, row by row)
-    pd.testing.assert_frame_equal(sample_scenarios(32, SPECS, seed=3).iloc[:24], sample_scenarios(24, SPECS, seed=3),
-                                  check_exact=True)
+    pd.testing.assert_frame_equal(
+        sample_scenarios(32, SPECS, seed=3).iloc[:24], sample_scenarios(24, SPECS, seed=3), check_exact=True
+    )
     lhs24 = sample_scenarios(24, SPECS, seed=3, method="latin-hypercube")
     lhs32 = sample_scenarios(32, SPECS, seed=3, method="latin-hypercube")
     assert not lhs32.iloc[:24]["arrival_time_s"].equals(lhs24["arrival_time_s"])
@@ -409,8 +424,7 @@ def test_monte_carlo_sample_nests_latin_hypercube_does_not():
 
 def _sampled(n, method="monte-carlo", seed=3, specs=None):
     specs = SPECS if specs is None else specs
-    cfg = {"campaign": {"name": "grow"}, "scenarios": {"n": n, "seed": seed, "method": method,
-                                                       "distributions": specs}}
+    cfg = {"campaign": {"name": "grow"}, "scenarios": {"n": n, "seed": seed, "method": method, "distributions": specs}}
     return cfg, sample_scenarios(n, specs, seed=seed, method=method)
 
 
@@ -437,8 +451,9 @@ def test_store_grows_when_only_n_of_a_monte_carlo_sample_grows(tmp_path):
     assert {p.name: p.read_bytes() for p in (out / "results").iterdir()} == before
     for i in grown.pending():
         grown.write_chunk(i, _dummy_results(grown.chunk(i)))
-    pd.testing.assert_frame_equal(grown.results(), _dummy_results(s8.sort_values("scenario_id")).reset_index(drop=True),
-                                  check_exact=True)
+    pd.testing.assert_frame_equal(
+        grown.results(), _dummy_results(s8.sort_values("scenario_id")).reset_index(drop=True), check_exact=True
+    )
     reopened = CampaignStore(out)
     assert reopened.config["scenarios"]["n"] == 8 and reopened.n_chunks == 5 and reopened.is_complete()
     # rerun of the grown campaign, the table in yet another order: resumes (nothing to do)

@@ -124,8 +124,12 @@ def test_wilson_matches_closed_form_on_a_grid():
 def test_wilson_published_newcombe():
     # Newcombe (1998), Statistics in Medicine 17:857, Table I, method 3 (score interval without continuity
     # correction), 95 %
-    for (k, n), ref in {(81, 263): (0.2553, 0.3662), (15, 148): (0.0624, 0.1605), (0, 20): (0.0, 0.1611),
-                        (1, 29): (0.0061, 0.1718)}.items():
+    for (k, n), ref in {
+        (81, 263): (0.2553, 0.3662),
+        (15, 148): (0.0624, 0.1605),
+        (0, 20): (0.0, 0.1611),
+        (1, 29): (0.0061, 0.1718),
+    }.items():
         assert wilson_interval(k, n) == pytest.approx(ref, abs=6e-5)
 
 
@@ -305,17 +309,19 @@ def test_fragility_curve_frame():
 
 def _campaign_frame():
     # 6 scenarios, 3 vehicles; the last scenario failed (status 1, non-finite, no contact loss): not counted
-    return pd.DataFrame({
-        "scenario_id": [0, 1, 2, 3, 4, 5],
-        "status": [0, 0, 0, 0, 0, 1],
-        "derailment_v1": [0.1, 0.9, 0.2, 0.3, 0.85, 5.0],
-        "derailment_v2": [0.1, 0.2, 0.95, 0.3, 0.1, 5.0],
-        "derailment_v3": [0.1, 0.2, 0.3, 0.3, np.nan, 5.0],
-        "offload_v1": [0.0, 0.1, 0.7, 0.0, 0.0, 1.0],
-        "offload_v2": [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-        "offload_v3": [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-        "arrival_time_s": [-4.0, -1.0, 0.0, 2.5, 5.0, 0.0],
-    })
+    return pd.DataFrame(
+        {
+            "scenario_id": [0, 1, 2, 3, 4, 5],
+            "status": [0, 0, 0, 0, 0, 1],
+            "derailment_v1": [0.1, 0.9, 0.2, 0.3, 0.85, 5.0],
+            "derailment_v2": [0.1, 0.2, 0.95, 0.3, 0.1, 5.0],
+            "derailment_v3": [0.1, 0.2, 0.3, 0.3, np.nan, 5.0],
+            "offload_v1": [0.0, 0.1, 0.7, 0.0, 0.0, 1.0],
+            "offload_v2": [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+            "offload_v3": [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+            "arrival_time_s": [-4.0, -1.0, 0.0, 2.5, 5.0, 0.0],
+        }
+    )
 
 
 def test_exceedance_table_counts():
@@ -332,8 +338,7 @@ def test_exceedance_table_counts():
     # train: scenarios 1, 2 and 4 exceed (4 through vehicle 1, despite the NaN of vehicle 3)
     assert d.loc["train", ["n", "k"]].tolist() == [5, 3]
     assert d.loc["train", "probability"] == pytest.approx(0.6, rel=1e-15)
-    assert (d.loc["train", "ci_low"], d.loc["train", "ci_high"]) == pytest.approx(_wilson_by_hand(3, 5),
-                                                                                 rel=1e-12)
+    assert (d.loc["train", "ci_low"], d.loc["train", "ci_high"]) == pytest.approx(_wilson_by_hand(3, 5), rel=1e-12)
     assert d["limit"].unique().tolist() == [DEFAULT_LIMITS["derailment"]]
     o = table[table["metric"] == "offload"].set_index("vehicle")
     assert o.loc[1, "probability"] == pytest.approx(0.2) and o.loc["train", "k"] == 1
@@ -387,8 +392,9 @@ def test_plots_return_figures(tmp_path):
     fig = plot_exceedance(exceedance_table(df), path=tmp_path / "exceedance.png")
     assert fig.axes and (tmp_path / "exceedance.png").stat().st_size > 0
     plot_convergence(convergence_curve(np.arange(50) % 3 == 0), path=tmp_path / "convergence.png")
-    plot_by_bin(exceedance_by_bin(df, "derailment", 0.8, "arrival_time_s", 3), "arrival time (s)",
-                path=tmp_path / "bins.png")
+    plot_by_bin(
+        exceedance_by_bin(df, "derailment", 0.8, "arrival_time_s", 3), "arrival time (s)", path=tmp_path / "bins.png"
+    )
     im = np.linspace(0.05, 0.5, 40)
     failed = (np.arange(40) % 3 == 0) | (im > 0.35)
     fig = plot_fragility(im, failed, fit_lognormal_fragility(im, failed), path=tmp_path / "fragility.png")
@@ -403,23 +409,25 @@ def _loss_frame():
     """The issue's case: 8 scenarios at 0.8 g, 2 vehicles; 4 lost contact (vehicle 2 in rows 0-2, both
     vehicles in row 3, which then went non-finite), 3 of the other 4 exceed offload 0.6."""
     nan = np.nan
-    return pd.DataFrame({
-        "scenario_id": np.arange(8),
-        "status": [8, 8, 8, 9, 0, 0, 0, 0],
-        "status_text": ["loss of wheel-rail contact"] * 3 + ["non-finite state; loss"] + ["ok"] * 4,
-        "pga_g": [0.8] * 8,
-        "arrival_time_s": [0.0, 1.0, 2.0, 3.0, 0.5, 1.5, 2.5, 3.5],
-        "offload_v1": [0.3, 0.2, 0.4, nan, 0.7, 0.9, 0.65, 0.1],
-        "offload_v2": [1.0, 1.0, 1.0, nan, 0.1, 0.1, 0.1, 0.1],
-        "derailment_v1": [0.1, 0.1, 0.1, nan, 0.1, 0.1, 0.1, 0.1],
-        "derailment_v2": [0.5, 0.5, 0.5, nan, 0.1, 0.1, 0.1, 0.1],
-        "car_acc_vertical_v1": [0.5, 0.5, 0.5, nan, 0.5, 0.5, 0.5, 0.5],
-        "car_acc_vertical_v2": [2.5, 0.5, 0.5, nan, 0.5, 0.5, 0.5, 0.5],
-        "contact_loss_time_s": [1.0, 2.0, 3.0, 4.0] + [nan] * 4,
-        "contact_loss_vehicle": [2, 2, 2, 1] + [nan] * 4,
-        "contact_loss_time_s_v1": [nan, nan, nan, 4.0] + [nan] * 4,
-        "contact_loss_time_s_v2": [1.0, 2.0, 3.0, 4.1] + [nan] * 4,
-    })
+    return pd.DataFrame(
+        {
+            "scenario_id": np.arange(8),
+            "status": [8, 8, 8, 9, 0, 0, 0, 0],
+            "status_text": ["loss of wheel-rail contact"] * 3 + ["non-finite state; loss"] + ["ok"] * 4,
+            "pga_g": [0.8] * 8,
+            "arrival_time_s": [0.0, 1.0, 2.0, 3.0, 0.5, 1.5, 2.5, 3.5],
+            "offload_v1": [0.3, 0.2, 0.4, nan, 0.7, 0.9, 0.65, 0.1],
+            "offload_v2": [1.0, 1.0, 1.0, nan, 0.1, 0.1, 0.1, 0.1],
+            "derailment_v1": [0.1, 0.1, 0.1, nan, 0.1, 0.1, 0.1, 0.1],
+            "derailment_v2": [0.5, 0.5, 0.5, nan, 0.1, 0.1, 0.1, 0.1],
+            "car_acc_vertical_v1": [0.5, 0.5, 0.5, nan, 0.5, 0.5, 0.5, 0.5],
+            "car_acc_vertical_v2": [2.5, 0.5, 0.5, nan, 0.5, 0.5, 0.5, 0.5],
+            "contact_loss_time_s": [1.0, 2.0, 3.0, 4.0] + [nan] * 4,
+            "contact_loss_vehicle": [2, 2, 2, 1] + [nan] * 4,
+            "contact_loss_time_s_v1": [nan, nan, nan, 4.0] + [nan] * 4,
+            "contact_loss_time_s_v2": [1.0, 2.0, 3.0, 4.1] + [nan] * 4,
+        }
+    )
 
 
 def test_contact_loss_counts_as_exceeding_every_wheel_load_limit():
@@ -440,9 +448,9 @@ def test_contact_loss_counts_as_exceeding_every_wheel_load_limit():
 
 def test_only_numerical_failures_before_a_loss_leave_the_denominator():
     df = _loss_frame()
-    df.loc[7, ["status", "status_text"]] = [1, "non-finite state"]       # non-finite, no loss: left out
+    df.loc[7, ["status", "status_text"]] = [1, "non-finite state"]  # non-finite, no loss: left out
     df.loc[6, ["status", "status_text"]] = [2, "constraint drift above tolerance"]  # drift: kept
-    df.loc[5, ["status", "status_text"]] = [16, "input: unknown record 'x'"]         # not run: left out
+    df.loc[5, ["status", "status_text"]] = [16, "input: unknown record 'x'"]  # not run: left out
     out, info = counted_results(df)
     assert list(out["scenario_id"]) == [0, 1, 2, 3, 4, 6]
     assert (info["n_failed"], info["n_counted"], info["n_drift"], info["n_contact_loss"]) == (2, 6, 1, 4)
@@ -469,9 +477,14 @@ def test_status_bits_are_the_solvers():
     from vbi_jax.campaign._runner import STATUS_GRADIENT, STATUS_INPUT
     from vbi_jax.coupled._simulate import STATUS_CONTACT_LOSS, STATUS_DRIFT, STATUS_NONFINITE, STATUS_SOLVER
 
-    assert (_stats.STATUS_NONFINITE, _stats.STATUS_DRIFT, _stats.STATUS_SOLVER, _stats.STATUS_CONTACT_LOSS,
-            _stats.STATUS_INPUT, _stats.STATUS_GRADIENT) == (STATUS_NONFINITE, STATUS_DRIFT, STATUS_SOLVER,
-                                                           STATUS_CONTACT_LOSS, STATUS_INPUT, STATUS_GRADIENT)
+    assert (
+        _stats.STATUS_NONFINITE,
+        _stats.STATUS_DRIFT,
+        _stats.STATUS_SOLVER,
+        _stats.STATUS_CONTACT_LOSS,
+        _stats.STATUS_INPUT,
+        _stats.STATUS_GRADIENT,
+    ) == (STATUS_NONFINITE, STATUS_DRIFT, STATUS_SOLVER, STATUS_CONTACT_LOSS, STATUS_INPUT, STATUS_GRADIENT)
 
 
 def _synthetic_store(tmp_path, n=40, separated=True):
@@ -482,11 +495,26 @@ def _synthetic_store(tmp_path, n=40, separated=True):
     pga = np.linspace(0.05, 0.5, n)
     speed = np.tile([100.0, 160.0], n // 2)
     qp = np.where(pga > 0.3, 0.9, 0.3) if separated else rng.uniform(0.2, 1.2, n) * pga / pga.mean()
-    scen = pd.DataFrame({"scenario_id": np.arange(n), "record": "synthetic", "pga_g": pga, "speed_kmh": speed,
-                         "arrival_time_s": rng.uniform(-2, 2, n)})
-    res = scen.assign(derailment_v1=qp, offload_v1=0.1, car_acc_vertical_v1=0.1, car_acc_lateral_v1=0.1,
-                      contact_loss_time_s=np.nan, contact_loss_time_s_v1=np.nan, contact_loss_vehicle=np.nan,
-                      status=0, status_text="ok")
+    scen = pd.DataFrame(
+        {
+            "scenario_id": np.arange(n),
+            "record": "synthetic",
+            "pga_g": pga,
+            "speed_kmh": speed,
+            "arrival_time_s": rng.uniform(-2, 2, n),
+        }
+    )
+    res = scen.assign(
+        derailment_v1=qp,
+        offload_v1=0.1,
+        car_acc_vertical_v1=0.1,
+        car_acc_lateral_v1=0.1,
+        contact_loss_time_s=np.nan,
+        contact_loss_time_s_v1=np.nan,
+        contact_loss_vehicle=np.nan,
+        status=0,
+        status_text="ok",
+    )
     store = CampaignStore(tmp_path / "c")
     store.initialise({"campaign": {"name": "synthetic"}}, scen, n)
     store.write_chunk(0, res)

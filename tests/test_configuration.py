@@ -54,10 +54,13 @@ def test_the_reference_page_lists_exactly_the_schema():
 def test_schema_defaults_are_the_codes():
     from vbi_jax.bridge import BridgeSpec
     from vbi_jax.coupled import build_coupled_system
-    from vbi_jax.metrics import StandardEvaluation
+    from vbi_jax.metrics import EN14363Evaluation
 
-    sig = {k: v.default for k, v in inspect.signature(build_coupled_system).parameters.items()
-           if k not in ("spec", "modal", "vehicle", "speed")}  # speed: the scenarios' speed_kmh
+    sig = {
+        k: v.default
+        for k, v in inspect.signature(build_coupled_system).parameters.items()
+        if k not in ("spec", "modal", "vehicle", "speed")
+    }  # speed: the scenarios' speed_kmh
     spec = BridgeSpec()
     model = CAMPAIGN_SCHEMA["model"]
     assert set(model) == set(sig) | {"max_deck_element", "pier_elements", "stiffness"}
@@ -65,24 +68,33 @@ def test_schema_defaults_are_the_codes():
         assert model[k].default == v, k
     for k in ("max_deck_element", "pier_elements", "stiffness"):
         assert model[k].default == getattr(spec, k), k
-    fields = {f.name: f.default for f in dataclasses.fields(StandardEvaluation)}
+    fields = {f.name: f.default for f in dataclasses.fields(EN14363Evaluation)}
     assert {k: key.default for k, key in CAMPAIGN_SCHEMA["safety"].items()} == fields
 
 
-@pytest.mark.parametrize("edit, match", [
-    (("arrival_time_s = [", "arival_time_s = ["), r"unknown scenario column 'arival_time_s'.*did you mean 'arrival_time_s'"),
-    (("batch = 4", "bach = 4"), r"unknown key 'bach' in \[campaign\].*did you mean 'batch'"),
-    (("duration_s = 4.0", "duraton_s = 4.0"), r"unknown key 'duraton_s' in \[ground\].*did you mean 'duration_s'"),
-    (("[ground]", "[grond]"), r"unknown table \[grond\].*did you mean 'ground'"),
-    (("n_vehicles = 1", "n_vehicle = 1"), r"unknown key 'n_vehicle' in \[model\].*did you mean 'n_vehicles'"),
-    (("batch = 4", 'batch = "4"'), r"campaign.batch: expected an int, got '4'"),
-    (("batch = 4", "batch = 0"), r"campaign.batch: expected a finite value \[1, 100000\], got 0"),
-    (("duration_s = 4.0", "duration_s = -4.0"), r"ground.duration_s: expected a finite value > 0 s, got -4.0"),
-    (("n_vehicles = 1", "n_vehicles = 1\nstiffness = \"cracked\""), r"expected one of \['effective', 'uncracked'\]"),
-    (("pga_g = [0.1]", "pga_g = [0.1, 1e6]"), r"scenarios.grid: scenario 1: pga_g: pga_g=1000000.0: expected a "
-                                              r"finite target PGA in \(0, 2\] g"),
-    (("pga_g = [0.1]", "pga_g = [0.1]\nspeed_kmh = [-120.0]"), r"speed_kmh=-120.0: expected a finite speed"),
-])
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (
+            ("arrival_time_s = [", "arival_time_s = ["),
+            r"unknown scenario column 'arival_time_s'.*did you mean 'arrival_time_s'",
+        ),
+        (("batch = 4", "bach = 4"), r"unknown key 'bach' in \[campaign\].*did you mean 'batch'"),
+        (("duration_s = 4.0", "duraton_s = 4.0"), r"unknown key 'duraton_s' in \[ground\].*did you mean 'duration_s'"),
+        (("[ground]", "[grond]"), r"unknown table \[grond\].*did you mean 'ground'"),
+        (("n_vehicles = 1", "n_vehicle = 1"), r"unknown key 'n_vehicle' in \[model\].*did you mean 'n_vehicles'"),
+        (("batch = 4", 'batch = "4"'), r"campaign.batch: expected an int, got '4'"),
+        (("batch = 4", "batch = 0"), r"campaign.batch: expected a finite value \[1, 100000\], got 0"),
+        (("duration_s = 4.0", "duration_s = -4.0"), r"ground.duration_s: expected a finite value > 0 s, got -4.0"),
+        (("n_vehicles = 1", 'n_vehicles = 1\nstiffness = "cracked"'), r"expected one of \['effective', 'uncracked'\]"),
+        (
+            ("pga_g = [0.1]", "pga_g = [0.1, 1e6]"),
+            r"scenarios.grid: scenario 1: pga_g: pga_g=1000000.0: expected a "
+            r"finite target PGA in \(0, 2\] g",
+        ),
+        (("pga_g = [0.1]", "pga_g = [0.1]\nspeed_kmh = [-120.0]"), r"speed_kmh=-120.0: expected a finite speed"),
+    ],
+)
 def test_bad_campaign_files_fail_before_compute(tmp_path, edit, match):
     p = _write(tmp_path, GRID.replace(*edit))
     with pytest.raises(VbiInputError, match=match) as e:
@@ -96,10 +108,12 @@ def test_good_campaign_file_loads(tmp_path):
 
 
 def test_bad_sensitivity_files_fail_before_compute(tmp_path):
-    for old, new, match in (("rho = 100.0", "rhoo = 100.0", r"unknown key 'rhoo' in \[sensitivity\].*did you mean 'rho'"),
-                            ("mode = \"auto\"", "mode = \"backward\"", r"expected one of \['forward', 'reverse', 'auto'\]"),
-                            ("fd_step = 1e-7", "fd_step = 0.0", r"sensitivity.fd_step: expected a finite value > 0, got 0.0"),
-                            ("[scenario]", "[scenarios]", r"unknown table \[scenarios\].*did you mean 'scenario'")):
+    for old, new, match in (
+        ("rho = 100.0", "rhoo = 100.0", r"unknown key 'rhoo' in \[sensitivity\].*did you mean 'rho'"),
+        ('mode = "auto"', 'mode = "backward"', r"expected one of \['forward', 'reverse', 'auto'\]"),
+        ("fd_step = 1e-7", "fd_step = 0.0", r"sensitivity.fd_step: expected a finite value > 0, got 0.0"),
+        ("[scenario]", "[scenarios]", r"unknown table \[scenarios\].*did you mean 'scenario'"),
+    ):
         assert old in EXAMPLE_SENSITIVITY_CONFIG
         p = _write(tmp_path, EXAMPLE_SENSITIVITY_CONFIG.replace(old, new), "s.toml")
         with pytest.raises(VbiInputError, match=match):
@@ -108,10 +122,15 @@ def test_bad_sensitivity_files_fail_before_compute(tmp_path):
 
 
 def test_scenario_rows_out_of_range_are_flagged():
-    df = pd.DataFrame({"scenario_id": [0, 1, 2, 3, 4, 5], "pga_g": [0.1, 1e6, 2.0, 0.1, 0.1, np.nan],
-                       "scale": [1.0, 1.0, 1.0, 1.0, 1.0, 0.0],
-                       "bridge_damping_ratio": [0.02, 0.02, 0.02, 1.5, np.nan, 0.02],
-                       "secondary_damping_scale": [1.0, 1.0, 1.0, 1.0, -1.0, 1.0]})
+    df = pd.DataFrame(
+        {
+            "scenario_id": [0, 1, 2, 3, 4, 5],
+            "pga_g": [0.1, 1e6, 2.0, 0.1, 0.1, np.nan],
+            "scale": [1.0, 1.0, 1.0, 1.0, 1.0, 0.0],
+            "bridge_damping_ratio": [0.02, 0.02, 0.02, 1.5, np.nan, 0.02],
+            "secondary_damping_scale": [1.0, 1.0, 1.0, 1.0, -1.0, 1.0],
+        }
+    )
     p = scenario_problems(df).tolist()
     assert p[0] == "" and p[2] == ""  # 2 g is the bound, inside it
     assert "pga_g=1000000.0" in p[1] and "(0, 2] g" in p[1]
@@ -130,8 +149,16 @@ def test_a_set_up_error_leaves_nothing_behind(tmp_path):
     from vbi_jax.campaign import run_campaign
 
     p = _write(tmp_path, tiny_campaign_toml("setup").replace("f_max = 8.0", "f_max = 0.01"))
-    pd.DataFrame({"scenario_id": [0], "record": "synthetic", "seed": [1], "pga_g": 0.1, "arrival_time_s": 0.0,
-                  "speed_kmh": 120.0}).to_csv(tmp_path / "scenarios.csv", index=False)
+    pd.DataFrame(
+        {
+            "scenario_id": [0],
+            "record": "synthetic",
+            "seed": [1],
+            "pga_g": 0.1,
+            "arrival_time_s": 0.0,
+            "speed_kmh": 120.0,
+        }
+    ).to_csv(tmp_path / "scenarios.csv", index=False)
     with pytest.raises(VbiInputError, match="f_max"):
         run_campaign(load_config(p), tmp_path / "out", progress=False, workers=1)
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
@@ -139,13 +166,25 @@ def test_a_set_up_error_leaves_nothing_behind(tmp_path):
 
 def test_typed_sections_are_the_schema():
     # every section's fields are its table's keys, with the schema's defaults; the objects are frozen
-    from vbi_jax.scenario import (CampaignOptions, GroundConfig, ModelConfig, RunConfig, SafetyConfig,
-                                  ScenariosConfig, SensitivityOptions)
+    from vbi_jax.scenario import (
+        CampaignOptions,
+        GroundConfig,
+        ModelConfig,
+        RunConfig,
+        SafetyConfig,
+        ScenariosConfig,
+        SensitivityOptions,
+    )
 
-    for cls, keys in ((CampaignOptions, CAMPAIGN_SCHEMA["campaign"]), (ModelConfig, CAMPAIGN_SCHEMA["model"]),
-                      (GroundConfig, CAMPAIGN_SCHEMA["ground"]), (ScenariosConfig, CAMPAIGN_SCHEMA["scenarios"]),
-                      (RunConfig, CAMPAIGN_SCHEMA["run"]), (SafetyConfig, CAMPAIGN_SCHEMA["safety"]),
-                      (SensitivityOptions, SENSITIVITY_SCHEMA["sensitivity"])):
+    for cls, keys in (
+        (CampaignOptions, CAMPAIGN_SCHEMA["campaign"]),
+        (ModelConfig, CAMPAIGN_SCHEMA["model"]),
+        (GroundConfig, CAMPAIGN_SCHEMA["ground"]),
+        (ScenariosConfig, CAMPAIGN_SCHEMA["scenarios"]),
+        (RunConfig, CAMPAIGN_SCHEMA["run"]),
+        (SafetyConfig, CAMPAIGN_SCHEMA["safety"]),
+        (SensitivityOptions, SENSITIVITY_SCHEMA["sensitivity"]),
+    ):
         fields = {f.name: f.default for f in dataclasses.fields(cls)}
         assert set(fields) == set(keys), cls.__name__
         for k, key in keys.items():
@@ -194,17 +233,27 @@ def test_model_section_builds_what_the_keywords_build():
     assert ModelConfig.from_table({"n_modes": 12}).system_kwargs()["n_modes"] == 12
 
 
-@pytest.mark.parametrize("arrivals, match", [
-    ("[0.0, 50.0]", r"scenarios.grid.arrival_time_s: 1 of 2 scenarios: arrival_time_s=50 s is after the run ends "
-                    r"\(\d+\.?\d* s: the last axle leaves the deck at 120 km/h\)"),
-    ("[-9.0, 0.0]", r"scenarios.grid.arrival_time_s: 1 of 2 scenarios: arrival_time_s=-9 s < -4 s \(\[ground\] "
-                    r"duration_s\): the shaking is over"),
-])
+@pytest.mark.parametrize(
+    "arrivals, match",
+    [
+        (
+            "[0.0, 50.0]",
+            r"scenarios.grid.arrival_time_s: 1 of 2 scenarios: arrival_time_s=50 s is after the run ends "
+            r"\(\d+\.?\d* s: the last axle leaves the deck at 120 km/h\)",
+        ),
+        (
+            "[-9.0, 0.0]",
+            r"scenarios.grid.arrival_time_s: 1 of 2 scenarios: arrival_time_s=-9 s < -4 s \(\[ground\] "
+            r"duration_s\): the shaking is over",
+        ),
+    ],
+)
 def test_arrival_outside_the_run_fails_before_compute(tmp_path, arrivals, match):
     from vbi_jax.campaign import run_campaign
 
-    text = GRID.replace("[0.0, 1.0, 2.0]", arrivals).replace("n_vehicles = 1", "n_vehicles = 1\nf_max = 8.0\n"
-                                                              "max_deck_element = 6.0\npier_elements = 4")
+    text = GRID.replace("[0.0, 1.0, 2.0]", arrivals).replace(
+        "n_vehicles = 1", "n_vehicles = 1\nf_max = 8.0\nmax_deck_element = 6.0\npier_elements = 4"
+    )
     cfg = load_config(_write(tmp_path, text))
     with pytest.raises(VbiInputError, match=match):
         run_campaign(cfg, tmp_path / "out", progress=False)

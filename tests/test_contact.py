@@ -149,9 +149,7 @@ def test_paper_numbering_mapping():
     xi = jnp.array([1e-7, -2e-7, 3e-6])
     F = creep_forces(xi, 70e3, K70, 0.3)
     p = to_paper_numbering(K70)
-    lin = jnp.array(
-        [-p["f33"] * xi[0], -p["f11"] * xi[1] - p["f12"] * xi[2], p["f12"] * xi[1] - p["f22"] * xi[2]]
-    )
+    lin = jnp.array([-p["f33"] * xi[0], -p["f11"] * xi[1] - p["f12"] * xi[2], p["f12"] * xi[1] - p["f22"] * xi[2]])
     beta = jnp.hypot(lin[0], lin[1]) / (0.3 * 70e3)
     np.testing.assert_allclose(F, lin * (1 - beta / 3 + beta**2 / 27), rtol=1e-6)
 
@@ -212,8 +210,11 @@ def _she_reference(lin, mu, N):
 
 
 @pytest.mark.parametrize("beta", [0.5, 1.5, 2.5])
-@pytest.mark.parametrize("direction", [(0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 1.0, 30.0), (0.4, -1.0, -20.0)],
-                         ids=["lateral", "spin", "lateral+spin", "all"])
+@pytest.mark.parametrize(
+    "direction",
+    [(0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 1.0, 30.0), (0.4, -1.0, -20.0)],
+    ids=["lateral", "spin", "lateral+spin", "all"],
+)
 def test_creep_saturation_at_intermediate_beta_with_spin(beta, direction):
     """Shen-Hedrick-Elkins at beta = 0.5, 1.5, 2.5 (the saturation's curved part) with lateral and spin
     creepage, M_z included: the creepage is scaled so that the linear Kalker forces (Kalker numbering,

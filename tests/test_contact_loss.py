@@ -24,13 +24,18 @@ DT = 5e-3
 
 @pytest.fixture(scope="module")
 def lifted():
-    system = build_coupled_system(BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=1, n_modes=4,
-                                  approach_length=10.0, irregularity=False)
+    system = build_coupled_system(
+        BridgeSpec(max_deck_element=6.0, pier_elements=4),
+        n_vehicles=1,
+        n_modes=4,
+        approach_length=10.0,
+        irregularity=False,
+    )
     t_arrival = 0.1 - 1e-7  # just before the sample at 0.1 s: it sees the whole step, the state not yet moved
     acc = np.zeros((3, 200))
     acc[2] = -STEP
     motion = GroundMotion(acc, 0.005, t_start=t_arrival)
-    res = simulate(system, motion, t_end=t_arrival + 0.03, dt=DT, save_every=1, standard_evaluation=None)
+    res = simulate(system, motion, t_end=t_arrival + 0.03, dt=DT, save_every=1, en14363_evaluation=None)
     return system, t_arrival, res
 
 
@@ -59,14 +64,28 @@ def test_contact_loss_time_vehicle_and_wheel_against_the_closed_form(lifted):
 def test_a_lost_contact_counts_as_exceeding(lifted):
     system, t_arrival, res = lifted
     pk = res.peaks
-    row = {"scenario_id": 0, "status": int(res.status), "status_text": "loss of wheel-rail contact",
-           "derailment_v1": float(np.max(pk.derailment)), "offload_v1": float(np.max(pk.offload)),
-           "contact_loss_time_s": float(res.contact_loss_time), "contact_loss_vehicle": 1,
-           "contact_loss_time_s_v1": float(np.asarray(res.contact_loss_vehicle_time)[0])}
+    row = {
+        "scenario_id": 0,
+        "status": int(res.status),
+        "status_text": "loss of wheel-rail contact",
+        "derailment_v1": float(np.max(pk.derailment)),
+        "offload_v1": float(np.max(pk.offload)),
+        "contact_loss_time_s": float(res.contact_loss_time),
+        "contact_loss_vehicle": 1,
+        "contact_loss_time_s_v1": float(np.asarray(res.contact_loss_vehicle_time)[0]),
+    }
     # and a run that went non-finite after the loss: its peaks are NaN, it still counts
     nan_row = dict(row, scenario_id=1, status=int(res.status) | 1, derailment_v1=np.nan, offload_v1=np.nan)
-    quiet = dict(row, scenario_id=2, status=0, derailment_v1=0.1, offload_v1=0.1, contact_loss_time_s=np.nan,
-                 contact_loss_vehicle=np.nan, contact_loss_time_s_v1=np.nan)
+    quiet = dict(
+        row,
+        scenario_id=2,
+        status=0,
+        derailment_v1=0.1,
+        offload_v1=0.1,
+        contact_loss_time_s=np.nan,
+        contact_loss_vehicle=np.nan,
+        contact_loss_time_s_v1=np.nan,
+    )
     df = pd.DataFrame([row, nan_row, quiet])
     table = exceedance_table(df).set_index(["metric", "vehicle"])
     for metric in ("derailment", "offload"):
@@ -85,8 +104,14 @@ def test_critical_wheel_histories_are_the_peaks(lifted, tmp_path):
     system, t_arrival, _ = lifted
     acc = np.zeros((3, 200))
     acc[1], acc[2] = 0.5 * GRAVITY, -0.3 * GRAVITY  # mild: contact kept (same shapes: the same program)
-    res = simulate(system, GroundMotion(acc, 0.005, t_start=t_arrival), t_end=t_arrival + 0.03, dt=DT,
-                   save_every=1, standard_evaluation=None)
+    res = simulate(
+        system,
+        GroundMotion(acc, 0.005, t_start=t_arrival),
+        t_end=t_arrival + 0.03,
+        dt=DT,
+        save_every=1,
+        en14363_evaluation=None,
+    )
     assert int(res.status) == 0
     crit = critical_wheels(res)
     hist = _history_frame(res, system)

@@ -1,6 +1,7 @@
 """The production model of the coupled runs against its exact counterparts: the rail table against the FE
 interpolant of the mode shapes, the linearised vehicle against the exact trajectory-frame kinematics, the
-production run's histories against the adaptive reference path's, and the contact constraint's residual over a run under ground shaking (the
+production run's histories against the adaptive reference path's, and the contact constraint's residual over a run
+under ground shaking (the
 rail kinks that made it drift are gone)."""
 
 import math
@@ -13,9 +14,18 @@ import pytest
 import vbi_jax  # noqa: F401
 from vbi_jax._constants import GRAVITY
 from vbi_jax.bridge import BridgeSpec, TrackSpec
-from vbi_jax.coupled import (HISTORY_SIGNALS, CoupledState, build_coupled_system, coupled_accelerations,
-                             history_differences, initial_state, jitted_linearisation, rail_modes, rail_modes_exact,
-                             simulate)
+from vbi_jax.coupled import (
+    HISTORY_SIGNALS,
+    CoupledState,
+    build_coupled_system,
+    coupled_accelerations,
+    history_differences,
+    initial_state,
+    jitted_linearisation,
+    rail_modes,
+    rail_modes_exact,
+    simulate,
+)
 from vbi_jax.ground import synthetic_ground_motion
 
 COMPONENTS = ("Y", "N", "T", "dY", "dN", "d2Y", "d2N")
@@ -35,8 +45,12 @@ def _on_deck(system, n=400):
 def test_rail_table_is_the_fe_interpolant_without_twist():
     # a straight, uncanted deck with the rail on the deck axis: the twist does not move the rail, so the table
     # must be the FE interpolant itself (the degree-5 fit is exact to round-off)
-    spec = BridgeSpec(radius=math.inf, max_deck_element=6.0, pier_elements=4,
-                      track=TrackSpec(cant=0.0, outward_offset=0.0, rail_height=0.0, contact_distance=1e-9))
+    spec = BridgeSpec(
+        radius=math.inf,
+        max_deck_element=6.0,
+        pier_elements=4,
+        track=TrackSpec(cant=0.0, outward_offset=0.0, rail_height=0.0, contact_distance=1e-9),
+    )
     system = build_coupled_system(spec, n_vehicles=1, n_modes=8, irregularity=False, rail_transition_length=0.0)
     sig = _on_deck(system)
     a, b = rail_modes(system, sig), rail_modes_exact(system, sig)
@@ -100,8 +114,12 @@ def test_linearised_vehicle_matches_exact_kinematics(curved):
     y0 = initial_state(system)
     key = jax.random.PRNGKey(3)
     k1, k2 = jax.random.split(key)
-    st = CoupledState(y0.qv + 1e-3 * jax.random.normal(k1, y0.qv.shape), 1e-2 * jax.random.normal(k2, y0.qv.shape),
-                      y0.qb + 1e-3, y0.qb_dot - 1e-3)
+    st = CoupledState(
+        y0.qv + 1e-3 * jax.random.normal(k1, y0.qv.shape),
+        1e-2 * jax.random.normal(k2, y0.qv.shape),
+        y0.qb + 1e-3,
+        y0.qb_dot - 1e-3,
+    )
     motion = synthetic_ground_motion(seed=2, duration=4.0).without_metadata()
     lin = jitted_linearisation(system)
     f = jax.jit(coupled_accelerations)
@@ -118,7 +136,7 @@ def shaken(curved):
     synthetic shaking to t = 3 s, with every step in its history; one compilation for the constraint residual
     and the reference-path tests."""
     motion = synthetic_ground_motion(seed=4, duration=4.0, pga_horizontal=0.15 * GRAVITY).without_metadata()
-    return motion, simulate(curved, motion, t_end=3.0, dt=5e-3, solver="rk4", save_every=1, standard_evaluation=None)
+    return motion, simulate(curved, motion, t_end=3.0, dt=5e-3, solver="rk4", save_every=1, en14363_evaluation=None)
 
 
 def test_constraint_residual_bound_under_shaking(shaken):
@@ -149,8 +167,7 @@ def test_reference_path_agrees_with_production(curved, shaken):
     from vbi_jax.vehicle import dofs
 
     motion, prod = shaken
-    ref = simulate_reference(curved, motion, t_end=0.2, rtol=1e-6, atol=1e-6, save_dt=5e-3,
-                             standard_evaluation=None)
+    ref = simulate_reference(curved, motion, t_end=0.2, rtol=1e-6, atol=1e-6, save_dt=5e-3, en14363_evaluation=None)
     assert int(ref.status) == 0
     assert np.asarray(ref.history["time_s"]).size == 130
     err = history_differences(prod, ref)
@@ -166,8 +183,13 @@ def test_reference_path_agrees_with_production(curved, shaken):
 #: deck and modal signals 1.1e-5 or less; the production path with the exact vehicle at the same RK4 step:
 #: 2.3e-3, 5.8e-4, 1.0e-5, 5.0e-4 and 4.8e-6: the excess over those is the vehicle's linearisation)
 EXACT_VEHICLE_TOLERANCE = {name: 1e-3 for name in HISTORY_SIGNALS} | {
-    "lateral_force": 1e-2, "car_acc_lateral": 5e-3, "car_acc_vertical": 2e-3,
-    "midspan_vertical_m": 1e-4, "midspan_radial_m": 1e-4, "qb": 1e-4}
+    "lateral_force": 1e-2,
+    "car_acc_lateral": 5e-3,
+    "car_acc_vertical": 2e-3,
+    "midspan_vertical_m": 1e-4,
+    "midspan_radial_m": 1e-4,
+    "qb": 1e-4,
+}
 
 
 def test_production_against_the_exact_vehicle_reference(curved, shaken):
@@ -183,8 +205,17 @@ def test_production_against_the_exact_vehicle_reference(curved, shaken):
     from vbi_jax.coupled import simulate_reference
 
     motion, prod = shaken
-    ref = simulate_reference(curved, motion, t_end=1.0, rtol=1e-8, atol=1e-8, save_dt=5e-3, solver="tsit5",
-                             vehicle_model="exact", standard_evaluation=None)
+    ref = simulate_reference(
+        curved,
+        motion,
+        t_end=1.0,
+        rtol=1e-8,
+        atol=1e-8,
+        save_dt=5e-3,
+        solver="tsit5",
+        vehicle_model="exact",
+        en14363_evaluation=None,
+    )
     assert int(ref.status) == 0
     assert np.asarray(ref.history["time_s"]).size == 290
     err = history_differences(prod, ref)

@@ -36,8 +36,9 @@ def _random_motion(seed=0, n=50, dt=0.01, t_start=0.7):
 
 
 def _rec(acc, dt, comp="", station="S", source="x.AT2"):
-    return ComponentRecord(acc=np.asarray(acc, float), dt=dt, format="CSV", station=station, component=comp,
-                           source=source)
+    return ComponentRecord(
+        acc=np.asarray(acc, float), dt=dt, format="CSV", station=station, component=comp, source=source
+    )
 
 
 # ---------------------------------------------------------------------------------------------- evaluation
@@ -95,8 +96,9 @@ def test_kinematics_are_consistent_derivatives():
     # continuity of velocity across a sample
     eps = 1e-9
     t = 0.7 + 17 * 0.01
-    np.testing.assert_allclose(np.asarray(ground_velocity(m, t - eps)), np.asarray(ground_velocity(m, t + eps)),
-                               atol=1e-7)
+    np.testing.assert_allclose(
+        np.asarray(ground_velocity(m, t - eps)), np.asarray(ground_velocity(m, t + eps)), atol=1e-7
+    )
 
 
 def test_gradients_in_arrival_time_and_scale():
@@ -141,8 +143,9 @@ def test_rotation_keeps_horizontal_vector_and_its_pga(synth5):
     np.testing.assert_allclose(np.asarray(q.acc[0]), np.asarray(m.acc[1]), atol=1e-13)
     np.testing.assert_allclose(np.asarray(q.acc[1]), -np.asarray(m.acc[0]), atol=1e-13)
     # velocity rotates with it
-    np.testing.assert_allclose(np.asarray(ground_velocity(q, 2.0))[0], np.asarray(ground_velocity(m, 2.0))[1],
-                               atol=1e-13)
+    np.testing.assert_allclose(
+        np.asarray(ground_velocity(q, 2.0))[0], np.asarray(ground_velocity(m, 2.0))[1], atol=1e-13
+    )
 
 
 def test_scale_and_scale_to_pga_exact(synth5):

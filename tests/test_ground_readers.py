@@ -253,11 +253,23 @@ def test_csv_units_from_header_or_an_error(tmp_path):
     assert read_csv_record(p, units="m/s2").pga == pytest.approx(0.5)
 
 
-@pytest.mark.parametrize("header, factor", [
-    ("time_s,acc_g", G), ("time_s, acc_G", G), ("t,g", G), ("time (s), acc (g)", G), ("t [s]; a [m/s^2]", 1.0),
-    ("time_s,acc_m/s2", 1.0), ("time,acc_mps2", 1.0), ("t s acc m/s/s", 1.0), ("# time, acc_cm/s2", 0.01),
-    ("time_s,acc_gal", 0.01), ("time-s,acc-cm/s^2", 0.01), ("t,a (Gal)", 0.01),
-])
+@pytest.mark.parametrize(
+    "header, factor",
+    [
+        ("time_s,acc_g", G),
+        ("time_s, acc_G", G),
+        ("t,g", G),
+        ("time (s), acc (g)", G),
+        ("t [s]; a [m/s^2]", 1.0),
+        ("time_s,acc_m/s2", 1.0),
+        ("time,acc_mps2", 1.0),
+        ("t s acc m/s/s", 1.0),
+        ("# time, acc_cm/s2", 0.01),
+        ("time_s,acc_gal", 0.01),
+        ("time-s,acc-cm/s^2", 0.01),
+        ("t,a (Gal)", 0.01),
+    ],
+)
 def test_csv_units_in_common_header_spellings(tmp_path, header, factor):
     # the case: `time_s,acc_g` was read as m/s^2 (PGA 0.0102 g instead of 0.0998 g)
     p = _write(tmp_path, f"{header}\n0,0.0998\n0.01,-0.05\n0.02,0.0\n")
@@ -347,10 +359,24 @@ def _bad_cases(tmp_path):
 
 
 _BAD_CASE_NAMES = [
-    "truncated AT2", "non-numeric AT2", "AT2 header without NPTS/DT", "AT2 dt = 0", "AT2 dt < 0",
-    "AT2 NaN value", "K-NET truncated", "K-NET zero sampling frequency", "K-NET non-integer count",
-    "CSV NaN", "CSV non-numeric", "CSV unknown units", "CSV one column without dt", "CSV dt <= 0",
-    "CSV non-uniform time", "CSV ragged rows", "empty file", "blank file",
+    "truncated AT2",
+    "non-numeric AT2",
+    "AT2 header without NPTS/DT",
+    "AT2 dt = 0",
+    "AT2 dt < 0",
+    "AT2 NaN value",
+    "K-NET truncated",
+    "K-NET zero sampling frequency",
+    "K-NET non-integer count",
+    "CSV NaN",
+    "CSV non-numeric",
+    "CSV unknown units",
+    "CSV one column without dt",
+    "CSV dt <= 0",
+    "CSV non-uniform time",
+    "CSV ragged rows",
+    "empty file",
+    "blank file",
 ]
 
 

@@ -32,14 +32,25 @@ def _closed_form(t):
 
 def _solve(solver, dt, ctrl=None, t1=4.0, diagonal=True):
     if diagonal:
-        term = StructuralTerm(jnp.array([1.0]), jnp.array([2 * ZETA * OMEGA]), jnp.array([OMEGA**2]),
-                              _harmonic_force, diagonal=True)
+        term = StructuralTerm(
+            jnp.array([1.0]), jnp.array([2 * ZETA * OMEGA]), jnp.array([OMEGA**2]), _harmonic_force, diagonal=True
+        )
     else:
-        term = StructuralTerm(jnp.eye(1), jnp.array([[2 * ZETA * OMEGA]]), jnp.array([[OMEGA**2]]),
-                              _harmonic_force, diagonal=False)
+        term = StructuralTerm(
+            jnp.eye(1), jnp.array([[2 * ZETA * OMEGA]]), jnp.array([[OMEGA**2]]), _harmonic_force, diagonal=False
+        )
     ts = jnp.linspace(0.0, t1, 81)
-    sol = dfx.diffeqsolve(term, solver, 0.0, t1, dt, (jnp.zeros(1), jnp.zeros(1)), saveat=dfx.SaveAt(ts=ts),
-                          stepsize_controller=ctrl or dfx.ConstantStepSize(), max_steps=200_000)
+    sol = dfx.diffeqsolve(
+        term,
+        solver,
+        0.0,
+        t1,
+        dt,
+        (jnp.zeros(1), jnp.zeros(1)),
+        saveat=dfx.SaveAt(ts=ts),
+        stepsize_controller=ctrl or dfx.ConstantStepSize(),
+        max_steps=200_000,
+    )
     return np.asarray(ts), np.asarray(sol.ys[0][:, 0])
 
 
@@ -70,8 +81,16 @@ def test_trapezoidal_rule_conserves_energy_of_undamped_oscillator():
     # rho_inf = 1 (average acceleration) conserves the energy of a free linear oscillator exactly
     k = jnp.array([4.0, 25.0])
     term = StructuralTerm(jnp.ones(2), jnp.zeros(2), k, lambda t, u, v, a: jnp.zeros(2), diagonal=True)
-    sol = dfx.diffeqsolve(term, GeneralizedAlpha(rho_inf=1.0), 0.0, 50.0, 0.05, (jnp.array([1.0, -0.5]), jnp.zeros(2)),
-                          saveat=dfx.SaveAt(steps=True), max_steps=2000)
+    sol = dfx.diffeqsolve(
+        term,
+        GeneralizedAlpha(rho_inf=1.0),
+        0.0,
+        50.0,
+        0.05,
+        (jnp.array([1.0, -0.5]), jnp.zeros(2)),
+        saveat=dfx.SaveAt(steps=True),
+        max_steps=2000,
+    )
     u, v = sol.ys
     energy = 0.5 * jnp.sum(v**2 + k * u**2, axis=-1)
     # SaveAt(steps=True) pads the max_steps rows past the last step with inf: every step taken is finite
@@ -85,20 +104,35 @@ def test_numerical_dissipation_of_high_frequencies():
     # rho_inf < 1 damps a mode far above 1/dt, leaves a slow one nearly untouched
     k = jnp.array([1.0, 1e6])
     term = StructuralTerm(jnp.ones(2), jnp.zeros(2), k, lambda t, u, v, a: jnp.zeros(2), diagonal=True)
-    sol = dfx.diffeqsolve(term, GeneralizedAlpha(rho_inf=0.5), 0.0, 2.0, 0.01, (jnp.ones(2), jnp.zeros(2)),
-                          saveat=dfx.SaveAt(t1=True), max_steps=1000)
+    sol = dfx.diffeqsolve(
+        term,
+        GeneralizedAlpha(rho_inf=0.5),
+        0.0,
+        2.0,
+        0.01,
+        (jnp.ones(2), jnp.zeros(2)),
+        saveat=dfx.SaveAt(t1=True),
+        max_steps=1000,
+    )
     u = np.asarray(sol.ys[0][-1])
     assert abs(u[1]) < 1e-6  # 200 steps at spectral radius 0.5
     assert abs(u[0] - np.cos(2.0)) < 1e-3
 
 
-@pytest.mark.parametrize("make,order", [(lambda: __import__("vbi_jax").integrate.ScanRungeKutta(), 3),
-                                        (lambda: __import__("vbi_jax").integrate.ScanRungeKutta.rk4(), 4),
-                                        (lambda: __import__("vbi_jax").integrate.ScanRungeKutta.heun(), 2)])
+@pytest.mark.parametrize(
+    "make,order",
+    [
+        (lambda: __import__("vbi_jax").integrate.ScanRungeKutta(), 3),
+        (lambda: __import__("vbi_jax").integrate.ScanRungeKutta.rk4(), 4),
+        (lambda: __import__("vbi_jax").integrate.ScanRungeKutta.heun(), 2),
+    ],
+)
 def test_scan_runge_kutta_order_and_agreement_with_diffrax(make, order):
     from vbi_jax.integrate import ScanRungeKutta  # noqa: F401
 
-    term = dfx.ODETerm(lambda t, y, a: jnp.stack([y[1], -OMEGA**2 * y[0] - 2 * ZETA * OMEGA * y[1] + F0 * jnp.sin(W * t)]))
+    term = dfx.ODETerm(
+        lambda t, y, a: jnp.stack([y[1], -(OMEGA**2) * y[0] - 2 * ZETA * OMEGA * y[1] + F0 * jnp.sin(W * t)])
+    )
     errs = []
     for dt in (8e-3, 4e-3, 2e-3):
         sol = dfx.diffeqsolve(term, make(), 0.0, 2.0, dt, jnp.zeros(2), saveat=dfx.SaveAt(t1=True), max_steps=5000)

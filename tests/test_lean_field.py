@@ -28,8 +28,9 @@ def _max_rel(a, b):
 
 @pytest.fixture(scope="module")
 def case():
-    system = build_coupled_system(BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=2, n_modes=6,
-                                  approach_length=15.0)
+    system = build_coupled_system(
+        BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=2, n_modes=6, approach_length=15.0
+    )
     linear = jitted_linearisation(system)
     motion = synthetic_ground_motion(seed=2, duration=4.0, pga_horizontal=2.0).without_metadata()
     return system, linear, motion
@@ -63,14 +64,21 @@ def test_field_equals_reference_at_random_states(case):
     system, linear, motion = case
     y0 = initial_state(system, linear)
     m = system.n_modes
-    both = jax.jit(lambda t, st: (coupled_accelerations(system, t, st, motion, linear),
-                                  _coupled_accelerations_reference(system, t, st, motion, linear)))
+    both = jax.jit(
+        lambda t, st: (
+            coupled_accelerations(system, t, st, motion, linear),
+            _coupled_accelerations_reference(system, t, st, motion, linear),
+        )
+    )
     for i, t in enumerate((-0.2, 0.3, 1.1, 2.5)):
         k = jax.random.split(jax.random.PRNGKey(i), 4)
         # mm / mrad and cm/s about steady curving; the deck displaced, wheels across the whole deck over the times
-        st = CoupledState(y0.qv + 2e-3 * jax.random.normal(k[0], y0.qv.shape),
-                          2e-2 * jax.random.normal(k[1], y0.qv.shape), 2e-3 * jax.random.normal(k[2], (m,)),
-                          2e-2 * jax.random.normal(k[3], (m,)))
+        st = CoupledState(
+            y0.qv + 2e-3 * jax.random.normal(k[0], y0.qv.shape),
+            2e-2 * jax.random.normal(k[1], y0.qv.shape),
+            2e-3 * jax.random.normal(k[2], (m,)),
+            2e-2 * jax.random.normal(k[3], (m,)),
+        )
         lean, ref = both(t, st)
         assert _max_rel(lean, ref) < RTOL, t
     # a `LinearVehicle` without its precomputed algebra: formed in the field, the same result
@@ -81,7 +89,7 @@ def test_field_equals_reference_at_random_states(case):
 
 def test_run_equals_reference_run(case, monkeypatch):
     system, linear, motion = case
-    kw = dict(t_end=0.3, dt=5e-3, standard_evaluation=None)
+    kw = dict(t_end=0.3, dt=5e-3, en14363_evaluation=None)
     lean = simulate(system, motion, **kw)
     # the same run with the reference field: a fresh compilation of the production path (a new function
     # object, so no cached trace of the lean field answers) that calls it

@@ -7,7 +7,8 @@ subpackage's public `__init__`:
 - `from ..coupled import simulate` is fine; `from ..coupled._simulate import simulate` (a private module)
   and `from ..coupled import _start` (a private name) are not; `import vbi_jax.coupled._step` is not either;
 - inside its own subpackage a module imports anything (`from ._step import _vector_field`);
-- the top-level infrastructure modules (`_errors`, `_constants`, `_jaxconfig`, `_json`, `_progress`, `_bench`) are shared
+- the top-level infrastructure modules (`_errors`, `_constants`, `_jaxconfig`, `_json`, `_progress`, `_bench`) are
+shared
   by every subpackage: they may be imported from anywhere, but only their public names
   (`from .._errors import VbiInputError`, `from .. import _jaxconfig`);
 - no private attribute is read through a name imported from another subpackage (`coupled._simulate`,
@@ -86,8 +87,12 @@ def import_violations(source: str, rel: Path) -> list[str]:
                 if check(target, [], node.lineno, f"import {a.name}") and a.asname:
                     foreign.add(a.asname)
     for node in ast.walk(ast.parse(source)):
-        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in foreign
-                and _private(node.attr)):
+        if (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.value, ast.Name)
+            and node.value.id in foreign
+            and _private(node.attr)
+        ):
             out.append(f"{rel}:{node.lineno}: reads {node.value.id}.{node.attr}")
     return out
 

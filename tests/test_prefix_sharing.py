@@ -12,8 +12,15 @@ import pytest
 
 from helpers import tiny_campaign_toml
 
-from vbi_jax.campaign import (load_config, order_for_sharing, prepare, quiet_steps, run_campaign, run_chunk,
-                              scenario_group)
+from vbi_jax.campaign import (
+    load_config,
+    order_for_sharing,
+    prepare,
+    quiet_steps,
+    run_campaign,
+    run_chunk,
+    scenario_group,
+)
 from vbi_jax.campaign._runner import WORKER_XLA_FLAGS, worker_xla_flags
 from vbi_jax.scenario import scenario_motion, scenario_system
 from vbi_jax.ground import ground_acceleration
@@ -29,8 +36,16 @@ PGA = [0.2, 2.0, 0.2, 0.1, 0.3, 0.3, 0.3]
 
 
 def _table():
-    return pd.DataFrame({"scenario_id": np.arange(7), "record": "synthetic", "seed": np.arange(7) + 3,
-                         "pga_g": PGA, "arrival_time_s": ARRIVALS, "speed_kmh": 120.0})
+    return pd.DataFrame(
+        {
+            "scenario_id": np.arange(7),
+            "record": "synthetic",
+            "seed": np.arange(7) + 3,
+            "pga_g": PGA,
+            "arrival_time_s": ARRIVALS,
+            "speed_kmh": 120.0,
+        }
+    )
 
 
 @pytest.fixture(scope="module")
@@ -58,8 +73,9 @@ def test_full_runs_equal_simulate(setup, both):
     rows, _, full = both
     for i in (1, 3):  # shaking from the start; arriving on the deck
         r = rows.iloc[i]
-        res = simulate(scenario_system(r, inputs), scenario_motion(r, inputs), t_end=0.6, dt=inputs.dt,
-                       standard_evaluation=None)
+        res = simulate(
+            scenario_system(r, inputs), scenario_motion(r, inputs), t_end=0.6, dt=inputs.dt, en14363_evaluation=None
+        )
         np.testing.assert_allclose(full.loc[i, "derailment_v1"], float(jnp.max(res.peaks.derailment)), rtol=1e-9)
         np.testing.assert_allclose(full.loc[i, "car_acc_lateral_v1"], float(res.peaks.car_acc_lateral[0]), rtol=1e-9)
 
@@ -121,8 +137,15 @@ def test_the_2g_scenario_shaken_longest_loses_contact_and_the_others_do_not(both
 
 
 def test_scenarios_are_chunked_by_group_and_arrival():
-    df = pd.DataFrame({"scenario_id": np.arange(6), "record": "synthetic", "arrival_time_s": [3.0, 1.0, 2.0, 0.0, 5.0, -1.0],
-                       "speed_kmh": [120.0, 100.0, 120.0, 100.0, 120.0, 100.0], "irregularity_seed": 0})
+    df = pd.DataFrame(
+        {
+            "scenario_id": np.arange(6),
+            "record": "synthetic",
+            "arrival_time_s": [3.0, 1.0, 2.0, 0.0, 5.0, -1.0],
+            "speed_kmh": [120.0, 100.0, 120.0, 100.0, 120.0, 100.0],
+            "irregularity_seed": 0,
+        }
+    )
     out = order_for_sharing(df)
     assert sorted(out["scenario_id"]) == list(range(6))
     # groups in the order of their first row, arrival times ascending within a group
@@ -139,7 +162,11 @@ def test_worker_flags():
     # a token that is not a --flag is dropped: XLA would ignore every flag after it
     with pytest.warns(UserWarning, match="intra_op_parallelism_threads"):
         got = worker_xla_flags("intra_op_parallelism_threads=1 --xla_dump_to=d")
-    assert got.split() == ["--xla_dump_to=d", "--xla_cpu_multi_thread_eigen=false", "--xla_backend_optimization_level=2"]
+    assert got.split() == [
+        "--xla_dump_to=d",
+        "--xla_cpu_multi_thread_eigen=false",
+        "--xla_backend_optimization_level=2",
+    ]
 
 
 def test_every_flag_of_the_session_reaches_xla(tmp_path):
@@ -150,10 +177,12 @@ def test_every_flag_of_the_session_reaches_xla(tmp_path):
     import sys
 
     assert all(p.startswith("--") for p in os.environ["XLA_FLAGS"].split()), os.environ["XLA_FLAGS"]
-    env = dict(os.environ, XLA_FLAGS=os.environ["XLA_FLAGS"] + f" --xla_dump_to={tmp_path / 'dump'}",
-               JAX_PLATFORMS="cpu")
-    subprocess.run([sys.executable, "-c", "import jax; jax.jit(lambda x: 2 * x)(1.0)"], env=env, check=True,
-                   timeout=120)
+    env = dict(
+        os.environ, XLA_FLAGS=os.environ["XLA_FLAGS"] + f" --xla_dump_to={tmp_path / 'dump'}", JAX_PLATFORMS="cpu"
+    )
+    subprocess.run(
+        [sys.executable, "-c", "import jax; jax.jit(lambda x: 2 * x)(1.0)"], env=env, check=True, timeout=120
+    )
     assert any((tmp_path / "dump").iterdir())
 
 
@@ -168,8 +197,9 @@ def test_worker_processes_give_the_in_process_table(setup, both, tmp_path):
     table.to_csv(tmp_path / "scenarios.csv", index=False)
     expected = pd.concat([shared, run_chunk(order_for_sharing(more), inputs, batch=7, mode="sequential")])
     expected = expected.set_index("scenario_id")
-    pooled = run_campaign(load_config(tmp_path / "campaign.toml"), tmp_path / "pooled", progress=False, workers=2,
-                          mode="sequential")
+    pooled = run_campaign(
+        load_config(tmp_path / "campaign.toml"), tmp_path / "pooled", progress=False, workers=2, mode="sequential"
+    )
     got = pooled.set_index("scenario_id").loc[expected.index]
     cols = [c for c in shared.columns if c.startswith(("derailment_v", "offload_v", "car_acc_", "midspan_"))]
     np.testing.assert_allclose(got[cols].to_numpy(float), expected[cols].to_numpy(float), rtol=1e-9)

@@ -15,23 +15,40 @@ from vbi_jax.ground import G, survey_records
 
 def _at2(path, values_g, dt, component, station="Test Station"):
     """A PEER NGA AT2 file: the 4-line header, then the values 5 per line (E15.7-style, no leading zero)."""
-    lines = ["PEER NGA STRONG MOTION DATABASE RECORD", f"Synthetic-01, 1/2/2000, {station}, {component}",
-             "ACCELERATION TIME SERIES IN UNITS OF G", f"NPTS=  {len(values_g):5d}, DT=   {dt:.4f} SEC".replace("0.", " .")]
+    lines = [
+        "PEER NGA STRONG MOTION DATABASE RECORD",
+        f"Synthetic-01, 1/2/2000, {station}, {component}",
+        "ACCELERATION TIME SERIES IN UNITS OF G",
+        f"NPTS=  {len(values_g):5d}, DT=   {dt:.4f} SEC".replace("0.", " ."),
+    ]
     vals = [f"{v:15.7E}" for v in values_g]
-    lines += ["".join(vals[i:i + 5]) for i in range(0, len(vals), 5)]
+    lines += ["".join(vals[i : i + 5]) for i in range(0, len(vals), 5)]
     path.write_text("\r\n".join(lines) + "\r\n")
 
 
 def _knet(path, counts, direction, freq_hz=100):
     """A K-NET ASCII file: the 17-line header, then integer counts 8 per line."""
-    hdr = [("Origin Time", "2014/12/31 23:49:00"), ("Lat.", "35.6"), ("Long.", "140.1"), ("Depth. (km)", "84"),
-           ("Mag.", "4.2"), ("Station Code", "TST001"), ("Station Lat.", "35.5"), ("Station Long.", "140.2"),
-           ("Station Height(m)", "10"), ("Record Time", "2014/12/31 23:49:10"),
-           ("Sampling Freq(Hz)", f"{freq_hz}Hz"), ("Duration Time(s)", f"{len(counts) / freq_hz:g}"),
-           ("Dir.", direction), ("Scale Factor", "7845(gal)/8223790"), ("Max. Acc. (gal)", "1.0"),
-           ("Last Correction", "2014/12/31 23:49:00"), ("Memo.", "")]
+    hdr = [
+        ("Origin Time", "2014/12/31 23:49:00"),
+        ("Lat.", "35.6"),
+        ("Long.", "140.1"),
+        ("Depth. (km)", "84"),
+        ("Mag.", "4.2"),
+        ("Station Code", "TST001"),
+        ("Station Lat.", "35.5"),
+        ("Station Long.", "140.2"),
+        ("Station Height(m)", "10"),
+        ("Record Time", "2014/12/31 23:49:10"),
+        ("Sampling Freq(Hz)", f"{freq_hz}Hz"),
+        ("Duration Time(s)", f"{len(counts) / freq_hz:g}"),
+        ("Dir.", direction),
+        ("Scale Factor", "7845(gal)/8223790"),
+        ("Max. Acc. (gal)", "1.0"),
+        ("Last Correction", "2014/12/31 23:49:00"),
+        ("Memo.", ""),
+    ]
     lines = [f"{k:<18}{v}" for k, v in hdr]
-    lines += [" ".join(str(c) for c in counts[i:i + 8]) + " " for i in range(0, len(counts), 8)]
+    lines += [" ".join(str(c) for c in counts[i : i + 8]) + " " for i in range(0, len(counts), 8)]
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -113,8 +130,7 @@ def test_synthetic_suite_usable_and_why_not(suite):
     assert all(c["format"] == "K-NET" and c["npts"] == 16 and c["dt_s"] == 0.01 for c in kn["components"])
     gal = counts * (7845 / 8223790)
     gal = gal - gal.mean(axis=1, keepdims=True)
-    np.testing.assert_allclose([c["pga_g"] for c in kn["components"]], np.abs(gal).max(axis=1) * 0.01 / G,
-                               rtol=1e-12)
+    np.testing.assert_allclose([c["pga_g"] for c in kn["components"]], np.abs(gal).max(axis=1) * 0.01 / G, rtol=1e-12)
 
     assert recs["Empty"]["reasons"] == ["no PEER AT2 or K-NET file"]
 
@@ -181,8 +197,7 @@ def test_shared_records_match_their_headers():
     el = recs["ImperialValley02_1940_ElCentroArray9_RSN6"]
     assert [c["npts"] for c in el["components"]] == [5372, 5346, 5378]  # components differ in length
     assert any("zero-padded" in n for n in el["notes"]) and el["usable"]
-    assert recs["Kobe_1995_Amagasaki_RSN1101"]["reasons"] == ["one horizontal component only",
-                                                              "no vertical component"]
+    assert recs["Kobe_1995_Amagasaki_RSN1101"]["reasons"] == ["one horizontal component only", "no vertical component"]
     assert recs["LomaPrieta_1989_Corralitos_RSN753"]["reasons"] == ["no vertical component"]
     knet = recs["KNET_2014-12-31_ChibaM4.2_CHB003"]
     assert knet["usable"] and all((c["npts"], c["dt_s"]) == (6000, 0.01) for c in knet["components"])

@@ -19,8 +19,15 @@ from scipy.stats import norm
 from vbi_jax.cli import main
 from vbi_jax.contact import ContactParameters, creep_forces, kalker_from_load
 from vbi_jax.coupled import simulate
-from vbi_jax.sensitivity import (MEASURES, apply_parameters, default_n_steps, end_position, sensitivities,
-                                 smoothed_exceedance, window_start)
+from vbi_jax.sensitivity import (
+    MEASURES,
+    apply_parameters,
+    default_n_steps,
+    end_position,
+    sensitivities,
+    smoothed_exceedance,
+    window_start,
+)
 from vbi_jax.sensitivity._config import EXAMPLE_SENSITIVITY_CONFIG, load_sensitivity_config, run_sensitivity
 
 PARAMS = ["speed_kmh", "bridge_damping_scale", "primary_damping_scale", "secondary_damping_scale"]
@@ -29,7 +36,7 @@ PARAMS = ["speed_kmh", "bridge_damping_scale", "primary_damping_scale", "seconda
 @pytest.fixture(scope="module")
 def example(tmp_path_factory):
     d = tmp_path_factory.mktemp("sens")
-    cfg = EXAMPLE_SENSITIVITY_CONFIG.replace('pga_g = 0.1', 'pga_g = 0.15')
+    cfg = EXAMPLE_SENSITIVITY_CONFIG.replace("pga_g = 0.1", "pga_g = 0.15")
     (d / "sensitivity.toml").write_text(cfg)
     return d / "sensitivity.toml"
 
@@ -71,9 +78,10 @@ def test_forward_gradients_match_central_differences(forward):
     assert g["midspan_radial", "bridge_damping_scale"] < 0 and g["midspan_vertical", "bridge_damping_scale"] < 0
 
 
-@pytest.mark.skipif(os.environ.get("VBI_SLOW_TESTS") != "1",
-                    reason="reverse mode compiles for about 2 minutes; VBI_SLOW_TESTS=1 runs it (the paper-case "
-                    "study checks it too)")
+@pytest.mark.skipif(
+    os.environ.get("VBI_SLOW_TESTS") != "1",
+    reason="reverse mode compiles for about 2 minutes; VBI_SLOW_TESTS=1 runs it (the paper-case study checks it too)",
+)
 def test_reverse_mode_equals_forward_mode(example, forward):
     system, motion = _system_and_motion(example)
     df = sensitivities(system, motion, {"speed_kmh": None, "secondary_damping_scale": None}, mode="reverse")
@@ -90,12 +98,16 @@ def test_ks_within_bound_and_peaks_equal_the_production_path(example, forward):
     # the same run through `simulate` (same step, same cubic record interpolant) gives the same peaks (without
     # the EN 14363-style evaluation, which the peaks do not depend on: a smaller program to compile)
     system, motion = _system_and_motion(example)
-    res = simulate(system, motion.smooth(), dt=forward.attrs["dt"], standard_evaluation=None)
+    res = simulate(system, motion.smooth(), dt=forward.attrs["dt"], en14363_evaluation=None)
     pk = res.peaks
-    prod = {"derailment": float(pk.derailment.max()), "offload": float(pk.offload.max()),
-            "car_acc_vertical": float(pk.car_acc_vertical.max()), "car_acc_lateral": float(pk.car_acc_lateral.max()),
-            "midspan_radial": max(abs(float(pk.midspan_radial_max)), abs(float(pk.midspan_radial_min))),
-            "midspan_vertical": max(abs(float(pk.midspan_vertical_max)), abs(float(pk.midspan_vertical_min)))}
+    prod = {
+        "derailment": float(pk.derailment.max()),
+        "offload": float(pk.offload.max()),
+        "car_acc_vertical": float(pk.car_acc_vertical.max()),
+        "car_acc_lateral": float(pk.car_acc_lateral.max()),
+        "midspan_radial": max(abs(float(pk.midspan_radial_max)), abs(float(pk.midspan_radial_min))),
+        "midspan_vertical": max(abs(float(pk.midspan_vertical_max)), abs(float(pk.midspan_vertical_min))),
+    }
     for m in MEASURES:
         np.testing.assert_allclose(df.loc[m, "peak"], prod[m], rtol=1e-9, err_msg=m)
     # a flanging case (120 km/h on the R = 750 m deck): the gradients above hold through the flange contact
@@ -159,8 +171,12 @@ def test_verb_json_and_example(example, capsys, forward):
     assert "[sensitivity]" in capsys.readouterr().out
     assert main(["sensitivity", str(example), "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
-    assert {r["parameter"] for r in rows} == {"speed_kmh", "bridge_damping_scale", "primary_damping_scale",
-                                              "secondary_damping_scale"}
+    assert {r["parameter"] for r in rows} == {
+        "speed_kmh",
+        "bridge_damping_scale",
+        "primary_damping_scale",
+        "secondary_damping_scale",
+    }
     assert set(rows[0]) == {"measure", "parameter", "value", "gradient", "finite_difference"}
     f = forward.set_index(["measure", "parameter"])["gradient"]
     for r in rows:

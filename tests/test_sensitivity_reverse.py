@@ -22,8 +22,9 @@ def tiny_run():
     from vbi_jax.ground import synthetic_ground_motion
     from vbi_jax.sensitivity import parameter_value, smooth_response
 
-    system = build_coupled_system(BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=1, n_modes=4,
-                                  approach_length=5.0)
+    system = build_coupled_system(
+        BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=1, n_modes=4, approach_length=5.0
+    )
     motion = synthetic_ground_motion(seed=3, duration=2.0, pga_horizontal=0.15 * GRAVITY).with_arrival(-0.2)
     motion = motion.without_metadata()
     names = ("speed_kmh", "bridge_damping_scale", "secondary_damping_scale")
@@ -32,8 +33,9 @@ def tiny_run():
     k0 = window_start(system, n_steps, end)
 
     def f(th):
-        return smooth_response(apply_parameters(system, names, th, system), motion, n_steps=n_steps, k_start=k0,
-                               end=end).ks
+        return smooth_response(
+            apply_parameters(system, names, th, system), motion, n_steps=n_steps, k_start=k0, end=end
+        ).ks
 
     return f, theta
 

@@ -33,8 +33,16 @@ PEAKS = ("derailment_v", "offload_v", "car_acc_", "midspan_", "deck_", "min_whee
 
 
 def _table():
-    return pd.DataFrame({"scenario_id": np.arange(9), "record": "synthetic", "seed": np.arange(9) + 11,
-                         "pga_g": PGA, "arrival_time_s": ARRIVALS, "speed_kmh": 120.0})
+    return pd.DataFrame(
+        {
+            "scenario_id": np.arange(9),
+            "record": "synthetic",
+            "seed": np.arange(9) + 11,
+            "pga_g": PGA,
+            "arrival_time_s": ARRIVALS,
+            "speed_kmh": 120.0,
+        }
+    )
 
 
 @pytest.fixture(scope="module")
@@ -52,15 +60,17 @@ def setup(tmp_path_factory):
 
 
 def _relative(a, b):
-    return [float(jnp.max(jnp.abs(u - v)) / jnp.maximum(jnp.max(jnp.abs(u)), 1e-300))
-            for u, v in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b))]
+    return [
+        float(jnp.max(jnp.abs(u - v)) / jnp.maximum(jnp.max(jnp.abs(u)), 1e-300))
+        for u, v in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b))
+    ]
 
 
 def test_field_at_the_shared_positions_and_near_them(setup):
     inputs, rows, system, motions = setup
     lin = jitted_linearisation(system)
     t = 0.25
-    y = simulate(system, motions[3], t_end=t, standard_evaluation=None).final_state  # under shaking since 0
+    y = simulate(system, motions[3], t_end=t, en14363_evaluation=None).final_state  # under shaking since 0
     exact = jax.jit(lambda y, m: coupled_accelerations(system, t, y, m, lin))
     shared = jax.jit(lambda Y, M, xs: shared_accelerations(system, t, Y, M, lin, xs))
     # member 0 on the shared positions; members 2 cm ahead and 3 cm behind, their decks moved too, under
@@ -84,7 +94,7 @@ def eqx_replace(y, qv, deck):
 def test_batch_of_one_on_its_own_positions_is_simulate(setup):
     _, _, system, motions = setup
     res, off = simulate_shared(system, _stack(motions[3:4]), t_end=0.6, schedule="member")
-    ref = simulate(system, motions[3], t_end=0.6, standard_evaluation=None)
+    ref = simulate(system, motions[3], t_end=0.6, en14363_evaluation=None)
     err = _relative(ref.peaks, jax.tree_util.tree_map(lambda v: v[0], res.peaks))
     assert max(err) < 1e-9
     assert float(off[0]) == 0.0
@@ -139,7 +149,7 @@ def test_a_later_batch_continues_the_groups_earthquake_free_run(setup):
     first, second = rows.iloc[3:5], rows.iloc[5:]  # arrivals 0.0, 0.05 s; then 0.1 s and later
     fresh = dataclasses.replace(inputs, prefixes={})
     run_chunk(first, fresh, batch=9, mode="shared")
-    (key, carried), = fresh.prefixes.items()
+    ((key, carried),) = fresh.prefixes.items()
     assert int(carried.k) == 59  # the first batch's start: 0.3 s of approach at 5 ms, less the stage's step
     continued = run_chunk(second, fresh, batch=9, mode="shared")
     assert int(fresh.prefixes[key].k) > int(carried.k)
@@ -178,9 +188,10 @@ def test_contact_loss_in_a_shared_batch(setup, chunks):
     hard = scenario_motion(hard_row, inputs)
     sub = rows.copy()
     sub.loc[len(sub) - 1, ["seed", "pga_g", "arrival_time_s"]] = [4, 2.0, -0.2]
-    pk, status, t_loss, t_vehicles, wheel, _, _ = _shared_rows(sub, system, motions[:-1] + [hard], inputs, 1e-5, 9,
-                                                               True)
-    ref = simulate(system, hard, t_end=0.6, standard_evaluation=None)
+    pk, status, t_loss, t_vehicles, wheel, _, _ = _shared_rows(
+        sub, system, motions[:-1] + [hard], inputs, 1e-5, 9, True
+    )
+    ref = simulate(system, hard, t_end=0.6, en14363_evaluation=None)
     assert np.isfinite(float(ref.contact_loss_time))
     assert abs(t_loss[-1] - float(ref.contact_loss_time)) <= inputs.dt + 1e-9  # within one step
     assert int(np.argmin(t_vehicles[-1])) == int(ref.contact_loss_vehicle)
@@ -245,8 +256,9 @@ def test_member_deck_equals_the_deck_at_its_own_wheels(setup):
     rng = np.random.default_rng(5)
     Q = jnp.asarray(rng.standard_normal((m, 2 * B)))
     _, proj = member_deck(system, s_shared, Q, ds)
-    exact = jnp.stack([rail_nodal_contact(table, (s_shared + ds[b]) * scale, scale, Q[:, 2 * b:2 * b + 2]).proj
-                       for b in range(B)])  # (b, n, 8, 3, 2, 2)
+    exact = jnp.stack(
+        [rail_nodal_contact(table, (s_shared + ds[b]) * scale, scale, Q[:, 2 * b : 2 * b + 2]).proj for b in range(B)]
+    )  # (b, n, 8, 3, 2, 2)
     scale_q = jnp.max(jnp.abs(exact), axis=(0, 1, 2), keepdims=True)
     err = np.asarray(jnp.max(jnp.abs(proj - exact) / scale_q, axis=(1, 2, 3, 4, 5)))
     crossing = steps > 0.01  # every shared position is 1 cm before its node

@@ -66,16 +66,18 @@ def test_help_does_not_import_jax():
 
     from vbi_jax.cli import VERBS
 
-    code = ("import sys, time\n"
-            "t = time.perf_counter()\n"
-            "from vbi_jax.cli import main\n"
-            "for argv in [['--help']] + [[v, '--help'] for v in sys.argv[1:]]:\n"
-            "    try:\n"
-            "        main(argv)\n"
-            "    except SystemExit as e:\n"
-            "        assert e.code == 0, (argv, e.code)\n"
-            "heavy = sorted(m for m in ('jax', 'numpy', 'pandas', 'scipy') if m in sys.modules)\n"
-            "print('HEAVY', heavy, 'SECONDS', time.perf_counter() - t)\n")
+    code = (
+        "import sys, time\n"
+        "t = time.perf_counter()\n"
+        "from vbi_jax.cli import main\n"
+        "for argv in [['--help']] + [[v, '--help'] for v in sys.argv[1:]]:\n"
+        "    try:\n"
+        "        main(argv)\n"
+        "    except SystemExit as e:\n"
+        "        assert e.code == 0, (argv, e.code)\n"
+        "heavy = sorted(m for m in ('jax', 'numpy', 'pandas', 'scipy') if m in sys.modules)\n"
+        "print('HEAVY', heavy, 'SECONDS', time.perf_counter() - t)\n"
+    )
     out = subprocess.run([sys.executable, "-c", code, *VERBS], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     line = [x for x in out.stdout.splitlines() if x.startswith("HEAVY")][0]
@@ -116,10 +118,22 @@ def test_summaries_are_strict_json(tmp_path):
     from vbi_jax._json import dumps, json_safe
     from vbi_jax.studies._common import write_json
 
-    obj = {"contact_loss_time_s": float("inf"), "peaks": np.array([1.5, np.nan]), "n": np.int64(3),
-           "nested": ({"x": -np.inf},), "flag": np.bool_(True), "label": "synthetic"}
-    assert json_safe(obj) == {"contact_loss_time_s": None, "peaks": [1.5, None], "n": 3, "nested": [{"x": None}],
-                              "flag": True, "label": "synthetic"}
+    obj = {
+        "contact_loss_time_s": float("inf"),
+        "peaks": np.array([1.5, np.nan]),
+        "n": np.int64(3),
+        "nested": ({"x": -np.inf},),
+        "flag": np.bool_(True),
+        "label": "synthetic",
+    }
+    assert json_safe(obj) == {
+        "contact_loss_time_s": None,
+        "peaks": [1.5, None],
+        "n": 3,
+        "nested": [{"x": None}],
+        "flag": True,
+        "label": "synthetic",
+    }
     write_json(tmp_path / "summary.json", obj)
 
     def refuse(token):

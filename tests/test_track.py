@@ -70,8 +70,12 @@ def _spectrum_low(component, W):
     c = _LOW
     base = c["Wc"] ** 2 / ((W**2 + c["Wr"] ** 2) * (W**2 + c["Wc"] ** 2))
     ws = W**2 / (W**2 + c["Ws"] ** 2)
-    return {"vertical": c["Av"] * base, "alignment": c["Aa"] * base, "cross_level": c["Av"] / 0.75**2 * base * ws,
-            "gauge": c["Ag"] * base * ws}[component]
+    return {
+        "vertical": c["Av"] * base,
+        "alignment": c["Aa"] * base,
+        "cross_level": c["Av"] / 0.75**2 * base * ws,
+        "gauge": c["Ag"] * base * ws,
+    }[component]
 
 
 def test_sample_variance_equals_integral_of_spectrum():
@@ -90,8 +94,17 @@ def test_sample_variance_equals_integral_of_spectrum():
         one = lambda x: jnp.stack([getattr(irregularity_at(irr, x), c) for c in COMPONENTS])  # noqa: E731  (4, 3)
         return jnp.var(jax.lax.map(one, s, batch_size=256), axis=0)
 
-    moments = np.array([[quad(lambda W: W ** (2 * k) * _spectrum_low(c, W), W_l, W_u, limit=400,
-                              points=[0.0206, 0.438, 0.8246])[0] for k in range(3)] for c in COMPONENTS])
+    moments = np.array(
+        [
+            [
+                quad(lambda W: W ** (2 * k) * _spectrum_low(c, W), W_l, W_u, limit=400, points=[0.0206, 0.438, 0.8246])[
+                    0
+                ]
+                for k in range(3)
+            ]
+            for c in COMPONENTS
+        ]
+    )
     for seed in (1, 2, 3):
         irr = sample_irregularity(seed, "low", n_terms=n, wavelength_min=1.0, wavelength_max=80.0)
         var = np.asarray(variances(irr))  # (4 components, r / r' / r'')
@@ -230,5 +243,8 @@ def test_tapered_table_is_the_product_with_a_smoothstep():
     # r' of the table is the derivative of r (central differences of the table itself)
     h = 1e-4
     sm = np.array([15.0, 25.0])
-    d = (np.asarray(irregularity_at(tab, sm + h).vertical)[:, 0] - np.asarray(irregularity_at(tab, sm - h).vertical)[:, 0]) / (2 * h)
+    d = (
+        np.asarray(irregularity_at(tab, sm + h).vertical)[:, 0]
+        - np.asarray(irregularity_at(tab, sm - h).vertical)[:, 0]
+    ) / (2 * h)
     np.testing.assert_allclose(np.asarray(irregularity_at(tab, sm).vertical)[:, 1], d, rtol=1e-4, atol=1e-9)

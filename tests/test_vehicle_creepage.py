@@ -35,7 +35,8 @@ def test_the_sway_hand_calculation_has_the_textbook_numbers():
 def test_flange_default_smoothing_and_inclined_face():
     """The default smoothing leaves < 1 % of the static wheel load at the pure-rolling offset of the reference
     curve (r0 b / (lambda R) = 8.57 mm on R = 752.5 m, 0.53 mm inside the 9.1 mm clearance); the old 0.5 mm
-    left 2.7 kN there (6.3 kN at the clearance). The inclined face's upward reaction is |F| / tan(70 deg) = 0.364 |F|."""
+    left 2.7 kN there (6.3 kN at the clearance). The inclined face's upward reaction is |F| / tan(70 deg) = 0.364
+    |F|."""
     import jax.numpy as jnp
 
     from vbi_jax.contact import ContactParameters, flange_force

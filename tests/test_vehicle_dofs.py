@@ -16,9 +16,11 @@ PACKAGE = Path(__file__).resolve().parents[1] / "vbi_jax"
 
 def test_layout_names_are_consistent():
     assert dofs.N_DOF == 6 * 3 + 5 * 4 == 38
-    names = ([dofs.car_body_dof(a) for a in dofs.BODY_AXES]
-             + [dofs.bogie_dof(b, a) for b in range(2) for a in dofs.BODY_AXES]
-             + [dofs.wheelset_dof(w, a) for w in range(4) for a in dofs.WHEELSET_AXES])
+    names = (
+        [dofs.car_body_dof(a) for a in dofs.BODY_AXES]
+        + [dofs.bogie_dof(b, a) for b in range(2) for a in dofs.BODY_AXES]
+        + [dofs.wheelset_dof(w, a) for w in range(4) for a in dofs.WHEELSET_AXES]
+    )
     assert names == list(range(38))  # every DOF named exactly once, in order
     q = np.arange(38.0)
     np.testing.assert_array_equal(q[dofs.WHEELSET_Y], [dofs.wheelset_dof(w, "y") for w in range(4)])
@@ -32,8 +34,16 @@ def test_layout_names_are_consistent():
 
 
 # literal offsets into the 38-vector (or into its derivative stacked after it) as the code used to write them
-_LITERALS = [r"\b1[89]\s*::\s*5\b", r"\b2[0-2]\s*::\s*5\b", r"\b18\s*\+\s*5\b", r"\[\s*:\s*18\s*\]", r"\[\s*18\s*:\s*\]",
-             r"qv(_dot)?\[\s*:\s*,\s*:?\s*\d", r"N_DOF\s*\+\s*\d", r"q\[\s*\d+\s*\]\s*\*\*"]
+_LITERALS = [
+    r"\b1[89]\s*::\s*5\b",
+    r"\b2[0-2]\s*::\s*5\b",
+    r"\b18\s*\+\s*5\b",
+    r"\[\s*:\s*18\s*\]",
+    r"\[\s*18\s*:\s*\]",
+    r"qv(_dot)?\[\s*:\s*,\s*:?\s*\d",
+    r"N_DOF\s*\+\s*\d",
+    r"q\[\s*\d+\s*\]\s*\*\*",
+]
 
 
 def test_no_dof_literal_outside_the_dof_module():

@@ -94,16 +94,22 @@ def test_hunting_critical_speed_eigenvalues_and_simulations():
     A = np.asarray(_jit_jac(P, track, jnp.asarray(v_hi)))
     w, left, right = scipy.linalg.eig(A, left=True, right=True)
     k = int(np.argmax(w.real))
-    lat = np.array([dofs.car_body_dof("y"), dofs.bogie_dof(0, "y"), dofs.bogie_dof(1, "y")]
-                   + [dofs.wheelset_dof(i, "y") for i in range(4)])
+    lat = np.array(
+        [dofs.car_body_dof("y"), dofs.bogie_dof(0, "y"), dofs.bogie_dof(1, "y")]
+        + [dofs.wheelset_dof(i, "y") for i in range(4)]
+    )
     dof = lat[np.argmax(np.abs(right[lat, k]))]
     vec = right[:, k] * (1e-4 / abs(right[dof, k]))  # 0.1 mm on the largest lateral DOF: linear range
     res = {}
     for v in (0.75 * vc, v_hi):
         q0, _ = steady(P, track, v)
         y_ss = jnp.concatenate([q0, jnp.zeros(N_DOF)])
-        h = _sim(Train.make(P, n_vehicles=1, speed=v), track, initial_state=(y_ss + jnp.asarray(vec.real))[None, :],
-                 irregularity_ramp=0.0)
+        h = _sim(
+            Train.make(P, n_vehicles=1, speed=v),
+            track,
+            initial_state=(y_ss + jnp.asarray(vec.real))[None, :],
+            irregularity_ramp=0.0,
+        )
         y, t = h["q"][:, 0, dof], h["t"]
         win = lambda a, b: np.abs(y[(t >= a) & (t < b)]).max()  # noqa: E731
         res[v] = (win(0.0, 0.4), win(0.6, 1.0))
@@ -122,8 +128,10 @@ def test_hunting_critical_speed_eigenvalues_and_simulations():
 
 # ------------------------------------------------------------------ a wheelset on a rigid frame: hunting
 
-def wheelset_on_rigid_frame(V, *, m, inertia, kx, ky, kz, cx, cy, cz, bp, b, r0, lam, f11, f22, f23, f33, axle_load,
-                            gravitational=True):
+
+def wheelset_on_rigid_frame(
+    V, *, m, inertia, kx, ky, kz, cx, cy, cz, bp, b, r0, lam, f11, f22, f23, f33, axle_load, gravitational=True
+):
     """State matrix of (y, psi, y', psi') of a wheelset elastically restrained to a rigid frame moving at V
     (m/s) on straight track: an eigen-analysis written from the textbook equations (Wickens; Knothe and
     Boehm), independent of the vehicle model's code.
@@ -201,15 +209,30 @@ def test_wheelset_on_rigid_frame_critical_speed_against_eigen_analysis():
 
     kx, ky, kz = 2.0e6, 6.47e6, 1.176e6
     c = dataclasses.replace(P.contact, mu=100.0, flange_stiffness=1e-3)
-    p = eqx.tree_at(lambda x: (x.contact, x.primary_height, x.primary_stiffness), P,
-                    (c, P.wheel_radius, jnp.array([kx, ky, kz])))
+    p = eqx.tree_at(
+        lambda x: (x.contact, x.primary_height, x.primary_stiffness), P, (c, P.wheel_radius, jnp.array([kx, ky, kz]))
+    )
     track = Track.straight(irregularity=ZERO_IRR)  # smooth; the hunting test's structure (one compile)
     kal = kalker_from_load(p.nominal_wheel_load, p.contact)  # the coefficients are inputs of both
-    ref = dict(m=float(p.wheelset_mass), inertia=tuple(np.asarray(p.wheelset_inertia, float)), kx=kx, ky=ky, kz=kz,
-               cx=float(p.primary_damping[0]), cy=float(p.primary_damping[1]), cz=float(p.primary_damping[2]),
-               bp=float(p.primary_half_span), b=float(track.half_gauge), r0=float(p.wheel_radius),
-               lam=float(p.contact.conicity), f11=float(kal.f11), f22=float(kal.f22), f23=float(kal.f23),
-               f33=float(kal.f33), axle_load=2.0 * float(p.nominal_wheel_load))
+    ref = dict(
+        m=float(p.wheelset_mass),
+        inertia=tuple(np.asarray(p.wheelset_inertia, float)),
+        kx=kx,
+        ky=ky,
+        kz=kz,
+        cx=float(p.primary_damping[0]),
+        cy=float(p.primary_damping[1]),
+        cz=float(p.primary_damping[2]),
+        bp=float(p.primary_half_span),
+        b=float(track.half_gauge),
+        r0=float(p.wheel_radius),
+        lam=float(p.contact.conicity),
+        f11=float(kal.f11),
+        f22=float(kal.f22),
+        f23=float(kal.f23),
+        f33=float(kal.f33),
+        axle_load=2.0 * float(p.nominal_wheel_load),
+    )
     # (y, psi, y', psi') of wheelset 1 -> the vehicle's 76-state, frame fixed, roll on the constraint
     kap = ref["lam"] / (ref["b"] - ref["lam"] * ref["r0"])
     iy, iphi, ipsi = (dofs.wheelset_dof(0, a) for a in ("y", "roll", "yaw"))
@@ -237,8 +260,10 @@ def test_wheelset_on_rigid_frame_critical_speed_against_eigen_analysis():
     x = np.array([0.95, 1.0, 1.05])  # the model's crossing by a parabola through the three, for the record
     r = np.roots(np.polyfit(x, [lo.real, w_model.real, hi.real], 2))
     v_model = v_ref * float(r[np.argmin(np.abs(r - 1.0))].real)
-    print(f"critical speed: reference {v_ref:.2f} m/s, model about {v_model:.2f} m/s; at v_ref the least stable "
-          f"eigenvalue {w_model:.4f} (model) / {w_ref:.4f} (reference) 1/s")
+    print(
+        f"critical speed: reference {v_ref:.2f} m/s, model about {v_model:.2f} m/s; at v_ref the least stable "
+        f"eigenvalue {w_model:.4f} (model) / {w_ref:.4f} (reference) 1/s"
+    )
     assert lo.real < 0.0 < hi.real
     assert abs(w_model.imag) == pytest.approx(abs(w_ref.imag), rel=0.05)  # the hunting frequency
     f_ref = abs(w_ref.imag)
@@ -251,6 +276,7 @@ def test_wheelset_on_rigid_frame_critical_speed_against_eigen_analysis():
 
 
 # ------------------------------------------------------------------ embankment: smooth track = steady state
+
 
 @functools.lru_cache(maxsize=1)
 def _smooth_curve_run():

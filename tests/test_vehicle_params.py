@@ -61,7 +61,9 @@ def test_bad_names_and_speeds():
     with pytest.raises(VbiInputError, match="speed"):
         Train.make(speed=0.0)
     with pytest.raises(VbiInputError, match="speed"):
-        simulate_embankment(Train.make(n_vehicles=1), Track.straight(), speed=-3.0, duration=0.1, heading_reference_s=0.0)
+        simulate_embankment(
+            Train.make(n_vehicles=1), Track.straight(), speed=-3.0, duration=0.1, heading_reference_s=0.0
+        )
     with pytest.raises(VbiInputError, match="spacing"):
         Train.make(spacing=10.0)
     with pytest.raises(VbiInputError, match="file not found"):

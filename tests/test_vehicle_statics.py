@@ -245,10 +245,16 @@ def test_rigid_roll_of_the_whole_vehicle_loads_no_spring():
     beta = 0.03
     h = np.asarray(body_heights(P))
     q = np.zeros(38)
-    for i, (y, r) in enumerate(zip([dofs.car_body_dof("y")] + [dofs.bogie_dof(b, "y") for b in range(2)]
-                                   + [dofs.wheelset_dof(w, "y") for w in range(4)],
-                                   [dofs.car_body_dof("roll")] + [dofs.bogie_dof(b, "roll") for b in range(2)]
-                                   + [dofs.wheelset_dof(w, "roll") for w in range(4)])):
+    for i, (y, r) in enumerate(
+        zip(
+            [dofs.car_body_dof("y")]
+            + [dofs.bogie_dof(b, "y") for b in range(2)]
+            + [dofs.wheelset_dof(w, "y") for w in range(4)],
+            [dofs.car_body_dof("roll")]
+            + [dofs.bogie_dof(b, "roll") for b in range(2)]
+            + [dofs.wheelset_dof(w, "roll") for w in range(4)],
+        )
+    ):
         q[y] = -h[i] * np.sin(beta)
         q[y + 1] = h[i] * (np.cos(beta) - 1.0)  # z follows y in both layouts
         q[r] = beta

@@ -43,11 +43,28 @@ def suite():
 
 
 # ------------------------------------------------------------------------------------------- the suite
-@pytest.mark.parametrize("group", ["moving-force", "fryba-series", "sprung-mass", "integrators", "frequencies",
-                                   "large-radius", "dt-convergence", "mode-convergence", "coupled-static",
-                                   "coupled-paths", "creepage-inclined-rail", "creepage-translating-rail",
-                                   "creepage-deck-slope", "gravity-car-sway", "gravity-load-transfer",
-                                   "coupled-fryba", "coupled-vehicle-mass"])
+@pytest.mark.parametrize(
+    "group",
+    [
+        "moving-force",
+        "fryba-series",
+        "sprung-mass",
+        "integrators",
+        "frequencies",
+        "large-radius",
+        "dt-convergence",
+        "mode-convergence",
+        "coupled-static",
+        "coupled-paths",
+        "creepage-inclined-rail",
+        "creepage-translating-rail",
+        "creepage-deck-slope",
+        "gravity-car-sway",
+        "gravity-load-transfer",
+        "coupled-fryba",
+        "coupled-vehicle-mass",
+    ],
+)
 def test_every_case_passes(suite, group):
     rows = suite[suite.group == group]
     assert len(rows) > 0
@@ -76,8 +93,10 @@ def test_sprung_mass_numbers(suite):
     assert rel_err(rows.loc["sprung-mass peak acceleration of the mass", "computed"], 0.148) < 0.02
     assert rel_err(rows.loc["sprung-mass moving-force peak midspan deflection", "computed"], 2.397) < 0.01
     # the sprung mass loads the beam a little more than the constant force (DAF 1.091 vs 1.087)
-    assert (rows.loc["sprung-mass peak midspan deflection", "computed"]
-            > rows.loc["sprung-mass moving-force peak midspan deflection", "computed"])
+    assert (
+        rows.loc["sprung-mass peak midspan deflection", "computed"]
+        > rows.loc["sprung-mass moving-force peak midspan deflection", "computed"]
+    )
 
 
 def test_frequency_cases_cover_the_closed_forms(suite):
@@ -94,11 +113,11 @@ def test_fryba_series_reproduces_table(alpha, table):
 
 
 def test_fryba_series_limits():
-    assert abs(fryba_daf(1e-3) - 1.0) < 2e-3            # quasi-static crossing: the static deflection
-    assert abs(fryba_daf(0.615) - 1.732) < 1e-3           # verification.md: the maximum, near alpha = 0.615
-    assert abs(fryba_daf(0.1163) - 1.0865) < 1e-3         # 100 km/h on the Biggs beam
+    assert abs(fryba_daf(1e-3) - 1.0) < 2e-3  # quasi-static crossing: the static deflection
+    assert abs(fryba_daf(0.615) - 1.732) < 1e-3  # verification.md: the maximum, near alpha = 0.615
+    assert abs(fryba_daf(0.1163) - 1.0865) < 1e-3  # 100 km/h on the Biggs beam
     with pytest.raises(VbiInputError):
-        fryba_daf(1.0)                                    # resonance of the series
+        fryba_daf(1.0)  # resonance of the series
     with pytest.raises(VbiInputError):
         fryba_daf(-0.2)
 
@@ -134,7 +153,7 @@ def test_bad_input_raises_before_compute():
     with pytest.raises(VbiInputError):
         moving_force_response(modal, 1.0, -3.0, dt=1e-3)
     with pytest.raises(VbiInputError):
-        moving_force_response(modal, 1.0, 10.0)                       # neither dt nor n_steps
+        moving_force_response(modal, 1.0, 10.0)  # neither dt nor n_steps
     with pytest.raises(VbiInputError):
         moving_force_response(modal, 1.0, 10.0, dt=1e-3, n_steps=10)  # both
     with pytest.raises(VbiInputError):
@@ -144,9 +163,9 @@ def test_bad_input_raises_before_compute():
     with pytest.raises(VbiInputError):
         run_verification(["no-such-case"])
     with pytest.raises(VbiInputError):
-        register_case("moving-force", lambda: [])                     # already registered
+        register_case("moving-force", lambda: [])  # already registered
     with pytest.raises(VbiInputError):
-        moving_force_case([0.33])                                     # no table value: use the series
+        moving_force_case([0.33])  # no table value: use the series
 
 
 def test_check_record_semantics():
@@ -199,8 +218,10 @@ def test_verb_failing_case_gives_nonzero_exit(suite, capsys):
 def _rows(name):
     rows = run_case(name)
     for r in rows:
-        print(f"{r.case}: computed {r.computed:.6g} reference {r.reference:.6g} error {r.error:.3g} "
-              f"tolerance {r.tolerance:g}")
+        print(
+            f"{r.case}: computed {r.computed:.6g} reference {r.reference:.6g} error {r.error:.3g} "
+            f"tolerance {r.tolerance:g}"
+        )
     return rows
 
 

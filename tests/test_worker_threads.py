@@ -81,15 +81,19 @@ def test_the_command_line_compiles_at_llvm_o2_unless_told_otherwise():
     from vbi_jax.cli import MAIN_XLA_FLAGS
 
     assert MAIN_XLA_FLAGS == "--xla_backend_optimization_level=2"
-    code = ("import os, sys\nfrom vbi_jax import cli\n"
-            "rc = cli.main(['record', os.path.join(sys.argv[1], 'missing.AT2')])\n"
-            "print(rc, os.environ.get('XLA_FLAGS', ''), sep='|')\n"
-            "import jax.numpy as jnp\njnp.ones(1).block_until_ready()\nprint(cli.use_main_xla_flags())\n")
-    for given, want in (("", "--xla_backend_optimization_level=2"),
-                        ("--xla_cpu_multi_thread_eigen=false", "--xla_cpu_multi_thread_eigen=false "
-                                                               "--xla_backend_optimization_level=2"),
-                        ("--xla_backend_optimization_level=0", "--xla_backend_optimization_level=0")):
+    code = (
+        "import os, sys\nfrom vbi_jax import cli\n"
+        "rc = cli.main(['record', os.path.join(sys.argv[1], 'missing.AT2')])\n"
+        "print(rc, os.environ.get('XLA_FLAGS', ''), sep='|')\n"
+        "import jax.numpy as jnp\njnp.ones(1).block_until_ready()\nprint(cli.use_main_xla_flags())\n"
+    )
+    for given, want in (
+        ("", "--xla_backend_optimization_level=2"),
+        ("--xla_cpu_multi_thread_eigen=false", "--xla_cpu_multi_thread_eigen=false --xla_backend_optimization_level=2"),
+        ("--xla_backend_optimization_level=0", "--xla_backend_optimization_level=0"),
+    ):
         env = dict(os.environ, XLA_FLAGS=given, JAX_PLATFORMS="cpu")
-        out = subprocess.run([sys.executable, "-c", code, os.devnull], env=env, capture_output=True, text=True,
-                             timeout=120, check=True).stdout.splitlines()
+        out = subprocess.run(
+            [sys.executable, "-c", code, os.devnull], env=env, capture_output=True, text=True, timeout=120, check=True
+        ).stdout.splitlines()
         assert out == [f"2|{want}", "None"], (given, out)

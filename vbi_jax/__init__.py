@@ -28,8 +28,21 @@ __version__ = "0.1.0"
 
 # Subpackages load on first use (module `__getattr__`), so that `vbi-jax --help` and `import vbi_jax` do not
 # import JAX; each subpackage imports `_jaxconfig` (float64) before anything else.
-_SUBPACKAGES = ("ground", "bridge", "integrate", "track", "contact", "metrics", "vehicle", "coupled", "verify",
-                "scenario", "campaign", "sensitivity", "studies")
+_SUBPACKAGES = (
+    "ground",
+    "bridge",
+    "integrate",
+    "track",
+    "contact",
+    "metrics",
+    "vehicle",
+    "coupled",
+    "verify",
+    "scenario",
+    "campaign",
+    "sensitivity",
+    "studies",
+)
 #: the subpackages whose public names are re-exported here, in the order a name is looked up
 _REEXPORTED = ("ground", "bridge", "integrate", "track", "contact", "metrics", "vehicle", "coupled")
 

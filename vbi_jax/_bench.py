@@ -1,6 +1,7 @@
 """Benchmarks of the paper's case (`vbi-jax bench`, `benchmarks/run.py`): compile and run time of one
 scenario, campaign throughput against batch size, full passages as the campaign runs them by default, a
-timing campaign in shared-schedule batches and on the exact path, the SciPy BDF counterpart and diffrax Kvaerno5 on the same
+timing campaign in shared-schedule batches and on the exact path, the SciPy BDF counterpart and diffrax Kvaerno5 on the
+same
 equations, scaling with vehicles, modes and simulated time, and the arithmetic rate reached. Not part of
 the test suite."""
 
@@ -59,22 +60,39 @@ def throughput(batch: int, n_chunks: int = 2) -> dict:
     from .campaign import prepare, run_chunk
     from .scenario import InputCache
 
-    cfg = {"campaign": {"batch": batch}, "model": {"n_vehicles": 10, "f_max": 30.0},
-           "ground": {"duration_s": 30.0, "dt": 0.005}, "scenarios": {"file": "-"}}
+    cfg = {
+        "campaign": {"batch": batch},
+        "model": {"n_vehicles": 10, "f_max": 30.0},
+        "ground": {"duration_s": 30.0, "dt": 0.005},
+        "scenarios": {"file": "-"},
+    }
     n = batch * n_chunks
-    scen = pd.DataFrame({"scenario_id": np.arange(n), "record": "synthetic", "seed": np.arange(n),
-                         "pga_g": 0.1, "arrival_time_s": np.linspace(-4.0, 6.0, n), "speed_kmh": 120.0})
+    scen = pd.DataFrame(
+        {
+            "scenario_id": np.arange(n),
+            "record": "synthetic",
+            "seed": np.arange(n),
+            "pga_g": 0.1,
+            "arrival_time_s": np.linspace(-4.0, 6.0, n),
+            "speed_kmh": 120.0,
+        }
+    )
     inputs = prepare(cfg, scen)
     walls, rss = [], []
     caches = InputCache()  # as `run_campaign`: the irregularity table (2-3 s of NumPy set-up) is built once
     for c in range(n_chunks):
         tic = time.perf_counter()
-        run_chunk(scen.iloc[c * batch:(c + 1) * batch], inputs, batch=batch, caches=caches)
+        run_chunk(scen.iloc[c * batch : (c + 1) * batch], inputs, batch=batch, caches=caches)
         walls.append(time.perf_counter() - tic)
         rss.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
     warm = walls[1:] or walls
-    return {"batch": batch, "chunk_wall_s": walls, "scenarios_per_minute": 60.0 * batch / float(np.mean(warm)),
-            "peak_rss_mib": rss[-1], "peak_rss_growth_mib": rss[-1] - rss[0]}
+    return {
+        "batch": batch,
+        "chunk_wall_s": walls,
+        "scenarios_per_minute": 60.0 * batch / float(np.mean(warm)),
+        "peak_rss_mib": rss[-1],
+        "peak_rss_growth_mib": rss[-1] - rss[0],
+    }
 
 
 def _worker_single_run() -> dict:
@@ -111,6 +129,7 @@ def field_before_after(system=None, motion=None, n_loop: int = 200, rounds: int 
         def body(_, c):
             out = f(system, t + 1e-30 * c, jax.tree_util.tree_map(lambda a: a + 1e-30 * c, state), motion, linear)
             return c + 1e-300 * sum(jnp.sum(x) for x in jax.tree_util.tree_leaves(out))
+
         return jax.jit(lambda: jax.lax.fori_loop(0, n_loop, body, jnp.asarray(0.0)))
 
     loops = {n: looped(f) for n, f in fns.items()}
@@ -123,8 +142,13 @@ def field_before_after(system=None, motion=None, n_loop: int = 200, rounds: int 
             jax.block_until_ready(g())
             times[n].append((time.perf_counter() - tic) / n_loop)
     med = {n: 1e6 * float(np.median(v)) for n, v in times.items()}
-    out = {"before_us": med["before"], "after_us": med["after"], "speedup": med["before"] / med["after"],
-           "max_relative_difference": diff, "n_loop": n_loop}
+    out = {
+        "before_us": med["before"],
+        "after_us": med["after"],
+        "speedup": med["before"] / med["after"],
+        "max_relative_difference": diff,
+        "n_loop": n_loop,
+    }
     if calls > 0:
         per_call = {n: [] for n in fields}
         for _ in range(rounds):
@@ -142,8 +166,12 @@ def _perturbed_state(y0, keys):
     """`y0` perturbed off steady curving (1 mm, 1 cm/s), so that the contact laws leave their steady point."""
     from .coupled import CoupledState
 
-    return CoupledState(y0.qv + 1e-3 * jax.random.normal(keys[0], y0.qv.shape),
-                        1e-2 * jax.random.normal(keys[1], y0.qv.shape), y0.qb, y0.qb_dot)
+    return CoupledState(
+        y0.qv + 1e-3 * jax.random.normal(keys[0], y0.qv.shape),
+        1e-2 * jax.random.normal(keys[1], y0.qv.shape),
+        y0.qb,
+        y0.qb_dot,
+    )
 
 
 def _worker_field_before_after() -> dict:
@@ -156,8 +184,12 @@ def _paper_campaign(n: int, timing: bool, seed: int = 0):
     PGAs lognormal about 0.1 g), one speed and irregularity sample."""
     import pandas as pd
 
-    cfg = {"campaign": {"batch": 1}, "model": {"n_vehicles": 10, "f_max": 30.0},
-           "ground": {"duration_s": 30.0, "dt": 0.005}, "scenarios": {"file": "-"}}
+    cfg = {
+        "campaign": {"batch": 1},
+        "model": {"n_vehicles": 10, "f_max": 30.0},
+        "ground": {"duration_s": 30.0, "dt": 0.005},
+        "scenarios": {"file": "-"},
+    }
     rng = np.random.default_rng(seed)
     if timing:
         passage = float(_paper_system_cached().passage_time())
@@ -165,8 +197,16 @@ def _paper_campaign(n: int, timing: bool, seed: int = 0):
         pga = np.exp(np.log(0.1) + 0.5 * rng.standard_normal(n))
     else:
         arrival, pga = np.linspace(-4.0, 6.0, n), np.full(n, 0.1)
-    scen = pd.DataFrame({"scenario_id": np.arange(n), "record": "synthetic", "seed": np.arange(n),
-                         "pga_g": pga, "arrival_time_s": arrival, "speed_kmh": 120.0})
+    scen = pd.DataFrame(
+        {
+            "scenario_id": np.arange(n),
+            "record": "synthetic",
+            "seed": np.arange(n),
+            "pga_g": pga,
+            "arrival_time_s": arrival,
+            "speed_kmh": 120.0,
+        }
+    )
     return cfg, scen
 
 
@@ -204,9 +244,20 @@ def balanced_shares(n_chunks: int, workers: int) -> list[list[int]]:
     return shares
 
 
-def campaign_throughput(pool, workers: int, batch: int, n: int, timing: bool, share: bool,
-                        warm: bool = True, mode: str = "sequential", of: int | None = None,
-                        picks: list[int] | None = None, balanced: bool = False, rows: int | None = None) -> dict:
+def campaign_throughput(
+    pool,
+    workers: int,
+    batch: int,
+    n: int,
+    timing: bool,
+    share: bool,
+    warm: bool = True,
+    mode: str = "sequential",
+    of: int | None = None,
+    picks: list[int] | None = None,
+    balanced: bool = False,
+    rows: int | None = None,
+) -> dict:
     """Scenarios per minute of `n` scenarios of the paper's case (`_paper_campaign`) run as the campaign
     runs them on `workers` processes of `pool` (`vbi_jax.campaign.worker_pool`): chunks of `batch`
     scenarios in `mode` (`vbi_jax.campaign.run_chunk`: `"sequential"`, the exact path one scenario after the
@@ -229,17 +280,17 @@ def campaign_throughput(pool, workers: int, batch: int, n: int, timing: bool, sh
     if of:
         k, m = of // batch, n // batch
         picks = picks if picks is not None else [int((j + 0.5) * k / m) for j in range(m)]
-        scen = pd.concat([scen.iloc[p * batch:(p + 1) * batch] for p in picks], ignore_index=True)
+        scen = pd.concat([scen.iloc[p * batch : (p + 1) * batch] for p in picks], ignore_index=True)
     inputs = prepare(cfg, scen)
-    args = (cfg, inputs.dt, inputs.n_steps, 1e-5, batch, inputs.standard_size, mode, share)
+    args = (cfg, inputs.dt, inputs.n_steps, 1e-5, batch, inputs.en14363_size, mode, share)
     if warm:  # a quarter chunk of the same compiled shape (the smallest that a chunk runs shared)
-        for f in [pool.submit(_dask_chunk, scen.iloc[:max(batch // 4, 2)], *args) for _ in range(workers)]:
+        for f in [pool.submit(_dask_chunk, scen.iloc[: max(batch // 4, 2)], *args) for _ in range(workers)]:
             f.result()
         if mode == "shared":  # and the exact program of the same shape that rows run again on
             ex = args[:6] + ("sequential", share)
             for f in [pool.submit(_dask_chunk, scen.iloc[:2], *ex) for _ in range(workers)]:
                 f.result()
-    chunks = [scen.iloc[i:i + batch].iloc[:rows] for i in range(0, len(scen), batch)]
+    chunks = [scen.iloc[i : i + batch].iloc[:rows] for i in range(0, len(scen), batch)]
     n = sum(len(c) for c in chunks)
     shares = balanced_shares(len(chunks), workers) if balanced else [[i] for i in range(len(chunks))]
     tic = time.perf_counter()
@@ -250,9 +301,21 @@ def campaign_throughput(pool, workers: int, batch: int, n: int, timing: bool, sh
     for sh, (fr, sec) in zip(shares, done):
         for i, f, t in zip(sh, fr, sec):
             frames[i], seconds[i] = f, t
-    return {"workers": workers, "batch": batch, "n_scenarios": n, "of_campaign": of, "picks": picks,
-            "timing_campaign": timing, "prefix_sharing": share, "mode": mode, "balanced": balanced,
-            "wall_s": wall, "chunk_s": seconds, "scenarios_per_minute": 60.0 * n / wall, "frames": frames}
+    return {
+        "workers": workers,
+        "batch": batch,
+        "n_scenarios": n,
+        "of_campaign": of,
+        "picks": picks,
+        "timing_campaign": timing,
+        "prefix_sharing": share,
+        "mode": mode,
+        "balanced": balanced,
+        "wall_s": wall,
+        "chunk_s": seconds,
+        "scenarios_per_minute": 60.0 * n / wall,
+        "frames": frames,
+    }
 
 
 def _peak_difference(a, b) -> float:
@@ -291,8 +354,14 @@ def _flat_field(system, motion):
 BDF_FIRST_STEP_S = 1e-3
 
 
-def scipy_bdf(system, motion, window: float, rtol: float = 1e-4, checkpoints=(0.25, 0.5, 1.0),
-              production_s_per_simulated_s: float | None = None) -> dict:
+def scipy_bdf(
+    system,
+    motion,
+    window: float,
+    rtol: float = 1e-4,
+    checkpoints=(0.25, 0.5, 1.0),
+    production_s_per_simulated_s: float | None = None,
+) -> dict:
     """SciPy `solve_ivp(method="BDF")` over `window` s from the start of the run, the right-hand side and
     its Jacobian evaluated through NumPy (jitted JAX functions called with NumPy arrays), tolerances on the
     production path's state scales, in one run whose cost is read at each of `checkpoints` (s from the
@@ -331,8 +400,9 @@ def scipy_bdf(system, motion, window: float, rtol: float = 1e-4, checkpoints=(0.
     # BDF's own first step, chosen from a field that vanishes at steady curving (|f| ~ 1e-13), once set it
     # on a path whose Newton iterations collapsed the step to 1e-14 s after 2 ms (a round-off change of the
     # linearisation was enough); from 1 ms it runs the windows in the same number of steps as before
-    sol = solve_ivp(fun, (t0, t0 + window), y0, method="BDF", jac=jfun, rtol=rtol, atol=rtol * scale,
-                    first_step=BDF_FIRST_STEP_S)
+    sol = solve_ivp(
+        fun, (t0, t0 + window), y0, method="BDF", jac=jfun, rtol=rtol, atol=rtol * scale, first_step=BDF_FIRST_STEP_S
+    )
     bdf = time.perf_counter() - start
     r = simulate(system, motion, t_end=t0 + window)
     jax.block_until_ready(r.final_state.qv)
@@ -358,19 +428,36 @@ def scipy_bdf(system, motion, window: float, rtol: float = 1e-4, checkpoints=(0.
     windows = []
     for c in sorted({float(x) for x in checkpoints if 0 < x < window} | {float(window)}):
         cs = cost(c)
-        windows.append({"window_s": c, "bdf_s": cs, "bdf_steps": steps_to(c), "bdf_s_per_simulated_s": cs / c,
-                        "production_s_per_simulated_s": rate,
-                        "speedup_vs_scipy_bdf": cs / (c * rate) if ok else float("nan")})
+        windows.append(
+            {
+                "window_s": c,
+                "bdf_s": cs,
+                "bdf_steps": steps_to(c),
+                "bdf_s_per_simulated_s": cs / c,
+                "production_s_per_simulated_s": rate,
+                "speedup_vs_scipy_bdf": cs / (c * rate) if ok else float("nan"),
+            }
+        )
     half = cost(window / 2)
     marginal = (bdf - half) / (window / 2)
-    return {"window_s": window, "bdf_s": bdf, "bdf_steps": int(sol.t.size - 1), "bdf_rhs_calls": int(sol.nfev),
-            "bdf_jacobian_calls": int(sol.njev), "bdf_status": int(sol.status), "production_s": prod,
-            "production_s_per_simulated_s_this_process": prod / window, "production_s_per_simulated_s": rate,
-            "bdf_s_per_simulated_s": bdf / window, "speedup_vs_scipy_bdf": bdf / (window * rate) if ok else float("nan"),
-            "speedup_vs_scipy_bdf_this_process": bdf / prod if ok else float("nan"),
-            "bdf_marginal_s_per_simulated_s": marginal if ok else float("nan"),
-            "speedup_vs_scipy_bdf_marginal": marginal / rate if ok else float("nan"),
-            "final_state_relative_difference": diff, "windows": windows}
+    return {
+        "window_s": window,
+        "bdf_s": bdf,
+        "bdf_steps": int(sol.t.size - 1),
+        "bdf_rhs_calls": int(sol.nfev),
+        "bdf_jacobian_calls": int(sol.njev),
+        "bdf_status": int(sol.status),
+        "production_s": prod,
+        "production_s_per_simulated_s_this_process": prod / window,
+        "production_s_per_simulated_s": rate,
+        "bdf_s_per_simulated_s": bdf / window,
+        "speedup_vs_scipy_bdf": bdf / (window * rate) if ok else float("nan"),
+        "speedup_vs_scipy_bdf_this_process": bdf / prod if ok else float("nan"),
+        "bdf_marginal_s_per_simulated_s": marginal if ok else float("nan"),
+        "speedup_vs_scipy_bdf_marginal": marginal / rate if ok else float("nan"),
+        "final_state_relative_difference": diff,
+        "windows": windows,
+    }
 
 
 def kvaerno5(system, motion, window: float) -> dict:
@@ -381,8 +468,12 @@ def kvaerno5(system, motion, window: float) -> dict:
     f = lambda: simulate_reference(system, motion, t_end=t0 + window, rtol=1e-4, atol=1e-4, save_dt=1e-3)  # noqa
     # one call (a step of the 10-vehicle system costs about 1 s): the time includes its compilation
     res, wall = _timed(lambda: f())
-    return {"window_s": window, "kvaerno5_s_including_compile": wall,
-            "kvaerno5_steps": int(res.history["n_steps"]), "kvaerno5_s_per_simulated_s": wall / window}
+    return {
+        "window_s": window,
+        "kvaerno5_s_including_compile": wall,
+        "kvaerno5_steps": int(res.history["n_steps"]),
+        "kvaerno5_s_per_simulated_s": wall / window,
+    }
 
 
 def field_flops(system, motion) -> float:
@@ -470,8 +561,13 @@ def batch_memory(batch: int, n_steps: int, system=None, motion=None) -> dict:
     dt = jnp.asarray(default_time_step(system))
     comp = _run_batch.lower(S, M, L, t0, ts, dt, int(n_steps), ScanRungeKutta.rk4(), jnp.asarray(1e-5)).compile()
     mem = comp.compiled.memory_analysis()
-    out = {"batch": batch, "n_steps": int(n_steps), "argument_bytes": int(mem.argument_size_in_bytes),
-           "output_bytes": int(mem.output_size_in_bytes), "temp_bytes": int(mem.temp_size_in_bytes)}
+    out = {
+        "batch": batch,
+        "n_steps": int(n_steps),
+        "argument_bytes": int(mem.argument_size_in_bytes),
+        "output_bytes": int(mem.output_size_in_bytes),
+        "temp_bytes": int(mem.temp_size_in_bytes),
+    }
     out["per_scenario_mib"] = (out["argument_bytes"] + out["output_bytes"] + out["temp_bytes"]) / batch / 2**20
     return out
 
@@ -487,8 +583,13 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
     from .coupled import default_time_step
 
     workers = default_workers() if workers is None else int(workers)
-    out = {"quick": bool(quick), "device": jax.devices()[0].device_kind, "n_devices": jax.device_count(),
-           "workers": workers, "xla_flags_workers": ""}
+    out = {
+        "quick": bool(quick),
+        "device": jax.devices()[0].device_kind,
+        "n_devices": jax.device_count(),
+        "workers": workers,
+        "xla_flags_workers": "",
+    }
     system, motion = _paper_system_cached(), _motion()
     out.update({"n_modes": int(system.n_modes), "n_vehicles": int(system.n_vehicles)})
     progress("single run (paper's case), this process, XLA's default threading")
@@ -512,11 +613,19 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
         minimum = minimum_flops(system.n_vehicles, system.n_modes)
         r1 = out["single_run_s"]
         # 4 evaluations per step: 3 RK4 stages and the one at the step's end (also the next step's first stage)
-        out.update({"n_steps": n_steps, "field_flops": flops, "minimum_field_flops": minimum["total"],
-                    "minimum_flops_parts": minimum, "evaluations_per_step": 4,
-                    "achieved_gflops": 4 * n_steps * flops / r1 * 1e-9,
-                    "achieved_gflops_minimum_count": 4 * n_steps * minimum["total"] / r1 * 1e-9,
-                    "peak_gflops_nominal": _peak_gflops(), "dgemm_gflops": _dgemm_gflops()})
+        out.update(
+            {
+                "n_steps": n_steps,
+                "field_flops": flops,
+                "minimum_field_flops": minimum["total"],
+                "minimum_flops_parts": minimum,
+                "evaluations_per_step": 4,
+                "achieved_gflops": 4 * n_steps * flops / r1 * 1e-9,
+                "achieved_gflops_minimum_count": 4 * n_steps * minimum["total"] / r1 * 1e-9,
+                "peak_gflops_nominal": _peak_gflops(),
+                "dgemm_gflops": _dgemm_gflops(),
+            }
+        )
         out["fraction_of_peak"] = out["achieved_gflops"] / out["peak_gflops_nominal"]
         out["gflops_needed_for_2s_run"] = 4 * n_steps * minimum["total"] / 2.0 * 1e-9
         out["gflops_needed_for_100_per_minute"] = 4 * n_steps * minimum["total"] * 100 / 60.0 * 1e-9
@@ -537,20 +646,37 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
             m = 2 * workers
             spicks = [int((j + 0.5) * (of // ns) / m) for j in range(m)]
             epicks = [p * (ns // nb) for p in spicks]
-            progress(f"timing campaign: {workers} workers, {m} chunks from a campaign of {of} sorted by arrival "
-                     f"(arrival times over the passage), each worker running an equal share: the exact path with "
-                     f"and without prefix sharing (chunks of {nb}), and shared-schedule batches (the default; "
-                     f"chunks of {ns})")
+            progress(
+                f"timing campaign: {workers} workers, {m} chunks from a campaign of {of} sorted by arrival "
+                f"(arrival times over the passage), each worker running an equal share: the exact path with "
+                f"and without prefix sharing (chunks of {nb}), and shared-schedule batches (the default; "
+                f"chunks of {ns})"
+            )
             # (the shared batches' warm-up also compiles the exact program that their rows run again on)
-            exact = campaign_throughput(pool, workers, nb, m * nb, timing=True, share=True, of=of, picks=epicks,
-                                        balanced=True)
+            exact = campaign_throughput(
+                pool, workers, nb, m * nb, timing=True, share=True, of=of, picks=epicks, balanced=True
+            )
             # without prefixes every scenario costs a whole passage: a chunk a worker, its first rows (--quick 4)
-            plain = campaign_throughput(pool, workers, nb, m * nb, timing=True, share=False, warm=False, of=of,
-                                        picks=epicks[::2], rows=4 if quick else None)
-            sched = campaign_throughput(pool, workers, ns, m * ns, timing=True, share=True, mode="shared",
-                                        of=of, picks=spicks, balanced=True)
-            for key, t in (("timing_campaign", exact), ("timing_campaign_shared", sched),
-                           ("timing_campaign_without_prefix", plain)):
+            plain = campaign_throughput(
+                pool,
+                workers,
+                nb,
+                m * nb,
+                timing=True,
+                share=False,
+                warm=False,
+                of=of,
+                picks=epicks[::2],
+                rows=4 if quick else None,
+            )
+            sched = campaign_throughput(
+                pool, workers, ns, m * ns, timing=True, share=True, mode="shared", of=of, picks=spicks, balanced=True
+            )
+            for key, t in (
+                ("timing_campaign", exact),
+                ("timing_campaign_shared", sched),
+                ("timing_campaign_without_prefix", plain),
+            ):
                 out[key] = {k: v for k, v in t.items() if k != "frames"}
             sf = pd.concat(sched["frames"])
             out["timing_campaign_shared"]["rows_run_again_exact"] = int(np.nansum(sf["schedule_run_again"]))
@@ -570,15 +696,29 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
             # each chunk for the peaks' difference
             nf = default_batch(default_mode(), 1024, workers)
             n_full = workers * nf * (1 if quick else 2)
-            progress(f"full-passage scenarios as the campaign runs them by default ({default_mode()}, chunks of {nf}), "
-                     f"no prefix sharing; the exact path on 4 rows of each chunk")
-            full = campaign_throughput(pool, workers, nf, n_full, timing=False, share=False, mode=default_mode(),
-                                        warm=nf != ns)
-            check = campaign_throughput(pool, workers, 4, 4 * (n_full // nf), timing=False, share=False, of=n_full,
-                                        picks=[j * (nf // 4) for j in range(n_full // nf)], warm=False)
+            progress(
+                f"full-passage scenarios as the campaign runs them by default ({default_mode()}, chunks of {nf}), "
+                f"no prefix sharing; the exact path on 4 rows of each chunk"
+            )
+            full = campaign_throughput(
+                pool, workers, nf, n_full, timing=False, share=False, mode=default_mode(), warm=nf != ns
+            )
+            check = campaign_throughput(
+                pool,
+                workers,
+                4,
+                4 * (n_full // nf),
+                timing=False,
+                share=False,
+                of=n_full,
+                picks=[j * (nf // 4) for j in range(n_full // nf)],
+                warm=False,
+            )
             ff = pd.concat(full.pop("frames"))
-            full.update(rows_run_again_exact=int(np.nansum(ff["schedule_run_again"])),
-                        peak_error=_peak_difference(ff, pd.concat(check.pop("frames"))))
+            full.update(
+                rows_run_again_exact=int(np.nansum(ff["schedule_run_again"])),
+                peak_error=_peak_difference(ff, pd.concat(check.pop("frames"))),
+            )
             out["full_passage_default_mode"] = full
             out["full_passage_default_mode_scenarios_per_minute"] = full["scenarios_per_minute"]
         else:
@@ -598,8 +738,13 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
     window = 2.0 if quick else 4.0
     out["production_s_per_simulated_s_whole_run"] = out["single_run_s"] / out["simulated_s"]
     progress(f"SciPy BDF over {window} s (its cost read at 0.25, 0.5, 1 ... s)")
-    bdf = scipy_bdf(system, motion, window, checkpoints=(0.25, 0.5, 1.0, 2.0),
-                    production_s_per_simulated_s=out["production_s_per_simulated_s_whole_run"])
+    bdf = scipy_bdf(
+        system,
+        motion,
+        window,
+        checkpoints=(0.25, 0.5, 1.0, 2.0),
+        production_s_per_simulated_s=out["production_s_per_simulated_s_whole_run"],
+    )
     out["scipy_bdf_windows"] = bdf.pop("windows")
     out["scipy_bdf"] = bdf
     # the ratio over the whole window, and over its second half (BDF's start-up left out: the settled ratio)
@@ -609,14 +754,17 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
     kw = 0.1
     progress(f"Kvaerno5 over {kw} s")
     out["kvaerno5"] = kvaerno5(system, motion, kw)
-    out["speedup_vs_kvaerno5"] = (out["kvaerno5"]["kvaerno5_s_per_simulated_s"]
-                                  / out["scipy_bdf"]["production_s_per_simulated_s"])
+    out["speedup_vs_kvaerno5"] = (
+        out["kvaerno5"]["kvaerno5_s_per_simulated_s"] / out["scipy_bdf"]["production_s_per_simulated_s"]
+    )
     progress("memory of a batch against the step count")
     mem_cases = ((1, 500), (1, n_steps)) if quick else ((1, 500), (1, n_steps), (8, 500), (8, n_steps))
     out["memory"] = [batch_memory(b, k, system, motion) for b, k in mem_cases]
     if not quick:
-        for key, name, kw in (("scaling_vehicles", "n_vehicles", ({"n_vehicles": k} for k in (1, 5, 10, 20))),
-                              ("scaling_modes", "n_modes", ({"n_modes": k} for k in (10, 30, 60, 120)))):
+        for key, name, kw in (
+            ("scaling_vehicles", "n_vehicles", ({"n_vehicles": k} for k in (1, 5, 10, 20))),
+            ("scaling_modes", "n_modes", ({"n_modes": k} for k in (10, 30, 60, 120))),
+        ):
             out[key] = []
             for k in kw:
                 progress(f"scaling: {k}")
@@ -630,53 +778,77 @@ def run_bench(quick: bool = False, batches=None, progress=print, workers: int | 
 
 
 def format_table(res: dict) -> str:
-    lines = [f"paper's case: {res['n_vehicles']} vehicles, {res['n_modes']} modes, {res['simulated_s']:.2f} s "
-             f"simulated, {res['n_steps']} RK4 steps ({res['device']})",
-             f"  single run {res['single_run_s']:.2f} s after compile {res['compile_s']:.1f} s (single-threaded worker; "
-             f"{res['single_run_s_multithreaded']:.2f} s with XLA's default threading)",
-             f"  field: {res['field_flops'] / 1e6:.2f} MFLOP per evaluation; {res['achieved_gflops']:.2f} GFLOP/s = "
-             f"{100 * res['fraction_of_peak']:.1f} % of the nominal {res['peak_gflops_nominal']:.0f} GFLOP/s "
-             f"(large dgemm here: {res['dgemm_gflops']:.0f})",
-             f"  minimum arithmetic {res['minimum_field_flops'] / 1e6:.2f} MFLOP per evaluation, 4 per step: the "
-             f"targets need {res['gflops_needed_for_2s_run']:.1f} GFLOP/s (2 s run) and "
-             f"{res['gflops_needed_for_100_per_minute']:.1f} GFLOP/s (100 scenarios/min) sustained"]
+    lines = [
+        f"paper's case: {res['n_vehicles']} vehicles, {res['n_modes']} modes, {res['simulated_s']:.2f} s "
+        f"simulated, {res['n_steps']} RK4 steps ({res['device']})",
+        f"  single run {res['single_run_s']:.2f} s after compile {res['compile_s']:.1f} s (single-threaded worker; "
+        f"{res['single_run_s_multithreaded']:.2f} s with XLA's default threading)",
+        f"  field: {res['field_flops'] / 1e6:.2f} MFLOP per evaluation; {res['achieved_gflops']:.2f} GFLOP/s = "
+        f"{100 * res['fraction_of_peak']:.1f} % of the nominal {res['peak_gflops_nominal']:.0f} GFLOP/s "
+        f"(large dgemm here: {res['dgemm_gflops']:.0f})",
+        f"  minimum arithmetic {res['minimum_field_flops'] / 1e6:.2f} MFLOP per evaluation, 4 per step: the "
+        f"targets need {res['gflops_needed_for_2s_run']:.1f} GFLOP/s (2 s run) and "
+        f"{res['gflops_needed_for_100_per_minute']:.1f} GFLOP/s (100 scenarios/min) sustained",
+    ]
     fb = res.get("field_before_after")
     if fb:
-        lines.append(f"  field: {fb['before_us']:.0f} us per evaluation before the lean restructuring, "
-                     f"{fb['after_us']:.0f} us after ({fb['speedup']:.2f}x; equal to {fb['max_relative_difference']:.1e})")
+        lines.append(
+            f"  field: {fb['before_us']:.0f} us per evaluation before the lean restructuring, "
+            f"{fb['after_us']:.0f} us after ({fb['speedup']:.2f}x; equal to {fb['max_relative_difference']:.1e})"
+        )
     for t in res["throughput"]:
         if "workers" in t:
-            lines.append(f"  {t['workers']} workers, chunks of {t['batch']}: {t['scenarios_per_minute']:.1f} "
-                         "scenarios/min (full passages, no prefix sharing)")
+            lines.append(
+                f"  {t['workers']} workers, chunks of {t['batch']}: {t['scenarios_per_minute']:.1f} "
+                "scenarios/min (full passages, no prefix sharing)"
+            )
         else:
-            lines.append(f"  batch {t['batch']:4d}: {t['scenarios_per_minute']:.1f} scenarios/min, peak RSS "
-                         f"{t['peak_rss_mib']:.0f} MiB (+{t['peak_rss_growth_mib']:.0f})")
+            lines.append(
+                f"  batch {t['batch']:4d}: {t['scenarios_per_minute']:.1f} scenarios/min, peak RSS "
+                f"{t['peak_rss_mib']:.0f} MiB (+{t['peak_rss_growth_mib']:.0f})"
+            )
     fp = res.get("full_passage_default_mode")
     if fp:
-        lines.append(f"  the same full passages as the campaign runs them by default ({fp['mode']}, chunks of "
-                     f"{fp['batch']}): {fp['scenarios_per_minute']:.1f} scenarios/min, peaks within "
-                     f"{fp['peak_error']:.1e} of the exact path ({fp['rows_run_again_exact']} rows run again on it)")
+        lines.append(
+            f"  the same full passages as the campaign runs them by default ({fp['mode']}, chunks of "
+            f"{fp['batch']}): {fp['scenarios_per_minute']:.1f} scenarios/min, peaks within "
+            f"{fp['peak_error']:.1e} of the exact path ({fp['rows_run_again_exact']} rows run again on it)"
+        )
     if "prefix_speedup" in res:
-        lines.append(f"  timing campaign (arrivals over the passage): {res['timing_campaign_scenarios_per_minute']:.1f} "
-                     f"scenarios/min in shared-schedule batches (the default; {res['shared_schedule_speedup']:.2f}x the "
-                     f"exact path, peaks within {res['shared_schedule_peak_error']:.1e} of it); the exact path "
-                     f"{res['timing_campaign_exact_scenarios_per_minute']:.1f} scenarios/min with prefixes shared "
-                     f"({res['prefix_speedup']:.2f}x over without, peaks equal to {res['prefix_peak_difference']:.1e})")
+        lines.append(
+            f"  timing campaign (arrivals over the passage): {res['timing_campaign_scenarios_per_minute']:.1f} "
+            f"scenarios/min in shared-schedule batches (the default; {res['shared_schedule_speedup']:.2f}x the "
+            f"exact path, peaks within {res['shared_schedule_peak_error']:.1e} of it); the exact path "
+            f"{res['timing_campaign_exact_scenarios_per_minute']:.1f} scenarios/min with prefixes shared "
+            f"({res['prefix_speedup']:.2f}x over without, peaks equal to {res['prefix_peak_difference']:.1e})"
+        )
     for w in res.get("scipy_bdf_windows", []):
         lines.append(f"  SciPy BDF over {w['window_s']} s: {w['speedup_vs_scipy_bdf']:.0f}x slower than production")
     if "speedup_vs_scipy_bdf_marginal" in res:
-        lines.append(f"  SciPy BDF over the second half of its run: {res['bdf_marginal_s_per_simulated_s']:.2f} s per "
-                     f"simulated s, {res['speedup_vs_scipy_bdf_marginal']:.0f}x the production path's (the settled ratio)")
+        lines.append(
+            f"  SciPy BDF over the second half of its run: {res['bdf_marginal_s_per_simulated_s']:.2f} s per "
+            f"simulated s, {res['speedup_vs_scipy_bdf_marginal']:.0f}x the production path's (the settled ratio)"
+        )
     b, k = res["scipy_bdf"], res["kvaerno5"]
-    lines.append(f"  over {b['window_s']} s (BDF), {k['window_s']} s (Kvaerno5): production {b['production_s_per_simulated_s']:.2f} s/s, SciPy BDF "
-                 f"{b['bdf_s_per_simulated_s']:.1f} s/s ({b['bdf_steps']} steps), Kvaerno5 "
-                 f"{k['kvaerno5_s_per_simulated_s']:.1f} s/s (with its compilation); speed-up {res['speedup_vs_scipy_bdf']:.0f}x (BDF), "
-                 f"{res['speedup_vs_kvaerno5']:.0f}x (Kvaerno5); final-state difference BDF vs production "
-                 f"{b['final_state_relative_difference']:.1e}")
+    lines.append(
+        f"  over {b['window_s']} s (BDF), {k['window_s']} s (Kvaerno5): production "
+        f"{b['production_s_per_simulated_s']:.2f} s/s, SciPy BDF "
+        f"{b['bdf_s_per_simulated_s']:.1f} s/s ({b['bdf_steps']} steps), Kvaerno5 "
+        f"{k['kvaerno5_s_per_simulated_s']:.1f} s/s (with its compilation); speed-up "
+        f"{res['speedup_vs_scipy_bdf']:.0f}x (BDF), "
+        f"{res['speedup_vs_kvaerno5']:.0f}x (Kvaerno5); final-state difference BDF vs production "
+        f"{b['final_state_relative_difference']:.1e}"
+    )
     for mm in res.get("memory", []):
-        lines.append(f"  memory: batch {mm['batch']:3d}, {mm['n_steps']:5d} steps: {mm['per_scenario_mib']:.2f} MiB "
-                     f"per scenario (temporaries {mm['temp_bytes'] / 2**20:.1f} MiB)")
-    for key, name in (("scaling_vehicles", "n_vehicles"), ("scaling_modes", "n_modes"), ("scaling_time", "simulated_s")):
+        lines.append(
+            f"  memory: batch {mm['batch']:3d}, {mm['n_steps']:5d} steps: {mm['per_scenario_mib']:.2f} MiB "
+            f"per scenario (temporaries {mm['temp_bytes'] / 2**20:.1f} MiB)"
+        )
+    for key, name in (
+        ("scaling_vehicles", "n_vehicles"),
+        ("scaling_modes", "n_modes"),
+        ("scaling_time", "simulated_s"),
+    ):
         for r in res.get(key, []):
             lines.append(f"  {key}: {name} = {r[name]:g}: {r['run_s']:.2f} s")
     return "\n".join(lines)

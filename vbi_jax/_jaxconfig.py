@@ -25,8 +25,10 @@ def merge_xla_flags(existing: str, flags: str) -> str:
         if p.startswith("--"):
             parts.append(p)
         else:
-            warnings.warn(f"XLA_FLAGS: dropped {p!r}, which is not a --flag (XLA would ignore it and every flag "
-                          f"after it)", stacklevel=3)
+            warnings.warn(
+                f"XLA_FLAGS: dropped {p!r}, which is not a --flag (XLA would ignore it and every flag after it)",
+                stacklevel=3,
+            )
     for f in flags.split():
         if f.split("=")[0] not in {p.split("=")[0] for p in parts}:
             parts.append(f)
@@ -66,8 +68,12 @@ def pin_to_one_cpu(index: int) -> int | None:
 
 
 #: the thread-count setters of the OpenBLAS builds that NumPy and SciPy wheels bundle (symbol prefixes vary)
-_OPENBLAS_SETTERS = ("scipy_openblas_set_num_threads", "scipy_openblas_set_num_threads64_",
-                     "openblas_set_num_threads", "openblas_set_num_threads64_")
+_OPENBLAS_SETTERS = (
+    "scipy_openblas_set_num_threads",
+    "scipy_openblas_set_num_threads64_",
+    "openblas_set_num_threads",
+    "openblas_set_num_threads64_",
+)
 
 
 def single_threaded_blas(threads: int = 1) -> list[str]:

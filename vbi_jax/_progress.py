@@ -3,7 +3,8 @@
 `Stage(desc, key)` shows a line that counts the seconds while the block runs (a thread refreshes it) and,
 when this machine has run the same stage before (`key`: the stage and the shapes that set its cost), the
 time that is probably left: the last time taken is kept in `vbi-jax-stage-times.json` in the persistent
-compilation cache's folder (none without one; nothing is kept when the display is off). At the end the line says how long the stage took.
+compilation cache's folder (none without one; nothing is kept when the display is off). At the end the line says how
+long the stage took.
 """
 
 from __future__ import annotations
@@ -83,7 +84,11 @@ class Stage:
         if self.estimate is None:
             return "no earlier run to estimate from"
         left = self.estimate - t
-        return (f"about {_fmt(left)} left" if left >= 1 else "under 1 s left") if left > 0 else f"longer than last time ({_fmt(self.estimate)})"
+        return (
+            (f"about {_fmt(left)} left" if left >= 1 else "under 1 s left")
+            if left > 0
+            else f"longer than last time ({_fmt(self.estimate)})"
+        )
 
     def _tick(self):
         while not self._stop.wait(self.interval):
@@ -99,9 +104,16 @@ class Stage:
         if self.enabled:
             from tqdm.auto import tqdm
 
-            fmt = ("{desc}: {bar} {elapsed} elapsed{postfix}" if self.estimate else "{desc}: {elapsed} elapsed{postfix}")
-            self._bar = tqdm(total=self.estimate or None, desc=self.desc, file=self.file, bar_format=fmt,
-                             leave=False, dynamic_ncols=True, mininterval=0.0)
+            fmt = "{desc}: {bar} {elapsed} elapsed{postfix}" if self.estimate else "{desc}: {elapsed} elapsed{postfix}"
+            self._bar = tqdm(
+                total=self.estimate or None,
+                desc=self.desc,
+                file=self.file,
+                bar_format=fmt,
+                leave=False,
+                dynamic_ncols=True,
+                mininterval=0.0,
+            )
             self._bar.set_postfix_str(self._postfix(0.0))
             self._thread = threading.Thread(target=self._tick, daemon=True, name="vbi-jax-stage")
             self._thread.start()

@@ -15,8 +15,10 @@ def add_parser(sub):
         "whole passage, a synthetic record): compilation and run (in this process with XLA's default threading, "
         "and in a single-threaded worker process, how campaigns run on a CPU), campaign throughput with "
         "--workers processes on full-passage scenarios (the exact path; and in the campaign's default mode, "
-        "shared-schedule chunks of 32, with their largest peak difference from the exact path), a timing campaign (arrival times "
-        "uniform over the passage, PGAs varied; two chunks of 32 per worker (16 --quick) from a campaign of 32 chunks sorted by arrival, each worker an "
+        "shared-schedule chunks of 32, with their largest peak difference from the exact path), a timing campaign "
+        "(arrival times "
+        "uniform over the passage, PGAs varied; two chunks of 32 per worker (16 --quick) from a campaign of 32 "
+        "chunks sorted by arrival, each worker an "
         "equal share) in shared-schedule batches "
         "(the CPU default) and on the exact path with and without the shared earthquake-free runs, "
         "with the largest peak difference between the two paths, SciPy solve_ivp BDF (right-hand side "
@@ -26,8 +28,11 @@ def add_parser(sub):
         "arithmetic rate reached. --quick: chunks of 4, BDF over 2 s, no scaling (about 5-6 minutes on 2 cores).",
     )
     p.add_argument("--quick", action="store_true", help="the reduced run (about 6 minutes)")
-    p.add_argument("--batches", default=None,
-                   help="comma-separated chunk sizes (CPU default 1,4,8, quick 4; accelerators 1,8,32,128)")
+    p.add_argument(
+        "--batches",
+        default=None,
+        help="comma-separated chunk sizes (CPU default 1,4,8, quick 4; accelerators 1,8,32,128)",
+    )
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: the cores)")
     p.add_argument("--out", default="vbi_out/bench.json", help="JSON file to write (default vbi_out/bench.json)")
     p.add_argument("--json", action="store_true", help="print the JSON object on standard output")

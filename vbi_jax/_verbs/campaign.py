@@ -7,7 +7,6 @@ from .._json import dumps
 import sys
 
 
-
 #: The two running-safety definitions side by side (the campaign's and the report's --help)
 SAFETY_DEFINITIONS = (
     "Running safety, two definitions side by side (docs/safety_evaluation.md): "
@@ -44,25 +43,41 @@ def add_parser(sub):
     )
     p.add_argument("config", nargs="?", help="campaign configuration (TOML)")
     p.add_argument("--out", default=None, help="output folder (default: vbi_out/<campaign name>)")
-    p.add_argument("--batch", type=int, default=None, help="scenarios per chunk (default: the config's, else 32 in shared-schedule and vmapped "
-                   "chunks, at most each worker's share rounded up to 8, and 8 on the exact path)")
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=None,
+        help="scenarios per chunk (default: the config's, else 32 in shared-schedule and vmapped "
+        "chunks, at most each worker's share rounded up to 8, and 8 on the exact path)",
+    )
     p.add_argument("--scheduler", default=None, help="Dask distributed scheduler address (e.g. tcp://host:8786)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="worker processes on this machine, each with single-threaded XLA on the CPU (default: the "
-                   "number of cores; 1 runs in this process)")
-    p.add_argument("--mode", choices=("sequential", "shared", "vmap"), default=None,
-                   help="how a chunk runs (default: the configuration's [campaign] mode, else shared on a CPU, "
-                   "vmap on a GPU): shared (the scenarios with the same speed, irregularity and model "
-                   "parameters in shared-schedule batches, the rail evaluated once for the batch at the "
-                   "earthquake-free run's wheel positions, peaks within about 2e-4 of the exact path; a "
-                   "scenario whose wheelsets stray more than 0.2 m from them, or that drifts off the "
-                   "constraint, and scenarios without group mates run exactly: column schedule_offset_m; its "
-                   "program compiles about a minute longer), sequential (the exact path, one scenario after "
-                   "the other: the reference) or vmap (the exact path as one vectorised batch)")
-    p.add_argument("--no-prefix-sharing", action="store_true",
-                   help="integrate every scenario from its start (otherwise scenarios with the same speed, "
-                   "irregularity and model parameters continue one earthquake-free run up to their arrival: "
-                   "the same results, to rounding)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="worker processes on this machine, each with single-threaded XLA on the CPU (default: the "
+        "number of cores; 1 runs in this process)",
+    )
+    p.add_argument(
+        "--mode",
+        choices=("sequential", "shared", "vmap"),
+        default=None,
+        help="how a chunk runs (default: the configuration's [campaign] mode, else shared on a CPU, "
+        "vmap on a GPU): shared (the scenarios with the same speed, irregularity and model "
+        "parameters in shared-schedule batches, the rail evaluated once for the batch at the "
+        "earthquake-free run's wheel positions, peaks within about 2e-4 of the exact path; a "
+        "scenario whose wheelsets stray more than 0.2 m from them, or that drifts off the "
+        "constraint, and scenarios without group mates run exactly: column schedule_offset_m; its "
+        "program compiles about a minute longer), sequential (the exact path, one scenario after "
+        "the other: the reference) or vmap (the exact path as one vectorised batch)",
+    )
+    p.add_argument(
+        "--no-prefix-sharing",
+        action="store_true",
+        help="integrate every scenario from its start (otherwise scenarios with the same speed, "
+        "irregularity and model parameters continue one earthquake-free run up to their arrival: "
+        "the same results, to rounding)",
+    )
     p.add_argument("--example", action="store_true", help="print a small, documented example configuration")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a summary object at the end")
@@ -83,25 +98,42 @@ def run(args) -> int:
     out = args.out or f"vbi_out/{cfg.campaign.name}"
     workers = args.workers if args.workers is not None else default_workers()
     try:
-        df = run_campaign(cfg, out, batch=args.batch, scheduler=args.scheduler, progress=not args.no_progress,
-                          workers=workers, mode=args.mode, share_prefix=not args.no_prefix_sharing)
+        df = run_campaign(
+            cfg,
+            out,
+            batch=args.batch,
+            scheduler=args.scheduler,
+            progress=not args.no_progress,
+            workers=workers,
+            mode=args.mode,
+            share_prefix=not args.no_prefix_sharing,
+        )
     except KeyboardInterrupt:
         done, total = _finished(out)
-        print(f"\nvbi-jax campaign: interrupted after {done} of {total} scenarios; rerun the same command to "
-              "resume", file=sys.stderr)
+        print(
+            f"\nvbi-jax campaign: interrupted after {done} of {total} scenarios; rerun the same command to resume",
+            file=sys.stderr,
+        )
         return 130
     from ..campaign import counted_results
 
     _, status = counted_results(df)
     flagged = df.loc[df["status"] != 0, "status_text"].value_counts() if len(df) else {}
-    summary = {"out": out, "n_scenarios": int(len(df)), "n_failed": status["n_failed"],
-               "n_flagged": int((df["status"] != 0).sum()) if len(df) else 0,
-               "n_contact_loss": status["n_contact_loss"], "flagged": {str(k): int(v) for k, v in dict(flagged).items()}}
+    summary = {
+        "out": out,
+        "n_scenarios": int(len(df)),
+        "n_failed": status["n_failed"],
+        "n_flagged": int((df["status"] != 0).sum()) if len(df) else 0,
+        "n_contact_loss": status["n_contact_loss"],
+        "flagged": {str(k): int(v) for k, v in dict(flagged).items()},
+    }
     if args.json:
         print(dumps(summary))
     else:
-        print(f"campaign: {len(df)} scenarios in {out}/results ({summary['n_flagged']} flagged, "
-              f"{status['n_failed']} of them left out of the statistics); `vbi-jax report {out}` for the statistics")
+        print(
+            f"campaign: {len(df)} scenarios in {out}/results ({summary['n_flagged']} flagged, "
+            f"{status['n_failed']} of them left out of the statistics); `vbi-jax report {out}` for the statistics"
+        )
         for why, k in summary["flagged"].items():
             print(f"  {k} x {why}")
     if len(df) and status["n_counted"] == 0:

@@ -43,8 +43,14 @@ def run(args) -> int:
         raise VbiInputError(f"expected --vehicles >= 1, got {args.vehicles}", field="--vehicles")
     t0 = time.perf_counter()
     motion = synthetic_ground_motion(seed=args.seed, pga_horizontal=args.pga * GRAVITY)
-    s = coupled_seismic_study(args.out, motion=motion, speed_kmh=args.speed, n_vehicles=args.vehicles,
-                              conventional=args.conventional, progress=not args.no_progress)
+    s = coupled_seismic_study(
+        args.out,
+        motion=motion,
+        speed_kmh=args.speed,
+        n_vehicles=args.vehicles,
+        conventional=args.conventional,
+        progress=not args.no_progress,
+    )
     lim = SafetyLimits()
 
     def worst(key):  # every limit over every vehicle (each vehicle's value its worst wheel's), naming which
@@ -54,24 +60,32 @@ def run(args) -> int:
 
     checks = []
     for name, key, limit, unit in (
-            ("peak derailment factor Q/P", "peak_derailment_factor_per_vehicle", lim.derailment_factor, ""),
-            ("peak offload factor dP/P0", "peak_offload_factor_per_vehicle", lim.offload_factor, ""),
-            ("peak car-body acceleration, vertical", "peak_carbody_acc_vertical_all_ms2", lim.car_body_acc_vertical,
-             "m/s2"),
-            ("peak car-body acceleration, lateral", "peak_carbody_acc_lateral_all_ms2", lim.car_body_acc_lateral,
-             "m/s2")):
+        ("peak derailment factor Q/P", "peak_derailment_factor_per_vehicle", lim.derailment_factor, ""),
+        ("peak offload factor dP/P0", "peak_offload_factor_per_vehicle", lim.offload_factor, ""),
+        (
+            "peak car-body acceleration, vertical",
+            "peak_carbody_acc_vertical_all_ms2",
+            lim.car_body_acc_vertical,
+            "m/s2",
+        ),
+        ("peak car-body acceleration, lateral", "peak_carbody_acc_lateral_all_ms2", lim.car_body_acc_lateral, "m/s2"),
+    ):
         v, veh = worst(key)
         where = f"vehicle {veh} of {len(s[key])}"
         factor = key.split("_factor")[0].replace("peak_", "") if "_factor_" in key else None
         if factor and f"peak_{factor}_factor_wheel" in s:  # the wheel, too (its vehicle is the worst one's)
             from ..studies import wheel_name
 
-            where = wheel_name(s[f"peak_{factor}_factor_vehicle"], s[f"peak_{factor}_factor_wheel"]) + \
-                f" (of {len(s[key])} vehicles)"
+            where = (
+                wheel_name(s[f"peak_{factor}_factor_vehicle"], s[f"peak_{factor}_factor_wheel"])
+                + f" (of {len(s[key])} vehicles)"
+            )
         checks.append((f"{name}, {where}", v, float(limit), unit))
     summary = {
         "ground_motion": f"synthetic Clough-Penzien, seed {args.seed}, PGA {args.pga} g horizontal",
-        "n_vehicles": s["n_vehicles"], "n_modes": s["n_modes"], "speed_kmh": args.speed,
+        "n_vehicles": s["n_vehicles"],
+        "n_modes": s["n_modes"],
+        "speed_kmh": args.speed,
         "checks": [{"metric": m, "value": v, "limit": L, "unit": u, "exceeded": bool(v > L)} for m, v, L, u in checks],
         "peak_midspan_vertical_mm": s["peak_midspan_vertical_mm"],
         "peak_midspan_radial_mm": s["peak_midspan_radial_mm"],
@@ -87,13 +101,20 @@ def run(args) -> int:
     if args.json:
         print(dumps(summary))
     else:
-        print(f"vbi-jax demo: {s['n_vehicles']} vehicles at {args.speed:g} km/h on the reference curved bridge "
-              f"(R = 750 m), {s['n_modes']} modes, {summary['ground_motion']}")
+        print(
+            f"vbi-jax demo: {s['n_vehicles']} vehicles at {args.speed:g} km/h on the reference curved bridge "
+            f"(R = 750 m), {s['n_modes']} modes, {summary['ground_motion']}"
+        )
         for c in summary["checks"]:
             flag = "EXCEEDED" if c["exceeded"] else "ok"
             print(f"  {c['metric']}: {c['value']:.3f} {c['unit']} (limit {c['limit']:g}) {flag}")
-        for k in ("peak_midspan_vertical_mm", "peak_midspan_radial_mm", "peak_deck_vertical_mm",
-                  "max_constraint_residual_m", "status"):
+        for k in (
+            "peak_midspan_vertical_mm",
+            "peak_midspan_radial_mm",
+            "peak_deck_vertical_mm",
+            "max_constraint_residual_m",
+            "status",
+        ):
             v = summary[k]
             print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")  # meaningful digits
         print(f"  wall time: {summary['total_wall_time_s']:.1f} s (run incl. compilation {s['wall_time_s']:.1f} s)")

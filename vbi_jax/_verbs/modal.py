@@ -10,14 +10,22 @@ def add_parser(sub):
         "modal",
         help="natural periods and modes of the bridge",
         description="Assemble the bridge's 3D frame model and print its natural periods (s), frequencies (Hz) "
-                    "and, per mode, the dominant direction of the deck motion and the effective modal mass "
-                    "in X (along the chord), Y (horizontal) and Z (vertical). Default: the reference bridge.",
+        "and, per mode, the dominant direction of the deck motion and the effective modal mass "
+        "in X (along the chord), Y (horizontal) and Z (vertical). Default: the reference bridge.",
     )
-    p.add_argument("--stiffness", choices=("uncracked", "effective"), default=None,
-                   help="stiffness case (default: the bridge file's, 'effective' for the reference bridge)")
+    p.add_argument(
+        "--stiffness",
+        choices=("uncracked", "effective"),
+        default=None,
+        help="stiffness case (default: the bridge file's, 'effective' for the reference bridge)",
+    )
     p.add_argument("--modes", type=int, default=10, metavar="N", help="number of modes (default 10)")
-    p.add_argument("--bridge", metavar="FILE.toml", default=None,
-                   help="bridge description (TOML, layout of vbi_jax/data/reference_bridge.toml)")
+    p.add_argument(
+        "--bridge",
+        metavar="FILE.toml",
+        default=None,
+        help="bridge description (TOML, layout of vbi_jax/data/reference_bridge.toml)",
+    )
     p.add_argument("--json", action="store_true", help="print a JSON object instead of a table")
     p.set_defaults(func=run)
     return p

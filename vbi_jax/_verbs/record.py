@@ -12,13 +12,18 @@ def add_parser(sub):
         description=(
             "Read one or more accelerogram files, the format detected from the content (PEER NGA AT2, "
             "K-NET ASCII, CSV / column text), and print per file: format, event, station, component, "
-            "NPTS, dt (s), the units the values were read in and PGA (g). A bad file stops with an error naming it (exit status 2)."
+            "NPTS, dt (s), the units the values were read in and PGA (g). A bad file stops with an error naming it "
+            "(exit status 2)."
         ),
     )
     p.add_argument("files", nargs="+", metavar="FILE", help="accelerogram file(s)")
     p.add_argument("--json", action="store_true", help="print a JSON list of objects instead of a table")
-    p.add_argument("--units", default=None, help="units of CSV files: g, m/s2, gal, cm/s2 (default: the header's, e.g. "
-                   "'time_s,acc_g' or 'acc (g)'; a CSV file whose header names none is an error)")
+    p.add_argument(
+        "--units",
+        default=None,
+        help="units of CSV files: g, m/s2, gal, cm/s2 (default: the header's, e.g. "
+        "'time_s,acc_g' or 'acc (g)'; a CSV file whose header names none is an error)",
+    )
     p.add_argument("--dt", type=float, default=None, help="time step (s) of one-column CSV files")
     p.set_defaults(func=run)
     return p

@@ -17,12 +17,20 @@ def add_parser(sub):
         "of different dt resampled to the finest, of different NPTS zero-padded, a missing vertical zero. "
         "Files that are not PEER AT2 or K-NET by content are ignored, as a campaign ignores them.",
     )
-    p.add_argument("dir", nargs="?", default=None, metavar="DIR",
-                   help="records folder (default: $VBI_RECORDS, else ../shared/records)")
-    p.add_argument("--json", action="store_true",
-                   help="print {folder, n_records, n_usable, records: [{record, folder, event, date, station, "
-                   "components: [{component, file, header_component, format, npts, dt_s, pga_g}], unreadable: "
-                   "[{file, error}], ignored, usable, reasons, notes}]}")
+    p.add_argument(
+        "dir",
+        nargs="?",
+        default=None,
+        metavar="DIR",
+        help="records folder (default: $VBI_RECORDS, else ../shared/records)",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print {folder, n_records, n_usable, records: [{record, folder, event, date, station, "
+        "components: [{component, file, header_component, format, npts, dt_s, pga_g}], unreadable: "
+        "[{file, error}], ignored, usable, reasons, notes}]}",
+    )
     p.set_defaults(func=run)
     return p
 
@@ -38,8 +46,9 @@ def run(args) -> int:
 
         folder = find_records_dir()
         if folder is None:
-            raise VbiInputError("no records folder found ($VBI_RECORDS unset, no ../shared/records); give DIR",
-                                field="DIR")
+            raise VbiInputError(
+                "no records folder found ($VBI_RECORDS unset, no ../shared/records); give DIR", field="DIR"
+            )
     records = survey_records(folder)
     n_usable = sum(r["usable"] for r in records)
     if args.json:

@@ -27,18 +27,28 @@ def add_parser(sub):
     p.add_argument("dir", help="campaign folder (the --out of `vbi-jax campaign`)")
     p.add_argument("--confidence", type=float, default=0.95, help="confidence level (default 0.95)")
     p.add_argument("--bins", type=int, default=8, help="bins for the arrival-time and PGA plots (default 8)")
-    p.add_argument("--metric", choices=("paper", "en14363"), default="paper",
-                   help="running-safety definition: paper (default; instantaneous Q/P and offload factor, columns "
-                   "derailment_v<i>, offload_v<i>) or en14363 (2 m sliding mean of the 20 Hz low-passed Y/Q, the "
-                   "offload factor's sliding mean and the flange-climb flag, columns yq_en14363_v<i>, "
-                   "offload_sliding_mean_v<i>, flange_climb_v<i>; the same limits 0.8 / 0.6)")
-    p.add_argument("--json", action="store_true",
-                   help="print {n_scenarios, n_failed, n_counted, n_contact_loss, n_drift, failure_reasons, "
-                   "status_treatment, exceedance: [{metric, limit, vehicle, probability, ci_low, ci_high, n, k}], "
-                   "definition}: definition the --metric used, n the scenarios a probability counts")
-    p.add_argument("--csv", action="store_true",
-                   help="also write the per-scenario table (every finished scenario's parameters, results and "
-                   "status, as in DIR/results/) to DIR/report/scenarios.csv, and say where (--json: key csv)")
+    p.add_argument(
+        "--metric",
+        choices=("paper", "en14363"),
+        default="paper",
+        help="running-safety definition: paper (default; instantaneous Q/P and offload factor, columns "
+        "derailment_v<i>, offload_v<i>) or en14363 (2 m sliding mean of the 20 Hz low-passed Y/Q, the "
+        "offload factor's sliding mean and the flange-climb flag, columns yq_en14363_v<i>, "
+        "offload_sliding_mean_v<i>, flange_climb_v<i>; the same limits 0.8 / 0.6)",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print {n_scenarios, n_failed, n_counted, n_contact_loss, n_drift, failure_reasons, "
+        "status_treatment, exceedance: [{metric, limit, vehicle, probability, ci_low, ci_high, n, k}], "
+        "definition}: definition the --metric used, n the scenarios a probability counts",
+    )
+    p.add_argument(
+        "--csv",
+        action="store_true",
+        help="also write the per-scenario table (every finished scenario's parameters, results and "
+        "status, as in DIR/results/) to DIR/report/scenarios.csv, and say where (--json: key csv)",
+    )
     p.set_defaults(func=run)
     return p
 
@@ -50,14 +60,26 @@ def run(args) -> int:
     if args.json:
         keep = ("metric", "limit", "vehicle", "probability", "ci_low", "ci_high", "n", "k")
         ex = [{k: r[k] for k in keep} for r in rep["exceedance"]]
-        out = {k: rep[k] for k in ("n_scenarios", "n_failed", "n_counted", "n_contact_loss", "n_drift",
-                                   "failure_reasons", "status_treatment")}
+        out = {
+            k: rep[k]
+            for k in (
+                "n_scenarios",
+                "n_failed",
+                "n_counted",
+                "n_contact_loss",
+                "n_drift",
+                "failure_reasons",
+                "status_treatment",
+            )
+        }
         extra = {"csv": rep["csv"]} if "csv" in rep else {}
         print(dumps({**out, "exceedance": ex, "definition": rep["definition"], **extra}))
     else:
-        print(f"{rep['n_scenarios']} scenarios: {rep['n_counted']} counted ({rep['n_contact_loss']} lost wheel-rail "
-              f"contact: exceeding every wheel-load limit; {rep['n_drift']} flagged for constraint drift), "
-              f"{rep['n_failed']} left out; running-safety definition: {rep['definition']}")
+        print(
+            f"{rep['n_scenarios']} scenarios: {rep['n_counted']} counted ({rep['n_contact_loss']} lost wheel-rail "
+            f"contact: exceeding every wheel-load limit; {rep['n_drift']} flagged for constraint drift), "
+            f"{rep['n_failed']} left out; running-safety definition: {rep['definition']}"
+        )
         for why, k in rep["failure_reasons"].items():
             print(f"  left out: {k} x {why}")
         print(rep["table"].to_string(index=False))

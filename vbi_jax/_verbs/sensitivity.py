@@ -5,7 +5,6 @@ from __future__ import annotations
 from .._json import dumps
 
 
-
 def add_parser(sub):
     p = sub.add_parser(
         "sensitivity",
@@ -18,8 +17,9 @@ def add_parser(sub):
     )
     p.add_argument("config", nargs="?", help="sensitivity configuration (TOML)")
     p.add_argument("--check-fd", action="store_true", help="also central finite differences (2 runs per parameter)")
-    p.add_argument("--json", action="store_true",
-                   help="print a list of {measure, parameter, value, gradient, finite_difference}")
+    p.add_argument(
+        "--json", action="store_true", help="print a list of {measure, parameter, value, gradient, finite_difference}"
+    )
     p.add_argument("--example", action="store_true", help="print a small, documented example configuration")
     p.set_defaults(func=run)
     return p
@@ -37,8 +37,10 @@ def run(args) -> int:
     df = run_sensitivity(load_sensitivity_config(args.config), check_fd=args.check_fd)
     if args.json:
         keep = ["measure", "parameter", "value", "gradient", "finite_difference"]
-        rows = [{k: (None if isinstance(v, float) and v != v else v) for k, v in r.items()}
-                for r in df[keep].to_dict(orient="records")]
+        rows = [
+            {k: (None if isinstance(v, float) and v != v else v) for k, v in r.items()}
+            for r in df[keep].to_dict(orient="records")
+        ]
         print(dumps(rows))
     else:
         cols = ["measure", "parameter", "parameter_value", "value", "peak", "bound", "gradient"]
@@ -46,7 +48,10 @@ def run(args) -> int:
             cols += ["finite_difference", "relative_error"]
         print(df[cols].to_string(index=False, float_format=lambda x: f"{x:.6g}"))
         a = df.attrs
-        print(f"mode {a['mode']}, {a['n_steps']} steps of {a['dt'] * 1e3:.3f} ms, rho {a['rho']:g}; gradient "
-              f"{a['gradient_s']:.1f} s" + (f", finite differences {a['fd_s']:.1f} s" if args.check_fd else "")
-              + f"; status {int(df['status'].iloc[0])}")
+        print(
+            f"mode {a['mode']}, {a['n_steps']} steps of {a['dt'] * 1e3:.3f} ms, rho {a['rho']:g}; gradient "
+            f"{a['gradient_s']:.1f} s"
+            + (f", finite differences {a['fd_s']:.1f} s" if args.check_fd else "")
+            + f"; status {int(df['status'].iloc[0])}"
+        )
     return 0

@@ -8,8 +8,18 @@ import sys
 
 
 #: the studies' names, here so that `--help` need not import the package (tested equal to `studies.STUDIES`)
-STUDY_NAMES = ("modes", "bridge-seismic", "embankment", "no-earthquake", "coupled-seismic", "paths", "timing",
-               "record-suite", "arrival-positions", "sensitivity")
+STUDY_NAMES = (
+    "modes",
+    "bridge-seismic",
+    "embankment",
+    "no-earthquake",
+    "coupled-seismic",
+    "paths",
+    "timing",
+    "record-suite",
+    "arrival-positions",
+    "sensitivity",
+)
 
 
 def add_parser(sub):
@@ -22,11 +32,18 @@ def add_parser(sub):
     p.add_argument("name", choices=sorted(STUDY_NAMES), help="which study")
     p.add_argument("--out", default=None, help="output folder (default: vbi_out/NAME)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
-    p.add_argument("--stiffness", choices=("uncracked", "effective"), default=None,
-                   help="bridge stiffness case, for the studies that take one (default: the study's own)")
-    p.add_argument("--records", default=None,
-                   help="folder of recorded accelerograms (default: $VBI_RECORDS or ../shared/records; "
-                   "the synthetic generator when none is found)")
+    p.add_argument(
+        "--stiffness",
+        choices=("uncracked", "effective"),
+        default=None,
+        help="bridge stiffness case, for the studies that take one (default: the study's own)",
+    )
+    p.add_argument(
+        "--records",
+        default=None,
+        help="folder of recorded accelerograms (default: $VBI_RECORDS or ../shared/records; "
+        "the synthetic generator when none is found)",
+    )
     p.add_argument("--no-plot", action="store_true", help="write tables only")
     p.set_defaults(func=run)
     return p

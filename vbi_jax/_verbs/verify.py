@@ -7,10 +7,25 @@ import math
 
 
 #: the built-in cases, here so that `--help` need not import the package (tested equal to the registry)
-CASE_NAMES = ("moving-force", "fryba-series", "sprung-mass", "integrators", "frequencies", "large-radius",
-              "dt-convergence", "mode-convergence", "coupled-static", "coupled-paths", "creepage-inclined-rail",
-              "creepage-translating-rail", "creepage-deck-slope", "gravity-car-sway", "gravity-load-transfer",
-              "coupled-fryba", "coupled-vehicle-mass")
+CASE_NAMES = (
+    "moving-force",
+    "fryba-series",
+    "sprung-mass",
+    "integrators",
+    "frequencies",
+    "large-radius",
+    "dt-convergence",
+    "mode-convergence",
+    "coupled-static",
+    "coupled-paths",
+    "creepage-inclined-rail",
+    "creepage-translating-rail",
+    "creepage-deck-slope",
+    "gravity-car-sway",
+    "gravity-load-transfer",
+    "coupled-fryba",
+    "coupled-vehicle-mass",
+)
 
 
 def add_parser(sub):
@@ -26,10 +41,16 @@ def add_parser(sub):
         "(31 modes).",
     )
     p.add_argument("cases", nargs="*", metavar="CASE", help="cases to run (default: all)")
-    p.add_argument("--alpha", type=float, default=None, metavar="A",
-                   help="speed parameter c / c_cr for the moving-force case (reference: Fryba's series)")
-    p.add_argument("--json", action="store_true",
-                   help="print a JSON list of {case, computed, reference, tolerance, passed}")
+    p.add_argument(
+        "--alpha",
+        type=float,
+        default=None,
+        metavar="A",
+        help="speed parameter c / c_cr for the moving-force case (reference: Fryba's series)",
+    )
+    p.add_argument(
+        "--json", action="store_true", help="print a JSON list of {case, computed, reference, tolerance, passed}"
+    )
     p.set_defaults(func=run)
     return p
 
@@ -47,8 +68,10 @@ def run(args) -> int:
     records = []
     if args.alpha is not None:
         if names != ["moving-force"]:
-            raise VbiInputError("--alpha applies to the moving-force case alone: `vbi-jax verify moving-force "
-                                "--alpha A`", field="--alpha")
+            raise VbiInputError(
+                "--alpha applies to the moving-force case alone: `vbi-jax verify moving-force --alpha A`",
+                field="--alpha",
+            )
         if not (math.isfinite(args.alpha) and args.alpha > 0):
             raise VbiInputError(f"expected A > 0, got {args.alpha}", field="--alpha")
         records = [dict_of(r, "moving-force") for r in moving_force_case([args.alpha], reference="series")]
@@ -65,14 +88,26 @@ def run(args) -> int:
         for r in records:
             kind = "rel" if r["relative"] else "abs"
             unit = "" if r["unit"] == "-" else f" {r['unit']}"
-            print(f"{r['case']:<{w}}  {r['computed']:13.6g} {r['reference']:13.6g} {r['error']:10.2e} "
-                  f"{r['tolerance']:10.1e}  {'pass' if r['passed'] else 'FAIL'} ({kind}){unit}")
-        print(f"{len(records) - len(failed)} of {len(records)} checks passed"
-              + (f"; failed: {', '.join(r['case'] for r in failed)}" if failed else ""))
+            print(
+                f"{r['case']:<{w}}  {r['computed']:13.6g} {r['reference']:13.6g} {r['error']:10.2e} "
+                f"{r['tolerance']:10.1e}  {'pass' if r['passed'] else 'FAIL'} ({kind}){unit}"
+            )
+        print(
+            f"{len(records) - len(failed)} of {len(records)} checks passed"
+            + (f"; failed: {', '.join(r['case'] for r in failed)}" if failed else "")
+        )
     return 1 if failed else 0
 
 
 def dict_of(record, group: str) -> dict:
-    return {"case": record.case, "computed": float(record.computed), "reference": float(record.reference),
-            "tolerance": float(record.tolerance), "passed": bool(record.passed), "error": float(record.error),
-            "relative": bool(record.relative), "unit": record.unit, "group": group}
+    return {
+        "case": record.case,
+        "computed": float(record.computed),
+        "reference": float(record.reference),
+        "tolerance": float(record.tolerance),
+        "passed": bool(record.passed),
+        "error": float(record.error),
+        "relative": bool(record.relative),
+        "unit": record.unit,
+        "group": group,
+    }

@@ -5,7 +5,6 @@ Set-up (`BridgeSpec`, `assemble_bridge`, `import_bridge`) is NumPy/SciPy, run on
 `deck_point_modes` are the JAX side used per time step. SI units: m, kg, s, N, Pa, rad.
 """
 
-
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._sections import DeckSection, HollowRectangle, Material, hollow_rectangle
 from ._spec import AbutmentBearings, BridgeSpec, PierSpec, TrackSpec

@@ -55,8 +55,15 @@ def frame_mass(m, Im, L) -> np.ndarray:
         out[:, i, j] = out[:, j, i] = c / 6.0
     for idx, sg in (((1, 5, 7, 11), 1.0), ((2, 4, 8, 10), -1.0)):
         Ll = L[:, None, None]
-        h = np.array([[156, 22 * sg, 54, -13 * sg], [22 * sg, 4, 13 * sg, -3],
-                      [54, 13 * sg, 156, -22 * sg], [-13 * sg, -3, -22 * sg, 4]], float)
+        h = np.array(
+            [
+                [156, 22 * sg, 54, -13 * sg],
+                [22 * sg, 4, 13 * sg, -3],
+                [54, 13 * sg, 156, -22 * sg],
+                [-13 * sg, -3, -22 * sg, 4],
+            ],
+            float,
+        )
         lp = np.array([0, 1, 0, 1])  # powers of L per row/col (rotation DOFs carry L)
         block = h[None] * Ll ** (lp[None, :, None] + lp[None, None, :])
         block *= (m * L / 420.0)[:, None, None]
@@ -74,8 +81,10 @@ def _pair(k, idx, c):
 
 def _bend(k, idx, EI, L, sg):
     Ll = L[:, None, None]
-    h = np.array([[12, 6 * sg, -12, 6 * sg], [6 * sg, 4, -6 * sg, 2],
-                  [-12, -6 * sg, 12, -6 * sg], [6 * sg, 2, -6 * sg, 4]], float)
+    h = np.array(
+        [[12, 6 * sg, -12, 6 * sg], [6 * sg, 4, -6 * sg, 2], [-12, -6 * sg, 12, -6 * sg], [6 * sg, 2, -6 * sg, 4]],
+        float,
+    )
     lp = np.array([0, 1, 0, 1])
     block = h[None] * Ll ** (lp[None, :, None] + lp[None, None, :]) * (EI / L**3)[:, None, None]
     k[:, np.array(idx)[:, None], np.array(idx)[None, :]] += block
@@ -89,7 +98,7 @@ def line_mass_matrix(mu: float, ey: float, ez: float, L) -> np.ndarray:
     xi, wg = 0.5 * (xg + 1.0), 0.5 * wg
     out = np.zeros((L.size, 12, 12))
     for x, w in zip(xi, wg):
-        h1, h2, h3, h4 = 1 - 3 * x**2 + 2 * x**3, x - 2 * x**2 + x**3, 3 * x**2 - 2 * x**3, -x**2 + x**3
+        h1, h2, h3, h4 = 1 - 3 * x**2 + 2 * x**3, x - 2 * x**2 + x**3, 3 * x**2 - 2 * x**3, -(x**2) + x**3
         d1, d2, d3, d4 = -6 * x + 6 * x**2, 1 - 4 * x + 3 * x**2, 6 * x - 6 * x**2, -2 * x + 3 * x**2
         for e, Le in enumerate(L):
             Nu = np.zeros(12)
@@ -113,8 +122,9 @@ def _tangent_frames(psi: np.ndarray) -> np.ndarray:
     """Rows t, n, z (global components) of the deck's local frame at plan angles `psi` (rad)."""
     c, s = np.cos(psi), np.sin(psi)
     z0 = np.zeros_like(psi)
-    return np.stack([np.stack([c, s, z0], -1), np.stack([-s, c, z0], -1),
-                     np.stack([z0, z0, np.ones_like(psi)], -1)], -2)
+    return np.stack(
+        [np.stack([c, s, z0], -1), np.stack([-s, c, z0], -1), np.stack([z0, z0, np.ones_like(psi)], -1)], -2
+    )
 
 
 def _element_axes(xi: np.ndarray, xj: np.ndarray, ref_y: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -141,7 +151,7 @@ def _to_nodal(k_local, axes, frames_i, frames_j) -> np.ndarray:
     Tj = np.einsum("eab,ecb->eac", axes, frames_j)
     T = np.zeros((ne, 12, 12))
     for b, Tb in enumerate((Ti, Ti, Tj, Tj)):
-        T[:, 3 * b:3 * b + 3, 3 * b:3 * b + 3] = Tb
+        T[:, 3 * b : 3 * b + 3, 3 * b : 3 * b + 3] = Tb
     return np.einsum("eji,ejk,ekl->eil", T, k_local, T)
 
 
@@ -190,9 +200,24 @@ class BridgeModel:
 
     # -------------------------------------------------------------- construction from full matrices
     @classmethod
-    def from_full(cls, full_K, full_M, full_dofs, restrained, node_xyz, node_frames, deck_nodes, deck_s,
-                  pier_nodes=(), damping_ratio=0.05, damping_modes=(1, 2), node_ids=None, spec=None,
-                  rayleigh=None, deck_psi=None) -> "BridgeModel":
+    def from_full(
+        cls,
+        full_K,
+        full_M,
+        full_dofs,
+        restrained,
+        node_xyz,
+        node_frames,
+        deck_nodes,
+        deck_s,
+        pier_nodes=(),
+        damping_ratio=0.05,
+        damping_modes=(1, 2),
+        node_ids=None,
+        spec=None,
+        rayleigh=None,
+        deck_psi=None,
+    ) -> "BridgeModel":
         """Build from full matrices and a boolean `restrained` mask of their rows (fits Rayleigh damping
         to `damping_modes` unless `rayleigh` = (a0, a1) is given)."""
         full_K = np.asarray(full_K, float)
@@ -219,16 +244,33 @@ class BridgeModel:
                 for j in range(3):
                     r = row_of.get((int(a), blk + j))
                     if r is not None:
-                        E[k * 6 + blk:k * 6 + blk + 3, r] = R[:, j]
+                        E[k * 6 + blk : k * 6 + blk + 3, r] = R[:, j]
         if rayleigh is None:
             rayleigh = _rayleigh(K, M, damping_ratio, damping_modes)
         a0, a1 = rayleigh
-        return cls(K=K, M=M, C=a0 * M + a1 * K, full_K=full_K, full_M=full_M, free=free, dofs=dofs,
-                   full_dofs=full_dofs, node_ids=np.arange(nn) if node_ids is None else np.asarray(node_ids),
-                   node_xyz=node_xyz, node_frames=node_frames, deck_nodes=deck_nodes, deck_s=deck_s,
-                   deck_psi=deck_psi, pier_nodes=tuple(np.asarray(p, int) for p in pier_nodes),
-                   influence=infl, rayleigh=(float(a0), float(a1)), damping_ratio=float(damping_ratio),
-                   damping_modes=tuple(damping_modes), deck_extraction=E, spec=spec)
+        return cls(
+            K=K,
+            M=M,
+            C=a0 * M + a1 * K,
+            full_K=full_K,
+            full_M=full_M,
+            free=free,
+            dofs=dofs,
+            full_dofs=full_dofs,
+            node_ids=np.arange(nn) if node_ids is None else np.asarray(node_ids),
+            node_xyz=node_xyz,
+            node_frames=node_frames,
+            deck_nodes=deck_nodes,
+            deck_s=deck_s,
+            deck_psi=deck_psi,
+            pier_nodes=tuple(np.asarray(p, int) for p in pier_nodes),
+            influence=infl,
+            rayleigh=(float(a0), float(a1)),
+            damping_ratio=float(damping_ratio),
+            damping_modes=tuple(damping_modes),
+            deck_extraction=E,
+            spec=spec,
+        )
 
     # -------------------------------------------------------------- queries
     @property
@@ -320,8 +362,16 @@ class BridgeModel:
         u = np.asarray(u, float)
         d = self.deck_dofs(u.reshape(-1, u.shape[-1]))
         s = np.atleast_1d(np.asarray(s, float))
-        out = np.asarray(_deck_interp_many(jnp.asarray(d), jnp.asarray(self.deck_s), jnp.asarray(self.deck_psi),
-                                           jnp.asarray(s), float(lateral), float(height)))  # (ns, k, 4)
+        out = np.asarray(
+            _deck_interp_many(
+                jnp.asarray(d),
+                jnp.asarray(self.deck_s),
+                jnp.asarray(self.deck_psi),
+                jnp.asarray(s),
+                float(lateral),
+                float(height),
+            )
+        )  # (ns, k, 4)
         out = np.moveaxis(out, 0, 1)
         return out.reshape(u.shape[:-1] + (s.size, 4))
 
@@ -338,12 +388,25 @@ class BridgeModel:
                 raise VbiInputError(f"no DOF {j} at node {a}", field="restraints")
             restrained[r] = True
         return BridgeModel.from_full(
-            self.full_K, self.full_M, self.full_dofs, restrained, self.node_xyz, self.node_frames,
-            self.deck_nodes, self.deck_s, self.pier_nodes, self.damping_ratio, self.damping_modes,
-            self.node_ids, self.spec, deck_psi=self.deck_psi)
+            self.full_K,
+            self.full_M,
+            self.full_dofs,
+            restrained,
+            self.node_xyz,
+            self.node_frames,
+            self.deck_nodes,
+            self.deck_s,
+            self.pier_nodes,
+            self.damping_ratio,
+            self.damping_modes,
+            self.node_ids,
+            self.spec,
+            deck_psi=self.deck_psi,
+        )
 
-    def with_line_mass(self, kg_per_m: float, lateral: float = 0.0, height: float = 0.0, *,
-                       refit_damping: bool = True) -> "BridgeModel":
+    def with_line_mass(
+        self, kg_per_m: float, lateral: float = 0.0, height: float = 0.0, *, refit_damping: bool = True
+    ) -> "BridgeModel":
         """A new model with a line mass `kg_per_m` along the whole deck at `lateral` (m, along n, toward the
         centre of curvature; track 1 is at -2.5) and `height` (m above the deck axis), rigidly linked to the
         deck axis (consistent mass with translation, rotary and coupling terms). E.g. EC8's 0.3 Q_k on
@@ -366,9 +429,22 @@ class BridgeModel:
         restrained = np.ones(self.full_dofs.shape[0], bool)
         restrained[self.free] = False
         return BridgeModel.from_full(
-            self.full_K, full_M, self.full_dofs, restrained, self.node_xyz, self.node_frames, self.deck_nodes,
-            self.deck_s, self.pier_nodes, self.damping_ratio, self.damping_modes, self.node_ids, self.spec,
-            rayleigh=None if refit_damping else self.rayleigh, deck_psi=self.deck_psi)
+            self.full_K,
+            full_M,
+            self.full_dofs,
+            restrained,
+            self.node_xyz,
+            self.node_frames,
+            self.deck_nodes,
+            self.deck_s,
+            self.pier_nodes,
+            self.damping_ratio,
+            self.damping_modes,
+            self.node_ids,
+            self.spec,
+            rayleigh=None if refit_damping else self.rayleigh,
+            deck_psi=self.deck_psi,
+        )
 
 
 def _influence(dofs, node_frames):
@@ -420,8 +496,11 @@ def _check_no_mechanism(w2_min: float, K, M) -> None:
     # relative to the matrices' scale: a mechanism shows up as a round-off eigenvalue of either sign
     scale = np.abs(np.diag(K)).max() / np.abs(np.diag(M)).max()
     if not w2_min > 1e-10 * scale:
-        raise VbiInputError(f"K is singular on the free DOFs (lowest eigenvalue {w2_min:.3e} 1/s^2): the "
-                            "supports leave a mechanism (e.g. a deck free to slide along its axis)", field="K")
+        raise VbiInputError(
+            f"K is singular on the free DOFs (lowest eigenvalue {w2_min:.3e} 1/s^2): the "
+            "supports leave a mechanism (e.g. a deck free to slide along its axis)",
+            field="K",
+        )
 
 
 def _rayleigh(K, M, zeta, modes) -> tuple[float, float]:
@@ -474,9 +553,13 @@ def assemble_bridge(spec: BridgeSpec | None = None, *, extra_restraints=()) -> B
     axes_d, Ld = _element_axes(deck_xyz[:-1], deck_xyz[1:])
     ne = nd - 1
     gj = dm.shear_modulus * spec.deck.torsion_constant * (spec.effective_deck_torsion_factor if eff else 1.0)
-    k_d = frame_stiffness(np.full(ne, dm.youngs_modulus * spec.deck.area), np.full(ne, gj),
-                          np.full(ne, dm.youngs_modulus * spec.deck.inertia_vertical),
-                          np.full(ne, dm.youngs_modulus * spec.deck.inertia_horizontal), Ld)
+    k_d = frame_stiffness(
+        np.full(ne, dm.youngs_modulus * spec.deck.area),
+        np.full(ne, gj),
+        np.full(ne, dm.youngs_modulus * spec.deck.inertia_vertical),
+        np.full(ne, dm.youngs_modulus * spec.deck.inertia_horizontal),
+        Ld,
+    )
     m_d = frame_mass(np.full(ne, spec.deck_mass_per_length), np.full(ne, spec.deck_torsional_mass), Ld)
     conn = [np.stack([np.arange(ne), np.arange(1, nd)], -1)]
     ks, ms, axes_all = [k_d], [m_d], [axes_d]
@@ -504,8 +587,15 @@ def assemble_bridge(spec: BridgeSpec | None = None, *, extra_restraints=()) -> B
         t_dir = np.repeat(frames[0][top][0][None], n_el, 0)
         pxyz = np.concatenate([xyz[-1], deck_xyz[top][None]])
         ax, _ = _element_axes(pxyz[:-1], pxyz[1:], ref_y=t_dir)
-        ks.append(frame_stiffness(pm.youngs_modulus * A, pm.shear_modulus * J, ffac * pm.youngs_modulus * Ir,
-                                  ffac * pm.youngs_modulus * It, Le))
+        ks.append(
+            frame_stiffness(
+                pm.youngs_modulus * A,
+                pm.shear_modulus * J,
+                ffac * pm.youngs_modulus * Ir,
+                ffac * pm.youngs_modulus * It,
+                Le,
+            )
+        )
         ms.append(frame_mass(pm.density * A, pm.density * (It + Ir), Le))
         axes_all.append(ax)
         conn.append(np.stack([nodes[:-1], nodes[1:]], -1))
@@ -531,7 +621,7 @@ def assemble_bridge(spec: BridgeSpec | None = None, *, extra_restraints=()) -> B
 
     restrained = np.zeros(ndof, bool)
     for nodes in pier_nodes:
-        restrained[6 * nodes[0]:6 * nodes[0] + 6] = True
+        restrained[6 * nodes[0] : 6 * nodes[0] + 6] = True
     for a in (0, nd - 1):
         for j in spec.bearings.restrained_local_dofs():
             restrained[6 * a + j] = True
@@ -541,5 +631,18 @@ def assemble_bridge(spec: BridgeSpec | None = None, *, extra_restraints=()) -> B
             raise VbiInputError(f"no deck node at s = {s_r} m or DOF {j} not in 0..5", field="extra_restraints")
         restrained[6 * a + int(j)] = True
     full_dofs = np.stack([np.repeat(np.arange(nn), 6), np.tile(np.arange(6), nn)], -1)
-    return BridgeModel.from_full(full_K, full_M, full_dofs, restrained, xyz, frames, np.arange(nd), s,
-                                 pier_nodes, spec.damping_ratio, spec.damping_modes, spec=spec, deck_psi=theta)
+    return BridgeModel.from_full(
+        full_K,
+        full_M,
+        full_dofs,
+        restrained,
+        xyz,
+        frames,
+        np.arange(nd),
+        s,
+        pier_nodes,
+        spec.damping_ratio,
+        spec.damping_modes,
+        spec=spec,
+        deck_psi=theta,
+    )

@@ -80,12 +80,11 @@ def _fortran_float(text: str) -> float:
 def _read_fixed(lines: list[str], n_lines: int, fmt: tuple, n_values: int, source: str, what: str):
     count, width, kind, _, _ = fmt
     if len(lines) < n_lines:
-        raise VbiInputError(f"file ends inside the {what} ({len(lines)} of {n_lines} lines)", source=source,
-                            field=what)
+        raise VbiInputError(f"file ends inside the {what} ({len(lines)} of {n_lines} lines)", source=source, field=what)
     conv = int if kind == "I" else _fortran_float
     out = []
     for line in lines[:n_lines]:
-        fixed = [line[k * width:(k + 1) * width] for k in range(count)]
+        fixed = [line[k * width : (k + 1) * width] for k in range(count)]
         fixed = [f for f in fixed if f.strip()]
         tokens = line.split()
         # reals: blank-separated tokens first (writers that miscount widths); touching fields fail to parse
@@ -99,8 +98,9 @@ def _read_fixed(lines: list[str], n_lines: int, fmt: tuple, n_values: int, sourc
                 break
             except ValueError:
                 if k == 1:
-                    raise VbiInputError(f"cannot read {line!r} with the format ({count}{kind}{width})",
-                                        source=source, field=what) from None
+                    raise VbiInputError(
+                        f"cannot read {line!r} with the format ({count}{kind}{width})", source=source, field=what
+                    ) from None
         out += vals
     if len(out) != n_values:
         raise VbiInputError(f"expected {n_values} values, read {len(out)}", source=source, field=what)
@@ -124,11 +124,13 @@ def read_harwell_boeing(path) -> sp.csc_matrix:
     try:
         counts = [int(x) for x in lines[1].split()]
     except ValueError:
-        raise VbiInputError(f"card 2 should hold the card counts, got {lines[1]!r}", source=source,
-                            field="header") from None
+        raise VbiInputError(
+            f"card 2 should hold the card counts, got {lines[1]!r}", source=source, field="header"
+        ) from None
     if len(counts) < 4:
-        raise VbiInputError(f"card 2 should hold TOTCRD PTRCRD INDCRD VALCRD [RHSCRD], got {lines[1]!r}",
-                            source=source, field="header")
+        raise VbiInputError(
+            f"card 2 should hold TOTCRD PTRCRD INDCRD VALCRD [RHSCRD], got {lines[1]!r}", source=source, field="header"
+        )
     _, ptrcrd, indcrd, valcrd = counts[:4]
     rhscrd = counts[4] if len(counts) > 4 else 0
     card3 = lines[2]
@@ -136,35 +138,40 @@ def read_harwell_boeing(path) -> sp.csc_matrix:
     try:
         sizes = [int(x) for x in card3[3:].split()]
     except ValueError:
-        raise VbiInputError(f"card 3 should be MXTYPE NROW NCOL NNZERO, got {card3!r}", source=source,
-                            field="header") from None
+        raise VbiInputError(
+            f"card 3 should be MXTYPE NROW NCOL NNZERO, got {card3!r}", source=source, field="header"
+        ) from None
     if len(sizes) < 3:
-        raise VbiInputError(f"card 3 should be MXTYPE NROW NCOL NNZERO, got {card3!r}", source=source,
-                            field="header")
+        raise VbiInputError(f"card 3 should be MXTYPE NROW NCOL NNZERO, got {card3!r}", source=source, field="header")
     nrow, ncol, nnz = sizes[:3]
     if mxtype not in ("RSA", "RUA"):
-        raise VbiInputError(f"matrix type {mxtype!r} not supported (expected RSA or RUA: real, assembled)",
-                            source=source, field="MXTYPE")
+        raise VbiInputError(
+            f"matrix type {mxtype!r} not supported (expected RSA or RUA: real, assembled)",
+            source=source,
+            field="MXTYPE",
+        )
     if nrow != ncol or nrow <= 0:
         raise VbiInputError(f"expected a square matrix, got {nrow} x {ncol}", source=source, field="NROW")
     fmts = re.findall(r"\([^)]*\)", lines[3])
     if len(fmts) < 3:
-        raise VbiInputError(f"card 4 should hold the pointer, index and value formats, got {lines[3]!r}",
-                            source=source, field="header")
+        raise VbiInputError(
+            f"card 4 should hold the pointer, index and value formats, got {lines[3]!r}", source=source, field="header"
+        )
     pf = _parse_format(fmts[0], source, "PTRFMT")
     inf = _parse_format(fmts[1], source, "INDFMT")
     vf = _parse_format(fmts[2], source, "VALFMT")
     if pf[2] != "I" or inf[2] != "I":
         raise VbiInputError("pointer and index formats must be integer (I)", source=source, field="header")
-    body = lines[4 + (1 if rhscrd > 0 else 0):]
+    body = lines[4 + (1 if rhscrd > 0 else 0) :]
     ptr = _read_fixed(body, ptrcrd, pf, ncol + 1, source, "pointers")
     ind = _read_fixed(body[ptrcrd:], indcrd, inf, nnz, source, "row indices")
-    val = _read_fixed(body[ptrcrd + indcrd:], valcrd, vf, nnz, source, "values")
+    val = _read_fixed(body[ptrcrd + indcrd :], valcrd, vf, nnz, source, "values")
     ptr = np.array(ptr) - 1
     ind = np.array(ind) - 1
     if ptr[0] != 0 or ptr[-1] != nnz or np.any(np.diff(ptr) < 0):
-        raise VbiInputError("column pointers must start at 1, rise, and end at NNZERO + 1", source=source,
-                            field="pointers")
+        raise VbiInputError(
+            "column pointers must start at 1, rise, and end at NNZERO + 1", source=source, field="pointers"
+        )
     if ind.size and (ind.min() < 0 or ind.max() >= nrow):
         raise VbiInputError(f"row index outside 1..{nrow}", source=source, field="row indices")
     A = sp.csc_matrix((np.array(val, float), ind, ptr), shape=(nrow, ncol))
@@ -176,8 +183,9 @@ def read_harwell_boeing(path) -> sp.csc_matrix:
             A = (A + A.T - sp.diags(A.diagonal())).tocsc()
         elif abs(A - A.T).max() > 1e-10 * abs(A).max():
             # both triangles stored (older ANSYS releases did so): accept only if they agree
-            raise VbiInputError("a symmetric (RSA) file stores both triangles and they differ", source=source,
-                                field="row indices")
+            raise VbiInputError(
+                "a symmetric (RSA) file stores both triangles and they differ", source=source, field="row indices"
+            )
     return A
 
 
@@ -196,9 +204,18 @@ def _fortran_e(x: float, width: int, digits: int, scale: bool, exponent: str) ->
     return text.rjust(width)
 
 
-def write_harwell_boeing(path, A, *, title: str = "vbi-jax matrix", key: str = "VBIJAX",
-                         mxtype: str = "RSA", ptr_format: str = "(8I10)", ind_format: str = "(8I10)",
-                         val_format: str = "(4E20.12)", exponent: str = "E") -> None:
+def write_harwell_boeing(
+    path,
+    A,
+    *,
+    title: str = "vbi-jax matrix",
+    key: str = "VBIJAX",
+    mxtype: str = "RSA",
+    ptr_format: str = "(8I10)",
+    ind_format: str = "(8I10)",
+    val_format: str = "(4E20.12)",
+    exponent: str = "E",
+) -> None:
     """Write a square matrix `A` (dense or sparse) in the Harwell-Boeing layout of ANSYS's HBMAT.
 
     `mxtype` "RSA" stores the lower triangle (A must be symmetric), "RUA" all entries. `val_format` is a
@@ -218,13 +235,15 @@ def write_harwell_boeing(path, A, *, title: str = "vbi-jax matrix", key: str = "
 
     def ints(values, fmt):
         count, width = fmt[0], fmt[1]
-        return ["".join(f"{v:{width}d}" for v in values[i:i + count]) for i in range(0, len(values), count)]
+        return ["".join(f"{v:{width}d}" for v in values[i : i + count]) for i in range(0, len(values), count)]
 
     def reals(values, fmt):
         count, width, kind, digits, scale = fmt
         exp = "D" if (kind == "D" or exponent.upper() == "D") else "E"
-        return ["".join(_fortran_e(v, width, digits, scale, exp) for v in values[i:i + count])
-                for i in range(0, len(values), count)]
+        return [
+            "".join(_fortran_e(v, width, digits, scale, exp) for v in values[i : i + count])
+            for i in range(0, len(values), count)
+        ]
 
     p_lines = ints(list(A.indptr + 1), pf)
     i_lines = ints(list(A.indices + 1), inf)
@@ -304,8 +323,11 @@ def read_dof_map(path) -> DofMap:
                 base = int(f[1])
                 if base not in (0, 1):
                     raise VbiInputError(f"base must be 0 or 1, got {base}", source=source, field=where)
-            elif rec == "dof" or (len(f) == 3 and f[1].upper() in DOF_LABELS) or (
-                    len(f) == 3 and f[0].isdigit() and not f[2].lstrip("+-").replace(".", "").isdigit()):
+            elif (
+                rec == "dof"
+                or (len(f) == 3 and f[1].upper() in DOF_LABELS)
+                or (len(f) == 3 and f[0].isdigit() and not f[2].lstrip("+-").replace(".", "").isdigit())
+            ):
                 if rec == "dof":
                     g = f[1:]
                 elif f[1].upper() in DOF_LABELS:
@@ -316,8 +338,9 @@ def read_dof_map(path) -> DofMap:
                     raise ValueError
                 label = g[1].upper()
                 if label not in DOF_LABELS:
-                    raise VbiInputError(f"unknown DOF label {g[1]!r} (expected one of {DOF_LABELS})",
-                                        source=source, field=where)
+                    raise VbiInputError(
+                        f"unknown DOF label {g[1]!r} (expected one of {DOF_LABELS})", source=source, field=where
+                    )
                 dofs.append((int(g[0]), DOF_LABELS.index(label), int(g[2]), lineno))
             elif rec == "node":
                 if len(f) != 5:
@@ -332,8 +355,9 @@ def read_dof_map(path) -> DofMap:
                     raise ValueError
                 frames[int(f[1])] = np.array([float(x) for x in f[2:]]).reshape(3, 3)
             else:
-                raise VbiInputError(f"unknown record {f[0]!r} (expected dof, node, deck, frame or base)",
-                                    source=source, field=where)
+                raise VbiInputError(
+                    f"unknown record {f[0]!r} (expected dof, node, deck, frame or base)", source=source, field=where
+                )
         except (ValueError, IndexError) as exc:
             if isinstance(exc, VbiInputError):
                 raise
@@ -347,8 +371,7 @@ def read_dof_map(path) -> DofMap:
     seen_rows, seen_pairs = {}, set()
     for nid, j, row, lineno in dofs:
         if nid not in index:
-            raise VbiInputError(f"node {nid} has DOFs but no node record (coordinates)", source=source,
-                                field=lineno)
+            raise VbiInputError(f"node {nid} has DOFs but no node record (coordinates)", source=source, field=lineno)
         if (nid, j) in seen_pairs:
             raise VbiInputError(f"node {nid} {DOF_LABELS[j]} listed twice", source=source, field=lineno)
         seen_pairs.add((nid, j))
@@ -374,8 +397,15 @@ def read_dof_map(path) -> DofMap:
         raise VbiInputError("deck arc lengths must be distinct", source=source, field="deck")
     rn = np.array([seen_rows[r][0] for r in range(n)])
     rd = np.array([seen_rows[r][1] for r in range(n)])
-    return DofMap(node_ids=np.array(ids), node_xyz=np.array([coords[k] for k in ids], float), node_frames=nf,
-                  row_node=rn, row_dof=rd, deck_nodes=np.array([index[k] for k in order]), deck_s=ds)
+    return DofMap(
+        node_ids=np.array(ids),
+        node_xyz=np.array([coords[k] for k in ids], float),
+        node_frames=nf,
+        row_node=rn,
+        row_dof=rd,
+        deck_nodes=np.array([index[k] for k in order]),
+        deck_s=ds,
+    )
 
 
 def write_dof_map(path, dof_map: DofMap) -> None:
@@ -393,8 +423,15 @@ def write_dof_map(path, dof_map: DofMap) -> None:
     Path(path).write_text("\n".join(out) + "\n")
 
 
-def import_bridge(K_file, M_file, dof_map_file, *, damping_ratio: float = 0.05,
-                  damping_modes: tuple[int, int] = (1, 2), symmetry_rtol: float = 1e-8) -> BridgeModel:
+def import_bridge(
+    K_file,
+    M_file,
+    dof_map_file,
+    *,
+    damping_ratio: float = 0.05,
+    damping_modes: tuple[int, int] = (1, 2),
+    symmetry_rtol: float = 1e-8,
+) -> BridgeModel:
     """A `BridgeModel` from externally assembled stiffness (N/m) and mass (kg) matrices on the free DOFs and a
     DOF map (see the module docstring), with Rayleigh damping `damping_ratio` fitted to `damping_modes`."""
     K = read_matrix(K_file)
@@ -402,24 +439,38 @@ def import_bridge(K_file, M_file, dof_map_file, *, damping_ratio: float = 0.05,
     dm = read_dof_map(dof_map_file)
     for A, f in ((K, K_file), (M, M_file)):
         if A.shape[0] != dm.n_rows:
-            raise VbiInputError(f"matrix is {A.shape[0]} x {A.shape[1]} but the DOF map {dof_map_file} lists "
-                                f"{dm.n_rows} rows", source=str(f))
+            raise VbiInputError(
+                f"matrix is {A.shape[0]} x {A.shape[1]} but the DOF map {dof_map_file} lists {dm.n_rows} rows",
+                source=str(f),
+            )
         asym = abs(A - A.T).max()
         scale = abs(A).max()
         if not np.isfinite(scale) or scale == 0:
             raise VbiInputError("matrix is zero or not finite", source=str(f))
         if asym > symmetry_rtol * scale:
-            raise VbiInputError(f"matrix is not symmetric (max |A - A^T| = {asym:.3e}, max |A| = {scale:.3e})",
-                                source=str(f))
+            raise VbiInputError(
+                f"matrix is not symmetric (max |A - A^T| = {asym:.3e}, max |A| = {scale:.3e})", source=str(f)
+            )
     Kd, Md = K.toarray(), M.toarray()
     Kd, Md = 0.5 * (Kd + Kd.T), 0.5 * (Md + Md.T)
     dofs = np.stack([dm.row_node, dm.row_dof], -1)
-    return BridgeModel.from_full(Kd, Md, dofs, np.zeros(dm.n_rows, bool), dm.node_xyz, dm.node_frames,
-                                 dm.deck_nodes, dm.deck_s, (), damping_ratio, damping_modes, node_ids=dm.node_ids)
+    return BridgeModel.from_full(
+        Kd,
+        Md,
+        dofs,
+        np.zeros(dm.n_rows, bool),
+        dm.node_xyz,
+        dm.node_frames,
+        dm.deck_nodes,
+        dm.deck_s,
+        (),
+        damping_ratio,
+        damping_modes,
+        node_ids=dm.node_ids,
+    )
 
 
-def export_bridge(model: BridgeModel, K_file, M_file, dof_map_file, *, global_axes: bool = True,
-                  **hb_options) -> None:
+def export_bridge(model: BridgeModel, K_file, M_file, dof_map_file, *, global_axes: bool = True, **hb_options) -> None:
     """Write `model`'s free-DOF K and M (Harwell-Boeing unless the name ends in .mtx/.mm) and its DOF map.
 
     With `global_axes`, nodes whose 6 DOFs are all free are written in the global axes (like an FE program
@@ -436,7 +487,7 @@ def export_bridge(model: BridgeModel, K_file, M_file, dof_map_file, *, global_ax
                 continue
             F = model.node_frames[a]
             for blk in (0, 3):
-                r = np.array(rows[blk:blk + 3])
+                r = np.array(rows[blk : blk + 3])
                 Q[np.ix_(r, r)] = F  # u_nodal = F u_global
             frames[a] = np.eye(3)
         K, M = Q.T @ K @ Q, Q.T @ M @ Q
@@ -446,14 +497,18 @@ def export_bridge(model: BridgeModel, K_file, M_file, dof_map_file, *, global_ax
     keep = np.union1d(used, deck)
     remap = -np.ones(model.node_xyz.shape[0], int)
     remap[keep] = np.arange(keep.size)
-    dm = DofMap(node_ids=model.node_ids[keep] + (1 if model.spec is not None else 0),
-                node_xyz=model.node_xyz[keep], node_frames=frames[keep], row_node=remap[model.dofs[:, 0]],
-                row_dof=model.dofs[:, 1], deck_nodes=remap[deck], deck_s=model.deck_s)
+    dm = DofMap(
+        node_ids=model.node_ids[keep] + (1 if model.spec is not None else 0),
+        node_xyz=model.node_xyz[keep],
+        node_frames=frames[keep],
+        row_node=remap[model.dofs[:, 0]],
+        row_dof=model.dofs[:, 1],
+        deck_nodes=remap[deck],
+        deck_s=model.deck_s,
+    )
     for A, f in ((K, K_file), (M, M_file)):
         if Path(f).suffix.lower() in (".mtx", ".mm"):
-            scipy.io.mmwrite(str(f), sp.coo_matrix(np.where(np.abs(A) > 0, A, 0.0)), symmetry="symmetric",
-                             precision=17)
+            scipy.io.mmwrite(str(f), sp.coo_matrix(np.where(np.abs(A) > 0, A, 0.0)), symmetry="symmetric", precision=17)
         else:
             write_harwell_boeing(f, sp.csc_matrix(A), **hb_options)
     write_dof_map(dof_map_file, dm)
-

@@ -73,8 +73,14 @@ class ModalBridge(eqx.Module):
         return jnp.cumsum(self.mass_fractions, axis=0)
 
 
-def modal_reduction(model: BridgeModel, n_modes: int | None = None, f_max: float | None = None, *,
-                    keep_full: bool = False, torsion_radius: float | None = None):
+def modal_reduction(
+    model: BridgeModel,
+    n_modes: int | None = None,
+    f_max: float | None = None,
+    *,
+    keep_full: bool = False,
+    torsion_radius: float | None = None,
+):
     """Reduce `model` to its lowest `n_modes` modes, or to all modes up to `f_max` (Hz) (default: 30 modes).
 
     Returns a `ModalBridge`; with `keep_full=True`, the tuple `(ModalBridge, Phi)` with the full
@@ -96,18 +102,26 @@ def modal_reduction(model: BridgeModel, n_modes: int | None = None, f_max: float
     part = phi.T @ model.M @ model.influence
     if torsion_radius is None:
         spec = model.spec
-        torsion_radius = (math.sqrt(spec.deck_torsional_mass / spec.deck_mass_per_length)
-                          if spec is not None else 3.0)
+        torsion_radius = math.sqrt(spec.deck_torsional_mass / spec.deck_mass_per_length) if spec is not None else 3.0
     trib = np.gradient(model.deck_s) if model.deck_s.size > 1 else np.ones(1)
-    e = np.stack([np.einsum("k,mk->m", trib, deck[:, :, c] ** 2) for c in range(3)]
-                 + [torsion_radius**2 * np.einsum("k,mk->m", trib, deck[:, :, 3] ** 2)], -1)
+    e = np.stack(
+        [np.einsum("k,mk->m", trib, deck[:, :, c] ** 2) for c in range(3)]
+        + [torsion_radius**2 * np.einsum("k,mk->m", trib, deck[:, :, 3] ** 2)],
+        -1,
+    )
     frac = e / np.maximum(e.sum(-1, keepdims=True), 1e-300)
     modal = ModalBridge(
-        omega=jnp.asarray(omega), zeta=jnp.asarray(zeta), deck_modes=jnp.asarray(deck),
-        deck_s=jnp.asarray(model.deck_s), deck_psi=jnp.asarray(model.deck_psi),
-        participation=jnp.asarray(part), effective_mass=jnp.asarray(part**2),
-        total_mass=jnp.asarray(model.total_mass()), direction_fractions=jnp.asarray(frac),
-        length=jnp.asarray(model.length))
+        omega=jnp.asarray(omega),
+        zeta=jnp.asarray(zeta),
+        deck_modes=jnp.asarray(deck),
+        deck_s=jnp.asarray(model.deck_s),
+        deck_psi=jnp.asarray(model.deck_psi),
+        participation=jnp.asarray(part),
+        effective_mass=jnp.asarray(part**2),
+        total_mass=jnp.asarray(model.total_mass()),
+        direction_fractions=jnp.asarray(frac),
+        length=jnp.asarray(model.length),
+    )
     return (modal, phi) if keep_full else modal
 
 
@@ -126,7 +140,8 @@ def _deck_interp(deck_dofs, deck_s, deck_psi, s, lateral, height):
 
 
 def deck_interp_element(deck_dofs, deck_s, deck_psi, e, xi, lateral, height):
-    """`_deck_interp` (the deck point modes at arc length s) inside chord element `e` at local coordinate `xi` in [0, 1] (no range check)."""
+    """`_deck_interp` (the deck point modes at arc length s) inside chord element `e` at local coordinate `xi` in [0,
+    1] (no range check)."""
     h = deck_s[e + 1] - deck_s[e]
     pi_, pj = deck_psi[e], deck_psi[e + 1]
     pc = 0.5 * (pi_ + pj)
@@ -140,7 +155,7 @@ def deck_interp_element(deck_dofs, deck_s, deck_psi, e, xi, lateral, height):
 
     ti, ri = to_chord(deck_dofs[:, e], pi_ - pc)
     tj, rj = to_chord(deck_dofs[:, e + 1], pj - pc)
-    h1, h2, h3, h4 = 1 - 3 * xi**2 + 2 * xi**3, xi - 2 * xi**2 + xi**3, 3 * xi**2 - 2 * xi**3, -xi**2 + xi**3
+    h1, h2, h3, h4 = 1 - 3 * xi**2 + 2 * xi**3, xi - 2 * xi**2 + xi**3, 3 * xi**2 - 2 * xi**3, -(xi**2) + xi**3
     d1, d2, d3, d4 = -6 * xi + 6 * xi**2, 1 - 4 * xi + 3 * xi**2, 6 * xi - 6 * xi**2, -2 * xi + 3 * xi**2
     u = (1 - xi) * ti[:, 0] + xi * tj[:, 0]
     rx = (1 - xi) * ri[:, 0] + xi * rj[:, 0]
@@ -162,8 +177,12 @@ _deck_interp_many = eqx.filter_jit(jax.vmap(_deck_interp, in_axes=(None, None, N
 
 
 @jax.jit
-def deck_point_modes(modal: ModalBridge, s: Float[Array, ""], lateral: float | Float[Array, ""] = 0.0,
-                     height: float | Float[Array, ""] = 0.0) -> Float[Array, "m 4"]:
+def deck_point_modes(
+    modal: ModalBridge,
+    s: Float[Array, ""],
+    lateral: float | Float[Array, ""] = 0.0,
+    height: float | Float[Array, ""] = 0.0,
+) -> Float[Array, "m 4"]:
     """Mode shapes at the point of the deck section at arc length `s` (m), `lateral` (m, along n, positive
     toward the centre of curvature; track 1 centre is at -2.5) and `height` (m above the deck axis; rail
     head at +2.0).
@@ -180,8 +199,10 @@ def describe_mode(modal: ModalBridge, i: int) -> str:
     frac = np.asarray(modal.direction_fractions[i])
     mf = np.asarray(modal.mass_fractions[i])
     k = int(np.argmax(frac))
-    return (f"{DIRECTIONS[k]} ({100 * frac[k]:.0f} % of deck motion); effective mass "
-            f"X {100 * mf[0]:.1f} %, Y {100 * mf[1]:.1f} %, Z {100 * mf[2]:.1f} %")
+    return (
+        f"{DIRECTIONS[k]} ({100 * frac[k]:.0f} % of deck motion); effective mass "
+        f"X {100 * mf[0]:.1f} %, Y {100 * mf[1]:.1f} %, Z {100 * mf[2]:.1f} %"
+    )
 
 
 def mode_table(modal: ModalBridge) -> pd.DataFrame:
@@ -193,8 +214,13 @@ def mode_table(modal: ModalBridge) -> pd.DataFrame:
     frac = np.asarray(modal.mass_fractions)
     cum = np.cumsum(frac, axis=0)
     dirs = [DIRECTIONS[int(k)] for k in np.argmax(np.asarray(modal.direction_fractions), axis=1)]
-    data = {"mode": np.arange(1, omega.size + 1), "period_s": 2 * np.pi / omega,
-            "frequency_hz": omega / (2 * np.pi), "direction": dirs, "zeta": np.asarray(modal.zeta)}
+    data = {
+        "mode": np.arange(1, omega.size + 1),
+        "period_s": 2 * np.pi / omega,
+        "frequency_hz": omega / (2 * np.pi),
+        "direction": dirs,
+        "zeta": np.asarray(modal.zeta),
+    }
     for j, ax in enumerate("XYZ"):
         data[f"meff_{ax}_kg"] = meff[:, j]
     for j, ax in enumerate("XYZ"):
@@ -202,4 +228,3 @@ def mode_table(modal: ModalBridge) -> pd.DataFrame:
     for j, ax in enumerate("XYZ"):
         data[f"cum_{ax}"] = cum[:, j]
     return pd.DataFrame(data)
-

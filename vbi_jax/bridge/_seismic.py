@@ -54,8 +54,12 @@ class _SeismicLoad(eqx.Module):
 def _solver(solver):
     if isinstance(solver, dfx.AbstractSolver):
         return solver
-    names = {"generalized-alpha": GeneralizedAlpha, "newmark": lambda: GeneralizedAlpha(rho_inf=1.0),
-             "kvaerno5": dfx.Kvaerno5, "tsit5": dfx.Tsit5}
+    names = {
+        "generalized-alpha": GeneralizedAlpha,
+        "newmark": lambda: GeneralizedAlpha(rho_inf=1.0),
+        "kvaerno5": dfx.Kvaerno5,
+        "tsit5": dfx.Tsit5,
+    }
     if solver not in names:
         raise VbiInputError(f"expected one of {sorted(names)} or a diffrax solver, got {solver!r}", field="solver")
     return names[solver]()
@@ -66,8 +70,18 @@ def _integrate(term, solver, t_end, dt, ts, adaptive, rtol, atol, max_steps):
     n = term.mass.shape[0]
     y0 = (jnp.zeros(n), jnp.zeros(n))
     ctrl = dfx.PIDController(rtol=rtol, atol=atol) if adaptive else dfx.ConstantStepSize()
-    sol = dfx.diffeqsolve(term, solver, 0.0, t_end, dt, y0, saveat=dfx.SaveAt(ts=ts), stepsize_controller=ctrl,
-                          max_steps=max_steps, throw=False)
+    sol = dfx.diffeqsolve(
+        term,
+        solver,
+        0.0,
+        t_end,
+        dt,
+        y0,
+        saveat=dfx.SaveAt(ts=ts),
+        stepsize_controller=ctrl,
+        max_steps=max_steps,
+        throw=False,
+    )
     return sol.ys, sol.result == dfx.RESULTS.successful
 
 
@@ -86,8 +100,9 @@ def _run(term, solver, t_end, dt, ts, rtol, atol, max_steps):
     dt = check_positive(dt, "dt")
     if max_steps is None:
         max_steps = int(math.ceil(t_end / dt)) + 16 if not adaptive else 1_000_000
-    (u, v), ok = _integrate(term, solver, jnp.asarray(t_end), jnp.asarray(dt), jnp.asarray(ts), adaptive, rtol,
-                            atol, max_steps)
+    (u, v), ok = _integrate(
+        term, solver, jnp.asarray(t_end), jnp.asarray(dt), jnp.asarray(ts), adaptive, rtol, atol, max_steps
+    )
     return np.asarray(u), np.asarray(v), bool(ok)
 
 
@@ -126,8 +141,9 @@ class SeismicResponse:
         else:
             ut = np.array([np.interp(t, self.time, self.u[:, k]) for k in range(self.u.shape[1])])
             d = self.model.deck_displacement(ut, s, lateral, height)
-        return pd.DataFrame({"s_m": s, "tangential_m": d[:, 0], "radial_m": -d[:, 1], "vertical_m": d[:, 2],
-                             "torsion_rad": d[:, 3]})
+        return pd.DataFrame(
+            {"s_m": s, "tangential_m": d[:, 0], "radial_m": -d[:, 1], "vertical_m": d[:, 2], "torsion_rad": d[:, 3]}
+        )
 
     def fourier(self) -> pd.DataFrame:
         """Fourier amplitude spectra of the midpoint displacement histories (see
@@ -147,9 +163,18 @@ def _peaks(mid: pd.DataFrame) -> dict:
     return out
 
 
-def bridge_seismic_response(modal: ModalBridge, motion: GroundMotion, *, t_end: float | None = None,
-                            dt: float = 0.005, save_dt: float = 0.01, solver="generalized-alpha",
-                            rtol: float = 1e-6, atol: float = 1e-9, max_steps: int | None = None) -> SeismicResponse:
+def bridge_seismic_response(
+    modal: ModalBridge,
+    motion: GroundMotion,
+    *,
+    t_end: float | None = None,
+    dt: float = 0.005,
+    save_dt: float = 0.01,
+    solver="generalized-alpha",
+    rtol: float = 1e-6,
+    atol: float = 1e-9,
+    max_steps: int | None = None,
+) -> SeismicResponse:
     """Modal seismic response of the bridge alone to the uniform support motion `motion`.
 
     **Arguments**
@@ -167,8 +192,13 @@ def bridge_seismic_response(modal: ModalBridge, motion: GroundMotion, *, t_end: 
     if not isinstance(motion, GroundMotion):
         raise VbiInputError(f"expected a GroundMotion, got {type(motion).__name__}", field="motion")
     t_end, ts = _time_grid(motion, t_end, save_dt)
-    term = StructuralTerm(jnp.ones_like(modal.omega), 2.0 * modal.zeta * modal.omega, modal.omega**2,
-                          _SeismicLoad(modal.participation, motion), diagonal=True)
+    term = StructuralTerm(
+        jnp.ones_like(modal.omega),
+        2.0 * modal.zeta * modal.omega,
+        modal.omega**2,
+        _SeismicLoad(modal.participation, motion),
+        diagonal=True,
+    )
     q, _, ok = _run(term, solver, t_end, dt, ts, rtol, atol, max_steps)
     mid = np.asarray(deck_point_modes(modal, 0.5 * modal.length, 0.0, 0.0))  # (m, 4)
     d = q @ mid
@@ -176,25 +206,45 @@ def bridge_seismic_response(modal: ModalBridge, motion: GroundMotion, *, t_end: 
     return SeismicResponse(time=ts, midspan=midspan, peaks=_peaks(midspan), successful=ok, modal=modal, q=q)
 
 
-def direct_seismic_response(model: BridgeModel, motion: GroundMotion, *, t_end: float | None = None,
-                            dt: float = 0.005, save_dt: float = 0.01, solver="generalized-alpha",
-                            rtol: float = 1e-6, atol: float = 1e-9, max_steps: int | None = None) -> SeismicResponse:
+def direct_seismic_response(
+    model: BridgeModel,
+    motion: GroundMotion,
+    *,
+    t_end: float | None = None,
+    dt: float = 0.005,
+    save_dt: float = 0.01,
+    solver="generalized-alpha",
+    rtol: float = 1e-6,
+    atol: float = 1e-9,
+    max_steps: int | None = None,
+) -> SeismicResponse:
     """Direct integration of the full FE system `M u'' + C u' + K u = -M r a_g(t)` (dense matrices; the
     reference the modal path is checked against; use small models). Arguments as `bridge_seismic_response`."""
     if not isinstance(model, BridgeModel):
         raise VbiInputError(f"expected a BridgeModel, got {type(model).__name__}", field="model")
     t_end, ts = _time_grid(motion, t_end, save_dt)
     M = jnp.asarray(model.M)
-    term = StructuralTerm(M, jnp.asarray(model.C), jnp.asarray(model.K),
-                          _SeismicLoad(M @ jnp.asarray(model.influence), motion), diagonal=False)
+    term = StructuralTerm(
+        M,
+        jnp.asarray(model.C),
+        jnp.asarray(model.K),
+        _SeismicLoad(M @ jnp.asarray(model.influence), motion),
+        diagonal=False,
+    )
     u, _, ok = _run(term, solver, t_end, dt, ts, rtol, atol, max_steps)
     d = model.deck_displacement(u, [0.5 * model.length])[:, 0, :]
     midspan = pd.DataFrame({"time_s": ts, "vertical_m": d[:, 2], "radial_m": -d[:, 1]})
     return SeismicResponse(time=ts, midspan=midspan, peaks=_peaks(midspan), successful=ok, model=model, u=u)
 
 
-def traffic_mass_model(model: BridgeModel, *, traffic_mass_per_length: float = REFERENCE_TRAFFIC_MASS_PER_LENGTH,
-                       psi: float = PSI_21, lateral: float | None = None, height: float | None = None) -> BridgeModel:
+def traffic_mass_model(
+    model: BridgeModel,
+    *,
+    traffic_mass_per_length: float = REFERENCE_TRAFFIC_MASS_PER_LENGTH,
+    psi: float = PSI_21,
+    lateral: float | None = None,
+    height: float | None = None,
+) -> BridgeModel:
     """`model` with EC8's quasi-permanent traffic mass psi Q_k (kg/m) on track 1 over the whole deck.
 
     `lateral`, `height` (m): where the mass sits relative to the deck axis; default the track 1 centre at rail
@@ -210,10 +260,16 @@ def traffic_mass_model(model: BridgeModel, *, traffic_mass_per_length: float = R
     return model.with_line_mass(psi * q, lateral, height)
 
 
-def conventional_seismic_analysis(motion: GroundMotion, spec: BridgeSpec | None = None, *,
-                                  traffic_mass: bool = True, n_modes: int | None = None, f_max: float | None = 30.0,
-                                  traffic_mass_per_length: float = REFERENCE_TRAFFIC_MASS_PER_LENGTH,
-                                  **solve_kw) -> SeismicResponse:
+def conventional_seismic_analysis(
+    motion: GroundMotion,
+    spec: BridgeSpec | None = None,
+    *,
+    traffic_mass: bool = True,
+    n_modes: int | None = None,
+    f_max: float | None = 30.0,
+    traffic_mass_per_length: float = REFERENCE_TRAFFIC_MASS_PER_LENGTH,
+    **solve_kw,
+) -> SeismicResponse:
     """The paper's conventional analysis (Section 3.2) in one call: assemble `spec` (default: the reference
     bridge, effective stiffness as in all the paper's seismic analyses unless the spec says otherwise), add
     0.3 Q_k on track 1 when `traffic_mass`, reduce to the modes up to `f_max` Hz (or `n_modes`), integrate."""

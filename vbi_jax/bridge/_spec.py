@@ -89,8 +89,14 @@ class AbutmentBearings:
 
     def restrained_local_dofs(self) -> tuple[int, ...]:
         """Local DOF indices (0..5 = t, n, z, rot_t, rot_n, rot_z) that the bearings fix."""
-        flags = (self.tangential, self.radial, self.vertical, self.torsion,
-                 self.rotation_radial_axis, self.rotation_vertical_axis)
+        flags = (
+            self.tangential,
+            self.radial,
+            self.vertical,
+            self.torsion,
+            self.rotation_radial_axis,
+            self.rotation_vertical_axis,
+        )
         return tuple(i for i, f in enumerate(flags) if f)
 
 
@@ -211,8 +217,13 @@ class BridgeSpec:
     def from_dict(cls, data: dict, *, source: str = "<dict>") -> "BridgeSpec":
         """Build a spec from the nested dict of the TOML layout."""
         kw: dict[str, Any] = {}
-        sub = {"deck": DeckSection, "deck_material": Material, "pier_material": Material,
-               "bearings": AbutmentBearings, "track": TrackSpec}
+        sub = {
+            "deck": DeckSection,
+            "deck_material": Material,
+            "pier_material": Material,
+            "bearings": AbutmentBearings,
+            "track": TrackSpec,
+        }
         names = {f.name for f in dataclasses.fields(cls)}
         for key, value in data.items():
             if key not in names:
@@ -263,14 +274,16 @@ class BridgeSpec:
         """Deck torsional mass moment of inertia per length (kg m^2/m)."""
         if self.torsional_mass is not None:
             return float(self.torsional_mass)
-        return (self.deck_material.density * (self.deck.inertia_vertical + self.deck.inertia_horizontal)
-                + self.superimposed_mass * self.superimposed_radius_of_gyration**2)
+        return (
+            self.deck_material.density * (self.deck.inertia_vertical + self.deck.inertia_horizontal)
+            + self.superimposed_mass * self.superimposed_radius_of_gyration**2
+        )
 
 
 def _bare(exc: VbiInputError) -> str:
     msg = str(exc)
     if exc.field is not None and msg.startswith(f"{exc.field}: "):
-        msg = msg[len(exc.field) + 2:]
+        msg = msg[len(exc.field) + 2 :]
     return msg
 
 
@@ -278,8 +291,9 @@ def _build(klass, values: dict, source: str, prefix: str):
     names = {f.name for f in dataclasses.fields(klass)}
     for key in values:
         if key not in names:
-            raise VbiInputError(f"unknown key (expected one of {sorted(names)})", source=source,
-                                field=f"{prefix}.{key}")
+            raise VbiInputError(
+                f"unknown key (expected one of {sorted(names)})", source=source, field=f"{prefix}.{key}"
+            )
     try:
         return klass(**values)
     except VbiInputError as exc:
@@ -308,8 +322,7 @@ def _validate(spec: BridgeSpec) -> None:
     setf("radius", radius)
     length = sum(spec.spans)
     if length / radius >= math.pi:
-        raise VbiInputError(f"deck of {length} m subtends more than a half circle at R = {radius} m",
-                            field="radius")
+        raise VbiInputError(f"deck of {length} m subtends more than a half circle at R = {radius} m", field="radius")
 
     if not isinstance(spec.piers, (tuple, list)) or not all(isinstance(p, PierSpec) for p in spec.piers):
         raise VbiInputError("expected a sequence of PierSpec", field="piers")
@@ -320,25 +333,35 @@ def _validate(spec: BridgeSpec) -> None:
     if not any(given) and len(spec.piers) != len(spec.spans) - 1:
         raise VbiInputError(
             f"{len(spec.spans)} spans need {len(spec.spans) - 1} piers at the span joints, got "
-            f"{len(spec.piers)} (or give each pier a position)", field="piers")
+            f"{len(spec.piers)} (or give each pier a position)",
+            field="piers",
+        )
     if all(given):
         prev = 0.0
         for i, p in enumerate(spec.piers):
             if not (0.0 < p.position < length):
-                raise VbiInputError(f"pier at s = {p.position} m is outside the deck (0, {length}) m",
-                                    field=f"piers[{i}].position")
+                raise VbiInputError(
+                    f"pier at s = {p.position} m is outside the deck (0, {length}) m", field=f"piers[{i}].position"
+                )
             if p.position <= prev and i > 0:
                 raise VbiInputError("pier positions must increase strictly", field=f"piers[{i}].position")
             prev = p.position
 
-    for name, klass in (("deck", DeckSection), ("deck_material", Material), ("pier_material", Material),
-                        ("bearings", AbutmentBearings), ("track", TrackSpec)):
+    for name, klass in (
+        ("deck", DeckSection),
+        ("deck_material", Material),
+        ("pier_material", Material),
+        ("bearings", AbutmentBearings),
+        ("track", TrackSpec),
+    ):
         if not isinstance(getattr(spec, name), klass):
             raise VbiInputError(f"expected a {klass.__name__}, got {getattr(spec, name)!r}", field=name)
 
     setf("superimposed_mass", check_positive(spec.superimposed_mass, "superimposed_mass", allow_zero=True))
-    setf("superimposed_radius_of_gyration",
-         check_positive(spec.superimposed_radius_of_gyration, "superimposed_radius_of_gyration", allow_zero=True))
+    setf(
+        "superimposed_radius_of_gyration",
+        check_positive(spec.superimposed_radius_of_gyration, "superimposed_radius_of_gyration", allow_zero=True),
+    )
     if spec.torsional_mass is not None:
         setf("torsional_mass", check_positive(spec.torsional_mass, "torsional_mass"))
     if spec.stiffness not in STIFFNESS_CASES:
@@ -382,26 +405,40 @@ def _fmt(v) -> str:
 
 
 _UNITS = {
-    "spans": "m, along the deck axis", "radius": "m, horizontal radius of curvature (inf: straight)",
+    "spans": "m, along the deck axis",
+    "radius": "m, horizontal radius of curvature (inf: straight)",
     "superimposed_mass": "kg/m, superimposed dead load on the deck axis",
     "superimposed_radius_of_gyration": "m, of the superimposed load about the deck axis",
     "torsional_mass": "kg m^2/m (absent: density (I_v + I_h) + sdl r^2)",
     "stiffness": '"uncracked" or "effective"',
     "effective_pier_flexure_factor": "-, pier EI factor (both axes) in the effective case",
     "effective_deck_torsion_factor": "-, deck GJ factor in the effective case",
-    "damping_ratio": "-, Rayleigh", "damping_modes": "-, the two modes the Rayleigh damping is fitted to",
-    "max_deck_element": "m", "pier_elements": "-",
-    "area": "m^2", "torsion_constant": "m^4", "inertia_vertical": "m^4, bending in the vertical plane",
-    "inertia_horizontal": "m^4, bending in the horizontal plane", "youngs_modulus": "Pa",
-    "poisson_ratio": "-", "density": "kg/m^3", "height": "m, base to deck axis",
+    "damping_ratio": "-, Rayleigh",
+    "damping_modes": "-, the two modes the Rayleigh damping is fitted to",
+    "max_deck_element": "m",
+    "pier_elements": "-",
+    "area": "m^2",
+    "torsion_constant": "m^4",
+    "inertia_vertical": "m^4, bending in the vertical plane",
+    "inertia_horizontal": "m^4, bending in the horizontal plane",
+    "youngs_modulus": "Pa",
+    "poisson_ratio": "-",
+    "density": "kg/m^3",
+    "height": "m, base to deck axis",
     "tangential_top": "m, outer size along the deck tangent at the top",
-    "tangential_base": "m, at the base (linear taper)", "radial_top": "m, outer size along the radius",
-    "radial_base": "m", "wall_thickness": "m", "position": "m, arc length (absent: span joints)",
+    "tangential_base": "m, at the base (linear taper)",
+    "radial_top": "m, outer size along the radius",
+    "radial_base": "m",
+    "wall_thickness": "m",
+    "position": "m, arc length (absent: span joints)",
     "outward_offset": "m, track 1 centre radially outward of the deck axis",
-    "rail_height": "m, rail head above the deck axis", "contact_distance": "m, 2b",
+    "rail_height": "m, rail head above the deck axis",
+    "contact_distance": "m, 2b",
     "cant": "rad, outer rail raised",
-    "tangential": "restrained at the abutments? (deck frame t)", "radial": "restrained? (n)",
-    "vertical": "restrained? (z)", "torsion": "restrained? (rotation about t)",
+    "tangential": "restrained at the abutments? (deck frame t)",
+    "radial": "restrained? (n)",
+    "vertical": "restrained? (z)",
+    "torsion": "restrained? (rotation about t)",
     "rotation_radial_axis": "restrained? (rotation about n)",
     "rotation_vertical_axis": "restrained? (rotation about z)",
 }

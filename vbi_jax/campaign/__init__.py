@@ -6,10 +6,9 @@ per bin of a scenario parameter, lognormal fragility fits) with their plots.
 `run_campaign` runs the scenarios through the coupled solver, `jax.vmap`ped in chunks (`_runner`); the
 statistics, scenario tables and the store need no JAX. The results columns (`RESULT_COLUMNS`) carry the
 paper's instantaneous Q/P and offload factor and, beside them, Y/Q as EN 14363 evaluates it (`[safety]`
-section, `vbi_jax.metrics.StandardEvaluation`); the report uses the paper's by default, the standard's with
+section, `vbi_jax.metrics.EN14363Evaluation`); the report uses the paper's by default, the standard's with
 `metric="en14363"` (docs/safety_evaluation.md).
 """
-
 
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._scenarios import DEFAULT_SCENARIO as DEFAULT_SCENARIO
@@ -66,7 +65,8 @@ from ._runner import order_for_sharing as order_for_sharing
 from ._runner import quiet_steps as quiet_steps
 from ._runner import scenario_group as scenario_group
 from ._runner import worker_pool as worker_pool
-from ._runner import standard_evaluation as standard_evaluation
+from ._runner import en14363_evaluation as en14363_evaluation
+
 # what `prepare` returns: a scenario set-up (`vbi_jax.scenario.ScenarioSetup`) with the campaign's step
 from ._runner import CampaignInputs as CampaignInputs
 from ._runner import arrival_problems as arrival_problems
@@ -97,7 +97,7 @@ __all__ = [
     "quiet_steps",
     "scenario_group",
     "worker_pool",
-    "standard_evaluation",
+    "en14363_evaluation",
     "DEFAULT_LIMITS",
     "METRIC_DEFINITIONS",
     "DEFAULT_SCENARIO",

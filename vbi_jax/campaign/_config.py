@@ -8,8 +8,17 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from .._errors import VbiInputError, read_toml
-from ..scenario import (CAMPAIGN_SCHEMA, CampaignOptions, GroundConfig, ModelConfig, RunConfig, SafetyConfig,
-                        ScenariosConfig, SensitivityOptions, check_keys)
+from ..scenario import (
+    CAMPAIGN_SCHEMA,
+    CampaignOptions,
+    GroundConfig,
+    ModelConfig,
+    RunConfig,
+    SafetyConfig,
+    ScenariosConfig,
+    SensitivityOptions,
+    check_keys,
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,14 +51,18 @@ class CampaignConfig:
         tables.setdefault("campaign", {})
         check_config(tables, source=source)
         sens = tables.get("sensitivity")
-        return cls(campaign=CampaignOptions.from_table(tables.get("campaign")),
-                   model=ModelConfig.from_table(tables.get("model")),
-                   ground=GroundConfig.from_table(tables.get("ground")),
-                   scenarios=ScenariosConfig.from_table(tables.get("scenarios")),
-                   run=RunConfig.from_table(tables.get("run")),
-                   safety=SafetyConfig.from_table(tables.get("safety")),
-                   sensitivity=None if sens is None else SensitivityOptions.from_table(sens),
-                   base_dir=base_dir, source=source, tables=tables)
+        return cls(
+            campaign=CampaignOptions.from_table(tables.get("campaign")),
+            model=ModelConfig.from_table(tables.get("model")),
+            ground=GroundConfig.from_table(tables.get("ground")),
+            scenarios=ScenariosConfig.from_table(tables.get("scenarios")),
+            run=RunConfig.from_table(tables.get("run")),
+            safety=SafetyConfig.from_table(tables.get("safety")),
+            sensitivity=None if sens is None else SensitivityOptions.from_table(sens),
+            base_dir=base_dir,
+            source=source,
+            tables=tables,
+        )
 
     def updated(self, changes: Mapping) -> "CampaignConfig":
         """A new configuration with `changes` ({table: {key: value}} merged key by key; a table given as
@@ -67,10 +80,10 @@ class CampaignConfig:
         return copy.deepcopy(self.tables)
 
     def evaluation(self):
-        """The `vbi_jax.metrics.StandardEvaluation` of `[safety]` (its defaults without one)."""
-        from ..metrics import StandardEvaluation
+        """The `vbi_jax.metrics.EN14363Evaluation` of `[safety]` (its defaults without one)."""
+        from ..metrics import EN14363Evaluation
 
-        return StandardEvaluation.from_dict(self.tables.get("safety", {}) or {}, source=self.source)
+        return EN14363Evaluation.from_dict(self.tables.get("safety", {}) or {}, source=self.source)
 
 
 def as_config(cfg) -> CampaignConfig:
@@ -96,8 +109,11 @@ def check_config(tables: Mapping, source: str = "config") -> None:
     sc = tables.get("scenarios", {})
     modes = [k for k in ("file", "grid", "distributions") if k in sc]
     if len(modes) != 1:
-        raise VbiInputError(f"give exactly one of scenarios.file, [scenarios.grid], [scenarios.distributions]; "
-                            f"got {modes or 'none'}", source=source, field="scenarios")
+        raise VbiInputError(
+            f"give exactly one of scenarios.file, [scenarios.grid], [scenarios.distributions]; got {modes or 'none'}",
+            source=source,
+            field="scenarios",
+        )
     if "grid" in sc:  # values given in the file: wrong ones are the file's error, before compute
         try:
             validate_scenarios(scenario_grid(**sc["grid"]))
@@ -108,12 +124,16 @@ def check_config(tables: Mapping, source: str = "config") -> None:
         from ..sensitivity import PARAMETERS
 
         if "parameters" not in sens:
-            raise VbiInputError("expected a non-empty list of parameter names", source=source,
-                                field="sensitivity.parameters")
+            raise VbiInputError(
+                "expected a non-empty list of parameter names", source=source, field="sensitivity.parameters"
+            )
         for nm in sens["parameters"]:
             if nm not in PARAMETERS and "." not in nm:
-                raise VbiInputError(f"unknown parameter {nm!r}; expected one of {sorted(PARAMETERS)} or a path "
-                                    "into the system", source=source, field="sensitivity.parameters")
-    from ..metrics import StandardEvaluation
+                raise VbiInputError(
+                    f"unknown parameter {nm!r}; expected one of {sorted(PARAMETERS)} or a path into the system",
+                    source=source,
+                    field="sensitivity.parameters",
+                )
+    from ..metrics import EN14363Evaluation
 
-    StandardEvaluation.from_dict(tables.get("safety", {}) or {}, source=source)
+    EN14363Evaluation.from_dict(tables.get("safety", {}) or {}, source=source)

@@ -66,10 +66,13 @@ def grow_campaign(store: CampaignStore, config: dict, scenarios: pd.DataFrame, c
         return scenarios
     where = str(store.directory)
     if sc_new.get("method", "monte-carlo") == "latin-hypercube":
-        raise VbiInputError(f"a Latin hypercube of {n_new} does not contain the one of {n_old} (its strata "
-                            f"depend on n), so the {n_old} finished scenarios cannot be kept: use a new --out, or "
-                            f"keep n = {n_old}, or sample with method = \"monte-carlo\", whose samples nest",
-                            source=where, field="scenarios.n")
+        raise VbiInputError(
+            f"a Latin hypercube of {n_new} does not contain the one of {n_old} (its strata "
+            f"depend on n), so the {n_old} finished scenarios cannot be kept: use a new --out, or "
+            f'keep n = {n_old}, or sample with method = "monte-carlo", whose samples nest',
+            source=where,
+            field="scenarios.n",
+        )
     stored = store.scenarios
     ids = set(stored["scenario_id"].tolist())
     kept = scenarios[scenarios["scenario_id"].isin(ids)]
@@ -82,8 +85,11 @@ def grow_campaign(store: CampaignStore, config: dict, scenarios: pd.DataFrame, c
     added = scenarios[~scenarios["scenario_id"].isin(ids)]
     v_old, v_new = _slowest_kmh(stored), _slowest_kmh(scenarios)
     if not (v_old == v_new or (np.isnan(v_old) and np.isnan(v_new))):
-        raise VbiInputError(f"the {len(added)} new scenarios include a slower train ({v_new:g} km/h) than the "
-                            f"{len(stored)} stored ones (slowest {v_old:g} km/h), which changes the campaign's "
-                            f"time step and step count: use a new --out, or keep n = {n_old}",
-                            source=where, field="scenarios.n")
+        raise VbiInputError(
+            f"the {len(added)} new scenarios include a slower train ({v_new:g} km/h) than the "
+            f"{len(stored)} stored ones (slowest {v_old:g} km/h), which changes the campaign's "
+            f"time step and step count: use a new --out, or keep n = {n_old}",
+            source=where,
+            field="scenarios.n",
+        )
     return store.extend(config, added.reset_index(drop=True))

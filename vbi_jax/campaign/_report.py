@@ -9,10 +9,21 @@ import numpy as np
 import pandas as pd
 
 from .._errors import VbiInputError
-from ._stats import (DEFAULT_LIMITS, METRIC_DEFINITIONS, convergence_curve, counted_results, definition_limits,
-                     exceedance_by_bin,
-                     exceedance_table, fit_lognormal_fragility, plot_by_bin, plot_convergence, plot_exceedance,
-                     plot_fragility, vehicle_columns)
+from ._stats import (
+    DEFAULT_LIMITS,
+    METRIC_DEFINITIONS,
+    convergence_curve,
+    counted_results,
+    definition_limits,
+    exceedance_by_bin,
+    exceedance_table,
+    fit_lognormal_fragility,
+    plot_by_bin,
+    plot_convergence,
+    plot_exceedance,
+    plot_fragility,
+    vehicle_columns,
+)
 from ._store import CampaignStore
 
 
@@ -38,8 +49,16 @@ def _train_max(df, metric):
 SCENARIOS_CSV = "scenarios.csv"
 
 
-def campaign_report(directory, *, confidence: float = 0.95, bins: int = 8, limits=None, plots: bool = True,
-                    metric: str = "paper", csv: bool = False) -> dict:
+def campaign_report(
+    directory,
+    *,
+    confidence: float = 0.95,
+    bins: int = 8,
+    limits=None,
+    plots: bool = True,
+    metric: str = "paper",
+    csv: bool = False,
+) -> dict:
     """Statistics of the campaign in `directory`: `table` (exceedance per metric and vehicle and for the
     train, Wilson intervals; `n` and `k` the scenarios each probability counts and its exceedances),
     `exceedance` (its rows as dicts), `n_scenarios`, `n_failed` (left out: numerical failures before any loss
@@ -63,8 +82,9 @@ def campaign_report(directory, *, confidence: float = 0.95, bins: int = 8, limit
         raise VbiInputError(f"expected one of {sorted(METRIC_DEFINITIONS)}, got {metric!r}", field="metric")
     store = CampaignStore(directory)
     if not (Path(directory) / "results").is_dir():
-        raise VbiInputError("no results/ folder: not a campaign output (run `vbi-jax campaign` first)",
-                            source=str(directory))
+        raise VbiInputError(
+            "no results/ folder: not a campaign output (run `vbi-jax campaign` first)", source=str(directory)
+        )
     df = store.results()
     if not len(df):
         raise VbiInputError("the campaign has no finished chunk yet", source=str(directory))
@@ -74,9 +94,12 @@ def campaign_report(directory, *, confidence: float = 0.95, bins: int = 8, limit
     if metric != "paper":
         missing = [c for c in names.values() if not vehicle_columns(df, c)]
         if missing:
-            raise VbiInputError(f"the results have no {missing[0]}_v1, {missing[0]}_v2, ... columns (a campaign run "
-                                f"before the {metric} evaluation existed?); use metric='paper'", source=str(directory),
-                                field="metric")
+            raise VbiInputError(
+                f"the results have no {missing[0]}_v1, {missing[0]}_v2, ... columns (a campaign run "
+                f"before the {metric} evaluation existed?); use metric='paper'",
+                source=str(directory),
+                field="metric",
+            )
         # car-body limits without columns are skipped as in the default table
         table_limits = {k: v for k, v in table_limits.items() if k in names.values() or vehicle_columns(df, k)}
     ok, status = counted_results(df)  # contact loss counts as exceeding; numerical failures are left out
@@ -86,19 +109,29 @@ def campaign_report(directory, *, confidence: float = 0.95, bins: int = 8, limit
     table.to_csv(outdir / "exceedance.csv", index=False)
     if csv:  # the raw rows, as stored (before contact loss is counted as an exceedance)
         df.to_csv(outdir / SCENARIOS_CSV, index=False)
-    rep = {"n_scenarios": int(len(df)), "n_failed": status["n_failed"], "n_counted": status["n_counted"],
-           "n_contact_loss": status["n_contact_loss"], "n_drift": status["n_drift"],
-           "failure_reasons": status["failure_reasons"], "status_treatment": status["status_treatment"],
-           "table": table, "exceedance": table.to_dict(orient="records"), "plots": str(outdir),
-           "definition": metric}
+    rep = {
+        "n_scenarios": int(len(df)),
+        "n_failed": status["n_failed"],
+        "n_counted": status["n_counted"],
+        "n_contact_loss": status["n_contact_loss"],
+        "n_drift": status["n_drift"],
+        "failure_reasons": status["failure_reasons"],
+        "status_treatment": status["status_treatment"],
+        "table": table,
+        "exceedance": table.to_dict(orient="records"),
+        "plots": str(outdir),
+        "definition": metric,
+    }
     interval = f"{confidence:.0%} Wilson intervals"
     n_text = f"{status['n_counted']} of {len(df)} scenarios counted ({status['n_contact_loss']} lost contact)"
     if csv:
         rep["csv"] = str(outdir / SCENARIOS_CSV)
     if plots:
-        plot_exceedance(table, outdir / "exceedance.png",
-                        title=f"P(peak > limit) per vehicle and for the train ({metric} definition); {n_text}; "
-                              f"{interval}")
+        plot_exceedance(
+            table,
+            outdir / "exceedance.png",
+            title=f"P(peak > limit) per vehicle and for the train ({metric} definition); {n_text}; {interval}",
+        )
     # any safety limit exceeded by any vehicle: the train's outcome
     qp, off = _train_max(ok, names["derailment"]), _train_max(ok, names["offload"])
     if qp is not None and off is not None and len(ok):
@@ -106,26 +139,36 @@ def campaign_report(directory, *, confidence: float = 0.95, bins: int = 8, limit
         if "flange_climb" in names:
             unsafe = unsafe | (_train_max(ok, names["flange_climb"]) > 0.5)
         failed = unsafe.astype(float).to_numpy()
-        event = (f"any vehicle: {names['derailment']} > {limits['derailment']:g} or {names['offload']} > "
-                 f"{limits['offload']:g}" + (" or flange climb" if "flange_climb" in names else ""))
+        event = (
+            f"any vehicle: {names['derailment']} > {limits['derailment']:g} or {names['offload']} > "
+            f"{limits['offload']:g}" + (" or flange climb" if "flange_climb" in names else "")
+        )
         rep["train_event"] = event
         curve = convergence_curve(failed, confidence=confidence)
         curve.to_csv(outdir / "convergence.csv", index=False)
         rep["convergence"] = curve.to_dict(orient="records")
         if plots:
-            plot_convergence(curve, outdir / "convergence.png",
-                             title=f"P({event}); {interval.replace('Wilson intervals', 'Wilson band')}")
+            plot_convergence(
+                curve,
+                outdir / "convergence.png",
+                title=f"P({event}); {interval.replace('Wilson intervals', 'Wilson band')}",
+            )
         work = ok.assign(train_unsafe=failed)
         # the timing and intensity, and every other scenario parameter the campaign sweeps
         for col, label in BIN_COLUMNS.items():
             if col in work and work[col].notna().sum() > 1 and work[col].nunique() > 1:
-                b = exceedance_by_bin(work, "train_unsafe", 0.5, col, min(bins, int(work[col].nunique())),
-                                      confidence=confidence)
+                b = exceedance_by_bin(
+                    work, "train_unsafe", 0.5, col, min(bins, int(work[col].nunique())), confidence=confidence
+                )
                 b.to_csv(outdir / f"exceedance_by_{col}.csv", index=False)
                 rep[f"exceedance_by_{col}"] = b.to_dict(orient="records")
                 if plots:
-                    plot_by_bin(b, label, outdir / f"exceedance_by_{col}.png",
-                                title=f"P({event}) per bin of {label}; {interval}")
+                    plot_by_bin(
+                        b,
+                        label,
+                        outdir / f"exceedance_by_{col}.png",
+                        title=f"P({event}) per bin of {label}; {interval}",
+                    )
         im = work["pga_g"].to_numpy(dtype=float) if "pga_g" in work else np.array([])
         good = np.isfinite(im) & (im > 0)
         frag_title = f"lognormal fragility of P({event}) against PGA"
@@ -133,14 +176,22 @@ def campaign_report(directory, *, confidence: float = 0.95, bins: int = 8, limit
             frag = fit_lognormal_fragility(im[good], failed[good])
             rep["fragility"] = {"theta_g": frag.theta, "beta": frag.beta, "n": frag.n}
             if plots:
-                plot_fragility(im[good], failed[good], frag, outdir / "fragility_pga.png", title=frag_title,
-                               xlabel="PGA (g)")
+                plot_fragility(
+                    im[good], failed[good], frag, outdir / "fragility_pga.png", title=frag_title, xlabel="PGA (g)"
+                )
         except VbiInputError as exc:
             why = str(exc).split(": ", 1)[-1] if str(exc).startswith("failed") else str(exc)
             rep["fragility"] = {"note": f"not fitted: {why}"}
             if plots and good.any():  # the outcomes, and why no curve
-                plot_fragility(im[good], failed[good], None, outdir / "fragility_pga.png", title=frag_title,
-                               why_not=why, xlabel="PGA (g)")
+                plot_fragility(
+                    im[good],
+                    failed[good],
+                    None,
+                    outdir / "fragility_pga.png",
+                    title=frag_title,
+                    why_not=why,
+                    xlabel="PGA (g)",
+                )
     smooth = smoothed_exceedance_table(ok, limits)
     if smooth is not None:
         smooth.to_csv(outdir / "smoothed_exceedance.csv", index=False)
@@ -169,6 +220,15 @@ def smoothed_exceedance_table(df: pd.DataFrame, limits=None, relative_width: flo
         w = relative_width * float(limit)
         p, g = smoothed_exceedance(sub[col].to_numpy(), float(limit), w, sub[grads].to_numpy())
         for c, gi in zip(grads, np.asarray(g)):
-            rows.append({"metric": metric, "limit": float(limit), "width": w, "parameter": c.split("__d_", 1)[1],
-                         "probability_smooth": float(p), "gradient": float(gi), "n": int(len(sub))})
+            rows.append(
+                {
+                    "metric": metric,
+                    "limit": float(limit),
+                    "width": w,
+                    "parameter": c.split("__d_", 1)[1],
+                    "probability_smooth": float(p),
+                    "gradient": float(gi),
+                    "n": int(len(sub)),
+                }
+            )
     return pd.DataFrame(rows) if rows else None

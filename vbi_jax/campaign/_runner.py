@@ -25,20 +25,27 @@ import pandas as pd
 
 from .._errors import VbiInputError
 from .._progress import Stage
-from ..scenario import (DEFAULT_SCENARIO, PARAMETER_COLUMNS, SYNTHETIC, InputCache, ScenarioSetup, complete_row,
-                        scenario_inputs, scenario_setup)
+from ..scenario import (
+    DEFAULT_SCENARIO,
+    PARAMETER_COLUMNS,
+    SYNTHETIC,
+    InputCache,
+    ScenarioSetup,
+    complete_row,
+    scenario_inputs,
+    scenario_setup,
+)
 from ._config import CampaignConfig, as_config, check_config, load_config  # noqa: F401  (re-exported)
 from ._scenarios import sample_scenarios, scenario_grid, scenario_problems, scenarios_from_file
 from ._store import CampaignStore
 from ..coupled import quiet_steps
 
-G = 9.80665
 #: status bit of a scenario rejected before compute (bad input); its reason is in `status_text`
 STATUS_INPUT = 16
 #: status bit of a scenario whose gradient columns are not finite
 STATUS_GRADIENT = 32
 
-EXAMPLE_CONFIG = '''\
+EXAMPLE_CONFIG = """\
 # vbi-jax campaign: a small Monte Carlo timing campaign (a few minutes on a laptop).
 # Run it:  vbi-jax campaign example.toml --out vbi_out/example
 # Resume:  the same command again (finished chunks are skipped).
@@ -96,14 +103,15 @@ dt = 0.0                  # time step, s (0: the production default, 5 ms at 60 
 # [sensitivity]
 # parameters = ["speed_kmh", "secondary_damping_scale"]
 # rho = 100.0
-'''
+"""
 
-def standard_evaluation(cfg=None):
-    """The `vbi_jax.metrics.StandardEvaluation` of a campaign configuration's `[safety]` section (the
+
+def en14363_evaluation(cfg=None):
+    """The `vbi_jax.metrics.EN14363Evaluation` of a campaign configuration's `[safety]` section (the
     defaults for None or without one)."""
-    from ..metrics import StandardEvaluation
+    from ..metrics import EN14363Evaluation
 
-    return StandardEvaluation() if cfg is None else as_config(cfg).evaluation()
+    return EN14363Evaluation() if cfg is None else as_config(cfg).evaluation()
 
 
 def campaign_scenarios(cfg) -> pd.DataFrame:
@@ -134,8 +142,8 @@ class CampaignInputs(ScenarioSetup):
     n_steps: int
     t_end_fixed: float | None = None
     sensitivity: object = None  # vbi_jax.scenario.SensitivityOptions or None
-    standard: object = None  # the StandardEvaluation of the [safety] section
-    standard_size: int = 1  # ring buffer of its sliding mean (samples): the slowest scenario's window
+    en14363: object = None  # the EN14363Evaluation of the [safety] section
+    en14363_size: int = 1  # ring buffer of its sliding mean (samples): the slowest scenario's window
     mode: str | None = None  # [campaign] mode: how chunks run (None: `default_mode()`)
     # each group's earthquake-free carry at the last shared batch's start, continued by the next batch of
     # the group in this process (`_shared_rows`): not an input, a cache
@@ -153,11 +161,10 @@ def available_records(cfg) -> dict:
 def prepare(cfg, scenarios: pd.DataFrame) -> CampaignInputs:
     """Set-up shared by every chunk (NumPy, once): the scenarios' set-up (`vbi_jax.scenario.scenario_setup`:
     base system, records), the step and the step count."""
-    from ..coupled import default_time_step, run_standard_setup
+    from ..coupled import default_time_step, run_en14363_setup
 
     cfg = as_config(cfg)
-    setup = scenario_setup(cfg.model, cfg.ground, cfg.base_dir, record_names=scenarios["record"],
-                           source=cfg.source)
+    setup = scenario_setup(cfg.model, cfg.ground, cfg.base_dir, record_names=scenarios["record"], source=cfg.source)
     base = setup.system
     speeds = scenarios["speed_kmh"].to_numpy(dtype=float) / 3.6
     speeds = speeds[np.isfinite(speeds) & (speeds > 0)]
@@ -171,21 +178,36 @@ def prepare(cfg, scenarios: pd.DataFrame) -> CampaignInputs:
     # longest window in steps), so that every chunk runs the same compiled program; checked here (e.g. a
     # cut-off above the Nyquist frequency of the step), before compute
     std = cfg.evaluation()
-    size = int(run_standard_setup(slow, dt, std).size)
-    return CampaignInputs(**{f.name: getattr(setup, f.name) for f in dataclasses.fields(ScenarioSetup)},
-                   dt=dt, n_steps=n_steps, t_end_fixed=cfg.run.t_end or None, sensitivity=cfg.sensitivity,
-                   standard=std, standard_size=size, mode=cfg.campaign.mode)
+    size = int(run_en14363_setup(slow, dt, std).size)
+    return CampaignInputs(
+        **{f.name: getattr(setup, f.name) for f in dataclasses.fields(ScenarioSetup)},
+        dt=dt,
+        n_steps=n_steps,
+        t_end_fixed=cfg.run.t_end or None,
+        sensitivity=cfg.sensitivity,
+        en14363=std,
+        en14363_size=size,
+        mode=cfg.campaign.mode,
+    )
 
 
 # ------------------------------------------------------------------------------------------ the batch
 
 
-def _one(system, motion, linear, t0, t_stop, dt, n_steps, solver, drift_tolerance, standard=None):
+def _one(system, motion, linear, t0, t_stop, dt, n_steps, solver, drift_tolerance, en14363=None):
     from ..coupled import production_run
 
-    res = production_run(system, motion, None, t0, dt, 1, n_steps, solver, drift_tolerance, False, linear, t_stop,
-                         standard=standard)
-    return res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle_time, res.contact_loss_wheel, res.standard
+    res = production_run(
+        system, motion, None, t0, dt, 1, n_steps, solver, drift_tolerance, False, linear, t_stop, en14363=en14363
+    )
+    return (
+        res.peaks,
+        res.status,
+        res.contact_loss_time,
+        res.contact_loss_vehicle_time,
+        res.contact_loss_wheel,
+        res.en14363,
+    )
 
 
 @eqx.filter_jit
@@ -202,9 +224,10 @@ def _linearise_batch(systems):
 
 
 @eqx.filter_jit
-def _run_batch(systems, motions, linears, t0, t_stop, dt, n_steps, solver, drift_tolerance, standards=None):
+def _run_batch(systems, motions, linears, t0, t_stop, dt, n_steps, solver, drift_tolerance, en14363_setups=None):
     return jax.vmap(lambda s, m, lin, a, b, sd: _one(s, m, lin, a, b, dt, n_steps, solver, drift_tolerance, sd))(
-        systems, motions, linears, t0, t_stop, standards)
+        systems, motions, linears, t0, t_stop, en14363_setups
+    )
 
 
 from ..scenario import MODES  # noqa: E402  (execution modes of a chunk, `run_chunk(mode=...)`)
@@ -238,8 +261,9 @@ def default_batch(mode: str, n_scenarios: int, workers: int = 1) -> int:
 
 
 @eqx.filter_jit
-def _run_sequential(systems, motions, linears, t0, t_stop, dt, n_steps, solver, drift_tolerance, standards,
-                    quiet, shared, active):
+def _run_sequential(
+    systems, motions, linears, t0, t_stop, dt, n_steps, solver, drift_tolerance, en14363_setups, quiet, shared, active
+):
     """The scenarios of a chunk one after the other (`lax.scan`, each at batch 1), the earthquake-free part
     of each run shared: scenario i starts from the previous scenario's carry after its `quiet[i - 1]`
     earthquake-free steps when `shared[i]` (same system, quiet[i] >= quiet[i - 1]), else from its own start,
@@ -269,13 +293,19 @@ def _run_sequential(systems, motions, linears, t0, t_stop, dt, n_steps, solver, 
     def first(x):
         return jax.tree_util.tree_map(lambda v: v[0], x)
 
-    s0, m0, lin0, a0, b0, sd0 = first((systems, motions, linears, t0, t_stop, standards))
+    s0, m0, lin0, a0, b0, sd0 = first((systems, motions, linears, t0, t_stop, en14363_setups))
     obs0 = production_observers(s0, b0, sd0)
     shape = jax.eval_shape(lambda: run_start(Run(s0, m0, lin0, a0, dt, solver), obs0, start_state(s0, lin0, None)))
     init = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shape)  # never used: shared[0] is False
-    _, res = jax.lax.scan(body, init, (systems, motions, linears, t0, t_stop, standards, quiet, shared, active))
-    return (res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle_time, res.contact_loss_wheel,
-            res.standard)
+    _, res = jax.lax.scan(body, init, (systems, motions, linears, t0, t_stop, en14363_setups, quiet, shared, active))
+    return (
+        res.peaks,
+        res.status,
+        res.contact_loss_time,
+        res.contact_loss_vehicle_time,
+        res.contact_loss_wheel,
+        res.en14363,
+    )
 
 
 def scenario_group(row) -> tuple:
@@ -297,8 +327,9 @@ def order_for_sharing(scenarios: pd.DataFrame) -> pd.DataFrame:
         return scenarios
     keys = [repr(scenario_group(r)) for _, r in scenarios.iterrows()]
     arr = pd.to_numeric(scenarios.get("arrival_time_s", pd.Series(np.nan, index=scenarios.index)), errors="coerce")
-    order = pd.DataFrame({"g": keys, "t": arr.fillna(DEFAULT_SCENARIO["arrival_time_s"]).to_numpy(),
-                          "i": np.arange(len(scenarios))})
+    order = pd.DataFrame(
+        {"g": keys, "t": arr.fillna(DEFAULT_SCENARIO["arrival_time_s"]).to_numpy(), "i": np.arange(len(scenarios))}
+    )
     first = order.groupby("g", sort=False)["i"].transform("min")
     idx = order.assign(f=first).sort_values(["f", "t", "i"], kind="stable")["i"].to_numpy()
     return scenarios.iloc[idx].reset_index(drop=True)
@@ -334,12 +365,13 @@ def arrival_problems(rows: pd.DataFrame, inputs: CampaignInputs) -> list[str]:
     out = []
     for a, t, v in zip(arrival, t_stop, speed):
         if np.isfinite(a) and np.isfinite(t) and a > t:
-            end = ("[run] t_end" if inputs.t_end_fixed else
-                   f"the last axle leaves the deck at {v * 3.6:g} km/h")
+            end = "[run] t_end" if inputs.t_end_fixed else f"the last axle leaves the deck at {v * 3.6:g} km/h"
             out.append(f"arrival_time_s={a:g} s is after the run ends ({t:.4g} s: {end}): no shaking in the run")
         elif np.isfinite(a) and a < -inputs.duration_s:
-            out.append(f"arrival_time_s={a:g} s < -{inputs.duration_s:g} s ([ground] duration_s): the shaking is "
-                       "over before the train reaches the deck")
+            out.append(
+                f"arrival_time_s={a:g} s < -{inputs.duration_s:g} s ([ground] duration_s): the shaking is "
+                "over before the train reaches the deck"
+            )
         else:
             out.append("")
     return out
@@ -357,14 +389,25 @@ def check_arrivals(cfg, scenarios: pd.DataFrame, inputs: CampaignInputs) -> None
         return
     table = "grid" if cfg.scenarios.grid is not None else "distributions" if cfg.scenarios.distributions else None
     if table is not None:
-        raise VbiInputError(f"{len(bad)} of {len(problems)} scenarios: {bad[0]}", source=cfg.source,
-                            field=f"scenarios.{table}.arrival_time_s")
+        raise VbiInputError(
+            f"{len(bad)} of {len(problems)} scenarios: {bad[0]}",
+            source=cfg.source,
+            field=f"scenarios.{table}.arrival_time_s",
+        )
     if len(bad) == len(problems):
         raise VbiInputError(f"no scenario can run; first problem: {bad[0]}", source=cfg.source, field="scenarios")
 
 
-def run_chunk(rows: pd.DataFrame, inputs: CampaignInputs, *, drift_tolerance: float = 1e-5, caches=None,
-              batch: int | None = None, mode: str | None = None, share_prefix: bool = True) -> pd.DataFrame:
+def run_chunk(
+    rows: pd.DataFrame,
+    inputs: CampaignInputs,
+    *,
+    drift_tolerance: float = 1e-5,
+    caches=None,
+    batch: int | None = None,
+    mode: str | None = None,
+    share_prefix: bool = True,
+) -> pd.DataFrame:
     """Run one chunk of scenarios (a DataFrame slice) and return its results rows (one per scenario, same
     order). Rows with input problems are not simulated: their `status` carries `STATUS_INPUT` and the reason.
     `batch`: pad the chunk to this many scenarios (the compiled shape). `mode` (default `inputs.mode`, the
@@ -396,16 +439,18 @@ def run_chunk(rows: pd.DataFrame, inputs: CampaignInputs, *, drift_tolerance: fl
         sub = rows.iloc[good]
         pairs = [scenario_inputs(r, inputs, caches) for _, r in sub.iterrows()]
         systems, motions = [p.system for p in pairs], [p.motion for p in pairs]
-        pk, st, lt, lvt, lw, sd, offset, again = _simulate_rows(sub, systems, motions, inputs, drift_tolerance,
-                                                                batch, mode, share_prefix)
+        pk, st, lt, lvt, lw, sd, offset, again = _simulate_rows(
+            sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix
+        )
         res["schedule_offset_m"][good] = offset
         res["schedule_run_again"][good] = again
         rowsres = _peaks_columns(pk, n)
-        rowsres.update(_standard_columns(sd, n))
+        rowsres.update(_en14363_columns(sd, n))
         if inputs.sensitivity:
             pad = [motions[-1]] * (max(batch or 0, len(motions)) - len(motions))  # the campaign's compiled shape
-            rowsres.update(_gradient_columns(systems + [systems[-1]] * len(pad), _stack(motions + pad), inputs,
-                                             len(good)))
+            rowsres.update(
+                _gradient_columns(systems + [systems[-1]] * len(pad), _stack(motions + pad), inputs, len(good))
+            )
             for c in rowsres:
                 res.setdefault(c, np.full(len(rows), np.nan))
         for c, v in rowsres.items():
@@ -421,8 +466,13 @@ def run_chunk(rows: pd.DataFrame, inputs: CampaignInputs, *, drift_tolerance: fl
             st = st | np.where(np.all(np.isfinite(grads), axis=1), 0, STATUS_GRADIENT)
         for j, i in enumerate(good):
             status[i] = int(st[j])
-            text[i] = status_text(int(st[j])) if not st[j] & STATUS_GRADIENT else \
-                "; ".join(x for x in (status_text(int(st[j]) & ~STATUS_GRADIENT), "non-finite gradient") if x != "ok")
+            text[i] = (
+                status_text(int(st[j]))
+                if not st[j] & STATUS_GRADIENT
+                else "; ".join(
+                    x for x in (status_text(int(st[j]) & ~STATUS_GRADIENT), "non-finite gradient") if x != "ok"
+                )
+            )
     names = list(cols) + [c for c in res if c not in cols]
     new = pd.DataFrame({**{c: res[c] for c in names}, "status": status, "status_text": text}, index=out.index)
     # one concatenation (a column at a time fragments the frame); result columns replace any of the input's
@@ -432,7 +482,7 @@ def run_chunk(rows: pd.DataFrame, inputs: CampaignInputs, *, drift_tolerance: fl
 def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix):
     """The exact production path over rows `sub` (their systems and motions): one vmapped batch (`"vmap"`)
     or one scenario after the other with shared earthquake-free runs (otherwise), padded to `batch`."""
-    from ..coupled import run_standard_setup
+    from ..coupled import run_en14363_setup
     from ..integrate import ScanRungeKutta
 
     n_dev = jax.local_device_count() if mode == "vmap" else 1  # sequential: one device per process
@@ -446,20 +496,42 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
     t0s = [float(s.start_time()) for s in systems]
     tstops = [inputs.t_end_fixed if inputs.t_end_fixed else float(s.passage_time()) for s in systems]
     # the standard's evaluation: each scenario's window in steps at its speed, one ring-buffer size
-    ev = inputs.standard if inputs.standard is not None else standard_evaluation()
-    size = max(inputs.standard_size, 1)
-    stds = [run_standard_setup(s, inputs.dt, ev, size=size) for s in systems]
+    ev = inputs.en14363 if inputs.en14363 is not None else en14363_evaluation()
+    size = max(inputs.en14363_size, 1)
+    stds = [run_en14363_setup(s, inputs.dt, ev, size=size) for s in systems]
     S, M = _shard(_stack(systems), n_dev), _shard(_stack(motions), n_dev)
     D = _shard(_stack(stds), n_dev)
     L = _linearise_batch(S)
     if mode == "vmap":
-        out = _run_batch(S, M, L, jnp.asarray(t0s), jnp.asarray(tstops), jnp.asarray(inputs.dt), inputs.n_steps,
-                         ScanRungeKutta.rk4(), jnp.asarray(drift_tolerance), D)
+        out = _run_batch(
+            S,
+            M,
+            L,
+            jnp.asarray(t0s),
+            jnp.asarray(tstops),
+            jnp.asarray(inputs.dt),
+            inputs.n_steps,
+            ScanRungeKutta.rk4(),
+            jnp.asarray(drift_tolerance),
+            D,
+        )
     else:
         quiet, shared = _sharing(sub, t0s, inputs, pad, share_prefix)
-        out = _run_sequential(S, M, L, jnp.asarray(t0s), jnp.asarray(tstops), jnp.asarray(inputs.dt),
-                              jnp.asarray(inputs.n_steps), ScanRungeKutta.rk4(), jnp.asarray(drift_tolerance), D,
-                              jnp.asarray(quiet), jnp.asarray(shared), jnp.arange(len(systems)) < len(sub))
+        out = _run_sequential(
+            S,
+            M,
+            L,
+            jnp.asarray(t0s),
+            jnp.asarray(tstops),
+            jnp.asarray(inputs.dt),
+            jnp.asarray(inputs.n_steps),
+            ScanRungeKutta.rk4(),
+            jnp.asarray(drift_tolerance),
+            D,
+            jnp.asarray(quiet),
+            jnp.asarray(shared),
+            jnp.arange(len(systems)) < len(sub),
+        )
     out = jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(sub)], out)
     return out + (np.zeros(len(sub)) * np.nan,)
 
@@ -469,41 +541,68 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
     (`vbi_jax.coupled.simulate_shared`), started from the group's earthquake-free run at the earliest arrival.
     That run continues the one an earlier batch of the group left in `inputs.prefixes` (this process's chunks
     come in arrival order: each worker integrates its groups' earthquake-free runs once, not once a chunk)."""
-    from ..coupled import jitted_linearisation, prefix_placeholder, run_standard_setup, shared_production_run
+    from ..coupled import jitted_linearisation, prefix_placeholder, run_en14363_setup, shared_production_run
     from ..integrate import ScanRungeKutta
 
     pad = max(batch or 0, len(motions)) - len(motions)
     M = _stack(list(motions) + [motions[-1]] * pad)
     t0 = float(system.start_time())
     t_stop = inputs.t_end_fixed if inputs.t_end_fixed else float(system.passage_time())
-    ev = inputs.standard if inputs.standard is not None else standard_evaluation()
-    std = run_standard_setup(system, inputs.dt, ev, size=max(inputs.standard_size, 1))
+    ev = inputs.en14363 if inputs.en14363 is not None else en14363_evaluation()
+    std = run_en14363_setup(system, inputs.dt, ev, size=max(inputs.en14363_size, 1))
     k = 0
     if share_prefix:
-        k = min(quiet_steps(t0, inputs.dt, float(complete_row(r)["arrival_time_s"]), inputs.n_steps)
-                for _, r in sub.iterrows())
+        k = min(
+            quiet_steps(t0, inputs.dt, float(complete_row(r)["arrival_time_s"]), inputs.n_steps)
+            for _, r in sub.iterrows()
+        )
     linear = jitted_linearisation(system)
     args = (jnp.asarray(t0), jnp.asarray(inputs.dt))
-    key = (repr(scenario_group(complete_row(sub.iloc[0]))), float(inputs.dt), int(inputs.n_steps), float(t_stop),
-           int(std.size) if std is not None else 0)
+    key = (
+        repr(scenario_group(complete_row(sub.iloc[0]))),
+        float(inputs.dt),
+        int(inputs.n_steps),
+        float(t_stop),
+        int(std.size) if std is not None else 0,
+    )
     # a carry past this batch's start is ignored inside the run, as the placeholder is
     prefix = inputs.prefixes.get(key)
     if prefix is None:  # one placeholder per shape (tracing it costs a field's trace)
-        shape = (jax.tree_util.tree_structure((system, linear, std)),
-                 tuple(np.shape(x) for x in jax.tree_util.tree_leaves((system, linear, std))))
+        shape = (
+            jax.tree_util.tree_structure((system, linear, std)),
+            tuple(np.shape(x) for x in jax.tree_util.tree_leaves((system, linear, std))),
+        )
         if shape not in _PLACEHOLDERS:
-            _PLACEHOLDERS[shape] = prefix_placeholder(system, linear, *args, ScanRungeKutta.rk4(),
-                                                      jnp.asarray(t_stop), std)
+            _PLACEHOLDERS[shape] = prefix_placeholder(
+                system, linear, *args, ScanRungeKutta.rk4(), jnp.asarray(t_stop), std
+            )
         prefix = _PLACEHOLDERS[shape]
-    res, off, pre = shared_production_run(system, M, linear, *args, jnp.asarray(inputs.n_steps), ScanRungeKutta.rk4(),
-                                          jnp.asarray(drift_tolerance), jnp.asarray(t_stop), std, jnp.asarray(k),
-                                          prefix=prefix)
+    res, off, pre = shared_production_run(
+        system,
+        M,
+        linear,
+        *args,
+        jnp.asarray(inputs.n_steps),
+        ScanRungeKutta.rk4(),
+        jnp.asarray(drift_tolerance),
+        jnp.asarray(t_stop),
+        std,
+        jnp.asarray(k),
+        prefix=prefix,
+    )
     inputs.prefixes.pop(key, None)
     while len(inputs.prefixes) >= MAX_CACHED_PREFIXES:  # the oldest groups' first
         inputs.prefixes.pop(next(iter(inputs.prefixes)))
     inputs.prefixes[key] = jax.tree_util.tree_map(np.asarray, pre)
-    out = (res.peaks, res.status, res.contact_loss_time, res.contact_loss_vehicle_time, res.contact_loss_wheel,
-           res.standard, off)
+    out = (
+        res.peaks,
+        res.status,
+        res.contact_loss_time,
+        res.contact_loss_vehicle_time,
+        res.contact_loss_wheel,
+        res.en14363,
+        off,
+    )
     return jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(sub)], out)
 
 
@@ -528,7 +627,8 @@ def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, 
     or flagged for drift, on the exact path (sequential)."""
     if mode != "shared":
         return _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix) + (
-            np.full(len(sub), np.nan),)
+            np.full(len(sub), np.nan),
+        )
     keys = [scenario_group(r) for _, r in sub.iterrows()]
     runs, start = [], 0
     for i in range(1, len(keys) + 1):
@@ -542,12 +642,24 @@ def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, 
     fewest = max(MIN_SHARED_GROUP, size // 4)
     for idx in runs:
         for j in range(0, len(idx), size):
-            part = idx[j:j + size]
+            part = idx[j : j + size]
             if len(part) < fewest:
                 exact += part
                 continue
-            parts.append((part, _shared_rows(sub.iloc[part], systems[part[0]], [motions[i] for i in part], inputs,
-                                             drift_tolerance, size, share_prefix)))
+            parts.append(
+                (
+                    part,
+                    _shared_rows(
+                        sub.iloc[part],
+                        systems[part[0]],
+                        [motions[i] for i in part],
+                        inputs,
+                        drift_tolerance,
+                        size,
+                        share_prefix,
+                    ),
+                )
+            )
     from ..coupled import STATUS_DRIFT
 
     out = None
@@ -561,8 +673,16 @@ def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, 
         exact += [i for i, b_ in zip(part, bad) if b_]
     if exact:
         exact = sorted(exact)
-        r = _exact_rows(sub.iloc[exact], [systems[i] for i in exact], [motions[i] for i in exact], inputs,
-                        drift_tolerance, batch, "sequential", share_prefix)
+        r = _exact_rows(
+            sub.iloc[exact],
+            [systems[i] for i in exact],
+            [motions[i] for i in exact],
+            inputs,
+            drift_tolerance,
+            batch,
+            "sequential",
+            share_prefix,
+        )
         out = _scatter(out, exact, r, len(sub))
     # the shared batches' offsets stay on the rows run again: why they were
     return out[:6] + (offset, again)
@@ -612,8 +732,16 @@ def _gradient_columns(systems, M, inputs: CampaignInputs, n_good: int) -> dict:
     thetas = np.array([[parameter_value(nm, s) for nm in names] for s in systems])
     ends = np.array([end_position(s, inputs.t_end_fixed) for s in systems])
     k0 = np.array([window_start(s, inputs.n_steps, e) for s, e in zip(systems, ends)])
-    resp, jac = batch_jacobian(_stack(systems), M, names, jnp.asarray(thetas), inputs.n_steps, jnp.asarray(k0),
-                               jnp.asarray(ends), float(sens.rho))
+    resp, jac = batch_jacobian(
+        _stack(systems),
+        M,
+        names,
+        jnp.asarray(thetas),
+        inputs.n_steps,
+        jnp.asarray(k0),
+        jnp.asarray(ends),
+        float(sens.rho),
+    )
     ks, jac = np.asarray(resp.ks)[:n_good], np.asarray(jac)[:n_good]
     out = {}
     for i, m in enumerate(MEASURES):
@@ -627,7 +755,7 @@ def _gradient_columns(systems, M, inputs: CampaignInputs, n_good: int) -> dict:
 #: the paper's instantaneous measures, then the EN 14363-style ones (see docs/safety_evaluation.md).
 RESULT_COLUMNS = {
     "derailment_v{i}": "the paper's derailment factor: max over the run and the vehicle's 8 wheels of the "
-                       "instantaneous, unfiltered |Q| / P (-)",
+    "instantaneous, unfiltered |Q| / P (-)",
     "offload_v{i}": "the paper's offload factor: max of (P0 - P) / P0, instantaneous (-)",
     "car_acc_vertical_v{i}": "peak vertical car-body acceleration (m/s^2)",
     "car_acc_lateral_v{i}": "peak lateral car-body acceleration (m/s^2)",
@@ -642,30 +770,29 @@ RESULT_COLUMNS = {
     "contact_loss_time_s": "first time a wheel load reached 0 (s; NaN if never)",
     "contact_loss_vehicle": "the vehicle of that first loss of contact (1..n; NaN if never)",
     "contact_loss_time_s_v{i}": "first time a wheel load of vehicle i reached 0 (s; NaN if never): the vehicle "
-                                "counts as exceeding every wheel-load limit (see exceedance_table)",
+    "counts as exceeding every wheel-load limit (see exceedance_table)",
     "schedule_offset_m": "shared-schedule batches: the largest distance between the scenario's wheelsets and "
-                         "the positions its rail was evaluated at (m; above SCHEDULE_TOLERANCE_M the row was "
-                         "run again on the exact path; NaN for rows only run on the exact path)",
+    "the positions its rail was evaluated at (m; above SCHEDULE_TOLERANCE_M the row was "
+    "run again on the exact path; NaN for rows only run on the exact path)",
     "schedule_run_again": "shared-schedule batches: 1 if the row was run again on the exact path (its offset above "
-                          "SCHEDULE_TOLERANCE_M, or its constraint drift above the tolerance in the shared batch), "
-                          "0 if its shared result stands, NaN for rows only run on the exact path",
+    "SCHEDULE_TOLERANCE_M, or its constraint drift above the tolerance in the shared batch), "
+    "0 if its shared result stands, NaN for rows only run on the exact path",
     "yq_en14363_v{i}": "Y/Q as EN 14363 evaluates it: max over the run and the vehicle's 8 wheels of the "
-                       "[safety] window_m (2 m) sliding mean of |Y| / Q formed from the cutoff_hz (20 Hz) "
-                       "low-passed wheel forces (-)",
+    "[safety] window_m (2 m) sliding mean of |Y| / Q formed from the cutoff_hz (20 Hz) "
+    "low-passed wheel forces (-)",
     "yq_en14363_max": "the train's largest yq_en14363 (-)",
     "yq_en14363_vehicle": "its vehicle (1..n)",
     "yq_en14363_wheel": "its wheel (1..8: 2 x wheelset + side - 1, wheelsets from the front, side 1 the "
-                        "left, 2 the right wheel)",
+    "left, 2 the right wheel)",
     "yq_en14363_time_s": "when it occurred (s; 0 = first axle on the deck)",
     "yq_en14363_position_m": "where: the wheel's track arc length at that time (m from the deck entry; the "
-                             "window covers the window_m behind it)",
+    "window covers the window_m behind it)",
     "offload_sliding_mean_v{i}": "max of the window_m sliding mean of the offload factor of the low-passed "
-                                 "wheel load (our choice: EN 14363 has no running criterion for it) (-)",
+    "wheel load (our choice: EN 14363 has no running criterion for it) (-)",
     "nadal_limit": "Nadal's limit (tan g - mu) / (1 + mu tan g) of the flange angle g and mu used (-)",
-    "nadal_distance_max_m": "the longest distance over which a wheel's low-passed Y/Q stayed above Nadal's "
-                            "limit (m)",
+    "nadal_distance_max_m": "the longest distance over which a wheel's low-passed Y/Q stayed above Nadal's limit (m)",
     "flange_climb_v{i}": "1 if a wheel of the vehicle stayed above Nadal's limit over more than "
-                         "flange_climb_distance_m (2 m), else 0",
+    "flange_climb_distance_m (2 m), else 0",
     "flange_climb": "1 if any vehicle's flange_climb_v{i} is 1, else 0",
 }
 
@@ -674,10 +801,20 @@ def _result_columns(n):
     cols = []
     for m in ("derailment", "offload", "car_acc_vertical", "car_acc_lateral"):
         cols += [f"{m}_v{i + 1}" for i in range(n)]
-    cols += ["min_wheel_load_kN", "midspan_vertical_amplitude_mm", "midspan_radial_amplitude_mm",
-             "midspan_vertical_peak_mm", "midspan_radial_peak_mm", "deck_vertical_peak_mm",
-             "max_constraint_residual_m", "adjacent_relative_m", "contact_loss_time_s", "contact_loss_vehicle",
-             "schedule_offset_m", "schedule_run_again"]
+    cols += [
+        "min_wheel_load_kN",
+        "midspan_vertical_amplitude_mm",
+        "midspan_radial_amplitude_mm",
+        "midspan_vertical_peak_mm",
+        "midspan_radial_peak_mm",
+        "deck_vertical_peak_mm",
+        "max_constraint_residual_m",
+        "adjacent_relative_m",
+        "contact_loss_time_s",
+        "contact_loss_vehicle",
+        "schedule_offset_m",
+        "schedule_run_again",
+    ]
     cols += [f"contact_loss_time_s_v{i + 1}" for i in range(n)]
     cols += [f"yq_en14363_v{i + 1}" for i in range(n)]
     cols += ["yq_en14363_max", "yq_en14363_vehicle", "yq_en14363_wheel", "yq_en14363_time_s", "yq_en14363_position_m"]
@@ -686,8 +823,8 @@ def _result_columns(n):
     return cols
 
 
-def _standard_columns(sd, n) -> dict:
-    """The EN 14363-style columns from batched `StandardPeaks` (arrays (b, n, 8))."""
+def _en14363_columns(sd, n) -> dict:
+    """The EN 14363-style columns from batched `EN14363Peaks` (arrays (b, n, 8))."""
     out = {}
     yq = np.asarray(sd.yq)
     b = yq.shape[0]
@@ -718,8 +855,12 @@ def _standard_columns(sd, n) -> dict:
 
 def _peaks_columns(pk, n) -> dict:
     out = {}
-    for m, v in (("derailment", pk.derailment.max(axis=-1)), ("offload", pk.offload.max(axis=-1)),
-                 ("car_acc_vertical", pk.car_acc_vertical), ("car_acc_lateral", pk.car_acc_lateral)):
+    for m, v in (
+        ("derailment", pk.derailment.max(axis=-1)),
+        ("offload", pk.offload.max(axis=-1)),
+        ("car_acc_vertical", pk.car_acc_vertical),
+        ("car_acc_lateral", pk.car_acc_lateral),
+    ):
         for i in range(n):
             out[f"{m}_v{i + 1}"] = v[:, i]
     out["min_wheel_load_kN"] = pk.min_wheel_load.min(axis=(-1, -2)) / 1e3
@@ -736,7 +877,7 @@ def _peaks_columns(pk, n) -> dict:
 # ------------------------------------------------------------------------------------------ the campaign
 
 
-def _dask_chunk(rows, cfg, dt, n_steps, drift_tolerance, batch, standard_size=1, mode=None, share_prefix=True):
+def _dask_chunk(rows, cfg, dt, n_steps, drift_tolerance, batch, en14363_size=1, mode=None, share_prefix=True):
     """A chunk on a worker (Dask or `worker_pool`): its own set-up (cached per worker process), the
     campaign's step (and ring buffer of the standard's sliding mean). A Dask cluster's workers are its own
     processes, not pinned here: on a CPU give them one thread each (`--nthreads 1`, one worker per core) and
@@ -746,9 +887,10 @@ def _dask_chunk(rows, cfg, dt, n_steps, drift_tolerance, batch, standard_size=1,
     inp = _WORKER_CACHE.get(key)
     if inp is None:
         inp = _WORKER_CACHE[key] = (prepare(cfg, rows), InputCache())
-    inp[0].dt, inp[0].n_steps, inp[0].standard_size = dt, n_steps, standard_size
-    return run_chunk(rows, inp[0], drift_tolerance=drift_tolerance, caches=inp[1], batch=batch, mode=mode,
-                     share_prefix=share_prefix)
+    inp[0].dt, inp[0].n_steps, inp[0].en14363_size = dt, n_steps, en14363_size
+    return run_chunk(
+        rows, inp[0], drift_tolerance=drift_tolerance, caches=inp[1], batch=batch, mode=mode, share_prefix=share_prefix
+    )
 
 
 _WORKER_CACHE: dict = {}
@@ -819,9 +961,12 @@ def worker_pool(n: int, pin: bool = True):
     env = {"XLA_FLAGS": worker_xla_flags(os.environ.get("XLA_FLAGS", ""))} if cpu else {}
     ctx = mp.get_context("spawn")
     # set by the initializer, before the worker's first computation creates its XLA client (which reads it)
-    pool = cf.ProcessPoolExecutor(max_workers=int(n), mp_context=ctx, initializer=_worker_init,
-                                  initargs=(env, jax.config.jax_compilation_cache_dir, os.getpid(),
-                                            ctx.Value("i", 0) if cpu and pin else None))
+    pool = cf.ProcessPoolExecutor(
+        max_workers=int(n),
+        mp_context=ctx,
+        initializer=_worker_init,
+        initargs=(env, jax.config.jax_compilation_cache_dir, os.getpid(), ctx.Value("i", 0) if cpu and pin else None),
+    )
     return pool
 
 
@@ -831,8 +976,10 @@ def _log_timing(out, chunk, n, wall):
     import json
 
     with open(Path(out) / "timing.jsonl", "a") as f:
-        f.write(json.dumps({"chunk": int(chunk), "n_scenarios": int(n), "wall_s": float(wall),
-                            "rss_mib": _rss_mib()}) + "\n")
+        f.write(
+            json.dumps({"chunk": int(chunk), "n_scenarios": int(n), "wall_s": float(wall), "rss_mib": _rss_mib()})
+            + "\n"
+        )
 
 
 def _rss_mib() -> float:
@@ -863,8 +1010,7 @@ class _Progress:
 
     def __init__(self, enabled: bool, total: int, key: str, first: int):
         self.enabled, self.total, self.done = enabled, total, 0
-        self.stage = Stage(f"first chunk: compiling the run program, then {first} scenarios", key=key,
-                           enabled=enabled)
+        self.stage = Stage(f"first chunk: compiling the run program, then {first} scenarios", key=key, enabled=enabled)
         self.bar = None
 
     def __enter__(self):
@@ -880,8 +1026,14 @@ class _Progress:
                 from tqdm.auto import tqdm
 
                 # `initial`: the rate (and the time left) counts the scenarios after the first chunk only
-                self.bar = tqdm(total=self.total, initial=self.done, unit="scenario", desc="campaign",
-                                smoothing=0.1, dynamic_ncols=True)
+                self.bar = tqdm(
+                    total=self.total,
+                    initial=self.done,
+                    unit="scenario",
+                    desc="campaign",
+                    smoothing=0.1,
+                    dynamic_ncols=True,
+                )
             return
         if self.bar is not None:
             self.bar.update(n)
@@ -894,10 +1046,21 @@ class _Progress:
         return False
 
 
-def run_campaign(cfg, out, *, batch: int | None = None, scheduler: str | None = None, progress: bool = True,
-                 drift_tolerance: float = 1e-5, max_chunks: int | None = None, workers: int = 1,
-                 mode: str | None = None, share_prefix: bool = True) -> pd.DataFrame:
-    """Run (or resume) the campaign `cfg` (a `CampaignConfig`, or its tables) into the folder `out`: scenarios validated before any compute,
+def run_campaign(
+    cfg,
+    out,
+    *,
+    batch: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+    drift_tolerance: float = 1e-5,
+    max_chunks: int | None = None,
+    workers: int = 1,
+    mode: str | None = None,
+    share_prefix: bool = True,
+) -> pd.DataFrame:
+    """Run (or resume) the campaign `cfg` (a `CampaignConfig`, or its tables) into the folder `out`: scenarios
+    validated before any compute,
     chunks of `batch` (default `campaign.batch`, else `default_batch`) run and written one by one (atomically) under
     `out/results/`, finished chunks skipped. The scenarios are stored and chunked in the order of
     `order_for_sharing` (grouped by system, by arrival time within a group).
@@ -920,8 +1083,11 @@ def run_campaign(cfg, out, *, batch: int | None = None, scheduler: str | None = 
     store = CampaignStore(out)
     batch = batch or cfg.campaign.batch
     if batch is None:  # a campaign that is resumed or grown keeps its chunks
-        batch = (store.chunk_size if store.config_path.is_file()
-                 else default_batch(mode or cfg.campaign.mode or default_mode(), len(scen), workers))
+        batch = (
+            store.chunk_size
+            if store.config_path.is_file()
+            else default_batch(mode or cfg.campaign.mode or default_mode(), len(scen), workers)
+        )
     batch = int(batch)
     if batch < 1:
         raise VbiInputError(f"expected --batch >= 1, got {batch}", field="batch")
@@ -932,8 +1098,7 @@ def run_campaign(cfg, out, *, batch: int | None = None, scheduler: str | None = 
         raise VbiInputError(f"no scenario can run; first problem: {probs.iloc[0]}", field="scenarios")
     public = cfg.public()
     shape = _shape_key(cfg, batch, mode, workers if not scheduler else 0)
-    setup = Stage("set-up: bridge FE model, modes, train and track", key=f"campaign-setup:{shape[0]}",
-                  enabled=progress)
+    setup = Stage("set-up: bridge FE model, modes, train and track", key=f"campaign-setup:{shape[0]}", enabled=progress)
 
     # a new campaign is set up (system, records, step) before its folder is written: a set-up error
     # leaves nothing behind that a corrected run would refuse as "a different campaign"
@@ -960,8 +1125,22 @@ def run_campaign(cfg, out, *, batch: int | None = None, scheduler: str | None = 
         from distributed import Client, as_completed
 
         client = Client(scheduler)
-        futs = {client.submit(_dask_chunk, store.chunk(i), cfg, inputs.dt, inputs.n_steps, drift_tolerance, batch,
-                              inputs.standard_size, mode, share_prefix, pure=False): i for i in pending}
+        futs = {
+            client.submit(
+                _dask_chunk,
+                store.chunk(i),
+                cfg,
+                inputs.dt,
+                inputs.n_steps,
+                drift_tolerance,
+                batch,
+                inputs.en14363_size,
+                mode,
+                share_prefix,
+                pure=False,
+            ): i
+            for i in pending
+        }
         with progress_:
             for fut in as_completed(futs):
                 df = fut.result()
@@ -975,8 +1154,20 @@ def run_campaign(cfg, out, *, batch: int | None = None, scheduler: str | None = 
             tics = {}
             futs = {}
             for i in pending:
-                futs[pool.submit(_dask_chunk, store.chunk(i), cfg, inputs.dt, inputs.n_steps, drift_tolerance, batch,
-                                 inputs.standard_size, mode, share_prefix)] = i
+                futs[
+                    pool.submit(
+                        _dask_chunk,
+                        store.chunk(i),
+                        cfg,
+                        inputs.dt,
+                        inputs.n_steps,
+                        drift_tolerance,
+                        batch,
+                        inputs.en14363_size,
+                        mode,
+                        share_prefix,
+                    )
+                ] = i
                 tics[i] = time.perf_counter()
             try:
                 with progress_:
@@ -995,8 +1186,15 @@ def run_campaign(cfg, out, *, batch: int | None = None, scheduler: str | None = 
         with progress_:
             for i in pending:
                 tc = time.perf_counter()
-                df = run_chunk(store.chunk(i), inputs, drift_tolerance=drift_tolerance, caches=caches, batch=batch,
-                               mode=mode, share_prefix=share_prefix)
+                df = run_chunk(
+                    store.chunk(i),
+                    inputs,
+                    drift_tolerance=drift_tolerance,
+                    caches=caches,
+                    batch=batch,
+                    mode=mode,
+                    share_prefix=share_prefix,
+                )
                 store.write_chunk(i, df)
                 _log_timing(out, i, len(df), time.perf_counter() - tc)
                 progress_.update(len(df))

@@ -10,7 +10,8 @@ Standard columns (SI units except where the name says otherwise):
 | `pga_g` | float | target horizontal PGA in g (9.80665 m/s^2); NaN means "scale the record by `scale`" |
 | `scale` | float | scale factor on the record (dimensionless, >= 0), used when `pga_g` is NaN |
 | `incidence_deg` | float | incidence angle of the horizontal components on the bridge axes, degrees |
-| `arrival_time_s` | float | earthquake arrival time relative to the train's first axle entering the deck, s (< 0: shaking first) |
+| `arrival_time_s` | float | earthquake arrival time relative to the train's first axle entering the deck, s (< 0:
+shaking first) |
 | `speed_kmh` | float | train speed, km/h (> 0) |
 | `irregularity_seed` | int | seed of the track irregularity sample (>= 0) |
 
@@ -36,8 +37,17 @@ from .._errors import VbiInputError, check_positive_int
 from ..scenario import DEFAULT_SCENARIO, MAX_PGA_G, MAX_SPEED_KMH, SYNTHETIC
 
 #: The standard scenario columns, in table order.
-SCENARIO_COLUMNS: tuple[str, ...] = ("scenario_id", "record", "seed", "pga_g", "scale", "incidence_deg",
-                                     "arrival_time_s", "speed_kmh", "irregularity_seed")
+SCENARIO_COLUMNS: tuple[str, ...] = (
+    "scenario_id",
+    "record",
+    "seed",
+    "pga_g",
+    "scale",
+    "incidence_deg",
+    "arrival_time_s",
+    "speed_kmh",
+    "irregularity_seed",
+)
 
 # DEFAULT_SCENARIO (defaults of the standard columns) and SYNTHETIC (the synthetic motion's record name)
 # are `vbi_jax.scenario`'s: the layer that builds a scenario's inputs from a row
@@ -60,16 +70,14 @@ def _complete(df: pd.DataFrame, source: str | None = None) -> pd.DataFrame:
         bad = ~np.isfinite(values) | (values != np.round(values))
         if bad.any():
             row = int(np.flatnonzero(bad)[0])
-            raise VbiInputError(f"row {row}: expected an integer, got {out[col].iloc[row]!r}", source=source,
-                                field=col)
+            raise VbiInputError(f"row {row}: expected an integer, got {out[col].iloc[row]!r}", source=source, field=col)
         out[col] = values.astype(np.int64)
     for col in _FLOAT_COLUMNS:
         values = pd.to_numeric(out[col], errors="coerce")
         bad = values.isna() & out[col].notna()
         if bad.any():
             row = int(np.flatnonzero(bad.to_numpy())[0])
-            raise VbiInputError(f"row {row}: expected a number, got {out[col].iloc[row]!r}", source=source,
-                                field=col)
+            raise VbiInputError(f"row {row}: expected a number, got {out[col].iloc[row]!r}", source=source, field=col)
         out[col] = values.astype(np.float64)
     out["record"] = out["record"].astype(str)
     extras = [c for c in out.columns if c not in SCENARIO_COLUMNS]
@@ -133,8 +141,9 @@ def _param(spec: Mapping, name: str, column: str) -> float:
     try:
         v = float(spec[name])
     except KeyError:
-        raise VbiInputError(f"{spec.get('dist')!r} needs the parameter {name!r}, got {dict(spec)!r}",
-                            field=column) from None
+        raise VbiInputError(
+            f"{spec.get('dist')!r} needs the parameter {name!r}, got {dict(spec)!r}", field=column
+        ) from None
     except (TypeError, ValueError):
         raise VbiInputError(f"parameter {name!r}: expected a number, got {spec[name]!r}", field=column) from None
     if not math.isfinite(v):
@@ -144,18 +153,21 @@ def _param(spec: Mapping, name: str, column: str) -> float:
 
 def _check_spec(column: str, spec) -> str:
     if not isinstance(spec, Mapping) or "dist" not in spec:
-        raise VbiInputError(f"expected a dict with a 'dist' key (one of {sorted(DISTRIBUTIONS)}), got {spec!r}",
-                            field=column)
+        raise VbiInputError(
+            f"expected a dict with a 'dist' key (one of {sorted(DISTRIBUTIONS)}), got {spec!r}", field=column
+        )
     dist = spec["dist"]
     if dist not in DISTRIBUTIONS:
         close = difflib.get_close_matches(str(dist), DISTRIBUTIONS, n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise VbiInputError(f"unknown distribution {dist!r}{hint}; expected one of {sorted(DISTRIBUTIONS)}",
-                            field=column)
+        raise VbiInputError(
+            f"unknown distribution {dist!r}{hint}; expected one of {sorted(DISTRIBUTIONS)}", field=column
+        )
     unknown = set(spec) - {"dist", "p"} - set(DISTRIBUTIONS[dist])
     if unknown:
-        raise VbiInputError(f"{dist!r} takes the parameters {list(DISTRIBUTIONS[dist])}, got also "
-                            f"{sorted(unknown)}", field=column)
+        raise VbiInputError(
+            f"{dist!r} takes the parameters {list(DISTRIBUTIONS[dist])}, got also {sorted(unknown)}", field=column
+        )
     return dist
 
 
@@ -186,8 +198,9 @@ def _inverse_cdf(column: str, spec: Mapping, u: np.ndarray):
     if dist == "lognormal":
         median, beta = _param(spec, "median", column), _param(spec, "beta", column)
         if median <= 0 or beta < 0:
-            raise VbiInputError(f"expected median > 0 and beta >= 0, got median={median!r}, beta={beta!r}",
-                                field=column)
+            raise VbiInputError(
+                f"expected median > 0 and beta >= 0, got median={median!r}, beta={beta!r}", field=column
+            )
         return median * np.exp(beta * stats.norm.ppf(np.clip(u, tiny, 1 - tiny)))
     if dist == "choice":
         values = spec.get("values")
@@ -200,8 +213,10 @@ def _inverse_cdf(column: str, spec: Mapping, u: np.ndarray):
         else:
             p = np.asarray(p, dtype=float)
             if p.shape != (len(values),) or np.any(p < 0) or not np.isclose(p.sum(), 1.0):
-                raise VbiInputError(f"choice weights 'p' must be {len(values)} numbers >= 0 summing to 1, "
-                                    f"got {spec.get('p')!r}", field=column)
+                raise VbiInputError(
+                    f"choice weights 'p' must be {len(values)} numbers >= 0 summing to 1, got {spec.get('p')!r}",
+                    field=column,
+                )
         idx = np.clip(np.searchsorted(np.cumsum(p), u, side="right"), 0, len(values) - 1)
         out = np.empty(u.size, dtype=object)
         out[:] = [values[i] for i in idx]
@@ -225,8 +240,9 @@ def _latin_hypercube(d: int, n: int, seed: int) -> np.ndarray:
     return sampler.random(n)
 
 
-def sample_scenarios(n: int, distributions: Mapping[str, Mapping], seed: int = 0,
-                     method: str = "monte-carlo") -> pd.DataFrame:
+def sample_scenarios(
+    n: int, distributions: Mapping[str, Mapping], seed: int = 0, method: str = "monte-carlo"
+) -> pd.DataFrame:
     """Random scenario table of `n` rows.
 
     `distributions` maps a column (standard or extra) to a spec dict with a `dist` key:
@@ -246,8 +262,9 @@ def sample_scenarios(n: int, distributions: Mapping[str, Mapping], seed: int = 0
     """
     n_int = check_positive_int(n, "n")
     if not isinstance(distributions, Mapping):
-        raise VbiInputError(f"expected a dict column -> spec, got {type(distributions).__name__}",
-                            field="distributions")
+        raise VbiInputError(
+            f"expected a dict column -> spec, got {type(distributions).__name__}", field="distributions"
+        )
     if "scenario_id" in distributions:
         raise VbiInputError("scenario_id is assigned, not sampled", field="scenario_id")
     names = list(distributions)
@@ -353,21 +370,34 @@ def _problem_lists(df: pd.DataFrame, records, record_duration_s) -> list[list[tu
             flag(bad, col, lambda i: f"scale={shown('scale', i)!r}: expected a finite scale factor > 0")
         elif col == "pga_g":
             bad = ~not_number & ~nan & (~np.isfinite(values) | (values <= 0) | (values > MAX_PGA_G))
-            flag(bad, col, lambda i: f"pga_g={shown('pga_g', i)!r}: expected a finite target PGA in "
-                                     f"(0, {MAX_PGA_G:g}] g (or NaN to use scale)")
+            flag(
+                bad,
+                col,
+                lambda i: (
+                    f"pga_g={shown('pga_g', i)!r}: expected a finite target PGA in "
+                    f"(0, {MAX_PGA_G:g}] g (or NaN to use scale)"
+                ),
+            )
         elif col == "speed_kmh":
             bad = ~not_number & (~np.isfinite(values) | (values <= 0) | (values > MAX_SPEED_KMH))
-            flag(bad, col, lambda i: f"speed_kmh={shown('speed_kmh', i)!r}: expected a finite speed in "
-                                     f"(0, {MAX_SPEED_KMH:g}] km/h")
+            flag(
+                bad,
+                col,
+                lambda i: (
+                    f"speed_kmh={shown('speed_kmh', i)!r}: expected a finite speed in (0, {MAX_SPEED_KMH:g}] km/h"
+                ),
+            )
         else:  # incidence_deg, arrival_time_s
             unit = "s" if col == "arrival_time_s" else "degrees"
             bad = ~not_number & ~np.isfinite(values)
             flag(bad, col, lambda i, c=col, u=unit: f"{c}={shown(c, i)!r}: expected a finite value in {u}")
 
     # the model parameters a column may set (NaN: the configuration's value)
-    for col, high, what in (("bridge_damping_ratio", 1.0, "a damping ratio in (0, 1)"),
-                            ("primary_damping_scale", None, "a factor > 0"),
-                            ("secondary_damping_scale", None, "a factor > 0")):
+    for col, high, what in (
+        ("bridge_damping_ratio", 1.0, "a damping ratio in (0, 1)"),
+        ("primary_damping_scale", None, "a factor > 0"),
+        ("secondary_damping_scale", None, "a factor > 0"),
+    ):
         if col not in df.columns:
             continue
         values, not_number = _numeric(df, col)
@@ -382,8 +412,7 @@ def _problem_lists(df: pd.DataFrame, records, record_duration_s) -> list[list[tu
         for i, v in enumerate(ids):
             key = v
             if key in first:
-                problems[i].append(("scenario_id",
-                                    f"duplicate scenario_id {_py(v)!r} (also at row {first[key]})"))
+                problems[i].append(("scenario_id", f"duplicate scenario_id {_py(v)!r} (also at row {first[key]})"))
             else:
                 first[key] = i
 
@@ -400,31 +429,39 @@ def _problem_lists(df: pd.DataFrame, records, record_duration_s) -> list[list[tu
         for i, name in enumerate(record_names):
             duration = record_duration_s.get(name)
             if duration is not None and np.isfinite(arrival[i]) and arrival[i] < -float(duration):
-                problems[i].append(("arrival_time_s",
-                                    f"arrival_time_s={float(arrival[i])!r} < -{float(duration):g} s (the "
-                                    f"duration of record {name!r}): the shaking is over before the train "
-                                    "reaches the deck"))
+                problems[i].append(
+                    (
+                        "arrival_time_s",
+                        f"arrival_time_s={float(arrival[i])!r} < -{float(duration):g} s (the "
+                        f"duration of record {name!r}): the shaking is over before the train "
+                        "reaches the deck",
+                    )
+                )
     return problems
 
 
-def scenario_problems(df: pd.DataFrame, *, records: Collection[str] | None = None,
-                      record_duration_s: Mapping[str, float] | None = None) -> pd.Series:
+def scenario_problems(
+    df: pd.DataFrame, *, records: Collection[str] | None = None, record_duration_s: Mapping[str, float] | None = None
+) -> pd.Series:
     """What is wrong with each scenario, without raising: a Series of strings aligned with `df`'s index, the
     empty string for a good row, else the reasons joined by "; ". A campaign can record the bad rows as
     failed in its results while the others complete. Checks as `validate_scenarios`."""
     problems = _problem_lists(df, records, record_duration_s)
-    return pd.Series(["; ".join(reason for _, reason in p) for p in problems], index=df.index, name="problem",
-                     dtype=object)
+    return pd.Series(
+        ["; ".join(reason for _, reason in p) for p in problems], index=df.index, name="problem", dtype=object
+    )
 
 
-def validate_scenarios(df: pd.DataFrame, *, records: Collection[str] | None = None,
-                       record_duration_s: Mapping[str, float] | None = None) -> pd.DataFrame:
+def validate_scenarios(
+    df: pd.DataFrame, *, records: Collection[str] | None = None, record_duration_s: Mapping[str, float] | None = None
+) -> pd.DataFrame:
     """Check a scenario table before any compute; raise `VbiInputError` on the first bad row.
 
     The error names the row (`scenario <id>`, or `row <i>` without a `scenario_id` column), the column and the
     value. Checked: `scale` finite and > 0; `pga_g` in (0, `MAX_PGA_G`] (2 g), or NaN (use `scale`);
     `speed_kmh` in (0, `MAX_SPEED_KMH`] (500 km/h); `arrival_time_s` and `incidence_deg` finite;
-    `bridge_damping_ratio` in (0, 1) and the damping scales > 0 where given (NaN: the configuration's); `seed`, `irregularity_seed` and `scenario_id`
+    `bridge_damping_ratio` in (0, 1) and the damping scales > 0 where given (NaN: the configuration's); `seed`,
+    `irregularity_seed` and `scenario_id`
     integers >= 0; `scenario_id` unique; `record` one of `records` (a collection of record names; "synthetic"
     is always known) when `records` is given; and, when `record_duration_s` (record name -> duration, s) is
     given, `arrival_time_s` >= -duration (else the shaking is over before the train reaches the deck). Missing

@@ -146,9 +146,16 @@ def _bootstrap(data, n_boot: int, confidence: float, batch: int, seed):
     """`scipy.stats.bootstrap` of the mean, percentile method, seeded with `numpy.random.default_rng(seed)`."""
     # the generator's keyword is `rng` from SciPy 1.15, `random_state` before
     key = "rng" if "rng" in inspect.signature(stats.bootstrap).parameters else "random_state"
-    return stats.bootstrap((data,), np.mean, n_resamples=n_boot, confidence_level=confidence,
-                           method="percentile", batch=batch, vectorized=True,
-                           **{key: np.random.default_rng(seed)})
+    return stats.bootstrap(
+        (data,),
+        np.mean,
+        n_resamples=n_boot,
+        confidence_level=confidence,
+        method="percentile",
+        batch=batch,
+        vectorized=True,
+        **{key: np.random.default_rng(seed)},
+    )
 
 
 def bootstrap_interval(indicator, confidence: float = 0.95, n_boot: int = 2000, seed: int = 0):
@@ -217,8 +224,7 @@ def exceedance_probability(values, limit: float, confidence: float = 0.95, metho
             low, high = bootstrap_interval((v[valid] > lim).astype(float), confidence)
     else:
         raise VbiInputError(f"expected 'wilson' or 'bootstrap', got {method!r}", field="method")
-    return dict(probability=k / n if n else math.nan, ci_low=low, ci_high=high, n=n, k=k,
-                n_invalid=int(v.size - n))
+    return dict(probability=k / n if n else math.nan, ci_low=low, ci_high=high, n=n, k=k, n_invalid=int(v.size - n))
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -235,7 +241,7 @@ WHEEL_LOAD_METRICS = ("derailment", "offload", "yq_en14363", "offload_sliding_me
 #: how each status is treated, as the report states it
 STATUS_TREATMENT = {
     "contact loss": "counted, as exceeding every wheel-load limit for each vehicle that lost contact and for the "
-                    "train (also when the run went non-finite after the loss)",
+    "train (also when the run went non-finite after the loss)",
     "non-finite state or solver failure before any loss of contact": "left out (n_failed)",
     "input problem (not run)": "left out (n_failed)",
     "constraint drift": "counted with its values, flagged (n_drift)",
@@ -254,8 +260,9 @@ def contact_loss_by_vehicle(df: pd.DataFrame, n_vehicles: int | None = None) -> 
     `contact_loss_time_s_v{i}` (finite: lost) when present; else the first vehicle to lose it
     (`contact_loss_vehicle`, 1..n) of the rows whose status has the contact-loss bit, or every vehicle of
     such a row when the table says not which."""
-    n = n_vehicles or max([0] + [max(vehicle_columns(df, m) or [0]) for m in WHEEL_LOAD_METRICS + (
-        "contact_loss_time_s",)])
+    n = n_vehicles or max(
+        [0] + [max(vehicle_columns(df, m) or [0]) for m in WHEEL_LOAD_METRICS + ("contact_loss_time_s",)]
+    )
     n = max(int(n), 1)
     per = vehicle_columns(df, "contact_loss_time_s")
     lost = np.zeros((len(df), n), dtype=bool)
@@ -265,8 +272,11 @@ def contact_loss_by_vehicle(df: pd.DataFrame, n_vehicles: int | None = None) -> 
                 lost[:, i - 1] = np.isfinite(pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float))
         return lost
     flagged = (_status(df) & STATUS_CONTACT_LOSS) != 0 if "status" in df.columns else np.zeros(len(df), bool)
-    first = (pd.to_numeric(df["contact_loss_vehicle"], errors="coerce").to_numpy(dtype=float)
-             if "contact_loss_vehicle" in df.columns else np.full(len(df), np.nan))
+    first = (
+        pd.to_numeric(df["contact_loss_vehicle"], errors="coerce").to_numpy(dtype=float)
+        if "contact_loss_vehicle" in df.columns
+        else np.full(len(df), np.nan)
+    )
     for r in np.nonzero(flagged)[0]:
         if np.isfinite(first[r]) and 1 <= first[r] <= n:
             lost[r, int(first[r]) - 1] = True
@@ -284,8 +294,15 @@ def counted_results(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
     every row as it is."""
     if not isinstance(df, pd.DataFrame):
         raise VbiInputError(f"expected a pandas DataFrame, got {type(df).__name__}", field="df")
-    info = {"n_scenarios": int(len(df)), "n_counted": int(len(df)), "n_failed": 0, "n_contact_loss": 0,
-            "n_drift": 0, "failure_reasons": {}, "status_treatment": dict(STATUS_TREATMENT)}
+    info = {
+        "n_scenarios": int(len(df)),
+        "n_counted": int(len(df)),
+        "n_failed": 0,
+        "n_contact_loss": 0,
+        "n_drift": 0,
+        "failure_reasons": {},
+        "status_treatment": dict(STATUS_TREATMENT),
+    }
     if "status" not in df.columns or not len(df):
         return df, info
     status = _status(df)
@@ -295,8 +312,11 @@ def counted_results(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
     reasons: dict[str, int] = {}
     texts = df["status_text"].astype(str).to_numpy() if "status_text" in df.columns else None
     for r in np.nonzero(failed)[0]:
-        why = texts[r] if texts is not None and texts[r] not in ("", "nan", "None") else \
-            "; ".join(t for b, t in _FAILURE_NAMES.items() if status[r] & b)
+        why = (
+            texts[r]
+            if texts is not None and texts[r] not in ("", "nan", "None")
+            else "; ".join(t for b, t in _FAILURE_NAMES.items() if status[r] & b)
+        )
         reasons[why] = reasons.get(why, 0) + 1
     keep = ~failed
     out = df.loc[keep].copy()
@@ -306,8 +326,13 @@ def counted_results(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
             if i <= lost_kept.shape[1] and lost_kept[:, i - 1].any():
                 vals = pd.to_numeric(out[col], errors="coerce").to_numpy(dtype=float)
                 out[col] = np.where(lost_kept[:, i - 1], np.inf, vals)
-    info.update(n_counted=int(keep.sum()), n_failed=int(failed.sum()), n_contact_loss=int(loss.sum()),
-                n_drift=int(((status & STATUS_DRIFT) != 0).sum()), failure_reasons=reasons)
+    info.update(
+        n_counted=int(keep.sum()),
+        n_failed=int(failed.sum()),
+        n_contact_loss=int(loss.sum()),
+        n_drift=int(((status & STATUS_DRIFT) != 0).sum()),
+        failure_reasons=reasons,
+    )
     return out, info
 
 
@@ -332,8 +357,12 @@ def _train_outcome(values: np.ndarray, limit: float) -> np.ndarray:
     return out
 
 
-def exceedance_table(df: pd.DataFrame, limits: Mapping[str, float] | None = None,
-                     vehicles: Sequence[int] | None = None, confidence: float = 0.95) -> pd.DataFrame:
+def exceedance_table(
+    df: pd.DataFrame,
+    limits: Mapping[str, float] | None = None,
+    vehicles: Sequence[int] | None = None,
+    confidence: float = 0.95,
+) -> pd.DataFrame:
     """Exceedance probabilities per metric and vehicle, and for the whole train.
 
     `df` is a campaign result table, one row per scenario, with per-vehicle columns `{metric}_v{i}` (i = 1..n,
@@ -365,26 +394,34 @@ def exceedance_table(df: pd.DataFrame, limits: Mapping[str, float] | None = None
             wanted = [int(i) for i in vehicles]
             missing = [i for i in wanted if i not in cols]
             if missing:
-                raise VbiInputError(f"no column {metric}_v{missing[0]} for vehicle {missing[0]}; "
-                                    f"columns found for vehicles {list(cols)}", field="vehicles")
+                raise VbiInputError(
+                    f"no column {metric}_v{missing[0]} for vehicle {missing[0]}; "
+                    f"columns found for vehicles {list(cols)}",
+                    field="vehicles",
+                )
             cols = {i: cols[i] for i in wanted}
         if not cols:
             if explicit:
-                raise VbiInputError(f"no columns named {metric}_v1, {metric}_v2, ... in the table "
-                                    f"(columns: {list(df.columns)})", field="limits")
+                raise VbiInputError(
+                    f"no columns named {metric}_v1, {metric}_v2, ... in the table (columns: {list(df.columns)})",
+                    field="limits",
+                )
             continue
-        values = np.column_stack([pd.to_numeric(ok[c], errors="coerce").to_numpy(dtype=float)
-                                  for c in cols.values()]) if len(ok) else np.empty((0, len(cols)))
+        values = (
+            np.column_stack([pd.to_numeric(ok[c], errors="coerce").to_numpy(dtype=float) for c in cols.values()])
+            if len(ok)
+            else np.empty((0, len(cols)))
+        )
         for j, i in enumerate(cols):
             r = exceedance_probability(values[:, j], limit, confidence)
             rows.append(dict(metric=metric, limit=float(limit), vehicle=i, **_pick(r)))
         r = exceedance_probability(_train_outcome(values, float(limit)), 0.5, confidence)
         rows.append(dict(metric=metric, limit=float(limit), vehicle=TRAIN, **_pick(r)))
     if not rows:
-        raise VbiInputError(f"no per-vehicle columns for any of the metrics {list(limits)} "
-                            f"(columns: {list(df.columns)})", field="df")
-    table = pd.DataFrame(rows, columns=["metric", "limit", "vehicle", "probability", "ci_low", "ci_high", "n",
-                                        "k"])
+        raise VbiInputError(
+            f"no per-vehicle columns for any of the metrics {list(limits)} (columns: {list(df.columns)})", field="df"
+        )
+    table = pd.DataFrame(rows, columns=["metric", "limit", "vehicle", "probability", "ci_low", "ci_high", "n", "k"])
     table["vehicle"] = table["vehicle"].astype(object)
     table.attrs["n_excluded"] = n_excluded
     table.attrs["status"] = info
@@ -427,15 +464,17 @@ def _column_values(df: pd.DataFrame, column: str, limit: float) -> np.ndarray:
         return pd.to_numeric(df[column], errors="coerce").to_numpy(dtype=float)
     cols = vehicle_columns(df, column)
     if not cols:
-        raise VbiInputError(f"no column {column!r} (nor {column}_v1, {column}_v2, ...) in the table",
-                            field="metric_column")
+        raise VbiInputError(
+            f"no column {column!r} (nor {column}_v1, {column}_v2, ...) in the table", field="metric_column"
+        )
     values = np.column_stack([pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float) for c in cols.values()])
     train = _train_outcome(values, limit)
     return np.where(train == 1.0, np.inf, np.where(train == 0.0, -np.inf, np.nan))
 
 
-def exceedance_by_bin(df: pd.DataFrame, metric_column: str, limit: float, by: str, bins,
-                      confidence: float = 0.95) -> pd.DataFrame:
+def exceedance_by_bin(
+    df: pd.DataFrame, metric_column: str, limit: float, by: str, bins, confidence: float = 0.95
+) -> pd.DataFrame:
     """Exceedance probability, with its Wilson interval, per bin of a scenario column.
 
     `metric_column` is the result column compared with `limit` (a value exceeds when > limit); a metric name
@@ -467,18 +506,15 @@ def exceedance_by_bin(df: pd.DataFrame, metric_column: str, limit: float, by: st
     else:
         edges = np.asarray(bins, dtype=float)
         if edges.ndim != 1 or edges.size < 2 or np.any(~np.isfinite(edges)) or np.any(np.diff(edges) <= 0):
-            raise VbiInputError(f"expected at least two finite, strictly increasing edges, got {bins!r}",
-                                field="bins")
+            raise VbiInputError(f"expected at least two finite, strictly increasing edges, got {bins!r}", field="bins")
     idx = np.searchsorted(edges, x, side="right") - 1
     idx = np.where(x == edges[-1], edges.size - 2, idx)
     inside = np.isfinite(x) & (idx >= 0) & (idx < edges.size - 1)
     rows = []
     for b in range(edges.size - 1):
         r = exceedance_probability(y[inside & (idx == b)], limit, confidence)
-        rows.append(dict(bin_low=edges[b], bin_high=edges[b + 1], bin_mid=0.5 * (edges[b] + edges[b + 1]),
-                         **_pick(r)))
-    return pd.DataFrame(rows, columns=["bin_low", "bin_high", "bin_mid", "probability", "ci_low", "ci_high",
-                                       "n", "k"])
+        rows.append(dict(bin_low=edges[b], bin_high=edges[b + 1], bin_mid=0.5 * (edges[b] + edges[b + 1]), **_pick(r)))
+    return pd.DataFrame(rows, columns=["bin_low", "bin_high", "bin_mid", "probability", "ci_low", "ci_high", "n", "k"])
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -560,14 +596,20 @@ def fit_lognormal_fragility(im, failed) -> Fragility:
     k = int(y.sum())
     if k == 0 or k == y.size:
         which = "no" if k == 0 else "every"
-        raise VbiInputError(f"{which} scenario of {y.size} failed: a fragility curve needs both outcomes "
-                            "(widen the intensity range or add scenarios)", field="failed")
+        raise VbiInputError(
+            f"{which} scenario of {y.size} failed: a fragility curve needs both outcomes "
+            "(widen the intensity range or add scenarios)",
+            field="failed",
+        )
     lx = np.log(x)
     if lx[y == 1].min() > lx[y == 0].max():
-        raise VbiInputError("the outcomes are perfectly separated by IM (every failure above every "
-                            "non-failure): the maximum-likelihood beta is 0; add scenarios around the "
-                            f"transition between im={np.exp(lx[y == 0].max()):g} and "
-                            f"im={np.exp(lx[y == 1].min()):g}", field="failed")
+        raise VbiInputError(
+            "the outcomes are perfectly separated by IM (every failure above every "
+            "non-failure): the maximum-likelihood beta is 0; add scenarios around the "
+            f"transition between im={np.exp(lx[y == 0].max()):g} and "
+            f"im={np.exp(lx[y == 1].min()):g}",
+            field="failed",
+        )
 
     def nll(params):
         ln_theta, ln_beta = params
@@ -585,8 +627,9 @@ def fit_lognormal_fragility(im, failed) -> Fragility:
     ln_theta, ln_beta = res.x
     if not np.all(np.isfinite(res.x)):
         raise VbiInputError("the likelihood maximisation did not converge", field="failed")
-    return Fragility(theta=float(np.exp(ln_theta)), beta=float(np.exp(ln_beta)),
-                     log_likelihood=float(-res.fun), n=int(y.size))
+    return Fragility(
+        theta=float(np.exp(ln_theta)), beta=float(np.exp(ln_beta)), log_likelihood=float(-res.fun), n=int(y.size)
+    )
 
 
 def fragility_curve(fragility: Fragility, im=None, *, n_points: int = 200) -> pd.DataFrame:
@@ -620,8 +663,12 @@ def _finish(fig, path):
 
 def _yerr(frame: pd.DataFrame) -> np.ndarray:
     p = frame["probability"].to_numpy(dtype=float)
-    return np.vstack([np.clip(p - frame["ci_low"].to_numpy(dtype=float), 0, None),
-                      np.clip(frame["ci_high"].to_numpy(dtype=float) - p, 0, None)])
+    return np.vstack(
+        [
+            np.clip(p - frame["ci_low"].to_numpy(dtype=float), 0, None),
+            np.clip(frame["ci_high"].to_numpy(dtype=float) - p, 0, None),
+        ]
+    )
 
 
 def plot_exceedance(table: pd.DataFrame, path=None, title: str | None = None):
@@ -635,8 +682,7 @@ def plot_exceedance(table: pd.DataFrame, path=None, title: str | None = None):
         sub = table[table["metric"] == metric]
         labels = [str(v) for v in sub["vehicle"]]
         colors = ["tab:red" if v == TRAIN else "tab:blue" for v in sub["vehicle"]]
-        ax.bar(range(len(sub)), sub["probability"].fillna(0.0), yerr=_yerr(sub.fillna(0.0)), color=colors,
-               capsize=3)
+        ax.bar(range(len(sub)), sub["probability"].fillna(0.0), yerr=_yerr(sub.fillna(0.0)), color=colors, capsize=3)
         ax.set_xticks(range(len(sub)), labels)
         ax.set_ylim(0, 1)
         ax.set_ylabel("P(exceed)")
@@ -671,8 +717,14 @@ def plot_by_bin(binned: pd.DataFrame, xlabel: str, path=None, title: str | None 
     fig = _figure((5.0, 3.2))
     ax = fig.subplots()
     shown = binned[binned["n"] > 0]
-    ax.errorbar(shown["bin_mid"], shown["probability"], yerr=_yerr(shown),
-                xerr=0.5 * (shown["bin_high"] - shown["bin_low"]), fmt="o", capsize=3)
+    ax.errorbar(
+        shown["bin_mid"],
+        shown["probability"],
+        yerr=_yerr(shown),
+        xerr=0.5 * (shown["bin_high"] - shown["bin_low"]),
+        fmt="o",
+        capsize=3,
+    )
     ax.set_ylim(0, 1)
     ax.set_xlabel(xlabel)
     ax.set_ylabel("P(exceed)")
@@ -681,8 +733,15 @@ def plot_by_bin(binned: pd.DataFrame, xlabel: str, path=None, title: str | None 
     return _finish(fig, path)
 
 
-def plot_fragility(im, failed, fragility: Fragility | None, path=None, title: str | None = None,
-                   why_not: str | None = None, xlabel: str = "intensity measure"):
+def plot_fragility(
+    im,
+    failed,
+    fragility: Fragility | None,
+    path=None,
+    title: str | None = None,
+    why_not: str | None = None,
+    xlabel: str = "intensity measure",
+):
     """Outcomes (0/1, lightly jittered), their fraction in 10 quantile bins of IM and the fitted fragility
     curve, under `title`. With `fragility` None, the outcomes only and `why_not` (why no curve could be
     fitted, e.g. perfect separation) written on the plot. Saves a PNG to `path` when given; returns the
@@ -696,16 +755,28 @@ def plot_fragility(im, failed, fragility: Fragility | None, path=None, title: st
     groups = [g for g in np.array_split(order, min(10, x.size)) if g.size]
     ax.plot([x[g].mean() for g in groups], [y[g].mean() for g in groups], "s", label="binned fraction")
     if fragility is not None:
-        curve = fragility_curve(fragility, np.linspace(0.0, max(x.max(), fragility.theta * np.exp(2 * fragility.beta)),
-                                                       200))
-        ax.plot(curve["im"], curve["probability"], "-",
-                label=f"lognormal: theta={fragility.theta:.3g}, beta={fragility.beta:.2f}")
+        curve = fragility_curve(
+            fragility, np.linspace(0.0, max(x.max(), fragility.theta * np.exp(2 * fragility.beta)), 200)
+        )
+        ax.plot(
+            curve["im"],
+            curve["probability"],
+            "-",
+            label=f"lognormal: theta={fragility.theta:.3g}, beta={fragility.beta:.2f}",
+        )
     else:
         import textwrap
 
-        ax.text(0.5, 0.5, "no fragility curve fitted:\n" + textwrap.fill(str(why_not or "unknown reason"), 48),
-                transform=ax.transAxes, ha="center", va="center", fontsize="small",
-                bbox=dict(boxstyle="round", fc="white", ec="tab:red"))
+        ax.text(
+            0.5,
+            0.5,
+            "no fragility curve fitted:\n" + textwrap.fill(str(why_not or "unknown reason"), 48),
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            fontsize="small",
+            bbox=dict(boxstyle="round", fc="white", ec="tab:red"),
+        )
     ax.set_xlabel(xlabel)
     ax.set_ylabel("P(fail | IM)")
     ax.set_ylim(-0.05, 1.05)

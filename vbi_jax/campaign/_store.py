@@ -142,15 +142,13 @@ class CampaignStore:
             raise VbiInputError("the scenario table has no scenario_id column", field="scenario_id")
         dup = scenarios["scenario_id"].duplicated()
         if dup.any():
-            raise VbiInputError(f"duplicate scenario_id {scenarios['scenario_id'][dup].iloc[0]!r}",
-                                field="scenario_id")
+            raise VbiInputError(f"duplicate scenario_id {scenarios['scenario_id'][dup].iloc[0]!r}", field="scenario_id")
         chunk_size_int = check_positive_int(chunk_size, "chunk_size")
         meta = {"vbi_jax_version": package_version(), "chunk_size": chunk_size_int, "config": _normalise(config)}
         new_scenarios = self._roundtrip(scenarios.reset_index(drop=True))
 
         if self.directory.exists() and not self.directory.is_dir():
-            raise VbiInputError("exists and is not a directory; choose another --out",
-                                source=str(self.directory))
+            raise VbiInputError("exists and is not a directory; choose another --out", source=str(self.directory))
         if self.config_path.is_file():
             self._check_same(meta, new_scenarios)
             self._clean_temporaries()
@@ -163,9 +161,12 @@ class CampaignStore:
             foreign = [p.name for p in self.directory.iterdir() if p.name not in ours and _TMP_MARK not in p.name]
             finished = list(self.results_dir.glob("chunk-*.parquet")) if self.results_dir.is_dir() else []
             if foreign or finished:
-                raise VbiInputError(f"the directory is not empty and holds no campaign ({CONFIG_FILE} missing; "
-                                    f"found {sorted(foreign + [p.name for p in finished])[:5]}); choose another "
-                                    "--out", source=str(self.directory))
+                raise VbiInputError(
+                    f"the directory is not empty and holds no campaign ({CONFIG_FILE} missing; "
+                    f"found {sorted(foreign + [p.name for p in finished])[:5]}); choose another "
+                    "--out",
+                    source=str(self.directory),
+                )
         self.results_dir.mkdir(parents=True, exist_ok=True)
         self._clean_temporaries()
         _atomic_write(self.scenarios_path, lambda f: new_scenarios.to_parquet(f, index=False))
@@ -190,21 +191,33 @@ class CampaignStore:
         if old.get("config") != meta["config"]:
             keys = sorted(set(old.get("config", {})) | set(meta["config"]))
             diff = [k for k in keys if old.get("config", {}).get(k) != meta["config"].get(k)]
-            raise VbiInputError(f"the directory holds a different campaign (configuration differs in "
-                                f"{diff[:5]}){hint}", source=str(self.directory), field="config")
+            raise VbiInputError(
+                f"the directory holds a different campaign (configuration differs in {diff[:5]}){hint}",
+                source=str(self.directory),
+                field="config",
+            )
         if old.get("chunk_size") != meta["chunk_size"]:
-            raise VbiInputError(f"the directory holds a different campaign (chunk_size {old.get('chunk_size')} "
-                                f"there, {meta['chunk_size']} now){hint}", source=str(self.directory),
-                                field="chunk_size")
+            raise VbiInputError(
+                f"the directory holds a different campaign (chunk_size {old.get('chunk_size')} "
+                f"there, {meta['chunk_size']} now){hint}",
+                source=str(self.directory),
+                field="chunk_size",
+            )
         stored = self._read_scenarios()
         if list(stored.columns) != list(scenarios.columns) or not stored.equals(scenarios):
-            raise VbiInputError(f"the directory holds a different campaign (its scenario table differs: "
-                                f"{len(stored)} rows, columns {list(stored.columns)} there; {len(scenarios)} "
-                                f"rows, columns {list(scenarios.columns)} now){hint}",
-                                source=str(self.directory), field="scenarios")
+            raise VbiInputError(
+                f"the directory holds a different campaign (its scenario table differs: "
+                f"{len(stored)} rows, columns {list(stored.columns)} there; {len(scenarios)} "
+                f"rows, columns {list(scenarios.columns)} now){hint}",
+                source=str(self.directory),
+                field="scenarios",
+            )
         if old.get("vbi_jax_version") != meta["vbi_jax_version"]:
-            warnings.warn(f"{self.directory}: campaign started with vbi-jax {old.get('vbi_jax_version')}, "
-                          f"resumed with {meta['vbi_jax_version']}", stacklevel=3)
+            warnings.warn(
+                f"{self.directory}: campaign started with vbi-jax {old.get('vbi_jax_version')}, "
+                f"resumed with {meta['vbi_jax_version']}",
+                stacklevel=3,
+            )
 
     def _clean_temporaries(self) -> None:
         for folder in (self.directory, self.results_dir):
@@ -218,8 +231,9 @@ class CampaignStore:
 
     def _read_meta(self) -> dict:
         if not self.config_path.is_file():
-            raise VbiInputError(f"no campaign here ({CONFIG_FILE} missing); call initialise first",
-                                source=str(self.directory))
+            raise VbiInputError(
+                f"no campaign here ({CONFIG_FILE} missing); call initialise first", source=str(self.directory)
+            )
         try:
             return json.loads(self.config_path.read_text())
         except ValueError as e:
@@ -228,7 +242,7 @@ class CampaignStore:
     def _read_scenarios(self, meta: dict | None = None) -> pd.DataFrame:
         frame = pd.read_parquet(self.scenarios_path)
         segments = (meta if meta is not None else self._read_meta()).get("segments")
-        return frame.iloc[:int(segments[-1])] if segments else frame
+        return frame.iloc[: int(segments[-1])] if segments else frame
 
     def extend(self, config: dict, scenarios: pd.DataFrame) -> pd.DataFrame:
         """Grow the campaign: append the rows `scenarios` (new `scenario_id`s, the stored columns) after the
@@ -243,12 +257,18 @@ class CampaignStore:
         old = self._read_scenarios(meta)
         if not isinstance(scenarios, pd.DataFrame) or list(scenarios.columns) != list(old.columns):
             got = list(scenarios.columns) if isinstance(scenarios, pd.DataFrame) else type(scenarios).__name__
-            raise VbiInputError(f"the new scenarios need the stored columns {list(old.columns)}, got {got}",
-                                source=str(self.directory), field="scenarios")
+            raise VbiInputError(
+                f"the new scenarios need the stored columns {list(old.columns)}, got {got}",
+                source=str(self.directory),
+                field="scenarios",
+            )
         clash = sorted(set(scenarios["scenario_id"].tolist()) & set(old["scenario_id"].tolist()))
         if clash or scenarios["scenario_id"].duplicated().any():
-            raise VbiInputError(f"the new scenarios repeat scenario_id {clash[:5] or 'among themselves'}",
-                                source=str(self.directory), field="scenario_id")
+            raise VbiInputError(
+                f"the new scenarios repeat scenario_id {clash[:5] or 'among themselves'}",
+                source=str(self.directory),
+                field="scenario_id",
+            )
         segments = [int(x) for x in meta.get("segments", [len(old)])]
         if "segments" not in meta:  # first: the rows that belong to the campaign now, before the table grows
             marked = {**meta, "segments": segments}
@@ -339,8 +359,11 @@ class CampaignStore:
     def results(self) -> pd.DataFrame:
         """All finished chunks' results concatenated, sorted by `scenario_id`, index reset (an empty DataFrame
         when none is finished). Equal to `pandas.read_parquet(DIR / "results")` sorted the same way."""
-        files = [self.chunk_path(i) for i in self.finished()] if self.config_path.is_file() else \
-            sorted(self.results_dir.glob("chunk-*.parquet"))
+        files = (
+            [self.chunk_path(i) for i in self.finished()]
+            if self.config_path.is_file()
+            else sorted(self.results_dir.glob("chunk-*.parquet"))
+        )
         if not files:
             return pd.DataFrame()
         frame = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
@@ -376,9 +399,12 @@ class CampaignStore:
         if len(got) != len(expected) or not np.array_equal(np.sort(got), np.sort(expected)):
             missing = sorted(set(expected.tolist()) - set(got.tolist()))
             extra = sorted(set(got.tolist()) - set(expected.tolist()))
-            raise VbiInputError(f"chunk {index}: expected one row per scenario_id {expected.min()}.."
-                                f"{expected.max()} ({len(expected)} rows), got {len(got)} rows (missing "
-                                f"{missing[:5]}, extra {extra[:5]})", field="scenario_id")
+            raise VbiInputError(
+                f"chunk {index}: expected one row per scenario_id {expected.min()}.."
+                f"{expected.max()} ({len(expected)} rows), got {len(got)} rows (missing "
+                f"{missing[:5]}, extra {extra[:5]})",
+                field="scenario_id",
+            )
         frame = results.sort_values("scenario_id", kind="stable").reset_index(drop=True)
 
         import pyarrow as pa
@@ -389,13 +415,18 @@ class CampaignStore:
         if others:
             schema = pq.read_schema(self.chunk_path(others[0]))
             if set(schema.names) != set(table.schema.names):
-                raise VbiInputError(f"chunk {index}: columns {sorted(table.schema.names)} differ from those of "
-                                    f"the chunks already written {sorted(schema.names)}", field="results")
+                raise VbiInputError(
+                    f"chunk {index}: columns {sorted(table.schema.names)} differ from those of "
+                    f"the chunks already written {sorted(schema.names)}",
+                    field="results",
+                )
             try:
                 table = pa.Table.from_pandas(frame[schema.names], schema=schema, preserve_index=False)
             except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError) as e:
-                raise VbiInputError(f"chunk {index}: column types differ from those of the chunks already "
-                                    f"written ({e})", field="results") from None
+                raise VbiInputError(
+                    f"chunk {index}: column types differ from those of the chunks already written ({e})",
+                    field="results",
+                ) from None
         self.results_dir.mkdir(parents=True, exist_ok=True)
         path = self.chunk_path(index)
         _atomic_write(path, lambda f: pq.write_table(table, f))

@@ -1,7 +1,6 @@
 """Wheel-rail contact: Hertz ellipse, Kalker creep coefficients, Shen-Hedrick-Elkins saturated creep forces,
 flange contact and knife-edge wheel-rail geometry (paper Section 2.3.1)."""
 
-
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._creep import creep_forces as creep_forces
 from ._creep import she_saturation as she_saturation

@@ -56,9 +56,7 @@ def rolling_radius(
     return params.wheel_radius + _side_sign(side) * params.conicity * jnp.asarray(y_rel, dtype=float)
 
 
-def contact_angle(
-    side: str | float | Float[ArrayLike, "*#batch"], params: ContactParameters
-) -> Float[Array, "*batch"]:
+def contact_angle(side: str | float | Float[ArrayLike, "*#batch"], params: ContactParameters) -> Float[Array, "*batch"]:
     """Contact angle of a wheel on a knife-edge rail, rad: the tread slope, equal to the conicity
     (small-angle), the same on both wheels. The contact normal of each wheel leans towards the track centre
     (the left wheel's normal has a -n component, the right wheel's a +n one). `side` as in `rolling_radius`;

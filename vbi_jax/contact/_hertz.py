@@ -52,9 +52,7 @@ def _axis_ratio(rho):
         too_small = _curvature_ratio(mid) > rho0
         return jnp.where(too_small, mid, lo), jnp.where(too_small, hi, mid)
 
-    lo, hi = jax.lax.fori_loop(
-        0, _BISECTION_STEPS, body, (jnp.full_like(rho0, _K_MIN), jnp.ones_like(rho0))
-    )
+    lo, hi = jax.lax.fori_loop(0, _BISECTION_STEPS, body, (jnp.full_like(rho0, _K_MIN), jnp.ones_like(rho0)))
     k0 = 0.5 * (lo + hi)
     # implicit-function step: exact value, correct first derivative with respect to rho
     slope = jax.jvp(_curvature_ratio, (k0,), (jnp.ones_like(k0),))[1]

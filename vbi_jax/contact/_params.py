@@ -75,8 +75,11 @@ class ContactParameters(eqx.Module):
         check_positive(self.conicity, "conicity", source=source, allow_zero=True)
         gamma = check_positive(self.flange_angle, "flange_angle", source=source)
         if not gamma < 0.5 * np.pi:
-            raise VbiInputError(f"expected a flange angle in (0, pi/2) rad (70 deg = 1.2217), got {gamma!r}",
-                                source=source, field="flange_angle")
+            raise VbiInputError(
+                f"expected a flange angle in (0, pi/2) rad (70 deg = 1.2217), got {gamma!r}",
+                source=source,
+                field="flange_angle",
+            )
         check_positive(self.flange_clearance, "flange_clearance", source=source, allow_zero=True)
         nu = check_positive(self.nu, "nu", source=source)
         if not nu < 0.5:

@@ -2,7 +2,6 @@
 wheel-rail constraints, integrated with diffrax (production: fixed-step explicit RK with in-loop peaks;
 reference: adaptive Kvaerno5; shared-schedule batches of one system under many ground motions)."""
 
-
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._system import (
     CoupledAux,
@@ -18,7 +17,16 @@ from ._system import (
     with_irregularity_seed,
 )
 from ._rail import RailTable, build_rail_table
-from ._shared import FIRST_PASS_REFINEMENT_STEPS, REFINEMENT_STEPS, SharedRun, schedule_offset, shared_accelerations, shared_positions, simulate_shared
+from ._shared import (
+    FIRST_PASS_REFINEMENT_STEPS,
+    REFINEMENT_STEPS,
+    SharedRun,
+    schedule_offset,
+    shared_accelerations,
+    shared_positions,
+    simulate_shared,
+)
+
 # the fixed-step run's building blocks, for the drivers outside this package (the campaign's batches,
 # `vbi_jax.sensitivity.smooth_response`, the verification cases)
 from ._step import Run, quiet_steps, run_start, run_step, vector_field
@@ -38,7 +46,7 @@ from ._simulate import (
     Peaks,
     SimulationResult,
     default_time_step,
-    run_standard_setup,
+    run_en14363_setup,
     simulate,
     simulate_reference,
     history_differences,
@@ -69,7 +77,7 @@ __all__ = [
     "initial_state",
     "rail_modes",
     "rail_modes_exact",
-    "run_standard_setup",
+    "run_en14363_setup",
     "schedule_offset",
     "shared_accelerations",
     "shared_positions",

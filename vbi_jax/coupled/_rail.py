@@ -101,6 +101,7 @@ def _transition(p0, p1, p2, h, entry: bool):
     e = _transition(p0, -p1, p2, h, True)  # in eta = 1 - xi
     # expand sum_k e_k (1 - xi)^k in powers of xi
     from math import comb
+
     out = np.zeros_like(e)
     for k in range(6):
         for j in range(k + 1):
@@ -116,9 +117,15 @@ def _fit_deck(modal: ModalBridge, deck_dofs, rail_lateral, rail_height, cant_ang
     ca, sa = float(np.cos(cant_angle)), float(np.sin(cant_angle))
     xi = 0.5 - 0.5 * np.cos(np.pi * (np.arange(_N_FIT) + 0.5) / _N_FIT)  # Chebyshev points in (0, 1)
     dd = jnp.asarray(deck_dofs)
-    ev = jax.jit(jax.vmap(jax.vmap(lambda e, x, lt, ht: deck_interp_element(dd, modal.deck_s,
-                                                                              modal.deck_psi, e, x, lt, ht),
-                                   in_axes=(None, 0, None, None)), in_axes=(0, None, None, None)))
+    ev = jax.jit(
+        jax.vmap(
+            jax.vmap(
+                lambda e, x, lt, ht: deck_interp_element(dd, modal.deck_s, modal.deck_psi, e, x, lt, ht),
+                in_axes=(None, 0, None, None),
+            ),
+            in_axes=(0, None, None, None),
+        )
+    )
     V = np.vander(xi, _DEGREE + 1, increasing=True)  # (N_FIT, 6)
     out = []
     for r in range(2):
@@ -134,8 +141,12 @@ def _levers(rail_lateral, rail_height, cant_angle):
     """(2, 3): the rails' (Y, N, T) displacement per unit deck twist (m/rad): a twist theta moves the rail by
     (-h theta, e theta) in (n, z), projected on the canted plane."""
     ca, sa = float(np.cos(cant_angle)), float(np.sin(cant_angle))
-    return np.array([[-ca * float(ht) + sa * float(lt), sa * float(ht) + ca * float(lt), 0.0]
-                     for lt, ht in zip(rail_lateral, rail_height)])
+    return np.array(
+        [
+            [-ca * float(ht) + sa * float(lt), sa * float(ht) + ca * float(lt), 0.0]
+            for lt, ht in zip(rail_lateral, rail_height)
+        ]
+    )
 
 
 def _ends(c, x):
@@ -159,8 +170,9 @@ def _with_transitions(coeffs, deck_s, lt):
     return np.concatenate([entry[None], coeffs, exit_[None]], 0)
 
 
-def _nodal_rail(modal: ModalBridge, rail_lateral, rail_height, cant_angle, transition_length, coeffs, deck_s_ext,
-                tol: float = 1e-13) -> NodalRail:
+def _nodal_rail(
+    modal: ModalBridge, rail_lateral, rail_height, cant_angle, transition_length, coeffs, deck_s_ext, tol: float = 1e-13
+) -> NodalRail:
     """The table `coeffs` (ne', 2, 6, 3, m) on the element ends `deck_s_ext` (ne' + 1,) (m, the transitions
     included) in nodal space (`NodalRail`), built by the same fit applied to unit nodal mode shapes; checked
     against `coeffs` (relative `tol`)."""
@@ -172,9 +184,9 @@ def _nodal_rail(modal: ModalBridge, rail_lateral, rail_height, cant_angle, trans
     # element sees 12 distinct unit inputs, its first node's on one half
     unit = np.zeros((12, nd, 6))
     for j in range(12):
-        unit[j, (j // 6)::2, j % 6] = 1.0
+        unit[j, (j // 6) :: 2, j % 6] = 1.0
     w = _fit_deck(modal, unit, rail_lateral, rail_height, cant_angle)  # (ne, 2, 6, 3, 12)
-    odd = (np.arange(ne) % 2 == 1)
+    odd = np.arange(ne) % 2 == 1
     w[odd] = np.concatenate([w[odd][..., 6:], w[odd][..., :6]], axis=-1)  # -> (node e, node e + 1)
     # the twist spline minus its linear interpolant, from the second derivatives M at the element's nodes:
     # h^2 / 6 ((1 - xi)^3 - (1 - xi)) M_e + h^2 / 6 (xi^3 - xi) M_e+1
@@ -184,8 +196,9 @@ def _nodal_rail(modal: ModalBridge, rail_lateral, rail_height, cant_angle, trans
     w = np.concatenate([w, tw[:, None, :, None, :] * lever[None, :, None, :, None]], axis=-1)  # (ne, 2, 6, 3, 14)
     spline = CubicSpline(deck_s, modes[:, :, 3].T, axis=0)
     M2 = spline(deck_s, 2)  # (nd, m): the twist spline's second derivatives at the nodes
-    win = np.concatenate([modes[:, :-1].transpose(1, 2, 0), modes[:, 1:].transpose(1, 2, 0),
-                          M2[:-1, None], M2[1:, None]], axis=1)  # (ne, 14, m)
+    win = np.concatenate(
+        [modes[:, :-1].transpose(1, 2, 0), modes[:, 1:].transpose(1, 2, 0), M2[:-1, None], M2[1:, None]], axis=1
+    )  # (ne, 14, m)
     if transition_length > 0.0:
         w = _with_transitions(w, deck_s, float(transition_length))
         win = np.concatenate([win[:1], win, win[-1:]], 0)
@@ -204,10 +217,16 @@ def _nodal_rail(modal: ModalBridge, rail_lateral, rail_height, cant_angle, trans
     rec = np.einsum("erkcj,ejm->erkcm", weights[cls], win)
     ref = coeffs.reshape(rec.shape)
     err = np.max(np.abs(rec - ref)) / max(np.max(np.abs(ref)), 1e-300)
-    if not err <= 1e3 * tol:  # (`not <=`: NaN fails too) the factorisation is exact: a failure is a bug, not a tolerance
+    if (
+        not err <= 1e3 * tol
+    ):  # (`not <=`: NaN fails too) the factorisation is exact: a failure is a bug, not a tolerance
         raise RuntimeError(f"nodal rail table differs from the fitted table by {err:.2e} (relative)")
-    return NodalRail(windows=jnp.asarray(win), weights=jnp.asarray(weights), weight_class=jnp.asarray(cls),
-                     node_jumps=jnp.asarray(_node_jumps(ref, np.asarray(deck_s_ext))))
+    return NodalRail(
+        windows=jnp.asarray(win),
+        weights=jnp.asarray(weights),
+        weight_class=jnp.asarray(cls),
+        node_jumps=jnp.asarray(_node_jumps(ref, np.asarray(deck_s_ext))),
+    )
 
 
 #: the derivative orders of the rail's jumps at the deck nodes (`NodalRail.node_jumps`)
@@ -232,8 +251,9 @@ def _node_jumps(coeffs, deck_s):
     return jumps.reshape(ne + 1, -1, yn.shape[-1])
 
 
-def build_rail_table(modal: ModalBridge, rail_lateral, rail_height, cant_angle,
-                     transition_length: float = 0.0) -> RailTable:
+def build_rail_table(
+    modal: ModalBridge, rail_lateral, rail_height, cant_angle, transition_length: float = 0.0
+) -> RailTable:
     """The table for the two rails at section offsets `rail_lateral`, `rail_height` (2,) (m) on a track
     canted by `cant_angle` (rad): the FE interpolant with the twist's spline (NumPy / SciPy, once, at set-up).
 
@@ -247,9 +267,15 @@ def build_rail_table(modal: ModalBridge, rail_lateral, rail_height, cant_angle,
     h = np.diff(deck_s)
     ca, sa = float(np.cos(cant_angle)), float(np.sin(cant_angle))
     xi = 0.5 - 0.5 * np.cos(np.pi * (np.arange(_N_FIT) + 0.5) / _N_FIT)  # Chebyshev points in (0, 1)
-    ev = jax.jit(jax.vmap(jax.vmap(lambda e, x, lt, ht: deck_interp_element(modal.deck_modes, modal.deck_s,
-                                                                              modal.deck_psi, e, x, lt, ht),
-                                   in_axes=(None, 0, None, None)), in_axes=(0, None, None, None)))
+    ev = jax.jit(
+        jax.vmap(
+            jax.vmap(
+                lambda e, x, lt, ht: deck_interp_element(modal.deck_modes, modal.deck_s, modal.deck_psi, e, x, lt, ht),
+                in_axes=(None, 0, None, None),
+            ),
+            in_axes=(0, None, None, None),
+        )
+    )
     V = np.vander(xi, _DEGREE + 1, increasing=True)  # (N_FIT, 6)
     # torsion: C2 spline through the nodal twist minus the FE's linear interpolation, per element, in xi
     rt = np.asarray(modal.deck_modes[:, :, 3]).T  # (nd, m)
@@ -272,12 +298,14 @@ def build_rail_table(modal: ModalBridge, rail_lateral, rail_height, cant_angle,
     coeffs = np.stack(out, axis=1)  # (ne, 2, 6, 3, m)
     lt = float(transition_length)
     if lt > 0.0:
+
         def ends(c, x):  # value and two derivatives per unit arc length of polynomial c (6, ...) at x
             k = np.arange(_DEGREE + 1).reshape((-1,) + (1,) * (c.ndim - 1))
             v = np.sum(c * x**k, 0)
             d1 = np.sum(np.where(k >= 1, c * k * x ** np.maximum(k - 1, 0), 0.0), 0)
             d2 = np.sum(np.where(k >= 2, c * k * (k - 1) * x ** np.maximum(k - 2, 0), 0.0), 0)
             return v, d1, d2
+
         h0, h1 = deck_s[1] - deck_s[0], deck_s[-1] - deck_s[-2]
         first, last = coeffs[0].transpose(1, 0, 2, 3), coeffs[-1].transpose(1, 0, 2, 3)  # (6, 2, 3, m)
         v0, a0, b0 = ends(first, 0.0)
@@ -292,9 +320,14 @@ def build_rail_table(modal: ModalBridge, rail_lateral, rail_height, cant_angle,
     starts = deck_s[0] + cell * np.arange(n_cell)
     cell_element = np.clip(np.searchsorted(deck_s, starts, side="right") - 1, 0, deck_s.size - 2)
     nodal = _nodal_rail(modal, rail_lateral, rail_height, cant_angle, float(transition_length), coeffs, deck_s)
-    return RailTable(deck_s=jnp.asarray(deck_s), inv_h=jnp.asarray(1.0 / np.diff(deck_s)), coeffs=jnp.asarray(coeffs),
-                     inv_cell=jnp.asarray(1.0 / cell), cell_element=jnp.asarray(cell_element.astype(np.int32)),
-                     nodal=nodal)
+    return RailTable(
+        deck_s=jnp.asarray(deck_s),
+        inv_h=jnp.asarray(1.0 / np.diff(deck_s)),
+        coeffs=jnp.asarray(coeffs),
+        inv_cell=jnp.asarray(1.0 / cell),
+        cell_element=jnp.asarray(cell_element.astype(np.int32)),
+        nodal=nodal,
+    )
 
 
 def _element_coordinates(table: RailTable, s):
@@ -338,12 +371,18 @@ def rail_table_modes(table: RailTable, s: Float[Array, "n 8"], rail: Int[Array, 
     C = table.coeffs[e * 2 + rail[None, :]]  # (n, 8, 6, 3 m): one contiguous row per (element, rail)
     pw = _power_rows(x, ih * scale, inside, nk)  # (n, 8, 3, 6)
     out = jnp.einsum("nwdk,nwkq->nwdq", pw, C).reshape(s.shape + (3, nc, m))
-    return (out[:, :, 0, 0], out[:, :, 0, 1], out[:, :, 0, 2], out[:, :, 1, 0], out[:, :, 1, 1], out[:, :, 2, 0],
-            out[:, :, 2, 1])
+    return (
+        out[:, :, 0, 0],
+        out[:, :, 0, 1],
+        out[:, :, 0, 2],
+        out[:, :, 1, 0],
+        out[:, :, 1, 1],
+        out[:, :, 2, 0],
+        out[:, :, 2, 1],
+    )
 
 
-def rail_table_contact(table: RailTable, s: Float[Array, "n 8"], rail: Int[Array, " 8"], scale,
-                       Q: Float[Array, "m j"]):
+def rail_table_contact(table: RailTable, s: Float[Array, "n 8"], rail: Int[Array, " 8"], scale, Q: Float[Array, "m j"]):
     """What the coupled field needs of the rail under the wheels, with one gather of the table rows:
     `vals` (n, 8, 3, m), the modal vectors (lateral Y, normal N, tangential T) at deck arc lengths `s`, and
     `proj` (n, 8, 3, 2, j), the projections on the columns of `Q` (m, j) (e.g. q_B and its rate) of (Y, N)
@@ -394,8 +433,9 @@ class RailContact(eqx.Module):
     slope_weights: Float[Array, "n 4 2 3 14"]
 
 
-def rail_nodal_contact(table: RailTable, s: Float[Array, "n 4"], scale, Q: Float[Array, "m j"],
-                       n_derivatives: int = 3) -> RailContact:
+def rail_nodal_contact(
+    table: RailTable, s: Float[Array, "n 4"], scale, Q: Float[Array, "m j"], n_derivatives: int = 3
+) -> RailContact:
     """`rail_table_contact` in nodal space (`NodalRail`): the wheelsets at deck arc lengths `s` (n, 4) (m; both
     wheels of a wheelset share the element), their left and right wheels on rails 0 and 1. One gather of 14
     rows per wheelset; the modal vectors themselves are never formed, only their weights on the rows (the
@@ -413,8 +453,9 @@ def rail_nodal_contact(table: RailTable, s: Float[Array, "n 4"], scale, Q: Float
     Rq = _project(rows, Q)  # (n, 4, 14, j)
     proj = jnp.einsum("nwrdcj,nwjq->nwrdcq", K[..., :2, :], Rq)
     n = s.shape[0]
-    return RailContact(rows=rows, value_weights=K[:, :, :, 0], proj=proj.reshape((n, 8) + proj.shape[3:]),
-                       slope_weights=K[:, :, :, 1])
+    return RailContact(
+        rows=rows, value_weights=K[:, :, :, 0], proj=proj.reshape((n, 8) + proj.shape[3:]), slope_weights=K[:, :, :, 1]
+    )
 
 
 def rail_node_jumps(table: RailTable, s: Float[Array, "n 4"], scale, Q: Float[Array, "m j"]):

@@ -21,7 +21,8 @@ its own wheels (r, r', r'') is the shared element's quintic evaluated there by i
 within the element) plus, for a wheel across a node from its shared position, the jumps of slope,
 curvature and third derivative at the node (the two elements' difference to third order in the distance
 past it; `member_deck`). The contact Jacobian W_B and the reactions' point of action are corrected to
-first order (their slopes are known at the shared position). The distance x - x_s is a few centimetres under shaking, up to about 0.2 m
+first order (their slopes are known at the shared position). The distance x - x_s is a few centimetres under shaking,
+up to about 0.2 m
 (`schedule_offset` records its maximum per member). Member 0 itself (x_s its own x) sees the exact
 production field. The constraint drift and contact-loss flags are those of the field as evaluated.
 """
@@ -56,8 +57,9 @@ def shared_positions(qv: Float[Array, "b n 38"]) -> Float[Array, "n 4"]:
     return qv[0][:, dofs.WHEELSET_X]
 
 
-def member_deck(system: CoupledSystem, s_shared: Float[Array, "n 4"], Q: Float[Array, "m j"],
-                ds: Float[Array, "b n 4"]):
+def member_deck(
+    system: CoupledSystem, s_shared: Float[Array, "n 4"], Q: Float[Array, "m j"], ds: Float[Array, "b n 4"]
+):
     """The deck under each member's own wheels, seen from the shared positions: (`RailContact` at the shared
     wheelset positions `s_shared` (n, 4) (track arc length, m), the members' projections (b, n, 8, 3, 2, 2):
     member, vehicle, wheel, r / r' / r'' (along the track arc length), Y / N, column q_B / q_B').
@@ -91,13 +93,20 @@ def member_deck(system: CoupledSystem, s_shared: Float[Array, "n 4"], Q: Float[A
     db = d_b[..., dofs.WHEELSET_OF_WHEEL, None, None]  # (b, n, 8, 1, 1)
     jb = side[:, :, :, None] * jnp.moveaxis(jump.reshape(jump.shape[:-1] + (B, 2)), -2, 0)  # (b, n, 8, 3, 2, 2)
     j1, j2, j3 = jb[:, :, :, 0], jb[:, :, :, 1], jb[:, :, :, 2]
-    proj = proj + jnp.stack([db * (j1 + db * (0.5 * j2 + db * j3 / 6.0)), j1 + db * (j2 + 0.5 * db * j3),
-                             j2 + db * j3], axis=3)
+    proj = proj + jnp.stack(
+        [db * (j1 + db * (0.5 * j2 + db * j3 / 6.0)), j1 + db * (j2 + 0.5 * db * j3), j2 + db * j3], axis=3
+    )
     return rc, proj
 
 
-def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: GroundMotion | None,
-                         linear: LinearVehicle, x_shared: Float[Array, "n 4"]):
+def shared_accelerations(
+    system: CoupledSystem,
+    t,
+    state: CoupledState,
+    motion: GroundMotion | None,
+    linear: LinearVehicle,
+    x_shared: Float[Array, "n 4"],
+):
     """(q_V'' (b, n, 38), q_B'' (b, m), `CoupledAux` with a leading batch axis) at time `t` (s) for a batch of
     states (`CoupledState` with a leading axis b) under their ground motions (`GroundMotion` with a leading
     axis, or None), the rail evaluated at the shared wheelset DOFs `x_shared` (n, 4) (m). The equations of
@@ -133,8 +142,9 @@ def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: 
     G_v = g_v(x)  # (b, n, 8, 8)
     G_v0 = g_v(jnp.mean(x, axis=0))  # the batch's nominal blocks (the member's own for a batch of one)
     dG = G_v - G_v0
-    agf = jax.vmap(lambda a: jax.vmap(lambda s: body_frame_ground_acceleration(params, tr, s, a,
-                                                                                system.heading_reference_s))(arc))(ag)
+    agf = jax.vmap(
+        lambda a: jax.vmap(lambda s: body_frame_ground_acceleration(params, tr, s, a, system.heading_reference_s))(arc)
+    )(ag)
     z = jnp.concatenate([qv - linear.q_ref, qvd, agf.reshape(B, n, -1)], axis=-1)  # (b, n, 97)
     MiFb = alg.acc_ref + z @ alg.body_map
     kalker = linear.kalker
@@ -174,22 +184,28 @@ def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: 
     def schur_solve(rhs, steps):  # G_b y = rhs per member (b, 8n): refined from G0's factor
         y = jax.scipy.linalg.cho_solve(cho, rhs.T).T
         for _ in range(steps):
-            corr = (jnp.einsum("bnij,bnj->bni", dG, y.reshape(B, n, N_WHEELS)).reshape(B, -1)
-                    + wb(wb_t(y)) - (y @ WB) @ WB.T)
+            corr = (
+                jnp.einsum("bnij,bnj->bni", dG, y.reshape(B, n, N_WHEELS)).reshape(B, -1)
+                + wb(wb_t(y))
+                - (y @ WB) @ WB.T
+            )
             y = jax.scipy.linalg.cho_solve(cho, (rhs - corr).T).T
         return y
 
     def solve(normal_load, steps):
-        forces = jax.vmap(jax.vmap(lambda q, qd, rail, nl: tangential_wheel_forces(params, tr, q, qd, rail, V, nl,
-                                                                                   kalker)))
+        forces = jax.vmap(
+            jax.vmap(lambda q, qd, rail, nl: tangential_wheel_forces(params, tr, q, qd, rail, V, nl, kalker))
+        )
         gen, tf = forces(qv, qvd, rails, normal_load)  # gen (b, n, 8, 5)
         creep = tf.creep
         MiF = MiFb + jnp.einsum("dka,bnka->bnd", alg.mi_wheel, gen)
         lat = creep[..., 1] + tf.flange
         react = jnp.stack([lat, tf.flange_vertical, creep[..., 0]], axis=-1).reshape(B, n, 4, 2, 3)
         # at each member's own wheels: the weights to first order in its distance from the shared position
-        F_B = F_B0 - jnp.concatenate([react.reshape(B, -1), (ds.reshape(B, n, 4, 2, 1) * react).reshape(B, -1)],
-                                     axis=1) @ VRf
+        F_B = (
+            F_B0
+            - jnp.concatenate([react.reshape(B, -1), (ds.reshape(B, n, 4, 2, 1) * react).reshape(B, -1)], axis=1) @ VRf
+        )
         r = w_transpose(MiF) + stab
         rhs = r.reshape(B, -1) + wb(F_B)
         lam = -schur_solve(rhs, steps)  # (b, 8n)
@@ -202,9 +218,14 @@ def shared_accelerations(system: CoupledSystem, t, state: CoupledState, motion: 
     qvdd, qbdd, lam, tf = solve(lam1, REFINEMENT_STEPS)
     cf = jax.vmap(jax.vmap(lambda l, t, g: ContactForces.assemble(params, l, t, g)))(lam, tf, gap)
     ag_f = agf[:, :, 0]
-    aux = CoupledAux(P=cf.wheel_load, Q=cf.lateral, Fx=tf.creep[..., 0], gap=gap,
-                     car_acc_vertical=qvdd[..., dofs.car_body_dof("z")] + ag_f[..., 2],
-                     car_acc_lateral=qvdd[..., dofs.car_body_dof("y")] + ag_f[..., 1])
+    aux = CoupledAux(
+        P=cf.wheel_load,
+        Q=cf.lateral,
+        Fx=tf.creep[..., 0],
+        gap=gap,
+        car_acc_vertical=qvdd[..., dofs.car_body_dof("z")] + ag_f[..., 2],
+        car_acc_lateral=qvdd[..., dofs.car_body_dof("y")] + ag_f[..., 1],
+    )
     return qvdd, qbdd, aux
 
 
@@ -233,9 +254,11 @@ class SharedRun(eqx.Module):
         return Run(self.system, None, self.linear, self.t0, self.dt, self.solver)
 
     def evaluate(self, t, state: CoupledState):
-        qvdd, qbdd, aux = shared_accelerations(self.system, t, state, self.motion, self.linear,
-                                               shared_positions(state.qv))
+        qvdd, qbdd, aux = shared_accelerations(
+            self.system, t, state, self.motion, self.linear, shared_positions(state.qv)
+        )
         return CoupledState(state.qv_dot, qvdd, state.qb_dot, qbdd), aux
+
 
 def schedule_offset(state: CoupledState, x_shared) -> Float[Array, " b"]:
     """Per member (b,), the largest distance (m) between its wheelsets' longitudinal DOFs and the shared
@@ -290,9 +313,9 @@ def shared_run_until(run: SharedRun, observers: tuple, carry: SharedCarry, k_end
 
 def broadcast_carry(run: SharedRun, carry: RunCarry, b: int) -> SharedCarry:
     """A batch of `b` members all continuing one single run's `carry` (its state, field and observers)."""
-    rep = jax.tree_util.tree_map(lambda v: jnp.broadcast_to(v, (b,) + jnp.shape(v)), (carry.state,
-                                                                                     carry.solver_state,
-                                                                                     carry.observed))
+    rep = jax.tree_util.tree_map(
+        lambda v: jnp.broadcast_to(v, (b,) + jnp.shape(v)), (carry.state, carry.solver_state, carry.observed)
+    )
     return SharedCarry(carry.k, rep[0], rep[1], rep[2], jnp.zeros(b))
 
 
@@ -310,8 +333,21 @@ def quiet_motion(motions: GroundMotion) -> GroundMotion:
 
 
 @eqx.filter_jit
-def shared_production_run(system, motions, linear, t0, dt, n_steps, solver, drift_tolerance, t_stop, standard,
-                          k_start, reference: bool = True, prefix: RunCarry | None = None):
+def shared_production_run(
+    system,
+    motions,
+    linear,
+    t0,
+    dt,
+    n_steps,
+    solver,
+    drift_tolerance,
+    t_stop,
+    en14363,
+    k_start,
+    reference: bool = True,
+    prefix: RunCarry | None = None,
+):
     """A shared-schedule batch of one group. With `reference` (the default schedule), the batch's member 0 is
     the group's earthquake-free run and the rail follows its wheelsets; it runs alone (batch 1, the
     production field) for the first `k_start` steps (traced; every member's motion is zero before), then the
@@ -325,7 +361,7 @@ def shared_production_run(system, motions, linear, t0, dt, n_steps, solver, drif
     from ._simulate import start_state, production_observers, production_result
     from ._step import run_start, run_until
 
-    observers = production_observers(system, t_stop, standard)
+    observers = production_observers(system, t_stop, en14363)
     y0 = start_state(system, linear, None)
     if reference:
         motions = jax.tree_util.tree_map(lambda q, m: jnp.concatenate([q[None], m]), quiet_motion(motions), motions)
@@ -346,14 +382,15 @@ def shared_production_run(system, motions, linear, t0, dt, n_steps, solver, drif
     end = shared_run_until(srun, observers, carry, n_steps)
     mr = srun.member_run()
     res = jax.vmap(lambda st, ss, ob: production_result(mr, observers, RunCarry(end.k, st, ss, ob), drift_tolerance))(
-        end.state, end.solver_state, end.observed)
+        end.state, end.solver_state, end.observed
+    )
     if reference:
         res, off = jax.tree_util.tree_map(lambda v: v[1:], (res, end.offset))
         return (res, off) if prefix is None else (res, off, pre)
     return res, end.offset
 
 
-def prefix_placeholder(system, linear, t0, dt, solver, t_stop, standard) -> RunCarry:
+def prefix_placeholder(system, linear, t0, dt, solver, t_stop, en14363) -> RunCarry:
     """A `prefix` for `shared_production_run` that it ignores (its step count is the largest integer): the
     shape of the earthquake-free carry, as NumPy zeros (traced, not compiled)."""
     import numpy as np
@@ -362,7 +399,7 @@ def prefix_placeholder(system, linear, t0, dt, solver, t_stop, standard) -> RunC
     from ._step import run_start
 
     def begin(system, linear, t0, dt, t_stop):
-        observers = production_observers(system, t_stop, standard)
+        observers = production_observers(system, t_stop, en14363)
         ref = Run(system, None, linear, t0, dt, solver)
         return run_start(ref, observers, start_state(system, linear, None))
 
@@ -372,14 +409,23 @@ def prefix_placeholder(system, linear, t0, dt, solver, t_stop, standard) -> RunC
     return eqx.tree_at(lambda c: c.k, out, np.asarray(np.iinfo(out.k.dtype).max, out.k.dtype))
 
 
-def simulate_shared(system: CoupledSystem, motions: GroundMotion, *, t_end: float | None = None,
-                    dt: float | None = None, drift_tolerance: float = 1e-5, linear: LinearVehicle | None = None,
-                    share_prefix: bool = True, schedule: str = "earthquake-free", solver="rk4",
-                    standard_evaluation=None):
+def simulate_shared(
+    system: CoupledSystem,
+    motions: GroundMotion,
+    *,
+    t_end: float | None = None,
+    dt: float | None = None,
+    drift_tolerance: float = 1e-5,
+    linear: LinearVehicle | None = None,
+    share_prefix: bool = True,
+    schedule: str = "earthquake-free",
+    solver="rk4",
+    en14363_evaluation=None,
+):
     """A batch of runs of one system under several ground motions (`motions`: a `GroundMotion` with a
     leading batch axis, e.g. `jax.tree_util.tree_map(lambda *a: jnp.stack(a), *records)`), integrated as a
     shared-schedule batch (see the module's docstring): the production path's equations and step (`simulate`'s
-    `t_end`, `dt`, `drift_tolerance`, `solver`, `standard_evaluation`: None by default here), the rail
+    `t_end`, `dt`, `drift_tolerance`, `solver`, `en14363_evaluation`: None by default here), the rail
     evaluated once per evaluation for the whole batch.
 
     `schedule`: `"earthquake-free"` (default: the rail follows the wheelsets of the system's earthquake-free
@@ -395,7 +441,7 @@ def simulate_shared(system: CoupledSystem, motions: GroundMotion, *, t_end: floa
     import numpy as np
 
     from .._errors import VbiInputError
-    from ._simulate import _linear, _solver, default_time_step, run_standard_setup
+    from ._simulate import _linear, _solver, default_time_step, run_en14363_setup
 
     if schedule not in ("earthquake-free", "member"):
         raise VbiInputError(f"expected schedule 'earthquake-free' or 'member', got {schedule!r}", field="schedule")
@@ -411,7 +457,18 @@ def simulate_shared(system: CoupledSystem, motions: GroundMotion, *, t_end: floa
 
         k_start = min(quiet_steps(t0, dt, float(a), n_steps) for a in np.atleast_1d(np.asarray(motions.t_start)))
     lin = _linear(system, "linear", linear)
-    std = run_standard_setup(system, dt, standard_evaluation)
-    return shared_production_run(system, motions, lin, jnp.asarray(t0), jnp.asarray(dt), n_steps, _solver(solver),
-                              jnp.asarray(drift_tolerance), jnp.asarray(jnp.inf), std, jnp.asarray(k_start),
-                              schedule == "earthquake-free")
+    std = run_en14363_setup(system, dt, en14363_evaluation)
+    return shared_production_run(
+        system,
+        motions,
+        lin,
+        jnp.asarray(t0),
+        jnp.asarray(dt),
+        n_steps,
+        _solver(solver),
+        jnp.asarray(drift_tolerance),
+        jnp.asarray(jnp.inf),
+        std,
+        jnp.asarray(k_start),
+        schedule == "earthquake-free",
+    )

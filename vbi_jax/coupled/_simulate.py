@@ -9,7 +9,7 @@ steady curving, `vehicle_linearisation`):
   Q/P and offload, per vehicle car-body accelerations, bridge midpoint and whole-deck displacements,
   constraint drift, loss of contact) and the EN 14363-style evaluation beside the paper's (per wheel the
   20 Hz low-pass states of the wheel forces, a ring buffer of the last 2 m of Y/Q and offload samples, the
-  distance above Nadal's limit: `vbi_jax.metrics.StandardEvaluation`, docs/safety_evaluation.md). The field
+  distance above Nadal's limit: `vbi_jax.metrics.EN14363Evaluation`, docs/safety_evaluation.md). The field
   evaluated for the outputs at each step's end is the next step's first stage. Memory does not grow with
   the number of steps; time histories only at `save_every`. The structure makes it cheap: per vehicle a
   constant 38 x 38 inverse mass matrix (vmapped), one 8n x 8n Cholesky factorisation of the Schur
@@ -40,13 +40,37 @@ from .._errors import VbiInputError, check_positive
 from ..bridge import deck_point_modes
 from ..ground import GroundMotion
 from ..integrate import ScanRungeKutta
-from ..metrics import (StandardEvaluation, StandardPeaks, StandardSetup, evaluate_standard_history,
-                       standard_setup, window_inside)
+from ..metrics import (
+    EN14363Evaluation,
+    EN14363Peaks,
+    EN14363Setup,
+    evaluate_en14363_history,
+    en14363_setup,
+    window_inside,
+)
 from ..vehicle import LinearVehicle, steady_state, wheel_arc_lengths
-from ._step import (Peaks, PeakObserver, Run, RunCarry, StandardObserver, _init_peaks, vector_field,
-                    no_loss, record_loss, run_start, run_step, update_peaks)
-from ._system import (CoupledAux, CoupledState, CoupledSystem, coupled_accelerations,
-                      initial_state_from, vehicle_linearisation)
+from ._step import (
+    Peaks,
+    PeakObserver,
+    Run,
+    RunCarry,
+    EN14363Observer,
+    _init_peaks,
+    vector_field,
+    no_loss,
+    record_loss,
+    run_start,
+    run_step,
+    update_peaks,
+)
+from ._system import (
+    CoupledAux,
+    CoupledState,
+    CoupledSystem,
+    coupled_accelerations,
+    initial_state_from,
+    vehicle_linearisation,
+)
 
 #: status bits
 STATUS_OK = 0
@@ -54,9 +78,12 @@ STATUS_NONFINITE = 1
 STATUS_DRIFT = 2
 STATUS_SOLVER = 4
 STATUS_CONTACT_LOSS = 8
-_STATUS_TEXT = {STATUS_NONFINITE: "non-finite state", STATUS_DRIFT: "constraint drift above tolerance",
-                STATUS_SOLVER: "solver failure (step-size collapse or too many steps)",
-                STATUS_CONTACT_LOSS: "loss of wheel-rail contact (normal force <= 0)"}
+_STATUS_TEXT = {
+    STATUS_NONFINITE: "non-finite state",
+    STATUS_DRIFT: "constraint drift above tolerance",
+    STATUS_SOLVER: "solver failure (step-size collapse or too many steps)",
+    STATUS_CONTACT_LOSS: "loss of wheel-rail contact (normal force <= 0)",
+}
 
 
 def status_text(status: int) -> str:
@@ -70,8 +97,9 @@ def status_text(status: int) -> str:
 class SimulationResult(eqx.Module):
     """Result of one coupled run: `peaks`, `status` (bit set, see `status_text`), `contact_loss_time` (s,
     first time a normal force <= 0; inf if never), `contact_loss_vehicle`, `contact_loss_wheel` (-1 if
-    never), `contact_loss_vehicle_time` (n,): each vehicle's first loss (s, inf if never), `final_state`, `history` (a dict of arrays at the save times, or None), and `standard`: the
-    EN 14363-style evaluation per wheel (`vbi_jax.metrics.StandardPeaks`: max of the 2 m sliding mean of the
+    never), `contact_loss_vehicle_time` (n,): each vehicle's first loss (s, inf if never), `final_state`, `history` (a
+    dict of arrays at the save times, or None), and `standard`: the
+    EN 14363-style evaluation per wheel (`vbi_jax.metrics.EN14363Peaks`: max of the 2 m sliding mean of the
     20 Hz-low-passed Y/Q with its time and position, the offload factor's sliding mean, the distance above
     Nadal's limit and the flange-climb flag; None when the run was asked for none). `peaks.derailment`
     stays the paper's instantaneous Q/P (see docs/safety_evaluation.md)."""
@@ -83,7 +111,7 @@ class SimulationResult(eqx.Module):
     contact_loss_wheel: Int[Array, ""]
     final_state: CoupledState
     history: dict | None
-    standard: StandardPeaks | None = None
+    en14363: EN14363Peaks | None = None
     contact_loss_vehicle_time: Float[Array, " n"] | None = None
 
 
@@ -148,73 +176,125 @@ def start_state(system, linear, y0):
 def _solver(name):
     if isinstance(name, dfx.AbstractSolver):
         return name
-    table = {"rk3": ScanRungeKutta, "rk4": ScanRungeKutta.rk4, "rk2": ScanRungeKutta.heun, "bosh3": dfx.Bosh3,
-             "tsit5": dfx.Tsit5, "heun": dfx.Heun, "ralston": dfx.Ralston, "dopri5": dfx.Dopri5}
+    table = {
+        "rk3": ScanRungeKutta,
+        "rk4": ScanRungeKutta.rk4,
+        "rk2": ScanRungeKutta.heun,
+        "bosh3": dfx.Bosh3,
+        "tsit5": dfx.Tsit5,
+        "heun": dfx.Heun,
+        "ralston": dfx.Ralston,
+        "dopri5": dfx.Dopri5,
+    }
     if name not in table:
         raise VbiInputError(f"expected one of {sorted(table)} or a diffrax solver, got {name!r}", field="solver")
     return table[name]()
 
 
-def run_standard_setup(system: CoupledSystem, dt: float, evaluation: StandardEvaluation | None,
-                       size: int | None = None, speed: float | None = None) -> StandardSetup | None:
-    """The `StandardSetup` of a coupled run with step `dt` (s) at the train's speed (or `speed`, m/s): the
+def run_en14363_setup(
+    system: CoupledSystem,
+    dt: float,
+    evaluation: EN14363Evaluation | None,
+    size: int | None = None,
+    speed: float | None = None,
+) -> EN14363Setup | None:
+    """The `EN14363Setup` of a coupled run with step `dt` (s) at the train's speed (or `speed`, m/s): the
     offload against the vehicle's nominal static wheel load, Nadal's limit from `evaluation`'s flange angle
     and mu or the vehicle's contact parameters. None for `evaluation` None. Raises `VbiInputError` for bad
     inputs (e.g. a cut-off at or above the Nyquist frequency 1 / (2 dt))."""
     if evaluation is None:
         return None
-    if not isinstance(evaluation, StandardEvaluation):
-        raise VbiInputError(f"expected a vbi_jax.metrics.StandardEvaluation or None, got {type(evaluation).__name__}",
-                            field="standard_evaluation")
+    if not isinstance(evaluation, EN14363Evaluation):
+        raise VbiInputError(
+            f"expected a vbi_jax.metrics.EN14363Evaluation or None, got {type(evaluation).__name__}",
+            field="en14363_evaluation",
+        )
     vehicle = system.train.vehicle
     v = float(system.train.speed) if speed is None else float(speed)
-    return standard_setup(evaluation.validate(), float(dt), v, float(vehicle.nominal_wheel_load), size=size,
-                          contact=vehicle.contact)
+    return en14363_setup(
+        evaluation.validate(), float(dt), v, float(vehicle.nominal_wheel_load), size=size, contact=vehicle.contact
+    )
 
 
 def _history_row(t, state: CoupledState, aux: CoupledAux, mid):
     dm = mid.T @ state.qb
-    return {"time_s": t, "midspan_vertical_m": dm[2], "midspan_radial_m": -dm[1],
-            "car_acc_vertical": aux.car_acc_vertical, "car_acc_lateral": aux.car_acc_lateral,
-            "wheel_load": aux.P, "lateral_force": aux.Q, "gap_m": aux.gap, "qb": state.qb}
+    return {
+        "time_s": t,
+        "midspan_vertical_m": dm[2],
+        "midspan_radial_m": -dm[1],
+        "car_acc_vertical": aux.car_acc_vertical,
+        "car_acc_lateral": aux.car_acc_lateral,
+        "wheel_load": aux.P,
+        "lateral_force": aux.Q,
+        "gap_m": aux.gap,
+        "qb": state.qb,
+    }
 
 
-def production_observers(system: CoupledSystem, t_stop=jnp.inf, standard: StandardSetup | None = None) -> tuple:
+def production_observers(system: CoupledSystem, t_stop=jnp.inf, en14363: EN14363Setup | None = None) -> tuple:
     """The production path's observers: the peaks and failure flags over [0, `t_stop`] (s), and the
     EN 14363-style evaluation when `standard` is given."""
     mid, grid = deck_watch(system)
     peaks = PeakObserver(mid, grid, jnp.asarray(t_stop, dtype=float))
-    return (peaks,) if standard is None else (peaks, StandardObserver(standard, jnp.asarray(t_stop, dtype=float)))
+    return (peaks,) if en14363 is None else (peaks, EN14363Observer(en14363, jnp.asarray(t_stop, dtype=float)))
 
 
 def production_result(run: Run, observers: tuple, carry: RunCarry, drift_tolerance, history=None) -> SimulationResult:
     """The `SimulationResult` of a production run from its final carry (status bits from the observers)."""
     w = observers[0].finalise(run, carry.observed[0])
     sd = observers[1].finalise(run, carry.observed[1]) if len(observers) > 1 else None
-    status = (jnp.where(w.nonfinite, STATUS_NONFINITE, 0) | jnp.where(w.peaks.max_gap > drift_tolerance, STATUS_DRIFT, 0)
-              | jnp.where(jnp.isfinite(w.loss.time), STATUS_CONTACT_LOSS, 0))
-    return SimulationResult(peaks=w.peaks, status=status, contact_loss_time=w.loss.time,
-                            contact_loss_vehicle=w.loss.vehicle, contact_loss_wheel=w.loss.wheel,
-                            contact_loss_vehicle_time=w.loss.vehicle_time,
-                            final_state=carry.state, history=history, standard=sd)
+    status = (
+        jnp.where(w.nonfinite, STATUS_NONFINITE, 0)
+        | jnp.where(w.peaks.max_gap > drift_tolerance, STATUS_DRIFT, 0)
+        | jnp.where(jnp.isfinite(w.loss.time), STATUS_CONTACT_LOSS, 0)
+    )
+    return SimulationResult(
+        peaks=w.peaks,
+        status=status,
+        contact_loss_time=w.loss.time,
+        contact_loss_vehicle=w.loss.vehicle,
+        contact_loss_wheel=w.loss.wheel,
+        contact_loss_vehicle_time=w.loss.vehicle_time,
+        final_state=carry.state,
+        history=history,
+        en14363=sd,
+    )
 
 
 @eqx.filter_jit
-def production_run(system, motion, y0, t0, dt, n_chunks, save_every, solver, drift_tolerance, keep_history,
-                   linear, t_stop=jnp.inf, standard: StandardSetup | None = None):
+def production_run(
+    system,
+    motion,
+    y0,
+    t0,
+    dt,
+    n_chunks,
+    save_every,
+    solver,
+    drift_tolerance,
+    keep_history,
+    linear,
+    t_stop=jnp.inf,
+    en14363: EN14363Setup | None = None,
+):
     """The production path, jitted (`simulate` checks and prepares its arguments): `n_chunks` chunks of
     `save_every` fixed steps of `solver` from `y0` (None: the steady state, `start_state`), the observers'
     peaks over [0, `t_stop`] and, with `keep_history`, a history row per chunk."""
     run = Run(system, motion, linear, t0, dt, solver)
-    observers = production_observers(system, t_stop, standard)
+    observers = production_observers(system, t_stop, en14363)
     carry = run_start(run, observers, start_state(system, linear, y0))
     mid = observers[0].mid
 
     def chunk(carry, _):
         # the step index rides in the carry (no per-step input array: memory independent of the step count)
         carry, (tb, st, aux) = jax.lax.scan(lambda c, _: run_step(run, observers, c), carry, None, length=save_every)
-        row = _history_row(tb[-1], jax.tree_util.tree_map(lambda x: x[-1], st),
-                           jax.tree_util.tree_map(lambda x: x[-1], aux), mid) if keep_history else None
+        row = (
+            _history_row(
+                tb[-1], jax.tree_util.tree_map(lambda x: x[-1], st), jax.tree_util.tree_map(lambda x: x[-1], aux), mid
+            )
+            if keep_history
+            else None
+        )
         return carry, row
 
     carry, hist = jax.lax.scan(chunk, carry, None, length=n_chunks)
@@ -228,11 +308,21 @@ def default_time_step(system: CoupledSystem, base: float = 5e-3, base_speed: flo
     return float(base * min(1.0, v / base_speed))
 
 
-def simulate(system: CoupledSystem, motion: GroundMotion | None = None, *, t_end: float | None = None,
-             dt: float | None = None, save_every: int | None = None, solver="rk4", drift_tolerance: float = 1e-5,
-             initial: CoupledState | None = None, vehicle_model: str = "linear",
-             linear: LinearVehicle | None = None, t_start: float | None = None,
-             standard_evaluation: StandardEvaluation | None = StandardEvaluation()) -> SimulationResult:
+def simulate(
+    system: CoupledSystem,
+    motion: GroundMotion | None = None,
+    *,
+    t_end: float | None = None,
+    dt: float | None = None,
+    save_every: int | None = None,
+    solver="rk4",
+    drift_tolerance: float = 1e-5,
+    initial: CoupledState | None = None,
+    vehicle_model: str = "linear",
+    linear: LinearVehicle | None = None,
+    t_start: float | None = None,
+    en14363_evaluation: EN14363Evaluation | None = EN14363Evaluation(),
+) -> SimulationResult:
     """Production path: the coupled run from the start of the settling run `system.start_time()` (< 0) to
     `t_end` (s; default the passage time, last axle off the deck), fixed step `dt` (s; default
     `default_time_step(system)`: 5 ms at 60 km/h and above). t = 0 is the first axle at the deck entry;
@@ -251,11 +341,11 @@ def simulate(system: CoupledSystem, motion: GroundMotion | None = None, *, t_end
     shared by all runs; pass one computed inside your own traced function to differentiate through it);
     `t_start`: the time of `initial` (default `system.start_time()`, the start of the settling run), e.g. a
     previous run's end to continue it;
-    `standard_evaluation`: the EN 14363-style evaluation computed in the loop beside the paper's
-    instantaneous peaks (`vbi_jax.metrics.StandardEvaluation`; default: 20 Hz 4th-order Butterworth low-pass
+    `en14363_evaluation`: the EN 14363-style evaluation computed in the loop beside the paper's
+    instantaneous peaks (`vbi_jax.metrics.EN14363Evaluation`; default: 20 Hz 4th-order Butterworth low-pass
     of the wheel forces, 2 m sliding mean of Y/Q and of the offload factor, Nadal's limit of the flange
     angle (70 degrees) and the contact's mu, flange climb above it over more than 2 m), into
-    `result.standard`; None: none (`result.standard` is None). The paper's peaks do not depend on it.
+    `result.en14363`; None: none (`result.en14363` is None). The paper's peaks do not depend on it.
     The step count `ceil(t_end / dt)` is static: runs with the same count share one compilation."""
     dt = default_time_step(system) if dt is None else check_positive(dt, "dt")
     if t_end is None:
@@ -270,12 +360,24 @@ def simulate(system: CoupledSystem, motion: GroundMotion | None = None, *, t_end
     if se < 1:
         raise VbiInputError(f"expected save_every >= 1, got {save_every!r}", field="save_every")
     n_chunks = max(-(-n_steps // se), 1)  # whole chunks: may run up to save_every - 1 steps past t_end
-    std = run_standard_setup(system, dt, standard_evaluation)
+    std = run_en14363_setup(system, dt, en14363_evaluation)
     # t_stop (no end to the peaks' window) passed as an array, as the campaign's: a run with another t_stop
     # is the same compiled program
-    return production_run(system, motion, initial, jnp.asarray(t0), jnp.asarray(dt), n_chunks, se, _solver(solver),
-                       jnp.asarray(drift_tolerance), keep, _linear(system, _check_vehicle_model(vehicle_model), linear),
-                       jnp.asarray(jnp.inf), standard=std)
+    return production_run(
+        system,
+        motion,
+        initial,
+        jnp.asarray(t0),
+        jnp.asarray(dt),
+        n_chunks,
+        se,
+        _solver(solver),
+        jnp.asarray(drift_tolerance),
+        keep,
+        _linear(system, _check_vehicle_model(vehicle_model), linear),
+        jnp.asarray(jnp.inf),
+        en14363=std,
+    )
 
 
 def _state_scales(system: CoupledSystem, length: float = 1e-3, velocity: float = 1e-2):
@@ -305,20 +407,46 @@ def _reference_solver(solver):
     if isinstance(solver, dfx.AbstractAdaptiveSolver):
         return solver
     if solver not in _REFERENCE_SOLVERS:
-        raise VbiInputError(f"expected one of {sorted(_REFERENCE_SOLVERS)} or an adaptive diffrax solver, "
-                            f"got {solver!r}", field="solver")
+        raise VbiInputError(
+            f"expected one of {sorted(_REFERENCE_SOLVERS)} or an adaptive diffrax solver, got {solver!r}",
+            field="solver",
+        )
     return _REFERENCE_SOLVERS[solver]()
 
 
 @eqx.filter_jit
-def _reference(system, motion, y0, t0, t1, ts, rtol, atol, dt0, max_steps, drift_tolerance, linear, standard=None,
-               solver=dfx.Kvaerno5()):
+def _reference(
+    system,
+    motion,
+    y0,
+    t0,
+    t1,
+    ts,
+    rtol,
+    atol,
+    dt0,
+    max_steps,
+    drift_tolerance,
+    linear,
+    en14363=None,
+    solver=dfx.Kvaerno5(),
+):
     y0 = start_state(system, linear, y0)
     S = _state_scales(system)
     z0 = jax.tree_util.tree_map(lambda a, b: a / b, y0, S)
-    sol = dfx.diffeqsolve(dfx.ODETerm(_scaled_field), solver, t0, t1, dt0, z0, args=(system, motion, linear, S),
-                          saveat=dfx.SaveAt(ts=ts), stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
-                          max_steps=max_steps, throw=False)
+    sol = dfx.diffeqsolve(
+        dfx.ODETerm(_scaled_field),
+        solver,
+        t0,
+        t1,
+        dt0,
+        z0,
+        args=(system, motion, linear, S),
+        saveat=dfx.SaveAt(ts=ts),
+        stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
+        max_steps=max_steps,
+        throw=False,
+    )
     states = jax.tree_util.tree_map(lambda a, b: a * b, sol.ys, S)
     mid, grid = deck_watch(system)
     aux = jax.vmap(lambda t, st: coupled_accelerations(system, t, st, motion, linear)[2])(ts, states)
@@ -332,27 +460,48 @@ def _reference(system, motion, y0, t0, t1, ts, rtol, atol, dt0, max_steps, drift
     (pk, loss), _ = jax.lax.scan(body, (_init_peaks(system.n_vehicles), loss0), (ts, states, aux))
     ok = sol.result == dfx.RESULTS.successful
     finite = jnp.all(jnp.isfinite(aux.P))
-    status = (jnp.where(ok, 0, STATUS_SOLVER) | jnp.where(finite, 0, STATUS_NONFINITE)
-              | jnp.where(pk.max_gap > drift_tolerance, STATUS_DRIFT, 0)
-              | jnp.where(jnp.isfinite(loss.time), STATUS_CONTACT_LOSS, 0))
+    status = (
+        jnp.where(ok, 0, STATUS_SOLVER)
+        | jnp.where(finite, 0, STATUS_NONFINITE)
+        | jnp.where(pk.max_gap > drift_tolerance, STATUS_DRIFT, 0)
+        | jnp.where(jnp.isfinite(loss.time), STATUS_CONTACT_LOSS, 0)
+    )
     hist = jax.vmap(lambda t, st, ax: _history_row(t, st, ax, mid))(ts, states, aux)
     final = jax.tree_util.tree_map(lambda a: a[-1], states)
     std = None
-    if standard is not None:  # on the saved samples, the state steady at the first one
+    if en14363 is not None:  # on the saved samples, the state steady at the first one
         pos = jax.vmap(lambda t, st: wheel_arc_lengths(system.train, t, st.qv))(ts, states)
-        std = evaluate_standard_history(standard, ts, aux.Q, aux.P, pos, window_inside(standard, ts))
-    return SimulationResult(peaks=pk, status=status, contact_loss_time=loss.time, contact_loss_vehicle=loss.vehicle,
-                            contact_loss_wheel=loss.wheel, final_state=final, history=hist,
-                            standard=std, contact_loss_vehicle_time=loss.vehicle_time), sol.stats["num_steps"]
+        std = evaluate_en14363_history(en14363, ts, aux.Q, aux.P, pos, window_inside(en14363, ts))
+    return SimulationResult(
+        peaks=pk,
+        status=status,
+        contact_loss_time=loss.time,
+        contact_loss_vehicle=loss.vehicle,
+        contact_loss_wheel=loss.wheel,
+        final_state=final,
+        history=hist,
+        en14363=std,
+        contact_loss_vehicle_time=loss.vehicle_time,
+    ), sol.stats["num_steps"]
 
 
-def simulate_reference(system: CoupledSystem, motion: GroundMotion | None = None, *, t_end: float | None = None,
-                       save_dt: float = 1e-3, rtol: float = 1e-6, atol: float = 1e-6, dt0: float = 1e-4,
-                       max_steps: int = 2_000_000, drift_tolerance: float = 1e-5,
-                       initial: CoupledState | None = None, vehicle_model: str = "linear",
-                       t_start: float | None = None,
-                       standard_evaluation: StandardEvaluation | None = StandardEvaluation(),
-                       solver="kvaerno5") -> SimulationResult:
+def simulate_reference(
+    system: CoupledSystem,
+    motion: GroundMotion | None = None,
+    *,
+    t_end: float | None = None,
+    save_dt: float = 1e-3,
+    rtol: float = 1e-6,
+    atol: float = 1e-6,
+    dt0: float = 1e-4,
+    max_steps: int = 2_000_000,
+    drift_tolerance: float = 1e-5,
+    initial: CoupledState | None = None,
+    vehicle_model: str = "linear",
+    t_start: float | None = None,
+    en14363_evaluation: EN14363Evaluation | None = EN14363Evaluation(),
+    solver="kvaerno5",
+) -> SimulationResult:
     """Reference path: the same run with an adaptive solver under a PID controller, on the state scaled by
     `_state_scales` (so `rtol`, `atol` are relative to 1 mm, 1 cm/s and each mode's 1 mm of deck
     displacement). Peaks are taken at the save times (`save_dt`, s); the whole history is returned. The
@@ -367,7 +516,7 @@ def simulate_reference(system: CoupledSystem, motion: GroundMotion | None = None
     `scan_kind="lax"` 3 of 3); pinned it always did.
     `vehicle_model` as in `simulate` (the same equations as the production path by default; `"exact"`
     starts from the exact model's steady curving, equal to the linearised model's to round-off); `t_start`
-    and `initial` as in `simulate`; `standard_evaluation` as in `simulate`, on the save times (every
+    and `initial` as in `simulate`; `en14363_evaluation` as in `simulate`, on the save times (every
     `save_dt`), the state steady at the first one."""
     solver = _reference_solver(solver)
     save_dt = check_positive(save_dt, "save_dt")
@@ -377,18 +526,37 @@ def simulate_reference(system: CoupledSystem, motion: GroundMotion | None = None
     n = int(round((t_end - t0) / save_dt))
     ts = jnp.asarray(t0 + save_dt * np.arange(1, n + 1))
     y0 = initial
-    res, n_steps = _reference(system, motion, y0, jnp.asarray(t0), jnp.asarray(t0 + n * save_dt), ts,
-                              float(rtol), float(atol), float(dt0), int(max_steps), jnp.asarray(drift_tolerance),
-                              _linear(system, _check_vehicle_model(vehicle_model)),
-                              run_standard_setup(system, save_dt, standard_evaluation), solver)
+    res, n_steps = _reference(
+        system,
+        motion,
+        y0,
+        jnp.asarray(t0),
+        jnp.asarray(t0 + n * save_dt),
+        ts,
+        float(rtol),
+        float(atol),
+        float(dt0),
+        int(max_steps),
+        jnp.asarray(drift_tolerance),
+        _linear(system, _check_vehicle_model(vehicle_model)),
+        run_en14363_setup(system, save_dt, en14363_evaluation),
+        solver,
+    )
     hist = dict(res.history)
     hist["n_steps"] = n_steps
     return eqx.tree_at(lambda r: r.history, res, hist)
 
 
 #: the signals `history_differences` compares by default
-HISTORY_SIGNALS = ("wheel_load", "lateral_force", "car_acc_vertical", "car_acc_lateral", "midspan_vertical_m",
-                   "midspan_radial_m", "qb")
+HISTORY_SIGNALS = (
+    "wheel_load",
+    "lateral_force",
+    "car_acc_vertical",
+    "car_acc_lateral",
+    "midspan_vertical_m",
+    "midspan_radial_m",
+    "qb",
+)
 
 
 def history_differences(run: SimulationResult, ref: SimulationResult, signals=HISTORY_SIGNALS) -> dict:
@@ -397,10 +565,18 @@ def history_differences(run: SimulationResult, ref: SimulationResult, signals=HI
     (e.g. a production run with `save_every=1` against a reference with `save_dt` its step); raises
     `VbiInputError` otherwise."""
     t_ref = np.asarray(ref.history["time_s"])
-    t_run = np.asarray(run.history["time_s"])[:t_ref.size]
+    t_run = np.asarray(run.history["time_s"])[: t_ref.size]
     if t_run.size != t_ref.size or np.max(np.abs(t_run - t_ref)) > 1e-9:
-        raise VbiInputError(f"expected the reference's {t_ref.size} save times to be the first rows of the run's "
-                            f"history ({t_run.size} rows compared)", field="history")
+        raise VbiInputError(
+            f"expected the reference's {t_ref.size} save times to be the first rows of the run's "
+            f"history ({t_run.size} rows compared)",
+            field="history",
+        )
     n = t_ref.size
-    return {name: float(np.max(np.abs(np.asarray(run.history[name])[:n] - np.asarray(ref.history[name])))
-                        / np.max(np.abs(np.asarray(ref.history[name])))) for name in signals}
+    return {
+        name: float(
+            np.max(np.abs(np.asarray(run.history[name])[:n] - np.asarray(ref.history[name])))
+            / np.max(np.abs(np.asarray(ref.history[name])))
+        )
+        for name in signals
+    }

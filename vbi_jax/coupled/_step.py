@@ -10,7 +10,7 @@ Every fixed-step driver (`simulate`, the campaign's batches and its shared pre-e
 
 `observers` is a tuple of objects with `init(run, t, state, aux)`, `update(run, value, k, t, state, aux)` and
 `finalise(run, value)`: the running peaks and failure flags (`PeakObserver`), the EN 14363-style sliding
-means (`StandardObserver`), the KS aggregates of the sensitivity path. Each sees the state and the
+means (`EN14363Observer`), the KS aggregates of the sensitivity path. Each sees the state and the
 `CoupledAux` of the field evaluated at every step's end, which is also the next step's first RK stage
 (`ScanRungeKutta` takes it from the carry), so observing costs no field evaluation.
 """
@@ -27,8 +27,15 @@ from jaxtyping import Array, Bool, Float, Int, PyTree
 
 from ..ground import GroundMotion
 from ..integrate import ScanRungeKutta
-from ..metrics import (StandardPeaks, StandardSetup, standard_initial_state, standard_peaks_init,
-                       standard_peaks_update, standard_step, window_inside)
+from ..metrics import (
+    EN14363Peaks,
+    EN14363Setup,
+    en14363_initial_state,
+    en14363_peaks_init,
+    en14363_peaks_update,
+    en14363_step,
+    window_inside,
+)
 from ..vehicle import LinearVehicle, dofs, wheel_arc_lengths
 from ._system import CoupledAux, CoupledState, CoupledSystem, coupled_accelerations
 
@@ -166,8 +173,9 @@ class Watch(eqx.Module):
 def _init_peaks(n):
     z, zn = jnp.zeros((n, 8)), jnp.zeros(n)
     inf = jnp.asarray(jnp.inf)
-    return Peaks(z - inf, z - inf, z + inf, zn, zn, -inf, inf, -inf, inf, jnp.asarray(0.0), jnp.asarray(0.0),
-                 jnp.asarray(0.0))
+    return Peaks(
+        z - inf, z - inf, z + inf, zn, zn, -inf, inf, -inf, inf, jnp.asarray(0.0), jnp.asarray(0.0), jnp.asarray(0.0)
+    )
 
 
 def _peaks_now(pk: Peaks, aux: CoupledAux, state: CoupledState, system: CoupledSystem, mid, grid) -> Peaks:
@@ -177,10 +185,11 @@ def _peaks_now(pk: Peaks, aux: CoupledAux, state: CoupledState, system: CoupledS
     off = (P0 - P) / P0
     dm = mid.T @ state.qb  # (4,)
     dg = jnp.einsum("gmc,m->gc", grid, state.qb)
-    car = state.qv[:, dofs.car_body_dof("x"):dofs.car_body_dof("z") + 1]  # the car bodies' positions
+    car = state.qv[:, dofs.car_body_dof("x") : dofs.car_body_dof("z") + 1]  # the car bodies' positions
     rel = jnp.max(jnp.linalg.norm(car[1:] - car[:-1], axis=-1)) if system.n_vehicles > 1 else jnp.asarray(0.0)
     return Peaks(
-        derailment=jnp.maximum(pk.derailment, qp), offload=jnp.maximum(pk.offload, off),
+        derailment=jnp.maximum(pk.derailment, qp),
+        offload=jnp.maximum(pk.offload, off),
         min_wheel_load=jnp.minimum(pk.min_wheel_load, P),
         car_acc_vertical=jnp.maximum(pk.car_acc_vertical, jnp.abs(aux.car_acc_vertical)),
         car_acc_lateral=jnp.maximum(pk.car_acc_lateral, jnp.abs(aux.car_acc_lateral)),
@@ -190,11 +199,13 @@ def _peaks_now(pk: Peaks, aux: CoupledAux, state: CoupledState, system: CoupledS
         midspan_radial_min=jnp.minimum(pk.midspan_radial_min, -dm[1]),
         deck_vertical=jnp.maximum(pk.deck_vertical, jnp.max(jnp.abs(dg[:, 2]))),
         max_gap=jnp.maximum(pk.max_gap, jnp.max(jnp.abs(aux.gap))),
-        adjacent_relative=jnp.maximum(pk.adjacent_relative, rel))
+        adjacent_relative=jnp.maximum(pk.adjacent_relative, rel),
+    )
 
 
-def update_peaks(pk: Peaks, aux: CoupledAux, state: CoupledState, system: CoupledSystem, mid, grid, t,
-                 t_stop=jnp.inf, t_start=0.0) -> Peaks:
+def update_peaks(
+    pk: Peaks, aux: CoupledAux, state: CoupledState, system: CoupledSystem, mid, grid, t, t_stop=jnp.inf, t_start=0.0
+) -> Peaks:
     """The peaks after the sample at time `t` (s); the settling run on the approach (t < `t_start`, 0) does
     not count, nor anything after `t_stop`."""
     new = _peaks_now(pk, aux, state, system, mid, grid)
@@ -209,8 +220,12 @@ def record_loss(loss: ContactLoss, aux: CoupledAux, t, t_stop=jnp.inf, t_start=0
     first = jnp.isinf(loss.time) & jnp.any(lost) & inside
     idx = jnp.argmax(lost.reshape(-1))
     per = jnp.where(jnp.isinf(loss.vehicle_time) & jnp.any(lost, axis=1) & inside, t, loss.vehicle_time)
-    return ContactLoss(jnp.where(first, t, loss.time), jnp.where(first, idx // 8, loss.vehicle),
-                       jnp.where(first, idx % 8, loss.wheel), per)
+    return ContactLoss(
+        jnp.where(first, t, loss.time),
+        jnp.where(first, idx // 8, loss.vehicle),
+        jnp.where(first, idx % 8, loss.wheel),
+        per,
+    )
 
 
 def no_loss(n_vehicles: int) -> ContactLoss:
@@ -238,37 +253,42 @@ class PeakObserver(eqx.Module):
 
     def init(self, run: Run, t, state, aux) -> Watch:
         t0 = _from(run.dt)
-        pk = update_peaks(_init_peaks(run.system.n_vehicles), aux, state, run.system, self.mid, self.grid, t,
-                          t_start=t0)
+        pk = update_peaks(
+            _init_peaks(run.system.n_vehicles), aux, state, run.system, self.mid, self.grid, t, t_start=t0
+        )
         return Watch(pk, record_loss(no_loss(run.system.n_vehicles), aux, t, t_start=t0), jnp.asarray(False))
 
     def update(self, run: Run, w: Watch, k, t, state, aux) -> Watch:
         finite = jnp.all(jnp.isfinite(aux.P)) & jnp.all(jnp.isfinite(state.qb))
         stop, start = _stop(self.t_stop, run.dt), _from(run.dt)
-        return Watch(update_peaks(w.peaks, aux, state, run.system, self.mid, self.grid, t, stop, start),
-                     record_loss(w.loss, aux, t, stop, start), w.nonfinite | ~finite)
+        return Watch(
+            update_peaks(w.peaks, aux, state, run.system, self.mid, self.grid, t, stop, start),
+            record_loss(w.loss, aux, t, stop, start),
+            w.nonfinite | ~finite,
+        )
 
     def finalise(self, run: Run, w: Watch) -> Watch:
         return w
 
 
-class StandardObserver(eqx.Module):
-    """The EN 14363-style evaluation of every wheel (`vbi_jax.metrics.StandardSetup`): filters, sliding
+class EN14363Observer(eqx.Module):
+    """The EN 14363-style evaluation of every wheel (`vbi_jax.metrics.EN14363Setup`): filters, sliding
     windows and the distance above Nadal's limit run from the start (steady at it); the peaks count the
     windows inside [0, `t_stop`], the part of the run `PeakObserver` counts."""
 
-    setup: StandardSetup
+    setup: EN14363Setup
     t_stop: Float[Array, ""]
 
     def init(self, run: Run, t, state, aux):
-        return standard_initial_state(self.setup, aux.Q, aux.P), standard_peaks_init(self.setup, aux.P.shape)
+        return en14363_initial_state(self.setup, aux.Q, aux.P), en14363_peaks_init(self.setup, aux.P.shape)
 
     def update(self, run: Run, value, k, t, state, aux):
         st, pk = value
-        st, _, m_yq, m_off = standard_step(self.setup, st, aux.Q, aux.P)
+        st, _, m_yq, m_off = en14363_step(self.setup, st, aux.Q, aux.P)
         position = wheel_arc_lengths(run.system.train, t, state.qv)
-        return st, standard_peaks_update(self.setup, pk, st, m_yq, m_off, t, position,
-                                         window_inside(self.setup, t, 0.0, _stop(self.t_stop, run.dt)))
+        return st, en14363_peaks_update(
+            self.setup, pk, st, m_yq, m_off, t, position, window_inside(self.setup, t, 0.0, _stop(self.t_stop, run.dt))
+        )
 
-    def finalise(self, run: Run, value) -> StandardPeaks:
+    def finalise(self, run: Run, value) -> EN14363Peaks:
         return value[1]

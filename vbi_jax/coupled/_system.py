@@ -49,8 +49,18 @@ from ..vehicle import (
     wheel_arc_lengths,
 )
 from ..vehicle import LinearVehicle, body_frame_ground_acceleration, linear_body_forces, linearised_steady_curving
-from ..vehicle import (ContactForces, body_forces, contact_algebra, contact_parts, dofs, frame_curvatures,
-                       global_to_frame, kalker_nominal, tangential_forces, tangential_wheel_forces)
+from ..vehicle import (
+    ContactForces,
+    body_forces,
+    contact_algebra,
+    contact_parts,
+    dofs,
+    frame_curvatures,
+    global_to_frame,
+    kalker_nominal,
+    tangential_forces,
+    tangential_wheel_forces,
+)
 from ._rail import RailTable, build_rail_table, rail_nodal_contact, rail_table_contact, rail_table_modes
 
 
@@ -120,8 +130,12 @@ class CoupledSystem(eqx.Module):
         """Time (s) from the first axle entering the deck to the last axle leaving it."""
         p = self.train.vehicle
         axle_span = 2.0 * (p.half_bogie_spacing + p.half_wheelbase)
-        return (self.track_deck_length - self.train.front_axle_arc_length + self.train.spacing * (self.n_vehicles - 1)
-                + axle_span) / self.train.speed
+        return (
+            self.track_deck_length
+            - self.train.front_axle_arc_length
+            + self.train.spacing * (self.n_vehicles - 1)
+            + axle_span
+        ) / self.train.speed
 
 
 def build_coupled_system(
@@ -182,8 +196,9 @@ def build_coupled_system(
     if not math.isinf(R) and R <= e:
         raise VbiInputError(f"radius {R} m must exceed the track offset {e} m", field="radius")
     scale = 1.0 if math.isinf(R) else R / (R + e)
-    probe = Train.make(vehicle, n_vehicles=n_vehicles, spacing=spacing, speed=speed,
-                       front_axle_arc_length=front_axle_arc_length)
+    probe = Train.make(
+        vehicle, n_vehicles=n_vehicles, spacing=spacing, speed=speed, front_axle_arc_length=front_axle_arc_length
+    )
     p = probe.vehicle
     axle_span = 2.0 * float(p.half_bogie_spacing + p.half_wheelbase)
     if isinstance(irregularity, bool):
@@ -192,14 +207,23 @@ def build_coupled_system(
         irr = irregularity
     if irr is not None and not isinstance(irr, TabulatedIrregularity):
         approach = check_positive(approach_length, "approach_length", allow_zero=True)
-        irr = _tabulate_for_run(irr, float(modal.length) / scale, front_axle_arc_length, approach, n_vehicles,
-                                spacing, axle_span, taper_length)
+        irr = _tabulate_for_run(
+            irr,
+            float(modal.length) / scale,
+            front_axle_arc_length,
+            approach,
+            n_vehicles,
+            spacing,
+            axle_span,
+            taper_length,
+        )
     if math.isinf(R):
         track = Track.straight(half_gauge=b, irregularity=irr, cant=tr.cant)
     else:
         track = Track.curve(radius=R + e, cant=tr.cant, half_gauge=b, irregularity=irr)
-    train = Train.make(vehicle, n_vehicles=n_vehicles, spacing=spacing, speed=speed,
-                       front_axle_arc_length=front_axle_arc_length)
+    train = Train.make(
+        vehicle, n_vehicles=n_vehicles, spacing=spacing, speed=speed, front_axle_arc_length=front_axle_arc_length
+    )
     alpha, _, _ = frame_curvatures(track)
     sig = np.array([1.0, -1.0])
     ca, sa = math.cos(float(alpha)), math.sin(float(alpha))
@@ -208,17 +232,27 @@ def build_coupled_system(
     hgt = float(tr.rail_height) + sig * b * sa
     length = float(modal.length)
     ng = max(int(round(length / deck_grid_step)), 2) + 1
-    table = build_rail_table(modal, lat, hgt, float(alpha),
-                             check_positive(rail_transition_length, "rail_transition_length", allow_zero=True))
+    table = build_rail_table(
+        modal, lat, hgt, float(alpha), check_positive(rail_transition_length, "rail_transition_length", allow_zero=True)
+    )
     return CoupledSystem(
-        modal=modal, train=train, track=track, deck_scale=jnp.asarray(scale), rail_lateral=jnp.asarray(lat),
-        rail_height=jnp.asarray(hgt), heading_reference_s=jnp.asarray(0.5 * length / scale),
-        deck_grid=jnp.linspace(0.0, length, ng), baumgarte=jnp.asarray(float(baumgarte)),
-        approach_length=jnp.asarray(float(approach_length)), rail_table=table)
+        modal=modal,
+        train=train,
+        track=track,
+        deck_scale=jnp.asarray(scale),
+        rail_lateral=jnp.asarray(lat),
+        rail_height=jnp.asarray(hgt),
+        heading_reference_s=jnp.asarray(0.5 * length / scale),
+        deck_grid=jnp.linspace(0.0, length, ng),
+        baumgarte=jnp.asarray(float(baumgarte)),
+        approach_length=jnp.asarray(float(approach_length)),
+        rail_table=table,
+    )
 
 
-def _tabulate_for_run(irr, track_deck_length, front_axle_arc_length, approach, n_vehicles, spacing, axle_span,
-                      taper_length):
+def _tabulate_for_run(
+    irr, track_deck_length, front_axle_arc_length, approach, n_vehicles, spacing, axle_span, taper_length
+):
     """The irregularity tabulated once over every arc length a wheel can reach: O(1) per wheel and step."""
     front0 = front_axle_arc_length - approach
     s_lo = front0 - (n_vehicles - 1) * spacing - axle_span - 10.0
@@ -226,8 +260,9 @@ def _tabulate_for_run(irr, track_deck_length, front_axle_arc_length, approach, n
     return tabulate_irregularity(irr, s_lo, s_hi, ds=0.05, taper_start=front0 + 1.0, taper_length=taper_length)
 
 
-def with_irregularity_seed(system: CoupledSystem, seed: int, *, spectrum: str | None = None,
-                           taper_length: float = 20.0) -> CoupledSystem:
+def with_irregularity_seed(
+    system: CoupledSystem, seed: int, *, spectrum: str | None = None, taper_length: float = 20.0
+) -> CoupledSystem:
     """`system` with another sample of its track irregularity (seed `seed`; spectrum as the system's unless
     given), tabulated over the same arc-length range, so the arrays keep their shapes (set-up, NumPy: no
     FE, modal or rail-table work). A system built with smooth rails gets the sample as well."""
@@ -238,9 +273,16 @@ def with_irregularity_seed(system: CoupledSystem, seed: int, *, spectrum: str | 
     b = float(system.track.half_gauge)
     irr = sample_irregularity(int(seed), spectrum=spectrum, half_gauge=b)
     axle_span = 2.0 * float(p.half_bogie_spacing + p.half_wheelbase)
-    tab = _tabulate_for_run(irr, float(system.track_deck_length), float(train.front_axle_arc_length),
-                            float(system.approach_length), system.n_vehicles, float(train.spacing), axle_span,
-                            taper_length)
+    tab = _tabulate_for_run(
+        irr,
+        float(system.track_deck_length),
+        float(train.front_axle_arc_length),
+        float(system.approach_length),
+        system.n_vehicles,
+        float(train.spacing),
+        axle_span,
+        taper_length,
+    )
     return eqx.tree_at(lambda s: s.track.irregularity, system, tab, is_leaf=lambda x: x is None)
 
 
@@ -329,14 +371,29 @@ def _rail_inputs(system: CoupledSystem, sigma, sigma_dot, proj):
     emb = jax.vmap(lambda s: rail_on_embankment(system.track, s))(sigma)
     deck_lat, deck_nor = proj[:, :, :, 0, 0], proj[:, :, :, 1, 0]  # (n, 8, 3): r, r', r'' of the deck
     return eqx.tree_at(
-        lambda r: (r.lateral_rate, r.lateral_acc, r.normal_rate, r.normal_acc, r.irregularity_lateral,
-                   r.irregularity_vertical),
-        emb, (proj[:, :, 0, 0, 1], 2.0 * v * proj[:, :, 1, 0, 1], proj[:, :, 0, 1, 1], 2.0 * v * proj[:, :, 1, 1, 1],
-              emb.irregularity_lateral + deck_lat, emb.irregularity_vertical + deck_nor))
+        lambda r: (
+            r.lateral_rate,
+            r.lateral_acc,
+            r.normal_rate,
+            r.normal_acc,
+            r.irregularity_lateral,
+            r.irregularity_vertical,
+        ),
+        emb,
+        (
+            proj[:, :, 0, 0, 1],
+            2.0 * v * proj[:, :, 1, 0, 1],
+            proj[:, :, 0, 1, 1],
+            2.0 * v * proj[:, :, 1, 1, 1],
+            emb.irregularity_lateral + deck_lat,
+            emb.irregularity_vertical + deck_nor,
+        ),
+    )
 
 
-def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion: GroundMotion | None,
-                          linear: LinearVehicle | None = None):
+def coupled_accelerations(
+    system: CoupledSystem, t, state: CoupledState, motion: GroundMotion | None, linear: LinearVehicle | None = None
+):
     """(q_V'', q_B'', aux) at time t (s). Pure jnp; jit and vmap over systems, states and motions.
 
     `linear`: the vehicle linearised about steady curving (`vehicle_linearisation(system)`, the production
@@ -363,19 +420,18 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
     sigma = wheel_arc_lengths(train, t, qv)  # (n, 8)
     sigma_dot = V + qvd[:, dofs.WHEELSET_X][:, dofs.WHEELSET_OF_WHEEL]
     # the rail in nodal space: both wheels of a wheelset share the element, one gather of 14 rows
-    rc = rail_nodal_contact(system.rail_table, sigma[:, ::2] * system.deck_scale, system.deck_scale,
-                            jnp.stack([qb, qbd], axis=1))
+    rc = rail_nodal_contact(
+        system.rail_table, sigma[:, ::2] * system.deck_scale, system.deck_scale, jnp.stack([qb, qbd], axis=1)
+    )
     rails = _rail_inputs(system, sigma, sigma_dot, rc.proj)
     arc = vehicle_arc_lengths(train, t)
     rows = jnp.asarray(_WHEEL_ROWS)
-    cols, gap, rate_rail, bias = jax.vmap(lambda q, qd, rail: contact_parts(params, tr, q, qd, rail, V))(
-        qv, qvd, rails)
+    cols, gap, rate_rail, bias = jax.vmap(lambda q, qd, rail: contact_parts(params, tr, q, qd, rail, V))(qv, qvd, rails)
     x = cols[..., 0]  # (n, 8): the irregularity slopes, W's only varying entries
     qd_w = qvd[:, rows]  # (n, 8, 5)
     rate = jnp.sum(cols * qd_w, axis=-1) + rate_rail
 
-    G_v = (alg.a + alg.b * x[:, None, :] + x[:, :, None] * alg.b.T
-           + x[:, :, None] * alg.c * x[:, None, :])  # (n, 8, 8)
+    G_v = alg.a + alg.b * x[:, None, :] + x[:, :, None] * alg.b.T + x[:, :, None] * alg.c * x[:, None, :]  # (n, 8, 8)
     agf = jax.vmap(lambda s: body_frame_ground_acceleration(params, tr, s, ag, system.heading_reference_s))(arc)
     z = jnp.concatenate([qv - linear.q_ref, qvd, agf.reshape(n, -1)], axis=1)  # (n, 97)
     MiFb = alg.acc_ref + z @ alg.body_map
@@ -427,14 +483,20 @@ def coupled_accelerations(system: CoupledSystem, t, state: CoupledState, motion:
     # car-body acceleration in its track frame: relative + ground (quasi-static curving terms excluded); the
     # ground acceleration in the car body's frame is the first of the body-frame ones (offset 0)
     ag_f = agf[:, 0]
-    aux = CoupledAux(P=cf.wheel_load, Q=cf.lateral, Fx=tf.creep[..., 0], gap=gap,
-                     car_acc_vertical=qvdd[:, dofs.car_body_dof("z")] + ag_f[:, 2],
-                     car_acc_lateral=qvdd[:, dofs.car_body_dof("y")] + ag_f[:, 1])
+    aux = CoupledAux(
+        P=cf.wheel_load,
+        Q=cf.lateral,
+        Fx=tf.creep[..., 0],
+        gap=gap,
+        car_acc_vertical=qvdd[:, dofs.car_body_dof("z")] + ag_f[:, 2],
+        car_acc_lateral=qvdd[:, dofs.car_body_dof("y")] + ag_f[:, 1],
+    )
     return qvdd, qbdd, aux
 
 
-def _coupled_accelerations_reference(system: CoupledSystem, t, state: CoupledState, motion: GroundMotion | None,
-                                     linear: LinearVehicle | None = None):
+def _coupled_accelerations_reference(
+    system: CoupledSystem, t, state: CoupledState, motion: GroundMotion | None, linear: LinearVehicle | None = None
+):
     """`coupled_accelerations` as first written (the check of the restructured production path, and the
     exact-vehicle path): (q_V'', q_B'', aux) at time t (s).
 
@@ -457,8 +519,9 @@ def _coupled_accelerations_reference(system: CoupledSystem, t, state: CoupledSta
     sigma = wheel_arc_lengths(train, t, qv)  # (n, 8)
     sigma_dot = V + qvd[:, dofs.WHEELSET_X][:, dofs.WHEELSET_OF_WHEEL]
     rail_side = jnp.asarray((np.asarray(dofs.SIDE_SIGN) < 0).astype(np.int32))
-    vals, proj = rail_table_contact(system.rail_table, sigma * system.deck_scale, rail_side, system.deck_scale,
-                                    jnp.stack([qb, qbd], axis=1))
+    vals, proj = rail_table_contact(
+        system.rail_table, sigma * system.deck_scale, rail_side, system.deck_scale, jnp.stack([qb, qbd], axis=1)
+    )
     rY, rN, rT = vals[:, :, 0], vals[:, :, 1], vals[:, :, 2]  # (n, 8, m)
     rails = _rail_inputs(system, sigma, sigma_dot, proj)
     arc = vehicle_arc_lengths(train, t)
@@ -469,7 +532,8 @@ def _coupled_accelerations_reference(system: CoupledSystem, t, state: CoupledSta
         lu = jax.vmap(lambda q: jax.scipy.linalg.lu_factor(vehicle_mass_matrix(params, tr, q)))(qv)
         minv = lambda F: jax.vmap(jax.scipy.linalg.lu_solve)(lu, F)  # noqa: E731  (n, 38) or (n, 38, k)
         F_base = jax.vmap(lambda q, qd, s: body_forces(params, tr, q, qd, V, s, ag, system.heading_reference_s))(
-            qv, qvd, arc)
+            qv, qvd, arc
+        )
         kalker = kalker_nominal(params)
         # one solve for both right-hand sides: two batched LAPACK calls side by side can deadlock the pool
         X = minv(jnp.concatenate([ck.W, F_base[..., None]], axis=-1))
@@ -512,8 +576,12 @@ def _coupled_accelerations_reference(system: CoupledSystem, t, state: CoupledSta
         MiF = MiFb + mi_tangential(Ft)
         lat = creep[..., 1] + tf.flange  # on the wheel, + left, in the rail plane
         # the deck takes the reactions: lateral, longitudinal creep, the flange's upward component
-        F_B = (F_B0 - jnp.einsum("nkm,nk->m", rY, lat) - jnp.einsum("nkm,nk->m", rT, creep[..., 0])
-               - jnp.einsum("nkm,nk->m", rN, tf.flange_vertical))
+        F_B = (
+            F_B0
+            - jnp.einsum("nkm,nk->m", rY, lat)
+            - jnp.einsum("nkm,nk->m", rT, creep[..., 0])
+            - jnp.einsum("nkm,nk->m", rN, tf.flange_vertical)
+        )
         r = w_transpose(MiF) + stab
         rhs = r.reshape(-1) + WBf @ F_B
         lam = -jax.scipy.linalg.cho_solve(cho, rhs).reshape(n, N_WHEELS)
@@ -530,9 +598,14 @@ def _coupled_accelerations_reference(system: CoupledSystem, t, state: CoupledSta
     # car-body acceleration in its track frame: relative + ground (quasi-static curving terms excluded)
     Rg = jax.vmap(lambda s: global_to_frame(tr, s, system.heading_reference_s))(arc)  # (n, 3, 3)
     ag_f = jnp.einsum("nij,j->ni", Rg, ag)
-    aux = CoupledAux(P=cf.wheel_load, Q=cf.lateral, Fx=tf.creep[..., 0], gap=ck.gap,
-                     car_acc_vertical=qvdd[:, dofs.car_body_dof("z")] + ag_f[:, 2],
-                     car_acc_lateral=qvdd[:, dofs.car_body_dof("y")] + ag_f[:, 1])
+    aux = CoupledAux(
+        P=cf.wheel_load,
+        Q=cf.lateral,
+        Fx=tf.creep[..., 0],
+        gap=ck.gap,
+        car_acc_vertical=qvdd[:, dofs.car_body_dof("z")] + ag_f[:, 2],
+        car_acc_lateral=qvdd[:, dofs.car_body_dof("y")] + ag_f[:, 1],
+    )
     return qvdd, qbdd, aux
 
 
@@ -545,8 +618,9 @@ def vehicle_linearisation(system: CoupledSystem) -> LinearVehicle:
     # re-anchor the (same) linear forces at the linear model's own equilibrium q
     lin = eqx.tree_at(lambda m: (m.q_ref, m.force_ref), lin, (q, lin.force_ref - lin.stiffness @ (q - lin.q_ref)))
     # M^-1's products with the constant contact and force matrices, once per run (the field's algebra)
-    return eqx.tree_at(lambda m: m.algebra, lin, contact_algebra(lin, train.vehicle, system.track),
-                       is_leaf=lambda x: x is None)
+    return eqx.tree_at(
+        lambda m: m.algebra, lin, contact_algebra(lin, train.vehicle, system.track), is_leaf=lambda x: x is None
+    )
 
 
 @eqx.filter_jit
@@ -573,8 +647,9 @@ def initial_state_from(system: CoupledSystem, q0: Float[Array, "38"]) -> Coupled
     sigma = wheel_arc_lengths(train, system.start_time(), qv)
     rails = jax.vmap(lambda s: rail_on_embankment(tr, s))(sigma)
     # wheelset z and phi of each of the 4 wheelsets: the 8 DOFs that make the 8 x 8 block of W_N regular
-    idx = jnp.asarray(np.array([[dofs.wheelset_dof(w, "z"), dofs.wheelset_dof(w, "roll")] for w in range(4)])
-                      .reshape(-1))
+    idx = jnp.asarray(
+        np.array([[dofs.wheelset_dof(w, "z"), dofs.wheelset_dof(w, "roll")] for w in range(4)]).reshape(-1)
+    )
 
     def fix(q, qd, rail):
         ck = contact_constraint(params, tr, q, qd, rail, train.speed)

@@ -11,7 +11,6 @@ Fourier and response spectra.
 - `synthetic_ground_motion` is the embedded default input (Clough-Penzien filtered noise).
 """
 
-
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._readers import (
     G,

@@ -376,8 +376,17 @@ def read_knet(path) -> ComponentRecord:
 _SPLIT = re.compile(r"[,;\s]+")
 _UNITS_HINT = re.compile(r"[\(\[]\s*([A-Za-z/\^*0-9]+)\s*[\)\]]")
 # unit spellings of a header's names (lower case, no spaces) -> the `unit_factor` key
-_HEADER_UNITS = {**{k: k for k in _UNIT_FACTORS}, "mps2": "m/s2", "ms2": "m/s2", "ms-2": "m/s2", "m.s-2": "m/s2",
-                 "m/s**2": "m/s2", "cms2": "cm/s2", "cm.s-2": "cm/s2", "gals": "gal"}
+_HEADER_UNITS = {
+    **{k: k for k in _UNIT_FACTORS},
+    "mps2": "m/s2",
+    "ms2": "m/s2",
+    "ms-2": "m/s2",
+    "m.s-2": "m/s2",
+    "m/s**2": "m/s2",
+    "cms2": "cm/s2",
+    "cm.s-2": "cm/s2",
+    "gals": "gal",
+}
 
 
 def header_units(header: Sequence[str], *, source: str | None = None) -> str | None:
@@ -407,8 +416,11 @@ def header_units(header: Sequence[str], *, source: str | None = None) -> str | N
     distinct = sorted({f for f in found}, key=found.index)
     same = {_UNIT_FACTORS[f] for f in distinct}
     if len(same) > 1:
-        raise VbiInputError(f"the header names different acceleration units {distinct}; pass units to choose",
-                            source=source, field="units")
+        raise VbiInputError(
+            f"the header names different acceleration units {distinct}; pass units to choose",
+            source=source,
+            field="units",
+        )
     return distinct[0] if distinct else None
 
 
@@ -463,9 +475,7 @@ def read_csv_record(
         )
     for r, ln in zip(rows, row_lines):
         if len(r) != ncol:
-            raise VbiInputError(
-                f"line {ln} has {len(r)} columns; expected {ncol} like the first data row", source=src
-            )
+            raise VbiInputError(f"line {ln} has {len(r)} columns; expected {ncol} like the first data row", source=src)
     toks = [t for r in rows for t in r]
     where = [ln for r, ln in zip(rows, row_lines) for _ in r]
     vals = _parse_floats(toks, where, src, "a number").reshape(-1, ncol)
@@ -476,7 +486,9 @@ def read_csv_record(
             raise VbiInputError(
                 "the header does not name the acceleration units; pass units ('g', 'm/s2', 'gal', 'cm/s2'; "
                 "`vbi-jax record --units`) or name them in the header, e.g. 'time_s,acc_g' or 'time (s), acc (g)'",
-                source=src, field="units")
+                source=src,
+                field="units",
+            )
         units_used = units_label = found
     else:
         units_used = units_label = units
@@ -498,9 +510,7 @@ def read_csv_record(
                 field="time",
             )
         if dt is not None and abs(float(dt) - step) > 1e-6 * step:
-            raise VbiInputError(
-                f"dt = {dt!r} s given but the time column has dt = {step!r} s", source=src, field="dt"
-            )
+            raise VbiInputError(f"dt = {dt!r} s given but the time column has dt = {step!r} s", source=src, field="dt")
         dt_val = step
     else:
         if dt is None:

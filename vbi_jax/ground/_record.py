@@ -93,7 +93,9 @@ class GroundMotion(eqx.Module):
                 raise VbiInputError(
                     f"acc has {len(acc)} components of lengths {lengths}; expected 3 one-dimensional components "
                     "(X, Y, Z) of one length (zero-pad the shorter ones, or use GroundMotion.from_components)",
-                    source="GroundMotion", field="acc")
+                    source="GroundMotion",
+                    field="acc",
+                )
         acc = jnp.asarray(acc, dtype=jnp.float64)
         if acc.ndim != 2 or acc.shape[0] != 3 or acc.shape[1] < 2:
             raise VbiInputError(
@@ -110,16 +112,26 @@ class GroundMotion(eqx.Module):
                 raise VbiInputError(
                     f"acc has {int(bad.sum())} non-finite sample(s), the first in component {AXES[c]} at index {k} "
                     f"({float(np.asarray(acc)[c, k])}); expected finite accelerations (m/s^2)",
-                    source="GroundMotion", field="acc")
+                    source="GroundMotion",
+                    field="acc",
+                )
         if n_valid is not None and not isinstance(n_valid, jax.core.Tracer):
             nv = np.asarray(n_valid)
-            if nv.ndim != 0 or not np.issubdtype(nv.dtype, np.integer) and float(nv) != int(nv) \
-                    or not 2 <= int(nv) <= acc.shape[1]:
-                raise VbiInputError(f"n_valid = {n_valid!r}; expected an integer from 2 to the {acc.shape[1]} "
-                                    "samples of acc", source="GroundMotion", field="n_valid")
+            if (
+                nv.ndim != 0
+                or not np.issubdtype(nv.dtype, np.integer)
+                and float(nv) != int(nv)
+                or not 2 <= int(nv) <= acc.shape[1]
+            ):
+                raise VbiInputError(
+                    f"n_valid = {n_valid!r}; expected an integer from 2 to the {acc.shape[1]} samples of acc",
+                    source="GroundMotion",
+                    field="n_valid",
+                )
         if not isinstance(t_start, jax.core.Tracer) and np.ndim(t_start) == 0 and not np.isfinite(float(t_start)):
-            raise VbiInputError(f"t_start = {t_start!r}; expected a finite time (s)", source="GroundMotion",
-                                field="t_start")
+            raise VbiInputError(
+                f"t_start = {t_start!r}; expected a finite time (s)", source="GroundMotion", field="t_start"
+            )
         self.acc = acc
         self.dt = jnp.asarray(dt, dtype=jnp.float64)
         self.t_start = jnp.asarray(t_start, dtype=jnp.float64)
@@ -131,8 +143,11 @@ class GroundMotion(eqx.Module):
         self.label = str(label)
         self.notes = tuple(str(s) for s in notes)
         if interpolation not in ("linear", "cubic"):
-            raise VbiInputError(f"expected interpolation 'linear' or 'cubic', got {interpolation!r}",
-                                source="GroundMotion", field="interpolation")
+            raise VbiInputError(
+                f"expected interpolation 'linear' or 'cubic', got {interpolation!r}",
+                source="GroundMotion",
+                field="interpolation",
+            )
         self.interpolation = interpolation
 
     # ------------------------------------------------------------------ constructors (set-up, NumPy)
@@ -208,7 +223,8 @@ class GroundMotion(eqx.Module):
         ends in UP, DWN, V or UD (before the extension; for K-NET the extension `.UD`). The RSN5 file named
         DWN with header UP and the RSN230 file with header component `NA` are handled this way. The two
         horizontals in file order become X (H1) and Y (H2), unless `swap_horizontals` (for a K-NET
-        folder file order gives X = E-W, Y = N-S; the paper puts N-S along X: pass `swap_horizontals=True`). With only two
+        folder file order gives X = E-W, Y = N-S; the paper puts N-S along X: pass `swap_horizontals=True`). With only
+        two
         horizontals the vertical is zero and a note says so. The vertical is used with the sign in the
         file (Z up).
         """
@@ -292,9 +308,7 @@ class GroundMotion(eqx.Module):
         a = jnp.asarray(angle_rad, dtype=jnp.float64)
         c, s = jnp.cos(a), jnp.sin(a)
         rot = jnp.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-        return eqx.tree_at(
-            lambda m: (m.acc, m.vel, m.disp), self, (rot @ self.acc, rot @ self.vel, rot @ self.disp)
-        )
+        return eqx.tree_at(lambda m: (m.acc, m.vel, m.disp), self, (rot @ self.acc, rot @ self.vel, rot @ self.disp))
 
     def with_arrival(self, t_eq) -> "GroundMotion":
         """The same record arriving at analysis time `t_eq` (s)."""
@@ -459,7 +473,8 @@ def ground_acceleration(motion: GroundMotion, t) -> Float[Array, "3"]:
     """Ground acceleration (X, Y, Z), m/s^2, at analysis time `t` (s).
 
     Linear interpolation of the samples at t - t_start (Catmull-Rom cubics for a `smooth()` motion); zero
-    before the arrival t_start and after the last valid sample. Pure jnp: jittable, vmappable over motions and t, differentiable in t, t_start and
+    before the arrival t_start and after the last valid sample. Pure jnp: jittable, vmappable over motions and t,
+    differentiable in t, t_start and
     a scale factor.
     """
     u, _, k, _, last = _locate(motion, t)
@@ -524,7 +539,8 @@ class RecordSuite(eqx.Module):
     - `n_valid`: samples that belong to each record; `t_start`: arrival time of each record, s.
     - `names`: one label per record (static).
 
-    `suite[i]` is record i as a `GroundMotion` (zero-padded, with its `n_valid`); `suite.motions()` is one `GroundMotion` whose leaves carry a
+    `suite[i]` is record i as a `GroundMotion` (zero-padded, with its `n_valid`); `suite.motions()` is one
+    `GroundMotion` whose leaves carry a
     leading record axis, for `jax.vmap(ground_acceleration, in_axes=(0, None))(suite.motions(), t)`.
     """
 

@@ -104,13 +104,16 @@ def response_spectrum(acc, dt, periods, damping: float = 0.05) -> ResponseSpectr
     if p_np is not None:
         if p_np.ndim != 1 or p_np.size == 0 or not np.all(np.isfinite(p_np)) or np.any(p_np <= 0):
             raise VbiInputError(
-                f"periods {periods!r}; expected a 1-D array of periods > 0 s", source="response_spectrum",
+                f"periods {periods!r}; expected a 1-D array of periods > 0 s",
+                source="response_spectrum",
                 field="periods",
             )
     if not isinstance(damping, jax.core.Tracer):
         dz = float(damping)
         if not (0.0 <= dz < 1.0):
-            raise VbiInputError(f"damping = {dz}; expected 0 <= damping < 1", source="response_spectrum", field="damping")
+            raise VbiInputError(
+                f"damping = {dz}; expected 0 <= damping < 1", source="response_spectrum", field="damping"
+            )
     if not isinstance(dt, jax.core.Tracer):
         check_positive(dt, "dt", source="response_spectrum")
     a = jnp.asarray(acc, dtype=jnp.float64)

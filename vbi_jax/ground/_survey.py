@@ -36,13 +36,24 @@ def survey_record_folder(folder) -> dict:
         except VbiInputError as exc:
             msg = str(exc)
             if exc.source and msg.startswith(f"{exc.source}: "):  # the file is named beside it: no full path
-                msg = msg[len(exc.source) + 2:]
+                msg = msg[len(exc.source) + 2 :]
             unreadable.append({"file": f.name, "error": msg})
     horiz, vert = split_components(recs)
     labelled = [(f"H{i + 1}", r) for i, r in enumerate(horiz)] + [
-        ("V" if len(vert) == 1 else f"V{i + 1}", r) for i, r in enumerate(vert)]
-    comps = [{"component": lab, "file": Path(r.source).name, "header_component": r.component, "format": r.format,
-              "npts": r.npts, "dt_s": r.dt, "pga_g": r.pga / G} for lab, r in labelled]
+        ("V" if len(vert) == 1 else f"V{i + 1}", r) for i, r in enumerate(vert)
+    ]
+    comps = [
+        {
+            "component": lab,
+            "file": Path(r.source).name,
+            "header_component": r.component,
+            "format": r.format,
+            "npts": r.npts,
+            "dt_s": r.dt,
+            "pga_g": r.pga / G,
+        }
+        for lab, r in labelled
+    ]
     reasons, notes = [], []
     for u in unreadable:
         reasons.append(f"unreadable file {u['file']}: {u['error']}")
@@ -68,18 +79,26 @@ def survey_record_folder(folder) -> dict:
     same_dt = not dts or max(dts) - min(dts) <= 1e-9 * min(dts)
     if not same_dt:
         # as GroundMotion.from_components: the coarser components are resampled linearly to the finest dt
-        notes.append(f"dt differs between components ({_values(f'{d:g}' for d in dts)} s): resampled to "
-                     f"{min(dts):g} s")
+        notes.append(f"dt differs between components ({_values(f'{d:g}' for d in dts)} s): resampled to {min(dts):g} s")
     npts = [c["npts"] for c in comps]
     if len(set(npts)) > 1 and same_dt:
         notes.append(f"NPTS differ ({_values(str(n) for n in npts)}): zero-padded at the end to {max(npts)}")
     if ignored:
         notes.append(f"ignored (not PEER AT2 or K-NET): {', '.join(ignored)}")
     first = recs[0] if recs else None
-    return {"record": folder.name, "folder": str(folder), "event": first.event if first else "",
-            "date": first.date if first else "", "station": first.station if first else "", "components": comps,
-            "unreadable": unreadable, "ignored": ignored, "usable": not reasons, "reasons": reasons,
-            "notes": notes}
+    return {
+        "record": folder.name,
+        "folder": str(folder),
+        "event": first.event if first else "",
+        "date": first.date if first else "",
+        "station": first.station if first else "",
+        "components": comps,
+        "unreadable": unreadable,
+        "ignored": ignored,
+        "usable": not reasons,
+        "reasons": reasons,
+        "notes": notes,
+    }
 
 
 def survey_records(directory) -> list[dict]:
@@ -88,16 +107,18 @@ def survey_records(directory) -> list[dict]:
     surveyed as one record. `VbiInputError` when `directory` is not a folder or holds neither."""
     d = Path(directory)
     if not d.is_dir():
-        raise VbiInputError("records folder not found; expected a folder with one sub-folder per record",
-                            source=str(d))
+        raise VbiInputError("records folder not found; expected a folder with one sub-folder per record", source=str(d))
     subs = sorted(p for p in d.iterdir() if p.is_dir() and not p.name.startswith("."))
     if subs:
         return [survey_record_folder(p) for p in subs]
     files, _ = folder_record_files(d)
     if files:
         return [survey_record_folder(d)]
-    raise VbiInputError("no record sub-folders and no PEER AT2 or K-NET files; expected a folder with one "
-                        "sub-folder per record (its component files inside)", source=str(d))
+    raise VbiInputError(
+        "no record sub-folders and no PEER AT2 or K-NET files; expected a folder with one "
+        "sub-folder per record (its component files inside)",
+        source=str(d),
+    )
 
 
 def survey_table(records: list[dict]):
@@ -109,20 +130,22 @@ def survey_table(records: list[dict]):
     for r in records:
         cs = r["components"]
         dts = sorted({c["dt_s"] for c in cs})
-        rows.append({
-            "record": r["record"],
-            "event / station": ", ".join(x for x in (r["event"], r["station"]) if x) or "-",
-            "components": " ".join(c["component"] for c in cs) or "-",
-            "NPTS": _values(str(c["npts"]) for c in cs) or "-",
-            "dt [s]": _values(f"{d:g}" for d in ([c["dt_s"] for c in cs] if len(dts) > 1 else dts)) or "-",
-            "PGA [g]": _values(f"{c['pga_g']:.4f}" for c in cs) or "-",
-            "usable": "yes" if r["usable"] else "no",
-            "why not / notes": "; ".join(r["reasons"] + r["notes"]),
-        })
-    return pd.DataFrame(rows, columns=["record", "event / station", "components", "NPTS", "dt [s]", "PGA [g]",
-                                       "usable", "why not / notes"])
-
-
+        rows.append(
+            {
+                "record": r["record"],
+                "event / station": ", ".join(x for x in (r["event"], r["station"]) if x) or "-",
+                "components": " ".join(c["component"] for c in cs) or "-",
+                "NPTS": _values(str(c["npts"]) for c in cs) or "-",
+                "dt [s]": _values(f"{d:g}" for d in ([c["dt_s"] for c in cs] if len(dts) > 1 else dts)) or "-",
+                "PGA [g]": _values(f"{c['pga_g']:.4f}" for c in cs) or "-",
+                "usable": "yes" if r["usable"] else "no",
+                "why not / notes": "; ".join(r["reasons"] + r["notes"]),
+            }
+        )
+    return pd.DataFrame(
+        rows,
+        columns=["record", "event / station", "components", "NPTS", "dt [s]", "PGA [g]", "usable", "why not / notes"],
+    )
 
 
 def format_survey(records: list[dict]) -> str:

@@ -138,8 +138,7 @@ def synthetic_acceleration(
         env = jnp.ones(n)
     kx, ky, kz = jax.random.split(key, 3)
     comps = [
-        stationary_clough_penzien(k, n, dt, p) * env
-        for k, p in ((kx, params), (ky, params), (kz, vertical_params))
+        stationary_clough_penzien(k, n, dt, p) * env for k, p in ((kx, params), (ky, params), (kz, vertical_params))
     ]
     return jnp.stack([c * (pga[i] / jnp.max(jnp.abs(c))) for i, c in enumerate(comps)])
 

@@ -6,7 +6,6 @@
   field in the compiled program), as a diffrax solver.
 """
 
-
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._structural import GeneralizedAlpha, ScanRungeKutta, StructuralTerm
 

@@ -47,8 +47,10 @@ class StructuralTerm(dfx.AbstractTerm):
     diagonal: bool = eqx.field(static=True, default=False)
 
     def acceleration(self, t, u, v, args):
-        rhs = self.force(t, u, v, args) - _matvec(self.damping, v, self.diagonal) - _matvec(
-            self.stiffness, u, self.diagonal
+        rhs = (
+            self.force(t, u, v, args)
+            - _matvec(self.damping, v, self.diagonal)
+            - _matvec(self.stiffness, u, self.diagonal)
         )
         if self.diagonal:
             return rhs / self.mass
@@ -191,8 +193,12 @@ class ScanRungeKutta(dfx.AbstractSolver):
 
     @classmethod
     def rk4(cls) -> "ScanRungeKutta":
-        return cls(a=((0.0, 0.0, 0.0, 0.0), (0.5, 0.0, 0.0, 0.0), (0.0, 0.5, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0)),
-                   b=(1 / 6, 1 / 3, 1 / 3, 1 / 6), c=(0.0, 0.5, 0.5, 1.0), order_=4)
+        return cls(
+            a=((0.0, 0.0, 0.0, 0.0), (0.5, 0.0, 0.0, 0.0), (0.0, 0.5, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0)),
+            b=(1 / 6, 1 / 3, 1 / 3, 1 / 6),
+            c=(0.0, 0.5, 0.5, 1.0),
+            order_=4,
+        )
 
     @classmethod
     def heun(cls) -> "ScanRungeKutta":

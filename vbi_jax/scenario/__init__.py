@@ -3,7 +3,6 @@ unit, default, range; checked before any compute), their typed, frozen sections,
 turns a row of a scenario table into a coupled system and a ground motion (`scenario_inputs`).
 """
 
-
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._config import CampaignOptions as CampaignOptions
 from ._config import GroundConfig as GroundConfig

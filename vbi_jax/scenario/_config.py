@@ -26,8 +26,10 @@ def _cast(key: Key, v):
     if key.kind == "list of str":
         return tuple(v)
     if key.kind == "table":
-        return {k: (dict(x) if isinstance(x, Mapping) else list(x) if isinstance(x, (list, tuple)) else x)
-                for k, x in v.items()}
+        return {
+            k: (dict(x) if isinstance(x, Mapping) else list(x) if isinstance(x, (list, tuple)) else x)
+            for k, x in v.items()
+        }
     return v
 
 
@@ -132,7 +134,7 @@ class RunConfig(_Section):
 
 @dataclasses.dataclass(frozen=True)
 class SafetyConfig(_Section):
-    """`[safety]`: the EN 14363-style evaluation (`vbi_jax.metrics.StandardEvaluation`)."""
+    """`[safety]`: the EN 14363-style evaluation (`vbi_jax.metrics.EN14363Evaluation`)."""
 
     _keys: ClassVar = CAMPAIGN_SCHEMA["safety"]
 

@@ -18,12 +18,12 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from .._constants import GRAVITY
 from .._errors import VbiInputError
 from ._config import GroundConfig, ModelConfig
 from ._schema import DEFAULT_SCENARIO, SYNTHETIC
 
 #: standard gravity, m/s^2
-G = 9.80665
 
 
 @dataclasses.dataclass(kw_only=True)
@@ -97,16 +97,29 @@ def base_system(model: ModelConfig):
     return build_coupled_system(spec, **model.system_kwargs())
 
 
-def scenario_setup(model: ModelConfig | None = None, ground: GroundConfig | None = None, base_dir=".", *,
-                   record_names=(), source: str = "config") -> ScenarioSetup:
+def scenario_setup(
+    model: ModelConfig | None = None,
+    ground: GroundConfig | None = None,
+    base_dir=".",
+    *,
+    record_names=(),
+    source: str = "config",
+) -> ScenarioSetup:
     """The set-up shared by the rows: the base system of `model`, the record folders of `ground` (relative
     to `base_dir`) and, for the records among `record_names`, the ones that cannot be read."""
     model = model or ModelConfig()
     ground = ground or GroundConfig()
     folders = record_folders(ground, base_dir, source=source)
-    return ScenarioSetup(system=base_system(model), records=folders, duration_s=ground.duration_s,
-                         ground_dt=ground.dt, arias_start=ground.arias_start, spectrum=model.spectrum,
-                         taper_length=model.taper_length, bad_records=check_records(folders, record_names))
+    return ScenarioSetup(
+        system=base_system(model),
+        records=folders,
+        duration_s=ground.duration_s,
+        ground_dt=ground.dt,
+        arias_start=ground.arias_start,
+        spectrum=model.spectrum,
+        taper_length=model.taper_length,
+        bad_records=check_records(folders, record_names),
+    )
 
 
 def _isnan(v) -> bool:
@@ -134,9 +147,10 @@ def scenario_motion(row, setup: ScenarioSetup, cache: InputCache | None = None):
     rec = str(row["record"])
     pga = float(row["pga_g"])
     if rec == SYNTHETIC:
-        target = pga * G if math.isfinite(pga) else 0.1 * G * float(row["scale"])
-        m = synthetic_ground_motion(seed=int(row["seed"]), duration=setup.duration_s, dt=setup.ground_dt,
-                                    pga_horizontal=target)
+        target = pga * GRAVITY if math.isfinite(pga) else 0.1 * GRAVITY * float(row["scale"])
+        m = synthetic_ground_motion(
+            seed=int(row["seed"]), duration=setup.duration_s, dt=setup.ground_dt, pga_horizontal=target
+        )
         acc = np.asarray(m.acc)[:, :n]
     else:
         if rec not in cache.motions:
@@ -151,7 +165,7 @@ def scenario_motion(row, setup: ScenarioSetup, cache: InputCache | None = None):
             cache.motions[rec] = a
         acc = cache.motions[rec]
         hp = float(np.max(np.abs(acc[:2])))
-        f = (pga * G / hp) if math.isfinite(pga) else float(row["scale"])
+        f = (pga * GRAVITY / hp) if math.isfinite(pga) else float(row["scale"])
         acc = acc * f
     if acc.shape[1] < n:
         acc = np.pad(acc, ((0, 0), (0, n - acc.shape[1])))
@@ -170,15 +184,17 @@ def scenario_system(row, setup: ScenarioSetup, cache: InputCache | None = None):
         if key not in cache.tracks:
             from ..coupled import with_irregularity_seed
 
-            cache.tracks[key] = with_irregularity_seed(base, key, spectrum=setup.spectrum,
-                                                       taper_length=setup.taper_length).track
+            cache.tracks[key] = with_irregularity_seed(
+                base, key, spectrum=setup.spectrum, taper_length=setup.taper_length
+            ).track
         s = eqx.tree_at(lambda x: x.track, s, cache.tracks[key])
     if "bridge_damping_ratio" in row and math.isfinite(float(row["bridge_damping_ratio"])):
         s = eqx.tree_at(lambda x: x.modal.zeta, s, jnp.full_like(s.modal.zeta, float(row["bridge_damping_ratio"])))
     for col, attr in (("primary_damping_scale", "primary_damping"), ("secondary_damping_scale", "secondary_damping")):
         if col in row and math.isfinite(float(row[col])):
-            s = eqx.tree_at(lambda x, a=attr: getattr(x.train.vehicle, a), s,
-                            getattr(s.train.vehicle, attr) * float(row[col]))
+            s = eqx.tree_at(
+                lambda x, a=attr: getattr(x.train.vehicle, a), s, getattr(s.train.vehicle, attr) * float(row[col])
+            )
     return s
 
 

@@ -88,48 +88,64 @@ _MODEL = {
     "spacing": _f(25.0, "m", "distance between the vehicles' centres", low=0.0, low_open=True),
     "front_axle_arc_length": _f(0.0, "m", "the first axle's track arc length at t = 0 (0: at the deck entry)"),
     "n_modes": _i(None, "-", "bridge modes kept (default: all up to f_max)", low=1),
-    "f_max": _f(30.0, "Hz", "bridge modes up to this frequency (the paper's coupled case: 30)", low=0.0,
-                low_open=True),
+    "f_max": _f(30.0, "Hz", "bridge modes up to this frequency (the paper's coupled case: 30)", low=0.0, low_open=True),
     "irregularity": Key("bool", True, "-", "a German-spectrum track irregularity sample (false: smooth rails)"),
     "irregularity_seed": _i(0, "-", "the irregularity sample (a scenario's irregularity_seed column wins)", low=0),
     "spectrum": Key("str", "low", "-", "German irregularity spectrum", choices=("low", "high")),
-    "deck_grid_step": _f(3.0, "m", "spacing of the deck points watched for the largest deck displacement",
-                         low=0.0, low_open=True),
+    "deck_grid_step": _f(
+        3.0, "m", "spacing of the deck points watched for the largest deck displacement", low=0.0, low_open=True
+    ),
     "baumgarte": _f(60.0, "1/s", "constraint stabilisation rate", low=0.0, low_open=True),
     "approach_length": _f(60.0, "m", "settling run of the first axle on the embankment before the deck", low=0.0),
     "taper_length": _f(20.0, "m", "the irregularity fades in over this length at its start", low=0.0),
-    "rail_transition_length": _f(3.0, "m", "beyond each deck end the rail blends to the embankment over this "
-                                           "length", low=0.0),
-    "max_deck_element": _f(1.5, "m", "longest deck element of the FE model (the reference bridge: 1.5)",
-                           low=0.0, low_open=True),
+    "rail_transition_length": _f(
+        3.0, "m", "beyond each deck end the rail blends to the embankment over this length", low=0.0
+    ),
+    "max_deck_element": _f(
+        1.5, "m", "longest deck element of the FE model (the reference bridge: 1.5)", low=0.0, low_open=True
+    ),
     "pier_elements": _i(8, "-", "elements per pier", low=1),
     "stiffness": Key("str", "effective", "-", "bridge stiffness case", choices=("effective", "uncracked")),
 }
 
 _GROUND = {
-    "records": Key("str", "", "-", "folder with one sub-folder per record (PEER AT2, K-NET, CSV); \"\": the "
-                                   "synthetic generator only (relative paths from the configuration's folder)"),
+    "records": Key(
+        "str",
+        "",
+        "-",
+        'folder with one sub-folder per record (PEER AT2, K-NET, CSV); "": the '
+        "synthetic generator only (relative paths from the configuration's folder)",
+    ),
     "duration_s": _f(30.0, "s", "each motion cut (or generated) to this length", low=0.0, low_open=True),
     "dt": _f(0.005, "s", "common sampling interval of the motions", low=0.0, low_open=True),
-    "arias_start": _f(0.05, "-", "records start at this fraction of their Arias intensity", low=0.0, high=1.0,
-                      high_open=True),
+    "arias_start": _f(
+        0.05, "-", "records start at this fraction of their Arias intensity", low=0.0, high=1.0, high_open=True
+    ),
 }
 
 _SAFETY = {
-    "window_m": _f(2.0, "m", "sliding mean of the EN 14363-style Y/Q over this length of track", low=0.0,
-                   low_open=True),
+    "window_m": _f(
+        2.0, "m", "sliding mean of the EN 14363-style Y/Q over this length of track", low=0.0, low_open=True
+    ),
     "cutoff_hz": _f(20.0, "Hz", "low-pass of the wheel forces before Y/Q is formed", low=0.0, low_open=True),
     "filter_order": _i(4, "-", "Butterworth order of that low-pass", low=1),
-    "flange_climb_distance_m": _f(2.0, "m", "flange climb: Y/Q above Nadal's limit over more than this",
-                                  low=0.0, low_open=True),
-    "flange_angle": _f(None, "rad", "flange angle of Nadal's limit (default: the contact parameters', 70 "
-                                    "degrees)", low=0.0, high=math.pi / 2, low_open=True, high_open=True),
-    "mu": _f(None, "-", "Nadal's friction coefficient (default: the contact parameters')", low=0.0,
-             low_open=True),
+    "flange_climb_distance_m": _f(
+        2.0, "m", "flange climb: Y/Q above Nadal's limit over more than this", low=0.0, low_open=True
+    ),
+    "flange_angle": _f(
+        None,
+        "rad",
+        "flange angle of Nadal's limit (default: the contact parameters', 70 degrees)",
+        low=0.0,
+        high=math.pi / 2,
+        low_open=True,
+        high_open=True,
+    ),
+    "mu": _f(None, "-", "Nadal's friction coefficient (default: the contact parameters')", low=0.0, low_open=True),
 }
 
 _SCENARIO_AXES = {
-    "record": "record name (a sub-folder of [ground] records, or \"synthetic\")",
+    "record": 'record name (a sub-folder of [ground] records, or "synthetic")',
     "seed": "synthetic ground-motion seed (integer >= 0)",
     "pga_g": f"target horizontal PGA, g, in (0, {MAX_PGA_G:g}] (NaN: use scale)",
     "scale": "scale factor on the record when pga_g is NaN, > 0",
@@ -143,10 +159,13 @@ _SCENARIO_AXES = {
 }
 
 _SENS_CAMPAIGN = {
-    "parameters": Key("list of str", None, "-", "differentiate with respect to these (speed_kmh, "
-                                                "bridge_damping_scale, ..., or a path into the system)"),
-    "rho": _f(100.0, "-", "KS sharpness per measure scale: KS - peak <= scale ln(n) / rho", low=0.0,
-              low_open=True),
+    "parameters": Key(
+        "list of str",
+        None,
+        "-",
+        "differentiate with respect to these (speed_kmh, bridge_damping_scale, ..., or a path into the system)",
+    ),
+    "rho": _f(100.0, "-", "KS sharpness per measure scale: KS - peak <= scale ln(n) / rho", low=0.0, low_open=True),
 }
 
 #: the campaign configuration: {table: {key: Key}}; `[scenarios.grid]` and `[scenarios.distributions]`
@@ -154,12 +173,23 @@ _SENS_CAMPAIGN = {
 CAMPAIGN_SCHEMA: dict[str, dict[str, Key]] = {
     "campaign": {
         "name": Key("str", "campaign", "-", "the campaign's name (in its config.json)"),
-        "batch": _i(None, "-", "scenarios per chunk (one compiled program; resuming skips finished chunks); "
-                    "default: 32 in shared-schedule and vmapped chunks (at most the scenarios per worker, rounded "
-                    "up to 8), 8 on the exact path", low=1, high=100_000),
-        "mode": Key("str", None, "-", "how chunks run (default: shared on a CPU, vmap on a GPU): "
-                                      "shared (shared-schedule batches), sequential (the exact path), vmap",
-                    choices=MODES),
+        "batch": _i(
+            None,
+            "-",
+            "scenarios per chunk (one compiled program; resuming skips finished chunks); "
+            "default: 32 in shared-schedule and vmapped chunks (at most the scenarios per worker, rounded "
+            "up to 8), 8 on the exact path",
+            low=1,
+            high=100_000,
+        ),
+        "mode": Key(
+            "str",
+            None,
+            "-",
+            "how chunks run (default: shared on a CPU, vmap on a GPU): "
+            "shared (shared-schedule batches), sequential (the exact path), vmap",
+            choices=MODES,
+        ),
     },
     "model": _MODEL,
     "ground": _GROUND,
@@ -169,14 +199,11 @@ CAMPAIGN_SCHEMA: dict[str, dict[str, Key]] = {
         "distributions": Key("table", None, "-", "[scenarios.distributions]: a distribution per scenario column"),
         "n": _i(10, "-", "scenarios sampled from [scenarios.distributions]", low=1, high=10_000_000),
         "seed": _i(0, "-", "seed of the sample", low=0),
-        "method": Key("str", "monte-carlo", "-", "how the sample is drawn",
-                      choices=("monte-carlo", "latin-hypercube")),
+        "method": Key("str", "monte-carlo", "-", "how the sample is drawn", choices=("monte-carlo", "latin-hypercube")),
     },
     "run": {
-        "t_end": _f(0.0, "s", "end of every run (0: the slowest scenario's passage, last axle off the deck)",
-                    low=0.0),
-        "dt": _f(0.0, "s", "time step (0: the production default, 5 ms at 60 km/h and above)", low=0.0,
-                 high=0.05),
+        "t_end": _f(0.0, "s", "end of every run (0: the slowest scenario's passage, last axle off the deck)", low=0.0),
+        "dt": _f(0.0, "s", "time step (0: the production default, 5 ms at 60 km/h and above)", low=0.0, high=0.05),
     },
     "safety": _SAFETY,
     "sensitivity": _SENS_CAMPAIGN,
@@ -186,12 +213,24 @@ CAMPAIGN_SCHEMA: dict[str, dict[str, Key]] = {
 SENSITIVITY_SCHEMA: dict[str, dict[str, Key]] = {
     "model": _MODEL,
     "ground": _GROUND,
-    "scenario": {k: Key("float" if k not in ("record", "seed", "irregularity_seed") else
-                        ("str" if k == "record" else "int"), None, "", v) for k, v in _SCENARIO_AXES.items()},
+    "scenario": {
+        k: Key(
+            "float" if k not in ("record", "seed", "irregularity_seed") else ("str" if k == "record" else "int"),
+            None,
+            "",
+            v,
+        )
+        for k, v in _SCENARIO_AXES.items()
+    },
     "sensitivity": {
         **_SENS_CAMPAIGN,
-        "mode": Key("str", "auto", "-", "forward | reverse | auto (forward when no more parameters than "
-                                        "measures)", choices=("forward", "reverse", "auto")),
+        "mode": Key(
+            "str",
+            "auto",
+            "-",
+            "forward | reverse | auto (forward when no more parameters than measures)",
+            choices=("forward", "reverse", "auto"),
+        ),
         "fd_step": _f(1e-7, "-", "relative step of the central differences (--check-fd)", low=0.0, low_open=True),
         "n_steps": _i(0, "-", "RK4 steps over the run (0: the production step, about 5 ms)", low=0),
     },
@@ -225,11 +264,13 @@ def _kind_ok(key: Key, v) -> bool:
 def check_value(key: Key, v, *, source: str, field: str) -> None:
     """`VbiInputError` naming `source` and `field` unless `v` has `key`'s kind and lies in its range."""
     if not _kind_ok(key, v):
-        raise VbiInputError(f"expected {'an' if key.kind[0] == 'i' else 'a'} {key.kind}, got {v!r}",
-                            source=source, field=field)
+        raise VbiInputError(
+            f"expected {'an' if key.kind[0] == 'i' else 'a'} {key.kind}, got {v!r}", source=source, field=field
+        )
     if key.choices is not None and v not in key.choices:
-        raise VbiInputError(f"expected one of {list(key.choices)}, got {v!r}{_nearest(v, key.choices)}",
-                            source=source, field=field)
+        raise VbiInputError(
+            f"expected one of {list(key.choices)}, got {v!r}{_nearest(v, key.choices)}", source=source, field=field
+        )
     if key.kind in ("int", "float"):
         x = float(v)
         bad = not math.isfinite(x)
@@ -239,8 +280,9 @@ def check_value(key: Key, v, *, source: str, field: str) -> None:
             bad |= x >= key.high if key.high_open else x > key.high
         if bad:
             unit = f" {key.unit}" if key.unit not in ("", "-") else ""
-            raise VbiInputError(f"expected a finite value {key.range_text()}{unit}, got {v!r}", source=source,
-                                field=field)
+            raise VbiInputError(
+                f"expected a finite value {key.range_text()}{unit}, got {v!r}", source=source, field=field
+            )
 
 
 def check_keys(cfg: dict, schema: dict[str, dict[str, Key]], *, source: str) -> None:
@@ -251,35 +293,50 @@ def check_keys(cfg: dict, schema: dict[str, dict[str, Key]], *, source: str) -> 
         if table.startswith("_"):
             continue
         if table not in schema:
-            raise VbiInputError(f"unknown table [{table}]; expected one of {sorted(schema)}{_nearest(table, schema)}",
-                                source=source, field=table)
+            raise VbiInputError(
+                f"unknown table [{table}]; expected one of {sorted(schema)}{_nearest(table, schema)}",
+                source=source,
+                field=table,
+            )
         if not isinstance(body, dict):
             raise VbiInputError(f"[{table}] must be a table, got {body!r}", source=source, field=table)
         keys = schema[table]
         for k, v in body.items():
             if k not in keys:
-                raise VbiInputError(f"unknown key {k!r} in [{table}]; expected one of {sorted(keys)}"
-                                    f"{_nearest(k, keys)}", source=source, field=f"{table}.{k}")
+                raise VbiInputError(
+                    f"unknown key {k!r} in [{table}]; expected one of {sorted(keys)}{_nearest(k, keys)}",
+                    source=source,
+                    field=f"{table}.{k}",
+                )
             if v is None:
                 continue
             check_value(keys[k], v, source=source, field=f"{table}.{k}")
             if table == "scenarios" and k in ("grid", "distributions"):
                 for col in v:
                     if col not in SCENARIO_AXES:
-                        raise VbiInputError(f"unknown scenario column {col!r} in [scenarios.{k}]; expected one of "
-                                            f"{sorted(SCENARIO_AXES)}{_nearest(col, SCENARIO_AXES)}", source=source,
-                                            field=f"scenarios.{k}.{col}")
+                        raise VbiInputError(
+                            f"unknown scenario column {col!r} in [scenarios.{k}]; expected one of "
+                            f"{sorted(SCENARIO_AXES)}{_nearest(col, SCENARIO_AXES)}",
+                            source=source,
+                            field=f"scenarios.{k}.{col}",
+                        )
 
 
 def configuration_markdown() -> str:
     """docs/configuration.md: every key of both configuration files with its unit, default and range."""
-    out = ["# Configuration files", "",
-           "Every key of the two configuration files, with its unit (SI), default and range. Generated from "
-           "`vbi_jax/scenario/_schema.py` (`configuration_markdown()`; a test checks that this page lists exactly "
-           "its keys). Unknown tables and keys, values of the wrong type and values out of range are errors "
-           "before any compute, naming the file, the table and the key (with the nearest known key).", ""]
-    for title, schema, verb in (("Campaign (`vbi-jax campaign FILE`)", CAMPAIGN_SCHEMA, "campaign"),
-                                ("Sensitivity (`vbi-jax sensitivity FILE`)", SENSITIVITY_SCHEMA, "sensitivity")):
+    out = [
+        "# Configuration files",
+        "",
+        "Every key of the two configuration files, with its unit (SI), default and range. Generated from "
+        "`vbi_jax/scenario/_schema.py` (`configuration_markdown()`; a test checks that this page lists exactly "
+        "its keys). Unknown tables and keys, values of the wrong type and values out of range are errors "
+        "before any compute, naming the file, the table and the key (with the nearest known key).",
+        "",
+    ]
+    for title, schema, verb in (
+        ("Campaign (`vbi-jax campaign FILE`)", CAMPAIGN_SCHEMA, "campaign"),
+        ("Sensitivity (`vbi-jax sensitivity FILE`)", SENSITIVITY_SCHEMA, "sensitivity"),
+    ):
         out += [f"## {title}", ""]
         for table, keys in schema.items():
             out += [f"### [{table}]", "", "| key | unit | default | range | meaning |", "|---|---|---|---|---|"]
@@ -288,8 +345,12 @@ def configuration_markdown() -> str:
                 out.append(f"| `{k}` | {key.unit or '-'} | {default} | {key.range_text() or '-'} | {key.doc} |")
             out.append("")
         if verb == "campaign":
-            out += ["### [scenarios.grid] and [scenarios.distributions]: scenario columns", "",
-                    "| column | meaning |", "|---|---|"]
+            out += [
+                "### [scenarios.grid] and [scenarios.distributions]: scenario columns",
+                "",
+                "| column | meaning |",
+                "|---|---|",
+            ]
             out += [f"| `{c}` | {d} |" for c, d in SCENARIO_AXES.items()]
             out.append("")
     return "\n".join(out)

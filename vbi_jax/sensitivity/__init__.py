@@ -2,7 +2,6 @@
 gradients with respect to speed, damping and any scalar model input, by forward or reverse mode, checked
 against central finite differences; smoothed exceedance probabilities over a batch."""
 
-
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._config import EXAMPLE_SENSITIVITY_CONFIG as EXAMPLE_SENSITIVITY_CONFIG
 from ._config import SensitivityConfig as SensitivityConfig

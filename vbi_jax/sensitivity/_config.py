@@ -8,10 +8,9 @@ from pathlib import Path
 import pandas as pd
 
 from .._errors import VbiInputError, read_toml
-from ..scenario import (SENSITIVITY_SCHEMA, SYNTHETIC, GroundConfig, ModelConfig, SensitivityOptions,
-                        check_keys)
+from ..scenario import SENSITIVITY_SCHEMA, SYNTHETIC, GroundConfig, ModelConfig, SensitivityOptions, check_keys
 
-EXAMPLE_SENSITIVITY_CONFIG = '''\
+EXAMPLE_SENSITIVITY_CONFIG = """\
 # vbi-jax sensitivity: gradients of the smooth (KS) peak measures of one scenario (about two minutes on a
 # laptop with the small model below; the paper's case: n_vehicles = 10, f_max = 30, no max_deck_element).
 # Run it:  vbi-jax sensitivity sensitivity.toml [--check-fd] [--json]
@@ -43,7 +42,7 @@ mode = "auto"             # forward | reverse | auto (forward when no more param
 rho = 100.0               # KS sharpness per measure scale: KS - peak <= scale ln(n) / rho
 fd_step = 1e-7            # relative step of the central differences (--check-fd)
 n_steps = 0               # RK4 steps over the run (0: the production step, about 5 ms)
-'''
+"""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,19 +62,23 @@ class SensitivityConfig:
     def from_tables(cls, tables, *, source: str = "config", base_dir: str = ".") -> "SensitivityConfig":
         """Check `tables` (a parsed TOML file) and parse it."""
         check_keys(tables, SENSITIVITY_SCHEMA, source=source)  # every table and key known, typed, in range
-        return cls(model=ModelConfig.from_table(tables.get("model")),
-                   ground=GroundConfig.from_table(tables.get("ground")),
-                   scenario=dict(tables.get("scenario") or {}),
-                   sensitivity=SensitivityOptions.from_table(tables.get("sensitivity")),
-                   base_dir=str(base_dir), source=source)
+        return cls(
+            model=ModelConfig.from_table(tables.get("model")),
+            ground=GroundConfig.from_table(tables.get("ground")),
+            scenario=dict(tables.get("scenario") or {}),
+            sensitivity=SensitivityOptions.from_table(tables.get("sensitivity")),
+            base_dir=str(base_dir),
+            source=source,
+        )
 
 
 def load_sensitivity_config(path) -> SensitivityConfig:
     """Read and check a sensitivity TOML file (see `EXAMPLE_SENSITIVITY_CONFIG`); errors name the file, the
     table and the key."""
     p = Path(path)
-    return SensitivityConfig.from_tables(read_toml(p, "sensitivity configuration"), source=str(p),
-                                         base_dir=str(p.resolve().parent))
+    return SensitivityConfig.from_tables(
+        read_toml(p, "sensitivity configuration"), source=str(p), base_dir=str(p.resolve().parent)
+    )
 
 
 def run_sensitivity(cfg: SensitivityConfig, *, check_fd: bool = False) -> pd.DataFrame:
@@ -96,5 +99,13 @@ def run_sensitivity(cfg: SensitivityConfig, *, check_fd: bool = False) -> pd.Dat
     s = cfg.sensitivity
     for nm in s.parameters:
         parameter(nm, inputs.system)
-    return sensitivities(inputs.system, inputs.motion, {nm: None for nm in s.parameters}, mode=s.mode, rho=s.rho,
-                         n_steps=s.n_steps or None, check_fd=check_fd, fd_step=s.fd_step)
+    return sensitivities(
+        inputs.system,
+        inputs.motion,
+        {nm: None for nm in s.parameters},
+        mode=s.mode,
+        rho=s.rho,
+        n_steps=s.n_steps or None,
+        check_fd=check_fd,
+        fd_step=s.fd_step,
+    )

@@ -29,8 +29,14 @@ _MODES = ("forward", "reverse", "auto")
 
 def _measures_fn(system, motion, names, n_steps, k_start, rho, reference, end=None):
     def f(theta):
-        r = smooth_response(apply_parameters(system, names, theta, reference), motion, n_steps=n_steps,
-                            k_start=k_start, rho=rho, end=end)
+        r = smooth_response(
+            apply_parameters(system, names, theta, reference),
+            motion,
+            n_steps=n_steps,
+            k_start=k_start,
+            rho=rho,
+            end=end,
+        )
         return r.ks, r
 
     return f
@@ -54,6 +60,7 @@ def _jac(f, theta, mode):
         jac, aux = (jax.jacfwd if mode == "forward" else jax.jacrev)(f, has_aux=True)(theta)
         return aux, jac
     if mode == "forward":
+
         def col(v):
             (_, aux), (dy, _) = jax.jvp(f, (theta,), (v,))
             return dy, aux
@@ -84,6 +91,7 @@ def batch_jacobian(systems, motions, names: tuple, thetas, n_steps: int, k_start
     `thetas` (B, p), window starts `k_starts` (B,) and end positions `ends` (B,) (m), by forward mode;
     scale factors relative to each scenario's own system. The campaign's gradient columns. Batched by
     `vmap` off the CPU; on the CPU mapped (see `_jac`)."""
+
     def one(x):
         s, m, th, k0, e = x
         return _jac(_measures_fn(s, m, names, n_steps, k0, rho, s, e), th, "forward")
@@ -107,9 +115,18 @@ def fd_steps(theta, rel_step: float) -> np.ndarray:
     return rel_step * np.where(th != 0.0, np.abs(th), 1.0)
 
 
-def sensitivities(system, motion=None, parameters: dict | None = None, *, mode: str = "auto", rho: float = 100.0,
-                  n_steps: int | None = None, check_fd: bool = False, fd_step: float = 1e-7,
-                  reference=None) -> pd.DataFrame:
+def sensitivities(
+    system,
+    motion=None,
+    parameters: dict | None = None,
+    *,
+    mode: str = "auto",
+    rho: float = 100.0,
+    n_steps: int | None = None,
+    check_fd: bool = False,
+    fd_step: float = 1e-7,
+    reference=None,
+) -> pd.DataFrame:
     """Gradients of the smooth measures (`MEASURES`, KS aggregates) of the run of `system` under `motion`
     with respect to `parameters`, a dict name -> value (None as a value: the system's own value; names from
     `PARAMETERS` or attribute paths into the system). The run takes `n_steps` RK4 steps (default
@@ -120,7 +137,8 @@ def sensitivities(system, motion=None, parameters: dict | None = None, *, mode: 
     under an earthquake the measures oscillate with the speed on the scale at which the high-frequency
     response changes phase (a change dV shifts the step times by about t dV / V), so central differences
     need t dV / V well below the record's sampling interval to resolve the derivative; the rounding error
-    at 1e-7 is still far smaller. Returns a DataFrame with one row per (measure, parameter): `measure`, `parameter`, `unit`,
+    at 1e-7 is still far smaller. Returns a DataFrame with one row per (measure, parameter): `measure`, `parameter`,
+    `unit`,
     `parameter_value`, `value` (KS), `peak`, `bound` (KS - peak is in [0, bound]), `gradient` (per unit of
     the parameter), `finite_difference`, `relative_error`, `status`. Timings (s) in `df.attrs`."""
     parameters = dict(parameters or {"speed_kmh": None})
@@ -160,14 +178,25 @@ def sensitivities(system, motion=None, parameters: dict | None = None, *, mode: 
     for i, m in enumerate(MEASURES):
         for j, nm in enumerate(names):
             g, d = float(jac[i, j]), float(fd[i, j])
-            rows.append({"measure": m, "parameter": nm, "unit": MEASURE_DOCS[m][2],
-                         "parameter_value": float(theta[j]), "value": float(resp.ks[i]), "peak": float(resp.peak[i]),
-                         "bound": float(resp.bound[i]), "gradient": g, "finite_difference": d,
-                         "relative_error": abs(g - d) / max(abs(d), 1e-300) if np.isfinite(d) else np.nan,
-                         "status": int(resp.status)})
+            rows.append(
+                {
+                    "measure": m,
+                    "parameter": nm,
+                    "unit": MEASURE_DOCS[m][2],
+                    "parameter_value": float(theta[j]),
+                    "value": float(resp.ks[i]),
+                    "peak": float(resp.peak[i]),
+                    "bound": float(resp.bound[i]),
+                    "gradient": g,
+                    "finite_difference": d,
+                    "relative_error": abs(g - d) / max(abs(d), 1e-300) if np.isfinite(d) else np.nan,
+                    "status": int(resp.status),
+                }
+            )
     df = pd.DataFrame(rows)
-    df.attrs.update({"mode": mode, "n_steps": n_steps, "rho": float(rho), "gradient_s": t_grad, "fd_s": t_fd,
-                     "dt": float(resp.dt)})
+    df.attrs.update(
+        {"mode": mode, "n_steps": n_steps, "rho": float(rho), "gradient_s": t_grad, "fd_s": t_fd, "dt": float(resp.dt)}
+    )
     return df
 
 

@@ -39,25 +39,43 @@ def _zeta_scale(system, reference, f):
 def _vehicle_scale(*fields):
     def set_(system, reference, f):
         ref = reference.train.vehicle
-        return eqx.tree_at(lambda s: tuple(getattr(s.train.vehicle, k) for k in fields), system,
-                           tuple(getattr(ref, k) * f for k in fields))
+        return eqx.tree_at(
+            lambda s: tuple(getattr(s.train.vehicle, k) for k in fields),
+            system,
+            tuple(getattr(ref, k) * f for k in fields),
+        )
 
     return set_
 
 
 #: the named parameters (any other scalar leaf is reachable by its path, see `parameter`)
-PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
-    Parameter("speed_kmh", "km/h", "train speed", _speed),
-    Parameter("bridge_damping_ratio", "-", "modal damping ratio, the same for every bridge mode", _zeta),
-    Parameter("bridge_damping_scale", "-", "factor on every bridge mode's damping ratio", _zeta_scale),
-    Parameter("primary_damping_scale", "-", "factor on the primary suspension dampers (cx, cy, cz)",
-              _vehicle_scale("primary_damping")),
-    Parameter("secondary_damping_scale", "-", "factor on the secondary suspension dampers (lateral, vertical)",
-              _vehicle_scale("secondary_damping")),
-    Parameter("yaw_damper_scale", "-", "factor on the yaw dampers", _vehicle_scale("yaw_damper_damping")),
-    Parameter("car_mass_scale", "-", "factor on the car-body mass and inertias (passenger load)",
-              _vehicle_scale("car_mass", "car_inertia")),
-)}
+PARAMETERS: dict[str, Parameter] = {
+    p.name: p
+    for p in (
+        Parameter("speed_kmh", "km/h", "train speed", _speed),
+        Parameter("bridge_damping_ratio", "-", "modal damping ratio, the same for every bridge mode", _zeta),
+        Parameter("bridge_damping_scale", "-", "factor on every bridge mode's damping ratio", _zeta_scale),
+        Parameter(
+            "primary_damping_scale",
+            "-",
+            "factor on the primary suspension dampers (cx, cy, cz)",
+            _vehicle_scale("primary_damping"),
+        ),
+        Parameter(
+            "secondary_damping_scale",
+            "-",
+            "factor on the secondary suspension dampers (lateral, vertical)",
+            _vehicle_scale("secondary_damping"),
+        ),
+        Parameter("yaw_damper_scale", "-", "factor on the yaw dampers", _vehicle_scale("yaw_damper_damping")),
+        Parameter(
+            "car_mass_scale",
+            "-",
+            "factor on the car-body mass and inertias (passenger load)",
+            _vehicle_scale("car_mass", "car_inertia"),
+        ),
+    )
+}
 
 _PATH = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*(\[\d+\])?$")
 
@@ -87,18 +105,24 @@ def parameter(name: str, system=None) -> Parameter:
     if name in PARAMETERS:
         return PARAMETERS[name]
     if not _PATH.match(name):
-        raise VbiInputError(f"unknown parameter {name!r}; expected one of {sorted(PARAMETERS)} or a path into "
-                            "the system such as 'train.vehicle.yaw_damper_damping'", field="parameters")
+        raise VbiInputError(
+            f"unknown parameter {name!r}; expected one of {sorted(PARAMETERS)} or a path into "
+            "the system such as 'train.vehicle.yaw_damper_damping'",
+            field="parameters",
+        )
     p = _path_parameter(name)
     if system is not None:
         try:
             leaf = _leaf(system, name)
         except (AttributeError, IndexError, TypeError) as exc:
-            raise VbiInputError(f"parameter path {name!r} does not name a leaf of the system: {exc}",
-                                field="parameters") from None
+            raise VbiInputError(
+                f"parameter path {name!r} does not name a leaf of the system: {exc}", field="parameters"
+            ) from None
         if "[" not in name and leaf.ndim != 0:
-            raise VbiInputError(f"parameter path {name!r} names an array of shape {leaf.shape}; index it, "
-                                f"e.g. {name}[0]", field="parameters")
+            raise VbiInputError(
+                f"parameter path {name!r} names an array of shape {leaf.shape}; index it, e.g. {name}[0]",
+                field="parameters",
+            )
     return p
 
 
@@ -118,8 +142,11 @@ def parameter_value(name: str, system) -> float:
     if name == "bridge_damping_ratio":
         z = jnp.asarray(system.modal.zeta)
         if float(jnp.max(z) - jnp.min(z)) > 1e-12:
-            raise VbiInputError("the bridge modes have different damping ratios (Rayleigh damping): give "
-                                "bridge_damping_ratio a value, or use bridge_damping_scale", field="parameters")
+            raise VbiInputError(
+                "the bridge modes have different damping ratios (Rayleigh damping): give "
+                "bridge_damping_ratio a value, or use bridge_damping_scale",
+                field="parameters",
+            )
         return float(z[0])
     if name in PARAMETERS:
         return 1.0

@@ -26,13 +26,30 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
-from ..coupled import (STATUS_CONTACT_LOSS, STATUS_DRIFT, STATUS_NONFINITE, CoupledSystem, Run, deck_watch,
-                       default_time_step, run_start, run_step, start_state, vehicle_linearisation)
+from ..coupled import (
+    STATUS_CONTACT_LOSS,
+    STATUS_DRIFT,
+    STATUS_NONFINITE,
+    CoupledSystem,
+    Run,
+    deck_watch,
+    default_time_step,
+    run_start,
+    run_step,
+    start_state,
+    vehicle_linearisation,
+)
 from ..integrate import ScanRungeKutta
 
 #: the smooth measures, in this order in every array of `SmoothResponse`
-MEASURES: tuple[str, ...] = ("derailment", "offload", "car_acc_vertical", "car_acc_lateral", "midspan_radial",
-                             "midspan_vertical")
+MEASURES: tuple[str, ...] = (
+    "derailment",
+    "offload",
+    "car_acc_vertical",
+    "car_acc_lateral",
+    "midspan_radial",
+    "midspan_vertical",
+)
 #: what each aggregates (over the window's steps and ...) and its scale s (its unit)
 MEASURE_DOCS = {
     "derailment": ("Q/P of every wheel", 1.0, "-"),
@@ -90,8 +107,14 @@ def _samples(system, aux, state, mid):
     dm = mid.T @ state.qb
     av, al = aux.car_acc_vertical, aux.car_acc_lateral
     rad, ver = -dm[1], dm[2]
-    raw = (qp.reshape(-1), off.reshape(-1), jnp.concatenate([av, -av]), jnp.concatenate([al, -al]),
-           jnp.stack([rad, -rad]), jnp.stack([ver, -ver]))
+    raw = (
+        qp.reshape(-1),
+        off.reshape(-1),
+        jnp.concatenate([av, -av]),
+        jnp.concatenate([al, -al]),
+        jnp.stack([rad, -rad]),
+        jnp.stack([ver, -ver]),
+    )
     return tuple(x / s for x, s in zip(raw, MEASURE_SCALES))
 
 
@@ -113,8 +136,7 @@ class KSObserver(eqx.Module):
 
     def init(self, run: Run, t, state, aux):
         m = len(MEASURES)
-        acc0 = (jnp.full(m, -jnp.inf), jnp.full(m, -jnp.inf), jnp.asarray(0.0), jnp.asarray(False),
-                jnp.asarray(False))
+        acc0 = (jnp.full(m, -jnp.inf), jnp.full(m, -jnp.inf), jnp.asarray(0.0), jnp.asarray(False), jnp.asarray(False))
         return self.update(run, acc0, 0, t, state, aux)
 
     def update(self, run: Run, acc, k, t, st, aux):
@@ -124,17 +146,31 @@ class KSObserver(eqx.Module):
         now_pk = jnp.stack([jnp.max(x) for x in xs])
         inside = k >= self.k_start
         finite = jnp.all(jnp.isfinite(aux.P)) & jnp.all(jnp.isfinite(st.qb))
-        return (jnp.where(inside, jnp.logaddexp(lse, now_lse), lse), jnp.where(inside, jnp.maximum(pk, now_pk), pk),
-                jnp.maximum(gap, jnp.max(jnp.abs(aux.gap))), bad | ~finite,
-                lost | (inside & jnp.any(aux.P <= 0.0)))
+        return (
+            jnp.where(inside, jnp.logaddexp(lse, now_lse), lse),
+            jnp.where(inside, jnp.maximum(pk, now_pk), pk),
+            jnp.maximum(gap, jnp.max(jnp.abs(aux.gap))),
+            bad | ~finite,
+            lost | (inside & jnp.any(aux.P <= 0.0)),
+        )
 
     def finalise(self, run: Run, acc):
         return acc
 
 
 @eqx.filter_jit
-def smooth_response(system: CoupledSystem, motion=None, *, n_steps: int, k_start, rho: float = 100.0,
-                    end=None, drift_tolerance: float = 1e-5, linear=None, cubic_ground: bool = True) -> SmoothResponse:
+def smooth_response(
+    system: CoupledSystem,
+    motion=None,
+    *,
+    n_steps: int,
+    k_start,
+    rho: float = 100.0,
+    end=None,
+    drift_tolerance: float = 1e-5,
+    linear=None,
+    cubic_ground: bool = True,
+) -> SmoothResponse:
     """Smooth measures of the coupled run of `system` under `motion` (None: no earthquake), on `n_steps`
     RK4 steps from `system.start_time()` to `system.passage_time()` (`default_n_steps`), or to the time the
     first axle reaches `end` (m past the deck entry, `end_position`; a fixed position, so the end time
@@ -144,7 +180,8 @@ def smooth_response(system: CoupledSystem, motion=None, *, n_steps: int, k_start
     computed here, so it is differentiated with the rest). `cubic_ground`: interpolate the record by
     Catmull-Rom cubics (`GroundMotion.smooth`), so that the response is C1 in the speed (the step times
     move with it; the production path's linear interpolant gives a kink at every sample a step crosses,
-    and central differences then disagree with the derivative by up to a few percent). Differentiable with respect to every array leaf
+    and central differences then disagree with the derivative by up to a few percent). Differentiable with respect to
+    every array leaf
     of `system` and `motion`; vmappable. Static: `n_steps`, `k_start`."""
     linear = vehicle_linearisation(system) if linear is None else linear
     if motion is not None and cubic_ground:
@@ -170,10 +207,15 @@ def smooth_response(system: CoupledSystem, motion=None, *, n_steps: int, k_start
     lse, pk, gap, bad, lost = carry.observed[0]
     scales = jnp.asarray(MEASURE_SCALES)
     rho = observers[0].rho
-    n_per_step = jnp.asarray([8 * system.n_vehicles, 8 * system.n_vehicles, 2 * system.n_vehicles,
-                              2 * system.n_vehicles, 2, 2], dtype=float)
+    n_per_step = jnp.asarray(
+        [8 * system.n_vehicles, 8 * system.n_vehicles, 2 * system.n_vehicles, 2 * system.n_vehicles, 2, 2], dtype=float
+    )
     n_samples = n_per_step * (n_steps + 1 - jnp.asarray(k_start))
-    status = (jnp.where(bad, STATUS_NONFINITE, 0) | jnp.where(gap > drift_tolerance, STATUS_DRIFT, 0)
-              | jnp.where(lost, STATUS_CONTACT_LOSS, 0))
-    return SmoothResponse(ks=scales * lse / rho, peak=scales * pk, bound=scales * jnp.log(n_samples) / rho,
-                          status=status, dt=dt)
+    status = (
+        jnp.where(bad, STATUS_NONFINITE, 0)
+        | jnp.where(gap > drift_tolerance, STATUS_DRIFT, 0)
+        | jnp.where(lost, STATUS_CONTACT_LOSS, 0)
+    )
+    return SmoothResponse(
+        ks=scales * lse / rho, peak=scales * pk, bound=scales * jnp.log(n_samples) / rho, status=status, dt=dt
+    )

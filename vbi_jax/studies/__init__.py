@@ -1,7 +1,6 @@
 """The paper's analyses as functions: each writes CSV/PNG (and JSON) to an output folder and returns a
 summary dict. Used by the `studies/` scripts and by `vbi-jax study NAME`."""
 
-
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._common import find_records_dir, paper_record
 from ._bridge import bridge_seismic_study, modes_study
@@ -26,7 +25,23 @@ STUDIES = {
     "sensitivity": sensitivity_study,
 }
 
-__all__ = ["PAPER_VALUES", "STUDIES", "critical_wheels", "wheel_name", "arrival_positions_study", "record_suite_study", "bridge_seismic_study", "coupled_seismic_study", "embankment_study", "find_records_dir",
-           "modes_study", "no_earthquake_study", "paper_gradient_check", "paper_record", "reference_vs_production_study",
-           "sensitivity_study", "speed_sweep_study",
-           "timing_campaign_study"]
+__all__ = [
+    "PAPER_VALUES",
+    "STUDIES",
+    "critical_wheels",
+    "wheel_name",
+    "arrival_positions_study",
+    "record_suite_study",
+    "bridge_seismic_study",
+    "coupled_seismic_study",
+    "embankment_study",
+    "find_records_dir",
+    "modes_study",
+    "no_earthquake_study",
+    "paper_gradient_check",
+    "paper_record",
+    "reference_vs_production_study",
+    "sensitivity_study",
+    "speed_sweep_study",
+    "timing_campaign_study",
+]

@@ -6,8 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ..bridge import (BridgeSpec, assemble_bridge, bridge_seismic_response, deck_point_modes, modal_reduction,
-                      mode_table, traffic_mass_model)
+from ..bridge import (
+    BridgeSpec,
+    assemble_bridge,
+    bridge_seismic_response,
+    deck_point_modes,
+    modal_reduction,
+    mode_table,
+    traffic_mass_model,
+)
 from ._common import out_dir, paper_record, plt, write_json
 
 
@@ -54,8 +61,9 @@ def _plot_modes(modals, table, path):
         ax.plot(s, phi[:, 2] * scale, label="vertical")
         ax.plot(s, phi[:, 0] * scale, ":", label="tangential")
         ax.set_ylabel(f"mode {i + 1}")
-        ax.set_title(f"T = {unc.period_s[i]:.3f} s uncracked ({eff.period_s[i]:.3f} s effective), "
-                     f"{eff.direction[i]}", fontsize=8)
+        ax.set_title(
+            f"T = {unc.period_s[i]:.3f} s uncracked ({eff.period_s[i]:.3f} s effective), {eff.direction[i]}", fontsize=8
+        )
         ax.axhline(0.0, color="0.7", lw=0.5)
     np.atleast_1d(axes)[0].legend(fontsize=7, ncol=3)
     np.atleast_1d(axes)[-1].set_xlabel("arc length s (m)")
@@ -64,9 +72,18 @@ def _plot_modes(modals, table, path):
     pyplot.close(fig)
 
 
-def bridge_seismic_study(out="vbi_out/bridge_seismic", *, records=None, motion=None, spec: BridgeSpec | None = None,
-                         stiffness: str | None = None, f_max: float = 30.0, dt: float = 0.005,
-                         snapshot_times=(1.1, 3.1, 6.2), plot: bool = True) -> dict:
+def bridge_seismic_study(
+    out="vbi_out/bridge_seismic",
+    *,
+    records=None,
+    motion=None,
+    spec: BridgeSpec | None = None,
+    stiffness: str | None = None,
+    f_max: float = 30.0,
+    dt: float = 0.005,
+    snapshot_times=(1.1, 3.1, 6.2),
+    plot: bool = True,
+) -> dict:
     """Figures 10-11: the deck midpoint's vertical and radial displacement under the paper's record (or its
     stand-in, see `vbi_jax.studies.paper_record`), effective stiffness, without and with 0.3 Q_k; their
     Fourier spectra; the deformed shape at `snapshot_times` (without the traffic mass, as the paper).
@@ -98,11 +115,15 @@ def bridge_seismic_study(out="vbi_out/bridge_seismic", *, records=None, motion=N
     spectra.to_csv(d / "midspan_fourier.csv", index=False)
     shapes = pd.concat([results["bridge_only"][1].deck_displacement(t).assign(time_s=t) for t in snapshot_times])
     shapes.to_csv(d / "deformed_shapes.csv", index=False)
-    summary = {"record": label, "stiffness": spec.stiffness, "f_max_hz": f_max,
-               "n_modes": {k: int(v[0].n_modes) for k, v in results.items()},
-               "first_period_s": {k: float(v[0].periods[0]) for k, v in results.items()},
-               **{f"{k}_{name}": val for k, (_, r) in results.items() for name, val in r.peaks.items()},
-               "successful": all(r.successful for _, r in results.values())}
+    summary = {
+        "record": label,
+        "stiffness": spec.stiffness,
+        "f_max_hz": f_max,
+        "n_modes": {k: int(v[0].n_modes) for k, v in results.items()},
+        "first_period_s": {k: float(v[0].periods[0]) for k, v in results.items()},
+        **{f"{k}_{name}": val for k, (_, r) in results.items() for name, val in r.peaks.items()},
+        "successful": all(r.successful for _, r in results.values()),
+    }
     files = ["midspan_histories.csv", "midspan_fourier.csv", "deformed_shapes.csv"]
     if plot:
         _plot_seismic(hist, spectra, d / "figure10_bridge_seismic.png")

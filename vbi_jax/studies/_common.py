@@ -29,8 +29,11 @@ def find_records_dir(records: str | os.PathLike | None = None) -> Path | None:
     if os.environ.get("VBI_RECORDS"):
         cands.append(Path(os.environ["VBI_RECORDS"]))
     here = Path(__file__).resolve()
-    cands += [Path.cwd().parent / "shared" / "records", Path.cwd() / "shared" / "records",
-              here.parents[2].parent / "shared" / "records"]
+    cands += [
+        Path.cwd().parent / "shared" / "records",
+        Path.cwd() / "shared" / "records",
+        here.parents[2].parent / "shared" / "records",
+    ]
     for c in cands:
         if c.is_dir():
             return c
@@ -53,10 +56,20 @@ def paper_record(records=None, *, synthetic_seed: int = 13):
         acc = raw[:, i5:]
         acc = acc * (np.array(NAKAGAWA_PGA_G) * G / np.max(np.abs(acc), axis=1))[:, None]
         n_valid = int(m.n_valid) - i5
-        m = GroundMotion(jnp.asarray(acc), m.dt, m.t_start, n_valid, names=m.names, sources=m.sources,
-                         label=m.label, notes=tuple(m.notes) + (f"lead-in of {i5 * float(m.dt):.2f} s cut (5 % Arias)",))
-        return m, (f"K-NET {STAND_IN_RECORD} scaled to the Nakagawa PGAs {NAKAGAWA_PGA_G} g, "
-                   f"from 5 % of its Arias intensity ({i5 * float(m.dt):.2f} s)")
+        m = GroundMotion(
+            jnp.asarray(acc),
+            m.dt,
+            m.t_start,
+            n_valid,
+            names=m.names,
+            sources=m.sources,
+            label=m.label,
+            notes=tuple(m.notes) + (f"lead-in of {i5 * float(m.dt):.2f} s cut (5 % Arias)",),
+        )
+        return m, (
+            f"K-NET {STAND_IN_RECORD} scaled to the Nakagawa PGAs {NAKAGAWA_PGA_G} g, "
+            f"from 5 % of its Arias intensity ({i5 * float(m.dt):.2f} s)"
+        )
     m = synthetic_ground_motion(seed=synthetic_seed, pga=tuple(p * G for p in NAKAGAWA_PGA_G), duration=20.0)
     return m, f"synthetic Clough-Penzien record (seed {synthetic_seed}) at the Nakagawa PGAs {NAKAGAWA_PGA_G} g"
 

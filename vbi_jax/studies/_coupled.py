@@ -26,14 +26,14 @@ PAPER_VALUES = {
 }
 
 
-def _standard_summary(res) -> dict:
+def _en14363_summary(res) -> dict:
     """The EN 14363-style evaluation of the run beside the paper's peaks (see docs/safety_evaluation.md):
     `peak_derailment_factor_en14363` (max of the 2 m sliding mean of Y/Q from the 20 Hz low-passed wheel
     forces; `_per_vehicle`, and the `_vehicle` and `_wheel` (1-based), `_time_s` and `_position_m` (track
     arc length from the deck entry) of the peak), `peak_offload_factor_sliding_mean` (the offload factor's
     2 m sliding mean, our choice; `_per_vehicle`), `flange_climb` (a wheel above Nadal's limit over more
     than 2 m), `nadal_limit`, `nadal_distance_max_m`."""
-    sd = res.standard
+    sd = res.en14363
     if sd is None:
         return {}
     from ..metrics import worst_wheel
@@ -55,15 +55,23 @@ def _standard_summary(res) -> dict:
 
 
 def _peaks_summary(system, res) -> dict:
-    """The paper's peaks (instantaneous maxima) of a coupled run, then `_standard_summary`'s beside them."""
+    """The paper's peaks (instantaneous maxima) of a coupled run, then `_en14363_summary`'s beside them."""
     pk = res.peaks
     return {
         "peak_derailment_factor": float(np.max(pk.derailment)),
         "peak_offload_factor": float(np.max(pk.offload)),
-        "peak_midspan_vertical_mm": float(max(abs(float(pk.midspan_vertical_max)), abs(float(pk.midspan_vertical_min))) * 1e3),
-        "peak_midspan_radial_mm": float(max(abs(float(pk.midspan_radial_max)), abs(float(pk.midspan_radial_min))) * 1e3),
-        "total_amplitude_midspan_vertical_mm": float((abs(float(pk.midspan_vertical_max)) + abs(float(pk.midspan_vertical_min))) * 1e3),
-        "total_amplitude_midspan_radial_mm": float((abs(float(pk.midspan_radial_max)) + abs(float(pk.midspan_radial_min))) * 1e3),
+        "peak_midspan_vertical_mm": float(
+            max(abs(float(pk.midspan_vertical_max)), abs(float(pk.midspan_vertical_min))) * 1e3
+        ),
+        "peak_midspan_radial_mm": float(
+            max(abs(float(pk.midspan_radial_max)), abs(float(pk.midspan_radial_min))) * 1e3
+        ),
+        "total_amplitude_midspan_vertical_mm": float(
+            (abs(float(pk.midspan_vertical_max)) + abs(float(pk.midspan_vertical_min))) * 1e3
+        ),
+        "total_amplitude_midspan_radial_mm": float(
+            (abs(float(pk.midspan_radial_max)) + abs(float(pk.midspan_radial_min))) * 1e3
+        ),
         "peak_deck_vertical_mm": float(pk.deck_vertical) * 1e3,
         "peak_carbody_acc_vertical_ms2": float(pk.car_acc_vertical[0]),
         "peak_carbody_acc_lateral_ms2": float(pk.car_acc_lateral[0]),
@@ -78,9 +86,12 @@ def _peaks_summary(system, res) -> dict:
         "contact_loss_time_s": float(res.contact_loss_time),
         "n_vehicles": system.n_vehicles,
         "n_modes": system.n_modes,
-        **{f"peak_{k}_factor_{what}": vk[i] for k, vk in critical_wheels(res).items()
-           for i, what in enumerate(("vehicle", "wheel"))},
-        **_standard_summary(res),
+        **{
+            f"peak_{k}_factor_{what}": vk[i]
+            for k, vk in critical_wheels(res).items()
+            for i, what in enumerate(("vehicle", "wheel"))
+        },
+        **_en14363_summary(res),
     }
 
 
@@ -107,9 +118,13 @@ def _history_frame(res, system=None) -> pd.DataFrame:
     factor of the critical wheels (`critical_wheels`), columns `derailment_car{v}_wheel{k}` and
     `offload_car{v}_wheel{k}` (sampled as the history is; the peaks are every step's)."""
     h = res.history
-    df = pd.DataFrame({"time_s": np.asarray(h["time_s"]),
-                       "midspan_vertical_mm": np.asarray(h["midspan_vertical_m"]) * 1e3,
-                       "midspan_radial_mm": np.asarray(h["midspan_radial_m"]) * 1e3})
+    df = pd.DataFrame(
+        {
+            "time_s": np.asarray(h["time_s"]),
+            "midspan_vertical_mm": np.asarray(h["midspan_vertical_m"]) * 1e3,
+            "midspan_radial_mm": np.asarray(h["midspan_radial_m"]) * 1e3,
+        }
+    )
     acc_v, acc_l = np.asarray(h["car_acc_vertical"]), np.asarray(h["car_acc_lateral"])
     P, Q = np.asarray(h["wheel_load"]), np.asarray(h["lateral_force"])
     for j in range(acc_v.shape[1]):
@@ -148,8 +163,9 @@ def _run(spec, motion, *, speed_kmh, n_vehicles, dt, irregularity_seed, f_max, s
 
     key = repr((spec, n_vehicles, f_max))
     with Stage("set-up: bridge FE model, modes, train and track", key=f"study-setup:{_h(key)}", enabled=progress):
-        system = build_coupled_system(spec, n_vehicles=n_vehicles, speed=speed_kmh / 3.6, f_max=f_max,
-                                      irregularity_seed=irregularity_seed)
+        system = build_coupled_system(
+            spec, n_vehicles=n_vehicles, speed=speed_kmh / 3.6, f_max=f_max, irregularity_seed=irregularity_seed
+        )
     t0 = time.perf_counter()
     run_key = repr((key, speed_kmh, dt, save_every, motion is None))
     with Stage("coupled run: compiling, then the passage", key=f"study-run:{_h(run_key)}", enabled=progress):
@@ -164,17 +180,34 @@ def _h(text: str) -> str:
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
-def no_earthquake_study(out="vbi_out/no-earthquake", *, stiffness: str = "effective", speed_kmh: float = 120.0,
-                        n_vehicles: int = 10, dt: float | None = None, irregularity_seed: int = 0, f_max: float = 30.0,
-                        spec: BridgeSpec | None = None, plot: bool = True) -> dict:
+def no_earthquake_study(
+    out="vbi_out/no-earthquake",
+    *,
+    stiffness: str = "effective",
+    speed_kmh: float = 120.0,
+    n_vehicles: int = 10,
+    dt: float | None = None,
+    irregularity_seed: int = 0,
+    f_max: float = 30.0,
+    spec: BridgeSpec | None = None,
+    plot: bool = True,
+) -> dict:
     """Figures 7-8: 10 vehicles at 120 km/h over the reference bridge, no earthquake. Writes histories, the
     deformed shapes at t = 1.1, 3.1, 6.2 s, a comparison with the paper's stated values, and figures. The
     summary's `peak_derailment_factor` and `peak_offload_factor` are the paper's instantaneous maxima; beside
-    them the EN 14363-style keys of `_standard_summary` (`peak_derailment_factor_en14363`, ...)."""
+    them the EN 14363-style keys of `_en14363_summary` (`peak_derailment_factor_en14363`, ...)."""
     spec = (BridgeSpec() if spec is None else spec).replace(stiffness=stiffness)
     d = out_dir(out)
-    system, res, wall = _run(spec, None, speed_kmh=speed_kmh, n_vehicles=n_vehicles, dt=dt,
-                             irregularity_seed=irregularity_seed, f_max=f_max, save_every=2)
+    system, res, wall = _run(
+        spec,
+        None,
+        speed_kmh=speed_kmh,
+        n_vehicles=n_vehicles,
+        dt=dt,
+        irregularity_seed=irregularity_seed,
+        f_max=f_max,
+        save_every=2,
+    )
     summary = {"stiffness": stiffness, "speed_kmh": speed_kmh, **_peaks_summary(system, res), "wall_time_s": wall}
     hist = _history_frame(res, system)
     hist.to_csv(d / "histories.csv", index=False)
@@ -185,8 +218,10 @@ def no_earthquake_study(out="vbi_out/no-earthquake", *, stiffness: str = "effect
     if len(at62):
         summary["midspan_vertical_mm_at_6.2s"] = float(at62.vertical_mm.iloc[0])
         summary["midspan_radial_mm_at_6.2s"] = float(at62.radial_mm.iloc[0])
-    comp = [{"metric": k, "vbi_jax": summary.get(k), "paper": v, "paper_source": src}
-            for k, (v, src) in PAPER_VALUES.items()]
+    comp = [
+        {"metric": k, "vbi_jax": summary.get(k), "paper": v, "paper_source": src}
+        for k, (v, src) in PAPER_VALUES.items()
+    ]
     pd.DataFrame(comp).to_csv(d / "comparison_with_paper.csv", index=False)
     summary["comparison_with_paper"] = comp
     if plot:
@@ -196,11 +231,23 @@ def no_earthquake_study(out="vbi_out/no-earthquake", *, stiffness: str = "effect
     return summary
 
 
-def coupled_seismic_study(out="vbi_out/coupled-seismic", *, records=None, motion=None, t_eq: float = 0.0,
-                          stiffness: str = "effective", speed_kmh: float = 120.0, n_vehicles: int = 10,
-                          dt: float | None = None, irregularity_seed: int = 0, f_max: float = 30.0,
-                          spec: BridgeSpec | None = None, plot: bool = True, conventional: bool = True,
-                          progress: bool = False) -> dict:
+def coupled_seismic_study(
+    out="vbi_out/coupled-seismic",
+    *,
+    records=None,
+    motion=None,
+    t_eq: float = 0.0,
+    stiffness: str = "effective",
+    speed_kmh: float = 120.0,
+    n_vehicles: int = 10,
+    dt: float | None = None,
+    irregularity_seed: int = 0,
+    f_max: float = 30.0,
+    spec: BridgeSpec | None = None,
+    plot: bool = True,
+    conventional: bool = True,
+    progress: bool = False,
+) -> dict:
     """Figures 12, 13, 16 (and one record of Figure 14): the coupled seismic analysis, the earthquake
     striking at `t_eq` (s) after the first axle enters the deck (0: as it enters, as in the paper). The
     paper's Nakagawa record is replaced by `paper_record` (a Table I-magnitude K-NET record scaled to the
@@ -216,10 +263,25 @@ def coupled_seismic_study(out="vbi_out/coupled-seismic", *, records=None, motion
     if motion is None:
         motion, label = paper_record(records)
     motion = motion.without_metadata().with_arrival(t_eq)
-    system, res, wall = _run(spec, motion, speed_kmh=speed_kmh, n_vehicles=n_vehicles, dt=dt,
-                             irregularity_seed=irregularity_seed, f_max=f_max, save_every=2, progress=progress)
-    summary = {"record": label, "t_eq_s": t_eq, "stiffness": stiffness, "speed_kmh": speed_kmh,
-               **_peaks_summary(system, res), "wall_time_s": wall}
+    system, res, wall = _run(
+        spec,
+        motion,
+        speed_kmh=speed_kmh,
+        n_vehicles=n_vehicles,
+        dt=dt,
+        irregularity_seed=irregularity_seed,
+        f_max=f_max,
+        save_every=2,
+        progress=progress,
+    )
+    summary = {
+        "record": label,
+        "t_eq_s": t_eq,
+        "stiffness": stiffness,
+        "speed_kmh": speed_kmh,
+        **_peaks_summary(system, res),
+        "wall_time_s": wall,
+    }
     hist = _history_frame(res, system)
     hist.to_csv(d / "histories.csv", index=False)
     shapes = _shapes(system, res, (1.1, 3.1, 6.2))
@@ -227,18 +289,28 @@ def coupled_seismic_study(out="vbi_out/coupled-seismic", *, records=None, motion
     # Figure 14 for this record: total midspan amplitude, three approaches (over the same window)
     if conventional:
         t_end = float(system.passage_time())
-        with Stage("bridge-only analyses (without and with 0.3 Q_k)", key=f"study-conventional:{_h(repr((spec, f_max)))}",
-                   enabled=progress):
+        with Stage(
+            "bridge-only analyses (without and with 0.3 Q_k)",
+            key=f"study-conventional:{_h(repr((spec, f_max)))}",
+            enabled=progress,
+        ):
             model = assemble_bridge(spec)
             conv = {}
             for key, mdl in (("bridge_only", model), ("bridge_with_0.3Q", traffic_mass_model(model))):
                 r = bridge_seismic_response(modal_reduction(mdl, f_max=f_max), motion, t_end=t_end)
                 conv[key] = r.peaks
         summary["total_amplitude_mm"] = {
-            "vbi": {"vertical": summary["total_amplitude_midspan_vertical_mm"],
-                    "radial": summary["total_amplitude_midspan_radial_mm"]},
-            **{k: {"vertical": v["total_amplitude_midspan_vertical_mm"], "radial": v["total_amplitude_midspan_radial_mm"]}
-               for k, v in conv.items()},
+            "vbi": {
+                "vertical": summary["total_amplitude_midspan_vertical_mm"],
+                "radial": summary["total_amplitude_midspan_radial_mm"],
+            },
+            **{
+                k: {
+                    "vertical": v["total_amplitude_midspan_vertical_mm"],
+                    "radial": v["total_amplitude_midspan_radial_mm"],
+                }
+                for k, v in conv.items()
+            },
         }
     if plot:
         with Stage("figures", key="study-figures", enabled=progress):
@@ -263,7 +335,9 @@ def _plot_histories(hist, path, title, last=False):
 
     lim = SafetyLimits()
     pyplot = plt()
-    cars = [1] + ([int(c.split("_")[0][3:]) for c in hist.columns if c.endswith("_acc_vertical_ms2")][-1:] if last else [])
+    cars = [1] + (
+        [int(c.split("_")[0][3:]) for c in hist.columns if c.endswith("_acc_vertical_ms2")][-1:] if last else []
+    )
     fig, ax = pyplot.subplots(4, 2, figsize=(11, 10.5))
     ax[0, 0].plot(hist.time_s, hist.midspan_vertical_mm, lw=0.8)
     ax[0, 0].set_ylabel("midspan vertical (mm)")
@@ -278,13 +352,15 @@ def _plot_histories(hist, path, title, last=False):
     ax[1, 1].set_ylabel("car body lateral (m/s2)")
     ax[1, 0].legend(fontsize=7)
     ax[1, 1].legend(fontsize=7)
-    for a, prefix, limit, label in ((ax[2, 0], "derailment_car", lim.derailment_factor, "derailment factor Q/P"),
-                                    (ax[2, 1], "offload_car", lim.offload_factor, "offload factor dP/P0")):
+    for a, prefix, limit, label in (
+        (ax[2, 0], "derailment_car", lim.derailment_factor, "derailment factor Q/P"),
+        (ax[2, 1], "offload_car", lim.offload_factor, "offload factor dP/P0"),
+    ):
         col = next((c for c in hist.columns if c.startswith(prefix)), None)
         if col is None:
             a.set_visible(False)
             continue
-        v, k = (int(x) for x in col[len(prefix):].split("_wheel"))
+        v, k = (int(x) for x in col[len(prefix) :].split("_wheel"))
         a.plot(hist.time_s, hist[col], lw=0.6, label="critical wheel")
         _limit_lines(a, limit, f"limit {limit:g}")
         a.set_ylabel(label)

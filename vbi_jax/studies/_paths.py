@@ -47,11 +47,21 @@ def _peaks(res) -> dict:
     return {k: f(res.peaks) for k, f in _PEAKS.items()}
 
 
-def reference_vs_production_study(out="vbi_out/paths", *, n_vehicles: int = 1, t_start: float = -0.3,
-                                  t_end: float = 0.9, t_eq: float = -1.0, seed: int = 0,
-                                  tolerances=(1e-4, 1e-5), tolerance: float = 0.02, spec: BridgeSpec | None = None,
-                                  exact_vehicle: bool = True, exact_tolerance: float = 1e-8,
-                                  plot: bool = True) -> dict:
+def reference_vs_production_study(
+    out="vbi_out/paths",
+    *,
+    n_vehicles: int = 1,
+    t_start: float = -0.3,
+    t_end: float = 0.9,
+    t_eq: float = -1.0,
+    seed: int = 0,
+    tolerances=(1e-4, 1e-5),
+    tolerance: float = 0.02,
+    spec: BridgeSpec | None = None,
+    exact_vehicle: bool = True,
+    exact_tolerance: float = 1e-8,
+    plot: bool = True,
+) -> dict:
     """Run the production path (defaults: RK4, 5 ms) from the start of the settling run to `t_end` (s), and the
     reference path at each of `tolerances` (rtol = atol on the scaled state) from the production state at
     `t_start` (s) to `t_end`, on the paper's bridge under the synthetic motion (`seed`, 0.1 g) arriving at
@@ -80,9 +90,20 @@ def reference_vs_production_study(out="vbi_out/paths", *, n_vehicles: int = 1, t
     n_a = int(np.ceil((t_start - ts0) / dt - 1e-9))
     t_a = ts0 + n_a * dt
     start = simulate(system, motion, t_end=t_a).final_state
-    summary = {"n_vehicles": n_vehicles, "n_modes": system.n_modes, "window_s": [t_a, t_end], "t_eq_s": t_eq,
-               "production": {"peaks": _peaks(prod), "wall_s": wall_prod, "wall_with_compile_s": wall_first,
-                              "status": int(prod.status), "dt_s": dt}, "reference": []}
+    summary = {
+        "n_vehicles": n_vehicles,
+        "n_modes": system.n_modes,
+        "window_s": [t_a, t_end],
+        "t_eq_s": t_eq,
+        "production": {
+            "peaks": _peaks(prod),
+            "wall_s": wall_prod,
+            "wall_with_compile_s": wall_first,
+            "status": int(prod.status),
+            "dt_s": dt,
+        },
+        "reference": [],
+    }
     ref_peaks = None
     for tol in tolerances:
         t0 = time.perf_counter()
@@ -90,11 +111,18 @@ def reference_vs_production_study(out="vbi_out/paths", *, n_vehicles: int = 1, t
         jax.block_until_ready(ref.status)
         wall = time.perf_counter() - t0
         pk = _peaks(ref)
-        entry = {"rtol": tol, "atol": tol, "peaks": pk, "wall_s": wall, "n_steps": int(ref.history["n_steps"]),
-                 "status": int(ref.status)}
+        entry = {
+            "rtol": tol,
+            "atol": tol,
+            "peaks": pk,
+            "wall_s": wall,
+            "n_steps": int(ref.history["n_steps"]),
+            "status": int(ref.status),
+        }
         if ref_peaks is not None:
-            entry["relative_change_vs_previous_tolerance"] = {k: abs(pk[k] - ref_peaks[k]) / abs(ref_peaks[k])
-                                                              for k in pk}
+            entry["relative_change_vs_previous_tolerance"] = {
+                k: abs(pk[k] - ref_peaks[k]) / abs(ref_peaks[k]) for k in pk
+            }
         summary["reference"].append(entry)
         ref_peaks = pk
         write_json(d / "paths.json", summary)
@@ -119,9 +147,13 @@ def _one_core_for_the_exact_reference():
     from .._jaxconfig import pin_to_one_cpu
 
     if hasattr(os, "sched_getaffinity") and len(os.sched_getaffinity(0)) > 1 and pin_to_one_cpu(0) is None:
-        warnings.warn("the exact-vehicle reference runs in a process on several cores, where XLA:CPU has been seen "
-                      "to hang on it; run the study in a fresh process (it pins itself to one core) or pass "
-                      "exact_vehicle=False", RuntimeWarning, stacklevel=3)
+        warnings.warn(
+            "the exact-vehicle reference runs in a process on several cores, where XLA:CPU has been seen "
+            "to hang on it; run the study in a fresh process (it pins itself to one core) or pass "
+            "exact_vehicle=False",
+            RuntimeWarning,
+            stacklevel=3,
+        )
 
 
 def _exact_vehicle_comparison(system, motion, start, t_a, t_end, dt, tol) -> dict:
@@ -129,16 +161,41 @@ def _exact_vehicle_comparison(system, motion, start, t_a, t_end, dt, tol) -> dic
     step in their history, against the exact-vehicle Tsit5 reference saved on the same steps."""
     out = {"rtol": tol, "atol": tol, "solver": "tsit5"}
     t0 = time.perf_counter()
-    ref = simulate_reference(system, motion, t_end=t_end, rtol=tol, atol=tol, save_dt=dt, initial=start,
-                             t_start=t_a, solver="tsit5", vehicle_model="exact", standard_evaluation=None)
+    ref = simulate_reference(
+        system,
+        motion,
+        t_end=t_end,
+        rtol=tol,
+        atol=tol,
+        save_dt=dt,
+        initial=start,
+        t_start=t_a,
+        solver="tsit5",
+        vehicle_model="exact",
+        en14363_evaluation=None,
+    )
     jax.block_until_ready(ref.status)
-    out |= {"wall_s": time.perf_counter() - t0, "n_steps": int(ref.history["n_steps"]), "status": int(ref.status),
-            "peaks": _peaks(ref)}
+    out |= {
+        "wall_s": time.perf_counter() - t0,
+        "n_steps": int(ref.history["n_steps"]),
+        "status": int(ref.status),
+        "peaks": _peaks(ref),
+    }
     for name, model in (("production", "linear"), ("exact_vehicle_at_production_step", "exact")):
-        run = simulate(system, motion, t_end=t_end, initial=start, t_start=t_a, save_every=1, vehicle_model=model,
-                       standard_evaluation=None)
+        run = simulate(
+            system,
+            motion,
+            t_end=t_end,
+            initial=start,
+            t_start=t_a,
+            save_every=1,
+            vehicle_model=model,
+            en14363_evaluation=None,
+        )
         pk = _peaks(run)
-        out[name] = {"status": int(run.status), "history_errors": history_differences(run, ref),
-                     "peak_relative_differences": {k: abs(pk[k] - out["peaks"][k]) / abs(out["peaks"][k])
-                                                   for k in pk}}
+        out[name] = {
+            "status": int(run.status),
+            "history_errors": history_differences(run, ref),
+            "peak_relative_differences": {k: abs(pk[k] - out["peaks"][k]) / abs(out["peaks"][k]) for k in pk},
+        }
     return out

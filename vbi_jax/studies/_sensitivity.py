@@ -17,30 +17,50 @@ import pandas as pd
 from ..campaign import DEFAULT_LIMITS
 from ._common import out_dir, write_json
 
-SWEEP_PARAMETERS = ("speed_kmh", "bridge_damping_scale", "primary_damping_scale", "secondary_damping_scale",
-                    "car_mass_scale")
+SWEEP_PARAMETERS = (
+    "speed_kmh",
+    "bridge_damping_scale",
+    "primary_damping_scale",
+    "secondary_damping_scale",
+    "car_mass_scale",
+)
 
 
 def _system(n_vehicles, f_max, max_deck_element, approach_length=30.0):
     from ..bridge import BridgeSpec
     from ..coupled import build_coupled_system
 
-    spec = BridgeSpec() if max_deck_element is None else BridgeSpec().replace(max_deck_element=max_deck_element,
-                                                                             pier_elements=4)
+    spec = (
+        BridgeSpec()
+        if max_deck_element is None
+        else BridgeSpec().replace(max_deck_element=max_deck_element, pier_elements=4)
+    )
     return build_coupled_system(spec, n_vehicles=n_vehicles, f_max=f_max, approach_length=approach_length)
 
 
 def _motion(seed, pga_g, arrival, duration=20.0):
     from ..ground import synthetic_ground_motion
 
-    return synthetic_ground_motion(seed=seed, duration=duration, dt=0.005,
-                                   pga_horizontal=pga_g * GRAVITY).with_arrival(arrival).without_metadata()
+    return (
+        synthetic_ground_motion(seed=seed, duration=duration, dt=0.005, pga_horizontal=pga_g * GRAVITY)
+        .with_arrival(arrival)
+        .without_metadata()
+    )
 
 
-def speed_sweep_study(out="vbi_out/sensitivity", *, speeds=(80.0, 120.0, 160.0, 200.0, 250.0, 300.0),
-                      arrivals=(-3.0, -1.0, 1.0, 3.0), pga_g: float = 0.1, n_vehicles: int = 1, f_max: float = 15.0,
-                      max_deck_element: float | None = 6.0, rho: float = 100.0, width: float = 0.05,
-                      plot: bool = True) -> dict:
+def speed_sweep_study(
+    out="vbi_out/sensitivity",
+    *,
+    speeds=(80.0, 120.0, 160.0, 200.0, 250.0, 300.0),
+    arrivals=(-3.0, -1.0, 1.0, 3.0),
+    pga_g: float = 0.1,
+    n_vehicles: int = 1,
+    f_max: float = 15.0,
+    max_deck_element: float | None = 6.0,
+    rho: float = 100.0,
+    width: float = 0.05,
+    plot: bool = True,
+) -> dict:
     """For each speed (km/h), a batch of scenarios (the synthetic record, seeds and arrival times
     `arrivals`, s) run with forward-mode gradients with respect to `SWEEP_PARAMETERS`: the mean KS measures,
     the smoothed exceedance probabilities of the paper's limits (sigmoid width `width` x limit) and their
@@ -48,7 +68,14 @@ def speed_sweep_study(out="vbi_out/sensitivity", *, speeds=(80.0, 120.0, 160.0, 
     is that of the slowest speed at the production step, so faster runs take smaller steps. Reduced model
     by default (`n_vehicles`, `f_max`, `max_deck_element`); the paper's case: 10, 30.0, None."""
     from ..coupled import default_time_step
-    from ..sensitivity import MEASURES, apply_parameters, batch_jacobian, end_position, smoothed_exceedance, window_start
+    from ..sensitivity import (
+        MEASURES,
+        apply_parameters,
+        batch_jacobian,
+        end_position,
+        smoothed_exceedance,
+        window_start,
+    )
 
     d = out_dir(out)
     base = _system(n_vehicles, f_max, max_deck_element)
@@ -65,8 +92,16 @@ def speed_sweep_study(out="vbi_out/sensitivity", *, speeds=(80.0, 120.0, 160.0, 
         end = end_position(s)
         k0 = window_start(s, n_steps, end)
         theta = np.array([[float(v)] + [1.0] * (len(names) - 1)] * len(arrivals))
-        resp, jac = batch_jacobian(stack(systems), stack(motions), names, jnp.asarray(theta), n_steps,
-                                   jnp.full(len(arrivals), k0), jnp.full(len(arrivals), end), rho)
+        resp, jac = batch_jacobian(
+            stack(systems),
+            stack(motions),
+            names,
+            jnp.asarray(theta),
+            n_steps,
+            jnp.full(len(arrivals), k0),
+            jnp.full(len(arrivals), end),
+            rho,
+        )
         ks, jac, status = np.asarray(resp.ks), np.asarray(jac), np.asarray(resp.status)
         for i, a in enumerate(arrivals):
             r = {"speed_kmh": v, "arrival_time_s": a, "status": int(status[i])}
@@ -94,8 +129,16 @@ def speed_sweep_study(out="vbi_out/sensitivity", *, speeds=(80.0, 120.0, 160.0, 
     table.to_csv(d / "speed_sweep.csv", index=False)
     if plot:
         _plot_sweep(table, d / "risk_vs_speed.png")
-    summary = {"n_steps": n_steps, "n_scenarios": len(rows), "wall_s": wall, "parameters": list(names),
-               "n_vehicles": n_vehicles, "f_max": f_max, "pga_g": pga_g, "table": table.to_dict(orient="records")}
+    summary = {
+        "n_steps": n_steps,
+        "n_scenarios": len(rows),
+        "wall_s": wall,
+        "parameters": list(names),
+        "n_vehicles": n_vehicles,
+        "f_max": f_max,
+        "pga_g": pga_g,
+        "table": table.to_dict(orient="records"),
+    }
     write_json(d / "speed_sweep.json", summary)
     return summary
 
@@ -129,10 +172,17 @@ def _plot_sweep(table, path):
     plt.close(fig)
 
 
-def paper_gradient_check(out="vbi_out/sensitivity", *, pga_g: float = 0.1, arrival_time_s: float = -1.0,
-                         parameters=("speed_kmh", "bridge_damping_scale", "primary_damping_scale",
-                                     "secondary_damping_scale"),
-                         n_vehicles: int = 10, f_max: float = 30.0, reverse: bool = True, fd_step: float = 1e-7) -> dict:
+def paper_gradient_check(
+    out="vbi_out/sensitivity",
+    *,
+    pga_g: float = 0.1,
+    arrival_time_s: float = -1.0,
+    parameters=("speed_kmh", "bridge_damping_scale", "primary_damping_scale", "secondary_damping_scale"),
+    n_vehicles: int = 10,
+    f_max: float = 30.0,
+    reverse: bool = True,
+    fd_step: float = 1e-7,
+) -> dict:
     """The paper's case (reference bridge, `n_vehicles` at 120 km/h, modes up to `f_max`, synthetic
     `pga_g` arriving at `arrival_time_s`): forward-mode gradients against central differences on the same
     function, reverse mode against forward mode, and the wall times of one forward solve of the smooth
@@ -167,12 +217,18 @@ def paper_gradient_check(out="vbi_out/sensitivity", *, pga_g: float = 0.1, arriv
         out_rows["reverse_gradient"] = rev["gradient"].to_numpy()
     out_rows.to_csv(d / "paper_gradient_check.csv", index=False)
     p = len(parameters)
-    summary = {"n_vehicles": n_vehicles, "f_max": f_max, "n_modes": int(system.n_modes), "n_steps": n,
-               "n_parameters": p, "times": times,
-               "forward_cost_ratio": times["forward_gradient_s"] / times["forward_solve_s"],
-               "reverse_cost_ratio": times.get("reverse_gradient_s", np.nan) / times["forward_solve_s"],
-               "max_relative_error_fd": float(out_rows["relative_error"].max()),
-               "rows": out_rows.to_dict(orient="records")}
+    summary = {
+        "n_vehicles": n_vehicles,
+        "f_max": f_max,
+        "n_modes": int(system.n_modes),
+        "n_steps": n,
+        "n_parameters": p,
+        "times": times,
+        "forward_cost_ratio": times["forward_gradient_s"] / times["forward_solve_s"],
+        "reverse_cost_ratio": times.get("reverse_gradient_s", np.nan) / times["forward_solve_s"],
+        "max_relative_error_fd": float(out_rows["relative_error"].max()),
+        "rows": out_rows.to_dict(orient="records"),
+    }
     write_json(d / "paper_gradient_check.json", summary)
     return summary
 

@@ -30,13 +30,25 @@ def _suite_names(records):
 
 
 def _cfg(folder, d, n_vehicles, batch):
-    return {"campaign": {"name": d.name, "batch": batch}, "model": {"n_vehicles": n_vehicles, "f_max": 30.0},
-            "ground": {"records": str(folder) if folder is not None else "", "duration_s": 30.0, "dt": 0.005},
-            "scenarios": {"file": str((d / "scenarios.csv").resolve())}, "_base": str(d)}
+    return {
+        "campaign": {"name": d.name, "batch": batch},
+        "model": {"n_vehicles": n_vehicles, "f_max": 30.0},
+        "ground": {"records": str(folder) if folder is not None else "", "duration_s": 30.0, "dt": 0.005},
+        "scenarios": {"file": str((d / "scenarios.csv").resolve())},
+        "_base": str(d),
+    }
 
 
-def record_suite_study(out="vbi_out/record-suite", *, records=None, pga_g: float = 0.1, n_synthetic: int = 4,
-                       n_vehicles: int = 10, batch: int = 4, plot: bool = True) -> dict:
+def record_suite_study(
+    out="vbi_out/record-suite",
+    *,
+    records=None,
+    pga_g: float = 0.1,
+    n_synthetic: int = 4,
+    n_vehicles: int = 10,
+    batch: int = 4,
+    plot: bool = True,
+) -> dict:
     """Figures 14 and 15 over the available record suite (each scaled to `pga_g`, arriving as the first
     axle enters the deck) plus `n_synthetic` synthetic records."""
     d = out_dir(out)
@@ -61,10 +73,14 @@ def record_suite_study(out="vbi_out/record-suite", *, records=None, pga_g: float
         m = scenario_motion(r, inputs, cache)
         a = bridge_seismic_response(modal0, m, t_end=t_end).peaks
         b = bridge_seismic_response(modalq, m, t_end=t_end).peaks
-        conv.append({"bridge_only_vertical_mm": a["total_amplitude_midspan_vertical_mm"],
-                     "bridge_only_radial_mm": a["total_amplitude_midspan_radial_mm"],
-                     "with_0.3Q_vertical_mm": b["total_amplitude_midspan_vertical_mm"],
-                     "with_0.3Q_radial_mm": b["total_amplitude_midspan_radial_mm"]})
+        conv.append(
+            {
+                "bridge_only_vertical_mm": a["total_amplitude_midspan_vertical_mm"],
+                "bridge_only_radial_mm": a["total_amplitude_midspan_radial_mm"],
+                "with_0.3Q_vertical_mm": b["total_amplitude_midspan_vertical_mm"],
+                "with_0.3Q_radial_mm": b["total_amplitude_midspan_radial_mm"],
+            }
+        )
     table = pd.concat([df.reset_index(drop=True), pd.DataFrame(conv)], axis=1)
     label = np.where(table["record"] == "synthetic", "synthetic-" + table["seed"].astype(str), table["record"])
     table.insert(0, "label", label)
@@ -90,20 +106,35 @@ def record_suite_study(out="vbi_out/record-suite", *, records=None, pga_g: float
         fig.tight_layout()
         fig.savefig(d / "figure14_15_record_suite.png", dpi=110)
         pyplot.close(fig)
-    summary = {"records": names, "n_synthetic": n_synthetic, "pga_g": pga_g, "n_failed": int((df.status != 0).sum()),
-               "vbi_over_bridge_only_radial_mean": float(np.mean(table["midspan_radial_amplitude_mm"]
-                                                                 / table["bridge_only_radial_mm"])),
-               "vbi_over_bridge_only_vertical_mean": float(np.mean(table["midspan_vertical_amplitude_mm"]
-                                                                   / table["bridge_only_vertical_mm"])),
-               "max_derailment_factor": float(table.filter(regex="^derailment_v").max().max()),
-               "max_offload_factor": float(table.filter(regex="^offload_v").max().max())}
+    summary = {
+        "records": names,
+        "n_synthetic": n_synthetic,
+        "pga_g": pga_g,
+        "n_failed": int((df.status != 0).sum()),
+        "vbi_over_bridge_only_radial_mean": float(
+            np.mean(table["midspan_radial_amplitude_mm"] / table["bridge_only_radial_mm"])
+        ),
+        "vbi_over_bridge_only_vertical_mean": float(
+            np.mean(table["midspan_vertical_amplitude_mm"] / table["bridge_only_vertical_mm"])
+        ),
+        "max_derailment_factor": float(table.filter(regex="^derailment_v").max().max()),
+        "max_offload_factor": float(table.filter(regex="^offload_v").max().max()),
+    }
     write_json(d / "summary.json", summary)
     return summary
 
 
-def arrival_positions_study(out="vbi_out/arrival-positions", *, record: str = "KNET_2014-12-31_ChibaM4.2_CHB003",
-                            records=None, pga_g: float = 0.11, n_positions: int = 11, n_vehicles: int = 10,
-                            batch: int = 4, plot: bool = True) -> dict:
+def arrival_positions_study(
+    out="vbi_out/arrival-positions",
+    *,
+    record: str = "KNET_2014-12-31_ChibaM4.2_CHB003",
+    records=None,
+    pga_g: float = 0.11,
+    n_positions: int = 11,
+    n_vehicles: int = 10,
+    batch: int = 4,
+    plot: bool = True,
+) -> dict:
     """Figure 17: the earthquake striking when the train is at `n_positions` positions from the first axle at
     the deck entry to the last axle leaving it (arrival times spread over the passage), one record
     (default the K-NET stand-in for the paper's record; synthetic without records)."""
@@ -130,9 +161,13 @@ def arrival_positions_study(out="vbi_out/arrival-positions", *, record: str = "K
         fig.tight_layout()
         fig.savefig(d / "figure17_arrival_positions.png", dpi=110)
         pyplot.close(fig)
-    summary = {"record": rec, "pga_g": pga_g, "arrival_times_s": times.tolist(),
-               "train_peak_derailment": df.filter(regex="^derailment_v").max(axis=1).tolist(),
-               "train_peak_offload": df.filter(regex="^offload_v").max(axis=1).tolist(),
-               "n_failed": int((df.status != 0).sum())}
+    summary = {
+        "record": rec,
+        "pga_g": pga_g,
+        "arrival_times_s": times.tolist(),
+        "train_peak_derailment": df.filter(regex="^derailment_v").max(axis=1).tolist(),
+        "train_peak_offload": df.filter(regex="^offload_v").max(axis=1).tolist(),
+        "n_failed": int((df.status != 0).sum()),
+    }
     write_json(d / "summary.json", summary)
     return summary

@@ -13,11 +13,24 @@ from ..campaign import campaign_report, run_campaign, sample_scenarios
 from ._common import find_records_dir, out_dir, write_json
 
 
-def timing_campaign_study(out="vbi_out/timing", *, n: int = 64, batch: int = 8, n_vehicles: int = 10,
-                          f_max: float = 30.0, records=None, arrival_range=(-8.0, 12.0), pga_median_g: float = 0.1,
-                          pga_beta: float = 0.5, seed: int = 0, plot: bool = True, speed_kmh: float = 120.0,
-                          max_deck_element: float | None = None, duration_s: float = 30.0,
-                          max_chunks: int | None = None) -> dict:
+def timing_campaign_study(
+    out="vbi_out/timing",
+    *,
+    n: int = 64,
+    batch: int = 8,
+    n_vehicles: int = 10,
+    f_max: float = 30.0,
+    records=None,
+    arrival_range=(-8.0, 12.0),
+    pga_median_g: float = 0.1,
+    pga_beta: float = 0.5,
+    seed: int = 0,
+    plot: bool = True,
+    speed_kmh: float = 120.0,
+    max_deck_element: float | None = None,
+    duration_s: float = 30.0,
+    max_chunks: int | None = None,
+) -> dict:
     """`n` scenarios of the paper's case (reference bridge, `n_vehicles` at 120 km/h, modes up to `f_max`),
     the earthquake arriving uniformly in `arrival_range` (s, relative to the first axle entering the deck),
     the record drawn uniformly from the recorded suite in `records` (default `../shared/records` when
@@ -34,30 +47,46 @@ def timing_campaign_study(out="vbi_out/timing", *, n: int = 64, batch: int = 8, 
 
     skipped = check_records({nm: folder / nm for nm in names}, names) if names else {}
     choices = [nm for nm in names if nm not in skipped] + ["synthetic"]
-    dist = {"arrival_time_s": {"dist": "uniform", "low": float(arrival_range[0]), "high": float(arrival_range[1])},
-            "pga_g": {"dist": "lognormal", "median": pga_median_g, "beta": pga_beta},
-            "seed": {"dist": "integers", "low": 0, "high": 100000},
-            "record": {"dist": "choice", "values": choices},
-            "incidence_deg": {"dist": "uniform", "low": 0.0, "high": 180.0}}
+    dist = {
+        "arrival_time_s": {"dist": "uniform", "low": float(arrival_range[0]), "high": float(arrival_range[1])},
+        "pga_g": {"dist": "lognormal", "median": pga_median_g, "beta": pga_beta},
+        "seed": {"dist": "integers", "low": 0, "high": 100000},
+        "record": {"dist": "choice", "values": choices},
+        "incidence_deg": {"dist": "uniform", "low": 0.0, "high": 180.0},
+    }
     scen = sample_scenarios(n, dist, seed=seed, method="latin-hypercube")
     scen["speed_kmh"] = float(speed_kmh)
     scen.to_csv(d / "scenarios.csv", index=False)
-    cfg = {"campaign": {"name": "timing", "batch": batch},
-           "model": {"n_vehicles": n_vehicles, "f_max": f_max,
-                     **({"max_deck_element": float(max_deck_element)} if max_deck_element else {})},
-           "ground": {"records": str(folder) if folder is not None else "", "duration_s": float(duration_s),
-                      "dt": 0.005},
-           "scenarios": {"file": str((d / "scenarios.csv").resolve())}, "_base": str(d)}
+    cfg = {
+        "campaign": {"name": "timing", "batch": batch},
+        "model": {
+            "n_vehicles": n_vehicles,
+            "f_max": f_max,
+            **({"max_deck_element": float(max_deck_element)} if max_deck_element else {}),
+        },
+        "ground": {"records": str(folder) if folder is not None else "", "duration_s": float(duration_s), "dt": 0.005},
+        "scenarios": {"file": str((d / "scenarios.csv").resolve())},
+        "_base": str(d),
+    }
     df = run_campaign(cfg, d / "campaign", batch=batch, max_chunks=max_chunks)
     rep = campaign_report(d / "campaign")
     timing = [json.loads(x) for x in (Path(d) / "campaign" / "timing.jsonl").read_text().splitlines()]
     warm = [t for t in timing[1:]] if len(timing) > 1 else timing
     per_min = 60.0 * sum(t["n_scenarios"] for t in warm) / max(sum(t["wall_s"] for t in warm), 1e-9)
-    summary = {"n_scenarios": int(len(df)), "n_failed": rep["n_failed"], "batch": batch, "n_vehicles": n_vehicles,
-               "records": choices, "records_skipped": skipped, "scenarios_per_minute_after_compile": per_min,
-               "first_chunk_wall_s": timing[0]["wall_s"] if timing else None,
-               "exceedance": rep["exceedance"], "fragility": rep.get("fragility"),
-               "train_peak_derailment_quantiles": np.nanquantile(
-                   df.filter(regex="^derailment_v").max(axis=1), [0.5, 0.9, 0.99]).tolist()}
+    summary = {
+        "n_scenarios": int(len(df)),
+        "n_failed": rep["n_failed"],
+        "batch": batch,
+        "n_vehicles": n_vehicles,
+        "records": choices,
+        "records_skipped": skipped,
+        "scenarios_per_minute_after_compile": per_min,
+        "first_chunk_wall_s": timing[0]["wall_s"] if timing else None,
+        "exceedance": rep["exceedance"],
+        "fragility": rep.get("fragility"),
+        "train_peak_derailment_quantiles": np.nanquantile(
+            df.filter(regex="^derailment_v").max(axis=1), [0.5, 0.9, 0.99]
+        ).tolist(),
+    }
     write_json(d / "summary.json", summary)
     return summary

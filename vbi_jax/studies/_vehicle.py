@@ -12,23 +12,34 @@ from ..vehicle import Train, embankment_summary, simulate_embankment, vehicle_pa
 from ._common import out_dir, paper_record, plt, write_json
 
 
-def embankment_study(out="vbi_out/embankment", *, records=None, speed_kmh: float = 120.0, radius: float = 750.0,
-                     cant: float = 0.105, vehicle: str = "crh380a", duration: float = 3.0, seed: int = 0,
-                     hunting: bool = True, plot: bool = True) -> dict:
+def embankment_study(
+    out="vbi_out/embankment",
+    *,
+    records=None,
+    speed_kmh: float = 120.0,
+    radius: float = 750.0,
+    cant: float = 0.105,
+    vehicle: str = "crh380a",
+    duration: float = 3.0,
+    seed: int = 0,
+    hunting: bool = True,
+    plot: bool = True,
+) -> dict:
     """One vehicle at `speed_kmh` on the embankment: the headline numbers of `embankment_summary` (static
     wheel load, balance speed, net lateral track force at the balance speed, hunting speed, peak Q/P and
     offload with irregularities) and four runs of `duration` s (smooth / irregular x no earthquake /
     earthquake: the paper's record stand-in from `paper_record`, or the synthetic generator), plotted.
 
     Each case carries the paper's instantaneous peaks (`peak_derailment_factor`, `peak_offload_factor`) and,
-    beside them, the same run evaluated as EN 14363 does (`vbi_jax.metrics.StandardEvaluation` defaults):
+    beside them, the same run evaluated as EN 14363 does (`vbi_jax.metrics.EN14363Evaluation` defaults):
     `peak_derailment_factor_en14363` (max of the 2 m sliding mean of Y/Q from the 20 Hz low-passed wheel
     forces), `peak_offload_factor_sliding_mean` (the offload factor's 2 m sliding mean, our choice: EN 14363
     has no running criterion for it), `flange_climb` (a wheel's low-passed Y/Q above Nadal's limit over more
     than 2 m); the summary's headline numbers have the same keys (see `embankment_summary`)."""
     d = out_dir(out)
-    summary = embankment_summary(speed_kmh=speed_kmh, radius=radius, cant=cant, vehicle=vehicle, seed=seed,
-                                 duration=duration, hunting=hunting)
+    summary = embankment_summary(
+        speed_kmh=speed_kmh, radius=radius, cant=cant, vehicle=vehicle, seed=seed, duration=duration, hunting=hunting
+    )
     motion, label = paper_record(records)
     motion = motion.without_metadata()
     params = vehicle_parameters(vehicle)
@@ -40,18 +51,31 @@ def embankment_study(out="vbi_out/embankment", *, records=None, speed_kmh: float
     for rough in (False, True):
         track = Track.curve(radius, cant, irregularity=irr if rough else None)
         for quake in (False, True):
-            h = simulate_embankment(train, track, duration=duration, motion=motion if quake else None, save_every=5,
-                                    heading_reference_s=heading)
+            h = simulate_embankment(
+                train,
+                track,
+                duration=duration,
+                motion=motion if quake else None,
+                save_every=5,
+                heading_reference_s=heading,
+            )
             key = f"{'irregular' if rough else 'smooth'}_{'earthquake' if quake else 'no_earthquake'}"
             runs[key] = h
             pk = h["peaks"]
-            rows.append({"case": key, "peak_derailment_factor": pk["derailment_factor"],
-                         "peak_offload_factor": pk["offload_factor"], "peak_car_acc_vertical": pk["car_acc_vertical"],
-                         "peak_car_acc_lateral": pk["car_acc_lateral"], "min_wheel_load_kN": pk["min_wheel_load"] / 1e3,
-                         "loss_of_contact": pk["loss_of_contact"],
-                         "peak_derailment_factor_en14363": pk["derailment_factor_en14363"],
-                         "peak_offload_factor_sliding_mean": pk["offload_factor_sliding_mean"],
-                         "flange_climb": pk["flange_climb"]})
+            rows.append(
+                {
+                    "case": key,
+                    "peak_derailment_factor": pk["derailment_factor"],
+                    "peak_offload_factor": pk["offload_factor"],
+                    "peak_car_acc_vertical": pk["car_acc_vertical"],
+                    "peak_car_acc_lateral": pk["car_acc_lateral"],
+                    "min_wheel_load_kN": pk["min_wheel_load"] / 1e3,
+                    "loss_of_contact": pk["loss_of_contact"],
+                    "peak_derailment_factor_en14363": pk["derailment_factor_en14363"],
+                    "peak_offload_factor_sliding_mean": pk["offload_factor_sliding_mean"],
+                    "flange_climb": pk["flange_climb"],
+                }
+            )
     table = pd.DataFrame(rows)
     table.to_csv(d / "embankment_cases.csv", index=False)
     summary["ground_motion"] = label

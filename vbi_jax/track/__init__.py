@@ -1,7 +1,6 @@
 """Track stage: plan curvature and cant, German high-speed irregularity spectra and their samples by the
 spectral representation method, with analytic s-derivatives for the contact constraints."""
 
-
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._geometry import Track as Track
 from ._geometry import balance_speed as balance_speed

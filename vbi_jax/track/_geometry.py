@@ -45,16 +45,16 @@ class Track(eqx.Module):
             raise VbiInputError(f"expected 'left' or 'right', got {turns!r}", source="Track.curve", field="turns")
         sign = 1.0 if turns == "left" else -1.0
         # array leaves: one compiled function serves every curvature, cant and gauge
-        return cls(jnp.asarray(sign / radius), jnp.asarray(float(cant)), jnp.asarray(float(half_gauge)),
-                   irregularity).validate("Track.curve")
+        return cls(
+            jnp.asarray(sign / radius), jnp.asarray(float(cant)), jnp.asarray(float(half_gauge)), irregularity
+        ).validate("Track.curve")
 
     @classmethod
-    def straight(
-        cls, half_gauge: float = 0.75, irregularity: Irregularity | None = None, cant: float = 0.0
-    ) -> "Track":
+    def straight(cls, half_gauge: float = 0.75, irregularity: Irregularity | None = None, cant: float = 0.0) -> "Track":
         """A straight track (curvature 0), by default without cant."""
-        return cls(jnp.asarray(0.0), jnp.asarray(float(cant)), jnp.asarray(float(half_gauge)),
-                   irregularity).validate("Track.straight")
+        return cls(jnp.asarray(0.0), jnp.asarray(float(cant)), jnp.asarray(float(half_gauge)), irregularity).validate(
+            "Track.straight"
+        )
 
     @property
     def radius(self) -> Float[Array, ""]:
@@ -85,7 +85,9 @@ def balance_speed(track: Track, g: float = GRAVITY) -> Float[Array, ""]:
     return jnp.where(k > 0, jnp.sqrt(v2), jnp.where(v2 > 0, jnp.inf, 0.0))
 
 
-def unbalanced_acceleration(track: Track, speed: Float[ArrayLike, "*batch"], g: float = GRAVITY) -> Float[Array, "*batch"]:
+def unbalanced_acceleration(
+    track: Track, speed: Float[ArrayLike, "*batch"], g: float = GRAVITY
+) -> Float[Array, "*batch"]:
     """Quasi-static lateral acceleration in the track plane, m/s^2, towards the outside of the curve:
     v^2 |curvature| cos(cant) - g sin(cant) (> 0 above the balance speed, cant deficiency)."""
     v = jnp.asarray(speed, dtype=float)

@@ -201,8 +201,15 @@ class TabulatedIrregularity(eqx.Module):
     components: tuple[str, ...] = eqx.field(static=True, default=COMPONENTS)
 
 
-def tabulate_irregularity(irr: Irregularity, s_min: float, s_max: float, ds: float = 0.05, *,
-                          taper_start: float | None = None, taper_length: float = 20.0) -> TabulatedIrregularity:
+def tabulate_irregularity(
+    irr: Irregularity,
+    s_min: float,
+    s_max: float,
+    ds: float = 0.05,
+    *,
+    taper_start: float | None = None,
+    taper_length: float = 20.0,
+) -> TabulatedIrregularity:
     """Tabulate `irr` over [s_min, s_max] (m) with step `ds` (m) (set-up, once).
 
     With `taper_start` (m), the sample is faded in by the C2 smoothstep w(x) = 10x^3 - 15x^4 + 6x^5,
@@ -234,8 +241,14 @@ def tabulate_irregularity(irr: Irregularity, s_min: float, s_max: float, ds: flo
     c4 = (-15 * A + 7 * B * h - C * h * h) / h**4
     c5 = (6 * A - 3 * B * h + 0.5 * C * h * h) / h**5
     coef = np.stack([c0, c1, c2, c3, c4, c5], axis=-1)
-    return TabulatedIrregularity(jnp.asarray(float(s_min)), jnp.asarray(float(ds)), jnp.asarray(coef),
-                                 half_gauge=irr.half_gauge, spectrum=irr.spectrum, components=irr.components)
+    return TabulatedIrregularity(
+        jnp.asarray(float(s_min)),
+        jnp.asarray(float(ds)),
+        jnp.asarray(coef),
+        half_gauge=irr.half_gauge,
+        spectrum=irr.spectrum,
+        components=irr.components,
+    )
 
 
 def _table_values(tab: TabulatedIrregularity, s):

@@ -3,7 +3,6 @@ in moving trajectory coordinates (paper Section 2.2), its wheel-rail contact wit
 Lagrange multipliers (Section 2.3), trains of independent vehicles, steady curving, hunting stability and the
 simulation on the rigid embankment."""
 
-
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from . import _dofs as dofs
 from ._params import VehicleParameters as VehicleParameters
@@ -22,6 +21,7 @@ from ._dynamics import suspension_deflections as suspension_deflections
 from ._dynamics import vehicle_forces as vehicle_forces
 from ._dynamics import vehicle_mass_matrix as vehicle_mass_matrix
 from ._dynamics import body_frame_ground_acceleration as body_frame_ground_acceleration
+
 # the building blocks of the vehicle's forces and wheel-rail constraint that the coupled solver and the
 # verification cases assemble in their own way
 from ._dynamics import body_forces as body_forces

@@ -40,13 +40,25 @@ from ._kinematics import (
 )
 from ._params import VehicleParameters
 
-from ._dofs import (BODY_DOFS, N_DOF, N_WHEELS, SIDE_SIGN, WHEEL_ROWS, WHEELSET_OF_WHEEL, bogie_dofs, car_body_dof,
-                    sprung_poses, wheelset_dof, wheelset_poses)
+from ._dofs import (
+    BODY_DOFS,
+    N_DOF,
+    N_WHEELS,
+    SIDE_SIGN,
+    WHEEL_ROWS,
+    WHEELSET_OF_WHEEL,
+    bogie_dofs,
+    car_body_dof,
+    sprung_poses,
+    wheelset_dof,
+    wheelset_poses,
+)
 
 CAR_X = car_body_dof("x")
 # index of each body's 6-pose in q; the wheelset's pitch slot (-1, its rolling angle) is not a DOF
 _POSE_INDEX = np.array(
-    [list(range(BODY_DOFS))] + [list(bogie_dofs(b)) for b in range(2)]
+    [list(range(BODY_DOFS))]
+    + [list(bogie_dofs(b)) for b in range(2)]
     + [[wheelset_dof(w, a) for a in ("x", "y", "z", "roll")] + [-1, wheelset_dof(w, "yaw")] for w in range(4)]
 )
 
@@ -165,8 +177,16 @@ class ContactForces(eqx.Module):
         sig = jnp.asarray(SIDE_SIGN)
         t = tangential
         lateral = t.creep[..., 1] + t.flange - sig * params.contact.conicity * normal
-        return cls(normal=normal, lateral=lateral, creep=t.creep, flange=t.flange, flange_vertical=t.flange_vertical,
-                   wheel_load=normal + t.flange_vertical, creepage=t.creepage, gap=gap)
+        return cls(
+            normal=normal,
+            lateral=lateral,
+            creep=t.creep,
+            flange=t.flange,
+            flange_vertical=t.flange_vertical,
+            wheel_load=normal + t.flange_vertical,
+            creepage=t.creepage,
+            gap=gap,
+        )
 
 
 class TangentialForces(eqx.Module):
@@ -224,8 +244,9 @@ def vehicle_mass_matrix(params: VehicleParameters, track, q: Float[Array, "38"])
     return jax.scipy.linalg.block_diag(Mb[0], Mb[1], Mb[2], Mw[0], Mw[1], Mw[2], Mw[3])
 
 
-def body_frame_ground_acceleration(params: VehicleParameters, track, arc_length, ground_acc,
-                                   heading_reference_s, q=None) -> Float[Array, "7 3"]:
+def body_frame_ground_acceleration(
+    params: VehicleParameters, track, arc_length, ground_acc, heading_reference_s, q=None
+) -> Float[Array, "7 3"]:
     """The global ground acceleration `ground_acc` (3,) (m/s^2) in the trajectory frame of each of the 7
     bodies (car, bogies, wheelsets) of the vehicle whose car-body centre is at nominal arc length
     `arc_length` (m); with `q` the bodies' longitudinal deviations are included."""
@@ -278,9 +299,9 @@ def kinetic_energy(params: VehicleParameters, track, q, qd, speed) -> Float[Arra
         v = L @ udot + jnp.stack([L[0, 0] * (sd - udot[0]), 0.0, 0.0])
         return 0.5 * mi * v @ v + 0.5 * om @ (Ii * om)
 
-    Tb = jax.vmap(lambda qi, qdi, mi, Ii, hi: t_of(body_kinematics(qi, qdi, speed, hi, cy, cz), qdi, speed + qdi[0], mi, Ii))(
-        qb, qdb, m, inertia, heights[:3]
-    )
+    Tb = jax.vmap(
+        lambda qi, qdi, mi, Ii, hi: t_of(body_kinematics(qi, qdi, speed, hi, cy, cz), qdi, speed + qdi[0], mi, Ii)
+    )(qb, qdb, m, inertia, heights[:3])
     Tw = jax.vmap(
         lambda qi, qdi: t_of(
             wheelset_kinematics(qi, qdi, speed, params.wheel_radius, cy, cz),
@@ -437,7 +458,8 @@ def contact_parts(params: VehicleParameters, track, q, qd, rail: RailInput, spee
     iy, iz = rail.irregularity_lateral, rail.irregularity_vertical
     r0 = params.wheel_radius
     cols = jnp.stack(
-        [-(iz[:, 1] - sig * lam * iy[:, 1]), -sig * lam + 0.0 * sig, 1.0 + 0.0 * sig, sig * (b - lam * r0), 0.0 * sig], axis=1
+        [-(iz[:, 1] - sig * lam * iy[:, 1]), -sig * lam + 0.0 * sig, 1.0 + 0.0 * sig, sig * (b - lam * r0), 0.0 * sig],
+        axis=1,
     )
     gap = wq[:, 2] + sig * b * wq[:, 3] - sig * lam * (wq[:, 1] + r0 * wq[:, 3] - yR) - zR
     sd = speed + wqd[:, 0]
@@ -460,8 +482,7 @@ def tangential_forces(params: VehicleParameters, track, q, qd, rail: RailInput, 
     return jnp.zeros(N_DOF).at[jnp.asarray(WHEEL_ROWS)].add(gen), tf
 
 
-def tangential_wheel_forces(params: VehicleParameters, track, q, qd, rail: RailInput, speed, normal_load,
-                            coeffs=None):
+def tangential_wheel_forces(params: VehicleParameters, track, q, qd, rail: RailInput, speed, normal_load, coeffs=None):
     """Creepages (Eqs. 21-25, divided by each wheelset's s'), saturated creep forces, flange forces and
     each wheel's generalised forces on its wheelset's DOFs (x, y, z, phi, psi; `WHEEL_ROWS`), (8, 5) (N,
     N m). `coeffs`: Kalker coefficients (default `kalker_nominal(params)`, computed here). Returns (gen,
@@ -549,8 +570,11 @@ def _body_forces_frames(params, track, q, qd, speed, ag):
     Fs, _ = suspension_forces(params, track, q, qd)
     om = 2.0 * jnp.pi * params.traction_frequency
     mt = params.total_mass
-    trac = jnp.zeros(N_DOF).at[CAR_X].set(-mt * om * om * q[CAR_X]
-                                          - 2.0 * params.traction_damping_ratio * om * mt * qd[CAR_X])
+    trac = (
+        jnp.zeros(N_DOF)
+        .at[CAR_X]
+        .set(-mt * om * om * q[CAR_X] - 2.0 * params.traction_damping_ratio * om * mt * qd[CAR_X])
+    )
     return F + Fs + trac
 
 

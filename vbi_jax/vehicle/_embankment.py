@@ -14,7 +14,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._errors import VbiInputError, check_finite, check_positive
-from ..metrics import StandardEvaluation, derailment_factor, evaluate_standard_history, offload_factor, standard_setup
+from ..metrics import EN14363Evaluation, derailment_factor, evaluate_en14363_history, offload_factor, en14363_setup
 from ._dynamics import N_DOF, constrained_accelerations, contact_constraint, rail_on_embankment, vehicle_mass_matrix
 from ._kinematics import global_to_frame
 from ._dofs import car_body_dof
@@ -52,8 +52,17 @@ def _vehicle_rhs(train: Train, track, motion, heading_reference_s, baumgarte, ra
     def one(qi, qdi, sc, sw, s0):
         rail = rail_on_embankment(track, sw, s0, ramp)
         qdd, lam, cf = constrained_accelerations(
-            train.vehicle, track, qi, qdi, rail, train.speed, sc, ag,
-            heading_reference_s=heading_reference_s, baumgarte=baumgarte, first_pass_load=first_load
+            train.vehicle,
+            track,
+            qi,
+            qdi,
+            rail,
+            train.speed,
+            sc,
+            ag,
+            heading_reference_s=heading_reference_s,
+            baumgarte=baumgarte,
+            first_pass_load=first_load,
         )
         return qdd, cf
 
@@ -67,7 +76,9 @@ TRACE_COUNT = [0]  # times the integrator has been traced (tests check: once per
 @eqx.filter_jit
 def _integrate(train, track, motion, y0, ts, dt, heading_reference_s, baumgarte, ramp, first_load, n_steps: int):
     TRACE_COUNT[0] += 1
-    term = diffrax.ODETerm(lambda t, y, args: _vehicle_rhs(train, track, motion, heading_reference_s, baumgarte, ramp, first_load, t, y)[0])
+    term = diffrax.ODETerm(
+        lambda t, y, args: _vehicle_rhs(train, track, motion, heading_reference_s, baumgarte, ramp, first_load, t, y)[0]
+    )
     sol = diffrax.diffeqsolve(
         term,
         ScanRungeKutta.rk4(),  # stages in a scan: the vehicle field is compiled once, not once per stage
@@ -108,7 +119,7 @@ def simulate_embankment(
     baumgarte: float = 20.0,
     initial_state: Float[Array, "n 76"] | None = None,
     irregularity_ramp: float = 10.0,
-    standard_evaluation: StandardEvaluation | None = StandardEvaluation(),
+    en14363_evaluation: EN14363Evaluation | None = EN14363Evaluation(),
 ) -> dict:
     """Simulate `train` on the rigid embankment of `track` (curvature, cant, irregularity) for `duration` s.
 
@@ -126,8 +137,8 @@ def simulate_embankment(
     the irregularity fades in under each wheel over its first `irregularity_ramp` m (0: at once; the state
     is then projected onto the constraints of the irregular rails). `heading_reference_s` (m, required): the
     track arc length at which the track runs along global X (it orients the ground motion; on the coupled
-    path it is the deck midpoint). `standard_evaluation`: the EN 14363-style evaluation
-    (`vbi_jax.metrics.StandardEvaluation`; None: none), computed on the saved samples (every
+    path it is the deck midpoint). `en14363_evaluation`: the EN 14363-style evaluation
+    (`vbi_jax.metrics.EN14363Evaluation`; None: none), computed on the saved samples (every
     `save_every * dt` s), the filters steady at the first one.
 
     Returns a dict of NumPy arrays: `t` (n_t,), `q`, `qdot` (n_t, n_veh, 38), `P`, `Q` (n_t, n_veh, 8) the
@@ -137,7 +148,7 @@ def simulate_embankment(
     `offload_factor` (against P0 = weight / 8), `offload_factor_quasistatic` (against each wheel's steady
     load at speed), `standard` (the EN 14363-style peaks per wheel as NumPy arrays (n_veh, 8): `yq`,
     `yq_time`, `yq_position`, `offload`, `nadal_distance`, `flange_climb`, and `nadal_limit`,
-    `window_steps`; absent with `standard_evaluation=None`) and `peaks` (a dict of floats, see `summarise`).
+    `window_steps`; absent with `en14363_evaluation=None`) and `peaks` (a dict of floats, see `summarise`).
     """
     if speed is not None:
         check_speed(speed, "simulate_embankment")
@@ -147,10 +158,14 @@ def simulate_embankment(
     duration = check_positive(duration, "duration", source="simulate_embankment")
     dt = check_positive(dt, "dt", source="simulate_embankment")
     if not isinstance(save_every, int) or save_every < 1:
-        raise VbiInputError(f"expected an integer >= 1, got {save_every!r}", source="simulate_embankment", field="save_every")
+        raise VbiInputError(
+            f"expected an integer >= 1, got {save_every!r}", source="simulate_embankment", field="save_every"
+        )
     n_steps = int(math.ceil(duration / dt - 1e-9))
     if n_steps > 2_000_000:
-        raise VbiInputError(f"{n_steps} steps; expected at most 2e6 (raise dt)", source="simulate_embankment", field="dt")
+        raise VbiInputError(
+            f"{n_steps} steps; expected at most 2e6 (raise dt)", source="simulate_embankment", field="dt"
+        )
     train.vehicle.validate("simulate_embankment")
     track.validate("simulate_embankment")
     # array leaves, so that other values of the geometry reuse the compiled integrator
@@ -166,13 +181,20 @@ def simulate_embankment(
     else:
         y0 = jnp.asarray(initial_state, dtype=float)
         if y0.shape != (n, 2 * N_DOF):
-            raise VbiInputError(f"shape {y0.shape}; expected {(n, 2 * N_DOF)}", source="simulate_embankment", field="initial_state")
+            raise VbiInputError(
+                f"shape {y0.shape}; expected {(n, 2 * N_DOF)}", source="simulate_embankment", field="initial_state"
+            )
     check_positive(irregularity_ramp, "irregularity_ramp", source="simulate_embankment", allow_zero=True)
     heading_reference_s = check_finite(heading_reference_s, "heading_reference_s", source="simulate_embankment")
     std = None
-    if standard_evaluation is not None:  # on the saved samples: checked here, before compute
-        std = standard_setup(standard_evaluation.validate(source="simulate_embankment"), dt * save_every,
-                             float(train.speed), float(train.vehicle.nominal_wheel_load), contact=train.vehicle.contact)
+    if en14363_evaluation is not None:  # on the saved samples: checked here, before compute
+        std = en14363_setup(
+            en14363_evaluation.validate(source="simulate_embankment"),
+            dt * save_every,
+            float(train.speed),
+            float(train.vehicle.nominal_wheel_load),
+            contact=train.vehicle.contact,
+        )
     y0 = _project_initial(train, track, y0, jnp.asarray(float(irregularity_ramp)))
     ts = jnp.arange(0, n_steps + 1, save_every) * dt
     ys, cf, acc_lat, acc_vert = _integrate(
@@ -207,15 +229,13 @@ def simulate_embankment(
     )
     if std is not None:
         pos = jax.vmap(lambda t, y: wheel_arc_lengths(train, t, y[:, :N_DOF]))(ts, ys)
-        sp = _standard_history(std, ts, cf.lateral, cf.wheel_load, pos)
-        out["standard"] = {k: np.asarray(v) for k, v in vars(sp).items()}
+        sp = _en14363_history(std, ts, cf.lateral, cf.wheel_load, pos)
+        out["en14363"] = {k: np.asarray(v) for k, v in vars(sp).items()}
     out["peaks"] = summarise(out)
     return out
 
 
-_standard_history = jax.jit(evaluate_standard_history)
-
-
+_en14363_history = jax.jit(evaluate_en14363_history)
 
 
 @jax.jit
@@ -244,7 +264,7 @@ def summarise(h: dict) -> dict:
     `derailment_factor`, `offload_factor`, `offload_factor_quasistatic` (max over time and wheels: the
     paper's instantaneous definition), `car_acc_lateral`, `car_acc_vertical` (max |a|), `min_wheel_load` (N),
     `loss_of_contact` (any P <= 0), `max_gap` (max |g_N|, m: the constraint drift); with the standard's
-    evaluation (`h["standard"]`) also `derailment_factor_en14363` (max of the 2 m sliding mean of the 20 Hz
+    evaluation (`h["en14363"]`) also `derailment_factor_en14363` (max of the 2 m sliding mean of the 20 Hz
     low-passed Y/Q, EN 14363's evaluation of the same ratio), `offload_factor_sliding_mean` (the offload
     factor's sliding mean, our choice), `flange_climb` (a wheel above Nadal's limit over more than the
     flange-climb distance), and overall only `derailment_factor_en14363_vehicle`, `_wheel` (0-based),
@@ -258,18 +278,28 @@ def summarise(h: dict) -> dict:
         min_wheel_load=h["P"].min(axis=(0, 2)),
         loss_of_contact=(h["P"] <= 0.0).any(axis=(0, 2)),
     )
-    sd = h.get("standard")
+    sd = h.get("en14363")
     if sd is not None:
-        per.update(derailment_factor_en14363=sd["yq"].max(axis=-1), offload_factor_sliding_mean=sd["offload"].max(axis=-1),
-                   flange_climb=sd["flange_climb"].any(axis=-1))
-    peaks = {k: (bool(v.any()) if v.dtype == bool else float(v.max() if k != "min_wheel_load" else v.min())) for k, v in per.items()}
+        per.update(
+            derailment_factor_en14363=sd["yq"].max(axis=-1),
+            offload_factor_sliding_mean=sd["offload"].max(axis=-1),
+            flange_climb=sd["flange_climb"].any(axis=-1),
+        )
+    peaks = {
+        k: (bool(v.any()) if v.dtype == bool else float(v.max() if k != "min_wheel_load" else v.min()))
+        for k, v in per.items()
+    }
     peaks["max_gap"] = float(np.abs(h["gap"]).max())
     if sd is not None:
         i = np.unravel_index(int(np.argmax(np.where(np.isfinite(sd["yq"]), sd["yq"], -np.inf))), sd["yq"].shape)
-        peaks.update(derailment_factor_en14363_vehicle=int(i[0]), derailment_factor_en14363_wheel=int(i[1]),
-                     derailment_factor_en14363_time_s=float(sd["yq_time"][i]),
-                     derailment_factor_en14363_position_m=float(sd["yq_position"][i]),
-                     nadal_limit=float(sd["nadal_limit"]), nadal_distance_max_m=float(sd["nadal_distance"].max()))
+        peaks.update(
+            derailment_factor_en14363_vehicle=int(i[0]),
+            derailment_factor_en14363_wheel=int(i[1]),
+            derailment_factor_en14363_time_s=float(sd["yq_time"][i]),
+            derailment_factor_en14363_position_m=float(sd["yq_position"][i]),
+            nadal_limit=float(sd["nadal_limit"]),
+            nadal_distance_max_m=float(sd["nadal_distance"].max()),
+        )
     peaks["per_vehicle"] = {k: v.tolist() for k, v in per.items()}
     return peaks
 
@@ -300,7 +330,7 @@ def embankment_summary(
       `max_constraint_gap_m`: `duration` s at `speed_kmh` on the curve with a German `spectrum`
       irregularity sample (`seed`), no earthquake; the derailment and offload factors the paper's
       instantaneous maxima;
-    - beside them, the same run evaluated as EN 14363 does (`vbi_jax.metrics.StandardEvaluation`
+    - beside them, the same run evaluated as EN 14363 does (`vbi_jax.metrics.EN14363Evaluation`
       defaults): `peak_derailment_factor_en14363` (max of the 2 m sliding mean of Y/Q from the 20 Hz
       low-passed wheel forces), `peak_offload_factor_sliding_mean` (the offload factor's 2 m sliding mean,
       our choice), `flange_climb` (a wheel above Nadal's limit over more than 2 m), `nadal_limit`.

@@ -110,7 +110,9 @@ def body_kinematics(q: Float[Array, "6"], qd: Float[Array, "6"], speed, height, 
     k = 1.0 - cy * y - cz * (height + z)
     zero = 0.0 * k
     one = 1.0 + zero
-    L = jnp.array([[k, zero, zero, zero, zero, zero], [zero, one, zero, zero, zero, zero], [zero, zero, one, zero, zero, zero]])
+    L = jnp.array(
+        [[k, zero, zero, zero, zero, zero], [zero, one, zero, zero, zero, zero], [zero, zero, one, zero, zero, zero]]
+    )
     gR = jnp.stack([-2.0 * sd * (cy * yd + cz * zd), cy * k * sd * sd, cz * k * sd * sd])
     hx = jnp.stack([-(cy * th + cz * ps), ph * cy - cz, cy + ph * cz])
     H = jnp.concatenate([hx[:, None], jnp.zeros((3, 2)), jnp.eye(3)], axis=1)

@@ -68,24 +68,33 @@ class LinearVehicle(eqx.Module):
 
 def linearise_vehicle(params: VehicleParameters, track, speed, q_ref: Float[Array, "38"]) -> LinearVehicle:
     """Linearise the vehicle's body forces about `q_ref` (steady curving at `speed`, m/s, on `track`)."""
+
     # one forward-mode Jacobian over u = [q, q', a_g] (38 + 38 + 21) rather than three: the body forces
     # appear once in the traced program (with their tangents), not three times, which halves the
     # linearisation's share of the compiled run (and more of its derivatives' programs)
     def f(u):
-        return _body_forces_frames(params, track, u[:N_DOF], u[N_DOF:2 * N_DOF], speed, u[2 * N_DOF:].reshape(7, 3))
+        return _body_forces_frames(params, track, u[:N_DOF], u[N_DOF : 2 * N_DOF], speed, u[2 * N_DOF :].reshape(7, 3))
 
     u0 = jnp.concatenate([q_ref, jnp.zeros(N_DOF), jnp.zeros((7, 3)).reshape(-1)])
     tangents = jnp.eye(u0.shape[0], dtype=u0.dtype)
     F0, J = jax.vmap(lambda t: jax.jvp(f, (u0,), (t,)), out_axes=(None, 1))(tangents)
-    K, C, S = -J[:, :N_DOF], -J[:, N_DOF:2 * N_DOF], J[:, 2 * N_DOF:].reshape(N_DOF, 7, 3)
+    K, C, S = -J[:, :N_DOF], -J[:, N_DOF : 2 * N_DOF], J[:, 2 * N_DOF :].reshape(N_DOF, 7, 3)
     M = vehicle_mass_matrix(params, track, q_ref)
-    return LinearVehicle(q_ref=q_ref, force_ref=F0, stiffness=K, damping=C, mass_inverse=jnp.linalg.inv(M),
-                         seismic=S, kalker=kalker_nominal(params),
-                         wheel_load_ref=params.nominal_wheel_load + jnp.zeros(N_WHEELS))
+    return LinearVehicle(
+        q_ref=q_ref,
+        force_ref=F0,
+        stiffness=K,
+        damping=C,
+        mass_inverse=jnp.linalg.inv(M),
+        seismic=S,
+        kalker=kalker_nominal(params),
+        wheel_load_ref=params.nominal_wheel_load + jnp.zeros(N_WHEELS),
+    )
 
 
-def steady_state_linear(lin: LinearVehicle, params: VehicleParameters, track, speed, q0=None,
-                        n_iter: int = 10) -> Float[Array, "38"]:
+def steady_state_linear(
+    lin: LinearVehicle, params: VehicleParameters, track, speed, q0=None, n_iter: int = 10
+) -> Float[Array, "38"]:
     """Steady curving of the linearised vehicle: `_steady_linear` without the normal forces."""
     return _steady_linear(lin, params, track, speed, q0, n_iter)[0]
 
@@ -136,8 +145,12 @@ def linearised_steady_curving(params: VehicleParameters, track, speed, n_outer: 
     return eqx.tree_at(lambda m: m.wheel_load_ref, lin, lam), q
 
 
-def linear_body_forces(lin: LinearVehicle, q: Float[Array, "38"], qd: Float[Array, "38"],
-                       ground_acc_frames: Float[Array, "7 3"] | None = None) -> Float[Array, "38"]:
+def linear_body_forces(
+    lin: LinearVehicle,
+    q: Float[Array, "38"],
+    qd: Float[Array, "38"],
+    ground_acc_frames: Float[Array, "7 3"] | None = None,
+) -> Float[Array, "38"]:
     """F_s - K (q - q_s) - C q' + S a_g (N, N m); `ground_acc_frames` (7, 3) from
     `body_frame_ground_acceleration` (m/s^2) or None."""
     F = lin.force_ref - lin.stiffness @ (q - lin.q_ref) - lin.damping @ qd
@@ -194,11 +207,30 @@ def contact_algebra(lin: LinearVehicle, params: VehicleParameters, track) -> Con
     Mi = lin.mass_inverse
     p0 = Mi @ w0
     p1 = Mi[:, _X_ROWS]
-    body_map = jnp.concatenate([-(Mi @ lin.stiffness).T, -(Mi @ lin.damping).T,
-                                jnp.einsum("de,ebi->bid", Mi, lin.seismic).reshape(-1, N_DOF)], axis=0)
-    return ContactAlgebra(w0=w0, p0=p0, p1=p1, a=w0.T @ p0, b=w0.T @ p1, c=p1[_X_ROWS], mi_wheel=Mi[:, rows],
-                          acc_ref=Mi @ lin.force_ref, body_map=body_map)
+    body_map = jnp.concatenate(
+        [-(Mi @ lin.stiffness).T, -(Mi @ lin.damping).T, jnp.einsum("de,ebi->bid", Mi, lin.seismic).reshape(-1, N_DOF)],
+        axis=0,
+    )
+    return ContactAlgebra(
+        w0=w0,
+        p0=p0,
+        p1=p1,
+        a=w0.T @ p0,
+        b=w0.T @ p1,
+        c=p1[_X_ROWS],
+        mi_wheel=Mi[:, rows],
+        acc_ref=Mi @ lin.force_ref,
+        body_map=body_map,
+    )
 
 
-__all__ = ["ContactAlgebra", "LinearVehicle", "contact_algebra", "body_frame_ground_acceleration", "linear_body_forces", "linearise_vehicle",
-           "linearised_steady_curving", "steady_state_linear"]
+__all__ = [
+    "ContactAlgebra",
+    "LinearVehicle",
+    "contact_algebra",
+    "body_frame_ground_acceleration",
+    "linear_body_forces",
+    "linearise_vehicle",
+    "linearised_steady_curving",
+    "steady_state_linear",
+]

@@ -189,7 +189,9 @@ class VehicleParameters(eqx.Module):
                 continue
             if key == "contact":
                 if not isinstance(val, dict):
-                    raise VbiInputError(f"expected a table of contact parameters, got {val!r}", source=source, field=key)
+                    raise VbiInputError(
+                        f"expected a table of contact parameters, got {val!r}", source=source, field=key
+                    )
                 cfields = set(ContactParameters.__dataclass_fields__)
                 for ck, cv in val.items():
                     if ck not in cfields:
@@ -206,8 +208,12 @@ class VehicleParameters(eqx.Module):
                 )
             if known[key] == "v3":
                 if not isinstance(val, (list, tuple)) or len(val) != 3:
-                    raise VbiInputError(f"expected a list of 3 numbers (x, y, z), got {val!r}", source=source, field=key)
-                kw[key] = tuple(check_positive(v, f"{key}[{i}]", source=source, allow_zero=True) for i, v in enumerate(val))
+                    raise VbiInputError(
+                        f"expected a list of 3 numbers (x, y, z), got {val!r}", source=source, field=key
+                    )
+                kw[key] = tuple(
+                    check_positive(v, f"{key}[{i}]", source=source, allow_zero=True) for i, v in enumerate(val)
+                )
             else:
                 if isinstance(val, (list, tuple, dict)) or isinstance(val, bool):
                     raise VbiInputError(f"expected a number, got {val!r}", source=source, field=key)
@@ -239,7 +245,9 @@ class VehicleParameters(eqx.Module):
                 raise VbiInputError(f"several sets {sorted(tables)}; pass set_name", source=src, field="set_name")
             set_name = next(iter(tables))
         if set_name not in tables:
-            raise VbiInputError(f"unknown set {set_name!r}; expected one of {sorted(tables)}", source=src, field="set_name")
+            raise VbiInputError(
+                f"unknown set {set_name!r}; expected one of {sorted(tables)}", source=src, field="set_name"
+            )
         return cls.from_dict(tables[set_name], source=f"{src} [{set_name}]", name=set_name)
 
 
@@ -251,4 +259,3 @@ def vehicle_parameters(name: str = "crh380a") -> VehicleParameters:
         raise VbiInputError(f"unknown vehicle set {name!r}; expected one of {list(_SET_NAMES)}", field="name")
     text = resources.files("vbi_jax").joinpath("data/vehicles.toml").read_text()
     return VehicleParameters._from_data(tomllib.loads(text), "vbi_jax/data/vehicles.toml", name.lower())
-

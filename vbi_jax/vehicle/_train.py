@@ -59,7 +59,11 @@ class Train(eqx.Module):
                 field="spacing",
             )
         return cls(
-            vehicle, jnp.asarray(spacing), jnp.asarray(float(speed)), jnp.asarray(float(front_axle_arc_length)), int(n_vehicles)
+            vehicle,
+            jnp.asarray(spacing),
+            jnp.asarray(float(speed)),
+            jnp.asarray(float(front_axle_arc_length)),
+            int(n_vehicles),
         )
 
 
@@ -101,8 +105,9 @@ def steady_state(
 
     def residual(z):
         q, lam = z[:N_DOF], z[N_DOF:]
-        F, _ = vehicle_forces(params, track, q, qd0, rail, speed, 0.0, ground_acc, heading_reference_s=0.0,
-                              normal_load=lam)
+        F, _ = vehicle_forces(
+            params, track, q, qd0, rail, speed, 0.0, ground_acc, heading_reference_s=0.0, normal_load=lam
+        )
         ck = contact_constraint(params, track, q, qd0, rail, speed)
         # scale the constraint rows to forces so the Jacobian is balanced
         return jnp.concatenate([F + ck.W @ lam, 1e6 * ck.gap])
@@ -150,6 +155,8 @@ def _jit_jac(params, track, speed):
     """State matrix (76, 76) of the system linearised about steady running at `speed`."""
     q0, _ = _steady_jit(params, track, speed)
     return _linearised(params, track, speed, q0)
+
+
 # the wheelsets' longitudinal modes are undamped (pitch = s / r_w: no longitudinal creep from x'), so the
 # largest real part is 0 up to round-off below the critical speed; growth above this counts as unstable
 _NEUTRAL = 1e-6

@@ -27,10 +27,9 @@ print(float(s.peak_midspan), float(s.peak_acceleration))
 ```
 """
 
-
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._moving import (
-    GRAVITY,
+    SPRUNG_MASS_CASE_GRAVITY,
     MovingForceResponse,
     SprungMassResponse,
     moving_force_batch,
@@ -68,7 +67,7 @@ from ._cases import (
 __all__ = [
     "BIGGS",
     "FRYBA_TABLE",
-    "GRAVITY",
+    "SPRUNG_MASS_CASE_GRAVITY",
     "VEHICLE",
     "CaseResult",
     "MovingForceResponse",
@@ -105,13 +104,25 @@ from ._coupled_cases import coupled_paths_case, coupled_static_case, slow_crossi
 __all__ += ["coupled_paths_case", "coupled_static_case", "slow_crossing", "static_fe_deflection"]
 
 # the vehicle's wheel-rail kinematics and gravitational terms (registered at import)
-from ._vehicle_cases import (car_sway_hand, creepage_deck_slope_case, creepage_inclined_rail_case,  # noqa: E402
-                             creepage_translating_rail_case, curving_moment_balance, gravity_car_sway_case,
-                             gravity_load_transfer_case)
+from ._vehicle_cases import (  # noqa: E402
+    car_sway_hand,
+    creepage_deck_slope_case,
+    creepage_inclined_rail_case,
+    creepage_translating_rail_case,
+    curving_moment_balance,
+    gravity_car_sway_case,
+    gravity_load_transfer_case,
+)
 
-__all__ += ["car_sway_hand", "creepage_deck_slope_case", "creepage_inclined_rail_case",
-            "creepage_translating_rail_case", "curving_moment_balance", "gravity_car_sway_case",
-            "gravity_load_transfer_case"]
+__all__ += [
+    "car_sway_hand",
+    "creepage_deck_slope_case",
+    "creepage_inclined_rail_case",
+    "creepage_translating_rail_case",
+    "curving_moment_balance",
+    "gravity_car_sway_case",
+    "gravity_load_transfer_case",
+]
 
 # the coupled solver against dynamic references: Fryba's series, a planar vehicle-bridge model (registered at import)
 from ._coupled_dynamic import coupled_dynamic_runs, coupled_fryba_case, coupled_vehicle_mass_case  # noqa: E402,F401

@@ -58,8 +58,9 @@ def span_rigidity(mass_per_length: float, alpha: float, length: float = SPAN, sp
     return (omega1 * length**2 / math.pi**2) ** 2 * mass_per_length
 
 
-def fryba_passage_history(t, *, length: float, rigidity: float, mass_per_length: float, speed: float, loads,
-                          delays, n_modes: int = 31) -> np.ndarray:
+def fryba_passage_history(
+    t, *, length: float, rigidity: float, mass_per_length: float, speed: float, loads, delays, n_modes: int = 31
+) -> np.ndarray:
     """Midspan deflection (m, positive down) of an undamped simply supported beam under constant forces
     `loads` (N, down) entering at s = 0 at times `delays` (s) and crossing at `speed` (m/s), at times `t`.
 
@@ -87,11 +88,30 @@ def fryba_passage_history(t, *, length: float, rigidity: float, mass_per_length:
     return w
 
 
-def planar_vehicle_bridge(t_out, *, length: float, rigidity: float, mass_per_length: float, n_modes: int,
-                          speed: float, axle_offsets, wheelset_mass: float, bogie_mass: float, bogie_pitch_inertia: float,
-                          car_mass: float, car_pitch_inertia: float, primary_stiffness: float, primary_damping: float,
-                          secondary_stiffness: float, secondary_damping: float, half_wheelbase: float,
-                          half_bogie_spacing: float, gravity: float, rtol: float = 1e-9, atol: float = 1e-13):
+def planar_vehicle_bridge(
+    t_out,
+    *,
+    length: float,
+    rigidity: float,
+    mass_per_length: float,
+    n_modes: int,
+    speed: float,
+    axle_offsets,
+    wheelset_mass: float,
+    bogie_mass: float,
+    bogie_pitch_inertia: float,
+    car_mass: float,
+    car_pitch_inertia: float,
+    primary_stiffness: float,
+    primary_damping: float,
+    secondary_stiffness: float,
+    secondary_damping: float,
+    half_wheelbase: float,
+    half_bogie_spacing: float,
+    gravity: float,
+    rtol: float = 1e-9,
+    atol: float = 1e-13,
+):
     """An independent vertical-plane vehicle-bridge model (NumPy / SciPy), the reference of the
     `coupled-vehicle-mass` case.
 
@@ -129,13 +149,16 @@ def planar_vehicle_bridge(t_out, *, length: float, rigidity: float, mass_per_len
         return s, np.where(on, c * kj * np.cos(np.outer(x, kj)), 0.0), -(kj**2) * s
 
     def parts(t, y):
-        q, qd, v, vd = y[:n], y[n:2 * n], y[2 * n:2 * n + 6], y[2 * n + 6:]
+        q, qd, v, vd = y[:n], y[n : 2 * n], y[2 * n : 2 * n + 6], y[2 * n + 6 :]
         s, ds, dds = shapes(t)
         zw, zwd = s @ q, s @ qd + V * (ds @ q)
         zb, thb, zbd, thbd = v[[2, 4]], v[[3, 5]], vd[[2, 4]], vd[[3, 5]]
-        Fp = (primary_stiffness * (zb[bogie_of] + lever * thb[bogie_of] - zw)
-              + primary_damping * (zbd[bogie_of] + lever * thbd[bogie_of] - zwd))  # on the wheelset, up
-        Fs = (secondary_stiffness * (v[0] + E * v[1] - zb) + secondary_damping * (vd[0] + E * vd[1] - zbd))  # on the bogie
+        Fp = primary_stiffness * (zb[bogie_of] + lever * thb[bogie_of] - zw) + primary_damping * (
+            zbd[bogie_of] + lever * thbd[bogie_of] - zwd
+        )  # on the wheelset, up
+        Fs = secondary_stiffness * (v[0] + E * v[1] - zb) + secondary_damping * (
+            vd[0] + E * vd[1] - zbd
+        )  # on the bogie
         acc = np.empty(6)
         acc[0], acc[1] = -Fs.sum() / m_c, -(E * Fs).sum() / I_c
         for i in range(2):
@@ -148,7 +171,7 @@ def planar_vehicle_bridge(t_out, *, length: float, rigidity: float, mass_per_len
 
     def rhs(t, y):
         qdd, acc, *_ = parts(t, y)
-        return np.concatenate([y[n:2 * n], qdd, y[2 * n + 6:], acc])
+        return np.concatenate([y[n : 2 * n], qdd, y[2 * n + 6 :], acc])
 
     times = np.concatenate([offsets / V, (offsets + L) / V])
     breaks = np.unique(np.concatenate([[t_out[0], t_out[-1]], times[(times > t_out[0]) & (times < t_out[-1])]]))
@@ -171,8 +194,9 @@ def planar_vehicle_bridge(t_out, *, length: float, rigidity: float, mass_per_len
     return W, P, A
 
 
-def light_vehicle(mass_scale: float = 0.05, primary_frequency_scale: float = 4.0,
-                  secondary_frequency_scale: float = 10.0):
+def light_vehicle(
+    mass_scale: float = 0.05, primary_frequency_scale: float = 4.0, secondary_frequency_scale: float = 10.0
+):
     """The CRH380A-type vehicle with every mass and inertia times `mass_scale`, its primary and secondary
     springs stiffened so that their frequencies rise by the given factors, their dampers scaled to keep the
     damping ratios, and the yaw dampers (no spring) scaled with the masses (the same decay rates: stiffer,
@@ -183,14 +207,19 @@ def light_vehicle(mass_scale: float = 0.05, primary_frequency_scale: float = 4.0
 
     p = vehicle_parameters("crh380a")
     f = float(mass_scale)
-    scale = {n: f for n in ("car_mass", "car_inertia", "bogie_mass", "bogie_inertia", "wheelset_mass",
-                            "wheelset_inertia")}
+    scale = {
+        n: f for n in ("car_mass", "car_inertia", "bogie_mass", "bogie_inertia", "wheelset_mass", "wheelset_inertia")
+    }
     sp, ss = float(primary_frequency_scale), float(secondary_frequency_scale)
-    scale.update(primary_stiffness=f * sp**2, primary_damping=f * sp, secondary_stiffness=f * ss**2,
-                 secondary_damping=f * ss, yaw_damper_damping=f)
+    scale.update(
+        primary_stiffness=f * sp**2,
+        primary_damping=f * sp,
+        secondary_stiffness=f * ss**2,
+        secondary_damping=f * ss,
+        yaw_damper_damping=f,
+    )
     names = tuple(scale)
-    return eqx.tree_at(lambda q: tuple(getattr(q, n) for n in names), p,
-                       tuple(getattr(p, n) * scale[n] for n in names))
+    return eqx.tree_at(lambda q: tuple(getattr(q, n) for n in names), p, tuple(getattr(p, n) * scale[n] for n in names))
 
 
 def flat_vehicle(params):
@@ -200,8 +229,11 @@ def flat_vehicle(params):
     import equinox as eqx
 
     names = ("primary_height", "bogie_height", "secondary_bottom_height", "secondary_top_height", "car_height")
-    return eqx.tree_at(lambda q: tuple(getattr(q, n) for n in names), params,
-                       tuple(params.wheel_radius + 0.0 * getattr(params, n) for n in names))
+    return eqx.tree_at(
+        lambda q: tuple(getattr(q, n) for n in names),
+        params,
+        tuple(params.wheel_radius + 0.0 * getattr(params, n) for n in names),
+    )
 
 
 def _span(mass_per_length: float, alpha: float):
@@ -209,8 +241,14 @@ def _span(mass_per_length: float, alpha: float):
     from ._cases import beam_spec
 
     EI = span_rigidity(mass_per_length, alpha)
-    spec = beam_spec(SPAN, youngs_modulus=EI, inertia=1.0, mass_per_length=mass_per_length,
-                     max_element=SPAN / N_ELEMENTS, track=TrackSpec(outward_offset=0.0, rail_height=0.0, cant=0.0))
+    spec = beam_spec(
+        SPAN,
+        youngs_modulus=EI,
+        inertia=1.0,
+        mass_per_length=mass_per_length,
+        max_element=SPAN / N_ELEMENTS,
+        track=TrackSpec(outward_offset=0.0, rail_height=0.0, cant=0.0),
+    )
     modal = select_modes(modal_reduction(assemble_bridge(spec), 40), "vertical", N_MODES)
     return spec, modal, EI
 
@@ -225,16 +263,31 @@ def _run(case: dict, vehicle):
     from ..coupled import build_coupled_system, simulate
 
     spec, modal, EI = _span(case["mass_per_length"], case["alpha"])
-    system = build_coupled_system(spec, modal=modal, vehicle=vehicle, n_vehicles=1, speed=SPEED,
-                                  irregularity=False, approach_length=0.0, rail_transition_length=0.0,
-                                  baumgarte=BAUMGARTE)
+    system = build_coupled_system(
+        spec,
+        modal=modal,
+        vehicle=vehicle,
+        n_vehicles=1,
+        speed=SPEED,
+        irregularity=False,
+        approach_length=0.0,
+        rail_transition_length=0.0,
+        baumgarte=BAUMGARTE,
+    )
     res = simulate(system, dt=DT, save_every=SAVE_EVERY)
     h = res.history
-    return dict(system=system, result=res, rigidity=EI, modal=modal, t=np.asarray(h["time_s"]),
-                midspan=-np.asarray(h["midspan_vertical_m"]),
-                axle_loads=np.asarray(h["wheel_load"])[:, 0, :].reshape(-1, 4, 2).sum(-1),
-                car_acc=np.asarray(h["car_acc_vertical"])[:, 0],
-                status=int(res.status), max_gap=float(res.peaks.max_gap))
+    return dict(
+        system=system,
+        result=res,
+        rigidity=EI,
+        modal=modal,
+        t=np.asarray(h["time_s"]),
+        midspan=-np.asarray(h["midspan_vertical_m"]),
+        axle_loads=np.asarray(h["wheel_load"])[:, 0, :].reshape(-1, 4, 2).sum(-1),
+        car_acc=np.asarray(h["car_acc_vertical"])[:, 0],
+        status=int(res.status),
+        max_gap=float(res.peaks.max_gap),
+    )
 
 
 def coupled_dynamic_runs() -> dict:
@@ -260,20 +313,38 @@ def coupled_dynamic_run(key: str) -> dict:
     axle = 2.0 * float(p.nominal_wheel_load)  # each axle a quarter of the weight (P0 = weight / 8)
     offs = axle_offsets(p)
     r["axle_load"] = axle
-    r["fryba"] = fryba_passage_history(r["t"], length=SPAN, rigidity=r["rigidity"],
-                                       mass_per_length=case["mass_per_length"], speed=SPEED, loads=[axle] * 4,
-                                       delays=offs / SPEED)
+    r["fryba"] = fryba_passage_history(
+        r["t"],
+        length=SPAN,
+        rigidity=r["rigidity"],
+        mass_per_length=case["mass_per_length"],
+        speed=SPEED,
+        loads=[axle] * 4,
+        delays=offs / SPEED,
+    )
     if key == "heavy":
         g = float(p.nominal_wheel_load) * 8.0 / float(p.total_mass)  # the model's g
         W, P, A = planar_vehicle_bridge(
-            r["t"], length=SPAN, rigidity=r["rigidity"], mass_per_length=case["mass_per_length"],
-            n_modes=N_MODES, speed=SPEED, axle_offsets=offs, wheelset_mass=float(p.wheelset_mass),
-            bogie_mass=float(p.bogie_mass), bogie_pitch_inertia=float(p.bogie_inertia[1]),
-            car_mass=float(p.car_mass), car_pitch_inertia=float(p.car_inertia[1]),
-            primary_stiffness=2 * float(p.primary_stiffness[2]), primary_damping=2 * float(p.primary_damping[2]),
+            r["t"],
+            length=SPAN,
+            rigidity=r["rigidity"],
+            mass_per_length=case["mass_per_length"],
+            n_modes=N_MODES,
+            speed=SPEED,
+            axle_offsets=offs,
+            wheelset_mass=float(p.wheelset_mass),
+            bogie_mass=float(p.bogie_mass),
+            bogie_pitch_inertia=float(p.bogie_inertia[1]),
+            car_mass=float(p.car_mass),
+            car_pitch_inertia=float(p.car_inertia[1]),
+            primary_stiffness=2 * float(p.primary_stiffness[2]),
+            primary_damping=2 * float(p.primary_damping[2]),
             secondary_stiffness=2 * float(p.secondary_stiffness[2]),
-            secondary_damping=2 * float(p.secondary_damping[2]), half_wheelbase=float(p.half_wheelbase),
-            half_bogie_spacing=float(p.half_bogie_spacing), gravity=g)
+            secondary_damping=2 * float(p.secondary_damping[2]),
+            half_wheelbase=float(p.half_wheelbase),
+            half_bogie_spacing=float(p.half_bogie_spacing),
+            gravity=g,
+        )
         r.update(planar_midspan=W, planar_axle_loads=P, planar_car_acc=A)
         events = np.concatenate([offs, offs + SPAN]) / SPEED
         r["away_from_entries"] = np.min(np.abs(r["t"][:, None] - events[None, :]), axis=1) > 0.01
@@ -294,35 +365,80 @@ def _history_error(a, b) -> float:
 
 def coupled_fryba_case():
     r = coupled_dynamic_run("light")
-    note = (f"light stiff vehicle ({100 * r['mass_ratio']:.2f} % of the span's mass), alpha = 0.3: "
-            "Fryba's series per axle (31 modes, free vibration after exit)")
+    note = (
+        f"light stiff vehicle ({100 * r['mass_ratio']:.2f} % of the span's mass), alpha = 0.3: "
+        "Fryba's series per axle (31 modes, free vibration after exit)"
+    )
     return [
-        check("coupled-fryba midspan history: max |w - w_Fryba| / peak", _history_error(r["midspan"], r["fryba"]),
-              0.0, 0.02, relative=False, note=note),
-        check("coupled-fryba peak midspan deflection", float(np.max(r["midspan"])), float(np.max(r["fryba"])), 0.02,
-              unit="m", note=note),
-        check("coupled-fryba status (0 = ok)", r["status"], 0.0, 0.0, relative=False,
-              note="no flag: constraint residual below 1e-5 m, no loss of contact"),
+        check(
+            "coupled-fryba midspan history: max |w - w_Fryba| / peak",
+            _history_error(r["midspan"], r["fryba"]),
+            0.0,
+            0.02,
+            relative=False,
+            note=note,
+        ),
+        check(
+            "coupled-fryba peak midspan deflection",
+            float(np.max(r["midspan"])),
+            float(np.max(r["fryba"])),
+            0.02,
+            unit="m",
+            note=note,
+        ),
+        check(
+            "coupled-fryba status (0 = ok)",
+            r["status"],
+            0.0,
+            0.0,
+            relative=False,
+            note="no flag: constraint residual below 1e-5 m, no loss of contact",
+        ),
     ]
 
 
 def coupled_vehicle_mass_case():
     r = coupled_dynamic_run("heavy")
     dev = _history_error(r["midspan"], r["fryba"])
-    note = (f"CRH380A-type vehicle ({100 * r['mass_ratio']:.0f} % of the span's mass), alpha = 0.2, against an "
-            f"independent planar vehicle-bridge model (SciPy DOP853); the moving-force series is {100 * dev:.1f} % off")
+    note = (
+        f"CRH380A-type vehicle ({100 * r['mass_ratio']:.0f} % of the span's mass), alpha = 0.2, against an "
+        f"independent planar vehicle-bridge model (SciPy DOP853); the moving-force series is {100 * dev:.1f} % off"
+    )
     far = r["away_from_entries"]
     return [
-        check("coupled-vehicle-mass midspan history: max |w - w_planar| / peak",
-              _history_error(r["midspan"], r["planar_midspan"]), 0.0, 0.01, relative=False, note=note),
-        check("coupled-vehicle-mass car-body vertical acceleration: max error / peak",
-              _history_error(r["car_acc"], r["planar_car_acc"]), 0.0, 0.02, relative=False, note=note),
-        check("coupled-vehicle-mass axle loads: max error / static axle load (away from entry and exit)",
-              float(np.max(np.abs(r["axle_loads"] - r["planar_axle_loads"])[far]) / r["axle_load"]), 0.0, 0.01,
-              relative=False, note=note + "; 10 ms around each entry and exit excluded (the constrained wheel "
-              "follows the deck end's kink within ~2 ms)"),
-        check("coupled-vehicle-mass status (0 = ok)", r["status"], 0.0, 0.0, relative=False,
-              note="no flag: constraint residual below 1e-5 m, no loss of contact"),
+        check(
+            "coupled-vehicle-mass midspan history: max |w - w_planar| / peak",
+            _history_error(r["midspan"], r["planar_midspan"]),
+            0.0,
+            0.01,
+            relative=False,
+            note=note,
+        ),
+        check(
+            "coupled-vehicle-mass car-body vertical acceleration: max error / peak",
+            _history_error(r["car_acc"], r["planar_car_acc"]),
+            0.0,
+            0.02,
+            relative=False,
+            note=note,
+        ),
+        check(
+            "coupled-vehicle-mass axle loads: max error / static axle load (away from entry and exit)",
+            float(np.max(np.abs(r["axle_loads"] - r["planar_axle_loads"])[far]) / r["axle_load"]),
+            0.0,
+            0.01,
+            relative=False,
+            note=note + "; 10 ms around each entry and exit excluded (the constrained wheel "
+            "follows the deck end's kink within ~2 ms)",
+        ),
+        check(
+            "coupled-vehicle-mass status (0 = ok)",
+            r["status"],
+            0.0,
+            0.0,
+            relative=False,
+            note="no flag: constraint residual below 1e-5 m, no loss of contact",
+        ),
     ]
 
 

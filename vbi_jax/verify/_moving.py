@@ -21,7 +21,9 @@ from .._errors import check_finite, VbiInputError, check_positive
 from ..bridge import ModalBridge, deck_point_modes
 from ..integrate import GeneralizedAlpha, StructuralTerm
 
-GRAVITY = 9.81  # m/s^2 (the value behind verification.md's 2.206 mm static deflection)
+#: g of the moving-mass verification cases (m/s^2): 9.81, the value behind the reference file's 2.206 mm static
+#: deflection; the package itself uses `vbi_jax.GRAVITY` (9.80665)
+SPRUNG_MASS_CASE_GRAVITY = 9.81
 
 
 # ----------------------------------------------------------------------------------------------- results
@@ -146,23 +148,38 @@ class _SprungMassCoupling(eqx.Module):
 def _solve_moving(modal, force, speed, t_end, n_steps, s_out, lateral, height, capacity, rho_inf):
     # n_steps is traced: one compile serves every step count up to `capacity` (steps past the end are inf)
     m = modal.n_modes
-    term = StructuralTerm(jnp.ones(m), 2 * modal.zeta * modal.omega, modal.omega**2,
-                          _MovingForce(modal, force, speed, lateral, height), diagonal=True)
+    term = StructuralTerm(
+        jnp.ones(m),
+        2 * modal.zeta * modal.omega,
+        modal.omega**2,
+        _MovingForce(modal, force, speed, lateral, height),
+        diagonal=True,
+    )
     y0 = (jnp.zeros(m), jnp.zeros(m))
-    sol = dfx.diffeqsolve(term, GeneralizedAlpha(rho_inf=rho_inf), 0.0, t_end, t_end / n_steps, y0,
-                          saveat=dfx.SaveAt(t0=True, steps=True), stepsize_controller=dfx.ConstantStepSize(),
-                          max_steps=capacity)
+    sol = dfx.diffeqsolve(
+        term,
+        GeneralizedAlpha(rho_inf=rho_inf),
+        0.0,
+        t_end,
+        t_end / n_steps,
+        y0,
+        saveat=dfx.SaveAt(t0=True, steps=True),
+        stepsize_controller=dfx.ConstantStepSize(),
+        max_steps=capacity,
+    )
     q = sol.ys[0]
     shapes = jax.vmap(lambda x: _uz(modal, x, 0.0, 0.0))(s_out)  # (ns, m) on the deck axis
     mid = _uz(modal, 0.5 * modal.length, 0.0, 0.0)
-    return MovingForceResponse(t=sol.ts, s=s_out, q=q, deflection=-(q @ shapes.T), midspan=-(q @ mid),
-                               passage_time=modal.length / speed)
+    return MovingForceResponse(
+        t=sol.ts, s=s_out, q=q, deflection=-(q @ shapes.T), midspan=-(q @ mid), passage_time=modal.length / speed
+    )
 
 
 @eqx.filter_jit
 def _moving_batch(modals, force, speeds, t_ends, n_steps, s_out, lateral, height, capacity, rho_inf):
     """vmap over a stacked `modals` (leading batch axis on every leaf), speeds, end times and step counts:
     one compile per (batch, modes, capacity)."""
+
     def fn(md, sp, te, n):
         return _solve_moving(md, force, sp, te, n, s_out, lateral, height, capacity, rho_inf)
 
@@ -178,43 +195,75 @@ def stack_modal(modal: ModalBridge, n: int) -> ModalBridge:
 def _trim(out: MovingForceResponse) -> MovingForceResponse:
     # drop the unused tail of the step buffer (NumPy side, after the solve)
     keep = int(np.max(np.sum(np.isfinite(np.asarray(out.t)), axis=-1)))
-    return eqx.tree_at(lambda r: (r.t, r.q, r.deflection, r.midspan), out,
-                       (out.t[..., :keep], out.q[..., :keep, :], out.deflection[..., :keep, :],
-                        out.midspan[..., :keep]))
+    return eqx.tree_at(
+        lambda r: (r.t, r.q, r.deflection, r.midspan),
+        out,
+        (out.t[..., :keep], out.q[..., :keep, :], out.deflection[..., :keep, :], out.midspan[..., :keep]),
+    )
 
 
 @eqx.filter_jit
-def _sprung_core(modal, mass, stiffness, damping, speed, gravity, t_end, lateral, height, n_steps, rho_inf,
-                 solver, rtol, atol):
+def _sprung_core(
+    modal, mass, stiffness, damping, speed, gravity, t_end, lateral, height, n_steps, rho_inf, solver, rtol, atol
+):
     m = modal.n_modes
     coupling = _SprungMassCoupling(modal, mass, stiffness, damping, speed, gravity, lateral, height)
-    term = StructuralTerm(jnp.concatenate([jnp.ones(m), mass[None]]),
-                          jnp.concatenate([2 * modal.zeta * modal.omega, damping[None]]),
-                          jnp.concatenate([modal.omega**2, stiffness[None]]), coupling, diagonal=True)
+    term = StructuralTerm(
+        jnp.concatenate([jnp.ones(m), mass[None]]),
+        jnp.concatenate([2 * modal.zeta * modal.omega, damping[None]]),
+        jnp.concatenate([modal.omega**2, stiffness[None]]),
+        coupling,
+        diagonal=True,
+    )
     ts = jnp.linspace(0.0, t_end, n_steps + 1)
     y0 = (jnp.zeros(m + 1), jnp.zeros(m + 1))
     if solver is None:
-        sol = dfx.diffeqsolve(term, GeneralizedAlpha(rho_inf=rho_inf, n_corrections=2), 0.0, t_end,
-                              t_end / n_steps, y0, saveat=dfx.SaveAt(ts=ts),
-                              stepsize_controller=dfx.ConstantStepSize(), max_steps=n_steps + 4)
+        sol = dfx.diffeqsolve(
+            term,
+            GeneralizedAlpha(rho_inf=rho_inf, n_corrections=2),
+            0.0,
+            t_end,
+            t_end / n_steps,
+            y0,
+            saveat=dfx.SaveAt(ts=ts),
+            stepsize_controller=dfx.ConstantStepSize(),
+            max_steps=n_steps + 4,
+        )
     else:
-        sol = dfx.diffeqsolve(term, solver, 0.0, t_end, t_end / n_steps, y0, saveat=dfx.SaveAt(ts=ts),
-                              stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
-                              max_steps=100 * n_steps + 1000)
+        sol = dfx.diffeqsolve(
+            term,
+            solver,
+            0.0,
+            t_end,
+            t_end / n_steps,
+            y0,
+            saveat=dfx.SaveAt(ts=ts),
+            stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
+            max_steps=100 * n_steps + 1000,
+        )
     u, v = sol.ys
     phi, w, wdot, fs = jax.vmap(coupling.contact)(ts, u, v)
     mid = _uz(modal, 0.5 * modal.length, 0.0, 0.0)
     on = jnp.any(phi != 0.0, axis=-1)
-    return SprungMassResponse(t=ts, q=u[:, :m], midspan=-(u[:, :m] @ mid), z=u[:, m], acceleration=fs / mass,
-                              contact_force=jnp.where(on, mass * gravity + fs, 0.0),
-                              passage_time=modal.length / speed)
+    return SprungMassResponse(
+        t=ts,
+        q=u[:, :m],
+        midspan=-(u[:, :m] @ mid),
+        z=u[:, m],
+        acceleration=fs / mass,
+        contact_force=jnp.where(on, mass * gravity + fs, 0.0),
+        passage_time=modal.length / speed,
+    )
 
 
 # ----------------------------------------------------------------------------------------------- checks
 def _check_modal(modal, source):
     if not isinstance(modal, ModalBridge):
-        raise VbiInputError(f"expected a ModalBridge (vbi_jax.bridge.modal_reduction), got "
-                            f"{type(modal).__name__}", source=source, field="modal")
+        raise VbiInputError(
+            f"expected a ModalBridge (vbi_jax.bridge.modal_reduction), got {type(modal).__name__}",
+            source=source,
+            field="modal",
+        )
     if modal.omega.ndim != 1:
         raise VbiInputError("expected a single (not stacked) ModalBridge", source=source, field="modal")
 
@@ -235,9 +284,19 @@ def _steps(dt, n_steps, t_end, source):
 
 
 # ----------------------------------------------------------------------------------------------- public
-def moving_force_response(modal: ModalBridge, force_N: float, speed, *, dt: float | None = None,
-                          n_steps: int | None = None, lateral: float = 0.0, height: float = 0.0,
-                          t_end=None, s=None, rho_inf: float = 1.0) -> MovingForceResponse:
+def moving_force_response(
+    modal: ModalBridge,
+    force_N: float,
+    speed,
+    *,
+    dt: float | None = None,
+    n_steps: int | None = None,
+    lateral: float = 0.0,
+    height: float = 0.0,
+    t_end=None,
+    s=None,
+    rho_inf: float = 1.0,
+) -> MovingForceResponse:
     r"""Modal response of `modal` to a constant vertical force `force_N` (N, positive down) entering the deck
     at s = 0 at t = 0 and moving at `speed` (m/s): `q'' + 2 zeta omega q' + omega^2 q = -P phi_z(v t)`, with
     `phi_z` the vertical mode shapes at (`lateral`, `height`) of the section (`deck_point_modes`); zero load
@@ -274,9 +333,18 @@ def moving_force_response(modal: ModalBridge, force_N: float, speed, *, dt: floa
         raise VbiInputError(f"expected finite arc lengths (m), got {s!r}", source=src, field="s")
     b = speeds.size
     steps = np.full((b,), n, dtype=np.int64)
-    out = _moving_batch(stack_modal(modal, b), jnp.asarray(P), jnp.asarray(speeds), jnp.asarray(t_ends),
-                        jnp.asarray(steps), jnp.asarray(s_out), jnp.asarray(lat), jnp.asarray(h), n + 1,
-                        float(rho_inf))
+    out = _moving_batch(
+        stack_modal(modal, b),
+        jnp.asarray(P),
+        jnp.asarray(speeds),
+        jnp.asarray(t_ends),
+        jnp.asarray(steps),
+        jnp.asarray(s_out),
+        jnp.asarray(lat),
+        jnp.asarray(h),
+        n + 1,
+        float(rho_inf),
+    )
     out = _trim(out)
     if np.ndim(speed) == 0:
         out = jax.tree_util.tree_map(lambda x: x[0], out)
@@ -284,8 +352,9 @@ def moving_force_response(modal: ModalBridge, force_N: float, speed, *, dt: floa
     return out
 
 
-def moving_force_batch(modals: ModalBridge, force_N: float, speeds, n_steps, *, capacity: int,
-                       t_end=None, rho_inf: float = 1.0) -> MovingForceResponse:
+def moving_force_batch(
+    modals: ModalBridge, force_N: float, speeds, n_steps, *, capacity: int, t_end=None, rho_inf: float = 1.0
+) -> MovingForceResponse:
     """A batch of moving-force solves in one vmapped, jitted call: bridges `modals` stacked along a leading
     axis (`stack_modal`, or the same bridge with some modes switched off), one speed (m/s) and one step
     count each (<= `capacity`, the static size of the step buffer: one compile serves every step count).
@@ -293,8 +362,9 @@ def moving_force_batch(modals: ModalBridge, force_N: float, speeds, n_steps, *, 
     `peak_midspan` as in `moving_force_response`."""
     src = "moving_force_batch"
     if not isinstance(modals, ModalBridge) or modals.omega.ndim != 2:
-        raise VbiInputError("expected a stacked ModalBridge (leaves with a leading batch axis)", source=src,
-                            field="modals")
+        raise VbiInputError(
+            "expected a stacked ModalBridge (leaves with a leading batch axis)", source=src, field="modals"
+        )
     b = modals.omega.shape[0]
     speeds = np.broadcast_to(np.asarray(speeds, dtype=float), (b,)).copy()
     if not np.all(np.isfinite(speeds)) or np.any(speeds <= 0):
@@ -303,24 +373,47 @@ def moving_force_batch(modals: ModalBridge, force_N: float, speeds, n_steps, *, 
     if isinstance(capacity, bool) or int(capacity) != capacity or capacity < 1:
         raise VbiInputError(f"expected a positive integer, got {capacity!r}", source=src, field="capacity")
     if not np.issubdtype(steps.dtype, np.integer) or np.any(steps < 1) or np.any(steps > capacity):
-        raise VbiInputError(f"expected integers in [1, capacity = {capacity}], got {n_steps!r}", source=src,
-                            field="n_steps")
+        raise VbiInputError(
+            f"expected integers in [1, capacity = {capacity}], got {n_steps!r}", source=src, field="n_steps"
+        )
     steps = steps.astype(np.int64)  # one dtype, one compile
     lengths = np.asarray(modals.length, dtype=float)
     t_ends = lengths / speeds if t_end is None else np.broadcast_to(np.asarray(t_end, float), (b,)).copy()
     if not np.all(np.isfinite(t_ends)) or np.any(t_ends <= 0):
         raise VbiInputError(f"expected t_end > 0 (s), got {t_end!r}", source=src, field="t_end")
     s_out = np.array([0.25, 0.5, 0.75]) * float(lengths[0])
-    return _moving_batch(modals, jnp.asarray(_finite(force_N, "force_N", src)), jnp.asarray(speeds),
-                         jnp.asarray(t_ends), jnp.asarray(steps), jnp.asarray(s_out), jnp.asarray(0.0),
-                         jnp.asarray(0.0), int(capacity), float(rho_inf))
+    return _moving_batch(
+        modals,
+        jnp.asarray(_finite(force_N, "force_N", src)),
+        jnp.asarray(speeds),
+        jnp.asarray(t_ends),
+        jnp.asarray(steps),
+        jnp.asarray(s_out),
+        jnp.asarray(0.0),
+        jnp.asarray(0.0),
+        int(capacity),
+        float(rho_inf),
+    )
 
 
-def sprung_mass_response(modal: ModalBridge, mass: float, stiffness: float, damping: float, speed: float, *,
-                         dt: float | None = None, n_steps: int | None = None, t_end: float | None = None,
-                         lateral: float = 0.0, height: float = 0.0, gravity: float = GRAVITY,
-                         rho_inf: float = 1.0, solver: dfx.AbstractSolver | None = None, rtol: float = 1e-8,
-                         atol: float = 1e-12) -> SprungMassResponse:
+def sprung_mass_response(
+    modal: ModalBridge,
+    mass: float,
+    stiffness: float,
+    damping: float,
+    speed: float,
+    *,
+    dt: float | None = None,
+    n_steps: int | None = None,
+    t_end: float | None = None,
+    lateral: float = 0.0,
+    height: float = 0.0,
+    gravity: float = SPRUNG_MASS_CASE_GRAVITY,
+    rho_inf: float = 1.0,
+    solver: dfx.AbstractSolver | None = None,
+    rtol: float = 1e-8,
+    atol: float = 1e-12,
+) -> SprungMassResponse:
     r"""A single sprung mass (`mass` kg on a spring `stiffness` N/m and a dashpot `damping` N s/m, above a
     massless contact point that stays on the deck) crossing `modal` at `speed` (m/s), the Biggs / Yang and
     Yau example. It enters at s = 0 at t = 0 at rest in its static position.
@@ -353,5 +446,6 @@ def sprung_mass_response(modal: ModalBridge, mass: float, stiffness: float, damp
     if not 0.0 <= float(rho_inf) <= 1.0:
         raise VbiInputError(f"expected 0 <= rho_inf <= 1, got {rho_inf!r}", source=src, field="rho_inf")
     a = jnp.asarray
-    return _sprung_core(modal, a(Mv), a(kv), a(cv), a(v), a(g), a(te), a(lat), a(h), n, float(rho_inf), solver,
-                        float(rtol), float(atol))
+    return _sprung_core(
+        modal, a(Mv), a(kv), a(cv), a(v), a(g), a(te), a(lat), a(h), n, float(rho_inf), solver, float(rtol), float(atol)
+    )

@@ -68,10 +68,23 @@ def _creep_check(name, params, track, q, qd, rail, speed, heading, scale_slope, 
         xi_y, net = xi_y - xi0, net - net0
     f22 = float(np.asarray(kalker_nominal(params).f22).ravel()[0])
     return [
-        check(f"{name} lateral creepage", float(np.max(np.abs(xi_y))), 0.0, fraction * scale_slope, relative=False,
-              note=f"rolling along the rail: xi_y = 0 (the slope counted twice gave {scale_slope:.1e})"),
-        check(f"{name} net lateral creep per wheelset", float(np.max(np.abs(net))), 0.0, fraction * f22 * scale_slope,
-              relative=False, unit="N", note=f"zero; the slope counted twice gave f22 theta = {f22 * scale_slope:.3g} N"),
+        check(
+            f"{name} lateral creepage",
+            float(np.max(np.abs(xi_y))),
+            0.0,
+            fraction * scale_slope,
+            relative=False,
+            note=f"rolling along the rail: xi_y = 0 (the slope counted twice gave {scale_slope:.1e})",
+        ),
+        check(
+            f"{name} net lateral creep per wheelset",
+            float(np.max(np.abs(net))),
+            0.0,
+            fraction * f22 * scale_slope,
+            relative=False,
+            unit="N",
+            note=f"zero; the slope counted twice gave f22 theta = {f22 * scale_slope:.3g} N",
+        ),
     ]
 
 
@@ -89,8 +102,23 @@ def creepage_inclined_rail_case(theta: float = 1e-3):
     s_wheel = s_ws[np.asarray(dofs.WHEELSET_OF_WHEEL)]
     irr = jnp.asarray(np.stack([theta * s_wheel, np.full(8, theta), np.zeros(8)], axis=1))
     rail = RailInput.smooth()
-    rail = RailInput(*[getattr(rail, f) for f in ("lateral", "lateral_rate", "lateral_acc", "normal", "normal_rate",
-                                                  "normal_acc", "roll", "roll_rate")], irr, jnp.zeros((8, 3)))
+    rail = RailInput(
+        *[
+            getattr(rail, f)
+            for f in (
+                "lateral",
+                "lateral_rate",
+                "lateral_acc",
+                "normal",
+                "normal_rate",
+                "normal_acc",
+                "roll",
+                "roll_rate",
+            )
+        ],
+        irr,
+        jnp.zeros((8, 3)),
+    )
     return _creep_check("creepage-inclined-rail", params, track, q, qd, rail, SPEED, 0.0, theta)
 
 
@@ -113,8 +141,13 @@ def deck_slope_system():
     from ..bridge import BridgeSpec
     from ..coupled import build_coupled_system
 
-    return build_coupled_system(BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=1, n_modes=6,
-                                irregularity=False, approach_length=5.0)
+    return build_coupled_system(
+        BridgeSpec(max_deck_element=6.0, pier_elements=4),
+        n_vehicles=1,
+        n_modes=6,
+        irregularity=False,
+        approach_length=5.0,
+    )
 
 
 def creepage_deck_slope_case(radial_amplitude: float = 0.01):
@@ -140,8 +173,11 @@ def creepage_deck_slope_case(radial_amplitude: float = 0.01):
     y_ws = np.array([yR[ws == w].mean() for w in range(4)])
     s_ws = np.array([sR[ws == w].mean() for w in range(4)])
     q, qd = _follow(params, track, None, y_ws, s_ws, np.zeros(4), V)
-    rail = RailInput(*(jnp.zeros(8),) * 8, jnp.asarray(np.stack([yR, sR, d2Y @ qb], axis=1)),
-                     jnp.asarray(np.stack([N @ qb, dN @ qb, d2N @ qb], axis=1)))
+    rail = RailInput(
+        *(jnp.zeros(8),) * 8,
+        jnp.asarray(np.stack([yR, sR, d2Y @ qb], axis=1)),
+        jnp.asarray(np.stack([N @ qb, dN @ qb, d2N @ qb], axis=1)),
+    )
     arc = float(np.asarray(vehicle_arc_lengths(system.train, t))[0])
     slope = float(np.max(np.abs(s_ws)))
     # against the same wheelsets on the undeflected deck (the curve's own spin creep stays); fraction 1e-2:
@@ -150,9 +186,27 @@ def creepage_deck_slope_case(radial_amplitude: float = 0.01):
     # (0.3 % of the 4 kN the slope counted twice gave), and on the canted curve the yaw itself has a lateral
     # creepage r c_z psi of order 1e-4 psi
     base = (jnp.zeros_like(q), jnp.zeros_like(qd), RailInput.smooth())
-    return _creep_check("creepage-deck-slope", params, track, q, qd, rail, V, float(system.heading_reference_s),
-                        slope, fraction=1e-2, base=base) + [check("creepage-deck-slope rail slope under the car", slope, 1e-3, 0.9,
-                                        note=f"the deck's plan slope at the wheelsets (car at s = {arc:.1f} m)")]
+    return _creep_check(
+        "creepage-deck-slope",
+        params,
+        track,
+        q,
+        qd,
+        rail,
+        V,
+        float(system.heading_reference_s),
+        slope,
+        fraction=1e-2,
+        base=base,
+    ) + [
+        check(
+            "creepage-deck-slope rail slope under the car",
+            slope,
+            1e-3,
+            0.9,
+            note=f"the deck's plan slope at the wheelsets (car at s = {arc:.1f} m)",
+        )
+    ]
 
 
 def car_sway_hand(params, gravity: float):
@@ -180,8 +234,14 @@ def gravity_car_sway_case():
 
     from .._constants import GRAVITY
     from ..track import Track
-    from ..vehicle import (VehicleParameters, dofs, potential_energy, steady_state, suspension_deflections,
-                           vehicle_mass_matrix)
+    from ..vehicle import (
+        VehicleParameters,
+        dofs,
+        potential_energy,
+        steady_state,
+        suspension_deflections,
+        vehicle_mass_matrix,
+    )
     from ..vehicle import suspension_springs
 
     params, track = VehicleParameters(), Track.straight()
@@ -191,8 +251,7 @@ def gravity_car_sway_case():
     # the stiffness of the car's (y, roll) with everything else held: the potential energy's Hessian there
     # (on straight track the body forces' Jacobian, what the linearised vehicle uses, is exactly this)
     E = jnp.zeros((dofs.N_DOF, 2)).at[idx, jnp.arange(2)].set(1.0)
-    K_grav = np.asarray(jax.jit(jax.hessian(lambda u: potential_energy(params, track, q_static + E @ u)))(
-        jnp.zeros(2)))
+    K_grav = np.asarray(jax.jit(jax.hessian(lambda u: potential_energy(params, track, q_static + E @ u)))(jnp.zeros(2)))
     # without gravity the springs carry no preload: the elastic stiffness J^T K J at the nominal state
     J = np.asarray(jax.jit(jax.jacfwd(lambda q: suspension_deflections(params, track, q)))(jnp.zeros(dofs.N_DOF)))
     Ks = np.asarray(suspension_springs(params)[4])
@@ -201,13 +260,35 @@ def gravity_car_sway_case():
     h_g, h_0 = car_sway_hand(params, GRAVITY), car_sway_hand(params, 0.0)
     out = []
     for name, fm, fh in (("with gravity", f_g, h_g), ("without gravity", f_0, h_0)):
-        out += [check(f"gravity-car-sway lower sway {name}", fm[0], fh[0], 1e-6, unit="Hz",
-                      note="car body on its secondary suspension, bogies held: hand calculation"),
-                check(f"gravity-car-sway upper sway {name}", fm[1], fh[1], 1e-6, unit="Hz",
-                      note="car body on its secondary suspension, bogies held: hand calculation")]
+        out += [
+            check(
+                f"gravity-car-sway lower sway {name}",
+                fm[0],
+                fh[0],
+                1e-6,
+                unit="Hz",
+                note="car body on its secondary suspension, bogies held: hand calculation",
+            ),
+            check(
+                f"gravity-car-sway upper sway {name}",
+                fm[1],
+                fh[1],
+                1e-6,
+                unit="Hz",
+                note="car body on its secondary suspension, bogies held: hand calculation",
+            ),
+        ]
     h1 = float(params.car_height - params.secondary_top_height)
-    out.append(check("gravity-car-sway roll stiffness loss", K_el[1, 1] - K_grav[1, 1],
-                     float(params.car_mass) * GRAVITY * h1, 1e-6, unit="N m/rad", note="m g h1, h1 = h_c - h_top"))
+    out.append(
+        check(
+            "gravity-car-sway roll stiffness loss",
+            K_el[1, 1] - K_grav[1, 1],
+            float(params.car_mass) * GRAVITY * h1,
+            1e-6,
+            unit="N m/rad",
+            note="m g h1, h1 = h_c - h_top",
+        )
+    )
     return out
 
 
@@ -253,10 +334,22 @@ def gravity_load_transfer_case():
     P0 = float(params.nominal_wheel_load)
     off = float(np.max((P0 - np.asarray(cf.wheel_load)) / P0))
     return [
-        check("gravity-load-transfer moment balance", residual, 0.0, 1e-3 * abs(rigid), relative=False, unit="N m",
-              note="moment about the car's tangent at rail level, the weight at the shifted centres of gravity"),
-        check("gravity-load-transfer quasi-static offload", off, 0.14, 0.1,
-              note="review estimate 'about 0.14' with the centre of gravity's shift (rigid: 0.094)"),
+        check(
+            "gravity-load-transfer moment balance",
+            residual,
+            0.0,
+            1e-3 * abs(rigid),
+            relative=False,
+            unit="N m",
+            note="moment about the car's tangent at rail level, the weight at the shifted centres of gravity",
+        ),
+        check(
+            "gravity-load-transfer quasi-static offload",
+            off,
+            0.14,
+            0.1,
+            note="review estimate 'about 0.14' with the centre of gravity's shift (rigid: 0.094)",
+        ),
     ]
 
 

@@ -14,10 +14,10 @@ carry) and vmaps over scenarios:
   in a window of track length at a speed and step;
 - `nadal_limit` is Nadal's flange-climb limit from the flange angle and the friction coefficient;
   `distance_over_limit_step` is the running distance a signal has stayed above a limit;
-- `StandardEvaluation` holds the inputs (window, cut-off, filter order, flange-climb distance, flange angle,
-  friction coefficient) with documented defaults, `standard_setup` turns it into the arrays the loop needs
-  (`StandardSetup`), `standard_initial_state` / `standard_step` / `standard_peaks_update` are the per-step
-  update of every wheel at once, and `evaluate_standard_history` runs the same update over saved histories.
+- `EN14363Evaluation` holds the inputs (window, cut-off, filter order, flange-climb distance, flange angle,
+  friction coefficient) with documented defaults, `en14363_setup` turns it into the arrays the loop needs
+  (`EN14363Setup`), `en14363_initial_state` / `en14363_step` / `en14363_peaks_update` are the per-step
+  update of every wheel at once, and `evaluate_en14363_history` runs the same update over saved histories.
 
 Units: forces N, lengths m, times s, frequencies Hz, angles rad.
 """
@@ -52,8 +52,12 @@ def nadal_limit(flange_angle: Float[ArrayLike, "*b"], mu: Float[ArrayLike, "*b"]
     return (tg - mu) / (1.0 + mu * tg)
 
 
-def distance_over_limit_step(distance: Float[ArrayLike, "*w"], value: Float[ArrayLike, "*w"],
-                             limit: Float[ArrayLike, "*#w"], step_length: Float[ArrayLike, ""]) -> Float[Array, "*w"]:
+def distance_over_limit_step(
+    distance: Float[ArrayLike, "*w"],
+    value: Float[ArrayLike, "*w"],
+    limit: Float[ArrayLike, "*#w"],
+    step_length: Float[ArrayLike, ""],
+) -> Float[Array, "*w"]:
     """The running distance (m) over which `value` has stayed strictly above `limit`, after one more
     sample: `distance + step_length` (m, the track covered in one step) where `value > limit`, else 0."""
     d = jnp.asarray(distance, dtype=float)
@@ -82,8 +86,10 @@ def butterworth_lowpass(cutoff_hz: float, dt: float, order: int = 4) -> LowPassF
     dt = check_positive(dt, "dt")
     fc = check_positive(cutoff_hz, "cutoff_hz")
     if not fc < 0.5 / dt:
-        raise VbiInputError(f"expected a cut-off below the Nyquist frequency 1 / (2 dt) = {0.5 / dt:g} Hz, got "
-                            f"{fc!r} Hz", field="cutoff_hz")
+        raise VbiInputError(
+            f"expected a cut-off below the Nyquist frequency 1 / (2 dt) = {0.5 / dt:g} Hz, got {fc!r} Hz",
+            field="cutoff_hz",
+        )
     if not (isinstance(order, (int, np.integer)) and not isinstance(order, bool) and 1 <= int(order) <= 12):
         raise VbiInputError(f"expected an integer filter order in 1..12, got {order!r}", field="filter_order")
     sos = signal.butter(int(order), fc, btype="low", fs=1.0 / dt, output="sos")
@@ -103,8 +109,9 @@ def lowpass_steady_state(filt: LowPassFilter, x0: Float[ArrayLike, "*s"]) -> Flo
     return jnp.stack(states)
 
 
-def lowpass_step(filt: LowPassFilter, state: Float[Array, "k 2 *s"],
-                 x: Float[ArrayLike, "*s"]) -> tuple[Float[Array, "k 2 *s"], Float[Array, "*s"]]:
+def lowpass_step(
+    filt: LowPassFilter, state: Float[Array, "k 2 *s"], x: Float[ArrayLike, "*s"]
+) -> tuple[Float[Array, "k 2 *s"], Float[Array, "*s"]]:
     """One sample `x` (any shape, every entry an independent signal) through the filter: returns (the new
     state, the output sample). Pure jnp: the step of a `lax.scan`."""
     x = jnp.asarray(x, dtype=float)
@@ -162,8 +169,9 @@ def sliding_mean_init(x0: Float[ArrayLike, "*s"], size: int) -> SlidingMean:
     return SlidingMean(jnp.broadcast_to(x0, (int(size),) + x0.shape), jnp.asarray(0))
 
 
-def sliding_mean_step(state: SlidingMean, x: Float[ArrayLike, "*s"],
-                      count: Int[ArrayLike, ""]) -> tuple[SlidingMean, Float[Array, "*s"]]:
+def sliding_mean_step(
+    state: SlidingMean, x: Float[ArrayLike, "*s"], count: Int[ArrayLike, ""]
+) -> tuple[SlidingMean, Float[Array, "*s"]]:
     """Push the sample `x` and return (the new state, the mean of the last `count` samples, `x` included).
     `count` (1 <= count <= the buffer's size) may be traced (e.g. per scenario of a vmapped batch). The mean
     is summed afresh over the window each step (no running sum, so no drift over long runs)."""
@@ -180,7 +188,7 @@ def sliding_mean_step(state: SlidingMean, x: Float[ArrayLike, "*s"],
 
 
 @dataclasses.dataclass(frozen=True)
-class StandardEvaluation:
+class EN14363Evaluation:
     """Inputs of the EN 14363-style running-safety evaluation (SI units; defaults in brackets).
 
     - `window_m`: length of track of the sliding mean, m [2.0, EN 14363's (Y/Q)_2m];
@@ -205,7 +213,7 @@ class StandardEvaluation:
     flange_angle: float | None = None
     mu: float | None = None
 
-    def validate(self, source: str = "StandardEvaluation", prefix: str = "") -> "StandardEvaluation":
+    def validate(self, source: str = "EN14363Evaluation", prefix: str = "") -> "EN14363Evaluation":
         """Raise `VbiInputError` naming the field (`prefix` + name) for a bad value; return `self` (call it
         before any compute)."""
         f = lambda name: prefix + name  # noqa: E731
@@ -213,23 +221,24 @@ class StandardEvaluation:
         check_positive(self.cutoff_hz, f("cutoff_hz"), source=source)
         o = self.filter_order
         if not (isinstance(o, (int, np.integer)) and not isinstance(o, bool) and 1 <= int(o) <= 12):
-            raise VbiInputError(f"expected an integer filter order in 1..12, got {o!r}", source=source,
-                                field=f("filter_order"))
+            raise VbiInputError(
+                f"expected an integer filter order in 1..12, got {o!r}", source=source, field=f("filter_order")
+            )
         check_positive(self.flange_climb_distance_m, f("flange_climb_distance_m"), source=source, allow_zero=True)
         if self.flange_angle is not None:
             g = check_finite(self.flange_angle, f("flange_angle"), source=source)
             if not 0.0 < g < 0.5 * math.pi:
-                raise VbiInputError(f"expected a flange angle in (0, pi/2) rad, got {g!r}", source=source,
-                                    field=f("flange_angle"))
+                raise VbiInputError(
+                    f"expected a flange angle in (0, pi/2) rad, got {g!r}", source=source, field=f("flange_angle")
+                )
         if self.mu is not None:
             m = check_positive(self.mu, f("mu"), source=source, allow_zero=True)
             if m > 2.0:
-                raise VbiInputError(f"expected a friction coefficient <= 2, got {m!r}", source=source,
-                                    field=f("mu"))
+                raise VbiInputError(f"expected a friction coefficient <= 2, got {m!r}", source=source, field=f("mu"))
         return self
 
     @classmethod
-    def from_dict(cls, d: dict, source: str = "config") -> "StandardEvaluation":
+    def from_dict(cls, d: dict, source: str = "config") -> "EN14363Evaluation":
         """From a dict (a campaign's TOML `[safety]` section, keys the field names); unknown keys and bad
         values raise `VbiInputError` naming `safety.<field>`."""
         if not isinstance(d, dict):
@@ -237,17 +246,19 @@ class StandardEvaluation:
         names = [f.name for f in dataclasses.fields(cls)]
         for k in d:
             if k not in names:
-                raise VbiInputError(f"unknown key {k!r}; expected one of {names}", source=source,
-                                    field=f"safety.{k}")
+                raise VbiInputError(f"unknown key {k!r}; expected one of {names}", source=source, field=f"safety.{k}")
         return cls(**d).validate(source=source, prefix="safety.")
 
-    def resolved(self, contact=None) -> "StandardEvaluation":
+    def resolved(self, contact=None) -> "EN14363Evaluation":
         """The evaluation with `flange_angle` and `mu` filled in from `contact` (a `ContactParameters`, or
         None) where they are None: its `flange_angle` (70 degrees without one) and its `mu`."""
         ga = self.flange_angle
         if ga is None:
-            ga = float(getattr(contact, "flange_angle", DEFAULT_FLANGE_ANGLE)) if contact is not None \
+            ga = (
+                float(getattr(contact, "flange_angle", DEFAULT_FLANGE_ANGLE))
+                if contact is not None
                 else DEFAULT_FLANGE_ANGLE
+            )
         mu = self.mu
         if mu is None:
             if contact is None:
@@ -259,12 +270,13 @@ class StandardEvaluation:
     def nadal_limit(self) -> float:
         """Nadal's limit of the resolved flange angle and friction coefficient (see `resolved`)."""
         if self.flange_angle is None or self.mu is None:
-            raise VbiInputError("flange_angle and mu are not resolved; call .resolved(contact) first",
-                                field="flange_angle")
+            raise VbiInputError(
+                "flange_angle and mu are not resolved; call .resolved(contact) first", field="flange_angle"
+            )
         return float(nadal_limit(self.flange_angle, self.mu))
 
 
-class StandardSetup(eqx.Module):
+class EN14363Setup(eqx.Module):
     """What the in-loop evaluation needs (arrays, so scenarios of a batch may differ and vmap): the
     low-pass `filter` (designed for the run's step), the window `count` (samples, traced, at most the ring
     buffer's static `size`), `nadal` (the limit), `climb_distance` (m), `step_length` (m of track per
@@ -283,10 +295,17 @@ class StandardSetup(eqx.Module):
     size: int = eqx.field(static=True, default=1)
 
 
-def standard_setup(evaluation: StandardEvaluation, dt: float, speed: float, static_load: float, *,
-                   size: int | None = None, contact=None) -> StandardSetup:
+def en14363_setup(
+    evaluation: EN14363Evaluation,
+    dt: float,
+    speed: float,
+    static_load: float,
+    *,
+    size: int | None = None,
+    contact=None,
+) -> EN14363Setup:
     """Set-up (NumPy, outside jit) of the evaluation for a run with step `dt` (s) at `speed` (m/s), the
-    offload against `static_load` P0 (N); `contact` fills the flange angle and mu (`StandardEvaluation.
+    offload against `static_load` P0 (N); `contact` fills the flange angle and mu (`EN14363Evaluation.
     resolved`). `size`: the ring buffer's length in samples (default the window's own; in a batch, the
     largest window of the batch, so that every scenario shares one shape). A cut-off at or above the
     Nyquist frequency 1 / (2 dt) leaves the forces unfiltered (a coarse step holds nothing above it).
@@ -300,14 +319,21 @@ def standard_setup(evaluation: StandardEvaluation, dt: float, speed: float, stat
     size = count if size is None else int(size)
     if size < count:
         raise VbiInputError(f"ring buffer of {size} samples shorter than the window's {count}", field="size")
-    return StandardSetup(filter=filt, count=jnp.asarray(count), nadal=jnp.asarray(ev.nadal_limit),
-                         climb_distance=jnp.asarray(float(ev.flange_climb_distance_m)),
-                         step_length=jnp.asarray(float(speed) * float(dt)), static_load=jnp.asarray(float(static_load)),
-                         sample_interval=jnp.asarray(float(dt)), cutoff_hz=jnp.asarray(float(ev.cutoff_hz)), window_m=jnp.asarray(float(ev.window_m)),
-                         size=size)
+    return EN14363Setup(
+        filter=filt,
+        count=jnp.asarray(count),
+        nadal=jnp.asarray(ev.nadal_limit),
+        climb_distance=jnp.asarray(float(ev.flange_climb_distance_m)),
+        step_length=jnp.asarray(float(speed) * float(dt)),
+        static_load=jnp.asarray(float(static_load)),
+        sample_interval=jnp.asarray(float(dt)),
+        cutoff_hz=jnp.asarray(float(ev.cutoff_hz)),
+        window_m=jnp.asarray(float(ev.window_m)),
+        size=size,
+    )
 
 
-class StandardState(eqx.Module):
+class EN14363State(eqx.Module):
     """The loop's state of the evaluation for every wheel: `filter` (k, 2, 2, *w) the low-pass states of
     the lateral and the vertical force, `window` the sliding means' ring buffer of the low-passed Y/Q and
     offload factor (size, 2, *w), `distance` (*w) the running distance above Nadal's limit (m)."""
@@ -317,7 +343,7 @@ class StandardState(eqx.Module):
     distance: Float[Array, "*w"]
 
 
-class StandardPeaks(eqx.Module):
+class EN14363Peaks(eqx.Module):
     """Peaks of the EN 14363-style evaluation per wheel (shape *w, e.g. (n_vehicles, 8)):
 
     - `yq`: max of the `window_m` sliding mean of Y/Q = |Y| / Q formed from the low-passed lateral Y and
@@ -330,7 +356,7 @@ class StandardPeaks(eqx.Module):
     - `flange_climb`: `nadal_distance` > the flange-climb distance (bool);
     - `nadal_limit`, `window_steps`: the limit and the window in samples used.
 
-    Which samples count is the caller's (`active` of `standard_peaks_update`); the coupled runs count the
+    Which samples count is the caller's (`active` of `en14363_peaks_update`); the coupled runs count the
     windows inside [0, t_stop] (`window_inside`)."""
 
     yq: Float[Array, "*w"]
@@ -343,25 +369,32 @@ class StandardPeaks(eqx.Module):
     window_steps: Int[Array, ""]
 
 
-def _ratios(setup: StandardSetup, y, q, p_floor=1.0):
+def _ratios(setup: EN14363Setup, y, q, p_floor=1.0):
     yq = jnp.abs(y) / jnp.where(q > p_floor, q, p_floor)
     off = (setup.static_load - q) / setup.static_load
     return yq, off
 
 
-def standard_initial_state(setup: StandardSetup, lateral_force: Float[ArrayLike, "*w"],
-                           vertical_force: Float[ArrayLike, "*w"]) -> StandardState:
+def en14363_initial_state(
+    setup: EN14363Setup, lateral_force: Float[ArrayLike, "*w"], vertical_force: Float[ArrayLike, "*w"]
+) -> EN14363State:
     """The evaluation's state before the first step, as if the wheel forces (N) had been constant at their
     initial values forever (steady filters, window full of the initial ratios)."""
     x = jnp.stack([jnp.asarray(lateral_force, dtype=float), jnp.asarray(vertical_force, dtype=float)])
     yq, off = _ratios(setup, x[0], x[1])
-    return StandardState(filter=lowpass_steady_state(setup.filter, x),
-                         window=sliding_mean_init(jnp.stack([yq, off]), setup.size),
-                         distance=jnp.zeros_like(x[0]))
+    return EN14363State(
+        filter=lowpass_steady_state(setup.filter, x),
+        window=sliding_mean_init(jnp.stack([yq, off]), setup.size),
+        distance=jnp.zeros_like(x[0]),
+    )
 
 
-def standard_step(setup: StandardSetup, state: StandardState, lateral_force: Float[ArrayLike, "*w"],
-                  vertical_force: Float[ArrayLike, "*w"]):
+def en14363_step(
+    setup: EN14363Setup,
+    state: EN14363State,
+    lateral_force: Float[ArrayLike, "*w"],
+    vertical_force: Float[ArrayLike, "*w"],
+):
     """One time step of every wheel: low-pass the lateral and vertical wheel forces (N), form Y/Q and the
     offload factor, push them into the sliding window, advance the distance above Nadal's limit. Returns
     (the new state, the low-passed Y/Q, its sliding mean, the offload factor's sliding mean)."""
@@ -370,18 +403,25 @@ def standard_step(setup: StandardSetup, state: StandardState, lateral_force: Flo
     yq, off = _ratios(setup, xf[0], xf[1])
     win, mean = sliding_mean_step(state.window, jnp.stack([yq, off]), setup.count)
     dist = distance_over_limit_step(state.distance, yq, setup.nadal, setup.step_length)
-    return StandardState(fs, win, dist), yq, mean[0], mean[1]
+    return EN14363State(fs, win, dist), yq, mean[0], mean[1]
 
 
-def standard_peaks_init(setup: StandardSetup, shape) -> StandardPeaks:
+def en14363_peaks_init(setup: EN14363Setup, shape) -> EN14363Peaks:
     """Peaks before any sample counts (-inf maxima, NaN time and position, no flange climb)."""
     z = jnp.zeros(shape)
-    return StandardPeaks(yq=z - jnp.inf, yq_time=z + jnp.nan, yq_position=z + jnp.nan, offload=z - jnp.inf,
-                         nadal_distance=z, flange_climb=jnp.zeros(shape, dtype=bool),
-                         nadal_limit=jnp.asarray(setup.nadal, dtype=float), window_steps=jnp.asarray(setup.count))
+    return EN14363Peaks(
+        yq=z - jnp.inf,
+        yq_time=z + jnp.nan,
+        yq_position=z + jnp.nan,
+        offload=z - jnp.inf,
+        nadal_distance=z,
+        flange_climb=jnp.zeros(shape, dtype=bool),
+        nadal_limit=jnp.asarray(setup.nadal, dtype=float),
+        window_steps=jnp.asarray(setup.count),
+    )
 
 
-def window_inside(setup: StandardSetup, t, t_start=0.0, t_stop=jnp.inf):
+def window_inside(setup: EN14363Setup, t, t_start=0.0, t_stop=jnp.inf):
     """Whether the sliding window that ends with the sample at `t` (s) lies inside [t_start, t_stop]: its
     oldest sample, `count - 1` samples back, at or after `t_start` (to a millionth of a step) and `t` at or
     before `t_stop`. The peaks of a run count only such windows, so they see no sample outside the counted
@@ -390,28 +430,38 @@ def window_inside(setup: StandardSetup, t, t_start=0.0, t_stop=jnp.inf):
     return (first >= t_start - 1e-6 * setup.sample_interval) & (t <= t_stop)
 
 
-def standard_peaks_update(setup: StandardSetup, peaks: StandardPeaks, state: StandardState, yq_mean, offload_mean,
-                          t, position, active=True) -> StandardPeaks:
+def en14363_peaks_update(
+    setup: EN14363Setup, peaks: EN14363Peaks, state: EN14363State, yq_mean, offload_mean, t, position, active=True
+) -> EN14363Peaks:
     """The peaks after one sample at time `t` (s) with the wheels at `position` (m, *w); nothing changes
     where `active` is False (e.g. outside the counted window of the run). Ties keep the first time."""
     new = yq_mean > peaks.yq
     on = jnp.asarray(active)
     take = new & on
     dist = jnp.where(on, jnp.maximum(peaks.nadal_distance, state.distance), peaks.nadal_distance)
-    return StandardPeaks(
-        yq=jnp.where(take, yq_mean, peaks.yq), yq_time=jnp.where(take, t, peaks.yq_time),
+    return EN14363Peaks(
+        yq=jnp.where(take, yq_mean, peaks.yq),
+        yq_time=jnp.where(take, t, peaks.yq_time),
         yq_position=jnp.where(take, position, peaks.yq_position),
         offload=jnp.where(on, jnp.maximum(peaks.offload, offload_mean), peaks.offload),
-        nadal_distance=dist, flange_climb=dist > setup.climb_distance, nadal_limit=peaks.nadal_limit,
-        window_steps=peaks.window_steps)
+        nadal_distance=dist,
+        flange_climb=dist > setup.climb_distance,
+        nadal_limit=peaks.nadal_limit,
+        window_steps=peaks.window_steps,
+    )
 
 
-def evaluate_standard_history(setup: StandardSetup, t: Float[ArrayLike, " n_t"],
-                              lateral_force: Float[ArrayLike, " n_t *w"], vertical_force: Float[ArrayLike, " n_t *w"],
-                              position: Float[ArrayLike, " n_t *w"], active: Bool[ArrayLike, " n_t"] | None = None,
-                              initial: tuple | None = None) -> StandardPeaks:
+def evaluate_en14363_history(
+    setup: EN14363Setup,
+    t: Float[ArrayLike, " n_t"],
+    lateral_force: Float[ArrayLike, " n_t *w"],
+    vertical_force: Float[ArrayLike, " n_t *w"],
+    position: Float[ArrayLike, " n_t *w"],
+    active: Bool[ArrayLike, " n_t"] | None = None,
+    initial: tuple | None = None,
+) -> EN14363Peaks:
     """The same evaluation over saved histories (leading axis time, samples every setup's dt): a `lax.scan`
-    of `standard_step`. The state starts steady at the first sample (or at `initial` = (lateral, vertical)
+    of `en14363_step`. The state starts steady at the first sample (or at `initial` = (lateral, vertical)
     forces before the first sample, which then is the first step); `active` (n_t,) which samples count
     (default all)."""
     t = jnp.asarray(t, dtype=float)
@@ -420,20 +470,20 @@ def evaluate_standard_history(setup: StandardSetup, t: Float[ArrayLike, " n_t"],
     s = jnp.asarray(position, dtype=float)
     act = jnp.ones(t.shape, dtype=bool) if active is None else jnp.asarray(active, dtype=bool)
     y0, q0 = (Y[0], Q[0]) if initial is None else initial
-    st0 = standard_initial_state(setup, y0, q0)
-    pk0 = standard_peaks_init(setup, Y.shape[1:])
+    st0 = en14363_initial_state(setup, y0, q0)
+    pk0 = en14363_peaks_init(setup, Y.shape[1:])
 
     def body(carry, xs):
         st, pk = carry
         ti, yi, qi, si, ai = xs
-        st, _, m_yq, m_off = standard_step(setup, st, yi, qi)
-        return (st, standard_peaks_update(setup, pk, st, m_yq, m_off, ti, si, ai)), None
+        st, _, m_yq, m_off = en14363_step(setup, st, yi, qi)
+        return (st, en14363_peaks_update(setup, pk, st, m_yq, m_off, ti, si, ai)), None
 
     (_, pk), _ = jax.lax.scan(body, (st0, pk0), (t, Y, Q, s, act))
     return pk
 
 
-def worst_wheel(peaks: StandardPeaks) -> dict:
+def worst_wheel(peaks: EN14363Peaks) -> dict:
     """The largest `yq` of (n_vehicles, 8) peaks with its place (NumPy, outside jit): `value`, `vehicle`
     and `wheel` (0-based indices; wheel k = 2 x wheelset + side, side 0 the left wheel), `time_s`,
     `position_m` (track arc length, m)."""
@@ -441,5 +491,10 @@ def worst_wheel(peaks: StandardPeaks) -> dict:
     if not np.any(np.isfinite(yq)):
         return dict(value=float("nan"), vehicle=-1, wheel=-1, time_s=float("nan"), position_m=float("nan"))
     i = np.unravel_index(int(np.nanargmax(np.where(np.isfinite(yq), yq, -np.inf))), yq.shape)
-    return dict(value=float(yq[i]), vehicle=int(i[0]), wheel=int(i[-1]), time_s=float(np.asarray(peaks.yq_time)[i]),
-                position_m=float(np.asarray(peaks.yq_position)[i]))
+    return dict(
+        value=float(yq[i]),
+        vehicle=int(i[0]),
+        wheel=int(i[-1]),
+        time_s=float(np.asarray(peaks.yq_time)[i]),
+        position_m=float(np.asarray(peaks.yq_position)[i]),
+    )

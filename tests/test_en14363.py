@@ -12,9 +12,21 @@ import vbi_jax
 from vbi_jax.bridge import BridgeSpec
 from vbi_jax.contact import ContactParameters
 from vbi_jax.coupled import build_coupled_system, coupled_accelerations, initial_state, simulate
-from vbi_jax.metrics import (StandardEvaluation, butterworth_gain, butterworth_lowpass, distance_over_limit_step,
-                             evaluate_standard_history, lowpass_gain, lowpass_steady_state, lowpass_step, nadal_limit,
-                             sliding_mean_init, sliding_mean_step, standard_setup, window_steps)
+from vbi_jax.metrics import (
+    EN14363Evaluation,
+    butterworth_gain,
+    butterworth_lowpass,
+    distance_over_limit_step,
+    evaluate_en14363_history,
+    lowpass_gain,
+    lowpass_steady_state,
+    lowpass_step,
+    nadal_limit,
+    sliding_mean_init,
+    sliding_mean_step,
+    en14363_setup,
+    window_steps,
+)
 
 DT = 5e-3
 
@@ -27,7 +39,7 @@ def test_nadal_limit_values():
     assert abs(float(nadal_limit(g, 0.36)) - 1.20) < 2e-3  # (tan 70 - 0.36) / (1 + 0.36 tan 70) = 1.2003
     assert abs(float(nadal_limit(g, 0.30)) - 1.3416) < 1e-4
     # the defaults: 70 degrees and the contact parameters' mu (0.3)
-    ev = StandardEvaluation().resolved(ContactParameters())
+    ev = EN14363Evaluation().resolved(ContactParameters())
     assert abs(ev.flange_angle - 1.2217) < 1e-4 and ev.mu == 0.3
     assert abs(ev.nadal_limit - 1.3416) < 1e-4
     # a steeper flange and less friction allow more Y/Q
@@ -114,7 +126,7 @@ def test_sliding_mean_of_a_step_ramps_linearly_over_the_window(count):
     j = np.arange(count)
     np.testing.assert_allclose(m[40 + j], (j + 1) / count, atol=1e-14)
     np.testing.assert_allclose(m[:40], 0.0, atol=0.0)
-    np.testing.assert_allclose(m[40 + count:], 1.0, atol=1e-14)
+    np.testing.assert_allclose(m[40 + count :], 1.0, atol=1e-14)
 
 
 def test_window_steps():
@@ -126,7 +138,7 @@ def test_window_steps():
 def test_flange_climb_flag_from_the_distance_above_nadal():
     # two wheels: Y/Q 1.5 (above Nadal's 1.34 at 70 degrees, mu 0.3) over 3 m and over 1 m, 0.3 elsewhere
     V = 120 / 3.6
-    setup = standard_setup(StandardEvaluation(mu=0.3), DT, V, 50e3)
+    setup = en14363_setup(EN14363Evaluation(mu=0.3), DT, V, 50e3)
     n = 400
     t = DT * np.arange(n)
     ds = V * DT
@@ -134,9 +146,9 @@ def test_flange_climb_flag_from_the_distance_above_nadal():
     Y = 0.3 * Q
     for w, length in ((0, 3.0), (1, 1.0)):
         k = int(round(length / ds))
-        Y[100:100 + k, w] = 1.5 * Q[100:100 + k, w]
+        Y[100 : 100 + k, w] = 1.5 * Q[100 : 100 + k, w]
     pos = ds * np.arange(n)[:, None] + np.zeros((1, 2))
-    pk = jax.jit(evaluate_standard_history)(setup, t, Y, Q, pos)
+    pk = jax.jit(evaluate_en14363_history)(setup, t, Y, Q, pos)
     assert abs(float(pk.nadal_limit) - 1.3416) < 1e-4
     # offline: the SciPy filter of the same forces, the longest run of samples above the limit x V dt
     from scipy import signal
@@ -163,23 +175,28 @@ def test_flange_climb_flag_from_the_distance_above_nadal():
 
 
 def test_bad_inputs_raise_naming_the_field(curved_small):
-    cases = [(dict(window_m=-2.0), "window_m"), (dict(cutoff_hz=0.0), "cutoff_hz"),
-             (dict(filter_order=0), "filter_order"), (dict(flange_angle=2.0), "flange_angle"),
-             (dict(mu=-0.1), "mu"), (dict(flange_climb_distance_m=-1.0), "flange_climb_distance_m")]
+    cases = [
+        (dict(window_m=-2.0), "window_m"),
+        (dict(cutoff_hz=0.0), "cutoff_hz"),
+        (dict(filter_order=0), "filter_order"),
+        (dict(flange_angle=2.0), "flange_angle"),
+        (dict(mu=-0.1), "mu"),
+        (dict(flange_climb_distance_m=-1.0), "flange_climb_distance_m"),
+    ]
     for kw, field in cases:
         with pytest.raises(vbi_jax.VbiInputError, match=field):
-            StandardEvaluation(**kw).validate()
+            EN14363Evaluation(**kw).validate()
     with pytest.raises(vbi_jax.VbiInputError, match="cutoff_hz.*Nyquist"):
         butterworth_lowpass(150.0, DT)
     # a run whose step's Nyquist frequency is below the cut-off has nothing to filter: the identity
-    from vbi_jax.metrics import standard_setup
+    from vbi_jax.metrics import en14363_setup
 
-    ident = standard_setup(StandardEvaluation(cutoff_hz=150.0), DT, 33.3, 6e4, contact=ContactParameters())
+    ident = en14363_setup(EN14363Evaluation(cutoff_hz=150.0), DT, 33.3, 6e4, contact=ContactParameters())
     np.testing.assert_array_equal(np.asarray(ident.filter.sos), [[1.0, 0.0, 0.0, 1.0, 0.0, 0.0]])
     with pytest.raises(vbi_jax.VbiInputError, match="safety.window"):
-        StandardEvaluation.from_dict({"window": 2.0})
+        EN14363Evaluation.from_dict({"window": 2.0})
     with pytest.raises(vbi_jax.VbiInputError, match="safety.window_m"):
-        StandardEvaluation.from_dict({"window_m": -1.0})
+        EN14363Evaluation.from_dict({"window_m": -1.0})
 
 
 # ------------------------------------------------------------------------------------------------ coupled run
@@ -199,7 +216,7 @@ def test_in_loop_evaluation_equals_offline_on_the_history(curved_small):
 
     system = curved_small
     res = simulate(system, t_end=0.5, save_every=1)
-    sd = res.standard
+    sd = res.en14363
     h = res.history
     # the forces at the run's start (the evaluation starts steady there), then every step's end
     lin = jitted_linearisation(system)
@@ -267,11 +284,18 @@ def test_embankment_heading_reference_is_required_and_its_summary_carries_both()
     P = np.full((n, 1, 8), 60e3)
     Q = np.zeros((n, 1, 8))
     Q[80:82, 0, 3] = 40e3  # a 2-sample spike of Q/P 0.67 on wheel 4: the 12-sample mean of its filtered ratio is small
-    setup = standard_setup(StandardEvaluation(), DT, 120 / 3.6, 60e3, contact=ContactParameters())
-    sd = jax.jit(evaluate_standard_history)(setup, t, Q, P, np.zeros((n, 1, 8)))
-    h = dict(derailment_factor=np.abs(Q) / P, offload_factor=(60e3 - P) / 60e3, offload_factor_quasistatic=0 * P,
-             car_acc_lateral=np.zeros((n, 1)), car_acc_vertical=np.zeros((n, 1)), P=P, gap=0 * P,
-             standard={k: np.asarray(v) for k, v in vars(sd).items()})
+    setup = en14363_setup(EN14363Evaluation(), DT, 120 / 3.6, 60e3, contact=ContactParameters())
+    sd = jax.jit(evaluate_en14363_history)(setup, t, Q, P, np.zeros((n, 1, 8)))
+    h = dict(
+        derailment_factor=np.abs(Q) / P,
+        offload_factor=(60e3 - P) / 60e3,
+        offload_factor_quasistatic=0 * P,
+        car_acc_lateral=np.zeros((n, 1)),
+        car_acc_vertical=np.zeros((n, 1)),
+        P=P,
+        gap=0 * P,
+        en14363={k: np.asarray(v) for k, v in vars(sd).items()},
+    )
     pk = summarise(h)
     assert abs(pk["derailment_factor"] - 40 / 60) < 1e-12
     assert 0.05 < pk["derailment_factor_en14363"] < 0.15  # about 2/12 of 0.67, spread by the filter
