@@ -6,15 +6,17 @@ rail kinks that made it drift are gone)."""
 
 import math
 
+import diffrax as dfx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import vbi_jax  # noqa: F401
-from vbi_jax._constants import GRAVITY
+from vbi_jax import GRAVITY
 from vbi_jax.bridge import BridgeSpec, TrackSpec
 from vbi_jax.coupled import (
+    VehicleModel,
     HISTORY_SIGNALS,
     CoupledState,
     build_coupled_system,
@@ -136,7 +138,7 @@ def shaken(curved):
     synthetic shaking to t = 3 s, with every step in its history; one compilation for the constraint residual
     and the reference-path tests."""
     motion = synthetic_ground_motion(seed=4, duration=4.0, pga_horizontal=0.15 * GRAVITY).without_metadata()
-    return motion, simulate(curved, motion, t_end=3.0, dt=5e-3, solver="rk4", save_every=1, en14363_evaluation=None)
+    return motion, simulate(curved, motion, t_end=3.0, dt=5e-3, save_every=1, en14363_evaluation=None)
 
 
 def test_constraint_residual_bound_under_shaking(shaken):
@@ -212,8 +214,8 @@ def test_production_against_the_exact_vehicle_reference(curved, shaken):
         rtol=1e-8,
         atol=1e-8,
         save_dt=5e-3,
-        solver="tsit5",
-        vehicle_model="exact",
+        solver=dfx.Tsit5(),
+        vehicle_model=VehicleModel.EXACT,
         en14363_evaluation=None,
     )
     assert int(ref.status) == 0

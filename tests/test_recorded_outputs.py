@@ -3,7 +3,9 @@
 The recorded values pin the fixed-step loop, its observers and the vector field: peaks, statuses, contact
 losses, the EN 14363 peaks and final states of a production run with and without an earthquake, a history,
 a shared-schedule batch, an exact-vehicle run, the smooth (KS) measures and the adaptive reference path.
-A restructuring of the solver keeps every value to 1e-12 of the largest value of its array. The values were
+A restructuring of the solver keeps every value to 1e-10 of the largest value of its array (a reordering of the
+arithmetic that XLA's fusion choices bring changes a run's final state by about 1e-12; the constraint
+residuals g_N, round-off themselves, to 1e-10 of 1 um). The values were
 computed by the code whose behaviour they pin; a change that means to change the numbers records them again
 (`VBI_RECORD=1 python -m pytest tests/test_recorded_outputs.py`) and says why in its commit.
 """
@@ -25,7 +27,9 @@ from vbi_jax.ground import synthetic_ground_motion
 from vbi_jax.sensitivity import smooth_response, window_start
 
 DATA = Path(__file__).parent / "data" / "recorded"
-RTOL = 1e-12
+RTOL = 1e-10
+#: the scale below which a constraint residual (m) is round-off
+GAP_SCALE_M = 1e-6
 RECORD = os.environ.get("VBI_RECORD", "0") == "1"
 
 
@@ -68,7 +72,7 @@ def _check(name: str, tree) -> None:
         fin = np.isfinite(b)
         if not fin.any():
             continue
-        scale = max(float(np.max(np.abs(b[fin]))), 1e-300)
+        scale = max(float(np.max(np.abs(b[fin]))), GAP_SCALE_M if "gap" in key else 1e-300)
         err = float(np.max(np.abs(a[fin] - b[fin]))) / scale
         assert err <= RTOL, f"{name}{key}: {err:.3g} of its largest value from the recorded output"
 

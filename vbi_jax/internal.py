@@ -6,31 +6,78 @@ re-exported by `vbi_jax`, and names may change between releases.
 """
 
 from . import _jaxconfig  # noqa: F401  (float64 before any array)
-from .coupled._shared import prefix_placeholder, shared_production_run
+from .coupled._loop import (
+    AbstractField,
+    CoupledField,
+    Run,
+    RunCarry,
+    StepGrid,
+    drive,
+    quiet_steps,
+    start,
+    start_state,
+    step,
+    step_count,
+    vector_field,
+)
+from .coupled._observers import (
+    AbstractObserver,
+    EN14363Observer,
+    PeakObserver,
+    PeakRecord,
+    update_peaks,
+    wheel_measures,
+    window_begin,
+    window_end,
+)
+from .coupled._shared import (
+    ScheduleOffsetObserver,
+    SharedScheduleField,
+    prefix_placeholder,
+    quiet_motion,
+    shared_production_run,
+)
 from .coupled._simulate import (
-    _state_scales as state_scales,
     deck_watch,
-    jitted_linearisation,
+    history_row,
     production_observers,
     production_result,
     production_run,
-    start_state,
+    run_window,
+    vehicle_model_of,
 )
-from .coupled._step import Run, quiet_steps, run_start, run_step, vector_field
 
 __all__ = [
+    "AbstractField",
+    "AbstractObserver",
+    "CoupledField",
+    "EN14363Observer",
+    "PeakObserver",
+    "PeakRecord",
     "Run",
+    "RunCarry",
+    "ScheduleOffsetObserver",
+    "SharedScheduleField",
+    "StepGrid",
     "deck_watch",
-    "jitted_linearisation",
+    "drive",
+    "history_row",
     "prefix_placeholder",
     "production_observers",
     "production_result",
     "production_run",
+    "quiet_motion",
     "quiet_steps",
-    "run_start",
-    "run_step",
+    "run_window",
     "shared_production_run",
+    "start",
     "start_state",
-    "state_scales",
+    "step",
+    "step_count",
+    "update_peaks",
     "vector_field",
+    "vehicle_model_of",
+    "wheel_measures",
+    "window_begin",
+    "window_end",
 ]

@@ -38,7 +38,7 @@ from ..scenario import (
 from ._config import CampaignConfig, as_config, check_config, load_config  # noqa: F401  (re-exported)
 from ._scenarios import sample_scenarios, scenario_grid, scenario_problems, scenarios_from_file
 from ._store import CampaignStore
-from ..coupled import quiet_steps
+from ..internal import quiet_steps
 
 #: status bit of a scenario rejected before compute (bad input); its reason is in `status_text`
 STATUS_INPUT = 16

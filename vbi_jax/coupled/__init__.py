@@ -1,80 +1,60 @@
 """Coupled train-bridge-earthquake solver: the modal bridge and the train's vehicles coupled through the
-wheel-rail constraints, integrated with diffrax (production: fixed-step explicit RK with in-loop peaks;
-reference: adaptive Kvaerno5; shared-schedule batches of one system under many ground motions)."""
+wheel-rail constraints, integrated with diffrax.
+
+- `simulate`: the production path (fixed-step explicit Runge-Kutta, peaks accumulated in the loop);
+- `simulate_shared`: shared-schedule batches of one system under many ground motions;
+- `simulate_reference`: the adaptive reference path (`diffrax.Kvaerno5` by default), the check of the others.
+
+The loop's building blocks (`Run`, the fields, `drive`, the observers) are in `vbi_jax.internal`.
+"""
 
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
+from ._field import CoupledAux, coupled_accelerations, exact_vehicle_accelerations
+from ._loop import StepGrid, step_count
+from ._observers import ContactLoss, Peaks
+from ._rail import RailTable, build_rail_table
+from ._reference import HISTORY_SIGNALS, history_differences, simulate_reference, state_scales
+from ._shared import schedule_offset, shared_accelerations, shared_positions, simulate_shared
+from ._simulate import (
+    SimulationResult,
+    VehicleModel,
+    default_time_step,
+    jitted_linearisation,
+    run_en14363_setup,
+    simulate,
+)
 from ._system import (
-    CoupledAux,
     CoupledState,
     CoupledSystem,
     RailModes,
     build_coupled_system,
-    coupled_accelerations,
     initial_state,
     rail_modes,
     rail_modes_exact,
     vehicle_linearisation,
     with_irregularity_seed,
 )
-from ._rail import RailTable, build_rail_table
-from ._shared import (
-    FIRST_PASS_REFINEMENT_STEPS,
-    REFINEMENT_STEPS,
-    SharedRun,
-    schedule_offset,
-    shared_accelerations,
-    shared_positions,
-    simulate_shared,
-)
-
-# the fixed-step run's building blocks, for the drivers outside this package (the campaign's batches,
-# `vbi_jax.sensitivity.smooth_response`, the verification cases)
-from ._step import Run, quiet_steps, run_start, run_step, vector_field
-from ._shared import prefix_placeholder, shared_production_run
-from ._simulate import (
-    deck_watch,
-    jitted_linearisation,
-    production_observers,
-    production_result,
-    production_run,
-    start_state,
-    STATUS_CONTACT_LOSS,
-    STATUS_DRIFT,
-    STATUS_NONFINITE,
-    STATUS_OK,
-    STATUS_SOLVER,
-    Peaks,
-    SimulationResult,
-    default_time_step,
-    run_en14363_setup,
-    simulate,
-    simulate_reference,
-    history_differences,
-    HISTORY_SIGNALS,
-    status_text,
-)
 
 __all__ = [
+    "ContactLoss",
     "CoupledAux",
     "CoupledState",
     "CoupledSystem",
+    "HISTORY_SIGNALS",
     "Peaks",
     "RailModes",
     "RailTable",
-    "FIRST_PASS_REFINEMENT_STEPS",
-    "REFINEMENT_STEPS",
-    "SharedRun",
-    "STATUS_CONTACT_LOSS",
-    "STATUS_DRIFT",
-    "STATUS_NONFINITE",
-    "STATUS_OK",
-    "STATUS_SOLVER",
     "SimulationResult",
+    "StepGrid",
+    "VehicleModel",
     "build_coupled_system",
     "build_rail_table",
     "coupled_accelerations",
     "default_time_step",
+    "exact_vehicle_accelerations",
+    "history_differences",
     "initial_state",
+    "jitted_linearisation",
     "rail_modes",
     "rail_modes_exact",
     "run_en14363_setup",
@@ -83,23 +63,9 @@ __all__ = [
     "shared_positions",
     "simulate",
     "simulate_reference",
-    "history_differences",
-    "HISTORY_SIGNALS",
     "simulate_shared",
-    "status_text",
+    "state_scales",
+    "step_count",
     "vehicle_linearisation",
     "with_irregularity_seed",
-    "Run",
-    "deck_watch",
-    "jitted_linearisation",
-    "production_observers",
-    "production_result",
-    "production_run",
-    "quiet_steps",
-    "run_start",
-    "run_step",
-    "prefix_placeholder",
-    "shared_production_run",
-    "start_state",
-    "vector_field",
 ]

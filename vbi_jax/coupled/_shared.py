@@ -29,18 +29,34 @@ production field. The constraint drift and contact-loss flags are those of the f
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import diffrax as dfx
+import numpy as np
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float, Int
+from jaxtyping import Array, Float
 
 from ..ground import GroundMotion, ground_acceleration
 from ..vehicle import LinearVehicle, N_WHEELS, body_frame_ground_acceleration, vehicle_arc_lengths, wheel_arc_lengths
 from ..vehicle import ContactForces, contact_algebra, contact_parts, dofs, tangential_wheel_forces
 from ._rail import rail_node_jumps, rail_nodal_contact
-from ._step import Run, RunCarry
-from ._system import CoupledAux, CoupledState, CoupledSystem, _rail_inputs
+from .._errors import VbiInputError
+from ..integrate import ScanRungeKutta
+from ._field import CoupledAux, _rail_inputs
+from ._loop import AbstractField, CoupledField, Run, RunCarry, StepGrid, drive, quiet_steps, start, start_state
+from ._observers import AbstractObserver
+from ._simulate import (
+    SimulationResult,
+    default_time_step,
+    jitted_linearisation,
+    production_observers,
+    production_result,
+    run_en14363_setup,
+    run_window,
+)
+from ._system import CoupledState, CoupledSystem
 
 #: refinement steps of the shared Schur solve (each one more factor of about 1e-3 on its error; a third
 #: step changed the peaks of the bench's timing chunks, members up to 0.17 m off the schedule, by 3.8e-12)
@@ -229,33 +245,19 @@ def shared_accelerations(
     return qvdd, qbdd, aux
 
 
-def _shared_field(t, y: CoupledState, run) -> CoupledState:
-    """diffrax vector field of a batch on the `CoupledState` pytree; `args` is the `SharedRun`."""
-    return run.evaluate(t, y)[0]
-
-
-class SharedRun(eqx.Module):
-    """A batch's fixed-step run: the group's `system` and `linear` vehicle, the members' ground motions
-    (`GroundMotion` with a leading batch axis; the rail follows member 0's wheelsets), start time `t0` (s),
-    step `dt` (s) and an explicit solver (`ScanRungeKutta` reuses the field at each step's end)."""
+class SharedScheduleField(AbstractField):
+    """A shared-schedule batch's field (`shared_accelerations`): the members' states carry a leading axis,
+    each under its own ground motion (`motions`, a `GroundMotion` with a leading batch axis), the rail
+    evaluated once for the batch at member 0's wheelsets (`shared_positions`)."""
 
     system: CoupledSystem
-    motion: GroundMotion | None
+    motions: GroundMotion | None
     linear: LinearVehicle
-    t0: Float[Array, ""]
-    dt: Float[Array, ""]
-    solver: dfx.AbstractSolver
+    batched: ClassVar[bool] = True
 
-    def time(self, k):
-        return self.t0 + k * self.dt
-
-    def member_run(self) -> Run:
-        """The `Run` each member's observers see (the system, the step; the motion is not theirs to read)."""
-        return Run(self.system, None, self.linear, self.t0, self.dt, self.solver)
-
-    def evaluate(self, t, state: CoupledState):
+    def __call__(self, t, state):
         qvdd, qbdd, aux = shared_accelerations(
-            self.system, t, state, self.motion, self.linear, shared_positions(state.qv)
+            self.system, t, state, self.motions, self.linear, shared_positions(state.qv)
         )
         return CoupledState(state.qv_dot, qvdd, state.qb_dot, qbdd), aux
 
@@ -266,64 +268,28 @@ def schedule_offset(state: CoupledState, x_shared) -> Float[Array, " b"]:
     return jnp.max(jnp.abs(state.qv[..., dofs.WHEELSET_X] - x_shared), axis=(-2, -1))
 
 
-class SharedCarry(eqx.Module):
-    """A batch's loop carry: `k` steps taken, the members' `state`, the solver's state (the field at the
-    step's end), each observer's values per member (`observed`, leading batch axis) and the schedule
-    offsets (`offset`, (b,) m)."""
+class ScheduleOffsetObserver(AbstractObserver):
+    """Per member of a shared-schedule batch (b,), the largest schedule offset (m, `schedule_offset`) over
+    the run: how far its wheels strayed from the positions its rail was evaluated at."""
 
-    k: Int[Array, ""]
-    state: CoupledState
-    solver_state: CoupledState
-    observed: tuple
-    offset: Float[Array, " b"]
+    batch_level: ClassVar[bool] = True
 
+    def init(self, run, t, state, aux):
+        return schedule_offset(state, shared_positions(state.qv))
 
-def _vmapped(o, method):
-    return jax.vmap(getattr(o, method), in_axes=(None, 0, None, None, 0, 0))
+    def update(self, run, value, k, t, state, aux):
+        return jnp.maximum(value, schedule_offset(state, shared_positions(state.qv)))
 
-
-def shared_start(run: SharedRun, observers: tuple, y0: CoupledState, k0=0) -> SharedCarry:
-    """The batch's carry at step `k0` from the members' states `y0` (leading batch axis)."""
-    t = run.time(k0)
-    f0, aux0 = run.evaluate(t, y0)
-    mr = run.member_run()
-    observed = tuple(jax.vmap(lambda y, a: o.init(mr, t, y, a))(y0, aux0) for o in observers)
-    off = schedule_offset(y0, shared_positions(y0.qv))
-    return SharedCarry(jnp.asarray(k0), y0, f0, observed, off)
-
-
-def shared_step(run: SharedRun, observers: tuple, carry: SharedCarry) -> SharedCarry:
-    """One step of the batch (the members' observers updated with the field at its end)."""
-    ta = run.time(carry.k)
-    tb = ta + run.dt
-    term = dfx.ODETerm(_shared_field)
-    y1, _, _, _, _ = run.solver.step(term, ta, tb, carry.state, run, carry.solver_state, False)
-    f1, aux = run.evaluate(tb, y1)
-    k1 = carry.k + 1
-    mr = run.member_run()
-    observed = tuple(_vmapped(o, "update")(mr, v, k1, tb, y1, aux) for o, v in zip(observers, carry.observed))
-    off = jnp.maximum(carry.offset, schedule_offset(y1, shared_positions(y1.qv)))
-    return SharedCarry(k1, y1, f1, observed, off)
-
-
-def shared_run_until(run: SharedRun, observers: tuple, carry: SharedCarry, k_end) -> SharedCarry:
-    """The batch's carry after stepping until `k_end` steps are taken (traced: a `while_loop`)."""
-    return jax.lax.while_loop(lambda c: c.k < k_end, lambda c: shared_step(run, observers, c), carry)
-
-
-def broadcast_carry(run: SharedRun, carry: RunCarry, b: int) -> SharedCarry:
-    """A batch of `b` members all continuing one single run's `carry` (its state, field and observers)."""
-    rep = jax.tree_util.tree_map(
-        lambda v: jnp.broadcast_to(v, (b,) + jnp.shape(v)), (carry.state, carry.solver_state, carry.observed)
-    )
-    return SharedCarry(carry.k, rep[0], rep[1], rep[2], jnp.zeros(b))
-
-
-# ------------------------------------------------------------------------------------------ the driver
+    def finalise(self, run, value):
+        return value
 
 
 def _member(tree, i):
     return jax.tree_util.tree_map(lambda v: v[i], tree)
+
+
+def _broadcast(tree, b: int):
+    return jax.tree_util.tree_map(lambda v: jnp.broadcast_to(v, (b,) + jnp.shape(v)), tree)
 
 
 def quiet_motion(motions: GroundMotion) -> GroundMotion:
@@ -334,76 +300,87 @@ def quiet_motion(motions: GroundMotion) -> GroundMotion:
 
 @eqx.filter_jit
 def shared_production_run(
-    system,
-    motions,
-    linear,
-    t0,
-    dt,
-    n_steps,
-    solver,
-    drift_tolerance,
-    t_stop,
-    en14363,
+    system: CoupledSystem,
+    motions: GroundMotion,
+    linear: LinearVehicle,
+    grid: StepGrid,
+    solver: dfx.AbstractSolver,
+    *,
     k_start,
+    t_stop=jnp.inf,
+    drift_tolerance=1e-5,
+    en14363=None,
     reference: bool = True,
     prefix: RunCarry | None = None,
 ):
-    """A shared-schedule batch of one group. With `reference` (the default schedule), the batch's member 0 is
-    the group's earthquake-free run and the rail follows its wheelsets; it runs alone (batch 1, the
-    production field) for the first `k_start` steps (traced; every member's motion is zero before), then the
-    batch continues its carry to `n_steps` (from the start, with the members' own first evaluation, when
-    `k_start` is 0). Without, member 0 is the first scenario and the batch starts at step 0.
-    `prefix` (with `reference`): the group's earthquake-free carry after `prefix.k` steps, from an earlier
-    batch (the third value returned), continued instead of starting again when `prefix.k` <= `k_start`
-    (otherwise, e.g. `prefix_placeholder`'s, ignored): the same steps by the same program, so the same result.
-    Returns (`SimulationResult` with a leading batch axis over `motions`, schedule offsets (b,) m), and with
-    `prefix` the earthquake-free carry after `k_start` steps."""
-    from ._simulate import start_state, production_observers, production_result
-    from ._step import run_start, run_until
+    """A shared-schedule batch of one group of scenarios (one system and linearised vehicle, ground motions
+    free), jitted.
 
-    observers = production_observers(system, t_stop, en14363)
+    With `reference` (the default schedule), the batch's member 0 is the group's earthquake-free run and the
+    rail follows its wheelsets; it runs alone (the production field) for the first `k_start` steps (traced;
+    every member's motion is zero before), then the batch continues its carry to the grid's end (from the
+    start, with the members' own first evaluation, when `k_start` is 0). Without, member 0 is the first
+    scenario and the batch starts at step 0.
+
+    Arguments:
+        system, linear: the group's system and linearised vehicle.
+        motions: the members' `GroundMotion`s (leading batch axis).
+        grid: the `StepGrid` (its `n_steps` traced: one program for any length).
+        solver: the explicit fixed-step solver.
+        k_start: the earthquake-free prefix's step count (traced).
+        t_stop, drift_tolerance, en14363: the observers' (`production_observers`).
+        reference: the earthquake-free schedule (True) or member 0's own.
+        prefix: with `reference`, the group's earthquake-free carry after `prefix.k` steps from an earlier
+            batch (the third value returned), continued instead of starting again when `prefix.k` <= `k_start`
+            (otherwise, e.g. `prefix_placeholder`'s, ignored): the same steps by the same program, so the
+            same result.
+
+    Returns:
+        (`SimulationResult` with a leading batch axis over `motions`, the schedule offsets (b,) (m)), and with
+        `prefix` the earthquake-free carry after `k_start` steps."""
+    observers = production_observers(system, t_stop, en14363, drift_tolerance)
+    batch_observers = observers + (ScheduleOffsetObserver(),)
     y0 = start_state(system, linear, None)
     if reference:
         motions = jax.tree_util.tree_map(lambda q, m: jnp.concatenate([q[None], m]), quiet_motion(motions), motions)
     b = jax.tree_util.tree_leaves(motions)[0].shape[0]
-    srun = SharedRun(system, motions, linear, t0, dt, solver)
-    fresh = shared_start(srun, observers, jax.tree_util.tree_map(lambda v: jnp.broadcast_to(v, (b,) + v.shape), y0))
+    batch = Run(SharedScheduleField(system, motions, linear), grid.t0, grid.dt, solver)
+    carry = start(batch, batch_observers, _broadcast(y0, b))
+    pre = None
     if reference:
-        ref = Run(system, None, linear, t0, dt, solver)
-        begin = run_start(ref, observers, y0)
+        alone = Run(CoupledField(system, None, linear), grid.t0, grid.dt, solver)
+        begin = start(alone, observers, y0)
         if prefix is not None:
             use = prefix.k <= k_start
             begin = jax.tree_util.tree_map(lambda p, f: jnp.where(use, p, f).astype(f.dtype), prefix, begin)
-        pre = run_until(ref, observers, begin, k_start)
-        cont = broadcast_carry(srun, pre, b)
-        carry = jax.tree_util.tree_map(lambda f, c: jnp.where(k_start > 0, c, f), fresh, cont)
-    else:
-        carry = fresh
-    end = shared_run_until(srun, observers, carry, n_steps)
-    mr = srun.member_run()
-    res = jax.vmap(lambda st, ss, ob: production_result(mr, observers, RunCarry(end.k, st, ss, ob), drift_tolerance))(
-        end.state, end.solver_state, end.observed
+        pre, _ = drive(alone, observers, begin, until=k_start)
+        rep = _broadcast((pre.state, pre.solver_state, pre.observed), b)
+        cont = RunCarry(pre.k, rep[0], rep[1], rep[2] + (jnp.zeros(b),))
+        carry = jax.tree_util.tree_map(lambda f, c: jnp.where(k_start > 0, c, f), carry, cont)
+    end, _ = drive(batch, batch_observers, carry, until=grid.n_steps)
+    res = jax.vmap(lambda st, ss, ob: production_result(batch, observers, RunCarry(end.k, st, ss, ob)))(
+        end.state, end.solver_state, end.observed[:-1]
     )
+    offset = end.observed[-1]
     if reference:
-        res, off = jax.tree_util.tree_map(lambda v: v[1:], (res, end.offset))
-        return (res, off) if prefix is None else (res, off, pre)
-    return res, end.offset
+        res, offset = jax.tree_util.tree_map(lambda v: v[1:], (res, offset))
+        return (res, offset) if prefix is None else (res, offset, pre)
+    return res, offset
 
 
-def prefix_placeholder(system, linear, t0, dt, solver, t_stop, en14363) -> RunCarry:
+def prefix_placeholder(
+    system, linear, grid: StepGrid, solver, *, t_stop, drift_tolerance=1e-5, en14363=None
+) -> RunCarry:
     """A `prefix` for `shared_production_run` that it ignores (its step count is the largest integer): the
     shape of the earthquake-free carry, as NumPy zeros (traced, not compiled)."""
-    import numpy as np
 
-    from ._simulate import start_state, production_observers
-    from ._step import run_start
+    def begin(system, linear, t0, dt, t_stop, drift_tolerance):
+        observers = production_observers(system, t_stop, en14363, drift_tolerance)
+        alone = Run(CoupledField(system, None, linear), t0, dt, solver)
+        return start(alone, observers, start_state(system, linear, None))
 
-    def begin(system, linear, t0, dt, t_stop):
-        observers = production_observers(system, t_stop, en14363)
-        ref = Run(system, None, linear, t0, dt, solver)
-        return run_start(ref, observers, start_state(system, linear, None))
-
-    dyn, static = eqx.partition((system, linear, t0, dt, t_stop), eqx.is_array)
+    args = (system, linear, grid.t0, grid.dt, jnp.asarray(t_stop), jnp.asarray(drift_tolerance))
+    dyn, static = eqx.partition(args, eqx.is_array)
     shape = jax.eval_shape(lambda d: begin(*eqx.combine(d, static)), dyn)
     out = jax.tree_util.tree_map(lambda x: np.zeros(x.shape, x.dtype), shape)
     return eqx.tree_at(lambda c: c.k, out, np.asarray(np.iinfo(out.k.dtype).max, out.k.dtype))
@@ -419,56 +396,48 @@ def simulate_shared(
     linear: LinearVehicle | None = None,
     share_prefix: bool = True,
     schedule: str = "earthquake-free",
-    solver="rk4",
+    solver: dfx.AbstractSolver | None = None,
     en14363_evaluation=None,
-):
-    """A batch of runs of one system under several ground motions (`motions`: a `GroundMotion` with a
-    leading batch axis, e.g. `jax.tree_util.tree_map(lambda *a: jnp.stack(a), *records)`), integrated as a
-    shared-schedule batch (see the module's docstring): the production path's equations and step (`simulate`'s
-    `t_end`, `dt`, `drift_tolerance`, `solver`, `en14363_evaluation`: None by default here), the rail
-    evaluated once per evaluation for the whole batch.
+) -> tuple[SimulationResult, Float[Array, " b"]]:
+    """A batch of runs of one system under several ground motions, integrated as a shared-schedule batch
+    (see the module's docstring): the production path's equations and step, the rail evaluated once per
+    evaluation for the whole batch.
 
-    `schedule`: `"earthquake-free"` (default: the rail follows the wheelsets of the system's earthquake-free
-    run, integrated in the batch as one more member, the same for every batch) or `"member"` (member 0's
-    own: a batch of one is `simulate`'s run);
-    `share_prefix`: start the batch from the earthquake-free run at the earliest step at which some member's
-    motion is non-zero (`quiet_steps`) instead of the start (equal results to rounding).
+    Arguments:
+        system: the `CoupledSystem`.
+        motions: a `GroundMotion` with a leading batch axis (e.g.
+            `jax.tree_util.tree_map(lambda *a: jnp.stack(a), *records)`).
+        t_end, dt, drift_tolerance, solver, en14363_evaluation: as `simulate` (EN 14363's evaluation None by
+            default here).
+        linear: the linearised vehicle (default: `jitted_linearisation(system)`).
+        share_prefix: start the batch from the earthquake-free run at the earliest step at which some
+            member's motion is non-zero (`quiet_steps`) instead of the start (equal results to rounding).
+        schedule: `"earthquake-free"` (default: the rail follows the wheelsets of the system's
+            earthquake-free run, integrated in the batch as one more member, the same for every batch) or
+            `"member"` (member 0's own: a batch of one is `simulate`'s run).
 
-    Returns (`SimulationResult` whose leaves have a leading batch axis, the schedule offsets (b,) (m): each
-    member's largest distance between its wheelsets and the shared positions)."""
-    import math
-
-    import numpy as np
-
-    from .._errors import VbiInputError
-    from ._simulate import _linear, _solver, default_time_step, run_en14363_setup
-
+    Returns:
+        (`SimulationResult` whose leaves have a leading batch axis, the schedule offsets (b,) (m): each
+        member's largest distance between its wheelsets and the shared positions)."""
     if schedule not in ("earthquake-free", "member"):
         raise VbiInputError(f"expected schedule 'earthquake-free' or 'member', got {schedule!r}", field="schedule")
     dt = default_time_step(system) if dt is None else float(dt)
-    t0 = float(system.start_time())
-    t_end = float(system.passage_time()) if t_end is None else float(t_end)
-    if not (math.isfinite(t_end) and t_end > t0):
-        raise VbiInputError(f"expected t_end > the start time {t0:g} s, got {t_end!r}", field="t_end")
-    n_steps = max(int(math.ceil((t_end - t0) / dt - 1e-9)), 1)
+    t0, t_end = run_window(system, t_end, None)
+    grid = StepGrid.spanning(t0, t_end, dt)
     k_start = 0
     if share_prefix and schedule == "earthquake-free":
-        from ._step import quiet_steps
-
-        k_start = min(quiet_steps(t0, dt, float(a), n_steps) for a in np.atleast_1d(np.asarray(motions.t_start)))
-    lin = _linear(system, "linear", linear)
-    std = run_en14363_setup(system, dt, en14363_evaluation)
+        arrivals = np.atleast_1d(np.asarray(motions.t_start))
+        k_start = min(quiet_steps(t0, dt, float(a), grid.n_steps) for a in arrivals)
+    solver = ScanRungeKutta.rk4() if solver is None else solver
     return shared_production_run(
         system,
         motions,
-        lin,
-        jnp.asarray(t0),
-        jnp.asarray(dt),
-        n_steps,
-        _solver(solver),
-        jnp.asarray(drift_tolerance),
-        jnp.asarray(jnp.inf),
-        std,
-        jnp.asarray(k_start),
-        schedule == "earthquake-free",
+        jitted_linearisation(system) if linear is None else linear,
+        StepGrid(grid.t0, grid.dt, jnp.asarray(grid.n_steps)),
+        solver,
+        k_start=jnp.asarray(k_start),
+        t_stop=jnp.asarray(jnp.inf),
+        drift_tolerance=jnp.asarray(drift_tolerance),
+        en14363=run_en14363_setup(system, dt, en14363_evaluation),
+        reference=schedule == "earthquake-free",
     )

@@ -1,118 +1,95 @@
-"""Time integration of the coupled system through diffrax, with the peaks accumulated inside the loop.
+"""The production path: one coupled run on a fixed step, its peaks accumulated inside the loop.
 
-Two paths on the same equations (`coupled_accelerations`, by default with the vehicle linearised about
-steady curving, `vehicle_linearisation`):
+A fixed-step explicit Runge-Kutta diffrax solver (by default `vbi_jax.integrate.ScanRungeKutta.rk4()`, the
+classical 4th-order tableau with its stages in a scan, so the vector field is compiled once) drives the
+coupled field (`vbi_jax.coupled._loop`), the vehicle linearised about steady curving by default
+(`vehicle_linearisation`). The observers accumulate the peaks (per wheel Q/P and offload, per vehicle
+car-body accelerations, bridge midpoint and whole-deck displacements, constraint drift, loss of contact) and
+EN 14363's evaluation beside the paper's (`vbi_jax.metrics.EN14363Evaluation`, docs/safety_evaluation.md).
+Memory does not grow with the number of steps; time histories only at `save_every`. The step must resolve
+the fastest coupled dynamics (the creep damping of the wheelsets, which grows as 1 / V, the flange spring,
+the highest kept mode): the default `dt` is 5 ms at 60 km/h and above, proportionally smaller below.
 
-- **production** (`simulate`, default): a fixed-step explicit Runge-Kutta diffrax solver (by default
-  `vbi_jax.integrate.ScanRungeKutta.rk4()`, the classical 4th-order tableau with its stages in a scan, so the
-  vector field is compiled once) stepped by a `lax.scan` whose carry accumulates the peaks (per wheel
-  Q/P and offload, per vehicle car-body accelerations, bridge midpoint and whole-deck displacements,
-  constraint drift, loss of contact) and the EN 14363-style evaluation beside the paper's (per wheel the
-  20 Hz low-pass states of the wheel forces, a ring buffer of the last 2 m of Y/Q and offload samples, the
-  distance above Nadal's limit: `vbi_jax.metrics.EN14363Evaluation`, docs/safety_evaluation.md). The field
-  evaluated for the outputs at each step's end is the next step's first stage. Memory does not grow with
-  the number of steps; time histories only at `save_every`. The structure makes it cheap: per vehicle a
-  constant 38 x 38 inverse mass matrix (vmapped), one 8n x 8n Cholesky factorisation of the Schur
-  complement for the normal forces, the bridge diagonal in modal coordinates. The step must resolve the
-  fastest coupled dynamics (the creep damping of the wheelsets, which grows as 1 / V, the flange spring,
-  the highest kept mode): the default `dt` is 5 ms at 60 km/h and above (peaks within about 1e-3 of those
-  at 2 ms from 60 to 120 km/h), proportionally smaller below.
-- **reference** (`simulate_reference`): an adaptive implicit diffrax solver (`Kvaerno5`) under a PID
-  controller on a scaled state, as the paper's variable-order stiff solver; peaks from dense output at the
-  save times. Far slower; used to check the production path.
-
-Failures do not raise: `SimulationResult.status` carries flags (non-finite state, constraint drift above
-`drift_tolerance`, solver failure, loss of wheel-rail contact with when and where).
+Failures do not raise: `SimulationResult.status` carries `vbi_jax.Status` bits (non-finite state,
+constraint drift above `drift_tolerance`, loss of wheel-rail contact with when and where).
 """
 
 from __future__ import annotations
 
+import enum
 import math
 
 import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jaxtyping import Array, Float, Int
 
 from .._errors import VbiInputError, check_positive
+from .._status import run_status
 from ..bridge import deck_point_modes
 from ..ground import GroundMotion
 from ..integrate import ScanRungeKutta
-from ..metrics import (
-    EN14363Evaluation,
-    EN14363Peaks,
-    EN14363Setup,
-    evaluate_en14363_history,
-    en14363_setup,
-    window_inside,
-)
-from ..vehicle import LinearVehicle, steady_state, wheel_arc_lengths
-from ._step import (
-    Peaks,
-    PeakObserver,
-    Run,
-    RunCarry,
-    EN14363Observer,
-    _init_peaks,
-    vector_field,
-    no_loss,
-    record_loss,
-    run_start,
-    run_step,
-    update_peaks,
-)
-from ._system import (
-    CoupledAux,
-    CoupledState,
-    CoupledSystem,
-    coupled_accelerations,
-    initial_state_from,
-    vehicle_linearisation,
-)
-
-#: status bits
-STATUS_OK = 0
-STATUS_NONFINITE = 1
-STATUS_DRIFT = 2
-STATUS_SOLVER = 4
-STATUS_CONTACT_LOSS = 8
-_STATUS_TEXT = {
-    STATUS_NONFINITE: "non-finite state",
-    STATUS_DRIFT: "constraint drift above tolerance",
-    STATUS_SOLVER: "solver failure (step-size collapse or too many steps)",
-    STATUS_CONTACT_LOSS: "loss of wheel-rail contact (normal force <= 0)",
-}
-
-
-def status_text(status: int) -> str:
-    """Human-readable reasons of a status bit set (`"ok"` for 0)."""
-    status = int(status)
-    if status == 0:
-        return "ok"
-    return "; ".join(txt for bit, txt in _STATUS_TEXT.items() if status & bit)
+from ..metrics import EN14363Evaluation, EN14363Peaks, EN14363Setup, en14363_setup
+from ..vehicle import LinearVehicle
+from ._field import CoupledAux
+from ._loop import CoupledField, Run, RunCarry, StepGrid, drive, start, start_state
+from ._observers import EN14363Observer, PeakObserver, Peaks
+from ._system import CoupledState, CoupledSystem, vehicle_linearisation
 
 
 class SimulationResult(eqx.Module):
-    """Result of one coupled run: `peaks`, `status` (bit set, see `status_text`), `contact_loss_time` (s,
-    first time a normal force <= 0; inf if never), `contact_loss_vehicle`, `contact_loss_wheel` (-1 if
-    never), `contact_loss_vehicle_time` (n,): each vehicle's first loss (s, inf if never), `final_state`, `history` (a
-    dict of arrays at the save times, or None), and `standard`: the
-    EN 14363-style evaluation per wheel (`vbi_jax.metrics.EN14363Peaks`: max of the 2 m sliding mean of the
-    20 Hz-low-passed Y/Q with its time and position, the offload factor's sliding mean, the distance above
-    Nadal's limit and the flange-climb flag; None when the run was asked for none). `peaks.derailment`
-    stays the paper's instantaneous Q/P (see docs/safety_evaluation.md)."""
+    """Result of one coupled run.
+
+    Fields: `peaks` (`Peaks`); `status` (a bit set of `vbi_jax.Status`); `contact_loss_time` (s, the first
+    time a normal force <= 0; inf if never), `contact_loss_vehicle`, `contact_loss_wheel` (-1 if never),
+    `contact_loss_vehicle_time` (n,): each vehicle's first loss (s, inf if never); `final_state`; `history`
+    (a dict of arrays at the save times, or None); `en14363`: EN 14363's evaluation per wheel
+    (`vbi_jax.metrics.EN14363Peaks`: max of the 2 m sliding mean of the 20 Hz-low-passed Y/Q with its time and
+    position, the offload factor's sliding mean, the distance above Nadal's limit and the flange-climb flag;
+    None when the run was asked for none). `peaks.derailment` is the paper's instantaneous Q/P (see
+    docs/safety_evaluation.md)."""
 
     peaks: Peaks
     status: Int[Array, ""]
     contact_loss_time: Float[Array, ""]
     contact_loss_vehicle: Int[Array, ""]
     contact_loss_wheel: Int[Array, ""]
-    final_state: CoupledState
+    final_state: CoupledState | None
     history: dict | None
     en14363: EN14363Peaks | None = None
     contact_loss_vehicle_time: Float[Array, " n"] | None = None
+
+
+class VehicleModel(enum.Enum):
+    """The vehicle model of a run: `LINEARISED` (the production model: linearised about steady curving,
+    `vehicle_linearisation`) or `EXACT` (the nonlinear trajectory-frame kinematics at every evaluation,
+    several times slower). A run also takes a precomputed `LinearVehicle` in its place."""
+
+    LINEARISED = "linear"
+    EXACT = "exact"
+
+
+def vehicle_model_of(system: CoupledSystem, model) -> LinearVehicle | None:
+    """The vehicle model of a run as the field takes it: a `LinearVehicle` (given, or the jitted linearisation
+    for `VehicleModel.LINEARISED`, computed once per shape and process), or None for `VehicleModel.EXACT`.
+
+    Arguments:
+        system: the coupled system.
+        model: a `VehicleModel` (or its value, `"linear"` / `"exact"`) or a `LinearVehicle`.
+
+    Returns:
+        The `LinearVehicle`, or None for the exact kinematics. Raises `VbiInputError` for anything else."""
+    if isinstance(model, LinearVehicle):
+        return model
+    try:
+        model = VehicleModel(model)
+    except ValueError:
+        raise VbiInputError(
+            f"expected a VehicleModel ({[m.value for m in VehicleModel]}) or a LinearVehicle, got {model!r}",
+            field="vehicle_model",
+        ) from None
+    return jitted_linearisation(system) if model is VehicleModel.LINEARISED else None
 
 
 def deck_watch(system: CoupledSystem):
@@ -123,19 +100,9 @@ def deck_watch(system: CoupledSystem):
     return mid, grid
 
 
-_VEHICLE_MODELS = ("linear", "exact")
-
-
-def _check_vehicle_model(name):
-    if name not in _VEHICLE_MODELS:
-        raise VbiInputError(f"expected vehicle_model in {_VEHICLE_MODELS}, got {name!r}", field="vehicle_model")
-    return name
-
-
 #: compile options of `jitted_linearisation` on the CPU: XLA's elemental emitters instead of its MLIR fusion
-#: emitters compile the paper case's linearisation in 9.2 s against 18.4 s and run it in 18.9 ms against
-#: 21.8 ms, equal to 3.4e-16 (side by side, one core each, no cache). XLA's optimisation level 0 would
-#: compile it faster still but run it in 70 ms, which every run pays: not used
+#: emitters compile the paper case's linearisation in half the time and run it about as fast, equal to
+#: round-off (XLA's optimisation level 0 would compile it faster still but run it several times slower)
 _LINEARISATION_CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 _LINEARISATION_COMPILED: dict = {}
 
@@ -156,41 +123,6 @@ def jitted_linearisation(system: CoupledSystem) -> LinearVehicle:
     return compiled(dyn)
 
 
-def _linear(system, vehicle_model, linear=None):
-    """The vehicle model of a run: `linear` if given (e.g. traced, for gradients), else the jitted
-    linearisation (compiled once per shape and process, shared by every run), or None for "exact"."""
-    if vehicle_model != "linear":
-        return None
-    return jitted_linearisation(system) if linear is None else linear
-
-
-def start_state(system, linear, y0):
-    """The initial state inside the run (so the steady state is solved once, and differentiably)."""
-    if y0 is not None:
-        return y0
-    train = system.train
-    q0 = steady_state(train.vehicle, system.track, train.speed)[0] if linear is None else linear.q_ref
-    return initial_state_from(system, q0)
-
-
-def _solver(name):
-    if isinstance(name, dfx.AbstractSolver):
-        return name
-    table = {
-        "rk3": ScanRungeKutta,
-        "rk4": ScanRungeKutta.rk4,
-        "rk2": ScanRungeKutta.heun,
-        "bosh3": dfx.Bosh3,
-        "tsit5": dfx.Tsit5,
-        "heun": dfx.Heun,
-        "ralston": dfx.Ralston,
-        "dopri5": dfx.Dopri5,
-    }
-    if name not in table:
-        raise VbiInputError(f"expected one of {sorted(table)} or a diffrax solver, got {name!r}", field="solver")
-    return table[name]()
-
-
 def run_en14363_setup(
     system: CoupledSystem,
     dt: float,
@@ -198,10 +130,18 @@ def run_en14363_setup(
     size: int | None = None,
     speed: float | None = None,
 ) -> EN14363Setup | None:
-    """The `EN14363Setup` of a coupled run with step `dt` (s) at the train's speed (or `speed`, m/s): the
-    offload against the vehicle's nominal static wheel load, Nadal's limit from `evaluation`'s flange angle
-    and mu or the vehicle's contact parameters. None for `evaluation` None. Raises `VbiInputError` for bad
-    inputs (e.g. a cut-off at or above the Nyquist frequency 1 / (2 dt))."""
+    """The `EN14363Setup` of a coupled run with step `dt` (s) at the train's speed (or `speed`, m/s).
+
+    Arguments:
+        system: the coupled system (its vehicle's nominal static wheel load and contact parameters).
+        dt: the run's step (s).
+        evaluation: the `EN14363Evaluation` options, or None for none.
+        size: the sliding means' ring-buffer size (samples; default: the window at this speed and step).
+        speed: the train speed (m/s; default the system's).
+
+    Returns:
+        The set-up, or None for `evaluation` None. Raises `VbiInputError` for bad inputs (e.g. a cut-off at
+        or above the Nyquist frequency 1 / (2 dt))."""
     if evaluation is None:
         return None
     if not isinstance(evaluation, EN14363Evaluation):
@@ -216,7 +156,9 @@ def run_en14363_setup(
     )
 
 
-def _history_row(t, state: CoupledState, aux: CoupledAux, mid):
+def history_row(t, state: CoupledState, aux: CoupledAux, mid) -> dict:
+    """A history row at time `t` (s): the deck midpoint's vertical and radial displacement (m), the car-body
+    accelerations (m/s^2), the wheel loads and lateral forces (N), the gaps (m) and the modal coordinates."""
     dm = mid.T @ state.qb
     return {
         "time_s": t,
@@ -231,23 +173,30 @@ def _history_row(t, state: CoupledState, aux: CoupledAux, mid):
     }
 
 
-def production_observers(system: CoupledSystem, t_stop=jnp.inf, en14363: EN14363Setup | None = None) -> tuple:
-    """The production path's observers: the peaks and failure flags over [0, `t_stop`] (s), and the
-    EN 14363-style evaluation when `standard` is given."""
+def production_observers(
+    system: CoupledSystem, t_stop=jnp.inf, en14363: EN14363Setup | None = None, drift_tolerance=1e-5
+) -> tuple:
+    """The production path's observers.
+
+    Arguments:
+        system: the coupled system.
+        t_stop: the end (s) of the peaks' window [0, t_stop].
+        en14363: EN 14363's set-up (`run_en14363_setup`), or None for no such evaluation.
+        drift_tolerance: the largest constraint residual |g_N| (m) before the run is flagged.
+
+    Returns:
+        (`PeakObserver`,) or (`PeakObserver`, `EN14363Observer`)."""
     mid, grid = deck_watch(system)
-    peaks = PeakObserver(mid, grid, jnp.asarray(t_stop, dtype=float))
-    return (peaks,) if en14363 is None else (peaks, EN14363Observer(en14363, jnp.asarray(t_stop, dtype=float)))
+    t_stop = jnp.asarray(t_stop, dtype=float)
+    peaks = PeakObserver(mid, grid, t_stop, jnp.asarray(drift_tolerance, dtype=float))
+    return (peaks,) if en14363 is None else (peaks, EN14363Observer(en14363, t_stop))
 
 
-def production_result(run: Run, observers: tuple, carry: RunCarry, drift_tolerance, history=None) -> SimulationResult:
-    """The `SimulationResult` of a production run from its final carry (status bits from the observers)."""
+def production_result(run: Run, observers: tuple, carry: RunCarry, history=None) -> SimulationResult:
+    """The `SimulationResult` of a production run from its final carry (statuses from the observers)."""
     w = observers[0].finalise(run, carry.observed[0])
     sd = observers[1].finalise(run, carry.observed[1]) if len(observers) > 1 else None
-    status = (
-        jnp.where(w.nonfinite, STATUS_NONFINITE, 0)
-        | jnp.where(w.peaks.max_gap > drift_tolerance, STATUS_DRIFT, 0)
-        | jnp.where(jnp.isfinite(w.loss.time), STATUS_CONTACT_LOSS, 0)
-    )
+    status = run_status(nonfinite=w.nonfinite, drift=w.drift, contact_loss=jnp.isfinite(w.loss.time))
     return SimulationResult(
         peaks=w.peaks,
         status=status,
@@ -263,42 +212,39 @@ def production_result(run: Run, observers: tuple, carry: RunCarry, drift_toleran
 
 @eqx.filter_jit
 def production_run(
-    system,
-    motion,
-    y0,
-    t0,
-    dt,
-    n_chunks,
-    save_every,
-    solver,
-    drift_tolerance,
-    keep_history,
-    linear,
+    field: CoupledField,
+    grid: StepGrid,
+    solver: dfx.AbstractSolver,
+    *,
+    y0: CoupledState | None = None,
+    save_every: int | None = None,
     t_stop=jnp.inf,
+    drift_tolerance=1e-5,
     en14363: EN14363Setup | None = None,
-):
-    """The production path, jitted (`simulate` checks and prepares its arguments): `n_chunks` chunks of
-    `save_every` fixed steps of `solver` from `y0` (None: the steady state, `start_state`), the observers'
-    peaks over [0, `t_stop`] and, with `keep_history`, a history row per chunk."""
-    run = Run(system, motion, linear, t0, dt, solver)
-    observers = production_observers(system, t_stop, en14363)
-    carry = run_start(run, observers, start_state(system, linear, y0))
+) -> SimulationResult:
+    """The production path, jitted (`simulate` checks and prepares its arguments).
+
+    Arguments:
+        field: the run's `CoupledField` (system, ground motion, vehicle model).
+        grid: the `StepGrid` (a static step count).
+        solver: the explicit fixed-step solver.
+        y0: the initial state (None: steady curving, `start_state`).
+        save_every: a history row every that many steps (the run then takes whole chunks of them, up to
+            `save_every - 1` steps past the grid's end), or None for no history.
+        t_stop, drift_tolerance, en14363: the observers' (`production_observers`).
+
+    Returns:
+        The `SimulationResult`."""
+    run = Run(field, grid.t0, grid.dt, solver)
+    observers = production_observers(field.system, t_stop, en14363, drift_tolerance)
+    carry = start(run, observers, start_state(field.system, field.linear, y0))
     mid = observers[0].mid
-
-    def chunk(carry, _):
-        # the step index rides in the carry (no per-step input array: memory independent of the step count)
-        carry, (tb, st, aux) = jax.lax.scan(lambda c, _: run_step(run, observers, c), carry, None, length=save_every)
-        row = (
-            _history_row(
-                tb[-1], jax.tree_util.tree_map(lambda x: x[-1], st), jax.tree_util.tree_map(lambda x: x[-1], aux), mid
-            )
-            if keep_history
-            else None
-        )
-        return carry, row
-
-    carry, hist = jax.lax.scan(chunk, carry, None, length=n_chunks)
-    return production_result(run, observers, carry, drift_tolerance, hist)
+    keep = save_every is not None
+    per = int(save_every) if keep else int(grid.n_steps)
+    n_chunks = max(-(-int(grid.n_steps) // per), 1)
+    row = (lambda t, st, aux: history_row(t, st, aux, mid)) if keep else None
+    carry, hist = drive(run, observers, carry, steps=n_chunks * per, save_every=per, history=row)
+    return production_result(run, observers, carry, hist)
 
 
 def default_time_step(system: CoupledSystem, base: float = 5e-3, base_speed: float = 60.0 / 3.6) -> float:
@@ -308,6 +254,16 @@ def default_time_step(system: CoupledSystem, base: float = 5e-3, base_speed: flo
     return float(base * min(1.0, v / base_speed))
 
 
+def run_window(system: CoupledSystem, t_end: float | None, t_start: float | None) -> tuple[float, float]:
+    """(start, end) times (s) of a run: `t_start` (default `system.start_time()`, the settling run's start) and
+    `t_end` (default the passage time, the last axle off the deck); raises `VbiInputError` unless end > start."""
+    t_end = float(system.passage_time()) if t_end is None else t_end
+    t0 = float(system.start_time()) if t_start is None else float(t_start)
+    if not (math.isfinite(float(t_end)) and float(t_end) > t0):
+        raise VbiInputError(f"expected t_end > the start time {t0:g} s, got {t_end!r}", field="t_end")
+    return t0, float(t_end)
+
+
 def simulate(
     system: CoupledSystem,
     motion: GroundMotion | None = None,
@@ -315,268 +271,58 @@ def simulate(
     t_end: float | None = None,
     dt: float | None = None,
     save_every: int | None = None,
-    solver="rk4",
+    solver: dfx.AbstractSolver | None = None,
     drift_tolerance: float = 1e-5,
     initial: CoupledState | None = None,
-    vehicle_model: str = "linear",
-    linear: LinearVehicle | None = None,
+    vehicle_model: VehicleModel | LinearVehicle | str = VehicleModel.LINEARISED,
     t_start: float | None = None,
     en14363_evaluation: EN14363Evaluation | None = EN14363Evaluation(),
 ) -> SimulationResult:
-    """Production path: the coupled run from the start of the settling run `system.start_time()` (< 0) to
-    `t_end` (s; default the passage time, last axle off the deck), fixed step `dt` (s; default
-    `default_time_step(system)`: 5 ms at 60 km/h and above). t = 0 is the first axle at the deck entry;
-    peaks count from there.
+    """The production path: the coupled run from the start of the settling run to `t_end`.
 
-    `motion`: `GroundMotion` (its `t_start` is the earthquake arrival relative to the train's t = 0) or None;
-    `save_every`: keep a history row every that many steps (None: no history, peaks only);
-    `solver`: an explicit fixed-step solver: `"rk4"` (default: the classical 4th-order tableau as
-    `vbi_jax.integrate.ScanRungeKutta`, its stages in a scan so the vector field is compiled once), `"rk3"`
-    (Bogacki-Shampine), `"rk2"`, or diffrax's own (`"bosh3"`, `"tsit5"`, `"heun"`, ...), or a solver
-    instance;
-    `drift_tolerance` (m): largest |g_N| before the run is flagged;
-    `vehicle_model`: `"linear"` (default: linearised about steady curving, `vehicle_linearisation`) or
-    `"exact"` (the nonlinear trajectory-frame kinematics at every evaluation, several times slower);
-    `linear`: a precomputed `vehicle_linearisation(system)` (default: computed here by a jitted function
-    shared by all runs; pass one computed inside your own traced function to differentiate through it);
-    `t_start`: the time of `initial` (default `system.start_time()`, the start of the settling run), e.g. a
-    previous run's end to continue it;
-    `en14363_evaluation`: the EN 14363-style evaluation computed in the loop beside the paper's
-    instantaneous peaks (`vbi_jax.metrics.EN14363Evaluation`; default: 20 Hz 4th-order Butterworth low-pass
-    of the wheel forces, 2 m sliding mean of Y/Q and of the offload factor, Nadal's limit of the flange
-    angle (70 degrees) and the contact's mu, flange climb above it over more than 2 m), into
-    `result.en14363`; None: none (`result.en14363` is None). The paper's peaks do not depend on it.
-    The step count `ceil(t_end / dt)` is static: runs with the same count share one compilation."""
+    t = 0 is the first axle at the deck entry; peaks count from there. The step count
+    `step_count(t_start, t_end, dt)` is static: runs with the same count share one compilation.
+
+    Arguments:
+        system: the `CoupledSystem`.
+        motion: the `GroundMotion` (its `t_start` is the earthquake's arrival relative to the train's t = 0),
+            or None for no earthquake.
+        t_end: the end (s; default the passage time, last axle off the deck).
+        dt: the step (s; default `default_time_step(system)`: 5 ms at 60 km/h and above).
+        save_every: a history row every that many steps (None: no history, peaks only).
+        solver: an explicit fixed-step diffrax solver (default `ScanRungeKutta.rk4()`, the classical
+            4th-order tableau with its stages in a scan so the vector field is compiled once; e.g.
+            `ScanRungeKutta()` (Bogacki-Shampine), `diffrax.Tsit5()`).
+        drift_tolerance: the largest |g_N| (m) before the run is flagged.
+        initial: the state at `t_start` (default: steady curving, the bridge at rest).
+        vehicle_model: `VehicleModel.LINEARISED` (default), `VehicleModel.EXACT`, or a precomputed
+            `LinearVehicle` (e.g. one computed inside your own traced function, to differentiate through it).
+        t_start: the time of `initial` (default `system.start_time()`), e.g. a previous run's end.
+        en14363_evaluation: EN 14363's evaluation computed in the loop beside the paper's instantaneous peaks
+            (`vbi_jax.metrics.EN14363Evaluation`; default: 20 Hz 4th-order Butterworth low-pass of the wheel
+            forces, 2 m sliding means of Y/Q and of the offload factor, Nadal's limit of the 70 degree
+            flange and the contact's mu); None: none. The paper's peaks do not depend on it.
+
+    Returns:
+        The `SimulationResult`."""
     dt = default_time_step(system) if dt is None else check_positive(dt, "dt")
-    if t_end is None:
-        t_end = float(system.passage_time())
-    t0 = float(system.start_time()) if t_start is None else float(t_start)
-    if not (math.isfinite(float(t_end)) and float(t_end) > t0):
-        raise VbiInputError(f"expected t_end > the start time {t0:g} s, got {t_end!r}", field="t_end")
-    t_end = float(t_end)
-    n_steps = max(int(math.ceil((t_end - t0) / dt - 1e-9)), 1)
-    keep = save_every is not None
-    se = int(save_every) if keep else n_steps
-    if se < 1:
+    t0, t_end = run_window(system, t_end, t_start)
+    grid = StepGrid.spanning(t0, t_end, dt)
+    if save_every is not None and int(save_every) < 1:
         raise VbiInputError(f"expected save_every >= 1, got {save_every!r}", field="save_every")
-    n_chunks = max(-(-n_steps // se), 1)  # whole chunks: may run up to save_every - 1 steps past t_end
-    std = run_en14363_setup(system, dt, en14363_evaluation)
+    solver = ScanRungeKutta.rk4() if solver is None else solver
+    if not isinstance(solver, dfx.AbstractSolver):
+        raise VbiInputError(f"expected a diffrax solver instance, got {solver!r}", field="solver")
+    field = CoupledField(system, motion, vehicle_model_of(system, vehicle_model))
     # t_stop (no end to the peaks' window) passed as an array, as the campaign's: a run with another t_stop
     # is the same compiled program
     return production_run(
-        system,
-        motion,
-        initial,
-        jnp.asarray(t0),
-        jnp.asarray(dt),
-        n_chunks,
-        se,
-        _solver(solver),
-        jnp.asarray(drift_tolerance),
-        keep,
-        _linear(system, _check_vehicle_model(vehicle_model), linear),
-        jnp.asarray(jnp.inf),
-        en14363=std,
-    )
-
-
-def _state_scales(system: CoupledSystem, length: float = 1e-3, velocity: float = 1e-2):
-    """Scales of the state (its typical magnitudes): vehicle DOFs `length` (m or rad), rates `velocity`, modal
-    coordinates such that each mode's largest deck displacement is `length`. The adaptive reference path
-    controls the error of state / scale, so its tolerances are relative to these (not to metres: the
-    paper's absolute 1e-4 in metres would be a fifth of the deck's response)."""
-    dm = jnp.max(jnp.abs(system.modal.deck_modes[..., :3]), axis=(1, 2))
-    sb = length / jnp.maximum(dm, 1e-30)
-    n = system.n_vehicles
-    return CoupledState(jnp.full((n, 38), length), jnp.full((n, 38), velocity), sb, sb * (velocity / length))
-
-
-def _scaled_field(t, z, args):
-    system, motion, linear, S = args
-    y = jax.tree_util.tree_map(lambda a, b: a * b, z, S)
-    f = vector_field(t, y, (system, motion, linear))
-    return jax.tree_util.tree_map(lambda a, b: a / b, f, S)
-
-
-#: the reference path's adaptive solvers: implicit (the dense Jacobian of the whole field, factorised) or
-#: explicit (no Jacobian: compiles the exact vehicle model in seconds rather than many minutes)
-_REFERENCE_SOLVERS = {"kvaerno5": dfx.Kvaerno5, "tsit5": dfx.Tsit5, "dopri5": dfx.Dopri5, "dopri8": dfx.Dopri8}
-
-
-def _reference_solver(solver):
-    if isinstance(solver, dfx.AbstractAdaptiveSolver):
-        return solver
-    if solver not in _REFERENCE_SOLVERS:
-        raise VbiInputError(
-            f"expected one of {sorted(_REFERENCE_SOLVERS)} or an adaptive diffrax solver, got {solver!r}",
-            field="solver",
-        )
-    return _REFERENCE_SOLVERS[solver]()
-
-
-@eqx.filter_jit
-def _reference(
-    system,
-    motion,
-    y0,
-    t0,
-    t1,
-    ts,
-    rtol,
-    atol,
-    dt0,
-    max_steps,
-    drift_tolerance,
-    linear,
-    en14363=None,
-    solver=dfx.Kvaerno5(),
-):
-    y0 = start_state(system, linear, y0)
-    S = _state_scales(system)
-    z0 = jax.tree_util.tree_map(lambda a, b: a / b, y0, S)
-    sol = dfx.diffeqsolve(
-        dfx.ODETerm(_scaled_field),
+        field,
+        grid,
         solver,
-        t0,
-        t1,
-        dt0,
-        z0,
-        args=(system, motion, linear, S),
-        saveat=dfx.SaveAt(ts=ts),
-        stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
-        max_steps=max_steps,
-        throw=False,
+        y0=initial,
+        save_every=None if save_every is None else int(save_every),
+        t_stop=jnp.asarray(jnp.inf),
+        drift_tolerance=jnp.asarray(drift_tolerance),
+        en14363=run_en14363_setup(system, dt, en14363_evaluation),
     )
-    states = jax.tree_util.tree_map(lambda a, b: a * b, sol.ys, S)
-    mid, grid = deck_watch(system)
-    aux = jax.vmap(lambda t, st: coupled_accelerations(system, t, st, motion, linear)[2])(ts, states)
-
-    def body(carry, x):
-        pk, loss = carry
-        t, st, ax = x
-        return (update_peaks(pk, ax, st, system, mid, grid, t), record_loss(loss, ax, t)), None
-
-    loss0 = no_loss(system.n_vehicles)
-    (pk, loss), _ = jax.lax.scan(body, (_init_peaks(system.n_vehicles), loss0), (ts, states, aux))
-    ok = sol.result == dfx.RESULTS.successful
-    finite = jnp.all(jnp.isfinite(aux.P))
-    status = (
-        jnp.where(ok, 0, STATUS_SOLVER)
-        | jnp.where(finite, 0, STATUS_NONFINITE)
-        | jnp.where(pk.max_gap > drift_tolerance, STATUS_DRIFT, 0)
-        | jnp.where(jnp.isfinite(loss.time), STATUS_CONTACT_LOSS, 0)
-    )
-    hist = jax.vmap(lambda t, st, ax: _history_row(t, st, ax, mid))(ts, states, aux)
-    final = jax.tree_util.tree_map(lambda a: a[-1], states)
-    std = None
-    if en14363 is not None:  # on the saved samples, the state steady at the first one
-        pos = jax.vmap(lambda t, st: wheel_arc_lengths(system.train, t, st.qv))(ts, states)
-        std = evaluate_en14363_history(en14363, ts, aux.Q, aux.P, pos, window_inside(en14363, ts))
-    return SimulationResult(
-        peaks=pk,
-        status=status,
-        contact_loss_time=loss.time,
-        contact_loss_vehicle=loss.vehicle,
-        contact_loss_wheel=loss.wheel,
-        final_state=final,
-        history=hist,
-        en14363=std,
-        contact_loss_vehicle_time=loss.vehicle_time,
-    ), sol.stats["num_steps"]
-
-
-def simulate_reference(
-    system: CoupledSystem,
-    motion: GroundMotion | None = None,
-    *,
-    t_end: float | None = None,
-    save_dt: float = 1e-3,
-    rtol: float = 1e-6,
-    atol: float = 1e-6,
-    dt0: float = 1e-4,
-    max_steps: int = 2_000_000,
-    drift_tolerance: float = 1e-5,
-    initial: CoupledState | None = None,
-    vehicle_model: str = "linear",
-    t_start: float | None = None,
-    en14363_evaluation: EN14363Evaluation | None = EN14363Evaluation(),
-    solver="kvaerno5",
-) -> SimulationResult:
-    """Reference path: the same run with an adaptive solver under a PID controller, on the state scaled by
-    `_state_scales` (so `rtol`, `atol` are relative to 1 mm, 1 cm/s and each mode's 1 mm of deck
-    displacement). Peaks are taken at the save times (`save_dt`, s); the whole history is returned. The
-    number of accepted+rejected steps is in `result.history["n_steps"]`.
-    `solver`: `"kvaerno5"` (default: diffrax's implicit `Kvaerno5`; it factorises the dense Jacobian of
-    the whole system, so use small systems or be patient, and the exact vehicle model's Jacobian takes
-    many minutes to compile), `"tsit5"`, `"dopri5"` or `"dopri8"` (explicit: no Jacobian, the choice for
-    `vehicle_model="exact"`; at tight tolerances they take the steps the wheelsets' creep damping needs), or
-    an adaptive diffrax solver instance. Run the exact-vehicle Tsit5 reference in a process pinned to one
-    core (`taskset -c 0`, or `vbi_jax._jaxconfig.pin_to_one_cpu(0)` before the first computation): on two
-    cores XLA:CPU (jaxlib 0.10.2) at times never completed it, every thread idle (4 of 5 tries; with
-    `scan_kind="lax"` 3 of 3); pinned it always did.
-    `vehicle_model` as in `simulate` (the same equations as the production path by default; `"exact"`
-    starts from the exact model's steady curving, equal to the linearised model's to round-off); `t_start`
-    and `initial` as in `simulate`; `en14363_evaluation` as in `simulate`, on the save times (every
-    `save_dt`), the state steady at the first one."""
-    solver = _reference_solver(solver)
-    save_dt = check_positive(save_dt, "save_dt")
-    if t_end is None:
-        t_end = float(system.passage_time())
-    t0 = float(system.start_time()) if t_start is None else float(t_start)
-    n = int(round((t_end - t0) / save_dt))
-    ts = jnp.asarray(t0 + save_dt * np.arange(1, n + 1))
-    y0 = initial
-    res, n_steps = _reference(
-        system,
-        motion,
-        y0,
-        jnp.asarray(t0),
-        jnp.asarray(t0 + n * save_dt),
-        ts,
-        float(rtol),
-        float(atol),
-        float(dt0),
-        int(max_steps),
-        jnp.asarray(drift_tolerance),
-        _linear(system, _check_vehicle_model(vehicle_model)),
-        run_en14363_setup(system, save_dt, en14363_evaluation),
-        solver,
-    )
-    hist = dict(res.history)
-    hist["n_steps"] = n_steps
-    return eqx.tree_at(lambda r: r.history, res, hist)
-
-
-#: the signals `history_differences` compares by default
-HISTORY_SIGNALS = (
-    "wheel_load",
-    "lateral_force",
-    "car_acc_vertical",
-    "car_acc_lateral",
-    "midspan_vertical_m",
-    "midspan_radial_m",
-    "qb",
-)
-
-
-def history_differences(run: SimulationResult, ref: SimulationResult, signals=HISTORY_SIGNALS) -> dict:
-    """Per signal of `signals` (keys of both results' `history`): the largest |run - ref| over `ref`'s save
-    times, over `ref`'s largest |value| (dimensionless). `ref`'s times must be the first rows of `run`'s
-    (e.g. a production run with `save_every=1` against a reference with `save_dt` its step); raises
-    `VbiInputError` otherwise."""
-    t_ref = np.asarray(ref.history["time_s"])
-    t_run = np.asarray(run.history["time_s"])[: t_ref.size]
-    if t_run.size != t_ref.size or np.max(np.abs(t_run - t_ref)) > 1e-9:
-        raise VbiInputError(
-            f"expected the reference's {t_ref.size} save times to be the first rows of the run's "
-            f"history ({t_run.size} rows compared)",
-            field="history",
-        )
-    n = t_ref.size
-    return {
-        name: float(
-            np.max(np.abs(np.asarray(run.history[name])[:n] - np.asarray(ref.history[name])))
-            / np.max(np.abs(np.asarray(ref.history[name])))
-        )
-        for name in signals
-    }

@@ -26,20 +26,10 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
-from ..coupled import (
-    STATUS_CONTACT_LOSS,
-    STATUS_DRIFT,
-    STATUS_NONFINITE,
-    CoupledSystem,
-    Run,
-    deck_watch,
-    default_time_step,
-    run_start,
-    run_step,
-    start_state,
-    vehicle_linearisation,
-)
+from .._status import run_status
+from ..coupled import CoupledSystem, default_time_step, step_count, vehicle_linearisation
 from ..integrate import ScanRungeKutta
+from ..internal import AbstractObserver, CoupledField, Run, deck_watch, drive, start, start_state, wheel_measures
 
 #: the smooth measures, in this order in every array of `SmoothResponse`
 MEASURES: tuple[str, ...] = (
@@ -77,7 +67,7 @@ class SmoothResponse(eqx.Module):
 def default_n_steps(system: CoupledSystem) -> int:
     """Steps of the production default dt (`default_time_step`) over the run, rounded up to a product of two
     near-equal factors (the checkpointed scan's chunks)."""
-    n = math.ceil((float(system.passage_time()) - float(system.start_time())) / default_time_step(system) - 1e-9)
+    n = step_count(float(system.start_time()), float(system.passage_time()), default_time_step(system))
     inner = max(int(math.ceil(math.sqrt(n))), 1)
     return inner * int(math.ceil(n / inner))
 
@@ -100,10 +90,7 @@ def window_start(system: CoupledSystem, n_steps: int, end: float | None = None) 
 
 def _samples(system, aux, state, mid):
     """The samples of each measure at one time, scaled by the measure's scale (a tuple of 1-D arrays)."""
-    P0 = system.train.vehicle.nominal_wheel_load
-    P = aux.P
-    qp = jnp.abs(aux.Q) / jnp.maximum(P, 1.0)
-    off = (P0 - P) / P0
+    qp, off = wheel_measures(system, aux)
     dm = mid.T @ state.qb
     av, al = aux.car_acc_vertical, aux.car_acc_lateral
     rad, ver = -dm[1], dm[2]
@@ -118,14 +105,7 @@ def _samples(system, aux, state, mid):
     return tuple(x / s for x, s in zip(raw, MEASURE_SCALES))
 
 
-def _split(n_steps: int):
-    inner = max(int(math.isqrt(n_steps)), 1)
-    while n_steps % inner:
-        inner -= 1
-    return n_steps // inner, inner
-
-
-class KSObserver(eqx.Module):
+class KSObserver(AbstractObserver):
     """Running KS aggregates of `MEASURES` over the steps k >= `k_start`: (log-sum-exps of rho x / s, true
     peaks of x / s, the largest |g_N| (m), non-finite flag, contact-loss flag); `mid` (m, 4) the deck
     midpoint's mode shapes."""
@@ -180,30 +160,19 @@ def smooth_response(
     computed here, so it is differentiated with the rest). `cubic_ground`: interpolate the record by
     Catmull-Rom cubics (`GroundMotion.smooth`), so that the response is C1 in the speed (the step times
     move with it; the production path's linear interpolant gives a kink at every sample a step crosses,
-    and central differences then disagree with the derivative by up to a few percent). Differentiable with respect to
-    every array leaf
-    of `system` and `motion`; vmappable. Static: `n_steps`, `k_start`."""
+    and central differences then disagree with the derivative by up to a few percent). Differentiable with
+    respect to every array leaf of `system` and `motion`; vmappable. Static: `n_steps`, `k_start`."""
     linear = vehicle_linearisation(system) if linear is None else linear
     if motion is not None and cubic_ground:
         motion = motion.smooth()
     t0 = system.start_time()
     t1 = system.passage_time() if end is None else end / system.train.speed
     dt = (t1 - t0) / n_steps
-    run = Run(system, motion, linear, t0, dt, ScanRungeKutta.rk4())
+    run = Run(CoupledField(system, motion, linear), t0, dt, ScanRungeKutta.rk4())
     mid, _ = deck_watch(system)
     observers = (KSObserver(mid, jnp.asarray(rho, dtype=float), jnp.asarray(k_start)),)
-    n_outer, n_inner = _split(n_steps)
-
-    @jax.checkpoint
-    def one(carry, _):
-        return run_step(run, observers, carry)[0], None
-
-    @jax.checkpoint
-    def chunk(carry, _):
-        return jax.lax.scan(one, carry, None, length=n_inner)[0], None
-
-    carry = run_start(run, observers, start_state(system, linear, None))
-    carry, _ = jax.lax.scan(chunk, carry, None, length=n_outer)
+    carry = start(run, observers, start_state(system, linear, None))
+    carry, _ = drive(run, observers, carry, steps=n_steps, checkpoint=True)
     lse, pk, gap, bad, lost = carry.observed[0]
     scales = jnp.asarray(MEASURE_SCALES)
     rho = observers[0].rho
@@ -211,11 +180,7 @@ def smooth_response(
         [8 * system.n_vehicles, 8 * system.n_vehicles, 2 * system.n_vehicles, 2 * system.n_vehicles, 2, 2], dtype=float
     )
     n_samples = n_per_step * (n_steps + 1 - jnp.asarray(k_start))
-    status = (
-        jnp.where(bad, STATUS_NONFINITE, 0)
-        | jnp.where(gap > drift_tolerance, STATUS_DRIFT, 0)
-        | jnp.where(lost, STATUS_CONTACT_LOSS, 0)
-    )
+    status = run_status(nonfinite=bad, drift=gap > drift_tolerance, contact_loss=lost)
     return SmoothResponse(
         ks=scales * lse / rho, peak=scales * pk, bound=scales * jnp.log(n_samples) / rho, status=status, dt=dt
     )

@@ -13,7 +13,8 @@ import pandas as pd
 
 from ..bridge import BridgeSpec, assemble_bridge, bridge_seismic_response, deck_point_modes, modal_reduction
 from ..bridge import traffic_mass_model
-from ..coupled import build_coupled_system, simulate, status_text
+from .._status import status_text
+from ..coupled import build_coupled_system, simulate
 from ._common import out_dir, paper_record, plt, write_json
 
 #: The paper's stated values (Section 3.1 and 3.3).

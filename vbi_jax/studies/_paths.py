@@ -24,11 +24,19 @@ from __future__ import annotations
 
 import time
 
+import diffrax as dfx
 import jax
 import numpy as np
 
 from ..bridge import BridgeSpec
-from ..coupled import build_coupled_system, default_time_step, history_differences, simulate, simulate_reference
+from ..coupled import (
+    VehicleModel,
+    build_coupled_system,
+    default_time_step,
+    history_differences,
+    simulate,
+    simulate_reference,
+)
 from ..ground import synthetic_ground_motion
 from ._common import out_dir, write_json
 
@@ -170,8 +178,8 @@ def _exact_vehicle_comparison(system, motion, start, t_a, t_end, dt, tol) -> dic
         save_dt=dt,
         initial=start,
         t_start=t_a,
-        solver="tsit5",
-        vehicle_model="exact",
+        solver=dfx.Tsit5(),
+        vehicle_model=VehicleModel.EXACT,
         en14363_evaluation=None,
     )
     jax.block_until_ready(ref.status)
@@ -181,7 +189,10 @@ def _exact_vehicle_comparison(system, motion, start, t_a, t_end, dt, tol) -> dic
         "status": int(ref.status),
         "peaks": _peaks(ref),
     }
-    for name, model in (("production", "linear"), ("exact_vehicle_at_production_step", "exact")):
+    for name, model in (
+        ("production", VehicleModel.LINEARISED),
+        ("exact_vehicle_at_production_step", VehicleModel.EXACT),
+    ):
         run = simulate(
             system,
             motion,

@@ -1,0 +1,220 @@
+"""The reference path: the coupled run with an adaptive diffrax solver, the check of the production path.
+
+The same field as the production path (`vbi_jax.coupled._loop.CoupledField`) under a PID step-size
+controller on a scaled state, as the paper's variable-order stiff solver; the peaks and statuses come from
+the production path's `PeakObserver` over the dense output at the save times. Far slower.
+"""
+
+from __future__ import annotations
+
+import diffrax as dfx
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._errors import VbiInputError, check_positive
+from .._status import run_status
+from ..ground import GroundMotion
+from ..metrics import EN14363Evaluation, evaluate_en14363_history, window_inside
+from ..vehicle import N_DOF, wheel_arc_lengths
+from ._loop import CoupledField, Run, start_state, vector_field
+from ._simulate import (
+    SimulationResult,
+    VehicleModel,
+    history_row,
+    production_observers,
+    run_en14363_setup,
+    run_window,
+    vehicle_model_of,
+)
+from ._system import CoupledState, CoupledSystem
+
+
+def state_scales(system: CoupledSystem, length: float = 1e-3, velocity: float = 1e-2) -> CoupledState:
+    """Scales of the state (its typical magnitudes): vehicle DOFs `length` (m or rad), rates `velocity`, modal
+    coordinates such that each mode's largest deck displacement is `length`. The adaptive reference path
+    controls the error of state / scale, so its tolerances are relative to these (not to metres: the
+    paper's absolute 1e-4 in metres would be a fifth of the deck's response)."""
+    dm = jnp.max(jnp.abs(system.modal.deck_modes[..., :3]), axis=(1, 2))
+    sb = length / jnp.maximum(dm, 1e-30)
+    n = system.n_vehicles
+    return CoupledState(jnp.full((n, N_DOF), length), jnp.full((n, N_DOF), velocity), sb, sb * (velocity / length))
+
+
+def _scaled_field(t, z, args):
+    field, S = args
+    y = jax.tree_util.tree_map(lambda a, b: a * b, z, S)
+    f = vector_field(t, y, field)
+    return jax.tree_util.tree_map(lambda a, b: a / b, f, S)
+
+
+@eqx.filter_jit
+def _reference_run(field: CoupledField, y0, t0, t1, ts, save_dt, rtol, atol, dt0, max_steps, drift_tolerance,
+                   en14363, solver):  # fmt: skip
+    system = field.system
+    y0 = start_state(system, field.linear, y0)
+    S = state_scales(system)
+    z0 = jax.tree_util.tree_map(lambda a, b: a / b, y0, S)
+    sol = dfx.diffeqsolve(
+        dfx.ODETerm(_scaled_field),
+        solver,
+        t0,
+        t1,
+        dt0,
+        z0,
+        args=(field, S),
+        saveat=dfx.SaveAt(ts=ts),
+        stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
+        max_steps=max_steps,
+        throw=False,
+    )
+    states = jax.tree_util.tree_map(lambda a, b: a * b, sol.ys, S)
+    aux = jax.vmap(lambda t, st: field(t, st)[1])(ts, states)
+    # the saved samples through the production path's observer, the first starting it
+    run = Run(field, t0, save_dt, solver)
+    (peaks,) = production_observers(system, jnp.inf, None, drift_tolerance)
+    first = jax.tree_util.tree_map(lambda a: a[0], (ts, states, aux))
+    rest = jax.tree_util.tree_map(lambda a: a[1:], (ts, states, aux))
+
+    def body(value, x):
+        t, st, ax = x
+        return peaks.update(run, value, 0, t, st, ax), None
+
+    value, _ = jax.lax.scan(body, peaks.init(run, *first), rest)
+    w = peaks.finalise(run, value)
+    status = run_status(
+        nonfinite=w.nonfinite,
+        drift=w.drift,
+        solver=sol.result != dfx.RESULTS.successful,
+        contact_loss=jnp.isfinite(w.loss.time),
+    )
+    hist = jax.vmap(lambda t, st, ax: history_row(t, st, ax, peaks.mid))(ts, states, aux)
+    final = jax.tree_util.tree_map(lambda a: a[-1], states)
+    sd = None
+    if en14363 is not None:  # on the saved samples, the state steady at the first one
+        pos = jax.vmap(lambda t, st: wheel_arc_lengths(system.train, t, st.qv))(ts, states)
+        sd = evaluate_en14363_history(en14363, ts, aux.Q, aux.P, pos, window_inside(en14363, ts))
+    result = SimulationResult(
+        peaks=w.peaks,
+        status=status,
+        contact_loss_time=w.loss.time,
+        contact_loss_vehicle=w.loss.vehicle,
+        contact_loss_wheel=w.loss.wheel,
+        final_state=final,
+        history=hist,
+        en14363=sd,
+        contact_loss_vehicle_time=w.loss.vehicle_time,
+    )
+    return result, sol.stats["num_steps"]
+
+
+def simulate_reference(
+    system: CoupledSystem,
+    motion: GroundMotion | None = None,
+    *,
+    t_end: float | None = None,
+    save_dt: float = 1e-3,
+    rtol: float = 1e-6,
+    atol: float = 1e-6,
+    dt0: float = 1e-4,
+    max_steps: int = 2_000_000,
+    drift_tolerance: float = 1e-5,
+    initial: CoupledState | None = None,
+    vehicle_model: VehicleModel | str = VehicleModel.LINEARISED,
+    t_start: float | None = None,
+    en14363_evaluation: EN14363Evaluation | None = EN14363Evaluation(),
+    solver: dfx.AbstractAdaptiveSolver | None = None,
+) -> SimulationResult:
+    """The reference path: the production run's equations with an adaptive solver under a PID controller.
+
+    The state is scaled by `state_scales`, so `rtol` and `atol` are relative to 1 mm, 1 cm/s and each mode's
+    1 mm of deck displacement. Peaks are taken at the save times; the whole history is returned, with the
+    number of accepted and rejected steps in `result.history["n_steps"]`.
+
+    Arguments:
+        system, motion, t_end, drift_tolerance, initial, t_start, en14363_evaluation: as `simulate` (EN 14363's
+            evaluation on the save times, the state steady at the first one).
+        save_dt: the interval of the save times (s).
+        rtol, atol: the controller's tolerances on the scaled state.
+        dt0: the first step (s).
+        max_steps: the most steps before the run is flagged `Status.SOLVER`.
+        vehicle_model: `VehicleModel.LINEARISED` (default) or `VehicleModel.EXACT` (its steady curving equal
+            to the linearised model's to round-off).
+        solver: an adaptive diffrax solver (default `diffrax.Kvaerno5()`, implicit: it factorises the dense
+            Jacobian of the whole system, so use small systems or be patient; the exact vehicle model's
+            Jacobian takes many minutes to compile: use an explicit one such as `diffrax.Tsit5()` there,
+            which takes the steps the wheelsets' creep damping needs at tight tolerances). Run an
+            exact-vehicle Tsit5 reference in a process pinned to one core (`taskset -c 0`, or
+            `vbi_jax._jaxconfig.pin_to_one_cpu(0)` before the first computation): on two cores XLA:CPU can
+            leave it waiting with every thread idle.
+
+    Returns:
+        The `SimulationResult`."""
+    solver = dfx.Kvaerno5() if solver is None else solver
+    if not isinstance(solver, dfx.AbstractAdaptiveSolver):
+        raise VbiInputError(f"expected an adaptive diffrax solver instance, got {solver!r}", field="solver")
+    save_dt = check_positive(save_dt, "save_dt")
+    if isinstance(vehicle_model, eqx.Module):
+        raise VbiInputError("expected a VehicleModel, got a LinearVehicle", field="vehicle_model")
+    t_end = float(system.passage_time()) if t_end is None else t_end
+    t0 = float(system.start_time()) if t_start is None else float(t_start)
+    n = int(round((t_end - t0) / save_dt))
+    if n < 1:
+        run_window(system, t_end, t_start)  # raises for an end at or before the start
+        raise VbiInputError(f"expected t_end at least save_dt = {save_dt:g} s after the start", field="t_end")
+    ts = jnp.asarray(t0 + save_dt * np.arange(1, n + 1))
+    field = CoupledField(system, motion, vehicle_model_of(system, vehicle_model))
+    res, n_steps = _reference_run(
+        field,
+        initial,
+        jnp.asarray(t0),
+        jnp.asarray(t0 + n * save_dt),
+        ts,
+        jnp.asarray(save_dt),
+        float(rtol),
+        float(atol),
+        float(dt0),
+        int(max_steps),
+        jnp.asarray(drift_tolerance),
+        run_en14363_setup(system, save_dt, en14363_evaluation),
+        solver,
+    )
+    hist = dict(res.history)
+    hist["n_steps"] = n_steps
+    return eqx.tree_at(lambda r: r.history, res, hist)
+
+
+#: the signals `history_differences` compares by default
+HISTORY_SIGNALS = (
+    "wheel_load",
+    "lateral_force",
+    "car_acc_vertical",
+    "car_acc_lateral",
+    "midspan_vertical_m",
+    "midspan_radial_m",
+    "qb",
+)
+
+
+def history_differences(run: SimulationResult, ref: SimulationResult, signals=HISTORY_SIGNALS) -> dict:
+    """Per signal of `signals` (keys of both results' `history`): the largest |run - ref| over `ref`'s save
+    times, over `ref`'s largest |value| (dimensionless). `ref`'s times must be the first rows of `run`'s
+    (e.g. a production run with `save_every=1` against a reference with `save_dt` its step); raises
+    `VbiInputError` otherwise."""
+    t_ref = np.asarray(ref.history["time_s"])
+    t_run = np.asarray(run.history["time_s"])[: t_ref.size]
+    if t_run.size != t_ref.size or np.max(np.abs(t_run - t_ref)) > 1e-9:
+        raise VbiInputError(
+            f"expected the reference's {t_ref.size} save times to be the first rows of the run's "
+            f"history ({t_run.size} rows compared)",
+            field="history",
+        )
+    n = t_ref.size
+    return {
+        name: float(
+            np.max(np.abs(np.asarray(run.history[name])[:n] - np.asarray(ref.history[name])))
+            / np.max(np.abs(np.asarray(ref.history[name])))
+        )
+        for name in signals
+    }
