@@ -1,5 +1,6 @@
-"""Campaign stage: scenario tables (grids, Monte Carlo and Latin hypercube samples, files, validation before
-any compute), a resumable Parquet results store with atomic chunk writes, and the exceedance statistics of the
+"""Campaign stage: the runs of a scenario table (the tables themselves are `vbi_jax.scenario`'s: grids, Monte
+Carlo and Latin hypercube samples, files, validation before any compute, re-exported here), a resumable
+Parquet results store with atomic chunk writes, and the exceedance statistics of the
 results (Wilson and bootstrap intervals, per-vehicle and whole-train exceedance tables, convergence, exceedance
 per bin of a scenario parameter, lognormal fragility fits) with their plots.
 
@@ -11,38 +12,40 @@ section, `vbi_jax.metrics.EN14363Evaluation`); the report uses the paper's by de
 """
 
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
-from ._scenarios import DEFAULT_SCENARIO as DEFAULT_SCENARIO
-from ._scenarios import DISTRIBUTIONS as DISTRIBUTIONS
-from ._scenarios import SCENARIO_COLUMNS as SCENARIO_COLUMNS
-from ._scenarios import SYNTHETIC as SYNTHETIC
-from ._scenarios import sample_scenarios as sample_scenarios
-from ._scenarios import scenario_grid as scenario_grid
-from ._scenarios import scenario_problems as scenario_problems
-from ._scenarios import scenario_table as scenario_table
-from ._scenarios import scenarios_from_file as scenarios_from_file
-from ._scenarios import validate_scenarios as validate_scenarios
+
+# the scenario tables are `vbi_jax.scenario`'s (below campaign and sensitivity), re-exported here
+from ..scenario import DEFAULT_SCENARIO as DEFAULT_SCENARIO
+from ..scenario import DISTRIBUTIONS as DISTRIBUTIONS
+from ..scenario import SCENARIO_COLUMNS as SCENARIO_COLUMNS
+from ..scenario import SYNTHETIC as SYNTHETIC
+from ..scenario import sample_scenarios as sample_scenarios
+from ..scenario import scenario_grid as scenario_grid
+from ..scenario import scenario_problems as scenario_problems
+from ..scenario import scenario_table as scenario_table
+from ..scenario import scenarios_from_file as scenarios_from_file
+from ..scenario import validate_scenarios as validate_scenarios
 from ._stats import DEFAULT_LIMITS as DEFAULT_LIMITS
 from ._stats import METRIC_DEFINITIONS as METRIC_DEFINITIONS
 from ._stats import TRAIN as TRAIN
-from ._stats import Fragility as Fragility
-from ._stats import bootstrap_interval as bootstrap_interval
-from ._stats import convergence_curve as convergence_curve
 from ._stats import definition_limits as definition_limits
 from ._stats import exceedance_by_bin as exceedance_by_bin
-from ._stats import exceedance_probability as exceedance_probability
 from ._stats import exceedance_table as exceedance_table
 from ._stats import contact_loss_by_vehicle as contact_loss_by_vehicle
 from ._stats import counted_results as counted_results
 from ._stats import STATUS_TREATMENT as STATUS_TREATMENT
 from ._stats import WHEEL_LOAD_METRICS as WHEEL_LOAD_METRICS
+from ._stats import vehicle_columns as vehicle_columns
+from ._stats import bootstrap_interval as bootstrap_interval
+from ._stats import convergence_curve as convergence_curve
+from ._stats import exceedance_probability as exceedance_probability
+from ._stats import wilson_interval as wilson_interval
+from ._stats import Fragility as Fragility
 from ._stats import fit_lognormal_fragility as fit_lognormal_fragility
 from ._stats import fragility_curve as fragility_curve
 from ._stats import plot_by_bin as plot_by_bin
 from ._stats import plot_convergence as plot_convergence
 from ._stats import plot_exceedance as plot_exceedance
 from ._stats import plot_fragility as plot_fragility
-from ._stats import vehicle_columns as vehicle_columns
-from ._stats import wilson_interval as wilson_interval
 from ._report import campaign_report as campaign_report
 from ._runner import EXAMPLE_CONFIG as EXAMPLE_CONFIG
 from ._runner import PARAMETER_COLUMNS as PARAMETER_COLUMNS

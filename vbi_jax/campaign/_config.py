@@ -8,8 +8,10 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from .._errors import VbiInputError, read_toml
+from ..metrics import EN14363Evaluation
 from ..scenario import (
     CAMPAIGN_SCHEMA,
+    SENSITIVITY_PARAMETERS,
     CampaignOptions,
     GroundConfig,
     ModelConfig,
@@ -18,6 +20,8 @@ from ..scenario import (
     ScenariosConfig,
     SensitivityOptions,
     check_keys,
+    scenario_grid,
+    validate_scenarios,
 )
 
 
@@ -25,10 +29,11 @@ from ..scenario import (
 class CampaignConfig:
     """A checked campaign configuration (`[campaign]`, `[model]`, `[ground]`, `[scenarios]`, `[run]`,
     `[safety]`, `[sensitivity]`; every key in docs/configuration.md). `sensitivity` is None without that
-    table. `base_dir`: the configuration file's folder (relative paths start there); `source`: the file,
-    for error messages; `tables`: the tables as given (what the results folder stores as config.json and
-    compares on a resume). Build it with `load_config(path)` or `CampaignConfig.from_tables(dict)`; change
-    it with `updated`."""
+    table; `en14363` is the `vbi_jax.metrics.EN14363Evaluation` of `[safety]` (its defaults without one),
+    parsed once, by `check_config`. `base_dir`: the configuration file's folder (relative paths start
+    there); `source`: the file, for error messages; `tables`: the tables as given (what the results folder
+    stores as config.json and compares on a resume). Build it with `load_config(path)` or
+    `CampaignConfig.from_tables(dict)`; change it with `updated`."""
 
     campaign: CampaignOptions
     model: ModelConfig
@@ -37,6 +42,7 @@ class CampaignConfig:
     run: RunConfig
     safety: SafetyConfig
     sensitivity: SensitivityOptions | None
+    en14363: EN14363Evaluation
     base_dir: str = "."
     source: str = "config"
     tables: dict = dataclasses.field(default_factory=dict, repr=False)
@@ -49,7 +55,7 @@ class CampaignConfig:
         base = tables.pop("_base", None)
         base_dir = str(base_dir if base_dir is not None else (base if base is not None else "."))
         tables.setdefault("campaign", {})
-        check_config(tables, source=source)
+        en14363 = check_config(tables, source=source)
         sens = tables.get("sensitivity")
         return cls(
             campaign=CampaignOptions.from_table(tables.get("campaign")),
@@ -59,6 +65,7 @@ class CampaignConfig:
             run=RunConfig.from_table(tables.get("run")),
             safety=SafetyConfig.from_table(tables.get("safety")),
             sensitivity=None if sens is None else SensitivityOptions.from_table(sens),
+            en14363=en14363,
             base_dir=base_dir,
             source=source,
             tables=tables,
@@ -79,11 +86,9 @@ class CampaignConfig:
         """The tables as given (a copy): what the results folder stores."""
         return copy.deepcopy(self.tables)
 
-    def evaluation(self):
-        """The `vbi_jax.metrics.EN14363Evaluation` of `[safety]` (its defaults without one)."""
-        from ..metrics import EN14363Evaluation
-
-        return EN14363Evaluation.from_dict(self.tables.get("safety", {}) or {}, source=self.source)
+    def evaluation(self) -> EN14363Evaluation:
+        """The `vbi_jax.metrics.EN14363Evaluation` of `[safety]` (its defaults without one): `en14363`."""
+        return self.en14363
 
 
 def as_config(cfg) -> CampaignConfig:
@@ -99,12 +104,24 @@ def load_config(path) -> CampaignConfig:
     return CampaignConfig.from_tables(tables, source=str(p), base_dir=str(p.resolve().parent))
 
 
-def check_config(tables: Mapping, source: str = "config") -> None:
-    """Every table and key known, typed and in range (`vbi_jax.scenario.CAMPAIGN_SCHEMA`, listed in
-    docs/configuration.md), the scenarios' definition complete, a grid's values valid, the sensitivity
-    parameters and the `[safety]` evaluation known, before compute."""
-    from ._scenarios import scenario_grid, validate_scenarios
+def check_config(tables: Mapping, source: str = "config") -> EN14363Evaluation:
+    """Check a campaign configuration before any compute: every table and key known, typed and in range
+    (`vbi_jax.scenario.CAMPAIGN_SCHEMA`, listed in docs/configuration.md), the scenarios' definition
+    complete, a grid's values valid, the sensitivity parameters and the `[safety]` evaluation known.
 
+    **Arguments:**
+
+    - `tables`: the parsed configuration, {table: {key: value}} (a TOML file as `tomllib` reads it).
+    - `source`: the file (or other origin) the errors name.
+
+    **Returns:**
+
+    The `vbi_jax.metrics.EN14363Evaluation` of `[safety]` (its defaults without one).
+
+    **Raises:**
+
+    `VbiInputError` naming `source`, the table and the key of the first problem found.
+    """
     check_keys(tables, CAMPAIGN_SCHEMA, source=source)  # types and ranges of every key (batch, mode, ground, ...)
     sc = tables.get("scenarios", {})
     modes = [k for k in ("file", "grid", "distributions") if k in sc]
@@ -121,19 +138,16 @@ def check_config(tables: Mapping, source: str = "config") -> None:
             raise VbiInputError(str(exc), source=source, field="scenarios.grid") from None
     sens = tables.get("sensitivity")
     if sens is not None:
-        from ..sensitivity import PARAMETERS
-
         if "parameters" not in sens:
             raise VbiInputError(
                 "expected a non-empty list of parameter names", source=source, field="sensitivity.parameters"
             )
         for nm in sens["parameters"]:
-            if nm not in PARAMETERS and "." not in nm:
+            if nm not in SENSITIVITY_PARAMETERS and "." not in nm:
                 raise VbiInputError(
-                    f"unknown parameter {nm!r}; expected one of {sorted(PARAMETERS)} or a path into the system",
+                    f"unknown parameter {nm!r}; expected one of {sorted(SENSITIVITY_PARAMETERS)} or a path into "
+                    "the system",
                     source=source,
                     field="sensitivity.parameters",
                 )
-    from ..metrics import EN14363Evaluation
-
-    EN14363Evaluation.from_dict(tables.get("safety", {}) or {}, source=source)
+    return EN14363Evaluation.from_dict(tables.get("safety", {}) or {}, source=source)

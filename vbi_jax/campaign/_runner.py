@@ -36,7 +36,7 @@ from ..scenario import (
     scenario_setup,
 )
 from ._config import CampaignConfig, as_config, check_config, load_config  # noqa: F401  (re-exported)
-from ._scenarios import sample_scenarios, scenario_grid, scenario_problems, scenarios_from_file
+from ..scenario import sample_scenarios, scenario_grid, scenario_problems, scenarios_from_file
 from ._store import CampaignStore
 from ..coupled import quiet_steps
 

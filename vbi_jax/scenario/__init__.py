@@ -1,6 +1,8 @@
-"""Scenario stage, below the campaign and sensitivity stages: the keys of the configuration files (type,
-unit, default, range; checked before any compute), their typed, frozen sections, and the one function that
-turns a row of a scenario table into a coupled system and a ground motion (`scenario_inputs`).
+"""Scenario stage, below the campaign and sensitivity stages (it imports neither): the keys of the
+configuration files (type, unit, default, range; checked before any compute), their typed, frozen sections,
+the scenario tables (grids, Monte Carlo and Latin hypercube samples, files, their validation), the names of
+the parameters a sensitivity differentiates with respect to, and the one function that turns a row of a
+scenario table into a coupled system and a ground motion (`scenario_inputs`).
 """
 
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
@@ -35,15 +37,27 @@ from ._schema import Key as Key
 from ._schema import check_keys as check_keys
 from ._schema import check_value as check_value
 from ._schema import configuration_markdown as configuration_markdown
+from ._parameters import SENSITIVITY_PARAMETERS as SENSITIVITY_PARAMETERS
+from ._table import DISTRIBUTIONS as DISTRIBUTIONS
+from ._table import SCENARIO_COLUMNS as SCENARIO_COLUMNS
+from ._table import sample_scenarios as sample_scenarios
+from ._table import scenario_grid as scenario_grid
+from ._table import scenario_problems as scenario_problems
+from ._table import scenario_table as scenario_table
+from ._table import scenarios_from_file as scenarios_from_file
+from ._table import validate_scenarios as validate_scenarios
 
 __all__ = [
     "CAMPAIGN_SCHEMA",
     "DEFAULT_SCENARIO",
+    "DISTRIBUTIONS",
     "MAX_PGA_G",
     "MAX_SPEED_KMH",
     "MODES",
     "PARAMETER_COLUMNS",
     "SCENARIO_AXES",
+    "SCENARIO_COLUMNS",
+    "SENSITIVITY_PARAMETERS",
     "SENSITIVITY_SCHEMA",
     "SYNTHETIC",
     "CampaignOptions",
@@ -64,8 +78,14 @@ __all__ = [
     "complete_row",
     "configuration_markdown",
     "record_folders",
+    "sample_scenarios",
+    "scenario_grid",
     "scenario_inputs",
     "scenario_motion",
+    "scenario_problems",
     "scenario_setup",
     "scenario_system",
+    "scenario_table",
+    "scenarios_from_file",
+    "validate_scenarios",
 ]

@@ -8,7 +8,21 @@ from pathlib import Path
 import pandas as pd
 
 from .._errors import VbiInputError, read_toml
-from ..scenario import SENSITIVITY_SCHEMA, SYNTHETIC, GroundConfig, ModelConfig, SensitivityOptions, check_keys
+from ..scenario import (
+    SENSITIVITY_SCHEMA,
+    SYNTHETIC,
+    GroundConfig,
+    ModelConfig,
+    SensitivityOptions,
+    check_keys,
+    record_folders,
+    scenario_inputs,
+    scenario_problems,
+    scenario_setup,
+    scenario_table,
+)
+from ._gradients import sensitivities
+from ._parameters import parameter
 
 EXAMPLE_SENSITIVITY_CONFIG = """\
 # vbi-jax sensitivity: gradients of the smooth (KS) peak measures of one scenario (about two minutes on a
@@ -84,11 +98,6 @@ def load_sensitivity_config(path) -> SensitivityConfig:
 def run_sensitivity(cfg: SensitivityConfig, *, check_fd: bool = False) -> pd.DataFrame:
     """The gradients of the configuration's scenario (see `sensitivities`), checked before any compute. The
     scenario's system and motion come from `vbi_jax.scenario.scenario_inputs`, as a campaign row's do."""
-    from ..campaign import scenario_problems, scenario_table
-    from ..scenario import record_folders, scenario_inputs, scenario_setup
-    from ._gradients import sensitivities
-    from ._parameters import parameter
-
     row = scenario_table(pd.DataFrame([cfg.scenario]))
     folders = record_folders(cfg.ground, cfg.base_dir, source=cfg.source)
     prob = scenario_problems(row, records=set(folders) | {SYNTHETIC})

@@ -10,6 +10,7 @@ import equinox as eqx
 import jax.numpy as jnp
 
 from .._errors import VbiInputError
+from ..scenario import SENSITIVITY_PARAMETERS
 
 
 @dataclass(frozen=True)
@@ -48,33 +49,20 @@ def _vehicle_scale(*fields):
     return set_
 
 
+#: the setters of the named parameters (`vbi_jax.scenario.SENSITIVITY_PARAMETERS`: their units and meanings)
+_SETTERS: dict[str, Callable] = {
+    "speed_kmh": _speed,
+    "bridge_damping_ratio": _zeta,
+    "bridge_damping_scale": _zeta_scale,
+    "primary_damping_scale": _vehicle_scale("primary_damping"),
+    "secondary_damping_scale": _vehicle_scale("secondary_damping"),
+    "yaw_damper_scale": _vehicle_scale("yaw_damper_damping"),
+    "car_mass_scale": _vehicle_scale("car_mass", "car_inertia"),
+}
+
 #: the named parameters (any other scalar leaf is reachable by its path, see `parameter`)
 PARAMETERS: dict[str, Parameter] = {
-    p.name: p
-    for p in (
-        Parameter("speed_kmh", "km/h", "train speed", _speed),
-        Parameter("bridge_damping_ratio", "-", "modal damping ratio, the same for every bridge mode", _zeta),
-        Parameter("bridge_damping_scale", "-", "factor on every bridge mode's damping ratio", _zeta_scale),
-        Parameter(
-            "primary_damping_scale",
-            "-",
-            "factor on the primary suspension dampers (cx, cy, cz)",
-            _vehicle_scale("primary_damping"),
-        ),
-        Parameter(
-            "secondary_damping_scale",
-            "-",
-            "factor on the secondary suspension dampers (lateral, vertical)",
-            _vehicle_scale("secondary_damping"),
-        ),
-        Parameter("yaw_damper_scale", "-", "factor on the yaw dampers", _vehicle_scale("yaw_damper_damping")),
-        Parameter(
-            "car_mass_scale",
-            "-",
-            "factor on the car-body mass and inertias (passenger load)",
-            _vehicle_scale("car_mass", "car_inertia"),
-        ),
-    )
+    name: Parameter(name, unit, doc, _SETTERS[name]) for name, (unit, doc) in SENSITIVITY_PARAMETERS.items()
 }
 
 _PATH = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*(\[\d+\])?$")

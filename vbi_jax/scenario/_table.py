@@ -1,4 +1,5 @@
-"""Scenario tables of a campaign: one row per train-bridge-earthquake analysis.
+"""Scenario tables: one row per train-bridge-earthquake analysis (a campaign's rows, the sensitivity verb's
+one row), built as grids, samples or from files, and checked before any compute.
 
 Standard columns (SI units except where the name says otherwise):
 
@@ -32,9 +33,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from scipy import stats
+from scipy.stats import qmc
 
 from .._errors import VbiInputError, check_positive_int
-from ..scenario import DEFAULT_SCENARIO, MAX_PGA_G, MAX_SPEED_KMH, SYNTHETIC
+from ._schema import DEFAULT_SCENARIO, MAX_PGA_G, MAX_SPEED_KMH, SYNTHETIC
 
 #: The standard scenario columns, in table order.
 SCENARIO_COLUMNS: tuple[str, ...] = (
@@ -49,8 +51,8 @@ SCENARIO_COLUMNS: tuple[str, ...] = (
     "irregularity_seed",
 )
 
-# DEFAULT_SCENARIO (defaults of the standard columns) and SYNTHETIC (the synthetic motion's record name)
-# are `vbi_jax.scenario`'s: the layer that builds a scenario's inputs from a row
+# DEFAULT_SCENARIO (defaults of the standard columns) and SYNTHETIC (the synthetic motion's record name) are
+# the configuration schema's (`_schema`), shared with the layer that builds a scenario's inputs from a row
 
 _INT_COLUMNS = ("scenario_id", "seed", "irregularity_seed")
 _FLOAT_COLUMNS = ("pga_g", "scale", "incidence_deg", "arrival_time_s", "speed_kmh")
@@ -231,8 +233,6 @@ def _inverse_cdf(column: str, spec: Mapping, u: np.ndarray):
 
 
 def _latin_hypercube(d: int, n: int, seed: int) -> np.ndarray:
-    from scipy.stats import qmc
-
     try:
         sampler = qmc.LatinHypercube(d=d, rng=np.random.default_rng(seed))
     except TypeError:  # scipy < 1.15
