@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 
 from .._errors import VbiInputError
+from ..sensitivity import smoothed_exceedance
 from ._stats import (
     DEFAULT_LIMITS,
     METRIC_DEFINITIONS,
@@ -205,8 +206,6 @@ def smoothed_exceedance_table(df: pd.DataFrame, limits=None, relative_width: flo
     smoothed exceedance probability P_s = mean sigmoid((KS - limit) / w), w = `relative_width` x limit, and
     its gradient dP_s/dtheta per parameter (`vbi_jax.sensitivity.smoothed_exceedance`). None without
     gradient columns. Columns: metric, limit, width, parameter, probability_smooth, gradient, n."""
-    from ..sensitivity import smoothed_exceedance
-
     limits = dict(DEFAULT_LIMITS if limits is None else limits)
     rows = []
     for metric, limit in limits.items():

@@ -22,14 +22,18 @@ stale ones. Running the same campaign again into the same directory resumes it: 
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import uuid
 import warnings
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from .._errors import VbiInputError, check_positive_int
 
@@ -42,12 +46,8 @@ _TMP_MARK = ".tmp-"
 def package_version() -> str:
     """The installed `vbi-jax` version (without importing the package), "0.1.0" when not installed."""
     try:
-        from importlib.metadata import PackageNotFoundError, version
-    except ImportError:  # pragma: no cover
-        return "0.1.0"
-    try:
-        return version("vbi-jax")
-    except PackageNotFoundError:
+        return metadata.version("vbi-jax")
+    except metadata.PackageNotFoundError:
         return "0.1.0"
 
 
@@ -178,8 +178,6 @@ class CampaignStore:
     @staticmethod
     def _roundtrip(frame: pd.DataFrame) -> pd.DataFrame:
         """`frame` as it reads back from Parquet (so that a stored table compares equal to a new one)."""
-        import io
-
         buf = io.BytesIO()
         frame.to_parquet(buf, index=False)
         buf.seek(0)
@@ -406,10 +404,6 @@ class CampaignStore:
                 field="scenario_id",
             )
         frame = results.sort_values("scenario_id", kind="stable").reset_index(drop=True)
-
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
         table = pa.Table.from_pandas(frame, preserve_index=False)
         others = [i for i in self.finished() if i != index]
         if others:

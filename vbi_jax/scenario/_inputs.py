@@ -20,6 +20,9 @@ import numpy as np
 
 from .._constants import GRAVITY
 from .._errors import VbiInputError
+from ..bridge import BridgeSpec
+from ..coupled import build_coupled_system, with_irregularity_seed
+from ..ground import GroundMotion, synthetic_ground_motion
 from ._config import GroundConfig, ModelConfig
 from ._schema import DEFAULT_SCENARIO, SYNTHETIC
 
@@ -75,8 +78,6 @@ def record_folders(ground: GroundConfig, base_dir=".", *, source: str = "config"
 def check_records(folders: dict, names) -> dict:
     """record name -> reason, for the records among `names` whose folder cannot be read as a three-component
     record (e.g. a missing component file): those scenarios are reported, not run."""
-    from ..ground import GroundMotion
-
     bad = {}
     for name in sorted(set(names) - {SYNTHETIC}):
         if name not in folders:
@@ -90,9 +91,6 @@ def check_records(folders: dict, names) -> dict:
 
 def base_system(model: ModelConfig):
     """The coupled system of `[model]` (FE model, modes, train, track; NumPy set-up)."""
-    from ..bridge import BridgeSpec
-    from ..coupled import build_coupled_system
-
     spec = BridgeSpec().replace(**model.bridge_kwargs())
     return build_coupled_system(spec, **model.system_kwargs())
 
@@ -139,8 +137,6 @@ def complete_row(row) -> dict:
 
 def scenario_motion(row, setup: ScenarioSetup, cache: InputCache | None = None):
     """The row's `GroundMotion` on the set-up's grid: scaled, rotated, arriving at its time."""
-    from ..ground import GroundMotion, synthetic_ground_motion
-
     cache = cache if cache is not None else InputCache()
     row = complete_row(row)
     n = int(round(setup.duration_s / setup.ground_dt)) + 1
@@ -182,8 +178,6 @@ def scenario_system(row, setup: ScenarioSetup, cache: InputCache | None = None):
     if base.track.irregularity is not None:  # `[model] irregularity = false`: smooth rails in every row
         key = int(row["irregularity_seed"])
         if key not in cache.tracks:
-            from ..coupled import with_irregularity_seed
-
             cache.tracks[key] = with_irregularity_seed(
                 base, key, spectrum=setup.spectrum, taper_length=setup.taper_length
             ).track
@@ -200,7 +194,7 @@ def scenario_system(row, setup: ScenarioSetup, cache: InputCache | None = None):
 
 def scenario_inputs(row, setup: ScenarioSetup, cache: InputCache | None = None) -> ScenarioInputs:
     """The row's `ScenarioInputs` (system and motion): `scenario_system` and `scenario_motion`. Rows are
-    checked beforehand (`vbi_jax.campaign.scenario_problems`); `cache` keeps tracks and records between
+    checked beforehand (`scenario_problems`); `cache` keeps tracks and records between
     rows."""
     cache = cache if cache is not None else InputCache()
     return ScenarioInputs(scenario_system(row, setup, cache), scenario_motion(row, setup, cache))

@@ -12,6 +12,7 @@ mode when there are no more parameters than measures, reverse otherwise; for one
 
 from __future__ import annotations
 
+import os
 import time
 
 import equinox as eqx
@@ -45,8 +46,6 @@ def _measures_fn(system, motion, names, n_steps, k_start, rho, reference, end=No
 def _batched() -> bool:
     """Whether tangents and scenarios are batched by `vmap` (off the CPU) or mapped one at a time (CPU; see
     `_jac`). `VBI_JAX_VMAP_GRADIENTS=1` forces vmap."""
-    import os
-
     return os.environ.get("VBI_JAX_VMAP_GRADIENTS") == "1" or jax.default_backend() != "cpu"
 
 
