@@ -473,18 +473,16 @@ def test_contact_loss_in_the_bins_and_without_per_vehicle_columns():
 
 
 def test_status_bits_are_the_solvers():
-    from vbi_jax.campaign import _stats
-    from vbi_jax.campaign._runner import STATUS_GRADIENT, STATUS_INPUT
-    from vbi_jax.coupled._simulate import STATUS_CONTACT_LOSS, STATUS_DRIFT, STATUS_NONFINITE, STATUS_SOLVER
+    # the statistics read each status bit of the solver and of the campaign as it is meant
+    from vbi_jax.campaign import STATUS_GRADIENT, STATUS_INPUT
+    from vbi_jax.coupled import STATUS_CONTACT_LOSS, STATUS_DRIFT, STATUS_NONFINITE, STATUS_SOLVER
 
-    assert (
-        _stats.STATUS_NONFINITE,
-        _stats.STATUS_DRIFT,
-        _stats.STATUS_SOLVER,
-        _stats.STATUS_CONTACT_LOSS,
-        _stats.STATUS_INPUT,
-        _stats.STATUS_GRADIENT,
-    ) == (STATUS_NONFINITE, STATUS_DRIFT, STATUS_SOLVER, STATUS_CONTACT_LOSS, STATUS_INPUT, STATUS_GRADIENT)
+    status = [0, STATUS_NONFINITE, STATUS_SOLVER, STATUS_INPUT, STATUS_DRIFT, STATUS_GRADIENT, STATUS_CONTACT_LOSS]
+    df = pd.DataFrame({"status": status + [STATUS_CONTACT_LOSS | STATUS_NONFINITE], "offload_v1": 0.1})
+    ok, info = counted_results(df)
+    assert info["failure_reasons"] == {"non-finite state": 1, "solver failure": 1, "input": 1}
+    assert (info["n_counted"], info["n_drift"], info["n_contact_loss"]) == (5, 1, 2)
+    assert ok["offload_v1"].tolist() == [0.1, 0.1, 0.1, math.inf, math.inf]
 
 
 def _synthetic_store(tmp_path, n=40, separated=True):

@@ -10,21 +10,18 @@ import pandas as pd
 
 from .._errors import VbiInputError
 from ..sensitivity import smoothed_exceedance
-from ._stats import (
+from ._exceedance import (
     DEFAULT_LIMITS,
     METRIC_DEFINITIONS,
-    convergence_curve,
     counted_results,
     definition_limits,
     exceedance_by_bin,
     exceedance_table,
-    fit_lognormal_fragility,
-    plot_by_bin,
-    plot_convergence,
-    plot_exceedance,
-    plot_fragility,
     vehicle_columns,
 )
+from ._fragility import fit_lognormal_fragility
+from ._intervals import convergence_curve
+from ._plots import plot_by_bin, plot_convergence, plot_exceedance, plot_fragility
 from ._store import CampaignStore
 
 
