@@ -19,10 +19,10 @@ import pytest
 from scipy import stats
 
 from vbi_jax._errors import VbiInputError
-from vbi_jax.campaign import (
+from vbi_jax.campaign import CampaignStore
+from vbi_jax.scenario import (
     DEFAULT_SCENARIO,
     SCENARIO_COLUMNS,
-    CampaignStore,
     sample_scenarios,
     scenario_grid,
     scenario_problems,

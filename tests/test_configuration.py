@@ -12,9 +12,9 @@ import pandas as pd
 import pytest
 
 from vbi_jax._errors import VbiInputError
-from vbi_jax.campaign import load_config, scenario_problems
-from vbi_jax.scenario import CAMPAIGN_SCHEMA, SENSITIVITY_SCHEMA, configuration_markdown
-from vbi_jax.sensitivity._config import EXAMPLE_SENSITIVITY_CONFIG, load_sensitivity_config
+from vbi_jax.campaign import load_config
+from vbi_jax.scenario import CAMPAIGN_SCHEMA, SENSITIVITY_SCHEMA, configuration_markdown, scenario_problems
+from vbi_jax.sensitivity import EXAMPLE_SENSITIVITY_CONFIG, load_sensitivity_config
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
 

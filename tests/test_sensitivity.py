@@ -20,15 +20,17 @@ from vbi_jax.cli import main
 from vbi_jax.contact import ContactParameters, creep_forces, kalker_from_load
 from vbi_jax.coupled import simulate
 from vbi_jax.sensitivity import (
+    EXAMPLE_SENSITIVITY_CONFIG,
     MEASURES,
     apply_parameters,
     default_n_steps,
     end_position,
+    load_sensitivity_config,
+    run_sensitivity,
     sensitivities,
     smoothed_exceedance,
     window_start,
 )
-from vbi_jax.sensitivity._config import EXAMPLE_SENSITIVITY_CONFIG, load_sensitivity_config, run_sensitivity
 
 PARAMS = ["speed_kmh", "bridge_damping_scale", "primary_damping_scale", "secondary_damping_scale"]
 
@@ -51,8 +53,7 @@ def forward(example):
 def _system_and_motion(example):
     import pandas as pd
 
-    from vbi_jax.campaign import scenario_table
-    from vbi_jax.scenario import scenario_inputs, scenario_setup
+    from vbi_jax.scenario import scenario_inputs, scenario_setup, scenario_table
 
     cfg = load_sensitivity_config(example)
     row = scenario_table(pd.DataFrame([cfg.scenario])).iloc[0]

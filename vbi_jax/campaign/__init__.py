@@ -1,14 +1,14 @@
-"""Campaign stage: the runs of a scenario table (the tables themselves are `vbi_jax.scenario`'s: grids, Monte
-Carlo and Latin hypercube samples, files, validation before any compute, re-exported here), a resumable
-Parquet results store with atomic chunk writes, and the exceedance statistics of the
-results (Wilson and bootstrap intervals, per-vehicle and whole-train exceedance tables, convergence, exceedance
-per bin of a scenario parameter, lognormal fragility fits) with their plots.
+"""Campaign stage: the runs of a scenario table through the coupled solver, a resumable Parquet results store
+with atomic chunk writes, and the exceedance statistics of the results (Wilson and bootstrap intervals,
+per-vehicle and whole-train exceedance tables, convergence, exceedance per bin of a scenario parameter,
+lognormal fragility fits) with their plots. The scenario tables (grids, Monte Carlo and Latin hypercube
+samples, files, validation before any compute) are `vbi_jax.scenario`'s, re-exported here.
 
 `run_campaign` runs the scenarios through the coupled solver, `jax.vmap`ped in chunks (`_runner`); the
-statistics, scenario tables and the store need no JAX. The results columns (`RESULT_COLUMNS`) carry the
-paper's instantaneous Q/P and offload factor and, beside them, Y/Q as EN 14363 evaluates it (`[safety]`
-section, `vbi_jax.metrics.EN14363Evaluation`); the report uses the paper's by default, the standard's with
-`metric="en14363"` (docs/safety_evaluation.md).
+statistics (`_intervals`, `_exceedance`, `_fragility`, `_plots`) and the store need no JAX. The results
+columns (`RESULT_COLUMNS`) carry the paper's instantaneous Q/P and offload factor and, beside them, Y/Q as
+EN 14363 evaluates it (`[safety]` section, `vbi_jax.metrics.EN14363Evaluation`); the report uses the
+paper's by default, the standard's with `metric="en14363"` (docs/safety_evaluation.md).
 """
 
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)

@@ -65,11 +65,19 @@ METRIC_DEFINITIONS: dict[str, dict[str, str]] = {
 
 
 def definition_limits(metric: str = "paper", limits: Mapping[str, float] | None = None) -> dict[str, float]:
-    """The limits of `exceedance_table` for the definition `metric` (a key of `METRIC_DEFINITIONS`):
-    `limits` (default `DEFAULT_LIMITS`, keyed `derailment`, `offload`, `car_acc_vertical`,
-    `car_acc_lateral`) with the derailment and offload keys renamed to that definition's column prefixes, and
-    for `en14363` the flange-climb flag's limit 0.5 (a 0/1 column: exceeded when 1). Other keys pass
-    through."""
+    """The limits of `exceedance_table` for one definition of the running-safety measures.
+
+    **Arguments:**
+
+    - `metric`: the definition, a key of `METRIC_DEFINITIONS` (`"paper"` or `"en14363"`).
+    - `limits`: {name: limit}, keyed `derailment`, `offload`, `car_acc_vertical`, `car_acc_lateral` (Q/P
+      and offload dimensionless, accelerations m/s^2); default `DEFAULT_LIMITS`.
+
+    **Returns:**
+
+    `limits` with the derailment and offload keys renamed to that definition's column prefixes, and for
+    `en14363` the flange-climb flag's limit 0.5 (a 0/1 column: exceeded when 1). Other keys pass through.
+    """
     if metric not in METRIC_DEFINITIONS:
         raise VbiInputError(f"expected one of {sorted(METRIC_DEFINITIONS)}, got {metric!r}", field="metric")
     names = METRIC_DEFINITIONS[metric]
@@ -109,10 +117,20 @@ def _status(df: pd.DataFrame) -> np.ndarray:
 
 
 def contact_loss_by_vehicle(df: pd.DataFrame, n_vehicles: int | None = None) -> np.ndarray:
-    """(rows, vehicles) booleans: which vehicles of each row lost wheel-rail contact. From the columns
+    """Which vehicles of each row of a campaign table lost wheel-rail contact: from the columns
     `contact_loss_time_s_v{i}` (finite: lost) when present; else the first vehicle to lose it
     (`contact_loss_vehicle`, 1..n) of the rows whose status has the contact-loss bit, or every vehicle of
-    such a row when the table says not which."""
+    such a row when the table says not which.
+
+    **Arguments:**
+
+    - `df`: a campaign results table, one row per scenario.
+    - `n_vehicles`: the number of vehicles; default the largest vehicle number of its per-vehicle columns.
+
+    **Returns:**
+
+    A (rows, vehicles) boolean array, True where the vehicle lost contact.
+    """
     n = n_vehicles or max(
         [0] + [max(vehicle_columns(df, m) or [0]) for m in WHEEL_LOAD_METRICS + ("contact_loss_time_s",)]
     )
@@ -140,11 +158,20 @@ def contact_loss_by_vehicle(df: pd.DataFrame, n_vehicles: int | None = None) -> 
 
 def counted_results(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
     """The rows of a campaign table the statistics count, and how each status was treated (the rule in the
-    module docstring, `STATUS_TREATMENT`). In the returned rows the wheel-load columns
-    (`WHEEL_LOAD_METRICS`) of each vehicle that lost contact are +inf, so that every table, fit and plot
-    counts them as exceeding. The dict: `n_scenarios`, `n_counted`, `n_failed` (left out), `n_contact_loss`,
-    `n_drift`, `failure_reasons` ({reason: rows}) and `status_treatment`. A table without `status` counts
-    every row as it is."""
+    module docstring, `STATUS_TREATMENT`). A table without `status` counts every row as it is.
+
+    **Arguments:**
+
+    - `df`: a campaign results table, one row per scenario, with an integer `status` column (bits of
+      `vbi_jax.coupled` and `vbi_jax.campaign`) and its per-vehicle columns.
+
+    **Returns:**
+
+    `(rows, info)`: the counted rows, in which the wheel-load columns (`WHEEL_LOAD_METRICS`) of each vehicle
+    that lost contact are +inf, so that every table, fit and plot counts them as exceeding; and a dict with
+    `n_scenarios`, `n_counted`, `n_failed` (left out), `n_contact_loss`, `n_drift`, `failure_reasons`
+    ({reason: rows}) and `status_treatment`.
+    """
     if not isinstance(df, pd.DataFrame):
         raise VbiInputError(f"expected a pandas DataFrame, got {type(df).__name__}", field="df")
     info = {
@@ -190,7 +217,17 @@ def counted_results(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
 
 
 def vehicle_columns(df: pd.DataFrame, metric: str) -> dict[int, str]:
-    """The per-vehicle columns `{metric}_v{i}` of `df`, as {i: column name} sorted by vehicle number i."""
+    """The per-vehicle columns of one metric.
+
+    **Arguments:**
+
+    - `df`: a campaign results table.
+    - `metric`: the column prefix, e.g. `derailment` for `derailment_v1`, `derailment_v2`, ...
+
+    **Returns:**
+
+    The columns `{metric}_v{i}` of `df`, as {i: column name} sorted by vehicle number i.
+    """
     pattern = re.compile(re.escape(metric) + r"_v(\d+)$")
     found = {}
     for col in df.columns:
@@ -218,23 +255,29 @@ def exceedance_table(
 ) -> pd.DataFrame:
     """Exceedance probabilities per metric and vehicle, and for the whole train.
 
-    `df` is a campaign result table, one row per scenario, with per-vehicle columns `{metric}_v{i}` (i = 1..n,
-    e.g. `derailment_v1`, `offload_v3`, `car_acc_vertical_v2`, `car_acc_lateral_v10`) and, optionally, an
-    integer `status` column, treated as `counted_results` says: a vehicle that lost wheel-rail contact counts
+    The `status` column is treated as `counted_results` says: a vehicle that lost wheel-rail contact counts
     as exceeding every wheel-load limit (and the train with it); rows that failed numerically before any
     loss of contact, or were not run, are left out of every statistic (their number is
     `table.attrs["n_excluded"]`); constraint drift is kept. `table.attrs["status"]` holds the counts.
 
-    `limits` maps metric -> limit (same unit as the metric: dimensionless for Q/P and offload, m/s^2 for the
-    car-body accelerations); default `DEFAULT_LIMITS`, of which metrics without columns in `df` are skipped
-    (an explicitly given metric without columns is an error). `vehicles` restricts the vehicles (numbers i);
-    default all the columns found.
+    **Arguments:**
 
-    Returns a tidy DataFrame with columns `metric, limit, vehicle, probability, ci_low, ci_high, n, k`
-    (Wilson intervals at `confidence`): one row per metric and vehicle (`vehicle` the integer i), then one
-    with `vehicle = "train"`: the train exceeds in a scenario when any of the selected vehicles exceeds, i.e.
-    when the maximum over the vehicles exceeds the limit. A NaN vehicle value makes the scenario invalid for
-    that vehicle, and for the train unless another vehicle already exceeds.
+    - `df`: a campaign result table, one row per scenario, with per-vehicle columns `{metric}_v{i}` (i =
+      1..n, e.g. `derailment_v1`, `offload_v3`, `car_acc_vertical_v2`, `car_acc_lateral_v10`) and,
+      optionally, an integer `status` column.
+    - `limits`: {metric: limit} (same unit as the metric: dimensionless for Q/P and offload, m/s^2 for the
+      car-body accelerations); default `DEFAULT_LIMITS`, of which metrics without columns in `df` are
+      skipped (an explicitly given metric without columns is an error).
+    - `vehicles`: the vehicles to count (numbers i); default all the columns found.
+    - `confidence`: the two-sided confidence level of the Wilson intervals, in (0, 1).
+
+    **Returns:**
+
+    A tidy DataFrame with columns `metric, limit, vehicle, probability, ci_low, ci_high, n, k`: one row per
+    metric and vehicle (`vehicle` the integer i), then one with `vehicle = "train"`: the train exceeds in a
+    scenario when any of the selected vehicles exceeds, i.e. when the maximum over the vehicles exceeds the
+    limit. A NaN vehicle value makes the scenario invalid for that vehicle, and for the train unless another
+    vehicle already exceeds.
     """
     explicit = limits is not None
     limits = dict(DEFAULT_LIMITS if limits is None else limits)
@@ -305,17 +348,26 @@ def _column_values(df: pd.DataFrame, column: str, limit: float) -> np.ndarray:
 def exceedance_by_bin(
     df: pd.DataFrame, metric_column: str, limit: float, by: str, bins, confidence: float = 0.95
 ) -> pd.DataFrame:
-    """Exceedance probability, with its Wilson interval, per bin of a scenario column.
+    """Exceedance probability, with its Wilson interval, per bin of a scenario column. Bins are [low, high)
+    except the last, [low, high]; rows outside the edges, with a NaN `by` or a NaN metric, and those
+    `counted_results` leaves out, are left out (a loss of contact counts as exceeding).
 
-    `metric_column` is the result column compared with `limit` (a value exceeds when > limit); a metric name
-    without a column of its own but with per-vehicle columns `{metric}_v{i}` gives the train's exceedance. `by`
-    is the column to bin, e.g. `arrival_time_s` (s; the earthquake-arrival timing problem) or `pga_g` (g;
-    intensity). `bins` is a number of equal-width bins over the range of `by`, or a sequence of increasing
-    edges; bins are [low, high) except the last, [low, high]; rows outside the edges, with a NaN `by` or a NaN
-    metric, and those `counted_results` leaves out, are left out (a loss of contact counts as exceeding).
+    **Arguments:**
 
-    Returns a DataFrame with columns `bin_low, bin_high, bin_mid, probability, ci_low, ci_high, n, k`, one row
-    per bin (probability NaN for an empty bin).
+    - `df`: a campaign results table, one row per scenario.
+    - `metric_column`: the result column compared with `limit`; a metric name without a column of its own
+      but with per-vehicle columns `{metric}_v{i}` gives the train's exceedance.
+    - `limit`: a value exceeds when it is strictly greater (same unit as the metric).
+    - `by`: the column to bin, e.g. `arrival_time_s` (s; the earthquake-arrival timing problem) or `pga_g`
+      (g; intensity).
+    - `bins`: a number of equal-width bins over the range of `by`, or a sequence of increasing edges (same
+      unit as `by`).
+    - `confidence`: the two-sided confidence level of the Wilson intervals, in (0, 1).
+
+    **Returns:**
+
+    A DataFrame with columns `bin_low, bin_high, bin_mid, probability, ci_low, ci_high, n, k`, one row per
+    bin (probability NaN for an empty bin).
     """
     ok, _ = counted_results(df)
     if by not in df.columns:

@@ -72,15 +72,24 @@ def _start(lx: np.ndarray, y: np.ndarray) -> tuple[float, float]:
 
 
 def fit_lognormal_fragility(im, failed) -> Fragility:
-    """Maximum-likelihood lognormal fragility from binary outcomes.
+    """Maximum-likelihood lognormal fragility from binary outcomes: maximises sum_i [y_i ln Phi(z_i) + (1 -
+    y_i) ln Phi(-z_i)], z_i = ln(im_i / theta) / beta, over (ln theta, ln beta) with BFGS and the analytic
+    gradient, from a probit-style starting guess.
 
-    `im` are the intensity measures of the scenarios (> 0, e.g. PGA in g), `failed` their 0/1 outcomes (1: the
-    limit was exceeded). Maximises sum_i [y_i ln Phi(z_i) + (1 - y_i) ln Phi(-z_i)], z_i = ln(im_i / theta) /
-    beta, over (ln theta, ln beta) with BFGS and the analytic gradient, from a probit-style starting guess.
+    **Arguments:**
 
-    Raises `VbiInputError` when the outcomes are all 0 or all 1, or perfectly separated by IM (every failure at
-    a higher IM than every non-failure): the maximum-likelihood estimate then does not exist (beta -> 0 or
-    theta unbounded). Returns a `Fragility`.
+    - `im`: the intensity measures of the scenarios (> 0, e.g. PGA in g), a 1-D array.
+    - `failed`: their 0/1 (or boolean) outcomes (1: the limit was exceeded), the same length.
+
+    **Returns:**
+
+    The fitted `Fragility`.
+
+    **Raises:**
+
+    `VbiInputError` when the outcomes are all 0 or all 1, or perfectly separated by IM (every failure at a
+    higher IM than every non-failure): the maximum-likelihood estimate then does not exist (beta -> 0 or
+    theta unbounded).
     """
     x, y = _fragility_data(im, failed)
     k = int(y.sum())
@@ -123,10 +132,18 @@ def fit_lognormal_fragility(im, failed) -> Fragility:
 
 
 def fragility_curve(fragility: Fragility, im=None, *, n_points: int = 200) -> pd.DataFrame:
-    """The curve of `fragility` as a DataFrame with columns `im, probability`, for plotting.
+    """The curve of a fragility, for plotting.
 
-    `im` gives the intensities to evaluate (same unit as `theta`); default `n_points` from 0 to
-    theta exp(3 beta), where the probability is 99.87 %.
+    **Arguments:**
+
+    - `fragility`: the `Fragility`.
+    - `im`: the intensities to evaluate (same unit as `theta`); default `n_points` from 0 to theta exp(3
+      beta), where the probability is 99.87 %.
+    - `n_points`: the number of intensities when `im` is not given.
+
+    **Returns:**
+
+    A DataFrame with columns `im, probability`.
     """
     if im is None:
         im = np.linspace(0.0, fragility.theta * np.exp(3.0 * fragility.beta), int(n_points))

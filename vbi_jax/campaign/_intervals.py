@@ -47,9 +47,15 @@ def wilson_interval(k, n, confidence: float = 0.95):
     1 at k = n. Unlike the normal-approximation interval it never collapses to a point and keeps close to its
     nominal coverage at small n or p near 0 or 1, which is where exceedance probabilities live.
 
-    `k` (number of exceedances) and `n` (number of valid trials) are integers or arrays of integers that
-    broadcast; n = 0 gives the uninformative (0, 1). Returns `(low, high)`: floats for scalar input, else
-    arrays of the broadcast shape.
+    **Arguments:**
+
+    - `k`: number of exceedances, an integer or an array of integers (broadcast with `n`).
+    - `n`: number of valid trials, 0 <= k <= n; n = 0 gives the uninformative (0, 1).
+    - `confidence`: the two-sided confidence level, in (0, 1).
+
+    **Returns:**
+
+    `(low, high)`: floats for scalar input, else arrays of the broadcast shape.
     """
     _z(confidence)  # validates confidence
     c = float(confidence)
@@ -99,10 +105,21 @@ def bootstrap_interval(indicator, confidence: float = 0.95, n_boot: int = 2000, 
     """Percentile bootstrap interval of the mean of `indicator`, from `scipy.stats.bootstrap`
     (`method="percentile"`).
 
-    `indicator` is a 1-D array, typically 0/1 exceedance outcomes (then the mean is the exceedance probability),
-    but any values work; NaN values are dropped. `n_boot` resamples of the same size, drawn with replacement
-    with `numpy.random.default_rng(seed)` (deterministic for a given seed), give the `(1 - confidence) / 2` and
-    `(1 + confidence) / 2` percentiles of the resampled means. Returns `(low, high)` as floats.
+    `n_boot` resamples of the same size, drawn with replacement with `numpy.random.default_rng(seed)`
+    (deterministic for a given seed), give the `(1 - confidence) / 2` and `(1 + confidence) / 2` percentiles
+    of the resampled means.
+
+    **Arguments:**
+
+    - `indicator`: a 1-D array, typically 0/1 exceedance outcomes (then the mean is the exceedance
+      probability), but any values work; NaN values are dropped.
+    - `confidence`: the two-sided confidence level, in (0, 1).
+    - `n_boot`: the number of resamples (>= 1).
+    - `seed`: the seed of the resampling generator.
+
+    **Returns:**
+
+    `(low, high)` as floats.
 
     For 0/1 data the percentile bootstrap collapses to (0, 0) when no exceedance was seen (and to (1, 1) when
     every scenario exceeded); prefer `wilson_interval` for small counts. More generally, when every value is
@@ -132,12 +149,18 @@ def bootstrap_interval(indicator, confidence: float = 0.95, n_boot: int = 2000, 
 def exceedance_probability(values, limit: float, confidence: float = 0.95, method: str = "wilson") -> dict:
     """Probability that `values` exceed `limit`, with a confidence interval.
 
-    `values` is a 1-D array of one scenario result each (e.g. the peak derailment factor of each scenario);
-    a value exceeds when it is strictly greater than `limit` (same unit as the values). NaN values are
-    excluded. `method` is `"wilson"` (`wilson_interval`, the default) or `"bootstrap"` (`bootstrap_interval`
-    with its defaults).
+    **Arguments:**
 
-    Returns a dict: `probability` (k / n, NaN when n = 0), `ci_low`, `ci_high`, `n` (valid values), `k`
+    - `values`: a 1-D array of one scenario result each (e.g. the peak derailment factor of each scenario);
+      NaN values are excluded.
+    - `limit`: a value exceeds when it is strictly greater than `limit` (same unit as the values).
+    - `confidence`: the two-sided confidence level of the interval, in (0, 1).
+    - `method`: `"wilson"` (`wilson_interval`, the default) or `"bootstrap"` (`bootstrap_interval` with its
+      defaults).
+
+    **Returns:**
+
+    A dict: `probability` (k / n, NaN when n = 0), `ci_low`, `ci_high`, `n` (valid values), `k`
     (exceedances) and `n_invalid` (NaN values left out).
     """
     v = np.asarray(values, dtype=float)
@@ -170,12 +193,19 @@ def exceedance_probability(values, limit: float, confidence: float = 0.95, metho
 
 
 def convergence_curve(indicator, n_points: int = 20, confidence: float = 0.95) -> pd.DataFrame:
-    """Running exceedance estimate against the number of scenarios, to judge whether a campaign has enough.
+    """Running exceedance estimate against the number of scenarios, to judge whether a campaign has enough:
+    at about `n_points` sample sizes, geometrically spaced from 1 to the total (which is always included),
+    the estimate k / n of the first n outcomes and its Wilson interval.
 
-    `indicator` is the 1-D sequence of 0/1 outcomes in sample order (NaN values dropped). At about `n_points`
-    sample sizes, geometrically spaced from 1 to the total (which is always included), gives the estimate
-    k / n of the first n outcomes and its Wilson interval. Returns a DataFrame with columns `n, probability,
-    ci_low, ci_high`.
+    **Arguments:**
+
+    - `indicator`: the 1-D sequence of 0/1 outcomes in sample order (NaN values dropped).
+    - `n_points`: about how many sample sizes (>= 1).
+    - `confidence`: the two-sided confidence level of the intervals, in (0, 1).
+
+    **Returns:**
+
+    A DataFrame with columns `n, probability, ci_low, ci_high`, one row per sample size.
     """
     x = np.asarray(indicator, dtype=float).ravel()
     x = x[~np.isnan(x)]

@@ -35,8 +35,18 @@ def _yerr(frame: pd.DataFrame) -> np.ndarray:
 
 def plot_exceedance(table: pd.DataFrame, path=None, title: str | None = None):
     """Bar chart of an `exceedance_table`: one panel per metric (titled with its event, e.g.
-    "derailment > 0.8"), one bar per vehicle and one for the train, with Wilson error bars; `title` above
-    them. Saves a PNG to `path` when given; returns the matplotlib Figure."""
+    "derailment > 0.8"), one bar per vehicle and one for the train, with Wilson error bars.
+
+    **Arguments:**
+
+    - `table`: an `exceedance_table`.
+    - `path`: where to save the figure as a PNG (150 dpi); None: not saved.
+    - `title`: the title above the plot; None: none.
+
+    **Returns:**
+
+    The matplotlib `Figure`.
+    """
     metrics = list(dict.fromkeys(table["metric"]))
     fig = _figure((max(4.0, 0.5 * table["vehicle"].nunique() + 2.0), 2.2 * max(1, len(metrics)) + 0.5))
     axes = fig.subplots(max(1, len(metrics)), 1, squeeze=False)[:, 0]
@@ -57,8 +67,18 @@ def plot_exceedance(table: pd.DataFrame, path=None, title: str | None = None):
 
 def plot_convergence(curve: pd.DataFrame, path=None, title: str | None = None):
     """Running exceedance estimate of `convergence_curve` with its confidence band, against the number of
-    scenarios (log axis), under `title` (the event and the interval). Saves a PNG to `path` when given;
-    returns the matplotlib Figure."""
+    scenarios (log axis).
+
+    **Arguments:**
+
+    - `curve`: a `convergence_curve`.
+    - `path`: where to save the figure as a PNG (150 dpi); None: not saved.
+    - `title`: the title above the plot (the event and the interval); None: none.
+
+    **Returns:**
+
+    The matplotlib `Figure`.
+    """
     fig = _figure((5.0, 3.2))
     ax = fig.subplots()
     ax.fill_between(curve["n"], curve["ci_low"], curve["ci_high"], alpha=0.3, label="confidence interval")
@@ -73,9 +93,20 @@ def plot_convergence(curve: pd.DataFrame, path=None, title: str | None = None):
 
 
 def plot_by_bin(binned: pd.DataFrame, xlabel: str, path=None, title: str | None = None):
-    """Exceedance probability per bin (`exceedance_by_bin`) at the bin centres with Wilson error bars, bin
-    widths as horizontal bars, under `title`. Saves a PNG to `path` when given; returns the matplotlib
-    Figure."""
+    """Exceedance probability per bin at the bin centres with Wilson error bars, bin widths as horizontal
+    bars.
+
+    **Arguments:**
+
+    - `binned`: an `exceedance_by_bin` table.
+    - `xlabel`: the label of the binned column's axis (with its unit).
+    - `path`: where to save the figure as a PNG (150 dpi); None: not saved.
+    - `title`: the title above the plot; None: none.
+
+    **Returns:**
+
+    The matplotlib `Figure`.
+    """
     fig = _figure((5.0, 3.2))
     ax = fig.subplots()
     shown = binned[binned["n"] > 0]
@@ -105,9 +136,22 @@ def plot_fragility(
     xlabel: str = "intensity measure",
 ):
     """Outcomes (0/1, lightly jittered), their fraction in 10 quantile bins of IM and the fitted fragility
-    curve, under `title`. With `fragility` None, the outcomes only and `why_not` (why no curve could be
-    fitted, e.g. perfect separation) written on the plot. Saves a PNG to `path` when given; returns the
-    matplotlib Figure."""
+    curve.
+
+    **Arguments:**
+
+    - `im`: the intensity measures of the scenarios (> 0, e.g. PGA in g), a 1-D array.
+    - `failed`: their 0/1 (or boolean) outcomes, the same length.
+    - `fragility`: the fitted `Fragility`; None: the outcomes only, and `why_not` written on the plot.
+    - `path`: where to save the figure as a PNG (150 dpi); None: not saved.
+    - `title`: the title above the plot; None: none.
+    - `why_not`: why no curve could be fitted (e.g. perfect separation), shown when `fragility` is None.
+    - `xlabel`: the label of the intensity axis (with its unit).
+
+    **Returns:**
+
+    The matplotlib `Figure`.
+    """
     x, y = _fragility_data(im, failed)
     fig = _figure((5.0, 3.2))
     ax = fig.subplots()

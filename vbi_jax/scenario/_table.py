@@ -87,8 +87,18 @@ def _complete(df: pd.DataFrame, source: str | None = None) -> pd.DataFrame:
 
 
 def scenario_table(rows=None, **columns) -> pd.DataFrame:
-    """A complete scenario table from a DataFrame, a list of row dicts, or columns given as keywords (with
-    `DEFAULT_SCENARIO` for the missing standard columns and `scenario_id` 0..N-1 when absent)."""
+    """A complete scenario table from a DataFrame, a list of row dicts, or columns given as keywords.
+
+    **Arguments:**
+
+    - `rows`: a DataFrame or a list of {column: value} dicts; None: the table of `columns` alone.
+    - `columns`: columns given as keywords, {column: values} (added to `rows` when both are given).
+
+    **Returns:**
+
+    The table with `DEFAULT_SCENARIO` for the missing standard columns and `scenario_id` 0..N-1 when absent,
+    standard columns first in their dtypes, extra columns after.
+    """
     if rows is None:
         frame = pd.DataFrame(columns)
     elif isinstance(rows, pd.DataFrame):
@@ -105,8 +115,16 @@ def scenario_grid(**axes) -> pd.DataFrame:
 
     Each keyword is a column (standard or extra) and its values, e.g.
     `scenario_grid(arrival_time_s=[-2, 0, 2], speed_kmh=[100, 200])` (6 rows); a scalar counts as a one-value
-    list. The first keyword varies slowest, the last fastest (`itertools.product` order); columns not given
-    take `DEFAULT_SCENARIO`, and `scenario_id` numbers the rows 0..N-1.
+    list. The first keyword varies slowest, the last fastest (`itertools.product` order).
+
+    **Arguments:**
+
+    - `axes`: {column: values}, one list (or scalar) of values per column, in the columns' units.
+
+    **Returns:**
+
+    The table of every combination; columns not given take `DEFAULT_SCENARIO`, and `scenario_id` numbers the
+    rows 0..N-1.
     """
     names, lists = [], []
     for name, values in axes.items():
@@ -257,8 +275,19 @@ def sample_scenarios(
     `method` is `"monte-carlo"` (independent uniforms from `numpy.random.default_rng(seed)`) or
     `"latin-hypercube"` (`scipy.stats.qmc.LatinHypercube` seeded with `seed`: each of the `n` equal-probability
     strata of every column holds exactly one sample); the uniforms go through each distribution's inverse CDF,
-    one uniform column per spec in the order given. The table is deterministic for a given `seed`. Columns not
-    sampled take `DEFAULT_SCENARIO`, and `scenario_id` numbers the rows 0..N-1.
+    one uniform column per spec in the order given. The table is deterministic for a given `seed`.
+
+    **Arguments:**
+
+    - `n`: the number of rows (>= 1).
+    - `distributions`: {column: spec}, as above, in the columns' units.
+    - `seed`: the seed of the uniforms.
+    - `method`: `"monte-carlo"` or `"latin-hypercube"`.
+
+    **Returns:**
+
+    The sampled table; columns not sampled take `DEFAULT_SCENARIO`, and `scenario_id` numbers the rows
+    0..N-1.
     """
     n_int = check_positive_int(n, "n")
     if not isinstance(distributions, Mapping):
@@ -298,6 +327,14 @@ def scenarios_from_file(path: str | os.PathLike) -> pd.DataFrame:
     Missing standard columns take `DEFAULT_SCENARIO`; `scenario_id` numbers the rows 0..N-1 when absent;
     extra columns are kept. An empty `pga_g` cell is NaN (use `scale`). Run `validate_scenarios` on the result
     before computing.
+
+    **Arguments:**
+
+    - `path`: the file.
+
+    **Returns:**
+
+    The completed table (`scenario_table`'s form).
     """
     p = Path(path)
     if not p.is_file():
@@ -443,9 +480,20 @@ def _problem_lists(df: pd.DataFrame, records, record_duration_s) -> list[list[tu
 def scenario_problems(
     df: pd.DataFrame, *, records: Collection[str] | None = None, record_duration_s: Mapping[str, float] | None = None
 ) -> pd.Series:
-    """What is wrong with each scenario, without raising: a Series of strings aligned with `df`'s index, the
-    empty string for a good row, else the reasons joined by "; ". A campaign can record the bad rows as
-    failed in its results while the others complete. Checks as `validate_scenarios`."""
+    """What is wrong with each scenario, without raising. A campaign can record the bad rows as failed in its
+    results while the others complete. Checks as `validate_scenarios`.
+
+    **Arguments:**
+
+    - `df`: the scenario table.
+    - `records`: the known record names ("synthetic" is always known); None: not checked.
+    - `record_duration_s`: {record name: duration, s}; None: arrival times not checked against them.
+
+    **Returns:**
+
+    A Series of strings aligned with `df`'s index: the empty string for a good row, else the reasons joined
+    by "; ".
+    """
     problems = _problem_lists(df, records, record_duration_s)
     return pd.Series(
         ["; ".join(reason for _, reason in p) for p in problems], index=df.index, name="problem", dtype=object
@@ -467,7 +515,15 @@ def validate_scenarios(
     given, `arrival_time_s` >= -duration (else the shaking is over before the train reaches the deck). Missing
     standard columns are fine (they take their defaults), and unknown columns are kept as extra parameters.
 
-    Returns the completed table (`scenarios_from_file`'s form: defaults filled in, standard columns first).
+    **Arguments:**
+
+    - `df`: the scenario table.
+    - `records`: the known record names; None: not checked.
+    - `record_duration_s`: {record name: duration, s}; None: arrival times not checked against them.
+
+    **Returns:**
+
+    The completed table (`scenarios_from_file`'s form: defaults filled in, standard columns first).
     """
     problems = _problem_lists(df, records, record_duration_s)
     labels = _row_labels(df)

@@ -97,7 +97,18 @@ def load_sensitivity_config(path) -> SensitivityConfig:
 
 def run_sensitivity(cfg: SensitivityConfig, *, check_fd: bool = False) -> pd.DataFrame:
     """The gradients of the configuration's scenario (see `sensitivities`), checked before any compute. The
-    scenario's system and motion come from `vbi_jax.scenario.scenario_inputs`, as a campaign row's do."""
+    scenario's system and motion come from `vbi_jax.scenario.scenario_inputs`, as a campaign row's do.
+
+    **Arguments:**
+
+    - `cfg`: the checked configuration (`load_sensitivity_config`).
+    - `check_fd`: also central finite differences on the same function (two runs per parameter).
+
+    **Returns:**
+
+    The DataFrame of `sensitivities`, one row per (measure, parameter): the KS value, its gradient (per unit
+    of the parameter) and, with `check_fd`, the finite difference beside it.
+    """
     row = scenario_table(pd.DataFrame([cfg.scenario]))
     folders = record_folders(cfg.ground, cfg.base_dir, source=cfg.source)
     prob = scenario_problems(row, records=set(folders) | {SYNTHETIC})
