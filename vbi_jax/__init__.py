@@ -12,9 +12,9 @@ one subpackage per physics stage (see `docs/architecture.md`):
   Shen-Hedrick-Elkins creep and flange contact; safety and comfort metrics and smooth aggregates;
 - `vbi_jax.vehicle`: the 38-DOF vehicle in trajectory coordinates, its wheel-rail constraint, trains;
 - `vbi_jax.coupled`: the coupled train-bridge-earthquake solver (production and reference paths);
-- `vbi_jax.scenario`: the configuration files' keys and typed sections, and a scenario's inputs (coupled
-  system and ground motion) from a row of a scenario table;
-- `vbi_jax.campaign`: scenario tables, the resumable Parquet results store, exceedance statistics and
+- `vbi_jax.scenario`: the configuration files' keys and typed sections, the scenario tables (grids,
+  samples, files, validation), and a scenario's inputs (coupled system and ground motion) from a row;
+- `vbi_jax.campaign`: the campaign runs, the resumable Parquet results store, exceedance statistics and
   fragility fits;
 - `vbi_jax.sensitivity`: smooth (KS) response measures and their gradients with respect to speed, damping
   and any scalar model input (forward or reverse mode), smoothed exceedance probabilities;

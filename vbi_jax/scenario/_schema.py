@@ -2,9 +2,9 @@
 each, checked before any compute (`check_keys`) and listed in docs/configuration.md (`configuration_markdown`,
 tested to list exactly these keys). NumPy-free, JAX-free.
 
-A misspelled key used to be ignored: `arival_time_s` in `[scenarios.grid]` turned a timing study into one
-arrival time, `bach` in `[campaign]` and `duraton_s` in `[ground]` fell back to their defaults. Every
-unknown key is now an error naming the file, the table and the key, with the nearest known key."""
+Every unknown key is an error naming the file, the table and the key, with the nearest known key: a
+misspelled key (`arival_time_s` in `[scenarios.grid]`, `bach` in `[campaign]`, `duraton_s` in `[ground]`)
+would otherwise turn a timing study into one arrival time or fall back to a default unnoticed."""
 
 from __future__ import annotations
 
