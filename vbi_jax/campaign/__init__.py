@@ -1,48 +1,51 @@
-"""Campaign stage: scenario tables (grids, Monte Carlo and Latin hypercube samples, files, validation before
-any compute), a resumable Parquet results store with atomic chunk writes, and the exceedance statistics of the
-results (Wilson and bootstrap intervals, per-vehicle and whole-train exceedance tables, convergence, exceedance
-per bin of a scenario parameter, lognormal fragility fits) with their plots.
+"""Campaign stage: the runs of a scenario table through the coupled solver, a resumable Parquet results store
+with atomic chunk writes, and the exceedance statistics of the results (Wilson and bootstrap intervals,
+per-vehicle and whole-train exceedance tables, convergence, exceedance per bin of a scenario parameter,
+lognormal fragility fits) with their plots. The scenario tables (grids, Monte Carlo and Latin hypercube
+samples, files, validation before any compute) are `vbi_jax.scenario`'s, re-exported here.
 
 `run_campaign` runs the scenarios through the coupled solver, `jax.vmap`ped in chunks (`_runner`); the
-statistics, scenario tables and the store need no JAX. The results columns (`RESULT_COLUMNS`) carry the
-paper's instantaneous Q/P and offload factor and, beside them, Y/Q as EN 14363 evaluates it (`[safety]`
-section, `vbi_jax.metrics.EN14363Evaluation`); the report uses the paper's by default, the standard's with
-`metric="en14363"` (docs/safety_evaluation.md).
+statistics (`_intervals`, `_exceedance`, `_fragility`, `_plots`) and the store need no JAX. The results
+columns (`RESULT_COLUMNS`) carry the paper's instantaneous Q/P and offload factor and, beside them, Y/Q as
+EN 14363 evaluates it (`[safety]` section, `vbi_jax.metrics.EN14363Evaluation`); the report uses the
+paper's by default, the standard's with `metric="en14363"` (docs/safety_evaluation.md).
 """
 
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
-from ._scenarios import DEFAULT_SCENARIO as DEFAULT_SCENARIO
-from ._scenarios import DISTRIBUTIONS as DISTRIBUTIONS
-from ._scenarios import SCENARIO_COLUMNS as SCENARIO_COLUMNS
-from ._scenarios import SYNTHETIC as SYNTHETIC
-from ._scenarios import sample_scenarios as sample_scenarios
-from ._scenarios import scenario_grid as scenario_grid
-from ._scenarios import scenario_problems as scenario_problems
-from ._scenarios import scenario_table as scenario_table
-from ._scenarios import scenarios_from_file as scenarios_from_file
-from ._scenarios import validate_scenarios as validate_scenarios
-from ._stats import DEFAULT_LIMITS as DEFAULT_LIMITS
-from ._stats import METRIC_DEFINITIONS as METRIC_DEFINITIONS
-from ._stats import TRAIN as TRAIN
-from ._stats import Fragility as Fragility
-from ._stats import bootstrap_interval as bootstrap_interval
-from ._stats import convergence_curve as convergence_curve
-from ._stats import definition_limits as definition_limits
-from ._stats import exceedance_by_bin as exceedance_by_bin
-from ._stats import exceedance_probability as exceedance_probability
-from ._stats import exceedance_table as exceedance_table
-from ._stats import contact_loss_by_vehicle as contact_loss_by_vehicle
-from ._stats import counted_results as counted_results
-from ._stats import STATUS_TREATMENT as STATUS_TREATMENT
-from ._stats import WHEEL_LOAD_METRICS as WHEEL_LOAD_METRICS
-from ._stats import fit_lognormal_fragility as fit_lognormal_fragility
-from ._stats import fragility_curve as fragility_curve
-from ._stats import plot_by_bin as plot_by_bin
-from ._stats import plot_convergence as plot_convergence
-from ._stats import plot_exceedance as plot_exceedance
-from ._stats import plot_fragility as plot_fragility
-from ._stats import vehicle_columns as vehicle_columns
-from ._stats import wilson_interval as wilson_interval
+
+# the scenario tables are `vbi_jax.scenario`'s (below campaign and sensitivity), re-exported here
+from ..scenario import DEFAULT_SCENARIO as DEFAULT_SCENARIO
+from ..scenario import DISTRIBUTIONS as DISTRIBUTIONS
+from ..scenario import SCENARIO_COLUMNS as SCENARIO_COLUMNS
+from ..scenario import SYNTHETIC as SYNTHETIC
+from ..scenario import sample_scenarios as sample_scenarios
+from ..scenario import scenario_grid as scenario_grid
+from ..scenario import scenario_problems as scenario_problems
+from ..scenario import scenario_table as scenario_table
+from ..scenario import scenarios_from_file as scenarios_from_file
+from ..scenario import validate_scenarios as validate_scenarios
+from ._exceedance import DEFAULT_LIMITS as DEFAULT_LIMITS
+from ._exceedance import METRIC_DEFINITIONS as METRIC_DEFINITIONS
+from ._exceedance import TRAIN as TRAIN
+from ._exceedance import definition_limits as definition_limits
+from ._exceedance import exceedance_by_bin as exceedance_by_bin
+from ._exceedance import exceedance_table as exceedance_table
+from ._exceedance import contact_loss_by_vehicle as contact_loss_by_vehicle
+from ._exceedance import counted_results as counted_results
+from ._exceedance import STATUS_TREATMENT as STATUS_TREATMENT
+from ._exceedance import WHEEL_LOAD_METRICS as WHEEL_LOAD_METRICS
+from ._exceedance import vehicle_columns as vehicle_columns
+from ._intervals import bootstrap_interval as bootstrap_interval
+from ._intervals import convergence_curve as convergence_curve
+from ._intervals import exceedance_probability as exceedance_probability
+from ._intervals import wilson_interval as wilson_interval
+from ._fragility import Fragility as Fragility
+from ._fragility import fit_lognormal_fragility as fit_lognormal_fragility
+from ._fragility import fragility_curve as fragility_curve
+from ._plots import plot_by_bin as plot_by_bin
+from ._plots import plot_convergence as plot_convergence
+from ._plots import plot_exceedance as plot_exceedance
+from ._plots import plot_fragility as plot_fragility
 from ._report import campaign_report as campaign_report
 from ._runner import EXAMPLE_CONFIG as EXAMPLE_CONFIG
 from ._runner import PARAMETER_COLUMNS as PARAMETER_COLUMNS

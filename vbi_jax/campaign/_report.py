@@ -9,21 +9,19 @@ import numpy as np
 import pandas as pd
 
 from .._errors import VbiInputError
-from ._stats import (
+from ..sensitivity import smoothed_exceedance
+from ._exceedance import (
     DEFAULT_LIMITS,
     METRIC_DEFINITIONS,
-    convergence_curve,
     counted_results,
     definition_limits,
     exceedance_by_bin,
     exceedance_table,
-    fit_lognormal_fragility,
-    plot_by_bin,
-    plot_convergence,
-    plot_exceedance,
-    plot_fragility,
     vehicle_columns,
 )
+from ._fragility import fit_lognormal_fragility
+from ._intervals import convergence_curve
+from ._plots import plot_by_bin, plot_convergence, plot_exceedance, plot_fragility
 from ._store import CampaignStore
 
 
@@ -205,8 +203,6 @@ def smoothed_exceedance_table(df: pd.DataFrame, limits=None, relative_width: flo
     smoothed exceedance probability P_s = mean sigmoid((KS - limit) / w), w = `relative_width` x limit, and
     its gradient dP_s/dtheta per parameter (`vbi_jax.sensitivity.smoothed_exceedance`). None without
     gradient columns. Columns: metric, limit, width, parameter, probability_smooth, gradient, n."""
-    from ..sensitivity import smoothed_exceedance
-
     limits = dict(DEFAULT_LIMITS if limits is None else limits)
     rows = []
     for metric, limit in limits.items():
