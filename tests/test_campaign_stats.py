@@ -474,11 +474,11 @@ def test_contact_loss_in_the_bins_and_without_per_vehicle_columns():
 
 def test_status_bits_are_the_solvers():
     # the statistics read each status bit of the solver and of the campaign as it is meant
-    from vbi_jax.campaign import STATUS_GRADIENT, STATUS_INPUT
-    from vbi_jax.coupled import STATUS_CONTACT_LOSS, STATUS_DRIFT, STATUS_NONFINITE, STATUS_SOLVER
+    from vbi_jax import Status
 
-    status = [0, STATUS_NONFINITE, STATUS_SOLVER, STATUS_INPUT, STATUS_DRIFT, STATUS_GRADIENT, STATUS_CONTACT_LOSS]
-    df = pd.DataFrame({"status": status + [STATUS_CONTACT_LOSS | STATUS_NONFINITE], "offload_v1": 0.1})
+    S = Status
+    status = [0, S.NONFINITE, S.SOLVER, S.INPUT, S.DRIFT, S.GRADIENT, S.CONTACT_LOSS, S.CONTACT_LOSS | S.NONFINITE]
+    df = pd.DataFrame({"status": [int(s) for s in status], "offload_v1": 0.1})
     ok, info = counted_results(df)
     assert info["failure_reasons"] == {"non-finite state": 1, "solver failure": 1, "input": 1}
     assert (info["n_counted"], info["n_drift"], info["n_contact_loss"]) == (5, 1, 2)

@@ -6,7 +6,8 @@ import pytest
 
 import vbi_jax  # noqa: F401
 from vbi_jax.bridge import BridgeSpec
-from vbi_jax.coupled import STATUS_NONFINITE, build_coupled_system, simulate, status_text
+from vbi_jax import Status, status_text
+from vbi_jax.coupled import build_coupled_system, simulate
 
 # The quasi-static crossing (weight, static FE deflection, constraint) and the production path against an
 # adaptive integrator are registered verification cases ("coupled-static", "coupled-paths"): they run in
@@ -36,7 +37,7 @@ def test_embankment_to_deck_transition_is_smooth(curved_small):
 def test_failure_is_reported_not_raised(curved_small):
     # a step far above the stability limit: non-finite state, flagged in the status
     res = simulate(curved_small, t_end=0.2, dt=0.05, en14363_evaluation=None)
-    assert int(res.status) & STATUS_NONFINITE
+    assert int(res.status) & Status.NONFINITE
     assert "non-finite" in status_text(res.status)
 
 

@@ -7,15 +7,16 @@ subpackage's public `__init__`:
 - `from ..coupled import simulate` is fine; `from ..coupled._simulate import simulate` (a private module)
   and `from ..coupled import _start` (a private name) are not; `import vbi_jax.coupled._step` is not either;
 - inside its own subpackage a module imports anything (`from ._step import _vector_field`);
-- the top-level infrastructure modules (`_errors`, `_constants`, `_jaxconfig`, `_json`, `_progress`, `_bench`) are
+- the top-level infrastructure modules (`_errors`, `_constants`, `_jaxconfig`, `_json`, `_progress`, `_status`, `_bench`) are
 shared
   by every subpackage: they may be imported from anywhere, but only their public names
   (`from .._errors import VbiInputError`, `from .. import _jaxconfig`);
 - no private attribute is read through a name imported from another subpackage (`coupled._simulate`,
   `dofs._body_axis`); dunder attributes (`__wrapped__`) are not private in this sense.
 
-The top-level modules (`cli.py`, `__init__.py`, ...) follow the same rule, except `_bench.py`: the benchmark
-harness times internals (the reference vector field, a campaign's batch functions), as the tests do.
+The top-level modules (`cli.py`, `__init__.py`, ...) follow the same rule, except `internal.py`, the internal
+namespace, whose job is to gather the solver's building blocks from the private modules that define them
+(the other subpackages import them from there), and `_bench.py`: the benchmark harness times internals.
 Imports by name at run time (`importlib.import_module("vbi_jax._verbs.demo")` in `cli.py`) are not seen.
 """
 
@@ -27,9 +28,9 @@ from pathlib import Path
 PACKAGE = "vbi_jax"
 ROOT = Path(__file__).resolve().parents[1] / PACKAGE
 #: top-level private modules shared by every subpackage (public names only)
-INFRASTRUCTURE = {"_errors", "_constants", "_jaxconfig", "_json", "_progress", "_bench"}
+INFRASTRUCTURE = {"_errors", "_constants", "_jaxconfig", "_json", "_progress", "_status", "_bench"}
 #: files (relative to the package) the rule does not apply to, with the reason in the module docstring
-EXEMPT = {"_bench.py"}
+EXEMPT = {"_bench.py", "internal.py"}
 
 
 def _private(name: str) -> bool:

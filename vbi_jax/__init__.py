@@ -23,6 +23,8 @@ one subpackage per physics stage (see `docs/architecture.md`):
 
 from ._constants import GRAVITY as GRAVITY
 from ._errors import VbiInputError as VbiInputError
+from ._status import Status as Status
+from ._status import status_text as status_text
 
 __version__ = "0.1.0"
 
@@ -59,7 +61,7 @@ def __getattr__(name: str):
     if name in _SUBPACKAGES or (not name.startswith("__") and importlib.util.find_spec(f"{__name__}.{name}")):
         return _subpackage(name)  # `from vbi_jax import cli` asks here before it imports the module
     if name == "__all__":
-        names = ["GRAVITY", "VbiInputError", "__version__"]
+        names = ["GRAVITY", "Status", "VbiInputError", "__version__", "status_text"]
         for sub in _REEXPORTED:
             names += list(_subpackage(sub).__all__)
         globals()["__all__"] = names

@@ -23,6 +23,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from .._status import Status
 from .._errors import VbiInputError
 from ._intervals import exceedance_probability
 
@@ -93,10 +94,8 @@ def definition_limits(metric: str = "paper", limits: Mapping[str, float] | None 
 # --------------------------------------------------------------------------------------------------------------
 
 
-#: status bits of a results row (the same values as `vbi_jax.coupled` and `vbi_jax.campaign` use; tested)
-STATUS_NONFINITE, STATUS_DRIFT, STATUS_SOLVER, STATUS_CONTACT_LOSS, STATUS_INPUT, STATUS_GRADIENT = 1, 2, 4, 8, 16, 32
-#: a row with one of these bits and no loss of contact leaves the statistics
-STATUS_FAILED = STATUS_NONFINITE | STATUS_SOLVER | STATUS_INPUT
+#: a row with one of these status bits (`vbi_jax.Status`) and no loss of contact leaves the statistics
+STATUS_FAILED = Status.NONFINITE | Status.SOLVER | Status.INPUT
 #: per-vehicle column prefixes judged on the wheel loads: a vehicle that lost contact exceeds all their limits
 WHEEL_LOAD_METRICS = ("derailment", "offload", "yq_en14363", "offload_sliding_mean", "flange_climb")
 #: how each status is treated, as the report states it
@@ -108,12 +107,12 @@ STATUS_TREATMENT = {
     "constraint drift": "counted with its values, flagged (n_drift)",
     "non-finite gradient": "counted with its values (only the gradient columns are missing)",
 }
-_FAILURE_NAMES = {STATUS_NONFINITE: "non-finite state", STATUS_SOLVER: "solver failure", STATUS_INPUT: "input"}
+_FAILURE_NAMES = {Status.NONFINITE: "non-finite state", Status.SOLVER: "solver failure", Status.INPUT: "input"}
 
 
 def _status(df: pd.DataFrame) -> np.ndarray:
     status = pd.to_numeric(df["status"], errors="coerce").to_numpy(dtype=float)
-    return np.where(np.isfinite(status), status, STATUS_INPUT).astype(np.int64)
+    return np.where(np.isfinite(status), status, Status.INPUT).astype(np.int64)
 
 
 def contact_loss_by_vehicle(df: pd.DataFrame, n_vehicles: int | None = None) -> np.ndarray:
@@ -142,7 +141,7 @@ def contact_loss_by_vehicle(df: pd.DataFrame, n_vehicles: int | None = None) -> 
             if i <= n:
                 lost[:, i - 1] = np.isfinite(pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float))
         return lost
-    flagged = (_status(df) & STATUS_CONTACT_LOSS) != 0 if "status" in df.columns else np.zeros(len(df), bool)
+    flagged = (_status(df) & Status.CONTACT_LOSS) != 0 if "status" in df.columns else np.zeros(len(df), bool)
     first = (
         pd.to_numeric(df["contact_loss_vehicle"], errors="coerce").to_numpy(dtype=float)
         if "contact_loss_vehicle" in df.columns
@@ -187,7 +186,7 @@ def counted_results(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
         return df, info
     status = _status(df)
     lost = contact_loss_by_vehicle(df)
-    loss = lost.any(axis=1) | ((status & STATUS_CONTACT_LOSS) != 0)
+    loss = lost.any(axis=1) | ((status & Status.CONTACT_LOSS) != 0)
     failed = ((status & STATUS_FAILED) != 0) & ~loss
     reasons: dict[str, int] = {}
     texts = df["status_text"].astype(str).to_numpy() if "status_text" in df.columns else None
@@ -210,7 +209,7 @@ def counted_results(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
         n_counted=int(keep.sum()),
         n_failed=int(failed.sum()),
         n_contact_loss=int(loss.sum()),
-        n_drift=int(((status & STATUS_DRIFT) != 0).sum()),
+        n_drift=int(((status & Status.DRIFT) != 0).sum()),
         failure_reasons=reasons,
     )
     return out, info
