@@ -1,7 +1,7 @@
 """vbi-jax: differentiable, vectorised seismic vehicle-bridge interaction in JAX.
 
-Importing the package switches JAX to float64 (`jax_enable_x64`). The public API is re-exported here from
-one subpackage per physics stage (see `docs/architecture.md`):
+Importing the package switches JAX to float64 (`jax_enable_x64`). The names a user calls are re-exported here
+(`__all__`, listed in `docs/api.md`); each subpackage, one per stage (see `docs/architecture.md`), has more:
 
 - `vbi_jax.ground`: accelerogram readers, three-component records and suites, synthetic ground motion,
   Fourier and response spectra;
@@ -19,6 +19,9 @@ one subpackage per physics stage (see `docs/architecture.md`):
 - `vbi_jax.sensitivity`: smooth (KS) response measures and their gradients with respect to speed, damping
   and any scalar model input (forward or reverse mode), smoothed exceedance probabilities;
 - `vbi_jax.verify`: the verification cases (`vbi-jax verify`); `vbi_jax.studies`: the paper's analyses.
+
+`vbi_jax.internal` holds the solver's building blocks that subpackages share (not re-exported, and free to
+change between releases).
 """
 
 from ._constants import GRAVITY as GRAVITY
@@ -45,36 +48,111 @@ _SUBPACKAGES = (
     "sensitivity",
     "studies",
 )
-#: the subpackages whose public names are re-exported here, in the order a name is looked up
-_REEXPORTED = ("ground", "bridge", "integrate", "track", "contact", "metrics", "vehicle", "coupled")
+
+#: the public API: subpackage -> the names of it a user calls, re-exported here
+_PUBLIC = {
+    "ground": (
+        "ComponentRecord",
+        "GroundMotion",
+        "RecordSuite",
+        "ResponseSpectrum",
+        "fourier_amplitude_spectrum",
+        "read_record_file",
+        "response_spectrum",
+        "survey_records",
+        "synthetic_ground_motion",
+    ),
+    "bridge": (
+        "BridgeModel",
+        "BridgeSpec",
+        "Material",
+        "ModalBridge",
+        "PierSpec",
+        "SeismicResponse",
+        "TrackSpec",
+        "assemble_bridge",
+        "bridge_seismic_response",
+        "conventional_seismic_analysis",
+        "export_bridge",
+        "import_bridge",
+        "modal_reduction",
+        "mode_table",
+        "traffic_mass_model",
+    ),
+    "integrate": ("GeneralizedAlpha", "ScanRungeKutta", "StructuralTerm"),
+    "track": ("Track", "balance_speed", "german_spectrum", "sample_irregularity", "unbalanced_acceleration"),
+    "contact": ("ContactParameters",),
+    "metrics": ("EN14363Evaluation", "EN14363Peaks", "SafetyLimits"),
+    "vehicle": (
+        "LinearVehicle",
+        "Train",
+        "VehicleParameters",
+        "critical_hunting_speed",
+        "simulate_embankment",
+        "steady_state",
+        "vehicle_parameters",
+    ),
+    "coupled": (
+        "ContactLoss",
+        "CoupledState",
+        "CoupledSystem",
+        "Peaks",
+        "SimulationResult",
+        "StepGrid",
+        "VehicleModel",
+        "build_coupled_system",
+        "default_time_step",
+        "history_differences",
+        "simulate",
+        "simulate_reference",
+        "simulate_shared",
+        "vehicle_linearisation",
+    ),
+    "campaign": (
+        "CampaignConfig",
+        "CampaignStore",
+        "Fragility",
+        "campaign_report",
+        "exceedance_probability",
+        "exceedance_table",
+        "fit_lognormal_fragility",
+        "load_config",
+        "run_campaign",
+        "sample_scenarios",
+        "scenario_grid",
+        "scenarios_from_file",
+        "wilson_interval",
+    ),
+    "sensitivity": (
+        "SmoothResponse",
+        "load_sensitivity_config",
+        "run_sensitivity",
+        "sensitivities",
+        "smooth_response",
+        "smoothed_exceedance",
+    ),
+    "verify": ("CaseResult", "registered_cases", "run_verification"),
+}
+_HOME = {name: sub for sub, names in _PUBLIC.items() for name in names}
+
+__all__ = sorted(["GRAVITY", "Status", "VbiInputError", "__version__", "status_text", *_HOME])
 
 
 def _subpackage(name: str):
-    import importlib
+    import importlib  # here: `import vbi_jax` stays light until a subpackage is asked for
 
     return importlib.import_module(f"{__name__}.{name}")
 
 
 def __getattr__(name: str):
-    import importlib.util
-
-    if name in _SUBPACKAGES or (not name.startswith("__") and importlib.util.find_spec(f"{__name__}.{name}")):
-        return _subpackage(name)  # `from vbi_jax import cli` asks here before it imports the module
-    if name == "__all__":
-        names = ["GRAVITY", "Status", "VbiInputError", "__version__", "status_text"]
-        for sub in _REEXPORTED:
-            names += list(_subpackage(sub).__all__)
-        globals()["__all__"] = names
-        return names
-    if not name.startswith("__"):
-        for sub in _REEXPORTED:
-            mod = _subpackage(sub)
-            if name in mod.__all__:
-                value = getattr(mod, name)
-                globals()[name] = value
-                return value
+    if name in _SUBPACKAGES or name == "internal":
+        return _subpackage(name)
+    if name in _HOME:
+        value = getattr(_subpackage(_HOME[name]), name)
+        globals()[name] = value
+        return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_SUBPACKAGES) | set(__getattr__("__all__")))
+    return sorted(set(globals()) | set(_SUBPACKAGES) | set(__all__))
