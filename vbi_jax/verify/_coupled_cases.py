@@ -139,7 +139,7 @@ def coupled_paths_case():
 
     from ..bridge import BridgeSpec
     from ..coupled import build_coupled_system, coupled_accelerations, initial_state, jitted_linearisation, simulate
-    from ..coupled import vector_field
+    from ..internal import CoupledField, vector_field
     from ..ground import synthetic_ground_motion
 
     system = build_coupled_system(
@@ -157,7 +157,7 @@ def coupled_paths_case():
         float(ts[-1]),
         1e-4,
         y0,
-        args=(system, motion, linear),
+        args=CoupledField(system, motion, linear),
         saveat=dfx.SaveAt(ts=ts),
         stepsize_controller=dfx.PIDController(rtol=1e-8, atol=1e-10),
         max_steps=200_000,
