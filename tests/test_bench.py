@@ -4,7 +4,8 @@ count, and XLA's count of the field's arithmetic is close to the benchmark's est
 import pytest
 
 import vbi_jax  # noqa: F401
-from vbi_jax._bench import batch_memory, field_flops, minimum_flops
+from vbi_jax._verbs._bench import balanced_shares
+from vbi_jax._verbs._bench_case import batch_memory, field_flops, minimum_flops, scipy_bdf
 from vbi_jax.bridge import BridgeSpec
 from vbi_jax.coupled import build_coupled_system
 
@@ -33,8 +34,6 @@ def test_field_arithmetic_is_near_the_minimum(small):
 @pytest.mark.parametrize("n_chunks, workers", [(4, 2), (8, 2), (12, 3), (6, 3), (7, 2)])
 def test_balanced_shares_give_every_worker_the_same_work(n_chunks, workers):
     # a timing campaign's chunks, sorted by arrival, cost about linearly less the later they lie
-    from vbi_jax._bench import balanced_shares
-
     shares = balanced_shares(n_chunks, workers)
     assert sorted(i for sh in shares for i in sh) == list(range(n_chunks))
     assert len(shares) == workers
@@ -49,8 +48,6 @@ def test_balanced_shares_give_every_worker_the_same_work(n_chunks, workers):
 def test_scipy_bdf_cost_read_at_growing_windows_of_one_run(small):
     # one BDF run, its cost read at each window's end: non-negative, growing with the window, the last the
     # whole run's; and BDF solves the production path's equations (final vehicle state close to RK4's)
-    from vbi_jax._bench import scipy_bdf
-
     t = 0.08
     out = scipy_bdf(small, None, t, checkpoints=(0.02, 0.04), production_s_per_simulated_s=0.5)
     w = out["windows"]

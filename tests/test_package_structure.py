@@ -7,15 +7,15 @@ subpackage's public `__init__`:
 - `from ..coupled import simulate` is fine; `from ..coupled._simulate import simulate` (a private module)
   and `from ..coupled import _start` (a private name) are not; `import vbi_jax.coupled._step` is not either;
 - inside its own subpackage a module imports anything (`from ._step import _vector_field`);
-- the top-level infrastructure modules (`_errors`, `_constants`, `_jaxconfig`, `_json`, `_progress`, `_bench`) are
-shared
+- the top-level infrastructure modules (`_errors`, `_constants`, `_jaxconfig`, `_json`, `_progress`) are shared
   by every subpackage: they may be imported from anywhere, but only their public names
   (`from .._errors import VbiInputError`, `from .. import _jaxconfig`);
 - no private attribute is read through a name imported from another subpackage (`coupled._simulate`,
   `dofs._body_axis`); dunder attributes (`__wrapped__`) are not private in this sense.
 
-The top-level modules (`cli.py`, `__init__.py`, ...) follow the same rule, except `_bench.py`: the benchmark
-harness times internals (the reference vector field, a campaign's batch functions), as the tests do.
+The top-level modules (`cli.py`, `__init__.py`, ...) follow the same rule, except `internal.py`: it re-exports
+the coupled solver's building blocks from their private modules, so that the other subpackages drive them
+through `vbi_jax.internal` (`from ..internal import Run`).
 Imports by name at run time (`importlib.import_module("vbi_jax._verbs.demo")` in `cli.py`) are not seen.
 """
 
@@ -27,9 +27,9 @@ from pathlib import Path
 PACKAGE = "vbi_jax"
 ROOT = Path(__file__).resolve().parents[1] / PACKAGE
 #: top-level private modules shared by every subpackage (public names only)
-INFRASTRUCTURE = {"_errors", "_constants", "_jaxconfig", "_json", "_progress", "_bench"}
+INFRASTRUCTURE = {"_errors", "_constants", "_jaxconfig", "_json", "_progress"}
 #: files (relative to the package) the rule does not apply to, with the reason in the module docstring
-EXEMPT = {"_bench.py"}
+EXEMPT = {"internal.py"}
 
 
 def _private(name: str) -> bool:

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from .._json import dumps
-
 import sys
+from pathlib import Path
+
+from .._json import dumps
 
 
 def add_parser(sub):
@@ -41,9 +42,8 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from pathlib import Path
-
-    from .._bench import dump, format_table, run_bench
+    # the harness imports JAX and the solver: not at `vbi-jax --help`, which builds every verb's parser
+    from ._bench import dump, format_table, run_bench
 
     batches = tuple(int(x) for x in args.batches.split(",")) if args.batches else None
     say = (lambda m: print(m, file=sys.stderr)) if args.json else print

@@ -57,6 +57,7 @@ from ._runner import available_records as available_records
 from ._runner import prepare as prepare
 from ._runner import run_campaign as run_campaign
 from ._runner import run_chunk as run_chunk
+from ._runner import _dask_chunk as run_worker_chunk
 from ._runner import MODES as MODES
 from ._runner import default_batch as default_batch
 from ._runner import default_mode as default_mode
@@ -89,6 +90,7 @@ __all__ = [
     "prepare",
     "run_campaign",
     "run_chunk",
+    "run_worker_chunk",
     "MODES",
     "default_batch",
     "default_mode",
