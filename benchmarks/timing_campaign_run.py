@@ -1,5 +1,5 @@
 """A whole timing campaign of the paper's case through `run_campaign` (the campaign verb's code path):
-`N` scenarios (`vbi_jax._bench._paper_campaign`: arrival times uniform over the passage, PGAs lognormal about
+`N` scenarios (`paper_campaign` of `vbi-jax bench`: arrival times uniform over the passage, PGAs lognormal about
 0.1 g), chunks of `BATCH`, 2 worker processes, the CPU default mode (shared-schedule batches, prefixes
 shared). Prints the end-to-end rate (set-up and compilation included), the rate after the first two chunks
 (from the chunks' completion times in OUT/timing.jsonl) and the rows run again on the exact path.
@@ -13,18 +13,18 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
+from vbi_jax._verbs._bench_case import paper_campaign
+from vbi_jax.campaign import CampaignConfig, run_campaign
+
 
 def main():
-    import numpy as np
-
-    from vbi_jax._bench import _paper_campaign
-    from vbi_jax.campaign import CampaignConfig, run_campaign
-
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 1024
     out = Path(sys.argv[2] if len(sys.argv) > 2 else "vbi_out/timing_run")
     batch = int(sys.argv[3]) if len(sys.argv) > 3 else 32
     shutil.rmtree(out, ignore_errors=True)
-    cfg, scen = _paper_campaign(n, timing=True)
+    cfg, scen = paper_campaign(n, timing=True)
     src = out.parent / (out.name + "_inputs")
     src.mkdir(parents=True, exist_ok=True)
     scen.to_csv(src / "scenarios.csv", index=False)

@@ -21,7 +21,7 @@ if __name__ == "__main__":
     import jax
     import numpy as np
 
-    from vbi_jax._bench import _motion, _paper_system
+    from vbi_jax._verbs._bench_case import paper_motion, paper_system
     from vbi_jax.coupled import _simulate, simulate
 
     argv = sys.argv[1:]
@@ -33,7 +33,7 @@ if __name__ == "__main__":
     option_sets = [{}] + [json.loads(a) for a in argv]
 
     # the arguments `simulate` passes to the jitted production run, taken from one call of it
-    system, motion = _paper_system(), _motion()
+    system, motion = paper_system(), paper_motion()
     captured = {}
     run = _simulate.production_run
 
