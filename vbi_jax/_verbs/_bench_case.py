@@ -22,16 +22,19 @@ from .._constants import GRAVITY
 from ..campaign import prepare, run_chunk
 from ..coupled import (
     CoupledState,
+    StepGrid,
     build_coupled_system,
     coupled_accelerations,
     default_time_step,
     initial_state,
+    jitted_linearisation,
     simulate,
     simulate_reference,
+    state_scales,
 )
 from ..ground import synthetic_ground_motion
 from ..integrate import ScanRungeKutta
-from ..internal import jitted_linearisation, production_run, start_state, state_scales, vector_field
+from ..internal import CoupledField, production_run, start_state, vector_field
 from ..scenario import InputCache
 
 #: SciPy BDF's first step (s): BDF's own choice, from a field that vanishes at steady curving, can let its
@@ -257,7 +260,7 @@ def _flat_field(system, motion):
         return CoupledState(parts[0].reshape(n, 38), parts[1].reshape(n, 38), parts[2], parts[3])
 
     def f(t, y):
-        out = vector_field(t, unflat(y), (system, motion, linear))
+        out = vector_field(t, unflat(y), CoupledField(system, motion, linear))
         return jnp.concatenate([o.reshape(-1) for o in jax.tree_util.tree_leaves(out)])
 
     return jax.jit(f), jax.jit(jax.jacfwd(f, argnums=1)), linear
@@ -498,8 +501,9 @@ def _batch_program(systems, motions, linears, t0, t_stop, dt, n_steps, solver, d
     """The campaign's batch program of the exact path: `production_run` vmapped over the scenarios."""
 
     def scenario_run(system, motion, linear, start, stop):
+        grid = StepGrid(start, dt, n_steps)
         res = production_run(
-            system, motion, None, start, dt, 1, n_steps, solver, drift_tolerance, False, linear, stop, en14363=None
+            CoupledField(system, motion, linear), grid, solver, t_stop=stop, drift_tolerance=drift_tolerance
         )
         return (
             res.peaks,
