@@ -36,6 +36,7 @@ from ..ground import synthetic_ground_motion
 from ..integrate import ScanRungeKutta
 from ..internal import CoupledField, production_run, start_state, vector_field
 from ..scenario import InputCache
+from ..vehicle import N_DOF, N_WHEELS
 
 #: SciPy BDF's first step (s): BDF's own choice, from a field that vanishes at steady curving, can let its
 #: Newton iterations collapse the step
@@ -253,11 +254,11 @@ def _flat_field(system, motion):
     """The coupled vector field on a flat state, jitted, its Jacobian (for SciPy) and the linearisation."""
     linear = jitted_linearisation(system)
     n, m = system.n_vehicles, system.n_modes
-    sizes = [n * 38, n * 38, m, m]
+    sizes = [n * N_DOF, n * N_DOF, m, m]
 
     def unflat(y):
         parts = jnp.split(y, np.cumsum(sizes)[:-1])
-        return CoupledState(parts[0].reshape(n, 38), parts[1].reshape(n, 38), parts[2], parts[3])
+        return CoupledState(parts[0].reshape(n, N_DOF), parts[1].reshape(n, N_DOF), parts[2], parts[3])
 
     def f(t, y):
         out = vector_field(t, unflat(y), CoupledField(system, motion, linear))
@@ -335,7 +336,7 @@ def scipy_bdf(
     prod = time.perf_counter() - tic
     rate = prod / window if production_s_per_simulated_s is None else float(production_s_per_simulated_s)
     ok = sol.status == 0  # a failed BDF run stopped early: no ratio
-    qv_b = sol.y[: system.n_vehicles * 38, -1]
+    qv_b = sol.y[: system.n_vehicles * N_DOF, -1]
     qv_p = np.asarray(r.final_state.qv).reshape(-1)
     diff = float(np.max(np.abs(qv_b - qv_p)) / max(np.max(np.abs(qv_p)), 1e-12))
     t_calls = np.asarray([c[0] for c in calls]) - t0
@@ -420,7 +421,7 @@ def field_flops(system, motion) -> float:
     """
     f, _, _ = _flat_field(system, motion)
     n, m = system.n_vehicles, system.n_modes
-    y = jnp.zeros(2 * 38 * n + 2 * m)
+    y = jnp.zeros(2 * N_DOF * n + 2 * m)
     cost = f.lower(0.0, y).compile().cost_analysis()
     cost = cost[0] if isinstance(cost, (list, tuple)) else cost
     return float(cost.get("flops", float("nan")))
@@ -482,7 +483,7 @@ def minimum_flops(n_vehicles: int, n_modes: int, n_passes: int = 2) -> dict:
     The count of each part (`rail_modal_vectors`, `schur_complement`, `cholesky`, `linear_suspension`,
     `mass_inverse_forces`, `normal_force_solves`, `wheel_contact`) and their `total`.
     """
-    w, m, d = 8 * n_vehicles, n_modes, 38
+    w, m, d = N_WHEELS * n_vehicles, n_modes, N_DOF
     parts = {
         "rail_modal_vectors": 2 * w * 6 * 3 * m + 2 * w * 6 * 2 * m * 2,
         "schur_complement": w * w * m + 2 * n_vehicles * (8 * 8 * 5 + d * 8 * 5),
