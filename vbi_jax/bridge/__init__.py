@@ -8,8 +8,10 @@ Set-up (`BridgeSpec`, `assemble_bridge`, `import_bridge`) is NumPy/SciPy, run on
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._sections import DeckSection, HollowRectangle, Material, hollow_rectangle
 from ._spec import AbutmentBearings, BridgeSpec, PierSpec, TrackSpec
-from ._fe import LOCAL_DOFS, BridgeModel, assemble_bridge, frame_mass, frame_stiffness, line_mass_matrix
-from ._modal import ModalBridge, deck_interp_element, deck_point_modes, describe_mode, modal_reduction, mode_table
+from ._elements import frame_mass, frame_stiffness, line_mass_matrix
+from ._fe import LOCAL_DOFS, BridgeModel, assemble_bridge
+from ._deck import deck_interp_element
+from ._modal import ModalBridge, deck_point_modes, describe_mode, modal_reduction, mode_table
 from ._seismic import (
     PSI_21,
     REFERENCE_TRAFFIC_MASS_PER_LENGTH,
