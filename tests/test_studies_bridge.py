@@ -89,7 +89,7 @@ def test_lazy_package_names_match_the_registries():
     from vbi_jax._verbs.study import STUDY_NAMES
     from vbi_jax._verbs.verify import CASE_NAMES
     from vbi_jax.studies import STUDIES
-    from vbi_jax.verify._cases import _CASES
+    from vbi_jax.verify._registry import _CASES
 
     assert STUDY_NAMES == tuple(STUDIES)
     # the package's own cases (tests may register more of their own)

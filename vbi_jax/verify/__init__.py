@@ -37,14 +37,13 @@ from ._moving import (
     sprung_mass_response,
     stack_modal,
 )
+from ._registry import CaseResult, check, register_case, registered_cases, run_case, run_verification, unregister_case
 from ._cases import (
     BIGGS,
     FRYBA_TABLE,
     VEHICLE,
-    CaseResult,
     beam_spec,
     biggs_modal,
-    check,
     critical_speed,
     fryba_daf,
     fryba_midspan,
@@ -54,14 +53,9 @@ from ._cases import (
     large_radius_case,
     mode_convergence_case,
     moving_force_case,
-    register_case,
-    registered_cases,
-    run_case,
-    run_verification,
     select_modes,
     sprung_mass_case,
     time_step_convergence_case,
-    unregister_case,
 )
 
 __all__ = [

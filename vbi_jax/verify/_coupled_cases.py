@@ -11,18 +11,23 @@
 
 from __future__ import annotations
 
-from .._constants import GRAVITY
-
 import math
 
+import diffrax as dfx
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-from ._cases import check, register_case
+from .._constants import GRAVITY
+from ..bridge import BridgeSpec, PierSpec, TrackSpec, assemble_bridge, deck_point_modes, modal_reduction
+from ..coupled import build_coupled_system, coupled_accelerations, initial_state, simulate
+from ..ground import synthetic_ground_motion
+from ..internal import jitted_linearisation, vector_field
+from ..vehicle import wheel_arc_lengths
+from ._registry import check, register_case
 
 
 def straight_two_span_spec():
-    from ..bridge import BridgeSpec, PierSpec, TrackSpec
-
     return BridgeSpec(
         spans=(30.0, 30.0),
         radius=math.inf,
@@ -44,9 +49,6 @@ def straight_two_span_spec():
 
 def slow_crossing(speed: float = 10.0, t_end: float = 2.5):
     """(model, system, result) of the quasi-static crossing (histories every 20 ms)."""
-    from ..bridge import assemble_bridge, modal_reduction
-    from ..coupled import build_coupled_system, simulate
-
     spec = straight_two_span_spec()
     model = assemble_bridge(spec)
     system = build_coupled_system(
@@ -63,8 +65,6 @@ def slow_crossing(speed: float = 10.0, t_end: float = 2.5):
 def static_fe_deflection(model, system, t: float, P, s_watch: float) -> float:
     """Vertical deflection (m) at deck arc length `s_watch` of the full FE model under the wheel loads `P`
     (8,) of vehicle 0 at time `t`, each distributed to its two nearest deck nodes with its torsional moment."""
-    from ..vehicle import wheel_arc_lengths
-
     sigma = np.asarray(wheel_arc_lengths(system.train, t))[0] * float(system.deck_scale)
     lat = np.where(np.arange(8) % 2 == 0, float(system.rail_lateral[0]), float(system.rail_lateral[1]))
     f = np.zeros(model.n_dofs)
@@ -85,8 +85,6 @@ def static_fe_deflection(model, system, t: float, P, s_watch: float) -> float:
 
 
 def coupled_static_case():
-    from ..bridge import deck_point_modes
-
     model, system, res = slow_crossing()
     weight = float(system.train.vehicle.total_mass) * GRAVITY
     P = np.asarray(res.history["wheel_load"])[:, 0, :]
@@ -133,15 +131,6 @@ def coupled_static_case():
 
 
 def coupled_paths_case():
-    import diffrax as dfx
-    import jax
-    import jax.numpy as jnp
-
-    from ..bridge import BridgeSpec
-    from ..coupled import build_coupled_system, coupled_accelerations, initial_state, jitted_linearisation, simulate
-    from ..coupled import vector_field
-    from ..ground import synthetic_ground_motion
-
     system = build_coupled_system(
         BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=2, n_modes=6, approach_length=15.0
     )

@@ -34,9 +34,15 @@ from __future__ import annotations
 import functools
 import math
 
+import equinox as eqx
 import numpy as np
+from scipy.integrate import solve_ivp
 
-from ._cases import check, register_case, select_modes
+from ..bridge import TrackSpec, assemble_bridge, modal_reduction
+from ..coupled import build_coupled_system, simulate
+from ..vehicle import vehicle_parameters
+from ._cases import beam_spec, select_modes
+from ._registry import check, register_case
 
 SPAN = 25.0  # m
 N_ELEMENTS = 50
@@ -128,8 +134,6 @@ def planar_vehicle_bridge(
     Integrated by DOP853 (`rtol`, `atol`) piecewise between the instants an axle enters or leaves the span
     (the rail's slope jumps there, and the wheelset's velocity with it). Returns (midspan deflection, m,
     positive down; axle loads (nt, 4), N; car body vertical acceleration, m/s^2) at `t_out`."""
-    from scipy.integrate import solve_ivp
-
     t_out = np.asarray(t_out, dtype=float)
     L, V, n = float(length), float(speed), int(n_modes)
     offsets = np.asarray(axle_offsets, dtype=float)
@@ -201,10 +205,6 @@ def light_vehicle(
     springs stiffened so that their frequencies rise by the given factors, their dampers scaled to keep the
     damping ratios, and the yaw dampers (no spring) scaled with the masses (the same decay rates: stiffer,
     they would be faster than RK4 at 1 ms can follow)."""
-    import equinox as eqx
-
-    from ..vehicle import vehicle_parameters
-
     p = vehicle_parameters("crh380a")
     f = float(mass_scale)
     scale = {
@@ -226,8 +226,6 @@ def flat_vehicle(params):
     """`params` with every body's centre of mass and every suspension attachment at the wheel-centre height
     (primary, bogie, secondary bottom and top, car body): the pitch of a body then moves its attachment
     points vertically only, and the vertical dynamics on straight track are exactly the planar model's."""
-    import equinox as eqx
-
     names = ("primary_height", "bogie_height", "secondary_bottom_height", "secondary_top_height", "car_height")
     return eqx.tree_at(
         lambda q: tuple(getattr(q, n) for n in names),
@@ -237,9 +235,6 @@ def flat_vehicle(params):
 
 
 def _span(mass_per_length: float, alpha: float):
-    from ..bridge import TrackSpec, assemble_bridge, modal_reduction
-    from ._cases import beam_spec
-
     EI = span_rigidity(mass_per_length, alpha)
     spec = beam_spec(
         SPAN,
@@ -260,8 +255,6 @@ def axle_offsets(params) -> np.ndarray:
 
 
 def _run(case: dict, vehicle):
-    from ..coupled import build_coupled_system, simulate
-
     spec, modal, EI = _span(case["mass_per_length"], case["alpha"])
     system = build_coupled_system(
         spec,
@@ -353,8 +346,6 @@ def coupled_dynamic_run(key: str) -> dict:
 
 
 def _crh380a():
-    from ..vehicle import vehicle_parameters
-
     return vehicle_parameters("crh380a")
 
 

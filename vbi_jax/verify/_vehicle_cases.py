@@ -21,9 +21,34 @@
 
 from __future__ import annotations
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-from ._cases import check, register_case
+from .._constants import GRAVITY
+from ..bridge import BridgeSpec
+from ..coupled import build_coupled_system, rail_modes
+from ..track import Track
+from ..vehicle import (
+    RailInput,
+    VehicleParameters,
+    body_heights,
+    body_offsets,
+    dofs,
+    kalker_nominal,
+    poses,
+    potential_energy,
+    relative_frame,
+    sprung_body_inertia,
+    steady_state,
+    suspension_deflections,
+    suspension_springs,
+    vehicle_arc_lengths,
+    vehicle_forces,
+    vehicle_mass_matrix,
+    wheel_arc_lengths,
+)
+from ._registry import check, register_case
 
 SPEED = 120.0 / 3.6
 
@@ -31,10 +56,6 @@ SPEED = 120.0 / 3.6
 def _follow(params, track, wheel_s, y_rail, slope, rate, speed):
     """A vehicle state whose every wheelset sits on (and moves with) its rails: lateral y, yaw psi = slope,
     y' = rate + speed * slope (the wheelset's s-derivative of the rail's shape plus the rail's own rate)."""
-    import jax.numpy as jnp
-
-    from ..vehicle import dofs
-
     q = np.zeros(dofs.N_DOF)
     qd = np.zeros(dofs.N_DOF)
     for w in range(dofs.N_WHEELSETS):
@@ -48,10 +69,6 @@ def _creep_check(name, params, track, q, qd, rail, speed, heading, scale_slope, 
     """Lateral creepage and net lateral creep force per wheelset against zero (or, with `base` = (q, qd,
     rail), against their values in that state: the part due to the difference); the tolerance is `fraction`
     of what a creepage of `scale_slope` would give (f22 * slope)."""
-    import jax
-
-    from ..vehicle import vehicle_forces
-    from ..vehicle import kalker_nominal
 
     @jax.jit
     def creep_jit(q, qd, rail):
@@ -89,12 +106,6 @@ def _creep_check(name, params, track, q, qd, rail, speed, heading, scale_slope, 
 
 
 def creepage_inclined_rail_case(theta: float = 1e-3):
-    import jax.numpy as jnp
-
-    from ..track import Track
-    from ..vehicle import RailInput, VehicleParameters, dofs
-    from ..vehicle import body_offsets
-
     params = VehicleParameters()
     track = Track.straight()
     s_ws = np.asarray(body_offsets(params))[3:]  # the wheelsets' arc lengths (car centre at s = 0)
@@ -123,11 +134,6 @@ def creepage_inclined_rail_case(theta: float = 1e-3):
 
 
 def creepage_translating_rail_case(offset: float = 2e-3, rate: float = 0.05):
-    import jax.numpy as jnp
-
-    from ..track import Track
-    from ..vehicle import RailInput, VehicleParameters
-
     params = VehicleParameters()
     track = Track.straight()
     q, qd = _follow(params, track, None, np.full(4, offset), np.zeros(4), np.full(4, rate), SPEED)
@@ -138,9 +144,6 @@ def creepage_translating_rail_case(offset: float = 2e-3, rate: float = 0.05):
 
 def deck_slope_system():
     """A coarse curved reference deck with one vehicle on smooth rails (6 modes)."""
-    from ..bridge import BridgeSpec
-    from ..coupled import build_coupled_system
-
     return build_coupled_system(
         BridgeSpec(max_deck_element=6.0, pier_elements=4),
         n_vehicles=1,
@@ -153,11 +156,6 @@ def deck_slope_system():
 def creepage_deck_slope_case(radial_amplitude: float = 0.01):
     """The deck deflected in its most radial mode of the 6 (10 mm at the rail), the vehicle at the first
     span's quarter point, every wheelset following the deflected rail (yaw = the rail's slope)."""
-    import jax.numpy as jnp
-
-    from ..coupled import rail_modes
-    from ..vehicle import RailInput, dofs, vehicle_arc_lengths, wheel_arc_lengths
-
     system = deck_slope_system()
     params, track, V = system.train.vehicle, system.track, float(system.train.speed)
     t = float((0.2 * system.track_deck_length - system.train.front_axle_arc_length) / V) + 0.5
@@ -229,21 +227,6 @@ def _sway_model(M, K):
 
 
 def gravity_car_sway_case():
-    import jax
-    import jax.numpy as jnp
-
-    from .._constants import GRAVITY
-    from ..track import Track
-    from ..vehicle import (
-        VehicleParameters,
-        dofs,
-        potential_energy,
-        steady_state,
-        suspension_deflections,
-        vehicle_mass_matrix,
-    )
-    from ..vehicle import suspension_springs
-
     params, track = VehicleParameters(), Track.straight()
     idx = np.array([dofs.car_body_dof("y"), dofs.car_body_dof("roll")])
     q_static, _ = jax.jit(steady_state)(params, track, 30.0)
@@ -297,13 +280,6 @@ def curving_moment_balance(params, track, speed):
     body's tangent at rail level of the body forces (m_i a at the heights, the weight's normal component at
     each shifted centre of gravity, versines included), the wheel forces at their contact points and the
     wheelsets' gyroscopic moment."""
-    import jax
-    import jax.numpy as jnp
-
-    from .._constants import GRAVITY
-    from ..vehicle import steady_state
-    from ..vehicle import body_heights, body_offsets, poses, relative_frame, sprung_body_inertia
-
     q, cf = jax.jit(steady_state)(params, track, speed)
     c, phi, v = float(track.curvature), float(track.cant), float(speed)
     a = v * v * c * np.cos(phi) - GRAVITY * np.sin(phi)
@@ -326,9 +302,6 @@ def curving_moment_balance(params, track, speed):
 
 
 def gravity_load_transfer_case():
-    from ..track import Track
-    from ..vehicle import VehicleParameters
-
     params = VehicleParameters()
     residual, rigid, q, cf = curving_moment_balance(params, Track.curve(750.0, 0.105), SPEED)
     P0 = float(params.nominal_wheel_load)
