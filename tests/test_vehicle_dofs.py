@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from vbi_jax.vehicle import dofs
-from vbi_jax.vehicle._dynamics import _POSE_INDEX
+from vbi_jax.vehicle._bodies import _POSE_INDEX
 
 PACKAGE = Path(__file__).resolve().parents[1] / "vbi_jax"
 

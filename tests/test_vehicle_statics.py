@@ -18,7 +18,7 @@ from vbi_jax.vehicle import (
 )
 from vbi_jax._constants import GRAVITY
 from vbi_jax.vehicle import dofs
-from vbi_jax.vehicle._dynamics import sprung_body_inertia, body_heights, body_offsets, poses, suspension_preloads
+from vbi_jax.vehicle._bodies import sprung_body_inertia, body_heights, body_offsets, poses, suspension_preloads
 from vbi_jax.vehicle._kinematics import body_kinematics, frame_curvatures, global_to_frame, relative_frame
 
 G = GRAVITY

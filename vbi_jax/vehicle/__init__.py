@@ -14,24 +14,24 @@ from ._dynamics import ContactKinematics as ContactKinematics
 from ._dynamics import RailInput as RailInput
 from ._dynamics import constrained_accelerations as constrained_accelerations
 from ._dynamics import contact_constraint as contact_constraint
-from ._dynamics import kinetic_energy as kinetic_energy
-from ._dynamics import potential_energy as potential_energy
+from ._bodies import kinetic_energy as kinetic_energy
+from ._bodies import potential_energy as potential_energy
 from ._dynamics import rail_on_embankment as rail_on_embankment
-from ._dynamics import suspension_deflections as suspension_deflections
+from ._bodies import suspension_deflections as suspension_deflections
 from ._dynamics import vehicle_forces as vehicle_forces
-from ._dynamics import vehicle_mass_matrix as vehicle_mass_matrix
-from ._dynamics import body_frame_ground_acceleration as body_frame_ground_acceleration
+from ._bodies import vehicle_mass_matrix as vehicle_mass_matrix
+from ._bodies import body_frame_ground_acceleration as body_frame_ground_acceleration
 
 # the building blocks of the vehicle's forces and wheel-rail constraint that the coupled solver and the
 # verification cases assemble in their own way
 from ._dynamics import body_forces as body_forces
-from ._dynamics import body_heights as body_heights
-from ._dynamics import body_offsets as body_offsets
+from ._bodies import body_heights as body_heights
+from ._bodies import body_offsets as body_offsets
 from ._dynamics import contact_parts as contact_parts
 from ._dynamics import kalker_nominal as kalker_nominal
-from ._dynamics import poses as poses
-from ._dynamics import sprung_body_inertia as sprung_body_inertia
-from ._dynamics import suspension_springs as suspension_springs
+from ._bodies import poses as poses
+from ._bodies import sprung_body_inertia as sprung_body_inertia
+from ._bodies import suspension_springs as suspension_springs
 from ._dynamics import tangential_forces as tangential_forces
 from ._dynamics import tangential_wheel_forces as tangential_wheel_forces
 from ._kinematics import frame_curvatures as frame_curvatures

@@ -14,11 +14,14 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._errors import VbiInputError, check_finite, check_positive
+from ..ground import ground_acceleration
 from ..metrics import EN14363Evaluation, derailment_factor, evaluate_en14363_history, offload_factor, en14363_setup
-from ._dynamics import N_DOF, constrained_accelerations, contact_constraint, rail_on_embankment, vehicle_mass_matrix
+from ..track import Track, balance_speed, sample_irregularity
+from ._bodies import vehicle_mass_matrix
+from ._dynamics import constrained_accelerations, contact_constraint, rail_on_embankment
+from ._dofs import N_DOF, car_body_dof
 from ._kinematics import global_to_frame
-from ._dofs import car_body_dof
-from ._params import VehicleParameters
+from ._params import VehicleParameters, vehicle_parameters
 from ._train import (
     Train,
     _steady_jit,
@@ -36,8 +39,6 @@ def _ground(motion, t):
         return jnp.zeros(3)
     if callable(motion):
         return jnp.asarray(motion(t), dtype=float)
-    from ..ground import ground_acceleration
-
     return ground_acceleration(motion, t)
 
 
@@ -335,8 +336,6 @@ def embankment_summary(
       low-passed wheel forces), `peak_offload_factor_sliding_mean` (the offload factor's 2 m sliding mean,
       our choice), `flange_climb` (a wheel above Nadal's limit over more than 2 m), `nadal_limit`.
     """
-    from ..track import Track, balance_speed, sample_irregularity
-
     params = vehicle if isinstance(vehicle, VehicleParameters) else _vehicle_by_name(vehicle)
     v = check_positive(speed_kmh, "speed_kmh", source="embankment_summary") / 3.6
     curve = Track.curve(radius, cant)
@@ -378,6 +377,4 @@ def embankment_summary(
 
 
 def _vehicle_by_name(name):
-    from ._params import vehicle_parameters
-
     return vehicle_parameters(name)

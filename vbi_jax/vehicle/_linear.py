@@ -24,18 +24,15 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from ..contact import KalkerCoefficients
+from ._bodies import body_frame_ground_acceleration, vehicle_mass_matrix
 from ._dynamics import (
-    N_DOF,
-    N_WHEELS,
     RailInput,
     _body_forces_frames,
     contact_constraint,
-    tangential_forces,
-    body_frame_ground_acceleration,
     kalker_nominal,
-    vehicle_mass_matrix,
+    tangential_forces,
 )
-from ._dofs import SIDE_SIGN, WHEEL_ROWS
+from ._dofs import N_DOF, N_WHEELS, SIDE_SIGN, WHEEL_ROWS
 from ._params import VehicleParameters
 
 

@@ -9,19 +9,17 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._errors import VbiInputError, check_positive
+from ..track import Track
+from ._bodies import body_offsets
 from ._dynamics import (
-    N_DOF,
-    N_WHEELS,
-    WHEELSET_OF_WHEEL,
     ContactForces,
     RailInput,
-    body_offsets,
     constrained_accelerations,
     contact_constraint,
     tangential_forces,
     vehicle_forces,
 )
-from ._dofs import WHEELSET_X
+from ._dofs import N_DOF, N_WHEELS, WHEELSET_OF_WHEEL, WHEELSET_X
 from ._params import VehicleParameters
 
 
@@ -181,8 +179,6 @@ def critical_hunting_speed(
     m/s. Default straight smooth track. Returns inf if stable up to v_high (and v_low if unstable there).
     Neutral modes (the undamped longitudinal wheelset modes, real part 0) do not count: a growth rate above
     1e-6 1/s does."""
-    from ..track import Track
-
     params = VehicleParameters() if params is None else params
     track = Track.straight() if track is None else track
     grid = np.linspace(v_low, v_high, 12)
