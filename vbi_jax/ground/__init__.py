@@ -22,13 +22,8 @@ from ._readers import (
     read_record_file,
     unit_factor,
 )
-from ._record import (
-    GroundMotion,
-    RecordSuite,
-    ground_acceleration,
-    ground_displacement,
-    ground_velocity,
-)
+from ._record import GroundMotion, ground_acceleration, ground_displacement, ground_velocity
+from ._suite import RecordSuite
 from ._survey import format_survey, survey_record_folder, survey_records, survey_table
 from ._spectra import (
     ResponseSpectrum,

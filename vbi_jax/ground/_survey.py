@@ -4,11 +4,13 @@ a three-component run, and why not.
 
 The files are found and grouped exactly as `GroundMotion.from_folder` (and so a campaign) takes them
 (`folder_record_files`, `split_components`); each file is read on its own, so that one bad file is
-reported with the reader's message instead of stopping the listing. NumPy only."""
+reported with the reader's message instead of stopping the listing."""
 
 from __future__ import annotations
 
 from pathlib import Path
+
+import pandas as pd
 
 from .._errors import VbiInputError
 from ._readers import G, read_record_file
@@ -124,8 +126,6 @@ def survey_records(directory) -> list[dict]:
 def survey_table(records: list[dict]):
     """The survey as a pandas DataFrame, one row per record: record, event / station, components, NPTS,
     dt [s], PGA [g] (per component, "/"-separated in component order), usable, why not / notes."""
-    import pandas as pd
-
     rows = []
     for r in records:
         cs = r["components"]

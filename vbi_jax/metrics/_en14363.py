@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, Int
+from scipy import signal
 
 from .._errors import VbiInputError, check_finite, check_positive
 
@@ -81,8 +82,6 @@ def butterworth_lowpass(cutoff_hz: float, dt: float, order: int = 4) -> LowPassF
     the gain at frequency f is exactly 1 / sqrt(1 + (tan(pi f dt) / tan(pi f_c dt))^(2 order)) (unity at 0,
     1/sqrt(2) at f_c, 0 at the Nyquist frequency). Set-up code (NumPy, SciPy): call it outside jit.
     Raises `VbiInputError` for a cut-off at or above the Nyquist frequency 1 / (2 dt)."""
-    from scipy import signal
-
     dt = check_positive(dt, "dt")
     fc = check_positive(cutoff_hz, "cutoff_hz")
     if not fc < 0.5 / dt:
