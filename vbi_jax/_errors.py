@@ -6,6 +6,10 @@ objects) validates it first and raises one of these, naming the file, field or v
 
 from __future__ import annotations
 
+import math
+import tomllib
+from pathlib import Path
+
 
 class VbiInputError(ValueError):
     """Bad user input: names the source (file or object), the field, the value and what was expected."""
@@ -23,8 +27,6 @@ class VbiInputError(ValueError):
 
 def check_finite(value, field: str, *, source: str | None = None) -> float:
     """Return `value` as float, raising `VbiInputError` unless it is a finite number."""
-    import math
-
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -58,9 +60,6 @@ def check_positive_int(value, field: str, source: str | None = None) -> int:
 
 def read_toml(path, what: str = "configuration") -> dict:
     """The TOML file at `path` as a dict; a missing file or bad TOML raises `VbiInputError` naming the file."""
-    import tomllib
-    from pathlib import Path
-
     p = Path(path)
     if not p.is_file():
         raise VbiInputError(f"{what} file not found", source=str(p))

@@ -1,6 +1,11 @@
 """float64 everywhere (set before any array is created), and the threads of a CPU campaign worker."""
 
+import ctypes
+import os
+import warnings
+
 import jax
+from jax._src import xla_bridge
 
 jax.config.update("jax_enable_x64", True)
 
@@ -8,8 +13,6 @@ jax.config.update("jax_enable_x64", True)
 def backends_initialised() -> bool:
     """Whether XLA's clients exist in this process (from then on XLA_FLAGS and the CPU affinity that sizes
     the CPU client's pool no longer apply)."""
-    from jax._src import xla_bridge
-
     return getattr(xla_bridge, "backends_are_initialized", lambda: bool(getattr(xla_bridge, "_backends", {})))()
 
 
@@ -18,8 +21,6 @@ def merge_xla_flags(existing: str, flags: str) -> str:
     (the user's own setting wins). A token of `existing` that is not a `--flag` is dropped with a warning:
     XLA's parser silently ignores it and every flag after it (so `--xla_cpu_multi_thread_eigen=false
     intra_op_parallelism_threads=1 --xla_dump_to=d`, a common recipe, never dumps)."""
-    import warnings
-
     parts = []
     for p in existing.split():
         if p.startswith("--"):
@@ -46,8 +47,6 @@ def pin_to_one_cpu(index: int) -> int | None:
     threads that waited for each other (measured here: two `simulate` runs side by side 3.4-3.8 s each,
     2.26-2.36 s pinned, as one alone). Pinned, each worker has one core and a one-thread pool; the task
     affinity is how JAX's maintainers say to limit its threads (jax-ml/jax#1539)."""
-    import os
-
     if backends_initialised() or not hasattr(os, "sched_setaffinity"):
         return None
     cpus = sorted(os.sched_getaffinity(0))
@@ -87,9 +86,9 @@ def single_threaded_blas(threads: int = 1) -> list[str]:
     here, a two-worker pool ran a shared-schedule chunk of the paper's case 2x-20x slower than one worker
     alone (native stacks in `exec_blas_async_wait` under `lapack_dtrsm_ffi`). One process per core wants
     one BLAS thread. `OPENBLAS_NUM_THREADS=1` does the same when set before the libraries load."""
-    import ctypes
-
-    import scipy.linalg.cython_lapack  # noqa: F401  (loads SciPy's OpenBLAS, which jaxlib's kernels call)
+    # loads SciPy's OpenBLAS, which jaxlib's kernels call, so that it is mapped when looked up below; here, not
+    # at the top: this module (every subpackage, the command line's XLA flags) does not import SciPy
+    import scipy.linalg.cython_lapack  # noqa: F401
 
     paths = _loaded_openblas()
     if not paths:  # not Linux: the environment variable is the way there
@@ -111,8 +110,6 @@ def single_threaded_blas(threads: int = 1) -> list[str]:
 
 def _loaded_openblas() -> list[str]:
     """The OpenBLAS libraries mapped into this process (Linux: /proc/self/maps; elsewhere none)."""
-    import os
-
     paths = set()
     try:
         with open("/proc/self/maps") as maps:

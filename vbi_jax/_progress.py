@@ -16,11 +16,12 @@ import threading
 import time
 from pathlib import Path
 
+import jax
+from tqdm.auto import tqdm
+
 
 def _times_file() -> Path | None:
     try:
-        import jax
-
         cache = jax.config.jax_compilation_cache_dir
     except Exception:  # noqa: BLE001  (no JAX config: no estimates)
         return None
@@ -102,8 +103,6 @@ class Stage:
     def __enter__(self):
         self._t0 = time.perf_counter()
         if self.enabled:
-            from tqdm.auto import tqdm
-
             fmt = "{desc}: {bar} {elapsed} elapsed{postfix}" if self.estimate else "{desc}: {elapsed} elapsed{postfix}"
             self._bar = tqdm(
                 total=self.estimate or None,

@@ -8,7 +8,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+from pathlib import Path
+
+from . import __version__
+from ._errors import VbiInputError
 
 # verb name -> module under vbi_jax._verbs
 VERBS = {
@@ -42,9 +47,6 @@ def enable_compilation_cache() -> str | None:
     """Turn on JAX's persistent compilation cache for the command line, so a second `vbi-jax` call with
     the same model shapes skips most of the compilation. Folder: `$VBI_JAX_CACHE`, or
     `~/.cache/vbi-jax/xla`; `VBI_JAX_CACHE=off` disables it. Returns the folder (None when off)."""
-    import os
-    from pathlib import Path
-
     where = os.environ.get("VBI_JAX_CACHE", "")
     if where.lower() in ("off", "0", "no", "false"):
         return None
@@ -53,7 +55,7 @@ def enable_compilation_cache() -> str | None:
         path.mkdir(parents=True, exist_ok=True)
     except OSError:
         return None
-    import jax
+    import jax  # here, not at the top: `vbi-jax --help` does not import JAX
 
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
@@ -70,9 +72,7 @@ MAIN_XLA_FLAGS = "--xla_backend_optimization_level=2"
 def use_main_xla_flags() -> str | None:
     """Add `MAIN_XLA_FLAGS` to this process's XLA_FLAGS where they are not set (a level in XLA_FLAGS
     wins), before XLA starts; returns the XLA_FLAGS in force, or None when XLA had already started."""
-    import os
-
-    from ._jaxconfig import backends_initialised, merge_xla_flags
+    from ._jaxconfig import backends_initialised, merge_xla_flags  # imports JAX: not at the top, as above
 
     if backends_initialised():
         return None
@@ -87,15 +87,11 @@ def main(argv: list[str] | None = None) -> int:
         use_main_xla_flags()
         enable_compilation_cache()
     if args.version:
-        from . import __version__
-
         print(__version__)
         return 0
     if args.verb is None:
         parser.print_help()
         return 0
-    from ._errors import VbiInputError
-
     try:
         return int(args.func(args) or 0)
     except VbiInputError as exc:
@@ -105,8 +101,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\nvbi-jax {args.verb}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # `vbi-jax report DIR | head`: the reader left; end quietly
-        import os
-
         try:
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from .._json import dumps
-
 import sys
+
+from .._errors import VbiInputError
+from .._json import dumps
 
 
 #: The two running-safety definitions side by side (the campaign's and the report's --help)
@@ -86,8 +87,8 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from .._errors import VbiInputError
-    from ..campaign import EXAMPLE_CONFIG, default_workers, load_config, run_campaign
+    # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
+    from ..campaign import EXAMPLE_CONFIG, counted_results, default_workers, load_config, run_campaign
 
     if args.example:
         print(EXAMPLE_CONFIG, end="")
@@ -115,8 +116,6 @@ def run(args) -> int:
             file=sys.stderr,
         )
         return 130
-    from ..campaign import counted_results
-
     _, status = counted_results(df)
     flagged = df.loc[df["status"] != 0, "status_text"].value_counts() if len(df) else {}
     summary = {
@@ -144,6 +143,7 @@ def run(args) -> int:
 
 def _finished(out) -> tuple:
     """(scenarios in the finished chunks, scenarios of the campaign) under `out` ("?" where unknown)."""
+    # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
     from ..campaign import CampaignStore
 
     done = total = "?"

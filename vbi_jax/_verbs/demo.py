@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from .._json import dumps
+import time
 
 from .._constants import GRAVITY
-
-import time
+from .._errors import VbiInputError
+from .._json import dumps
 
 
 def add_parser(sub):
@@ -34,10 +34,10 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from .._errors import VbiInputError
+    # the subpackages load here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
     from ..ground import synthetic_ground_motion
     from ..metrics import SafetyLimits
-    from ..studies import coupled_seismic_study
+    from ..studies import coupled_seismic_study, wheel_name
 
     if args.vehicles < 1:
         raise VbiInputError(f"expected --vehicles >= 1, got {args.vehicles}", field="--vehicles")
@@ -74,8 +74,6 @@ def run(args) -> int:
         where = f"vehicle {veh} of {len(s[key])}"
         factor = key.split("_factor")[0].replace("peak_", "") if "_factor_" in key else None
         if factor and f"peak_{factor}_factor_wheel" in s:  # the wheel, too (its vehicle is the worst one's)
-            from ..studies import wheel_name
-
             where = (
                 wheel_name(s[f"peak_{factor}_factor_vehicle"], s[f"peak_{factor}_factor_wheel"])
                 + f" (of {len(s[key])} vehicles)"

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from .._errors import VbiInputError
+
 
 def add_parser(sub):
     p = sub.add_parser(
@@ -32,7 +34,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from .._errors import VbiInputError
+    # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
     from ..bridge import BridgeSpec, assemble_bridge, describe_mode, modal_reduction, mode_table
 
     spec = BridgeSpec.from_toml(args.bridge) if args.bridge else BridgeSpec()

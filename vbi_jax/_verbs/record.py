@@ -30,6 +30,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
+    # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
     from ..ground import G, read_record_file
 
     kw = {}

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from .._errors import VbiInputError
+from .._json import dumps
+
 
 def add_parser(sub):
     p = sub.add_parser(
@@ -36,13 +39,12 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from .._errors import VbiInputError
-    from .._json import dumps
+    # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
     from ..ground import format_survey, survey_records
 
     folder = args.dir
     if folder is None:
-        from ..studies import find_records_dir
+        from ..studies import find_records_dir  # only without DIR: the studies import every subpackage
 
         folder = find_records_dir()
         if folder is None:

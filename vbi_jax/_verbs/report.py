@@ -54,6 +54,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
+    # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
     from ..campaign import campaign_report
 
     rep = campaign_report(args.dir, confidence=args.confidence, bins=args.bins, metric=args.metric, csv=args.csv)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from .._errors import VbiInputError
 from .._json import dumps
 
 
@@ -26,7 +27,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from .._errors import VbiInputError
+    # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
     from ..sensitivity import EXAMPLE_SENSITIVITY_CONFIG, load_sensitivity_config, run_sensitivity
 
     if args.example:

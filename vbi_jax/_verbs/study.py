@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from .._json import dumps
-
+import inspect
 import sys
+
+from .._json import dumps
 
 
 #: the studies' names, here so that `--help` need not import the package (tested equal to `studies.STUDIES`)
@@ -50,8 +51,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    import inspect
-
+    # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
     from ..studies import STUDIES
 
     fn = STUDIES[args.name]

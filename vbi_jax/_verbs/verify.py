@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import math
 
+from .._errors import VbiInputError
+
 
 #: the built-in cases, here so that `--help` need not import the package (tested equal to the registry)
 CASE_NAMES = (
@@ -56,7 +58,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from .._errors import VbiInputError
+    # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
     from ..verify import moving_force_case, registered_cases, run_case
 
     if not args.cases and args.alpha is not None:

@@ -3,6 +3,8 @@ conventional bridge-only seismic analysis, with and without EC8's 0.3 Q_k traffi
 
 from __future__ import annotations
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
@@ -44,9 +46,6 @@ def modes_study(out="vbi_out/modes", *, n_modes: int = 6, spec: BridgeSpec | Non
 
 
 def _plot_modes(modals, table, path):
-    import jax
-    import jax.numpy as jnp
-
     pyplot = plt()
     modal = modals["effective"]
     m = modal.n_modes

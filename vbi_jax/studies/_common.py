@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
-from .._constants import GRAVITY
-
 import os
 from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
+
+from .._constants import GRAVITY
+from .._json import dumps
+from ..ground import GroundMotion, synthetic_ground_motion
 
 #: The paper's Figure 9 record (Nakagawa, HKD025, M4.2) is not available; the K-NET Chiba M4.2 record of
 #: the shared set is the closest stand-in (same network, same magnitude). Its components are scaled to the
@@ -42,8 +44,6 @@ def find_records_dir(records: str | os.PathLike | None = None) -> Path | None:
 
 def paper_record(records=None, *, synthetic_seed: int = 13):
     """The ground motion for the paper's single-record analyses and a label saying which it is."""
-    from ..ground import GroundMotion, synthetic_ground_motion
-
     folder = find_records_dir(records)
     if folder is not None and (folder / STAND_IN_RECORD).is_dir():
         m = GroundMotion.from_folder(folder / STAND_IN_RECORD, swap_horizontals=True)
@@ -81,12 +81,12 @@ def out_dir(path) -> Path:
 
 
 def write_json(path: Path, obj) -> None:
-    from .._json import dumps
-
     path.write_text(dumps(obj, indent=2) + "\n")  # valid JSON: NaN and inf written as null
 
 
 def plt():
+    # matplotlib loads here, for the studies that draw: a study without figures does not import it, and
+    # the Agg backend is chosen before pyplot loads
     import matplotlib
 
     matplotlib.use("Agg")

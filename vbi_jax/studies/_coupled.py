@@ -4,6 +4,7 @@ analysis beside it for the damping effect of the train (Figure 14's three approa
 
 from __future__ import annotations
 
+import hashlib
 import time
 
 import jax
@@ -13,7 +14,10 @@ import pandas as pd
 
 from ..bridge import BridgeSpec, assemble_bridge, bridge_seismic_response, deck_point_modes, modal_reduction
 from ..bridge import traffic_mass_model
+from .._progress import Stage
 from ..coupled import build_coupled_system, simulate, status_text
+from ..metrics import SafetyLimits, derailment_factor, offload_factor, worst_wheel
+from ._bridge import _plot_shapes
 from ._common import out_dir, paper_record, plt, write_json
 
 #: The paper's stated values (Section 3.1 and 3.3).
@@ -36,8 +40,6 @@ def _en14363_summary(res) -> dict:
     sd = res.en14363
     if sd is None:
         return {}
-    from ..metrics import worst_wheel
-
     w = worst_wheel(sd)
     return {
         "peak_derailment_factor_en14363": w["value"],
@@ -134,8 +136,6 @@ def _history_frame(res, system=None) -> pd.DataFrame:
     df["car1_wheel2_normal_kN"] = P[:, 0, 0] / 1e3
     df["car1_wheel2_lateral_kN"] = Q[:, 0, 0] / 1e3
     if system is not None:
-        from ..metrics import derailment_factor, offload_factor
-
         crit = critical_wheels(res)
         v, k = crit["derailment"]
         df[f"derailment_car{v}_wheel{k}"] = np.asarray(derailment_factor(Q[:, v - 1, k - 1], P[:, v - 1, k - 1]))
@@ -159,8 +159,6 @@ def _shapes(system, res, times) -> pd.DataFrame:
 
 
 def _run(spec, motion, *, speed_kmh, n_vehicles, dt, irregularity_seed, f_max, save_every, progress=False):
-    from .._progress import Stage
-
     key = repr((spec, n_vehicles, f_max))
     with Stage("set-up: bridge FE model, modes, train and track", key=f"study-setup:{_h(key)}", enabled=progress):
         system = build_coupled_system(
@@ -175,8 +173,6 @@ def _run(spec, motion, *, speed_kmh, n_vehicles, dt, irregularity_seed, f_max, s
 
 
 def _h(text: str) -> str:
-    import hashlib
-
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
@@ -255,8 +251,6 @@ def coupled_seismic_study(
     without 0.3 Q_k, for the damping effect of the running train on the deck (`conventional=False` skips
     them). `progress`: show each stage (set-up, compilation and run, the bridge-only analyses, figures) with
     its elapsed time and the time probably left."""
-    from .._progress import Stage
-
     spec = (BridgeSpec() if spec is None else spec).replace(stiffness=stiffness)
     d = out_dir(out)
     label = motion.label if motion is not None and motion.label else "the ground motion passed in"
@@ -331,8 +325,6 @@ def _plot_histories(hist, path, title, last=False):
     """Deck midspan, car bodies (vehicle 1 and, with `last`, the last one) with the comfort limits, the
     critical wheels' Q/P and offload factor with the safety limits (car and wheel named), and the wheel
     forces of the paper's Figure 16 (e, f)."""
-    from ..metrics import SafetyLimits
-
     lim = SafetyLimits()
     pyplot = plt()
     cars = [1] + (
@@ -382,7 +374,5 @@ def _plot_histories(hist, path, title, last=False):
 
 def _plot_shape_snapshots(shapes, path):
     # the bridge study's plot, in mm
-    from ._bridge import _plot_shapes
-
     sh = shapes.assign(vertical_m=shapes.vertical_mm * 1e-3, radial_m=shapes.radial_mm * 1e-3)
     _plot_shapes(sh, sorted(sh.time_s.unique()), path)

@@ -22,11 +22,14 @@ single-core): XLA:CPU has been seen to hang on the exact-vehicle Tsit5 program o
 
 from __future__ import annotations
 
+import os
 import time
+import warnings
 
 import jax
 import numpy as np
 
+from .._jaxconfig import pin_to_one_cpu
 from ..bridge import BridgeSpec
 from ..coupled import build_coupled_system, default_time_step, history_differences, simulate, simulate_reference
 from ..ground import synthetic_ground_motion
@@ -141,11 +144,6 @@ def _one_core_for_the_exact_reference():
     """Pin this process to one CPU before its first computation: on two or more cores XLA:CPU (jaxlib
     0.10.2) at times never completes the exact-vehicle Tsit5 program (every thread idle; 4 of 5 tries
     here), pinned it always did. Warns where the process can no longer be pinned."""
-    import os
-    import warnings
-
-    from .._jaxconfig import pin_to_one_cpu
-
     if hasattr(os, "sched_getaffinity") and len(os.sched_getaffinity(0)) > 1 and pin_to_one_cpu(0) is None:
         warnings.warn(
             "the exact-vehicle reference runs in a process on several cores, where XLA:CPU has been seen "

@@ -5,8 +5,6 @@ the cost of a gradient relative to a forward solve, forward and reverse mode."""
 
 from __future__ import annotations
 
-from .._constants import GRAVITY
-
 import time
 
 import jax
@@ -14,7 +12,22 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
+from .._constants import GRAVITY
+from ..bridge import BridgeSpec
 from ..campaign import DEFAULT_LIMITS
+from ..coupled import build_coupled_system, default_time_step
+from ..ground import synthetic_ground_motion
+from ..sensitivity import (
+    MEASURES,
+    apply_parameters,
+    batch_jacobian,
+    default_n_steps,
+    end_position,
+    sensitivities,
+    smooth_response,
+    smoothed_exceedance,
+    window_start,
+)
 from ._common import out_dir, write_json
 
 SWEEP_PARAMETERS = (
@@ -27,9 +40,6 @@ SWEEP_PARAMETERS = (
 
 
 def _system(n_vehicles, f_max, max_deck_element, approach_length=30.0):
-    from ..bridge import BridgeSpec
-    from ..coupled import build_coupled_system
-
     spec = (
         BridgeSpec()
         if max_deck_element is None
@@ -39,8 +49,6 @@ def _system(n_vehicles, f_max, max_deck_element, approach_length=30.0):
 
 
 def _motion(seed, pga_g, arrival, duration=20.0):
-    from ..ground import synthetic_ground_motion
-
     return (
         synthetic_ground_motion(seed=seed, duration=duration, dt=0.005, pga_horizontal=pga_g * GRAVITY)
         .with_arrival(arrival)
@@ -67,16 +75,6 @@ def speed_sweep_study(
     derivatives with respect to speed (per km/h) and to the damping scales. One compilation: the step count
     is that of the slowest speed at the production step, so faster runs take smaller steps. Reduced model
     by default (`n_vehicles`, `f_max`, `max_deck_element`); the paper's case: 10, 30.0, None."""
-    from ..coupled import default_time_step
-    from ..sensitivity import (
-        MEASURES,
-        apply_parameters,
-        batch_jacobian,
-        end_position,
-        smoothed_exceedance,
-        window_start,
-    )
-
     d = out_dir(out)
     base = _system(n_vehicles, f_max, max_deck_element)
     slow = apply_parameters(base, ("speed_kmh",), jnp.array([min(speeds)]))
@@ -144,6 +142,7 @@ def speed_sweep_study(
 
 
 def _plot_sweep(table, path):
+    # matplotlib loads here, for a sweep that draws (`plot=True`); the Agg backend before pyplot loads
     import matplotlib
 
     matplotlib.use("Agg")
@@ -188,8 +187,6 @@ def paper_gradient_check(
     function, reverse mode against forward mode, and the wall times of one forward solve of the smooth
     measures, of the forward-mode gradient and of the reverse-mode gradient, each after its compilation
     (measured by a second call)."""
-    from ..sensitivity import default_n_steps, sensitivities, smooth_response, window_start
-
     d = out_dir(out)
     system = _system(n_vehicles, f_max, None, approach_length=60.0)
     motion = _motion(5, pga_g, arrival_time_s)

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..campaign import campaign_report, run_campaign, sample_scenarios
+from ..scenario import check_records
 from ._common import find_records_dir, out_dir, write_json
 
 
@@ -43,8 +44,6 @@ def timing_campaign_study(
     d = out_dir(out)
     folder = find_records_dir(records)
     names = sorted(p.name for p in folder.iterdir() if p.is_dir()) if folder is not None else []
-    from ..scenario import check_records
-
     skipped = check_records({nm: folder / nm for nm in names}, names) if names else {}
     choices = [nm for nm in names if nm not in skipped] + ["synthetic"]
     dist = {
