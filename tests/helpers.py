@@ -1,4 +1,5 @@
-"""Shared test helpers: where the shared material is, and small reference systems."""
+"""Shared test helpers: where the shared material is, and small reference systems (the small test bridge,
+its coupled system and ground motion)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,10 @@ import textwrap
 from pathlib import Path
 
 import pytest
+
+from vbi_jax.bridge import BridgeSpec
+from vbi_jax.coupled import CoupledSystem, build_coupled_system
+from vbi_jax.ground import GroundMotion, synthetic_ground_motion
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("VBI_SHARED", REPO.parent / "shared"))
@@ -72,3 +77,40 @@ def tiny_campaign_toml(name: str = "tiny", batch: int | None = 3, mode: str | No
         [run]
         t_end = 0.6
         """)
+
+
+#: The small test bridge: the reference bridge's layout, sections and curve on a coarse mesh (deck elements
+#: of at most 6 m, 4 elements per pier).
+SMALL_BRIDGE = BridgeSpec(max_deck_element=6.0, pier_elements=4)
+
+
+def small_bridge_system(*, n_vehicles: int, n_modes: int | None, approach_length: float, **options) -> CoupledSystem:
+    """The coupled system of the small test bridge (`SMALL_BRIDGE`).
+
+    **Arguments:**
+
+    - `n_vehicles`: vehicles of the train.
+    - `n_modes`: bridge modes kept (None with `modal=` given in `options`).
+    - `approach_length`: track before the deck (m).
+    - `options`: any other keyword of `build_coupled_system` (`irregularity`, `modal`, `speed`, ...).
+
+    **Returns:** `build_coupled_system(SMALL_BRIDGE, n_vehicles=..., n_modes=..., approach_length=...,
+    **options)`.
+    """
+    return build_coupled_system(
+        SMALL_BRIDGE, n_vehicles=n_vehicles, n_modes=n_modes, approach_length=approach_length, **options
+    )
+
+
+def small_bridge_motion(*, seed: int, duration: float, **options) -> GroundMotion:
+    """The synthetic ground motion of the small-bridge tests.
+
+    **Arguments:**
+
+    - `seed`: the generator's seed.
+    - `duration`: length of the record (s).
+    - `options`: any other keyword of `synthetic_ground_motion` (`dt` in s, `pga_horizontal` in m/s^2, ...).
+
+    **Returns:** `synthetic_ground_motion(seed=seed, duration=duration, **options)`.
+    """
+    return synthetic_ground_motion(seed=seed, duration=duration, **options)

@@ -7,7 +7,6 @@ import pytest
 
 import vbi_jax  # noqa: F401
 from vbi_jax.bridge import (
-    BridgeSpec,
     assemble_bridge,
     bridge_seismic_response,
     direct_seismic_response,
@@ -15,10 +14,9 @@ from vbi_jax.bridge import (
     traffic_mass_model,
     REFERENCE_TRAFFIC_MASS_PER_LENGTH,
 )
-from vbi_jax.ground import GroundMotion, synthetic_ground_motion
+from vbi_jax.ground import GroundMotion
 
-# a coarse copy of the reference bridge: same layout and sections, 6 m deck elements, 4 per pier
-COARSE = BridgeSpec(max_deck_element=6.0, pier_elements=4)
+from helpers import SMALL_BRIDGE, small_bridge_motion
 
 
 T_END = 3.0
@@ -26,8 +24,8 @@ T_END = 3.0
 
 @pytest.fixture(scope="module")
 def coarse():
-    model = assemble_bridge(COARSE)
-    motion = synthetic_ground_motion(seed=3, duration=6.0, dt=0.005)
+    model = assemble_bridge(SMALL_BRIDGE)
+    motion = small_bridge_motion(seed=3, duration=6.0, dt=0.005)
     return model, motion
 
 

@@ -6,29 +6,28 @@ import sys
 import numpy as np
 
 import vbi_jax
-from vbi_jax.bridge import BridgeSpec, assemble_bridge
+from vbi_jax.bridge import assemble_bridge
 from vbi_jax.cli import main
-from vbi_jax.ground import synthetic_ground_motion
 from vbi_jax.studies import bridge_seismic_study, modes_study
 
-COARSE = BridgeSpec(max_deck_element=6.0, pier_elements=4)
+from helpers import SMALL_BRIDGE, small_bridge_motion
 
 
 def test_modes_study_writes_tables_and_figure(tmp_path):
-    s = modes_study(tmp_path, n_modes=4, spec=COARSE)
+    s = modes_study(tmp_path, n_modes=4, spec=SMALL_BRIDGE)
     assert (tmp_path / "modes.csv").exists() and (tmp_path / "figure03_modes.png").stat().st_size > 10_000
     unc, eff = np.array(s["periods_uncracked_s"]), np.array(s["periods_effective_s"])
     assert unc.shape == eff.shape == (4,)
     # halving pier EI and deck GJ can only lengthen the periods
     assert np.all(eff >= unc * (1 - 1e-12)) and eff[0] > unc[0]
     # the table's periods are the eigen-solution's
-    w, _ = assemble_bridge(COARSE.replace(stiffness="effective")).eigen(n_modes=4)
+    w, _ = assemble_bridge(SMALL_BRIDGE.replace(stiffness="effective")).eigen(n_modes=4)
     np.testing.assert_allclose(eff, 2 * np.pi / w, rtol=1e-12)
 
 
 def test_bridge_seismic_study_peaks_match_histories(tmp_path):
-    motion = synthetic_ground_motion(seed=5, duration=3.0)
-    s = bridge_seismic_study(tmp_path, motion=motion, spec=COARSE, f_max=15.0)
+    motion = small_bridge_motion(seed=5, duration=3.0)
+    s = bridge_seismic_study(tmp_path, motion=motion, spec=SMALL_BRIDGE, f_max=15.0)
     assert s["successful"]
     import pandas as pd
 

@@ -213,7 +213,7 @@ def test_verb_failing_case_gives_nonzero_exit(suite, capsys):
 
 
 # ------------------------------------------------------------------------------------------- the coupled solver
-# against the dynamic references of tests/test_physics_references.py; the runs are those of the suite above
+# against the dynamic references of tests/test_verify_coupled_dynamic.py; the runs are those of the suite above
 # (`coupled_dynamic_run` computes each once per process)
 def _rows(name):
     rows = run_case(name)
