@@ -17,7 +17,7 @@ from vbi_jax.verify import _coupled_dynamic as cd
 from vbi_jax.verify import (
     BIGGS,
     FRYBA_TABLE,
-    GRAVITY,
+    SPRUNG_MASS_CASE_GRAVITY,
     VEHICLE,
     biggs_modal,
     check,
@@ -145,7 +145,7 @@ def test_soft_sprung_mass_tends_to_the_moving_force():
     soft = sprung_mass_response(modal, v["mass"], 1e3, 0.0, v["speed"], n_steps=2000)
     assert rel_err(float(soft.peak_midspan), 2.397e-3) < 1e-3
     assert float(soft.peak_acceleration) < 1e-3  # m/s^2
-    np.testing.assert_allclose(np.asarray(soft.contact_force[1:-1]), v["mass"] * GRAVITY, rtol=1e-4)
+    np.testing.assert_allclose(np.asarray(soft.contact_force[1:-1]), v["mass"] * SPRUNG_MASS_CASE_GRAVITY, rtol=1e-4)
 
 
 def test_bad_input_raises_before_compute():
