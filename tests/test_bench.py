@@ -6,14 +6,12 @@ import pytest
 import vbi_jax  # noqa: F401
 from vbi_jax._verbs._bench import balanced_shares
 from vbi_jax._verbs._bench_case import batch_memory, field_flops, minimum_flops, scipy_bdf
-from vbi_jax.bridge import BridgeSpec
-from vbi_jax.coupled import build_coupled_system
+from helpers import small_bridge_system
 
 
 @pytest.fixture(scope="module")
 def small():
-    spec = BridgeSpec(max_deck_element=6.0, pier_elements=4)
-    return build_coupled_system(spec, n_vehicles=1, n_modes=4, approach_length=15.0)
+    return small_bridge_system(n_vehicles=1, n_modes=4, approach_length=15.0)
 
 
 def test_batch_memory_is_independent_of_the_step_count(small):

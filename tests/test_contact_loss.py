@@ -13,10 +13,10 @@ import pandas as pd
 import pytest
 
 from vbi_jax._constants import GRAVITY
-from vbi_jax.bridge import BridgeSpec
 from vbi_jax.campaign import counted_results, exceedance_table
-from vbi_jax.coupled import build_coupled_system, simulate
+from vbi_jax.coupled import simulate
 from vbi_jax.ground import GroundMotion
+from helpers import small_bridge_system
 
 STEP = 10.0 * GRAVITY  # m/s^2, downwards
 DT = 5e-3
@@ -24,13 +24,7 @@ DT = 5e-3
 
 @pytest.fixture(scope="module")
 def lifted():
-    system = build_coupled_system(
-        BridgeSpec(max_deck_element=6.0, pier_elements=4),
-        n_vehicles=1,
-        n_modes=4,
-        approach_length=10.0,
-        irregularity=False,
-    )
+    system = small_bridge_system(n_vehicles=1, n_modes=4, approach_length=10.0, irregularity=False)
     t_arrival = 0.1 - 1e-7  # just before the sample at 0.1 s: it sees the whole step, the state not yet moved
     acc = np.zeros((3, 200))
     acc[2] = -STEP

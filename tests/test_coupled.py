@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 import vbi_jax  # noqa: F401
-from vbi_jax.bridge import BridgeSpec
 from vbi_jax import Status, status_text
 from vbi_jax.coupled import build_coupled_system, simulate
+from helpers import SMALL_BRIDGE, small_bridge_system
 
 # The quasi-static crossing (weight, static FE deflection, constraint) and the production path against an
 # adaptive integrator are registered verification cases ("coupled-static", "coupled-paths"): they run in
@@ -16,9 +16,7 @@ from vbi_jax.coupled import build_coupled_system, simulate
 
 @pytest.fixture(scope="module")
 def curved_small():
-    spec = BridgeSpec(max_deck_element=6.0, pier_elements=4)
-    system = build_coupled_system(spec, n_vehicles=2, n_modes=6, irregularity=True, approach_length=15.0)
-    return system
+    return small_bridge_system(n_vehicles=2, n_modes=6, irregularity=True, approach_length=15.0)
 
 
 def test_embankment_to_deck_transition_is_smooth(curved_small):
@@ -43,4 +41,4 @@ def test_failure_is_reported_not_raised(curved_small):
 
 def test_bad_inputs():
     with pytest.raises(vbi_jax.VbiInputError, match="speed"):
-        build_coupled_system(BridgeSpec(max_deck_element=6.0, pier_elements=4), n_modes=2, speed=-1.0)
+        build_coupled_system(SMALL_BRIDGE, n_modes=2, speed=-1.0)

@@ -10,10 +10,9 @@ import numpy as np
 import pytest
 
 import vbi_jax  # noqa: F401
-from vbi_jax.bridge import BridgeSpec
-from vbi_jax.coupled import CoupledState, build_coupled_system, coupled_accelerations, initial_state
+from vbi_jax.coupled import CoupledState, coupled_accelerations, initial_state
 from vbi_jax.coupled import jitted_linearisation
-from vbi_jax.ground import synthetic_ground_motion
+from helpers import small_bridge_motion, small_bridge_system
 
 RTOL = 1e-9
 
@@ -27,11 +26,9 @@ def _max_rel(a, b):
 
 @pytest.fixture(scope="module")
 def case():
-    system = build_coupled_system(
-        BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=2, n_modes=6, approach_length=15.0
-    )
+    system = small_bridge_system(n_vehicles=2, n_modes=6, approach_length=15.0)
     linear = jitted_linearisation(system)
-    motion = synthetic_ground_motion(seed=2, duration=4.0, pga_horizontal=2.0).without_metadata()
+    motion = small_bridge_motion(seed=2, duration=4.0, pga_horizontal=2.0).without_metadata()
     return system, linear, motion
 
 

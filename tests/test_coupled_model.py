@@ -29,14 +29,14 @@ from vbi_jax.coupled import (
     simulate,
 )
 from vbi_jax.ground import synthetic_ground_motion
+from helpers import small_bridge_system
 
 COMPONENTS = ("Y", "N", "T", "dY", "dN", "d2Y", "d2N")
 
 
 @pytest.fixture(scope="module")
 def curved():
-    spec = BridgeSpec(max_deck_element=6.0, pier_elements=4)
-    return build_coupled_system(spec, n_vehicles=2, n_modes=6, approach_length=15.0)
+    return small_bridge_system(n_vehicles=2, n_modes=6, approach_length=15.0)
 
 
 def _on_deck(system, n=400):
@@ -252,8 +252,9 @@ def test_with_irregularity_seed_equals_a_fresh_build(curved):
     # resampling the irregularity of a built system gives the same tabulated track as building it anew
     from vbi_jax.coupled import with_irregularity_seed
 
-    spec = BridgeSpec(max_deck_element=6.0, pier_elements=4)
-    fresh = build_coupled_system(spec, modal=curved.modal, n_vehicles=2, approach_length=15.0, irregularity_seed=7)
+    fresh = small_bridge_system(
+        n_vehicles=2, n_modes=None, approach_length=15.0, modal=curved.modal, irregularity_seed=7
+    )
     again = with_irregularity_seed(curved, 7)
     a, b = fresh.track.irregularity, again.track.irregularity
     assert float(a.s0) == float(b.s0) and a.coefficients.shape == b.coefficients.shape

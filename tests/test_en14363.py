@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 
 import vbi_jax
-from vbi_jax.bridge import BridgeSpec
 from vbi_jax.contact import ContactParameters
-from vbi_jax.coupled import build_coupled_system, coupled_accelerations, initial_state, simulate
+from vbi_jax.coupled import coupled_accelerations, initial_state, simulate
 from vbi_jax.metrics import (
     EN14363Evaluation,
     butterworth_gain,
@@ -27,6 +26,7 @@ from vbi_jax.metrics import (
     en14363_setup,
     window_steps,
 )
+from helpers import small_bridge_system
 
 DT = 5e-3
 
@@ -205,8 +205,7 @@ def test_bad_inputs_raise_naming_the_field(curved_small):
 @pytest.fixture(scope="module")
 def curved_small():
     # the system (and run) of tests/test_coupled.py: the compiled program is shared within a session
-    spec = BridgeSpec(max_deck_element=6.0, pier_elements=4)
-    return build_coupled_system(spec, n_vehicles=2, n_modes=6, irregularity=True, approach_length=15.0)
+    return small_bridge_system(n_vehicles=2, n_modes=6, irregularity=True, approach_length=15.0)
 
 
 def test_in_loop_evaluation_equals_offline_on_the_history(curved_small):

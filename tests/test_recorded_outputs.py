@@ -21,10 +21,9 @@ import numpy as np
 import pytest
 
 import vbi_jax  # noqa: F401  (float64)
-from vbi_jax.bridge import BridgeSpec
-from vbi_jax.coupled import build_coupled_system, simulate, simulate_reference, simulate_shared
-from vbi_jax.ground import synthetic_ground_motion
+from vbi_jax.coupled import simulate, simulate_reference, simulate_shared
 from vbi_jax.sensitivity import smooth_response, window_start
+from helpers import small_bridge_motion, small_bridge_system
 
 DATA = Path(__file__).parent / "data" / "recorded"
 RTOL = 1e-10
@@ -35,14 +34,12 @@ RECORD = os.environ.get("VBI_RECORD", "0") == "1"
 
 @pytest.fixture(scope="module")
 def system():
-    return build_coupled_system(
-        BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=2, n_modes=6, approach_length=15.0
-    )
+    return small_bridge_system(n_vehicles=2, n_modes=6, approach_length=15.0)
 
 
 @pytest.fixture(scope="module")
 def motion():
-    return synthetic_ground_motion(seed=2, duration=4.0, pga_horizontal=2.0).without_metadata().with_arrival(0.5)
+    return small_bridge_motion(seed=2, duration=4.0, pga_horizontal=2.0).without_metadata().with_arrival(0.5)
 
 
 def _arrays(tree) -> dict:

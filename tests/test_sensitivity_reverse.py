@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from vbi_jax.sensitivity import MEASURES, apply_parameters, window_start
+from helpers import small_bridge_system
 
 
 @pytest.fixture(scope="module")
@@ -17,14 +18,10 @@ def tiny_run():
     (-0.15 s) to the first axle 5 m onto the deck (0.15 s), under 0.15 g of synthetic shaking arriving at
     -0.2 s."""
     from vbi_jax._constants import GRAVITY
-    from vbi_jax.bridge import BridgeSpec
-    from vbi_jax.coupled import build_coupled_system
     from vbi_jax.ground import synthetic_ground_motion
     from vbi_jax.sensitivity import parameter_value, smooth_response
 
-    system = build_coupled_system(
-        BridgeSpec(max_deck_element=6.0, pier_elements=4), n_vehicles=1, n_modes=4, approach_length=5.0
-    )
+    system = small_bridge_system(n_vehicles=1, n_modes=4, approach_length=5.0)
     motion = synthetic_ground_motion(seed=3, duration=2.0, pga_horizontal=0.15 * GRAVITY).with_arrival(-0.2)
     motion = motion.without_metadata()
     names = ("speed_kmh", "bridge_damping_scale", "secondary_damping_scale")
