@@ -15,7 +15,8 @@ from hypothesis import strategies as st
 from tests.helpers import records_dir
 from vbi_jax import cli
 from vbi_jax._errors import VbiInputError
-from vbi_jax.ground import G, detect_format, read_at2, read_csv_record, read_knet, read_record_file
+from vbi_jax import GRAVITY as G
+from vbi_jax.ground import detect_format, read_at2, read_csv_record, read_knet, read_record_file
 
 _COUNTER = itertools.count()
 

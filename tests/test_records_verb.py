@@ -10,7 +10,8 @@ import pytest
 from helpers import records_dir
 
 from vbi_jax.cli import main
-from vbi_jax.ground import G, survey_records
+from vbi_jax import GRAVITY as G
+from vbi_jax.ground import survey_records
 
 
 def _at2(path, values_g, dt, component, station="Test Station"):

@@ -31,7 +31,8 @@ def add_parser(sub):
 
 def run(args) -> int:
     # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
-    from ..ground import G, read_record_file
+    from .._constants import GRAVITY as G
+    from ..ground import read_record_file
 
     kw = {}
     if args.units is not None:

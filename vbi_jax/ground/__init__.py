@@ -13,7 +13,6 @@ Fourier and response spectra.
 
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
 from ._readers import (
-    G,
     ComponentRecord,
     detect_format,
     read_at2,
@@ -44,7 +43,6 @@ from ._synthetic import (
 )
 
 __all__ = [
-    "G",
     "ComponentRecord",
     "detect_format",
     "read_record_file",

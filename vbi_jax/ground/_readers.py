@@ -20,12 +20,11 @@ import numpy as np
 
 from .._errors import VbiInputError
 
-G = GRAVITY  # the unit g of accelerograms, m/s^2
 """Standard gravity, m/s^2 (the factor PEER uses for records in units of g)."""
 
 # accepted spellings of acceleration units -> factor to m/s^2
 _UNIT_FACTORS: dict[str, float] = {
-    "g": G,
+    "g": GRAVITY,
     "m/s2": 1.0,
     "m/s^2": 1.0,
     "m/s/s": 1.0,

@@ -13,7 +13,8 @@ from pathlib import Path
 import pandas as pd
 
 from .._errors import VbiInputError
-from ._readers import G, read_record_file
+from .._constants import GRAVITY
+from ._readers import read_record_file
 from ._record import folder_record_files, split_components
 
 
@@ -52,7 +53,7 @@ def survey_record_folder(folder) -> dict:
             "format": r.format,
             "npts": r.npts,
             "dt_s": r.dt,
-            "pga_g": r.pga / G,
+            "pga_g": r.pga / GRAVITY,
         }
         for lab, r in labelled
     ]

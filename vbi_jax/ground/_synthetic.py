@@ -19,7 +19,7 @@ import numpy as np
 from jaxtyping import Array, Float, PRNGKeyArray
 
 from .._errors import VbiInputError, check_positive
-from ._readers import G
+from .._constants import GRAVITY
 from ._record import GroundMotion
 
 
@@ -148,7 +148,7 @@ def synthetic_ground_motion(
     *,
     duration: float = 20.0,
     dt: float = 0.005,
-    pga_horizontal: float = 0.1 * G,
+    pga_horizontal: float = 0.1 * GRAVITY,
     vertical_ratio: float = 2.0 / 3.0,
     pga: tuple[float, float, float] | None = None,
     magnitude: float | None = None,
@@ -184,7 +184,7 @@ def synthetic_ground_motion(
         targets = [check_positive(p, "pga", source=src) for p in pga]
     else:
         if magnitude is not None and distance_km is not None:
-            ph = pga_campbell_1981(magnitude, distance_km) * G
+            ph = pga_campbell_1981(magnitude, distance_km) * GRAVITY
         elif (magnitude is None) != (distance_km is None):
             raise VbiInputError("give both magnitude and distance_km, or neither", source=src, field="magnitude")
         else:
