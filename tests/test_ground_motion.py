@@ -12,8 +12,8 @@ import scipy.signal
 
 from tests.helpers import records_dir, rel_err
 from vbi_jax._errors import VbiInputError
+from vbi_jax import GRAVITY as G
 from vbi_jax.ground import (
-    G,
     CloughPenzien,
     ComponentRecord,
     GroundMotion,
