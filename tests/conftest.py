@@ -31,7 +31,7 @@ os.environ.setdefault("VBI_JAX_CACHE", str(_CACHE))
 
 # XLA without intra-op threads, as the campaign's worker processes run (and with the same flags, so that
 # the workers a test starts find the programs compiled here in the persistent cache, whose key includes them)
-from vbi_jax.campaign._runner import worker_xla_flags  # noqa: E402
+from vbi_jax.campaign import worker_xla_flags  # noqa: E402
 
 # the tests' cost is XLA:CPU compilation, most of it code generation: without LLVM's optimisation of the
 # generated code (1.5x), with XLA's elemental emitters instead of its MLIR fusion emitters and without LLVM's

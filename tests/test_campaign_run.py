@@ -3,6 +3,7 @@ kill-and-resume, a Dask LocalCluster, sharding over two host devices, bounded me
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -18,7 +19,8 @@ import pytest
 from helpers import tiny_campaign_toml
 
 import vbi_jax as vj
-from vbi_jax.campaign import STATUS_INPUT, CampaignStore, load_config, prepare, run_campaign, run_chunk
+from vbi_jax._status import Status
+from vbi_jax.campaign import CampaignStore, load_config, prepare, run_campaign, run_chunk
 from vbi_jax.scenario import InputCache, scenario_inputs
 from vbi_jax.coupled import simulate
 
@@ -128,7 +130,7 @@ def test_bad_rows_are_reported_and_the_rest_complete(tiny, uninterrupted):
     scen.loc[1, "record"] = "no-such-record"
     inputs = prepare(cfg, _scenarios())
     out = run_chunk(scen, inputs, batch=3)
-    assert out.loc[1, "status"] == STATUS_INPUT and "no-such-record" in out.loc[1, "status_text"]
+    assert out.loc[1, "status"] == Status.INPUT and "no-such-record" in out.loc[1, "status_text"]
     assert np.isnan(out.loc[1, "derailment_v1"])
     # the good rows equal the uninterrupted campaign's
     for i in (0, 2):
@@ -223,7 +225,7 @@ def test_unreadable_record_is_reported(tiny, uninterrupted, tmp_path):
     scen = _scenarios(3)
     scen.loc[0, "record"] = "one-component"
     out = run_chunk(scen, prepare(cfg, scen), batch=3)
-    assert out.loc[0, "status"] == STATUS_INPUT and "unreadable" in out.loc[0, "status_text"]
+    assert out.loc[0, "status"] == Status.INPUT and "unreadable" in out.loc[0, "status_text"]
     assert (out.loc[1:, "status"] == 0).all()
     np.testing.assert_allclose(out.loc[2, "derailment_v1"], uninterrupted.loc[2, "derailment_v1"], rtol=1e-9)
 
@@ -351,7 +353,7 @@ def test_report_en14363_metric(tiny, uninterrupted, capsys):
 def test_growing_a_monte_carlo_campaign_runs_only_the_new_scenarios(tmp_path, monkeypatch):
     """n 4 -> 7 of a Monte Carlo sample into the same --out: the 4 finished rows are kept bit for bit (their
     chunks are not run again), only the 3 new ones run; a Latin hypercube's n cannot grow."""
-    import vbi_jax.campaign._runner as runner
+    import vbi_jax.campaign._run as runner
 
     def config(n, method="monte-carlo"):
         sampled = textwrap.dedent(f"""
@@ -410,6 +412,29 @@ def test_campaign_verb_example_parses(tmp_path, capsys):
     cfg = load_config(tmp_path / "ex.toml")
     scen = vj.campaign.campaign_scenarios(cfg)
     assert len(scen) >= 20 and len(scen) > cfg.campaign.batch  # several chunks: resuming is exercised
+
+
+def test_the_example_configuration_is_a_valid_campaign(tmp_path):
+    # the package data file `vbi-jax campaign --example` prints, loaded as a configuration
+    text = vj.campaign.example_config()
+    assert text == vj.campaign.EXAMPLE_CONFIG and text.startswith("# vbi-jax campaign: ")
+    (tmp_path / "example.toml").write_text(text)
+    cfg = load_config(tmp_path / "example.toml")
+    assert cfg.campaign.name == "example-timing" and cfg.campaign.batch == 8 and cfg.sensitivity is None
+    assert (cfg.model.n_vehicles, cfg.ground.duration_s, cfg.ground.dt) == (2, 12.0, 0.01)
+    scen = vj.campaign.campaign_scenarios(cfg)
+    assert len(scen) == 24 and (scen["record"] == "synthetic").all()
+    assert scen["arrival_time_s"].between(-4.0, 4.0).all() and scen["incidence_deg"].between(0.0, 180.0).all()
+    # the optional sections and keys it shows commented out are valid, and its [safety] values are the defaults
+    optional = re.sub(r"(?m)^# (\[\w+\]|\w+ += )", r"\1", text)
+    assert optional.count("\n[safety]") == 1 and optional.count("\n[sensitivity]") == 1
+    (tmp_path / "full.toml").write_text(optional)
+    full = load_config(tmp_path / "full.toml")
+    assert full.campaign.mode == "shared" and full.sensitivity.parameters == ("speed_kmh", "secondary_damping_scale")
+    contact = vj.contact.ContactParameters()  # the model's: flange angle 70 degrees, mu 0.3
+    given, default = full.evaluation().resolved(contact), vj.EN14363Evaluation().resolved(contact)
+    for name in ("window_m", "cutoff_hz", "filter_order", "flange_climb_distance_m", "flange_angle", "mu"):
+        assert getattr(given, name) == pytest.approx(getattr(default, name), rel=1e-4), name
 
 
 def test_default_batch_sizes():

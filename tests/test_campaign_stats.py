@@ -474,7 +474,7 @@ def test_contact_loss_in_the_bins_and_without_per_vehicle_columns():
 
 def test_status_bits_are_the_solvers():
     from vbi_jax.campaign import _stats
-    from vbi_jax.campaign._runner import STATUS_GRADIENT, STATUS_INPUT
+    from vbi_jax._status import Status
     from vbi_jax.coupled._simulate import STATUS_CONTACT_LOSS, STATUS_DRIFT, STATUS_NONFINITE, STATUS_SOLVER
 
     assert (
@@ -484,7 +484,7 @@ def test_status_bits_are_the_solvers():
         _stats.STATUS_CONTACT_LOSS,
         _stats.STATUS_INPUT,
         _stats.STATUS_GRADIENT,
-    ) == (STATUS_NONFINITE, STATUS_DRIFT, STATUS_SOLVER, STATUS_CONTACT_LOSS, STATUS_INPUT, STATUS_GRADIENT)
+    ) == (STATUS_NONFINITE, STATUS_DRIFT, STATUS_SOLVER, STATUS_CONTACT_LOSS, Status.INPUT, Status.GRADIENT)
 
 
 def _synthetic_store(tmp_path, n=40, separated=True):

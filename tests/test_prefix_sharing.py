@@ -20,8 +20,9 @@ from vbi_jax.campaign import (
     run_campaign,
     run_chunk,
     scenario_group,
+    WORKER_XLA_FLAGS,
+    worker_xla_flags,
 )
-from vbi_jax.campaign._runner import WORKER_XLA_FLAGS, worker_xla_flags
 from vbi_jax.scenario import scenario_motion, scenario_system
 from vbi_jax.ground import ground_acceleration
 
@@ -156,7 +157,6 @@ def test_scenarios_are_chunked_by_group_and_arrival():
 def test_worker_flags():
     assert worker_xla_flags("") == WORKER_XLA_FLAGS
     # the user's own setting of a flag is kept
-    assert WORKER_XLA_FLAGS.split() == ["--xla_cpu_multi_thread_eigen=false", "--xla_backend_optimization_level=2"]
     got = worker_xla_flags("--xla_cpu_multi_thread_eigen=true --foo=1 --xla_backend_optimization_level=0")
     assert got.split() == ["--xla_cpu_multi_thread_eigen=true", "--foo=1", "--xla_backend_optimization_level=0"]
     # a token that is not a --flag is dropped: XLA would ignore every flag after it

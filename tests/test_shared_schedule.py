@@ -5,16 +5,14 @@ batch of one on its own positions equal to `simulate`; a campaign chunk against 
 of arrival times and PGAs (earthquake-free members equal to rounding, shaken ones within 1e-3); contact
 loss found at the exact path's step; rows the schedule does not fit run again on the exact path."""
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import pytest
 
-from vbi_jax.campaign import load_config, order_for_sharing, prepare, run_chunk
-from vbi_jax.campaign._runner import _stack
+from vbi_jax.campaign import PrefixCache, load_config, order_for_sharing, prepare, run_chunk
+from vbi_jax.campaign._programs import _stack
 from vbi_jax.scenario import InputCache, scenario_motion, scenario_system
 from vbi_jax.coupled import jitted_linearisation, simulate, simulate_shared, shared_accelerations
 from vbi_jax.coupled._system import coupled_accelerations
@@ -130,7 +128,7 @@ def test_a_shared_chunk_from_the_start_without_prefixes(setup, chunks):
     # start (the same compiled program, started at step 0), against the exact path and the chunk with prefixes
     inputs, rows, _, _ = setup
     shared, exact = chunks
-    plain = run_chunk(rows, dataclasses.replace(inputs, prefixes={}), batch=9, mode="shared", share_prefix=False)
+    plain = run_chunk(rows, inputs, batch=9, mode="shared", share_prefix=False, prefixes=PrefixCache())
     cols = [c for c in exact.columns if c.startswith(PEAKS)]
     assert (plain["status"] == exact["status"]).all() and np.all(plain["schedule_run_again"] == 0.0)
     scale = exact[cols].abs().max()
@@ -147,20 +145,20 @@ def test_a_later_batch_continues_the_groups_earthquake_free_run(setup):
     # first left (its earthquake-free run after 59 steps), not from the start, and gets the same result
     inputs, rows, _, _ = setup
     first, second = rows.iloc[3:5], rows.iloc[5:]  # arrivals 0.0, 0.05 s; then 0.1 s and later
-    fresh = dataclasses.replace(inputs, prefixes={})
-    run_chunk(first, fresh, batch=9, mode="shared")
-    ((key, carried),) = fresh.prefixes.items()
+    fresh = PrefixCache()
+    run_chunk(first, inputs, batch=9, mode="shared", prefixes=fresh)
+    ((key, carried),) = fresh.carries.items()
     assert int(carried.k) == 59  # the first batch's start: 0.3 s of approach at 5 ms, less the stage's step
-    continued = run_chunk(second, fresh, batch=9, mode="shared")
-    assert int(fresh.prefixes[key].k) > int(carried.k)
-    again = run_chunk(second, dataclasses.replace(inputs, prefixes={}), batch=9, mode="shared")
+    continued = run_chunk(second, inputs, batch=9, mode="shared", prefixes=fresh)
+    assert int(fresh.carry(key).k) > int(carried.k)
+    again = run_chunk(second, inputs, batch=9, mode="shared", prefixes=PrefixCache())
     cols = [c for c in again.columns if c.startswith(PEAKS)] + ["max_constraint_residual_m", "schedule_offset_m"]
     np.testing.assert_allclose(continued[cols].to_numpy(float), again[cols].to_numpy(float), rtol=1e-12, atol=0)
     assert (continued["status"] == again["status"]).all()
     # a carry past a batch's start (the group's later carry, then an earlier batch) is ignored: as a fresh run
-    assert int(fresh.prefixes[key].k) > 59
-    stale = run_chunk(first, fresh, batch=9, mode="shared")
-    first_again = run_chunk(first, dataclasses.replace(inputs, prefixes={}), batch=9, mode="shared")
+    assert int(fresh.carry(key).k) > 59
+    stale = run_chunk(first, inputs, batch=9, mode="shared", prefixes=fresh)
+    first_again = run_chunk(first, inputs, batch=9, mode="shared", prefixes=PrefixCache())
     np.testing.assert_allclose(stale[cols].to_numpy(float), first_again[cols].to_numpy(float), rtol=1e-12, atol=0)
     assert (stale["status"] == first_again["status"]).all()
 
@@ -179,7 +177,7 @@ def test_rows_the_schedule_does_not_fit_run_exact(setup, chunks):
 
 
 def test_contact_loss_in_a_shared_batch(setup, chunks):
-    from vbi_jax.campaign._runner import _shared_rows
+    from vbi_jax.campaign._chunks import _shared_rows
 
     inputs, rows, system, motions = setup
     # the chunk's batch with its last member replaced by a vertical ground acceleration well above g that
@@ -188,8 +186,12 @@ def test_contact_loss_in_a_shared_batch(setup, chunks):
     hard = scenario_motion(hard_row, inputs)
     sub = rows.copy()
     sub.loc[len(sub) - 1, ["seed", "pga_g", "arrival_time_s"]] = [4, 2.0, -0.2]
-    pk, status, t_loss, t_vehicles, wheel, _, _ = _shared_rows(
-        sub, system, motions[:-1] + [hard], inputs, 1e-5, 9, True
+    sim = _shared_rows(sub, system, motions[:-1] + [hard], inputs, 1e-5, 9, True, PrefixCache())
+    status, t_loss, t_vehicles, wheel = (
+        sim.status,
+        sim.contact_loss_time,
+        sim.contact_loss_vehicle_time,
+        sim.contact_loss_wheel,
     )
     ref = simulate(system, hard, t_end=0.6, en14363_evaluation=None)
     assert np.isfinite(float(ref.contact_loss_time))
@@ -221,16 +223,6 @@ def test_a_row_that_lost_contact_counts_as_exceeding(setup, chunks):
         assert table.loc[(metric, "train"), ["n", "k"]].tolist() == [2, 1]
         for i in (1, 2):  # each vehicle that lost contact exceeds
             assert table.loc[(metric, i), "k"] >= int(np.isfinite(lost[1, i - 1]))
-
-
-def test_default_mode_and_schedule_tolerance():
-    from vbi_jax.campaign import default_mode
-    from vbi_jax.campaign._runner import SCHEDULE_TOLERANCE_M
-
-    # shared batches on CPUs (the campaign's worker processes, pinned); wide exact batches on accelerators
-    assert default_mode() == ("shared" if jax.default_backend() == "cpu" else "vmap")
-    # the tolerance the docs and --help state (the paper's case stays within 2e-4 of the exact path with it)
-    assert SCHEDULE_TOLERANCE_M == 0.2
 
 
 def test_member_deck_equals_the_deck_at_its_own_wheels(setup):

@@ -3,7 +3,9 @@ any compute), a resumable Parquet results store with atomic chunk writes, and th
 results (Wilson and bootstrap intervals, per-vehicle and whole-train exceedance tables, convergence, exceedance
 per bin of a scenario parameter, lognormal fragility fits) with their plots.
 
-`run_campaign` runs the scenarios through the coupled solver, `jax.vmap`ped in chunks (`_runner`); the
+`run_campaign` (`_run`) runs the scenarios through the coupled solver in chunks (`_chunks`: the set-up
+`prepare`, `run_chunk`; `_programs`: the batch programs), in this process, in worker processes (`_workers`)
+or on a Dask cluster, in the order and chunk sizes its plan sets (`_plan`, no JAX of its own); the
 statistics, scenario tables and the store need no JAX. The results columns (`RESULT_COLUMNS`) carry the
 paper's instantaneous Q/P and offload factor and, beside them, Y/Q as EN 14363 evaluates it (`[safety]`
 section, `vbi_jax.metrics.EN14363Evaluation`); the report uses the paper's by default, the standard's with
@@ -44,42 +46,44 @@ from ._stats import plot_fragility as plot_fragility
 from ._stats import vehicle_columns as vehicle_columns
 from ._stats import wilson_interval as wilson_interval
 from ._report import campaign_report as campaign_report
-from ._runner import EXAMPLE_CONFIG as EXAMPLE_CONFIG
-from ._runner import PARAMETER_COLUMNS as PARAMETER_COLUMNS
-from ._runner import RESULT_COLUMNS as RESULT_COLUMNS
-from ._runner import STATUS_GRADIENT as STATUS_GRADIENT
-from ._runner import STATUS_INPUT as STATUS_INPUT
-from ._runner import campaign_scenarios as campaign_scenarios
+from ._example import EXAMPLE_CONFIG as EXAMPLE_CONFIG
+from ._example import example_config as example_config
+from ..scenario import MODES as MODES
+from ..scenario import PARAMETER_COLUMNS as PARAMETER_COLUMNS
+from ..internal import quiet_steps as quiet_steps
+from ._columns import RESULT_COLUMNS as RESULT_COLUMNS
 from ._config import CampaignConfig as CampaignConfig
 from ._config import check_config as check_config
 from ._config import load_config as load_config
-from ._runner import available_records as available_records
-from ._runner import prepare as prepare
-from ._runner import run_campaign as run_campaign
-from ._runner import run_chunk as run_chunk
-from ._runner import MODES as MODES
-from ._runner import default_batch as default_batch
-from ._runner import default_mode as default_mode
-from ._runner import default_workers as default_workers
-from ._runner import order_for_sharing as order_for_sharing
-from ._runner import quiet_steps as quiet_steps
-from ._runner import scenario_group as scenario_group
-from ._runner import worker_pool as worker_pool
-from ._runner import en14363_evaluation as en14363_evaluation
-
-# what `prepare` returns: a scenario set-up (`vbi_jax.scenario.ScenarioSetup`) with the campaign's step
-from ._runner import CampaignInputs as CampaignInputs
-from ._runner import arrival_problems as arrival_problems
-from ._runner import check_arrivals as check_arrivals
+from ._plan import SCHEDULE_TOLERANCE_M as SCHEDULE_TOLERANCE_M
+from ._plan import arrival_problems as arrival_problems
+from ._plan import available_records as available_records
+from ._plan import campaign_scenarios as campaign_scenarios
+from ._plan import check_arrivals as check_arrivals
+from ._plan import default_batch as default_batch
+from ._plan import default_mode as default_mode
+from ._plan import order_for_sharing as order_for_sharing
+from ._plan import scenario_group as scenario_group
+from ._chunks import CampaignInputs as CampaignInputs
+from ._chunks import PrefixCache as PrefixCache
+from ._chunks import en14363_evaluation as en14363_evaluation
+from ._chunks import prepare as prepare
+from ._chunks import run_chunk as run_chunk
+from ._workers import WORKER_XLA_FLAGS as WORKER_XLA_FLAGS
+from ._workers import default_workers as default_workers
+from ._workers import run_worker_chunk as run_worker_chunk
+from ._workers import worker_pool as worker_pool
+from ._workers import worker_xla_flags as worker_xla_flags
+from ._run import run_campaign as run_campaign
 from ._store import CampaignStore as CampaignStore
 from ._store import package_version as package_version
 
 __all__ = [
     "EXAMPLE_CONFIG",
+    "example_config",
     "PARAMETER_COLUMNS",
     "RESULT_COLUMNS",
-    "STATUS_GRADIENT",
-    "STATUS_INPUT",
+    "SCHEDULE_TOLERANCE_M",
     "campaign_report",
     "campaign_scenarios",
     "load_config",
@@ -97,6 +101,10 @@ __all__ = [
     "quiet_steps",
     "scenario_group",
     "worker_pool",
+    "run_worker_chunk",
+    "worker_xla_flags",
+    "WORKER_XLA_FLAGS",
+    "PrefixCache",
     "en14363_evaluation",
     "DEFAULT_LIMITS",
     "METRIC_DEFINITIONS",

@@ -26,7 +26,7 @@ from ._schema import DEFAULT_SCENARIO, SYNTHETIC
 #: standard gravity, m/s^2
 
 
-@dataclasses.dataclass(kw_only=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class ScenarioSetup:
     """What every row of a scenario table shares: the base coupled system (`system`, at the default
     speed), the record folders by name (`records`), the common motion grid (`duration_s`, s; `ground_dt`,

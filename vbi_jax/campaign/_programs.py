@@ -1,0 +1,109 @@
+"""The JAX programs a campaign chunk runs: a vmapped batch of production runs (`_run_batch`), the scenarios one
+after the other with their earthquake-free runs shared (`_run_sequential`), the vehicle linearisations of a
+batch (`_linearise_batch`), and the stacking (`_stack`) and sharding over local devices (`_shard`) of their
+inputs.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from ..coupled import vehicle_linearisation
+from ..internal import Run, production_observers, production_result, production_run, run_start, run_step, start_state
+
+
+def _scenario_run(system, motion, linear, t0, t_stop, dt, n_steps, solver, drift_tolerance, en14363=None):
+    """One scenario's production run (`production_run`, fixed-step RK4 from `t0`): (peaks, status, contact-loss
+    time, each vehicle's contact-loss time, contact-loss wheel, the EN 14363-style peaks)."""
+    res = production_run(
+        system, motion, None, t0, dt, 1, n_steps, solver, drift_tolerance, False, linear, t_stop, en14363=en14363
+    )
+    return (
+        res.peaks,
+        res.status,
+        res.contact_loss_time,
+        res.contact_loss_vehicle_time,
+        res.contact_loss_wheel,
+        res.en14363,
+    )
+
+
+@eqx.filter_jit
+def _linearise_batch(systems):
+    """The vehicle linearisation of each scenario, one after the other (`lax.map`), in its own program.
+
+    Why not `vmap` it into the run: jaxlib's CPU LAPACK kernels split a batched call over the intra-op
+    thread pool and wait for it there; two such calls running concurrently (the linearisation holds several
+    independent solves) can occupy every worker of a small pool and wait for each other forever. Seen on
+    2 cores at batch 32. Mapped one scenario at a time, each call is unbatched."""
+    return jax.lax.map(vehicle_linearisation, systems)
+
+
+@eqx.filter_jit
+def _run_batch(systems, motions, linears, t0, t_stop, dt, n_steps, solver, drift_tolerance, en14363_setups=None):
+    return jax.vmap(
+        lambda s, m, lin, a, b, sd: _scenario_run(s, m, lin, a, b, dt, n_steps, solver, drift_tolerance, sd)
+    )(systems, motions, linears, t0, t_stop, en14363_setups)
+
+
+@eqx.filter_jit
+def _run_sequential(
+    systems, motions, linears, t0, t_stop, dt, n_steps, solver, drift_tolerance, en14363_setups, quiet, shared, active
+):
+    """The scenarios of a chunk one after the other (`lax.scan`, each at batch 1), the earthquake-free part
+    of each run shared: scenario i starts from the previous scenario's carry after its `quiet[i - 1]`
+    earthquake-free steps when `shared[i]` (same system, quiet[i] >= quiet[i - 1]), else from its own start,
+    and runs with its ground motion to `n_steps`, keeping its carry after `quiet[i]` steps (`quiet_steps`:
+    the motion is exactly zero before them, so that carry is the earthquake-free run's) for the next one.
+    The observers (peaks, flags, the standard's windows) ride in the carry, so every scenario's result
+    equals its full run's. Step counts are traced (`while_loop`): one program for every arrival time. A
+    scenario not `active` (the padding of a short chunk) takes no step."""
+
+    def body(prev, x):
+        s, m, lin, a, b, sd, kq, same, act = x
+        observers = production_observers(s, b, sd)
+        run = Run(s, m, lin, a, dt, solver)
+        fresh = run_start(run, observers, start_state(s, lin, None))
+        carry = jax.tree_util.tree_map(lambda p, f: jnp.where(same, p, f), prev, fresh)
+
+        def advance(c):
+            c1 = run_step(run, observers, c[0])[0]
+            keep = c1.k == kq
+            return c1, jax.tree_util.tree_map(lambda new, old: jnp.where(keep, new, old), c1, c[1])
+
+        k_end = jnp.where(act, n_steps, 0)
+        end, quiet_carry = jax.lax.while_loop(lambda c: c[0].k < k_end, advance, (carry, carry))
+        return quiet_carry, production_result(run, observers, end, drift_tolerance)
+
+    def first(x):
+        return jax.tree_util.tree_map(lambda v: v[0], x)
+
+    s0, m0, lin0, a0, b0, sd0 = first((systems, motions, linears, t0, t_stop, en14363_setups))
+    obs0 = production_observers(s0, b0, sd0)
+    shape = jax.eval_shape(lambda: run_start(Run(s0, m0, lin0, a0, dt, solver), obs0, start_state(s0, lin0, None)))
+    init = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shape)  # never used: shared[0] is False
+    _, res = jax.lax.scan(body, init, (systems, motions, linears, t0, t_stop, en14363_setups, quiet, shared, active))
+    return (
+        res.peaks,
+        res.status,
+        res.contact_loss_time,
+        res.contact_loss_vehicle_time,
+        res.contact_loss_wheel,
+        res.en14363,
+    )
+
+
+def _stack(items):
+    return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *items)
+
+
+def _shard(tree, n_dev):
+    if n_dev <= 1:
+        return tree
+    mesh = Mesh(np.array(jax.local_devices()), ("batch",))
+    sh = NamedSharding(mesh, PartitionSpec("batch"))
+    return jax.tree_util.tree_map(lambda x: jax.device_put(x, sh) if getattr(x, "ndim", 0) >= 1 else x, tree)

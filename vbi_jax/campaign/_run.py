@@ -1,0 +1,337 @@
+"""Running a campaign into its folder (`run_campaign`): scenarios validated before any compute, the chunks run
+by one of three executors (this process, a pool of worker processes, a Dask cluster), each finished chunk
+written atomically to the `CampaignStore` as it arrives (a rerun resumes), with the progress shown and each
+chunk's wall time appended to DIR/timing.jsonl.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import hashlib
+import json
+import os
+import time
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+import jax
+import pandas as pd
+from tqdm.auto import tqdm
+
+from .._errors import VbiInputError
+from .._progress import Stage
+from ..scenario import MODES, SYNTHETIC, InputCache
+from ._chunks import CampaignInputs, PrefixCache, prepare, run_chunk
+from ._config import CampaignConfig, as_config
+from ._grow import grow_campaign
+from ._plan import available_records, campaign_scenarios, check_arrivals, default_batch, default_mode
+from ._plan import order_for_sharing
+from ._scenarios import scenario_problems
+from ._store import CampaignStore
+from ._workers import run_worker_chunk, worker_pool
+
+
+def run_campaign(
+    cfg,
+    out,
+    *,
+    batch: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+    drift_tolerance: float = 1e-5,
+    max_chunks: int | None = None,
+    workers: int = 1,
+    mode: str | None = None,
+    share_prefix: bool = True,
+) -> pd.DataFrame:
+    """Run (or resume) a campaign into a folder.
+
+    The scenarios are validated before any compute, stored and chunked in the order of `order_for_sharing`
+    (grouped by system, by arrival time within a group); each chunk is written (atomically) under
+    `out/results/` as it finishes, and finished chunks are skipped. A rerun with a larger `[scenarios] n` of
+    a Monte Carlo sample keeps the finished scenarios and runs only the new ones.
+
+    Arguments:
+        cfg: the `CampaignConfig` (or its tables).
+        out: the campaign's folder.
+        batch: scenarios per chunk (default `[campaign] batch`, else the stored campaign's, else
+            `default_batch`).
+        scheduler: a Dask distributed scheduler address: each Dask worker runs whole chunks.
+        progress: show the set-up, the first chunk (compilation) and a progress bar.
+        drift_tolerance: as `run_chunk` (m).
+        max_chunks: stop after that many new chunks (for tests and partial runs).
+        workers: 1 runs the chunks in this process; more, in that many spawned worker processes
+            (`worker_pool`), each with single-threaded XLA (`worker_xla_flags`: on a CPU one such process per
+            core beats XLA's intra-op threads and wide batches) and this process's persistent compilation
+            cache.
+        mode, share_prefix: as `run_chunk` (default: shared-schedule batches on CPUs, vmapped batches on
+            accelerators).
+
+    Returns:
+        The results table (the finished chunks, sorted by scenario_id).
+    """
+    workers = int(workers)
+    if workers < 1:
+        raise VbiInputError(f"expected workers >= 1, got {workers}", field="workers")
+    if mode is not None and mode not in MODES:
+        raise VbiInputError(f"expected mode in {MODES}, got {mode!r}", field="mode")
+    cfg = as_config(cfg)
+    scen = order_for_sharing(campaign_scenarios(cfg))
+    store = CampaignStore(out)
+    batch = _chunk_size(cfg, store, batch, mode, len(scen), workers)
+    # validate before compute: unknown record names and bad values are reported per row; a campaign in
+    # which no row can run is an error
+    probs = scenario_problems(scen, records=set(available_records(cfg)) | {SYNTHETIC})
+    if len(scen) and all(p for p in probs):
+        raise VbiInputError(f"no scenario can run; first problem: {probs.iloc[0]}", field="scenarios")
+    shape = _shape_key(cfg, batch, mode, workers if not scheduler else 0)
+    setup = Stage("set-up: bridge FE model, modes, train and track", key=f"campaign-setup:{shape[0]}", enabled=progress)
+
+    # a new campaign is set up (system, records, step) before its folder is written: a set-up error
+    # leaves nothing behind that a corrected run would refuse as "a different campaign"
+    inputs = None
+    if not store.config_path.is_file():
+        with setup:
+            inputs = prepare(cfg, scen)
+        check_arrivals(cfg, scen, inputs)
+    public = cfg.public()
+    scen = grow_campaign(store, public, scen, batch)  # only n of a nested sample grew: the new rows appended
+    store.initialise(public, scen, batch)
+    pending = store.pending()
+    if max_chunks is not None:
+        pending = pending[:max_chunks]
+    if not pending:
+        return store.results()
+    if inputs is None:
+        with setup:
+            inputs = prepare(cfg, scen)
+    settings = _ChunkSettings(cfg, inputs, drift_tolerance, batch, mode, share_prefix)
+    if scheduler:
+        executor = _DaskExecutor(settings, scheduler)
+    elif workers > 1:
+        executor = _PoolExecutor(settings, min(workers, len(pending)))
+    else:
+        executor = _InProcessExecutor(settings)
+    n_todo = sum(len(store.chunk(i)) for i in pending)
+    shown = _Progress(progress, n_todo, f"campaign-first-chunk:{shape[1]}", len(store.chunk(pending[0])))
+    with executor, shown:
+        for i, df, wall in executor.finished((i, store.chunk(i)) for i in pending):
+            store.write_chunk(i, df)
+            if wall is not None:
+                _log_timing(out, i, len(df), wall)
+            shown.update(len(df))
+    return store.results()
+
+
+def _chunk_size(cfg: CampaignConfig, store: CampaignStore, batch, mode, n_scenarios: int, workers: int) -> int:
+    """The campaign's chunk size: `batch`, else `[campaign] batch`, else the stored campaign's (a campaign
+    that is resumed or grown keeps its chunks), else `default_batch` of its mode."""
+    batch = batch or cfg.campaign.batch
+    if batch is None:
+        if store.config_path.is_file():
+            batch = store.chunk_size
+        else:
+            batch = default_batch(
+                mode or cfg.campaign.mode or default_mode(jax.default_backend()), n_scenarios, workers
+            )
+    batch = int(batch)
+    if batch < 1:
+        raise VbiInputError(f"expected --batch >= 1, got {batch}", field="batch")
+    return batch
+
+
+# ------------------------------------------------------------------------------------------ executors
+
+
+@dataclasses.dataclass(frozen=True)
+class _ChunkSettings:
+    """How every chunk of a campaign runs: its configuration and set-up, and `run_chunk`'s options."""
+
+    cfg: CampaignConfig
+    inputs: CampaignInputs
+    drift_tolerance: float
+    batch: int
+    mode: str | None
+    share_prefix: bool
+
+    def worker_args(self, rows: pd.DataFrame) -> tuple:
+        """The arguments of `run_worker_chunk` for the chunk `rows`."""
+        inp = self.inputs
+        return (
+            rows,
+            self.cfg,
+            inp.dt,
+            inp.n_steps,
+            self.drift_tolerance,
+            self.batch,
+            inp.en14363_size,
+            self.mode,
+            self.share_prefix,
+        )
+
+
+class _InProcessExecutor:
+    """The chunks one after the other in this process, with one record cache (`InputCache`) and one prefix
+    cache (`PrefixCache`) over all of them."""
+
+    def __init__(self, settings: _ChunkSettings):
+        self.settings = settings
+        self.records = InputCache()
+        self.prefixes = PrefixCache()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        return False
+
+    def finished(self, chunks: Iterable[tuple[int, pd.DataFrame]]) -> Iterator[tuple[int, pd.DataFrame, float]]:
+        """(chunk index, results, wall seconds) of each of `chunks` ((index, rows) pairs), as each finishes."""
+        s = self.settings
+        for i, rows in chunks:
+            tic = time.perf_counter()
+            df = run_chunk(
+                rows,
+                s.inputs,
+                drift_tolerance=s.drift_tolerance,
+                caches=self.records,
+                batch=s.batch,
+                mode=s.mode,
+                share_prefix=s.share_prefix,
+                prefixes=self.prefixes,
+            )
+            yield i, df, time.perf_counter() - tic
+
+
+class _PoolExecutor:
+    """The chunks in `n` worker processes (`worker_pool`, `run_worker_chunk`), all submitted at once; a
+    chunk's wall time runs from its submission. Ctrl-C stops the workers at once (they ignore it)."""
+
+    def __init__(self, settings: _ChunkSettings, n: int):
+        self.settings, self.n = settings, n
+        self.pool = None
+
+    def __enter__(self):
+        self.pool = worker_pool(self.n).__enter__()
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):  # keep the finished chunks
+            for proc in list(getattr(self.pool, "_processes", {}).values()):
+                proc.terminate()
+            self.pool.shutdown(wait=False, cancel_futures=True)
+        return self.pool.__exit__(exc_type, exc, tb)
+
+    def finished(self, chunks: Iterable[tuple[int, pd.DataFrame]]) -> Iterator[tuple[int, pd.DataFrame, float]]:
+        """(chunk index, results, wall seconds) of each of `chunks` ((index, rows) pairs), as each finishes."""
+        futs, tics = {}, {}
+        for i, rows in chunks:
+            futs[self.pool.submit(run_worker_chunk, *self.settings.worker_args(rows))] = i
+            tics[i] = time.perf_counter()
+        for fut in cf.as_completed(futs):
+            i = futs[fut]
+            yield i, fut.result(), time.perf_counter() - tics[i]
+
+
+class _DaskExecutor:
+    """The chunks on a Dask distributed cluster (`run_worker_chunk` on its workers); their wall times are not
+    logged (the cluster's own diagnostics have them)."""
+
+    def __init__(self, settings: _ChunkSettings, scheduler: str):
+        self.settings, self.scheduler = settings, scheduler
+        self.client = None
+
+    def __enter__(self):
+        from distributed import Client  # an optional dependency (the `dask` extra)
+
+        self.client = Client(self.scheduler)
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        self.client.close()
+        return False
+
+    def finished(self, chunks: Iterable[tuple[int, pd.DataFrame]]) -> Iterator[tuple[int, pd.DataFrame, None]]:
+        """(chunk index, results, None) of each of `chunks` ((index, rows) pairs), as each finishes."""
+        from distributed import as_completed  # an optional dependency (the `dask` extra)
+
+        futs = {
+            self.client.submit(run_worker_chunk, *self.settings.worker_args(rows), pure=False): i for i, rows in chunks
+        }
+        for fut in as_completed(futs):
+            yield futs[fut], fut.result(), None
+
+
+# ------------------------------------------------------------------------------------------ progress, timing
+
+
+def _log_timing(out, chunk, n, wall):
+    """Wall time per chunk (the first includes compilation), appended to DIR/timing.jsonl (not part of the
+    results table, which must not depend on the machine)."""
+    with open(Path(out) / "timing.jsonl", "a") as f:
+        f.write(
+            json.dumps({"chunk": int(chunk), "n_scenarios": int(n), "wall_s": float(wall), "rss_mib": _rss_mib()})
+            + "\n"
+        )
+
+
+def _rss_mib() -> float:
+    """Resident memory of this process now (MiB; NaN where /proc is missing)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * (os.sysconf("SC_PAGE_SIZE") / 2**20)
+    except (OSError, ValueError):
+        return float("nan")
+
+
+def _shape_key(cfg, batch, mode, workers) -> tuple[str, str]:
+    """Keys of the set-up and of the first chunk (compilation) for the times kept by `Stage`: what sets
+    their cost (the model; and its run's shapes and how chunks run)."""
+
+    def h(x):
+        return hashlib.sha1(repr(x).encode()).hexdigest()[:12]
+
+    model = (cfg.model, cfg.ground)
+    return h(model), h((model, cfg.run, cfg.sensitivity, cfg.safety, batch, mode or cfg.campaign.mode, workers))
+
+
+class _Progress:
+    """The campaign's progress: until the first chunk is back, a `Stage` ("compiling the run program and
+    running the first chunk", with the time left from the last such wait on this machine); then a bar over
+    the scenarios whose time left comes from the chunks after the first (compilation left out)."""
+
+    def __init__(self, enabled: bool, total: int, key: str, first: int):
+        self.enabled, self.total, self.done = enabled, total, 0
+        self.stage = Stage(f"first chunk: compiling the run program, then {first} scenarios", key=key, enabled=enabled)
+        self.bar = None
+
+    def __enter__(self):
+        self.stage.__enter__()
+        return self
+
+    def update(self, n: int):
+        self.done += n
+        if self.bar is None and self.stage is not None:
+            self.stage.__exit__(None, None, None)
+            self.stage = None
+            if self.enabled and self.done < self.total:
+                # `initial`: the rate (and the time left) counts the scenarios after the first chunk only
+                self.bar = tqdm(
+                    total=self.total,
+                    initial=self.done,
+                    unit="scenario",
+                    desc="campaign",
+                    smoothing=0.1,
+                    dynamic_ncols=True,
+                )
+            return
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def __exit__(self, exc_type, exc, tb):
+        if self.stage is not None:
+            self.stage.__exit__(exc_type, exc, tb)
+        if self.bar is not None:
+            self.bar.close()
+        return False

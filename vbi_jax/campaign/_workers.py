@@ -1,0 +1,184 @@
+"""Campaign chunks in worker processes: the pool of spawned processes with single-threaded XLA on the CPU
+(`worker_pool`, `WORKER_XLA_FLAGS`), their start-up (each pinned to a core of its own), and what a worker runs
+for a chunk (`run_worker_chunk`, also what a Dask worker runs), with the worker's own set-up cached between
+its chunks.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import multiprocessing as mp
+import os
+import signal
+import threading
+import time
+
+import jax
+import pandas as pd
+
+from .._jaxconfig import merge_xla_flags, pin_to_one_cpu
+from ..scenario import InputCache
+from ._chunks import CampaignInputs, PrefixCache, prepare, run_chunk
+from ._config import as_config
+
+#: XLA flags of a worker process: no Eigen intra-op threads (one process per core instead, each pinned to
+#: its core: `pin_to_one_cpu`, which is what sizes XLA's own pool; the pool's batched LAPACK calls can also
+#: wait for each other on small machines), and LLVM's -O2 for the generated code instead of XLA's default
+#: -O3: the paper's production run 1.06x faster, shared-schedule batches 1.07x, the same results to 2e-11
+#: (one program compiled both ways in one process, `benchmarks/xla_options.py`)
+WORKER_XLA_FLAGS = "--xla_cpu_multi_thread_eigen=false --xla_backend_optimization_level=2"
+
+
+@dataclasses.dataclass
+class _WorkerSetup:
+    """A worker process's set-up of one campaign configuration: `prepare`'s inputs (at the step of the first
+    chunk's rows), the tracks and records read (`InputCache`), the earthquake-free carries of its groups
+    (`PrefixCache`), and the inputs at each campaign step it was asked for (dt, n_steps, en14363_size)."""
+
+    prepared: CampaignInputs
+    records: InputCache
+    prefixes: PrefixCache
+    steps: dict
+
+
+#: per worker process: the configuration's key -> its set-up
+_WORKER_SETUPS: dict[str, _WorkerSetup] = {}
+
+
+def _configuration_key(cfg) -> str:
+    return repr(cfg) + repr(sorted(cfg.tables.items()))
+
+
+def run_worker_chunk(
+    rows: pd.DataFrame,
+    cfg,
+    dt: float,
+    n_steps: int,
+    drift_tolerance: float,
+    batch: int | None,
+    en14363_size: int = 1,
+    mode: str | None = None,
+    share_prefix: bool = True,
+) -> pd.DataFrame:
+    """A campaign chunk in a worker process (of `worker_pool`, or a Dask worker).
+
+    The worker prepares the configuration once (`prepare`, cached per process with its `InputCache` and
+    `PrefixCache`) and runs the chunk at the campaign's step (`dataclasses.replace` of the prepared inputs;
+    cached per configuration, dt, n_steps and en14363_size). A Dask cluster's workers are its own processes,
+    not pinned here: on a CPU give them one thread each (`--nthreads 1`, one worker per core) and
+    `OPENBLAS_NUM_THREADS=1` (see `worker_pool` for why).
+
+    Arguments:
+        rows: the chunk's scenarios.
+        cfg: the `CampaignConfig` (or its tables).
+        dt: the campaign's step (s).
+        n_steps: its step count.
+        drift_tolerance: as `run_chunk` (m).
+        batch: as `run_chunk`.
+        en14363_size: the ring buffer of the standard's sliding mean (samples).
+        mode: as `run_chunk`.
+        share_prefix: as `run_chunk`.
+
+    Returns:
+        The chunk's results rows (`run_chunk`).
+    """
+    cfg = as_config(cfg)
+    key = _configuration_key(cfg)
+    setup = _WORKER_SETUPS.get(key)
+    if setup is None:
+        setup = _WORKER_SETUPS[key] = _WorkerSetup(prepare(cfg, rows), InputCache(), PrefixCache(), {})
+    step = (float(dt), int(n_steps), int(en14363_size))
+    inputs = setup.steps.get(step)
+    if inputs is None:
+        inputs = setup.steps[step] = dataclasses.replace(
+            setup.prepared, dt=dt, n_steps=n_steps, en14363_size=en14363_size
+        )
+    return run_chunk(
+        rows,
+        inputs,
+        drift_tolerance=drift_tolerance,
+        caches=setup.records,
+        batch=batch,
+        mode=mode,
+        share_prefix=share_prefix,
+        prefixes=setup.prefixes,
+    )
+
+
+def worker_xla_flags(existing: str = "") -> str:
+    """The XLA flags of a worker process.
+
+    Arguments:
+        existing: XLA_FLAGS as set (a token that is not a `--flag` is dropped with a warning:
+            `vbi_jax._jaxconfig.merge_xla_flags`).
+
+    Returns:
+        `existing` with the flags of `WORKER_XLA_FLAGS` added where not set (a flag the user set is kept).
+    """
+    return merge_xla_flags(existing, WORKER_XLA_FLAGS)
+
+
+def _start_worker(env: dict, cache_dir: str | None, parent: int | None = None, slots=None):
+    """A worker process's start-up (the pool's initializer): its environment (XLA_FLAGS, set before its first
+    computation creates its XLA client, which reads it), Ctrl-C left to the parent, an exit when the parent
+    is gone, the parent's persistent compilation cache, and on a CPU a core of its own."""
+    os.environ.update(env)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle (it stops the workers)
+    if parent is not None:  # a worker whose parent was killed (SIGKILL: no clean shutdown) exits
+
+        def watch():
+            while os.getppid() == parent:
+                time.sleep(0.5)
+            os._exit(1)
+
+        threading.Thread(target=watch, daemon=True, name="vbi-jax-parent-watch").start()
+    if cache_dir:
+        jax.config.update("jax_compilation_cache_dir", cache_dir)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    if slots is not None:  # a CPU worker: a core of its own (`pin_to_one_cpu`), the next in turn
+        with slots.get_lock():
+            slot = slots.value
+            slots.value += 1
+        pin_to_one_cpu(slot)
+
+
+def default_workers() -> int:
+    """The worker processes of a campaign by default.
+
+    Returns:
+        On a CPU the cores this process may use; 1 on an accelerator (its batches are vmapped).
+    """
+    if jax.default_backend() != "cpu":
+        return 1
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except AttributeError:
+        return max(os.cpu_count() or 1, 1)
+
+
+def worker_pool(n: int, pin: bool = True) -> cf.ProcessPoolExecutor:
+    """A pool of spawned processes that run campaign chunks (`run_worker_chunk`).
+
+    On the CPU each worker runs with single-threaded XLA (`worker_xla_flags`), on a core of its own with one
+    BLAS thread (`pin`: `vbi_jax._jaxconfig.pin_to_one_cpu`, in turn over the cores this process may use);
+    accelerators keep their defaults. Every worker shares this process's persistent compilation cache.
+
+    Arguments:
+        n: the number of worker processes.
+        pin: pin each CPU worker to a core of its own; False leaves the threads as XLA and OpenBLAS make
+            them, which on a small machine makes the workers spin against each other.
+
+    Returns:
+        The `concurrent.futures.ProcessPoolExecutor` (a context manager).
+    """
+    cpu = jax.default_backend() == "cpu"
+    env = {"XLA_FLAGS": worker_xla_flags(os.environ.get("XLA_FLAGS", ""))} if cpu else {}
+    ctx = mp.get_context("spawn")
+    # set by the initializer, before the worker's first computation creates its XLA client (which reads it)
+    return cf.ProcessPoolExecutor(
+        max_workers=int(n),
+        mp_context=ctx,
+        initializer=_start_worker,
+        initargs=(env, jax.config.jax_compilation_cache_dir, os.getpid(), ctx.Value("i", 0) if cpu and pin else None),
+    )
