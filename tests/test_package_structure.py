@@ -50,7 +50,7 @@ def _target(node: ast.ImportFrom, module: tuple[str, ...], is_init: bool) -> tup
 
 
 def import_violations(source: str, rel: Path) -> list[str]:
-    """'file:line: what' for each import in `source` (the file `rel`, e.g. vbi_jax/campaign/_runner.py) that
+    """'file:line: what' for each import in `source` (the file `rel`, e.g. vbi_jax/campaign/_chunks.py) that
     breaks the rule of the module docstring."""
     module = _module_of(rel)
     own = module[1] if len(rel.parts) > 2 else None  # the subpackage, None for a top-level module
@@ -116,7 +116,7 @@ def test_subpackages_import_each_other_only_through_their_public_init():
 
 
 def test_the_checker_finds_what_it_should():
-    rel = Path("vbi_jax/campaign/_runner.py")
+    rel = Path("vbi_jax/campaign/_chunks.py")
     bad = {
         "from ..coupled._simulate import simulate": 1,  # a private module
         "from ..coupled import _start, simulate": 1,  # a private name

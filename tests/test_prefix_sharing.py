@@ -19,6 +19,7 @@ from vbi_jax.campaign import (
     quiet_steps,
     run_campaign,
     run_chunk,
+    run_worker_chunk,
     scenario_group,
     WORKER_XLA_FLAGS,
     worker_xla_flags,
@@ -167,6 +168,30 @@ def test_worker_flags():
         "--xla_cpu_multi_thread_eigen=false",
         "--xla_backend_optimization_level=2",
     ]
+
+
+def test_a_worker_prepares_once_and_runs_each_chunk_at_its_campaign_step(setup, monkeypatch):
+    # `run_worker_chunk` on one configuration: one set-up, one record and prefix cache over its chunks, and
+    # each chunk at the step it is given, without changing the cached inputs
+    import vbi_jax.campaign._workers as workers
+
+    _, cfg, inputs = setup
+    prepared, seen = [], []
+    monkeypatch.setattr(workers, "_WORKER_SETUPS", {})
+    monkeypatch.setattr(workers, "prepare", lambda c, rows: prepared.append(len(rows)) or inputs)
+    monkeypatch.setattr(workers, "run_chunk", lambda rows, inp, **kw: seen.append((inp, kw)) or rows)
+    rows = _table()
+    for dt, n_steps, size in ((0.005, 120, 1), (0.004, 150, 3), (0.005, 120, 1)):
+        assert run_worker_chunk(rows, cfg, dt, n_steps, 1e-5, 7, size, "shared", False) is rows
+    assert prepared == [7]
+    assert [(i.dt, i.n_steps, i.en14363_size) for i, _ in seen] == [(0.005, 120, 1), (0.004, 150, 3), (0.005, 120, 1)]
+    assert seen[0][0] is seen[2][0] and (inputs.dt, inputs.n_steps) != (0.004, 150)
+    assert seen[0][0].system is inputs.system
+    kw = [k for _, k in seen]
+    assert all(k["prefixes"] is kw[0]["prefixes"] and k["caches"] is kw[0]["caches"] for k in kw)
+    assert [(k["batch"], k["mode"], k["share_prefix"], k["drift_tolerance"]) for k in kw] == [
+        (7, "shared", False, 1e-5)
+    ] * 3
 
 
 def test_every_flag_of_the_session_reaches_xla(tmp_path):

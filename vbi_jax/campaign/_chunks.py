@@ -88,19 +88,39 @@ class PrefixCache:
         self.carries: dict = {}  # key -> the group's earthquake-free carry (NumPy), oldest first
         self.placeholders: dict = {}  # shape -> placeholder carry
 
-    def carry(self, key):
-        """The carry kept for `key`, or None."""
+    def carry(self, key: tuple):
+        """The carry kept for a group.
+
+        Arguments:
+            key: the group's key (its `scenario_group`, step, step count, end time and ring-buffer size).
+
+        Returns:
+            The carry (a `RunCarry` of NumPy arrays), or None.
+        """
         return self.carries.get(key)
 
-    def keep(self, key, carry) -> None:
-        """Keep `carry` for `key` (the newest), dropping the oldest groups beyond `max_groups`."""
+    def keep(self, key: tuple, carry) -> None:
+        """Keep a group's carry as the newest, dropping the oldest groups beyond `max_groups`.
+
+        Arguments:
+            key: the group's key (as `carry`).
+            carry: its earthquake-free carry (NumPy arrays).
+        """
         self.carries.pop(key, None)
         while len(self.carries) >= self.max_groups:
             self.carries.pop(next(iter(self.carries)))
         self.carries[key] = carry
 
-    def placeholder(self, shape, build):
-        """The placeholder carry of `shape`, built by `build()` the first time."""
+    def placeholder(self, shape: tuple, build):
+        """The placeholder carry of a shape, built the first time it is asked for.
+
+        Arguments:
+            shape: the tree structure and leaf shapes of (system, linearisation, standard set-up).
+            build: a function of no arguments that gives the placeholder.
+
+        Returns:
+            The placeholder carry.
+        """
         if shape not in self.placeholders:
             self.placeholders[shape] = build()
         return self.placeholders[shape]

@@ -39,7 +39,7 @@ class _WorkerSetup:
     prepared: CampaignInputs
     records: InputCache
     prefixes: PrefixCache
-    steps: dict
+    steps: dict[tuple[float, int, int], CampaignInputs]
 
 
 #: per worker process: the configuration's key -> its set-up
@@ -47,6 +47,7 @@ _WORKER_SETUPS: dict[str, _WorkerSetup] = {}
 
 
 def _configuration_key(cfg) -> str:
+    """What identifies a configuration across processes: its parsed sections and its tables."""
     return repr(cfg) + repr(sorted(cfg.tables.items()))
 
 
