@@ -240,13 +240,14 @@ def campaign_figures(pool, workers: int, quick: bool, batches, progress) -> dict
     # full passages in the campaign verb's default mode and chunks (the programs the timing campaign
     # compiled), prefixes not shared: one chunk a worker (--quick; two otherwise); the exact path on the first
     # 4 rows of each chunk for the peaks' difference
-    nf = default_batch(default_mode(), 1024, workers)
+    mode = default_mode(jax.default_backend())
+    nf = default_batch(mode, 1024, workers)
     n_full = workers * nf * (1 if quick else 2)
     progress(
-        f"full-passage scenarios as the campaign runs them by default ({default_mode()}, chunks of {nf}), "
+        f"full-passage scenarios as the campaign runs them by default ({mode}, chunks of {nf}), "
         f"no prefix sharing; the exact path on 4 rows of each chunk"
     )
-    full = campaign_throughput(pool, workers, nf, n_full, timing=False, share=False, mode=default_mode(), warm=nf != ns)
+    full = campaign_throughput(pool, workers, nf, n_full, timing=False, share=False, mode=mode, warm=nf != ns)
     check = campaign_throughput(
         pool,
         workers,

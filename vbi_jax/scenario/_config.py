@@ -105,7 +105,7 @@ class CampaignOptions(_Section):
 
     name: str = "campaign"
     batch: int | None = None  # None: `vbi_jax.campaign.default_batch`
-    mode: str | None = None  # None: `vbi_jax.campaign.default_mode()`
+    mode: str | None = None  # None: `vbi_jax.campaign.default_mode(backend)`
 
 
 @dataclasses.dataclass(frozen=True)
