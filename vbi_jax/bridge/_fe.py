@@ -403,11 +403,18 @@ def _deck_stations(spec: BridgeSpec) -> np.ndarray:
 
 
 def assemble_bridge(spec: BridgeSpec | None = None, *, extra_restraints=()) -> BridgeModel:
-    """Assemble the 3D frame model of `spec` (default: the reference bridge): K, M on the free DOFs,
-    Rayleigh C, DOF map, influence vectors. Straight bridges (`radius = inf`) come out of the same builder.
+    """Assemble the 3D frame model of a bridge: K, M on the free DOFs, Rayleigh C, DOF map, influence vectors.
 
-    `extra_restraints`: (arc length s in m, local DOF 0..5 = t, n, z, rot_t, rot_n, rot_z) pairs fixed at the
-    deck node nearest s (within 1 mm), e.g. an intermediate bearing or a clamped end."""
+    Straight bridges (`radius = inf`) come out of the same builder.
+
+    Arguments:
+        spec: the `BridgeSpec` (default None: the reference bridge).
+        extra_restraints: (arc length s in m, local DOF 0..5 = t, n, z, rot_t, rot_n, rot_z) pairs fixed at the
+            deck node nearest s (within 1 mm), e.g. an intermediate bearing or a clamped end (default: none).
+
+    Returns:
+        The `BridgeModel`. Raises `VbiInputError` if `spec` is not a `BridgeSpec`, or if an extra restraint
+        has no deck node within 1 mm of its s or a DOF outside 0..5."""
     spec = BridgeSpec() if spec is None else spec
     if not isinstance(spec, BridgeSpec):
         raise VbiInputError(f"expected a BridgeSpec, got {type(spec).__name__}", field="spec")

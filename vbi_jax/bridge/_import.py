@@ -432,8 +432,20 @@ def import_bridge(
     damping_modes: tuple[int, int] = (1, 2),
     symmetry_rtol: float = 1e-8,
 ) -> BridgeModel:
-    """A `BridgeModel` from externally assembled stiffness (N/m) and mass (kg) matrices on the free DOFs and a
-    DOF map (see the module docstring), with Rayleigh damping `damping_ratio` fitted to `damping_modes`."""
+    """A `BridgeModel` from externally assembled stiffness and mass matrices on the free DOFs and a DOF map.
+
+    Arguments:
+        K_file: the stiffness matrix (N/m) file: Matrix Market by extension `.mtx`/`.mm`, else Harwell-Boeing.
+        M_file: the mass matrix (kg) file, in the same formats.
+        dof_map_file: the DOF map CSV (see the module docstring), or a list of files whose records are merged.
+        damping_ratio: the Rayleigh damping ratio, fitted to `damping_modes`.
+        damping_modes: the two modes (1-based) the Rayleigh damping is fitted to.
+        symmetry_rtol: the largest max |A - A^T| accepted, relative to max |A|.
+
+    Returns:
+        The `BridgeModel` (its K and M symmetrised). Raises `VbiInputError` naming the file if a matrix's size
+        differs from the DOF map's row count, if it is zero or not finite, or if it is not symmetric to
+        `symmetry_rtol`."""
     K = read_matrix(K_file)
     M = read_matrix(M_file)
     dm = read_dof_map(dof_map_file)
@@ -473,9 +485,17 @@ def import_bridge(
 def export_bridge(model: BridgeModel, K_file, M_file, dof_map_file, *, global_axes: bool = True, **hb_options) -> None:
     """Write `model`'s free-DOF K and M (Harwell-Boeing unless the name ends in .mtx/.mm) and its DOF map.
 
-    With `global_axes`, nodes whose 6 DOFs are all free are written in the global axes (like an FE program
-    without rotated nodes); nodes with partial restraints (the bearings) keep their nodal frame in a `frame`
-    record."""
+    Arguments:
+        model: the `BridgeModel`.
+        K_file, M_file: the paths the stiffness (N/m) and mass (kg) matrices are written to.
+        dof_map_file: the path of the DOF map CSV (the layout `import_bridge` reads).
+        global_axes: if True (default), nodes whose 6 DOFs are all free are written in the global axes (like
+            an FE program without rotated nodes); nodes with partial restraints (the bearings) keep their
+            nodal frame in a `frame` record. If False, every node keeps its nodal frame.
+        **hb_options: passed to `write_harwell_boeing` (`title`, `key`, `mxtype`, the Fortran formats).
+
+    Returns:
+        None; the three files are written."""
     K, M = model.K, model.M
     frames = model.node_frames.copy()
     if global_axes:

@@ -84,10 +84,19 @@ def modal_reduction(
 ):
     """Reduce `model` to its lowest `n_modes` modes, or to all modes up to `f_max` (Hz) (default: 30 modes).
 
-    Returns a `ModalBridge`; with `keep_full=True`, the tuple `(ModalBridge, Phi)` with the full
-    mass-normalised mode matrix Phi (n_free, m) on the NumPy side, to expand modal results to all FE DOFs.
-    `torsion_radius` (m) weights torsion against translation in `direction_fractions` (default from the
-    spec: sqrt(torsional mass / mass), else 3 m)."""
+    Arguments:
+        model: the `BridgeModel`.
+        n_modes: the number of modes kept (with `f_max` also None: default 30, or all DOFs if fewer).
+        f_max: keep all modes up to this frequency (Hz).
+        keep_full: also return the full mode matrix.
+        torsion_radius: weights torsion against translation in `direction_fractions` (m; default from the
+            spec: sqrt(torsional mass / mass), else 3 m).
+
+    Returns:
+        A `ModalBridge`; with `keep_full=True`, the tuple `(ModalBridge, Phi)` with the full mass-normalised
+        mode matrix Phi (n_free, m) on the NumPy side, to expand modal results to all FE DOFs. Raises
+        `VbiInputError` if `model` is not a `BridgeModel`, `n_modes` not a positive integer, or no mode lies
+        below `f_max`."""
     if not isinstance(model, BridgeModel):
         raise VbiInputError(f"expected a BridgeModel, got {type(model).__name__}", field="model")
     if n_modes is None and f_max is None:
@@ -156,9 +165,16 @@ def describe_mode(modal: ModalBridge, i: int) -> str:
 
 
 def mode_table(modal: ModalBridge) -> pd.DataFrame:
-    """One row per mode: period (s), frequency (Hz), dominant direction (by the deck's kinetic energy:
-    longitudinal / radial / vertical / torsional), effective modal mass per direction X, Y, Z (kg), its
-    fraction of the total and the cumulative fractions."""
+    """The table of the modes of `modal`: periods, frequencies, directions, effective masses.
+
+    Arguments:
+        modal: the `ModalBridge`.
+
+    Returns:
+        A DataFrame with one row per mode: `mode` (1-based), `period_s` (s), `frequency_hz` (Hz), `direction`
+        (the dominant one by the deck's kinetic energy: longitudinal / radial / vertical / torsional), `zeta`
+        (damping ratio), the effective modal mass per direction X, Y, Z `meff_X_kg` ... (kg), its fraction of
+        the total `frac_X` ... and the cumulative fractions `cum_X` ...."""
     omega = np.asarray(modal.omega)
     meff = np.asarray(modal.effective_mass)
     frac = np.asarray(modal.mass_fractions)

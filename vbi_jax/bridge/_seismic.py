@@ -177,16 +177,22 @@ def bridge_seismic_response(
 ) -> SeismicResponse:
     """Modal seismic response of the bridge alone to the uniform support motion `motion`.
 
-    **Arguments**
+    Arguments:
+        modal: the `ModalBridge` (its modes, damping and participation `Phi^T M r`).
+        motion: a `GroundMotion` in global X, Y, Z (m/s^2); its `t_start` delays the shaking.
+        t_end: end of the analysis (s; default the end of the record, `motion.t_start + motion.duration`).
+        dt: the fixed step of `GeneralizedAlpha`, or the first step of an adaptive solver (s).
+        save_dt: output interval (s).
+        solver: `"generalized-alpha"` (default, fixed step, rho_inf = 1), `"newmark"`, `"kvaerno5"`,
+            `"tsit5"` or a diffrax solver instance.
+        rtol, atol: tolerances of adaptive solvers (`atol` in m, on the modal coordinates).
+        max_steps: the solver's step limit (default: ceil(t_end / dt) + 16 for a fixed step, 1 000 000 for an
+            adaptive solver).
 
-    - `modal`: the `ModalBridge` (its modes, damping and participation `Phi^T M r`);
-    - `motion`: a `GroundMotion` in global X, Y, Z (m/s^2); its `t_start` delays the shaking;
-    - `t_end` (s): end of the analysis, default the end of the record;
-    - `dt` (s): the fixed step of `GeneralizedAlpha`, or the first step of an adaptive solver;
-    - `save_dt` (s): output interval;
-    - `solver`: `"generalized-alpha"` (default, fixed step, rho_inf = 1), `"newmark"`, `"kvaerno5"`,
-      `"tsit5"` or a diffrax solver instance; `rtol`, `atol` (m, on the modal coordinates) for adaptive ones.
-    """
+    Returns:
+        The `SeismicResponse` (midspan vertical and radial displacement histories in m, their peaks). Raises
+        `VbiInputError` if `modal` is not a `ModalBridge`, `motion` not a `GroundMotion`, or `t_end`,
+        `save_dt`, `dt` not finite and > 0."""
     if not isinstance(modal, ModalBridge):
         raise VbiInputError(f"expected a ModalBridge, got {type(modal).__name__}", field="modal")
     if not isinstance(motion, GroundMotion):
@@ -247,8 +253,17 @@ def traffic_mass_model(
 ) -> BridgeModel:
     """`model` with EC8's quasi-permanent traffic mass psi Q_k (kg/m) on track 1 over the whole deck.
 
-    `lateral`, `height` (m): where the mass sits relative to the deck axis; default the track 1 centre at rail
-    head level from the model's spec (-2.5 m, +2.0 m for the reference bridge)."""
+    Arguments:
+        model: the `BridgeModel`.
+        traffic_mass_per_length: Q_k (kg/m; default `REFERENCE_TRAFFIC_MASS_PER_LENGTH`, the reference
+            CRH380A-type vehicle's mass 56 062.5 kg over its 25 m length: 2242.5 kg/m).
+        psi: the combination factor (default `PSI_21` = 0.3, EN 1998-2's for railway bridges).
+        lateral, height: where the mass sits relative to the deck axis (m); default the track 1 centre at rail
+            head level from the model's spec (-2.5 m, +2.0 m for the reference bridge).
+
+    Returns:
+        A new `BridgeModel` with the line mass psi Q_k (kg/m) added. Raises `VbiInputError` if
+        `traffic_mass_per_length` or `psi` is negative or not finite."""
     q = check_positive(traffic_mass_per_length, "traffic_mass_per_length", allow_zero=True)
     psi = check_positive(psi, "psi", allow_zero=True)
     if lateral is None or height is None:
@@ -270,9 +285,20 @@ def conventional_seismic_analysis(
     traffic_mass_per_length: float = REFERENCE_TRAFFIC_MASS_PER_LENGTH,
     **solve_kw,
 ) -> SeismicResponse:
-    """The paper's conventional analysis (Section 3.2) in one call: assemble `spec` (default: the reference
-    bridge, effective stiffness as in all the paper's seismic analyses unless the spec says otherwise), add
-    0.3 Q_k on track 1 when `traffic_mass`, reduce to the modes up to `f_max` Hz (or `n_modes`), integrate."""
+    """The paper's conventional analysis (Section 3.2) in one call: assemble, add traffic mass, reduce, integrate.
+
+    Arguments:
+        motion: the `GroundMotion` (m/s^2).
+        spec: the `BridgeSpec` (default the reference bridge, effective stiffness as in all the paper's seismic
+            analyses unless the spec says otherwise).
+        traffic_mass: add 0.3 Q_k on track 1 (`traffic_mass_model`) when True (default).
+        n_modes: keep the lowest `n_modes` modes (default None: the modes up to `f_max`).
+        f_max: keep the modes up to `f_max` (Hz; used when `n_modes` is None).
+        traffic_mass_per_length: Q_k (kg/m; default the reference vehicle's, 2242.5 kg/m).
+        **solve_kw: passed to `bridge_seismic_response` (`t_end`, `dt`, `save_dt`, `solver`, ...).
+
+    Returns:
+        The `SeismicResponse` of `bridge_seismic_response`."""
     spec = BridgeSpec() if spec is None else spec
     model = assemble_bridge(spec)
     if traffic_mass:

@@ -97,8 +97,14 @@ def as_config(cfg) -> CampaignConfig:
 
 
 def load_config(path) -> CampaignConfig:
-    """Read and check a campaign TOML file (see `EXAMPLE_CONFIG`); errors name the file, the table and the
-    key, before any compute."""
+    """Read and check a campaign TOML file (see `EXAMPLE_CONFIG`) before any compute.
+
+    Arguments:
+        path: the TOML file; relative paths in it start at its folder (the config's `base_dir`).
+
+    Returns:
+        The checked `CampaignConfig`. Raises `VbiInputError` for a missing file, bad TOML or a bad table or key;
+        errors name the file, the table and the key."""
     p = Path(path)
     tables = read_toml(p, "campaign configuration")
     return CampaignConfig.from_tables(tables, source=str(p), base_dir=str(p.resolve().parent))

@@ -57,25 +57,37 @@ def campaign_report(
     metric: str = "paper",
     csv: bool = False,
 ) -> dict:
-    """Statistics of the campaign in `directory`: `table` (exceedance per metric and vehicle and for the
-    train, Wilson intervals; `n` and `k` the scenarios each probability counts and its exceedances),
-    `exceedance` (its rows as dicts), `n_scenarios`, `n_failed` (left out: numerical failures before any loss
-    of contact, rows not run), `n_counted`, `n_contact_loss` (counted as exceeding every wheel-load limit),
-    `n_drift`, `failure_reasons` and `status_treatment` (`vbi_jax.campaign.counted_results`), the convergence
-    of the whole-train Q/P and offload estimates, exceedance against arrival time and PGA, and a lognormal
-    fragility fit of the train's "any limit exceeded" against PGA when the outcomes allow one. Plots and
-    CSV tables go to `directory/report/`.
+    """Statistics of the campaign in `directory`: exceedance tables, convergence, bins and a fragility fit.
 
-    `metric` picks the definition of the running-safety measures (`METRIC_DEFINITIONS`): `"paper"` (the
-    default: the instantaneous Q/P and offload factor, columns `derailment_v{i}`, `offload_v{i}`) or
-    `"en14363"` (Y/Q as EN 14363 evaluates it, the offload factor's sliding mean and the flange-climb flag,
-    columns `yq_en14363_v{i}`, `offload_sliding_mean_v{i}`, `flange_climb_v{i}`), against the same `limits`
-    (keyed `derailment`, `offload`, `car_acc_vertical`, `car_acc_lateral`; default `DEFAULT_LIMITS`). The
-    chosen definition is `rep["definition"]`.
+    Plots and CSV tables go to `directory/report/`.
 
-    `csv`: also write the per-scenario table (every finished scenario's row of `DIR/results/`, sorted by
-    `scenario_id`: its parameters, results and status) to `directory/report/scenarios.csv`, its path in
-    `rep["csv"]`; missing values are empty cells."""
+    Arguments:
+        directory: the campaign's output folder (with its `results/`).
+        confidence: the confidence level of the Wilson intervals (default 0.95).
+        bins: the number of bins of the exceedance against arrival time, PGA and the other swept scenario
+            parameters (`BIN_COLUMNS`; at most the number of distinct values).
+        limits: the limits, keyed `derailment`, `offload`, `car_acc_vertical`, `car_acc_lateral` (default
+            `DEFAULT_LIMITS`), the same for either `metric`.
+        plots: write the PNG plots (default True).
+        metric: the definition of the running-safety measures (`METRIC_DEFINITIONS`): `"paper"` (the default:
+            the instantaneous Q/P and offload factor, columns `derailment_v{i}`, `offload_v{i}`) or
+            `"en14363"` (Y/Q as EN 14363 evaluates it, the offload factor's sliding mean and the flange-climb
+            flag, columns `yq_en14363_v{i}`, `offload_sliding_mean_v{i}`, `flange_climb_v{i}`).
+        csv: also write the per-scenario table (every finished scenario's row of `DIR/results/`, sorted by
+            `scenario_id`: its parameters, results and status) to `directory/report/scenarios.csv`, its path
+            in `rep["csv"]`; missing values are empty cells.
+
+    Returns:
+        The dict `rep`: `table` (exceedance per metric and vehicle and for the train, Wilson intervals; `n` and
+        `k` the scenarios each probability counts and its exceedances), `exceedance` (its rows as dicts),
+        `n_scenarios`, `n_failed` (left out: numerical failures before any loss of contact, rows not run),
+        `n_counted`, `n_contact_loss` (counted as exceeding every wheel-load limit), `n_drift`,
+        `failure_reasons` and `status_treatment` (`vbi_jax.campaign.counted_results`), `plots` (the report
+        folder), `definition` (the chosen `metric`), the convergence of the whole-train Q/P and offload
+        estimates, exceedance against arrival time and PGA, and a lognormal fragility fit of the train's "any
+        limit exceeded" against PGA when the outcomes allow one. Raises `VbiInputError` for an unknown
+        `metric`, a `directory` without `results/` or without a finished chunk, or results lacking the
+        columns of `metric`."""
     if metric not in METRIC_DEFINITIONS:
         raise VbiInputError(f"expected one of {sorted(METRIC_DEFINITIONS)}, got {metric!r}", field="metric")
     store = CampaignStore(directory)

@@ -198,10 +198,18 @@ HISTORY_SIGNALS = (
 
 
 def history_differences(run: SimulationResult, ref: SimulationResult, signals=HISTORY_SIGNALS) -> dict:
-    """Per signal of `signals` (keys of both results' `history`): the largest |run - ref| over `ref`'s save
-    times, over `ref`'s largest |value| (dimensionless). `ref`'s times must be the first rows of `run`'s
-    (e.g. a production run with `save_every=1` against a reference with `save_dt` its step); raises
-    `VbiInputError` otherwise."""
+    """The relative differences of two runs' histories, signal by signal.
+
+    Arguments:
+        run: the `SimulationResult` compared (e.g. a production run with `save_every=1`).
+        ref: the reference `SimulationResult` (e.g. `simulate_reference` with `save_dt` the run's step); its
+            save times must be the first rows of `run`'s.
+        signals: keys of both results' `history` (default `HISTORY_SIGNALS`: wheel loads, lateral forces,
+            car-body accelerations, midspan displacements, the bridge's modal coordinates `qb`).
+
+    Returns:
+        A dict signal -> the largest |run - ref| over `ref`'s save times, over `ref`'s largest |value|
+        (dimensionless float). Raises `VbiInputError` if `ref`'s times are not the first rows of `run`'s."""
     t_ref = np.asarray(ref.history["time_s"])
     t_run = np.asarray(run.history["time_s"])[: t_ref.size]
     if t_run.size != t_ref.size or np.max(np.abs(t_run - t_ref)) > 1e-9:

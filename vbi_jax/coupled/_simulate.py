@@ -248,8 +248,18 @@ def production_run(
 
 
 def default_time_step(system: CoupledSystem, base: float = 5e-3, base_speed: float = 60.0 / 3.6) -> float:
-    """The production path's default step (s): `base` at train speeds of `base_speed` (m/s) and above,
-    in proportion to the speed below (the wheelsets' creep damping, the stiffest dynamics, grows as 1 / V)."""
+    """The production path's default step (s): `base` at train speeds of `base_speed` and above, less below.
+
+    Below `base_speed` the step is in proportion to the speed (the wheelsets' creep damping, the stiffest
+    dynamics, grows as 1 / V).
+
+    Arguments:
+        system: the `CoupledSystem` (its `train.speed`, m/s).
+        base: the step at `base_speed` and above (s; default 5 ms).
+        base_speed: the speed from which on the step is `base` (m/s; default 60 km/h).
+
+    Returns:
+        The step (s), a float: `base * min(1, speed / base_speed)`."""
     v = float(system.train.speed)
     return float(base * min(1.0, v / base_speed))
 

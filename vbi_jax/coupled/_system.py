@@ -328,9 +328,17 @@ def rail_modes_exact(system: CoupledSystem, sigma: Float[Array, "n 8"]) -> RailM
 
 
 def vehicle_linearisation(system: CoupledSystem) -> LinearVehicle:
-    """The train's vehicle linearised about steady curving at the train's speed on the system's track
-    (`vbi_jax.vehicle.linearise_vehicle`). Pure jnp: call it inside the jitted run, so it is differentiable
-    with respect to the vehicle parameters and the speed."""
+    """The train's vehicle linearised about steady curving at the train's speed on the system's track.
+
+    The linearisation is `vbi_jax.vehicle.linearise_vehicle`'s. Pure jnp: call it inside the jitted run, so it
+    is differentiable with respect to the vehicle parameters and the speed.
+
+    Arguments:
+        system: the `CoupledSystem` (its train's vehicle and speed, and its track).
+
+    Returns:
+        The `LinearVehicle`, anchored at its own steady-curving equilibrium `q_ref`, with its contact algebra
+        (M^-1's products with the constant contact and force matrices)."""
     train = system.train
     lin, q = linearised_steady_curving(train.vehicle, system.track, train.speed)
     # re-anchor the (same) linear forces at the linear model's own equilibrium q

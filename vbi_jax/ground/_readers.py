@@ -544,9 +544,17 @@ def read_record_file(path, **kw) -> ComponentRecord:
     """Read one accelerogram component, the format detected from the file's content.
 
     PEER NGA AT2 (title line with `PEER` or an NPTS/DT line), K-NET ASCII (`Origin Time` ... `Scale Factor`
-    header), otherwise CSV / column text. Keyword arguments (`units`, `dt`, `event`, `station`,
-    `component`) are passed to `read_csv_record` and apply to CSV files only; AT2 and K-NET files carry
-    their own units and dt, and such keywords are ignored for them.
+    header), otherwise CSV / column text.
+
+    Arguments:
+        path: the accelerogram file.
+        **kw: `units`, `dt` (s), `event`, `station`, `component`, passed to `read_csv_record`; they apply to
+            CSV files only: AT2 and K-NET files carry their own units and dt, and such keywords are ignored
+            for them.
+
+    Returns:
+        The `ComponentRecord` (acceleration in m/s^2). Raises `VbiInputError` naming the file if it is missing,
+        not a file, empty, or cannot be read in its format.
     """
     text, src = _read_text(path)
     fmt = detect_format(text)

@@ -15,11 +15,18 @@ from .._errors import VbiInputError, check_positive
 def fourier_amplitude_spectrum(acc, dt) -> tuple[Float[Array, " f"], Float[Array, "... f"]]:
     """Fourier amplitude spectrum of `acc` (m/s^2, time on the last axis) sampled at `dt` (s).
 
-    Returns `(freq_hz, amplitude)` for the non-negative FFT frequencies k / (n dt), with
-    `amplitude = |sum_j acc_j exp(-2 pi i k j / n)| * dt`, the discrete estimate of the continuous
+    The amplitude `|sum_j acc_j exp(-2 pi i k j / n)| * dt` is the discrete estimate of the continuous
     Fourier transform modulus |A(f)|, in m/s. A sine of amplitude A lasting T seconds (an integer number
     of cycles) gives A T / 2 at its frequency; Parseval reads sum(acc^2) dt = sum over all two-sided bins
     of amplitude^2 / (n dt).
+
+    Arguments:
+        acc: the acceleration (m/s^2), time on the last axis (n samples), any leading axes.
+        dt: the sampling interval (s).
+
+    Returns:
+        `(freq_hz, amplitude)`: the non-negative FFT frequencies k / (n dt) (Hz), shape (f,), and the
+        amplitudes (m/s), shape (..., f). Raises `VbiInputError` if a concrete `dt` is not finite and > 0.
     """
     if not isinstance(dt, jax.core.Tracer):
         dt = check_positive(dt, "dt", source="fourier_amplitude_spectrum")
@@ -93,8 +100,20 @@ def response_spectrum(acc, dt, periods, damping: float = 0.05) -> ResponseSpectr
 
     For each period T (s) the SDOF u'' + 2 zeta w u' + w^2 u = -acc (w = 2 pi / T), from rest, is
     integrated with the exact piecewise-linear recurrence of Nigam and Jennings (1969) (one `lax.scan`
-    over time, vectorised over periods); `sd = max |u|`, `sv = w sd`, `sa = w^2 sd`. `acc` may carry
-    leading batch axes (vmapped). Jittable for fixed shapes; periods must be > 0 and damping in [0, 1).
+    over time, vectorised over periods); `sd = max |u|`, `sv = w sd`, `sa = w^2 sd`. Jittable for fixed
+    shapes.
+
+    Arguments:
+        acc: the ground acceleration (m/s^2), time on the last axis; it may carry leading batch axes (vmapped).
+        dt: the sampling interval (s), > 0.
+        periods: the periods T (s), a 1-D array of values > 0.
+        damping: the damping ratio zeta, in [0, 1) (default 0.05).
+
+    Returns:
+        The `ResponseSpectrum` (`periods` (s), `sd` (m), `sv` (m/s), `sa` (m/s^2), each with `acc`'s batch
+        axes before the period axis, and `damping`). Raises `VbiInputError` (for concrete, untraced values) if
+        `periods` is not a non-empty 1-D array of finite values > 0, `damping` not in [0, 1), or `dt` not
+        finite and > 0.
     """
     p_np = None
     try:

@@ -105,9 +105,16 @@ def survey_record_folder(folder) -> dict:
 
 
 def survey_records(directory) -> list[dict]:
-    """`survey_record_folder` of every sub-folder of `directory` (sorted by name; hidden ones skipped), as a
-    campaign's records folder is read; a folder without sub-folders that holds record files itself is
-    surveyed as one record. `VbiInputError` when `directory` is not a folder or holds neither."""
+    """Survey a records folder as a campaign reads it: what each record holds and whether a run can use it.
+
+    Arguments:
+        directory: the records folder: one sub-folder per record (sorted by name; hidden ones skipped), or a
+            folder without sub-folders that holds record files itself, surveyed as one record.
+
+    Returns:
+        A list with the `survey_record_folder` dict of each record (`record`, `event`, `date`, `station`,
+        `components`, `unreadable`, `ignored`, `usable`, `reasons`, `notes`). Raises `VbiInputError` when
+        `directory` is not a folder or holds neither sub-folders nor PEER AT2 or K-NET files."""
     d = Path(directory)
     if not d.is_dir():
         raise VbiInputError("records folder not found; expected a folder with one sub-folder per record", source=str(d))

@@ -170,7 +170,27 @@ def synthetic_ground_motion(
     - the vertical PGA is `vertical_ratio` (default 2/3) times the horizontal.
 
     Defaults suit the paper's frequent moderate earthquakes: 0.1 g horizontal, 20 s, dt = 0.005 s.
-    `seed` is an int or a `jax.random` key; the same seed gives the same record. `t_eq` (s): arrival time.
+
+    Arguments:
+        seed: an int or a `jax.random` key; the same seed gives the same record.
+        duration: the record's length (s).
+        dt: the sampling interval (s).
+        pga_horizontal: the horizontal PGA (m/s^2; default 0.1 g) when neither `pga` nor `magnitude` and
+            `distance_km` are given.
+        vertical_ratio: the vertical PGA over the horizontal (default 2/3), unless `pga` is given.
+        pga: the three PGAs (X, Y, Z) (m/s^2), overriding the others.
+        magnitude, distance_km: M and the closest distance to the rupture (km) of `pga_campbell_1981`, both
+            or neither.
+        params: the `CloughPenzien` filter of X and Y (and of Z without `vertical_params`); default the
+            firm-soil values.
+        vertical_params: the `CloughPenzien` filter of Z (default None: `params`).
+        envelope: `"jennings"` (default), `"saragoni-hart"` or `"none"`.
+        t_eq: the arrival time (s).
+
+    Returns:
+        The `GroundMotion` (m/s^2) of round(duration / dt) + 1 samples. Raises `VbiInputError` if `duration`,
+        `dt`, a PGA or `vertical_ratio` is not finite and > 0, fewer than 2 samples result, `pga` is not three
+        values, only one of `magnitude` and `distance_km` is given, or `envelope` is unknown.
     """
     src = "synthetic_ground_motion"
     duration = check_positive(duration, "duration", source=src)

@@ -87,8 +87,14 @@ class SensitivityConfig:
 
 
 def load_sensitivity_config(path) -> SensitivityConfig:
-    """Read and check a sensitivity TOML file (see `EXAMPLE_SENSITIVITY_CONFIG`); errors name the file, the
-    table and the key."""
+    """Read and check a sensitivity TOML file (see `EXAMPLE_SENSITIVITY_CONFIG`).
+
+    Arguments:
+        path: the TOML file; relative record paths in it start at its folder (the config's `base_dir`).
+
+    Returns:
+        The checked `SensitivityConfig`. Raises `VbiInputError` for a missing file, bad TOML or a bad table or
+        key; errors name the file, the table and the key."""
     p = Path(path)
     return SensitivityConfig.from_tables(
         read_toml(p, "sensitivity configuration"), source=str(p), base_dir=str(p.resolve().parent)

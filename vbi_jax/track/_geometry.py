@@ -77,8 +77,14 @@ class Track(eqx.Module):
 
 
 def balance_speed(track: Track, g: float = GRAVITY) -> Float[Array, ""]:
-    """Speed, m/s, at which the cant balances the centripetal acceleration: sqrt(g R tan(cant)), R = 1/|curvature|
-    (inf on a straight track with cant, 0 without)."""
+    """Speed, m/s, at which the cant balances the centripetal acceleration: sqrt(g R tan(cant)), R = 1/|curvature|.
+
+    Arguments:
+        track: the `Track` (its `curvature`, 1/m, and `cant`, rad).
+        g: the gravitational acceleration (m/s^2; default `vbi_jax.GRAVITY`).
+
+    Returns:
+        The balance speed (m/s), a scalar JAX array (inf on a straight track with cant, 0 without)."""
     k = jnp.abs(jnp.asarray(track.curvature, dtype=float))
     k_safe = jnp.where(k > 0, k, 1.0)
     v2 = g * jnp.tan(jnp.asarray(track.cant, dtype=float)) / k_safe
@@ -88,8 +94,17 @@ def balance_speed(track: Track, g: float = GRAVITY) -> Float[Array, ""]:
 def unbalanced_acceleration(
     track: Track, speed: Float[ArrayLike, "*batch"], g: float = GRAVITY
 ) -> Float[Array, "*batch"]:
-    """Quasi-static lateral acceleration in the track plane, m/s^2, towards the outside of the curve:
-    v^2 |curvature| cos(cant) - g sin(cant) (> 0 above the balance speed, cant deficiency)."""
+    """Quasi-static lateral acceleration in the track plane, m/s^2, towards the outside of the curve.
+
+    It is v^2 |curvature| cos(cant) - g sin(cant) (> 0 above the balance speed, cant deficiency).
+
+    Arguments:
+        track: the `Track` (its `curvature`, 1/m, and `cant`, rad).
+        speed: the speed v (m/s), a scalar or an array of any shape.
+        g: the gravitational acceleration (m/s^2; default `vbi_jax.GRAVITY`).
+
+    Returns:
+        The unbalanced acceleration (m/s^2), a JAX array of the shape of `speed`."""
     v = jnp.asarray(speed, dtype=float)
     c = jnp.asarray(track.cant, dtype=float)
     return v * v * jnp.abs(jnp.asarray(track.curvature, dtype=float)) * jnp.cos(c) - g * jnp.sin(c)

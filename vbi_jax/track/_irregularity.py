@@ -41,6 +41,14 @@ def german_spectrum(component: str, spectrum: str = "low") -> Callable[[ArrayLik
     - gauge: Ag Wc^2 W^2 / ((W^2 + Wr^2)(W^2 + Wc^2)(W^2 + Ws^2)), m^2/(rad/m).
 
     One-sided: the variance of the profile is the integral of S over W > 0.
+
+    Arguments:
+        component: "vertical", "alignment", "cross_level" or "gauge".
+        spectrum: "low" (default) or "high" interference.
+
+    Returns:
+        The callable S: W (rad/m, array-like) -> S(W), a JAX array of W's shape, in the units above. Raises
+        `VbiInputError` for an unknown `component` or `spectrum`.
     """
     c = german_spectrum_parameters(spectrum)
     if component not in COMPONENTS:
@@ -115,8 +123,22 @@ def sample_irregularity(
     W_u = 2 pi / `wavelength_min` (m); amplitudes sqrt(2 S(W_k) dW) * `scale`; phases independent uniform on
     [0, 2 pi) from `numpy.random.default_rng(seed)`. The variance of each component is then
     sum_k S(W_k) dW, the integral of the one-sided S over the window. The sample repeats after about
-    2 pi / dW (m): raise `n_terms` for longer tracks. `half_gauge` b (m) converts cross level to rail
-    heights in `rail_irregularities`. Set-up (NumPy), not jittable.
+    2 pi / dW (m): raise `n_terms` for longer tracks. Set-up (NumPy), not jittable.
+
+    Arguments:
+        seed: the seed of `numpy.random.default_rng` that draws the phases.
+        spectrum: "low" (default) or "high" interference.
+        n_terms: the number of cosines per component.
+        wavelength_min, wavelength_max: the window of wavelengths (m), 1 m to 80 m by default.
+        components: those of "vertical", "alignment", "cross_level", "gauge" sampled (default all four; one
+            name may be given as a string); the others get zero amplitudes.
+        scale: the factor on all amplitudes (>= 0; 1: the spectrum as it is).
+        half_gauge: b (m), which converts cross level to rail heights in `rail_irregularities`.
+
+    Returns:
+        The `Irregularity`, arrays of shape (4, n_terms). Raises `VbiInputError` for an unknown `spectrum` or
+        component, `n_terms` not a positive integer, wavelengths not finite and > 0 or not
+        `wavelength_min < wavelength_max`, a negative `scale` or a `half_gauge` not > 0.
     """
     german_spectrum_parameters(spectrum)
     if isinstance(components, str):

@@ -252,9 +252,14 @@ class VehicleParameters(eqx.Module):
 
 
 def vehicle_parameters(name: str = "crh380a") -> VehicleParameters:
-    """A shipped parameter set: "crh380a" (default, 3D), "manchester" (Iwnicki 1998 benchmark vehicle 1) or
-    "pioneer" (Antolin et al. 2013, 2D values; the rest filled with documented typical values). The sets and
-    the source of every value are in `vbi_jax/data/vehicles.toml`."""
+    """A shipped vehicle parameter set; the sets and the source of every value are in `vbi_jax/data/vehicles.toml`.
+
+    Arguments:
+        name: "crh380a" (default, 3D), "manchester" (Iwnicki 1998 benchmark vehicle 1) or "pioneer" (Antolin
+            et al. 2013, 2D values; the rest filled with documented typical values); case-insensitive.
+
+    Returns:
+        The `VehicleParameters`. Raises `VbiInputError` for an unknown `name`."""
     if not isinstance(name, str) or name.lower() not in _SET_NAMES:
         raise VbiInputError(f"unknown vehicle set {name!r}; expected one of {list(_SET_NAMES)}", field="name")
     text = resources.files("vbi_jax").joinpath("data/vehicles.toml").read_text()

@@ -100,7 +100,10 @@ def unregister_case(name: str) -> None:
 
 
 def registered_cases() -> tuple[str, ...]:
-    """Names of the registered cases, in registration order."""
+    """Names of the registered verification cases.
+
+    Returns:
+        The names (a tuple of str), in registration order."""
     return tuple(_CASES)
 
 
@@ -121,8 +124,16 @@ def run_case(name: str) -> list[CaseResult]:
 
 
 def run_verification(cases=None) -> pd.DataFrame:
-    """Run all registered cases (or the named ones: a name or a list of names) and return one row per
-    checked quantity: group, case, computed, reference, error, tolerance, passed, relative, unit, note."""
+    """Run the registered verification cases.
+
+    Arguments:
+        cases: the names of the cases to run (a name or a list of names; default None: all, in registration
+            order).
+
+    Returns:
+        A DataFrame with one row per checked quantity: group, case, computed, reference, error, tolerance,
+        passed, relative, unit, note. Raises `VbiInputError` for a name that is not registered, or a case that
+        returns something other than `CaseResult`s."""
     if cases is None:
         names = list(_CASES)
     elif isinstance(cases, str):
