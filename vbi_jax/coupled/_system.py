@@ -149,27 +149,37 @@ def build_coupled_system(
 ) -> CoupledSystem:
     """Assemble the coupled system (set-up: FE assembly, eigen-solution, validation; NumPy, once).
 
-    **Arguments** (SI units)
+    Arguments:
+        spec: the bridge (default the reference bridge, effective stiffness); or give `modal` directly.
+        modal: the `ModalBridge` (default None: `modal_reduction(assemble_bridge(spec))` with `n_modes` or
+            `f_max`).
+        vehicle, n_vehicles, spacing, speed: the train (default 10 CRH380A-type vehicles, 25 m apart (m), at
+            120 km/h (m/s)).
+        front_axle_arc_length: the first axle's track arc length at t = 0 (m; 0 = at the deck entry; negative
+            = still on the approach embankment).
+        n_modes, f_max: modal truncation (f_max in Hz; default all modes up to 30 Hz).
+        irregularity: `True` for a German-spectrum sample (`spectrum`, `irregularity_seed`), `False` for
+            smooth rails, or an `Irregularity` object.
+        irregularity_seed: the sample's seed (`sample_irregularity`).
+        spectrum: the German spectrum, "low" (default) or "high" interference.
+        deck_grid_step: spacing of the deck points watched for the largest deck displacement (m).
+        baumgarte: constraint stabilisation rate (1/s; 60: keeps the residual gap of the 10-vehicle reference
+            case below 1e-5 m; at 20 it settles near 2.5e-5 m, a sign of a small term missing from the deck part
+            of the acceleration-level constraint: the peaks change by < 1e-4 between the two).
+        approach_length: settling run of the first axle on the embankment before the deck (m; see
+            `CoupledSystem`).
+        taper_length: length over which the irregularity fades in at its start (m).
+        rail_transition_length: beyond each deck end the rail's displacement blends smoothly to the
+            embankment's zero over this length (m; value, slope and curvature continuous; `build_rail_table`),
+            as the continuous rail does over the abutment. 3 m is about pi times the characteristic length
+            (4 EI / k)^(1/4) = 0.85 m of a UIC60 rail (EI = 6.4 MN m^2) on a track support of k = 50 MN/m^2;
+            0 keeps the kink of the rotating deck end, which the constrained wheel can follow only with an
+            impulsive force (the residual gap then grows in proportion to 1 / `baumgarte`).
 
-    - `spec`: the bridge (default the reference bridge, effective stiffness); or give `modal` directly;
-    - `vehicle`, `n_vehicles`, `spacing` (m), `speed` (m/s): the train (default 10 CRH380A-type, 25 m,
-      120 km/h); `front_axle_arc_length` (m): the first axle's track arc length at t = 0 (0 = at the deck
-      entry; negative = still on the approach embankment);
-    - `n_modes` / `f_max` (Hz): modal truncation (default all modes up to 30 Hz);
-    - `irregularity`: `True` for a German-spectrum sample (`spectrum`, `irregularity_seed`), `False` for
-      smooth rails, or an `Irregularity` object;
-    - `deck_grid_step` (m): spacing of the deck points watched for the largest deck displacement;
-    - `baumgarte` (1/s): constraint stabilisation rate (60: keeps the residual gap of the 10-vehicle
-      reference case below 1e-5 m; at 20 it settles near 2.5e-5 m, a sign of a small term missing from the
-      deck part of the acceleration-level constraint: the peaks change by < 1e-4 between the two);
-    - `approach_length` (m): settling run of the first axle on the embankment before the deck (see
-      `CoupledSystem`); `taper_length` (m): length over which the irregularity fades in at its start;
-    - `rail_transition_length` (m): beyond each deck end the rail's displacement blends smoothly to the
-      embankment's zero over this length (value, slope and curvature continuous; `build_rail_table`), as the
-      continuous rail does over the abutment. 3 m is about pi times the characteristic length
-      (4 EI / k)^(1/4) = 0.85 m of a UIC60 rail (EI = 6.4 MN m^2) on a track support of k = 50 MN/m^2;
-      0 keeps the kink of the rotating deck end, which the constrained wheel can follow only with an
-      impulsive force (the residual gap then grows in proportion to 1 / `baumgarte`).
+    Returns:
+        The `CoupledSystem`. Raises `VbiInputError` if `modal` is not a `ModalBridge`, `baumgarte` or
+        `deck_grid_step` not finite and > 0, `approach_length` or `rail_transition_length` negative, or the
+        curve's radius not larger than the track's offset from the deck axis.
     """
     spec = BridgeSpec() if spec is None else spec
     if modal is None:

@@ -126,20 +126,31 @@ def sensitivities(
     fd_step: float = 1e-7,
     reference=None,
 ) -> pd.DataFrame:
-    """Gradients of the smooth measures (`MEASURES`, KS aggregates) of the run of `system` under `motion`
-    with respect to `parameters`, a dict name -> value (None as a value: the system's own value; names from
-    `PARAMETERS` or attribute paths into the system). The run takes `n_steps` RK4 steps (default
-    `default_n_steps`: about the production step), fixed whatever the parameters (see `smooth_response`).
+    """Gradients of the smooth measures (`MEASURES`, KS aggregates) of the run of `system` under `motion`.
 
-    `mode`: "forward", "reverse" or "auto" (see the module docstring). `check_fd`: also central finite
-    differences on the same function, step `fd_step` relative to each value. Why so small a default step:
-    under an earthquake the measures oscillate with the speed on the scale at which the high-frequency
-    response changes phase (a change dV shifts the step times by about t dV / V), so central differences
-    need t dV / V well below the record's sampling interval to resolve the derivative; the rounding error
-    at 1e-7 is still far smaller. Returns a DataFrame with one row per (measure, parameter): `measure`, `parameter`,
-    `unit`,
-    `parameter_value`, `value` (KS), `peak`, `bound` (KS - peak is in [0, bound]), `gradient` (per unit of
-    the parameter), `finite_difference`, `relative_error`, `status`. Timings (s) in `df.attrs`."""
+    The run takes `n_steps` RK4 steps, fixed whatever the parameters (see `smooth_response`).
+
+    Arguments:
+        system: the `CoupledSystem`.
+        motion: the `GroundMotion`, or None for no earthquake.
+        parameters: the parameters differentiated, a dict name -> value (None as a value: the system's own
+            value; names from `PARAMETERS` or attribute paths into the system); default `{"speed_kmh": None}`.
+        mode: "forward", "reverse" or "auto" (see the module docstring).
+        rho: the KS sharpness (dimensionless, in units of each measure's scale).
+        n_steps: the number of RK4 steps (default `default_n_steps`: about the production step).
+        check_fd: also central finite differences on the same function.
+        fd_step: the finite-difference step, relative to each value. Why so small a default step: under an
+            earthquake the measures oscillate with the speed on the scale at which the high-frequency response
+            changes phase (a change dV shifts the step times by about t dV / V), so central differences need
+            t dV / V well below the record's sampling interval to resolve the derivative; the rounding error at
+            1e-7 is still far smaller.
+        reference: the system whose values scale factors multiply (default `system` itself).
+
+    Returns:
+        A DataFrame with one row per (measure, parameter): `measure`, `parameter`, `unit`, `parameter_value`,
+        `value` (KS), `peak`, `bound` (KS - peak is in [0, bound]), `gradient` (per unit of the parameter),
+        `finite_difference`, `relative_error`, `status`. Timings (s) in `df.attrs`. Raises `VbiInputError`
+        for an empty `parameters`, an unknown parameter, non-finite values or `n_steps` < 1."""
     parameters = dict(parameters or {"speed_kmh": None})
     if not parameters:
         raise VbiInputError("expected at least one parameter", field="parameters")
@@ -200,10 +211,20 @@ def sensitivities(
 
 
 def smoothed_exceedance(values, limit: float, width: float, jacobian=None):
-    """Smoothed exceedance probability over a batch: P_s = mean_i sigmoid((x_i - limit) / width), x the
-    batch's values of one measure (B,); with `jacobian` (B, p), the derivatives dx_i/dtheta, also
-    dP_s/dtheta (p,) by the chain rule, which estimates d P(x > limit) / d theta as width -> 0 (with a
-    bias of order width and a variance growing as 1 / width). Returns P_s or (P_s, dP_s/dtheta)."""
+    """Smoothed exceedance probability over a batch: P_s = mean_i sigmoid((x_i - limit) / width).
+
+    With a Jacobian, also dP_s/dtheta by the chain rule, which estimates d P(x > limit) / d theta as
+    width -> 0 (with a bias of order width and a variance growing as 1 / width).
+
+    Arguments:
+        values: x, the batch's values of one measure (B,).
+        limit: the limit, in the measure's unit.
+        width: the sigmoid's width (> 0), in the measure's unit.
+        jacobian: (B, p), the derivatives dx_i/dtheta, or None.
+
+    Returns:
+        P_s (a scalar JAX array), or (P_s, dP_s/dtheta (p,)) with `jacobian`. Raises `VbiInputError` unless
+        `width` > 0."""
     x = jnp.asarray(values, dtype=float)
     if not width > 0:
         raise VbiInputError(f"expected width > 0, got {width!r}", field="width")

@@ -132,24 +132,38 @@ def simulate_embankment(
     10 m/s; at lower speeds reduce dt in proportion to the speed. Jit-compiled once per shape (number of
     vehicles, steps, saves), for any values of the speed, parameters, irregularity or ground motion.
 
-    `speed` (m/s, > 0) overrides `train.speed`; `motion` a `vbi_jax.ground.GroundMotion`, a callable
-    t -> (3,) global ground acceleration (m/s^2) or None; `save_every` steps between saved samples; the
-    initial state is steady curving at that speed on the smooth track (or `initial_state`, (n, 76)), and
-    the irregularity fades in under each wheel over its first `irregularity_ramp` m (0: at once; the state
-    is then projected onto the constraints of the irregular rails). `heading_reference_s` (m, required): the
-    track arc length at which the track runs along global X (it orients the ground motion; on the coupled
-    path it is the deck midpoint). `en14363_evaluation`: the EN 14363-style evaluation
-    (`vbi_jax.metrics.EN14363Evaluation`; None: none), computed on the saved samples (every
-    `save_every * dt` s), the filters steady at the first one.
+    Arguments:
+        train: the `Train`.
+        track: the `Track` (curvature, cant, irregularity).
+        speed: overrides `train.speed` (m/s, > 0; default None: `train.speed`).
+        duration: the simulated time (s).
+        dt: the constant RK4 step (s).
+        motion: a `vbi_jax.ground.GroundMotion`, a callable t -> (3,) global ground acceleration (m/s^2) or
+            None.
+        save_every: steps between saved samples (an integer >= 1).
+        heading_reference_s: (m, required) the track arc length at which the track runs along global X (it
+            orients the ground motion; on the coupled path it is the deck midpoint).
+        baumgarte: the constraint stabilisation rate (1/s).
+        initial_state: (n, 76) the initial state (default: steady curving at the speed on the smooth track).
+        irregularity_ramp: the irregularity fades in under each wheel over its first `irregularity_ramp` m (0:
+            at once; the state is then projected onto the constraints of the irregular rails).
+        en14363_evaluation: the EN 14363-style evaluation (`vbi_jax.metrics.EN14363Evaluation`; None: none),
+            computed on the saved samples (every `save_every * dt` s), the filters steady at the first one.
 
-    Returns a dict of NumPy arrays: `t` (n_t,), `q`, `qdot` (n_t, n_veh, 38), `P`, `Q` (n_t, n_veh, 8) the
-    normal and lateral wheel forces (N), `creep` (n_t, n_veh, 8, 3), `gap` (constraint residual, m),
-    `car_acc_lateral`, `car_acc_vertical` (n_t, n_veh) m/s^2 (the car body's acceleration in its track
-    frame, relative plus ground, without the steady centripetal part), `derailment_factor`,
-    `offload_factor` (against P0 = weight / 8), `offload_factor_quasistatic` (against each wheel's steady
-    load at speed), `standard` (the EN 14363-style peaks per wheel as NumPy arrays (n_veh, 8): `yq`,
-    `yq_time`, `yq_position`, `offload`, `nadal_distance`, `flange_climb`, and `nadal_limit`,
-    `window_steps`; absent with `en14363_evaluation=None`) and `peaks` (a dict of floats, see `summarise`).
+    Returns:
+        A dict of NumPy arrays: `t` (n_t,), `q`, `qdot` (n_t, n_veh, 38), `P`, `Q` (n_t, n_veh, 8) the normal
+        and lateral wheel forces (N), `creep` (n_t, n_veh, 8, 3), `gap` (constraint residual, m),
+        `car_acc_lateral`, `car_acc_vertical` (n_t, n_veh) m/s^2 (the car body's acceleration in its track
+        frame, relative plus ground, without the steady centripetal part), `derailment_factor`,
+        `offload_factor` (against P0 = weight / 8), `offload_factor_quasistatic` (against each wheel's steady
+        load at speed), `static_wheel_load` (P0, N, a float), `quasistatic_wheel_load` (each wheel's steady
+        load at speed, N), `en14363` (the EN 14363-style peaks per wheel as NumPy arrays (n_veh, 8): `yq`,
+        `yq_time`, `yq_position`, `offload`, `nadal_distance`, `flange_climb`, and `nadal_limit`,
+        `window_steps`; absent with `en14363_evaluation=None`) and `peaks` (a dict of floats, see
+        `summarise`). Raises `VbiInputError` for a speed not > 0, a `duration` or `dt` not finite and > 0, a
+        `save_every` not an integer >= 1, more than 2e6 steps, invalid vehicle or track parameters, an
+        `initial_state` of another shape, a negative `irregularity_ramp`, a non-finite `heading_reference_s` or
+        an invalid `en14363_evaluation`.
     """
     if speed is not None:
         check_speed(speed, "simulate_embankment")

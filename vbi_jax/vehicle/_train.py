@@ -93,11 +93,22 @@ def wheel_arc_lengths(train: Train, t, q: Float[Array, "n 38"] | None = None) ->
 def steady_state(
     params: VehicleParameters, track, speed, n_iter: int = 25, ground_acc=None
 ) -> tuple[Float[Array, "38"], ContactForces]:
-    """Steady curving at constant `speed` (m/s) on the smooth `track` (irregularity ignored): q with
-    q' = q'' = 0 solving F(q, 0) + W_N lambda = 0, g_N(q) = 0 by Newton's method on (q, lambda) (jacfwd,
+    """Steady curving at constant `speed` (m/s) on the smooth `track` (irregularity ignored).
+
+    q with q' = q'' = 0 solves F(q, 0) + W_N lambda = 0, g_N(q) = 0 by Newton's method on (q, lambda) (jacfwd,
     `n_iter` fixed iterations, jittable and differentiable). On a straight level track this is the static
-    equilibrium under gravity. `ground_acc` (3,) a constant global ground acceleration (m/s^2, a quasi-static
-    load case; heading reference at the car-body centre). Returns (q, ContactForces)."""
+    equilibrium under gravity.
+
+    Arguments:
+        params: the `VehicleParameters`.
+        track: the `Track` (its irregularity ignored).
+        speed: the constant speed (m/s).
+        n_iter: the number of Newton iterations (fixed).
+        ground_acc: (3,) a constant global ground acceleration (m/s^2, a quasi-static load case; heading
+            reference at the car-body centre), or None for none.
+
+    Returns:
+        (q, ContactForces): the steady state q (38,) and the contact forces there."""
     rail = RailInput.smooth()
     qd0 = jnp.zeros(N_DOF)
 
@@ -174,11 +185,20 @@ def critical_hunting_speed(
     v_high: float = 250.0,
     tol: float = 0.5,
 ) -> float:
-    """Linear critical (hunting) speed, m/s: the lowest speed in [v_low, v_high] at which the largest real
-    part of the eigenvalues about steady running crosses zero, found by a scan then bisection to `tol`
-    m/s. Default straight smooth track. Returns inf if stable up to v_high (and v_low if unstable there).
-    Neutral modes (the undamped longitudinal wheelset modes, real part 0) do not count: a growth rate above
-    1e-6 1/s does."""
+    """Linear critical (hunting) speed, m/s, of a vehicle about steady running.
+
+    It is the lowest speed in [v_low, v_high] at which the largest real part of the eigenvalues about steady
+    running crosses zero, found by a scan then bisection. Neutral modes (the undamped longitudinal wheelset
+    modes, real part 0) do not count: a growth rate above 1e-6 1/s does.
+
+    Arguments:
+        params: the `VehicleParameters` (default `VehicleParameters()`).
+        track: the `Track` (default a straight smooth track).
+        v_low, v_high: the speed range searched (m/s).
+        tol: the width the bisection narrows the crossing to (m/s).
+
+    Returns:
+        The critical speed (m/s), a float; inf if stable up to v_high (and v_low if unstable there)."""
     params = VehicleParameters() if params is None else params
     track = Track.straight() if track is None else track
     grid = np.linspace(v_low, v_high, 12)
