@@ -1,6 +1,7 @@
 """The public API: the names `vbi_jax` exports, pinned; each resolves, is documented, and is listed once in
 docs/api.md; the solver's internals are not among them."""
 
+import inspect
 from pathlib import Path
 
 import vbi_jax
@@ -31,6 +32,21 @@ def test_every_public_name_resolves_and_is_documented():
         obj = getattr(vbi_jax, name)
         if callable(obj) and not isinstance(obj, type(vbi_jax.Status.OK)):
             assert (obj.__doc__ or "").strip(), f"{name} has no docstring"
+
+
+def test_every_public_function_documents_its_arguments_and_returns():
+    """Docstrings in the diffrax form: an `Arguments:` section where the function takes arguments, and a
+    `Returns:` section."""
+    missing = []
+    for name in PUBLIC:
+        obj = getattr(vbi_jax, name)
+        if not inspect.isfunction(obj):
+            continue
+        doc = obj.__doc__ or ""
+        takes_arguments = bool(inspect.signature(obj).parameters)
+        if "Returns:" not in doc or (takes_arguments and "Arguments:" not in doc):
+            missing.append(name)
+    assert not missing, f"no Arguments: / Returns: section in the docstrings of {missing}"
 
 
 def test_the_solver_internals_are_not_public():
