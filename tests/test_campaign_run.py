@@ -90,25 +90,19 @@ def test_batch_equals_single_runs(tiny, uninterrupted):
         # campaign's common ring buffer (the slowest scenario's). The campaign counts peaks up to t_stop =
         # t_end and its last step lands a rounding error past 0.6 s; the single run's own last step counts:
         # the same compiled run with the campaign's t_stop
-        from vbi_jax.coupled import jitted_linearisation, production_run, run_en14363_setup
+        from vbi_jax.coupled import StepGrid, jitted_linearisation, run_en14363_setup
         from vbi_jax.integrate import ScanRungeKutta
+        from vbi_jax.internal import CoupledField, production_run
 
         assert int(res.en14363.window_steps) == (14, 13)[i == 4]
         n_steps = int(np.ceil((0.6 - float(system.start_time())) / inputs.dt - 1e-9))
         setup = run_en14363_setup(system, inputs.dt, vj.EN14363Evaluation())
         sd = production_run(
-            system,
-            motion,
-            None,
-            jnp.asarray(float(system.start_time())),
-            jnp.asarray(inputs.dt),
-            1,
-            n_steps,
+            CoupledField(system, motion, jitted_linearisation(system)),
+            StepGrid(jnp.asarray(float(system.start_time())), jnp.asarray(inputs.dt), n_steps),
             ScanRungeKutta.rk4(),
-            jnp.asarray(1e-5),
-            False,
-            jitted_linearisation(system),
-            jnp.asarray(0.6),
+            t_stop=jnp.asarray(0.6),
+            drift_tolerance=jnp.asarray(1e-5),
             en14363=setup,
         ).en14363
         worst = vj.metrics.worst_wheel(sd)
@@ -145,7 +139,7 @@ def test_numerically_failing_scenario_is_flagged_and_the_rest_complete(tiny, uni
     scen = _scenarios(3)
     scen["primary_damping_scale"] = [1.0, 1000.0, 1.0]
     out = run_chunk(scen, prepare(cfg, _scenarios()), batch=3)
-    assert out.loc[1, "status"] & vj.coupled.STATUS_NONFINITE
+    assert out.loc[1, "status"] & vj.Status.NONFINITE
     assert "non-finite" in out.loc[1, "status_text"]
     for i in (0, 2):
         assert out.loc[i, "status"] == 0

@@ -14,8 +14,8 @@ import pytest
 from vbi_jax.campaign import PrefixCache, load_config, order_for_sharing, prepare, run_chunk
 from vbi_jax.campaign._programs import _stack
 from vbi_jax.scenario import InputCache, scenario_motion, scenario_system
-from vbi_jax.coupled import jitted_linearisation, simulate, simulate_shared, shared_accelerations
-from vbi_jax.coupled._system import coupled_accelerations
+from vbi_jax.coupled import coupled_accelerations, jitted_linearisation, simulate, simulate_shared
+from vbi_jax.coupled import shared_accelerations
 from vbi_jax.vehicle._dofs import WHEELSET_X
 
 from helpers import tiny_campaign_toml

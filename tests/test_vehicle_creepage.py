@@ -13,8 +13,8 @@ import vbi_jax.verify as verify
 
 
 def test_inclined_rail_with_the_slope_counted_twice_would_fail():
-    """The check can fail: the creepage of the old formula, (y' - y_R' s') / s' - psi = -theta, is 1e6 times
-    the case's tolerance on the lateral creepage."""
+    """The check can fail: the creepage with the rail's slope counted twice, (y' - y_R' s') / s' - psi =
+    -theta, is 1e6 times the case's tolerance on the lateral creepage."""
     theta = 1e-3
     r = verify.creepage_inclined_rail_case(theta)[0]
     assert theta > 1e5 * r.tolerance
@@ -34,9 +34,9 @@ def test_the_sway_hand_calculation_has_the_textbook_numbers():
 
 def test_flange_default_smoothing_and_inclined_face():
     """The default smoothing leaves < 1 % of the static wheel load at the pure-rolling offset of the reference
-    curve (r0 b / (lambda R) = 8.57 mm on R = 752.5 m, 0.53 mm inside the 9.1 mm clearance); the old 0.5 mm
-    left 2.7 kN there (6.3 kN at the clearance). The inclined face's upward reaction is |F| / tan(70 deg) = 0.364
-    |F|."""
+    curve (r0 b / (lambda R) = 8.57 mm on R = 752.5 m, 0.53 mm inside the 9.1 mm clearance); a 0.5 mm
+    smoothing would leave 2.7 kN there (6.3 kN at the clearance). The inclined face's upward reaction is
+    |F| / tan(70 deg) = 0.364 |F|."""
     import jax.numpy as jnp
 
     from vbi_jax.contact import ContactParameters, flange_force

@@ -79,9 +79,9 @@ def default_mode(backend: str) -> str:
     On CPUs `"shared"`: each group of scenarios with the same system (`scenario_group`) in shared-schedule
     batches, the earthquake-free runs shared; groups too small for a batch and the scenarios the schedule
     does not fit on the exact path. On accelerators `"vmap"`: wide batches of the exact path.
-    `"sequential"` is the exact path, the reference. Measured on the paper's timing campaign (2 workers,
-    chunks of 16, arrival times over the passage): 180 scenarios a minute in shared batches against 85.5 on
-    the exact path, peaks within 7.7e-6 of it (`vbi-jax bench --quick`).
+    `"sequential"` is the exact path, the reference. On the paper's timing campaign shared batches run
+    about 2.7 times as many scenarios a minute as the exact path, peaks within 1e-5 of it (`vbi-jax bench
+    --quick`: `shared_schedule_speedup`, `shared_schedule_peak_error`).
 
     Arguments:
         backend: the JAX backend's name (`jax.default_backend()`: "cpu", "gpu", "tpu", ...).

@@ -149,9 +149,9 @@ def reference_vs_production_study(
 
 
 def _one_core_for_the_exact_reference():
-    """Pin this process to one CPU before its first computation: on two or more cores XLA:CPU (jaxlib
-    0.10.2) at times never completes the exact-vehicle Tsit5 program (every thread idle; 4 of 5 tries
-    here), pinned it always did. Warns where the process can no longer be pinned."""
+    """Pin this process to one CPU before its first computation: on two or more cores XLA:CPU can leave
+    the exact-vehicle Tsit5 program waiting with every thread idle; pinned, it completes. Warns where the
+    process cannot be pinned."""
     if hasattr(os, "sched_getaffinity") and len(os.sched_getaffinity(0)) > 1 and pin_to_one_cpu(0) is None:
         warnings.warn(
             "the exact-vehicle reference runs in a process on several cores, where XLA:CPU has been seen "
