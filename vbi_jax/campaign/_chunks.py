@@ -27,6 +27,7 @@ from ..coupled import Peaks, StepGrid, default_time_step, jitted_linearisation, 
 from ..integrate import ScanRungeKutta
 from ..internal import prefix_placeholder, quiet_steps, shared_production_run
 from ..metrics import EN14363Evaluation, EN14363Peaks
+from ..scenario import scenario_problems
 from ..scenario import (
     MODES,
     SYNTHETIC,
@@ -41,7 +42,6 @@ from ._columns import en14363_columns, gradient_columns, peaks_columns, result_c
 from ._config import as_config
 from ._plan import default_mode, scenario_group, schedule_misfit, shared_batches
 from ._programs import _linearise_batch, _run_batch, _run_sequential, _shard, _stack
-from ..scenario import scenario_problems
 
 #: the groups whose earthquake-free carry a `PrefixCache` keeps for the group's next shared batch
 MAX_CACHED_PREFIXES = 16

@@ -22,14 +22,14 @@ import pandas as pd
 from .._errors import VbiInputError
 from .._status import Status
 from ..scenario import DEFAULT_SCENARIO, PARAMETER_COLUMNS, complete_row, record_folders
-from ._config import as_config
 from ..scenario import sample_scenarios, scenario_grid, scenarios_from_file
+from ._config import as_config
 
 if TYPE_CHECKING:  # annotations only: the inputs come from `prepare`, which needs JAX
     from ._chunks import CampaignInputs
 
 #: the default chunk of shared-schedule and vmapped campaigns: on the paper's timing campaign a scenario
-#: costs 1.32x more in a shared batch of 16 than in one of 32 (`benchmarks/shared_batch_size.py 16 32`)
+#: costs 1.32x more in a shared batch of 16 than in one of 32
 WIDE_BATCH = 32
 #: shared-schedule batches: a scenario whose wheelsets strayed further than this (m) from the positions its
 #: rail was evaluated at, or that drifted off the constraint, is run again on the exact path
