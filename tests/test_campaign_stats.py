@@ -406,7 +406,7 @@ def test_plots_return_figures(tmp_path):
 
 
 def _loss_frame():
-    """The issue's case: 8 scenarios at 0.8 g, 2 vehicles; 4 lost contact (vehicle 2 in rows 0-2, both
+    """A reported case: 8 scenarios at 0.8 g, 2 vehicles; 4 lost contact (vehicle 2 in rows 0-2, both
     vehicles in row 3, which then went non-finite), 3 of the other 4 exceed offload 0.6."""
     nan = np.nan
     return pd.DataFrame(

@@ -200,7 +200,7 @@ def test_production_against_the_exact_vehicle_reference(curved, shaken):
     state: the implicit Kvaerno5 would compile the exact model's Jacobian for many minutes), both from
     steady curving at the start of the settling run (-0.45 s) to 1 s, under 0.15 g of shaking from t = 0 and
     in flange contact: the histories at every 5 ms step, each signal's largest difference over its
-    reference peak within `EXACT_VEHICLE_TOLERANCE`. The issue's 1e-3 holds for the wheel loads and the
+    reference peak within `EXACT_VEHICLE_TOLERANCE`. A 1e-3 bound holds for the wheel loads and the
     deck, not for the lateral wheel-rail force (7.3e-3) nor the car bodies' accelerations (3.5e-3 lateral,
     1.15e-3 vertical): the linearisation about steady curving costs that much on the lateral response
     under shaking."""

@@ -272,7 +272,7 @@ def test_csv_units_from_header_or_an_error(tmp_path):
     ],
 )
 def test_csv_units_in_common_header_spellings(tmp_path, header, factor):
-    # the case: `time_s,acc_g` was read as m/s^2 (PGA 0.0102 g instead of 0.0998 g)
+    # a header `time_s,acc_g` must not be read as m/s^2 (PGA 0.0102 g instead of 0.0998 g)
     p = _write(tmp_path, f"{header}\n0,0.0998\n0.01,-0.05\n0.02,0.0\n")
     rec = read_csv_record(p)
     assert rec.pga == pytest.approx(0.0998 * factor, rel=1e-12)

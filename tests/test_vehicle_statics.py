@@ -211,7 +211,7 @@ def test_cant_deficiency_hand_calculation(kmh):
     half_transfer = 0.5 * (Pk[1::2].mean() - Pk[0::2].mean())
     assert np.sign(half_transfer) == np.sign(a)
     if kmh == 120.0:
-        # an independent rebuild of one bogie's steady curving (the review): leading wheelset 11.4 mm
+        # an independent rebuild of one bogie's steady curving: leading wheelset 11.4 mm
         # outward, flange force 42 kN; the gravitational terms barely move them
         y_lead = float(q[dofs.wheelset_dof(0, "y")])
         assert -y_lead == pytest.approx(11.4e-3, rel=0.03)

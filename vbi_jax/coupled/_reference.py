@@ -17,7 +17,7 @@ from .._errors import VbiInputError, check_positive
 from .._status import run_status
 from ..ground import GroundMotion
 from ..metrics import EN14363Evaluation, evaluate_en14363_history, window_inside
-from ..vehicle import N_DOF, wheel_arc_lengths
+from ..vehicle import N_DOF, LinearVehicle, wheel_arc_lengths
 from ._loop import CoupledField, Run, start_state, vector_field
 from ._simulate import (
     SimulationResult,
@@ -155,7 +155,7 @@ def simulate_reference(
     if not isinstance(solver, dfx.AbstractAdaptiveSolver):
         raise VbiInputError(f"expected an adaptive diffrax solver instance, got {solver!r}", field="solver")
     save_dt = check_positive(save_dt, "save_dt")
-    if isinstance(vehicle_model, eqx.Module):
+    if isinstance(vehicle_model, LinearVehicle):
         raise VbiInputError("expected a VehicleModel, got a LinearVehicle", field="vehicle_model")
     t_end = float(system.passage_time()) if t_end is None else t_end
     t0 = float(system.start_time()) if t_start is None else float(t_start)

@@ -1,4 +1,4 @@
-"""The train on the embankment (the vehicle issue's study): 120 km/h on the curved, canted embankment, with
+"""The train on the embankment: 120 km/h on the curved, canted embankment, with
 and without irregularities, with and without ground shaking."""
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ and the mass matrix M(q_s) constant (it depends on q only through 1 - c y, a rel
 What stays nonlinear is what matters: creep saturation, flange contact and the contact constraint.
 
 `linearise_vehicle` is pure jnp: call it inside the jitted run (once per run, not per step) and the result is
-differentiable with respect to the vehicle parameters and the speed (the sensitivity issue needs that).
+differentiable with respect to the vehicle parameters and the speed (as the sensitivities need).
 The linearisation's error against the exact model is checked in the tests (a second method).
 """
 
