@@ -224,6 +224,43 @@ def test_unreadable_record_is_reported(tiny, uninterrupted, tmp_path):
     np.testing.assert_allclose(out.loc[2, "derailment_v1"], uninterrupted.loc[2, "derailment_v1"], rtol=1e-9)
 
 
+def _at2(path, npts=5, scale=1.0):
+    values = " ".join(f"{scale * v:.3E}" for v in (0.01, 0.02, -0.01, 0.0, 0.01)[:npts])
+    path.write_text(
+        "PEER NGA STRONG MOTION DATABASE RECORD\nTest, 1/1/2000, Nowhere, 90\n"
+        f"ACCELERATION TIME SERIES IN UNITS OF G\nNPTS=    {npts}, DT=   .0100 SEC\n  {values}\n"
+    )
+
+
+def test_a_rerun_after_fixing_a_record_computes_the_refused_chunk(tiny, tmp_path):
+    # a record folder whose record lacks two components: its scenario is refused and its chunk stays pending;
+    # once the components are there, the same command computes that chunk, and only that one
+    folder = tmp_path / "records" / "fixable"
+    folder.mkdir(parents=True)
+    _at2(folder / "X_H1.AT2")
+    cfg = load_config(tiny / "campaign.toml").updated({"ground": {"records": str(tmp_path / "records")}})
+    scen = _scenarios(6)
+    scen.loc[4, "record"] = "fixable"
+    (tmp_path / "scenarios.csv").write_text(scen.to_csv(index=False))
+    cfg = cfg.updated({"scenarios": {"file": str(tmp_path / "scenarios.csv")}})
+    out = tmp_path / "campaign"
+    first = run_campaign(cfg, out, progress=False)
+    store = CampaignStore(out)
+    bad = first.index[first["scenario_id"] == 4][0]
+    assert first.loc[bad, "status"] == Status.INPUT and "unreadable" in first.loc[bad, "status_text"]
+    refused = store.input_refused()
+    assert len(refused) == 1 and store.pending() == refused and not store.is_complete()
+    kept = {i: store.chunk_path(i).stat().st_mtime_ns for i in range(store.n_chunks) if i not in refused}
+    _at2(folder / "X_H2.AT2", scale=0.5)
+    _at2(folder / "X_V.AT2", scale=0.3)
+    again = run_campaign(cfg, out, progress=False)
+    assert (again["status"] == 0).all() and np.isfinite(again.loc[bad, "derailment_v1"])
+    assert store.pending() == [] and store.is_complete()
+    assert {i: store.chunk_path(i).stat().st_mtime_ns for i in kept} == kept  # the other chunks not rerun
+    rows = again["scenario_id"] != 4
+    pd.testing.assert_frame_equal(again[rows].reset_index(drop=True), first[rows].reset_index(drop=True))
+
+
 def test_kill_and_resume_gives_the_same_table(tiny, uninterrupted, tmp_path):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "vbi_jax", "campaign", str(tiny / "campaign.toml"), "--out", str(out), "--no-progress"]

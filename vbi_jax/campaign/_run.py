@@ -11,6 +11,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import sys
 import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -49,8 +50,10 @@ def run_campaign(
 
     The scenarios are validated before any compute, stored and chunked in the order of `order_for_sharing`
     (grouped by system, by arrival time within a group); each chunk is written (atomically) under
-    `out/results/` as it finishes, and finished chunks are skipped. A rerun with a larger `[scenarios] n` of
-    a Monte Carlo sample keeps the finished scenarios and runs only the new ones.
+    `out/results/` as it finishes, and finished chunks are skipped; a chunk with a scenario refused for its
+    inputs (an unreadable record, say) is run again, so a rerun after the inputs are fixed computes it. A rerun
+    with a larger `[scenarios] n` of a Monte Carlo sample keeps the finished scenarios and runs only the new
+    ones.
 
     Arguments:
         cfg: the `CampaignConfig` (or its tables).
@@ -99,6 +102,9 @@ def run_campaign(
     scen = grow_campaign(store, public, scen, batch)  # only n of a nested sample grew: the new rows appended
     store.initialise(public, scen, batch)
     pending = store.pending()
+    refused = [i for i in pending if store.chunk_path(i).is_file()]
+    if refused and progress:  # rows refused for their inputs: computed again, the inputs may have been fixed
+        print(f"{len(refused)} chunk(s) with scenarios refused for their inputs run again", file=sys.stderr)
     if max_chunks is not None:
         pending = pending[:max_chunks]
     if not pending:

@@ -18,6 +18,9 @@ fsynced, then renamed over the final name with `os.replace`. A process killed at
 leaves either no chunk file or a complete one, never a partial one; the temporary names start with "." and do
 not end in `.parquet`, so `pandas.read_parquet(DIR / "results")` never sees them, and `initialise` removes the
 stale ones. Running the same campaign again into the same directory resumes it: only `pending()` chunks remain.
+A chunk with a row refused for its inputs (status bit `Status.INPUT`: an unreadable record, a record missing
+from the folder, a bad value) is written but not done: it stays pending, so a rerun after the inputs are
+fixed computes it again (`input_refused`).
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .._errors import VbiInputError, check_positive_int
+from .._status import Status
 
 CONFIG_FILE = "config.json"
 SCENARIOS_FILE = "scenarios.parquet"
@@ -346,12 +350,26 @@ class CampaignStore:
         """Indices of the chunks with a results file."""
         return [i for i in range(self.n_chunks) if self.chunk_path(i).is_file()]
 
+    def input_refused(self) -> list[int]:
+        """Indices of the finished chunks with a row refused for its inputs (status bit `Status.INPUT`)."""
+        out = []
+        for i in self.finished():
+            path = self.chunk_path(i)
+            if "status" not in pq.read_schema(path).names:
+                continue
+            status = pd.read_parquet(path, columns=["status"])["status"].to_numpy()
+            if np.any((status.astype(np.int64) & int(Status.INPUT)) != 0):
+                out.append(i)
+        return out
+
     def pending(self) -> list[int]:
-        """Indices of the chunks without a results file yet, in order."""
-        return [i for i in range(self.n_chunks) if not self.chunk_path(i).is_file()]
+        """Indices of the chunks to run, in order: those without a results file yet, and those with a row
+        refused for its inputs (`input_refused`: computed again once the inputs are fixed)."""
+        refused = set(self.input_refused())
+        return [i for i in range(self.n_chunks) if i in refused or not self.chunk_path(i).is_file()]
 
     def is_complete(self) -> bool:
-        """True when every chunk has its results file."""
+        """True when every chunk has its results file and no row was refused for its inputs."""
         return not self.pending()
 
     def results(self) -> pd.DataFrame:
