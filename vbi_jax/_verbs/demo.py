@@ -23,9 +23,11 @@ def add_parser(sub):
     )
     p.add_argument("--out", default="vbi_out/demo", help="output folder (default: vbi_out/demo)")
     p.add_argument("--seed", type=int, default=0, help="seed of the synthetic ground motion (default 0)")
-    p.add_argument("--pga", type=float, default=0.1, help="horizontal PGA of the synthetic motion, g (default 0.1)")
+    p.add_argument(
+        "--pga", type=float, default=0.1, help="horizontal PGA of the synthetic motion, g, in (0, 2] (default 0.1)"
+    )
     p.add_argument("--vehicles", type=int, default=10, help="number of vehicles (default 10)")
-    p.add_argument("--speed", type=float, default=120.0, help="train speed, km/h (default 120)")
+    p.add_argument("--speed", type=float, default=120.0, help="train speed, km/h, in (0, 500] (default 120)")
     p.add_argument("--conventional", action="store_true", help="also run the bridge-only analyses (0 and 0.3 Q_k)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--no-progress", action="store_true", help="no progress display (on stderr) while it works")
@@ -37,10 +39,18 @@ def run(args) -> int:
     # the subpackages load here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
     from ..ground import synthetic_ground_motion
     from ..metrics import SafetyLimits
+    from ..scenario import MAX_PGA_G, MAX_SPEED_KMH
     from ..studies import coupled_seismic_study, wheel_name
 
+    # the campaign's ranges, checked before any compute
     if args.vehicles < 1:
         raise VbiInputError(f"expected --vehicles >= 1, got {args.vehicles}", field="--vehicles")
+    if not 0.0 < args.pga <= MAX_PGA_G:
+        raise VbiInputError(f"expected a PGA in (0, {MAX_PGA_G:g}] g, got {args.pga:g} g", field="--pga")
+    if not 0.0 < args.speed <= MAX_SPEED_KMH:
+        raise VbiInputError(
+            f"expected a speed in (0, {MAX_SPEED_KMH:g}] km/h, got {args.speed:g} km/h", field="--speed"
+        )
     t0 = time.perf_counter()
     motion = synthetic_ground_motion(seed=args.seed, pga_horizontal=args.pga * GRAVITY)
     s = coupled_seismic_study(
