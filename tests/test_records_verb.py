@@ -5,9 +5,10 @@ import json
 import re
 
 import numpy as np
+import pandas as pd
 import pytest
 
-from helpers import records_dir
+from helpers import records_dir, tiny_campaign_toml
 
 from vbi_jax.cli import main
 from vbi_jax import GRAVITY as G
@@ -202,3 +203,49 @@ def test_shared_records_match_their_headers():
     assert recs["LomaPrieta_1989_Corralitos_RSN753"]["reasons"] == ["no vertical component"]
     knet = recs["KNET_2014-12-31_ChibaM4.2_CHB003"]
     assert knet["usable"] and all((c["npts"], c["dt_s"]) == (6000, 0.01) for c in knet["components"])
+
+
+def test_a_folder_of_csv_components_is_read_by_record_records_and_the_campaign(tmp_path, capsys):
+    # a station folder of CSV components named as such (units from each header, one in gal): `record`,
+    # `records` and a campaign take the same three components with the same PGAs
+    from vbi_jax import Status
+    from vbi_jax.campaign import load_config, run_campaign
+    from vbi_jax.ground import GroundMotion
+
+    folder = tmp_path / "records" / "MyQuake"
+    folder.mkdir(parents=True)
+    t = np.arange(400) * 0.01
+    h1 = 0.19 * np.sin(2 * np.pi * 1.5 * t) * np.exp(-t)  # g
+    h2 = 0.12 * np.cos(2 * np.pi * 2.0 * t) * np.exp(-t)  # g
+    v = 40.0 * np.sin(2 * np.pi * 3.0 * t) * np.exp(-t)  # gal
+    for name, col, values in (
+        ("MyQuake_H1.csv", "acc_g", h1),
+        ("MyQuake_H2.csv", "acc_g", h2),
+        ("MyQuake_V.csv", "acc_gal", v),
+    ):
+        lines = [f"time_s,{col}"] + [f"{a:.4f},{b:.8f}" for a, b in zip(t, values)]
+        (folder / name).write_text("\n".join(lines) + "\n")
+    (folder / "readme.txt").write_text("station notes\n")  # not a component: ignored
+    pga = np.array([np.max(np.abs(h1)) * G, np.max(np.abs(h2)) * G, np.max(np.abs(v)) * 0.01])
+
+    motion = GroundMotion.from_folder(folder)
+    np.testing.assert_allclose(np.asarray(motion.pga), pga, rtol=1e-6)
+
+    assert main(["record", str(folder / "MyQuake_V.csv"), "--json"]) == 0
+    (rec,) = json.loads(capsys.readouterr().out)
+    assert rec["format"] == "CSV" and rec["pga_g"] == pytest.approx(pga[2] / G, rel=1e-6)
+
+    (row,) = survey_records(tmp_path / "records")
+    assert row["usable"] and row["ignored"] == ["readme.txt"]
+    assert [c["file"] for c in row["components"]] == ["MyQuake_H1.csv", "MyQuake_H2.csv", "MyQuake_V.csv"]
+    np.testing.assert_allclose([c["pga_g"] for c in row["components"]], pga / G, rtol=1e-6)
+
+    (tmp_path / "campaign.toml").write_text(tiny_campaign_toml("csv-records", batch=2, mode="sequential"))
+    pd.DataFrame(
+        {"scenario_id": [0, 1], "record": ["MyQuake", "synthetic"], "pga_g": [0.1, 0.1], "arrival_time_s": [-0.5, -0.5]}
+    ).to_csv(tmp_path / "scenarios.csv", index=False)
+    cfg = load_config(tmp_path / "campaign.toml").updated({"ground": {"records": str(tmp_path / "records")}})
+    out = run_campaign(cfg, tmp_path / "out", progress=False)
+    assert (out["status"] == 0).all(), out["status_text"].tolist()
+    assert out.loc[0, "derailment_v1"] != out.loc[1, "derailment_v1"]  # the record's own motion, not the synthetic
+    assert int(Status.INPUT) not in out["status"].tolist()

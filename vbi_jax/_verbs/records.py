@@ -18,7 +18,8 @@ def add_parser(sub):
         "three-component run and why not (an unreadable file with the reader's message, one horizontal "
         "component only, no vertical component, ...). Notes say what a run does about the rest: components "
         "of different dt resampled to the finest, of different NPTS zero-padded, a missing vertical zero. "
-        "Files that are not PEER AT2 or K-NET by content are ignored, as a campaign ignores them.",
+        "PEER AT2 and K-NET files are recognised by content, CSV files when named as components (X_H1.csv, "
+        "X_H2.csv, X_V.csv; units from the header); other files are ignored, as a campaign ignores them.",
     )
     p.add_argument(
         "dir",

@@ -216,9 +216,11 @@ class GroundMotion(eqx.Module):
 
     @classmethod
     def from_folder(cls, path, *, t_eq: float = 0.0, swap_horizontals: bool = False) -> "GroundMotion":
-        """The three components of one station folder (PEER AT2 or K-NET files).
+        """The three components of one station folder (PEER AT2, K-NET or CSV files).
 
-        Files are taken in sorted file-name order; files that are not AT2/K-NET by content are ignored.
+        Files are taken in sorted file-name order (`folder_record_files`): AT2 and K-NET files by content,
+        CSV files when named as components (`X_H1.csv`, `X_H2.csv`, `X_V.csv`, units from their headers);
+        other files are ignored.
         A component is vertical when its header component is UP/DWN/DOWN/V/UD/U-D/VER/Z, or its file name
         ends in UP, DWN, V or UD (before the extension; for K-NET the extension `.UD`). The RSN5 file named
         DWN with header UP and the RSN230 file with header component `NA` are handled this way. The two
@@ -388,10 +390,23 @@ class GroundMotion(eqx.Module):
         return self._rebuild(a - corr, dt, notes=(f"baseline corrected ({method}, order {order})",))
 
 
+#: the file-name endings (before the extension) that make a CSV / column-text file a component of its station
+#: folder: `_H1`, `_H2`, `_V`, or an ending the AT2 files of the suite use (UP, DWN, UD, E, N, EW, NS, an
+#: azimuth such as 090)
+CSV_COMPONENT_NAME = re.compile(r"[-_.](H1|H2|V|UP|DWN|UD|E|N|EW|NS|\d{3})$", re.IGNORECASE)
+
+
 def folder_record_files(folder) -> tuple[list[Path], list[str]]:
-    """The accelerogram files of one station folder as `GroundMotion.from_folder` takes them: the PEER AT2
-    and K-NET files by content, in sorted file-name order; and the names of the other files (CSV by
-    content, empty or unreadable as text), which it ignores. Hidden files are skipped."""
+    """The accelerogram files of one station folder as `GroundMotion.from_folder` takes them.
+
+    Arguments:
+        folder: the station folder.
+
+    Returns:
+        (the files it reads, in sorted file-name order: the PEER AT2 and K-NET files by content and the CSV
+        files named as components (`CSV_COMPONENT_NAME`: `X_H1.csv`, `X_H2.csv`, `X_V.csv`), their units from
+        their headers as `read_csv_record` reads them; the names of the other files (other CSV or text
+        files, empty or unreadable ones), which it ignores). Hidden files are skipped."""
     folder = Path(folder)
     if not folder.is_dir():
         raise VbiInputError("expected a folder of record files", source=str(folder))
@@ -404,7 +419,7 @@ def folder_record_files(folder) -> tuple[list[Path], list[str]]:
         except VbiInputError:
             ignored.append(f.name)
             continue
-        if fmt == "CSV":
+        if fmt == "CSV" and not CSV_COMPONENT_NAME.search(f.stem):
             ignored.append(f.name)
             continue
         files.append(f)

@@ -26,10 +26,10 @@ def survey_record_folder(folder) -> dict:
     """One record folder: `record` (the folder's name), `event`, `date`, `station` (from the first readable
     component's header), `components` (in the order a run takes them, H1 = X, H2 = Y, V = Z: dicts with
     `component`, `file`, `header_component`, `format`, `npts`, `dt_s`, `pga_g`), `unreadable` (dicts with
-    `file` and `error`, the reader's message), `ignored` (files that are not PEER AT2 or K-NET by content),
-    `usable` (True when it makes a three-component run: every record file readable, two horizontals and one
-    vertical), `reasons` (why not) and `notes` (what a run does about it: resampling, zero-padding, a
-    zero vertical)."""
+    `file` and `error`, the reader's message), `ignored` (files that are neither PEER AT2 or K-NET by content
+    nor CSV files named as components), `usable` (True when it makes a three-component run: every record
+    file readable, two horizontals and one vertical), `reasons` (why not) and `notes` (what a run does about
+    it: resampling, zero-padding, a zero vertical)."""
     folder = Path(folder)
     files, ignored = folder_record_files(folder)
     recs, unreadable = [], []
@@ -87,7 +87,7 @@ def survey_record_folder(folder) -> dict:
     if len(set(npts)) > 1 and same_dt:
         notes.append(f"NPTS differ ({_values(str(n) for n in npts)}): zero-padded at the end to {max(npts)}")
     if ignored:
-        notes.append(f"ignored (not PEER AT2 or K-NET): {', '.join(ignored)}")
+        notes.append(f"ignored (not PEER AT2, K-NET or a component-named CSV file): {', '.join(ignored)}")
     first = recs[0] if recs else None
     return {
         "record": folder.name,

@@ -113,8 +113,9 @@ _GROUND = {
         "str",
         "",
         "-",
-        'folder with one sub-folder per record (PEER AT2, K-NET, CSV); "": the '
-        "synthetic generator only (relative paths from the configuration's folder)",
+        "folder with one sub-folder per record (PEER AT2 or K-NET files, or CSV files named as components: "
+        '*_H1.csv, *_H2.csv, *_V.csv, units from the header); "": the synthetic generator only (relative paths '
+        "from the configuration's folder)",
     ),
     "duration_s": _f(30.0, "s", "each motion cut (or generated) to this length", low=0.0, low_open=True),
     "dt": _f(0.005, "s", "common sampling interval of the motions", low=0.0, low_open=True),
@@ -322,6 +323,18 @@ def check_keys(cfg: dict, schema: dict[str, dict[str, Key]], *, source: str) -> 
                         )
 
 
+#: The distributions of `[scenarios.distributions]`: name -> (its parameters, what it samples)
+DISTRIBUTION_DOCS: dict[str, tuple[tuple[str, ...], str]] = {
+    "uniform": (("low", "high"), "uniform on [low, high)"),
+    "loguniform": (("low", "high"), "log-uniform on [low, high), low > 0"),
+    "normal": (("mean", "std"), "normal"),
+    "lognormal": (("median", "beta"), "lognormal, beta the standard deviation of the logarithm"),
+    "choice": (("values",), "one of `values`, with the optional weights `p` (default equal weights)"),
+    "integers": (("low", "high"), "an integer k with low <= k < high"),
+    "constant": (("value",), "the value"),
+}
+
+
 def configuration_markdown() -> str:
     """docs/configuration.md: every key of both configuration files with its unit, default and range."""
     out = [
@@ -352,5 +365,14 @@ def configuration_markdown() -> str:
                 "|---|---|",
             ]
             out += [f"| `{c}` | {d} |" for c, d in SCENARIO_AXES.items()]
+            out += [
+                "",
+                "Each column of `[scenarios.distributions]` is `{ dist = NAME, ... }` with the parameters of its "
+                "distribution:",
+                "",
+                "| `dist` | parameters | samples |",
+                "|---|---|---|",
+            ]
+            out += [f"| `{d}` | {', '.join(f'`{p}`' for p in ps)} | {m} |" for d, (ps, m) in DISTRIBUTION_DOCS.items()]
             out.append("")
     return "\n".join(out)

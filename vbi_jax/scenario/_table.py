@@ -36,7 +36,7 @@ from scipy import stats
 from scipy.stats import qmc
 
 from .._errors import VbiInputError, check_positive_int
-from ._schema import DEFAULT_SCENARIO, MAX_PGA_G, MAX_SPEED_KMH, SYNTHETIC
+from ._schema import DEFAULT_SCENARIO, DISTRIBUTION_DOCS, MAX_PGA_G, MAX_SPEED_KMH, SYNTHETIC
 
 #: The standard scenario columns, in table order.
 SCENARIO_COLUMNS: tuple[str, ...] = (
@@ -145,16 +145,8 @@ def scenario_grid(**axes) -> pd.DataFrame:
 # sampling
 # --------------------------------------------------------------------------------------------------------------
 
-#: Distributions of `sample_scenarios` and their parameters.
-DISTRIBUTIONS: dict[str, tuple[str, ...]] = {
-    "uniform": ("low", "high"),
-    "loguniform": ("low", "high"),
-    "normal": ("mean", "std"),
-    "lognormal": ("median", "beta"),
-    "choice": ("values",),
-    "integers": ("low", "high"),
-    "constant": ("value",),
-}
+#: Distributions of `sample_scenarios` and their parameters (documented in `DISTRIBUTION_DOCS`).
+DISTRIBUTIONS: dict[str, tuple[str, ...]] = {name: params for name, (params, _) in DISTRIBUTION_DOCS.items()}
 
 
 def _param(spec: Mapping, name: str, column: str) -> float:
