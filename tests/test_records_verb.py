@@ -249,3 +249,33 @@ def test_a_folder_of_csv_components_is_read_by_record_records_and_the_campaign(t
     assert (out["status"] == 0).all(), out["status_text"].tolist()
     assert out.loc[0, "derailment_v1"] != out.loc[1, "derailment_v1"]  # the record's own motion, not the synthetic
     assert int(Status.INPUT) not in out["status"].tolist()
+
+
+def test_a_campaign_samples_every_usable_record_of_its_folder(suite, tmp_path):
+    # `record = { dist = "all" }`: the usable records of `[ground] records` (the suite's three), equal weights
+    from vbi_jax import VbiInputError
+    from vbi_jax.campaign import campaign_scenarios, load_config, usable_records
+
+    def config(records, record_spec, n=60):
+        path = tmp_path / "all.toml"
+        path.write_text(
+            f"[campaign]\nname = 'all'\n[model]\nn_vehicles = 1\n[ground]\nrecords = '{records}'\n"
+            f"[scenarios]\nn = {n}\nseed = 2\n[scenarios.distributions]\nrecord = {record_spec}\n"
+            "arrival_time_s = { dist = 'uniform', low = 0.0, high = 1.0 }\n"
+        )
+        return load_config(path)
+
+    d, _, _ = suite
+    cfg = config(d, "{ dist = 'all' }")
+    usable = sorted(r["record"] for r in survey_records(d) if r["usable"])
+    assert usable_records(cfg) == usable == ["DtDiffers_RSN4", "Good_RSN1", "KNET_TST001"]
+    counts = campaign_scenarios(cfg)["record"].value_counts()
+    assert set(counts.index) == set(usable) and counts.min() >= 10  # 60 draws of 3 equally likely records
+
+    with pytest.raises(VbiInputError, match="takes no parameters"):
+        campaign_scenarios(config(d, "{ dist = 'all', p = [1.0] }"))
+    lonely = tmp_path / "lonely"
+    (lonely / "OneHorizontal").mkdir(parents=True)
+    (lonely / "OneHorizontal" / "ONE000.AT2").write_text((d / "OneHorizontal_RSN2" / "ONE000.AT2").read_text())
+    with pytest.raises(VbiInputError, match="no usable record"):
+        campaign_scenarios(config(lonely, "{ dist = 'all' }"))

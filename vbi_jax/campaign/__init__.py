@@ -61,6 +61,7 @@ from ._plan import SCHEDULE_TOLERANCE_M as SCHEDULE_TOLERANCE_M
 from ._plan import arrival_problems as arrival_problems
 from ._plan import available_records as available_records
 from ._plan import campaign_scenarios as campaign_scenarios
+from ._plan import usable_records as usable_records
 from ._plan import check_arrivals as check_arrivals
 from ._plan import default_batch as default_batch
 from ._plan import default_mode as default_mode
@@ -88,6 +89,7 @@ __all__ = [
     "SCHEDULE_TOLERANCE_M",
     "campaign_report",
     "campaign_scenarios",
+    "usable_records",
     "load_config",
     "CampaignConfig",
     "check_config",

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -21,6 +22,7 @@ import pandas as pd
 
 from .._errors import VbiInputError
 from .._status import Status
+from ..ground import survey_record_folder
 from ..scenario import DEFAULT_SCENARIO, PARAMETER_COLUMNS, complete_row, record_folders
 from ..scenario import sample_scenarios, scenario_grid, scenarios_from_file
 from ._config import as_config
@@ -57,7 +59,41 @@ def campaign_scenarios(cfg) -> pd.DataFrame:
         return scenarios_from_file(f)
     if sc.grid is not None:
         return scenario_grid(**sc.grid)
-    return sample_scenarios(sc.n, sc.distributions, seed=sc.seed, method=sc.method)
+    distributions = dict(sc.distributions)
+    spec = distributions.get("record")
+    if isinstance(spec, Mapping) and spec.get("dist") == "all":
+        if set(spec) != {"dist"}:
+            raise VbiInputError(
+                f'record = {{ dist = "all" }} takes no parameters, got {sorted(set(spec) - {"dist"})}',
+                source=cfg.source,
+                field="scenarios.distributions.record",
+            )
+        distributions["record"] = {"dist": "choice", "values": usable_records(cfg)}
+    return sample_scenarios(sc.n, distributions, seed=sc.seed, method=sc.method)
+
+
+def usable_records(cfg) -> list[str]:
+    """The records of a campaign's `[ground] records` folder that make a three-component run (`vbi-jax
+    records` says which: `vbi_jax.ground.survey_records`), by name: what `record = { dist = "all" }` samples,
+    with equal weights.
+
+    Arguments:
+        cfg: a `CampaignConfig` (or its tables).
+
+    Returns:
+        The names, sorted. Raises `VbiInputError` when the folder holds none (or none is configured).
+    """
+    cfg = as_config(cfg)
+    folders = available_records(cfg)
+    usable = sorted(name for name, folder in folders.items() if survey_record_folder(folder)["usable"])
+    if not usable:
+        where = f"in {cfg.ground.records!r}" if cfg.ground.records else "([ground] records is not set)"
+        raise VbiInputError(
+            f'record = {{ dist = "all" }}: no usable record {where}',
+            source=cfg.source,
+            field="scenarios.distributions.record",
+        )
+    return usable
 
 
 def available_records(cfg) -> dict:

@@ -374,5 +374,10 @@ def configuration_markdown() -> str:
                 "|---|---|---|",
             ]
             out += [f"| `{d}` | {', '.join(f'`{p}`' for p in ps)} | {m} |" for d, (ps, m) in DISTRIBUTION_DOCS.items()]
-            out.append("")
+            out += [
+                "",
+                'The `record` column also takes `{ dist = "all" }`: every usable record of `[ground] records` (a '
+                "folder that makes a three-component run), with equal weights, without spelling them out.",
+                "",
+            ]
     return "\n".join(out)
