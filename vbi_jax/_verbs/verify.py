@@ -34,8 +34,9 @@ def add_parser(sub):
     p = sub.add_parser(
         "verify",
         help="run the verification cases (known answers) and report pass/fail",
-        description="Run the verification cases of reference/verification.md with the project's own solver "
-        "and print, per checked quantity, the computed value, the reference value, the error and the "
+        description="Run the verification cases (closed forms, published values, conservation laws and second "
+        "methods, their reference values built into the package) with the project's own solver and print, "
+        "per checked quantity, the computed value, the reference value, the error and the "
         "tolerance (relative unless the reference is 0). Exit status 1 when a check fails. "
         "Cases: " + ", ".join(CASE_NAMES) + ". "
         "`vbi-jax verify moving-force --alpha A` runs the moving force at speed parameter A = c / c_cr: "
