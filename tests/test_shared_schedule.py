@@ -188,10 +188,10 @@ def test_contact_loss_in_a_shared_batch(setup, chunks):
     sub.loc[len(sub) - 1, ["seed", "pga_g", "arrival_time_s"]] = [4, 2.0, -0.2]
     sim = _shared_rows(sub, system, motions[:-1] + [hard], inputs, 1e-5, 9, True, PrefixCache())
     status, t_loss, t_vehicles, wheel = (
-        sim.status,
-        sim.contact_loss_time,
-        sim.contact_loss_vehicle_time,
-        sim.contact_loss_wheel,
+        sim.result.status,
+        sim.result.contact_loss_time,
+        sim.result.contact_loss_vehicle_time,
+        sim.result.contact_loss_wheel,
     )
     ref = simulate(system, hard, t_end=0.6, en14363_evaluation=None)
     assert np.isfinite(float(ref.contact_loss_time))

@@ -23,10 +23,10 @@ import pandas as pd
 
 from .._errors import VbiInputError
 from .._status import Status, status_text
-from ..coupled import Peaks, StepGrid, default_time_step, jitted_linearisation, run_en14363_setup, step_count
+from ..coupled import SimulationResult, StepGrid, default_time_step, jitted_linearisation, run_en14363_setup, step_count
 from ..integrate import ScanRungeKutta
 from ..internal import prefix_placeholder, quiet_steps, shared_production_run
-from ..metrics import EN14363Evaluation, EN14363Peaks
+from ..metrics import EN14363Evaluation
 from ..scenario import scenario_problems
 from ..scenario import (
     MODES,
@@ -41,7 +41,7 @@ from ..scenario import (
 from ._columns import en14363_columns, gradient_columns, peaks_columns, result_columns
 from ._config import as_config
 from ._plan import default_mode, scenario_group, schedule_misfit, shared_batches
-from ._programs import _linearise_batch, _run_batch, _run_sequential, _shard, _stack
+from ._programs import _linearise_batch, _run_batch, _run_sequential, _shard, _stack, _summary
 
 #: the groups whose earthquake-free carry a `PrefixCache` keeps for the group's next shared batch
 MAX_CACHED_PREFIXES = 16
@@ -126,35 +126,22 @@ class PrefixCache:
 
 
 class ChunkSimulation(eqx.Module):
-    """The simulated rows of a chunk (NumPy arrays with a leading axis over the rows): their `peaks`
-    (`vbi_jax.coupled.Peaks`), `status` bits, first contact-loss time `contact_loss_time` (s, inf if never),
-    each vehicle's `contact_loss_vehicle_time` (s), the `contact_loss_wheel`, the EN 14363-style peaks
-    `en14363` (`vbi_jax.metrics.EN14363Peaks`), and of shared-schedule batches the `schedule_offset` (m: the
-    largest distance between a row's wheelsets and the positions its rail was evaluated at) and `run_again`
-    (1 for a row run again on the exact path, 0 for one whose shared result stands); both NaN for rows only
-    run on the exact path."""
+    """The simulated rows of a chunk (NumPy arrays with a leading axis over the rows): their `result` (a
+    `vbi_jax.coupled.SimulationResult` without final states: peaks, status bits, contact losses, EN 14363
+    peaks), and of shared-schedule batches the `schedule_offset` (m: the largest distance between a row's
+    wheelsets and the positions its rail was evaluated at) and `run_again` (1 for a row run again on the exact
+    path, 0 for one whose shared result stands); both NaN for rows only run on the exact path."""
 
-    peaks: Peaks
-    status: np.ndarray
-    contact_loss_time: np.ndarray
-    contact_loss_vehicle_time: np.ndarray
-    contact_loss_wheel: np.ndarray
-    en14363: EN14363Peaks | None
+    result: SimulationResult
     schedule_offset: np.ndarray
     run_again: np.ndarray
 
 
 def _simulation(res, n: int, schedule_offset=None, run_again=None) -> ChunkSimulation:
     """A `ChunkSimulation` of the first `n` rows of a batch program's `SimulationResult` `res` (leading axis
-    over the scenarios); offsets and run-again flags NaN unless given."""
-    res = jax.tree_util.tree_map(lambda x: np.asarray(x)[:n], res)
+    over the scenarios, no final states); offsets and run-again flags NaN unless given."""
     return ChunkSimulation(
-        peaks=res.peaks,
-        status=res.status,
-        contact_loss_time=res.contact_loss_time,
-        contact_loss_vehicle_time=res.contact_loss_vehicle_time,
-        contact_loss_wheel=res.contact_loss_wheel,
-        en14363=res.en14363,
+        result=jax.tree_util.tree_map(lambda x: np.asarray(x)[:n], res),
         schedule_offset=np.full(n, np.nan) if schedule_offset is None else schedule_offset,
         run_again=np.full(n, np.nan) if run_again is None else run_again,
     )
@@ -273,8 +260,8 @@ def run_chunk(
         sim = _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix, prefixes)
         res["schedule_offset_m"][good] = sim.schedule_offset
         res["schedule_run_again"][good] = sim.run_again
-        rowsres = peaks_columns(sim.peaks, n)
-        rowsres.update(en14363_columns(sim.en14363, n))
+        rowsres = peaks_columns(sim.result.peaks, n)
+        rowsres.update(en14363_columns(sim.result.en14363, n))
         if inputs.sensitivity:
             pad = [motions[-1]] * (max(batch or 0, len(motions)) - len(motions))  # the campaign's compiled shape
             rowsres.update(
@@ -284,14 +271,14 @@ def run_chunk(
                 res.setdefault(c, np.full(len(rows), np.nan))
         for c, v in rowsres.items():
             res[c][good] = v
-        lt = sim.contact_loss_time
+        lt = sim.result.contact_loss_time
         res["contact_loss_time_s"][good] = lt
-        lvt = np.asarray(sim.contact_loss_vehicle_time, dtype=float).reshape(len(good), n)
+        lvt = np.asarray(sim.result.contact_loss_vehicle_time, dtype=float).reshape(len(good), n)
         lv = np.argmin(lvt, axis=1)  # the first to lose contact (the lowest number at a tie, as in the run)
         res["contact_loss_vehicle"][good] = np.where(np.isfinite(lt), lv + 1, np.nan)
         for i in range(n):
             res[f"contact_loss_time_s_v{i + 1}"][good] = np.where(np.isfinite(lvt[:, i]), lvt[:, i], np.nan)
-        st = sim.status
+        st = sim.result.status
         if inputs.sensitivity:
             grads = np.column_stack([rowsres[c] for c in rowsres if c.startswith("d_")])
             st = st | np.where(np.all(np.isfinite(grads), axis=1), 0, int(Status.GRADIENT))
@@ -464,9 +451,8 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
     )
     prefixes.keep(key, jax.tree_util.tree_map(np.asarray, pre))
     offset = np.asarray(off)[: len(sub)]
-    res = eqx.tree_at(lambda r: r.final_state, res, None, is_leaf=lambda x: x is None)
-    sim = _simulation(res, len(sub), schedule_offset=offset)
-    return dataclasses.replace(sim, run_again=schedule_misfit(offset, sim.status).astype(float))
+    sim = _simulation(_summary(res), len(sub), schedule_offset=offset)
+    return dataclasses.replace(sim, run_again=schedule_misfit(offset, sim.result.status).astype(float))
 
 
 def _sharing(sub: pd.DataFrame, t0s, inputs: CampaignInputs, pad: int, share: bool):

@@ -157,11 +157,9 @@ def simulate_reference(
     save_dt = check_positive(save_dt, "save_dt")
     if isinstance(vehicle_model, LinearVehicle):
         raise VbiInputError("expected a VehicleModel, got a LinearVehicle", field="vehicle_model")
-    t_end = float(system.passage_time()) if t_end is None else t_end
-    t0 = float(system.start_time()) if t_start is None else float(t_start)
+    t0, t_end = run_window(system, t_end, t_start)
     n = int(round((t_end - t0) / save_dt))
     if n < 1:
-        run_window(system, t_end, t_start)  # raises for an end at or before the start
         raise VbiInputError(f"expected t_end at least save_dt = {save_dt:g} s after the start", field="t_end")
     ts = jnp.asarray(t0 + save_dt * np.arange(1, n + 1))
     field = CoupledField(system, motion, vehicle_model_of(system, vehicle_model))
