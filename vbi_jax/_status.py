@@ -17,7 +17,9 @@ class Status(enum.IntFlag):
     - `SOLVER`: the adaptive solver failed (step-size collapse or too many steps);
     - `CONTACT_LOSS`: a wheel lost contact (normal force <= 0);
     - `INPUT`: the scenario was refused before compute (its reason is in the results' `status_text`);
-    - `GRADIENT`: a gradient column of the scenario is not finite.
+    - `GRADIENT`: a gradient column of the scenario is not finite;
+    - `BEFORE_EARTHQUAKE`: a wheel lost contact or a derailment or offload limit was exceeded on the deck
+      before the earthquake arrived (the train's own running, not an earthquake effect; counted apart).
     """
 
     OK = 0
@@ -27,6 +29,7 @@ class Status(enum.IntFlag):
     CONTACT_LOSS = 8
     INPUT = 16
     GRADIENT = 32
+    BEFORE_EARTHQUAKE = 64
 
     @property
     def message(self) -> str:
@@ -42,6 +45,7 @@ _MESSAGES = {
     Status.CONTACT_LOSS: "loss of wheel-rail contact (normal force <= 0)",
     Status.INPUT: "input rejected before compute",
     Status.GRADIENT: "non-finite gradient",
+    Status.BEFORE_EARTHQUAKE: "contact loss or limit exceeded before the earthquake arrived",
 }
 
 
@@ -59,15 +63,17 @@ def status_text(status: int) -> str:
     if status == 0:
         return "ok"
     return "; ".join(
-        m.message for m in (Status.NONFINITE, Status.DRIFT, Status.SOLVER, Status.CONTACT_LOSS) if status & m
+        m.message
+        for m in (Status.NONFINITE, Status.DRIFT, Status.SOLVER, Status.CONTACT_LOSS, Status.BEFORE_EARTHQUAKE)
+        if status & m
     )
 
 
-def run_status(*, nonfinite=False, drift=False, solver=False, contact_loss=False):
+def run_status(*, nonfinite=False, drift=False, solver=False, contact_loss=False, before_earthquake=False):
     """The status bit set of a run from its flags (booleans, NumPy or traced JAX scalars).
 
     Arguments:
-        nonfinite, drift, solver, contact_loss: whether each condition occurred.
+        nonfinite, drift, solver, contact_loss, before_earthquake: whether each condition occurred.
 
     Returns:
         An integer array (or int) of the `Status` bits set.
@@ -79,4 +85,5 @@ def run_status(*, nonfinite=False, drift=False, solver=False, contact_loss=False
         | jnp.where(drift, int(Status.DRIFT), 0)
         | jnp.where(solver, int(Status.SOLVER), 0)
         | jnp.where(contact_loss, int(Status.CONTACT_LOSS), 0)
+        | jnp.where(before_earthquake, int(Status.BEFORE_EARTHQUAKE), 0)
     )
