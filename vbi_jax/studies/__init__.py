@@ -8,7 +8,7 @@ from ._coupled import PAPER_VALUES, coupled_seismic_study, critical_wheels, no_e
 from ._vehicle import embankment_study
 from ._paths import reference_vs_production_study
 from ._timing import timing_campaign_study
-from ._suite import arrival_positions_study, record_suite_study
+from ._suite import TABLE_I_RECORDS, arrival_positions_study, record_suite_study
 from ._sensitivity import paper_gradient_check, sensitivity_study, speed_sweep_study
 
 #: study name (as on the command line) -> function
@@ -28,6 +28,7 @@ STUDIES = {
 __all__ = [
     "PAPER_VALUES",
     "STUDIES",
+    "TABLE_I_RECORDS",
     "critical_wheels",
     "wheel_name",
     "arrival_positions_study",
