@@ -11,17 +11,25 @@ from .campaign import SAFETY_DEFINITIONS
 def add_parser(sub):
     p = sub.add_parser(
         "report",
-        help="exceedance probabilities (Wilson intervals), convergence, timing and fragility plots of a campaign",
-        description="Read DIR/results/ of a campaign, print the exceedance table of the paper's limits (Q/P 0.8, "
-        "offload 0.6, car-body accelerations) per vehicle and for the train with Wilson confidence intervals, "
-        "and write plots to DIR/report/: the exceedance table, the estimator's convergence with sample size, "
-        "exceedance against arrival time (the timing problem) and against PGA, and a lognormal fragility fit "
-        "against PGA when it can be fitted. --metric en14363 evaluates the running safety as EN 14363 does "
-        "instead of the paper's instantaneous maxima (see below). Statuses: a scenario that lost wheel-rail "
-        "contact counts as exceeding every wheel-load limit (Q/P, offload, the EN 14363 measures) for each "
-        "vehicle that lost it and for the train, also when the run went non-finite afterwards; scenarios "
-        "that failed numerically before any loss of contact, or were not run (input problems), are left "
-        "out (n_failed, with their reasons); constraint drift is counted with its values and flagged.",
+        help="exceedance probabilities (Wilson score intervals) of the train and each vehicle, per record, speed "
+        "and PGA bin, fragility with a bootstrap band, throughput and plots of a campaign",
+        description="Read DIR/results/ of a campaign and print, with Wilson score intervals (--confidence, "
+        "default 95 %): the train-level events first (any vehicle exceeding the running-safety limits, then "
+        "each limit: Q/P 0.8, offload 0.6, the EN 14363 measures where present, car-body accelerations), the "
+        "per-vehicle table (one line a vehicle; every interval in DIR/report/exceedance.csv and .json), the "
+        "train's exceedance per record, per speed and per PGA bin, a lognormal fragility fit against PGA with "
+        "a 5-95 % bootstrap band when there are at least 5 exceedances, 5 non-exceedances and 3 PGA levels "
+        "(else why not), and the campaign's throughput from DIR/throughput.json. Plots go to DIR/report/: the "
+        "exceedance table, the estimator's convergence with sample size, exceedance per record and speed and "
+        "against arrival time (the timing problem), PGA and every other swept parameter, the fragility, the "
+        "wall time per chunk. --metric en14363 evaluates the running safety as EN 14363 does instead of the "
+        "paper's instantaneous maxima (see below). Statuses: a scenario that lost wheel-rail contact counts as "
+        "exceeding every wheel-load limit (Q/P, offload, the EN 14363 measures) for each vehicle that lost it "
+        "and for the train, also when the run went non-finite afterwards; scenarios that failed numerically "
+        "before any loss of contact, or were not run (input problems), are left out (n_failed, with their "
+        "reasons); scenarios that lost contact or exceeded a limit before the earthquake arrived are not "
+        "earthquake effects: left out of every probability and counted apart (n_before_earthquake, with their "
+        "speeds and vehicles); constraint drift is counted with its values and flagged.",
         epilog=SAFETY_DEFINITIONS,
     )
     p.add_argument("dir", help="campaign folder (the --out of `vbi-jax campaign`)")
@@ -39,9 +47,11 @@ def add_parser(sub):
     p.add_argument(
         "--json",
         action="store_true",
-        help="print {n_scenarios, n_failed, n_counted, n_contact_loss, n_drift, failure_reasons, "
-        "status_treatment, exceedance: [{metric, limit, vehicle, probability, ci_low, ci_high, n, k}], "
-        "definition}: definition the --metric used, n the scenarios a probability counts",
+        help="print {interval, confidence, n_scenarios, n_failed, n_counted, n_before_earthquake, "
+        "before_earthquake, n_contact_loss, n_drift, failure_reasons, status_treatment, train_event, train: "
+        "[{measure, event, limit, probability, ci_low, ci_high, n, k}], exceedance: [{metric, limit, vehicle, "
+        "probability, ci_low, ci_high, n, k}], exceedance_by_<column>: [...], fragility, throughput, "
+        "definition}: definition the --metric used, n the scenarios a probability counts, k its exceedances",
     )
     p.add_argument(
         "--csv",
@@ -61,30 +71,32 @@ def run(args) -> int:
     if args.json:
         keep = ("metric", "limit", "vehicle", "probability", "ci_low", "ci_high", "n", "k")
         ex = [{k: r[k] for k in keep} for r in rep["exceedance"]]
-        out = {
-            k: rep[k]
-            for k in (
-                "n_scenarios",
-                "n_failed",
-                "n_counted",
-                "n_contact_loss",
-                "n_drift",
-                "failure_reasons",
-                "status_treatment",
-            )
-        }
+        out = {k: rep[k] for k in JSON_KEYS if k in rep}
+        by = {k: v for k, v in rep.items() if k.startswith("exceedance_by_")}
         extra = {"csv": rep["csv"]} if "csv" in rep else {}
-        print(dumps({**out, "exceedance": ex, "definition": rep["definition"], **extra}))
+        print(dumps({**out, "exceedance": ex, **by, "definition": rep["definition"], **extra}))
     else:
-        print(
-            f"{rep['n_scenarios']} scenarios: {rep['n_counted']} counted ({rep['n_contact_loss']} lost wheel-rail "
-            f"contact: exceeding every wheel-load limit; {rep['n_drift']} flagged for constraint drift), "
-            f"{rep['n_failed']} left out; running-safety definition: {rep['definition']}"
-        )
-        for why, k in rep["failure_reasons"].items():
-            print(f"  left out: {k} x {why}")
-        print(rep["table"].to_string(index=False))
-        print(f"plots: {rep['plots']}")
+        print(rep["text"])
         if "csv" in rep:
             print(f"per-scenario table: {rep['csv']}")
     return 0
+
+
+#: the keys of the report's dict that --json prints besides the exceedance table and the per-bin tables
+JSON_KEYS = (
+    "interval",
+    "confidence",
+    "n_scenarios",
+    "n_failed",
+    "n_counted",
+    "n_before_earthquake",
+    "before_earthquake",
+    "n_contact_loss",
+    "n_drift",
+    "failure_reasons",
+    "status_treatment",
+    "train_event",
+    "train",
+    "fragility",
+    "throughput",
+)

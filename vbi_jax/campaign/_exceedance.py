@@ -10,9 +10,12 @@ How a campaign row's `status` is treated (`counted_results`, used by every table
 campaign's statistics): a loss of wheel-rail contact is the most severe outcome, not a missing value: the
 vehicle that lost contact counts as exceeding every wheel-load limit (`WHEEL_LOAD_METRICS`: Q/P, offload,
 the EN 14363-style Y/Q, sliding-mean offload and flange climb), and so does the train, even when the run
-went non-finite after the loss. Only rows that failed numerically before any loss of contact (non-finite
-state, solver failure) or were not run (input problems) leave the denominator; constraint drift is flagged
-and its values kept.
+went non-finite after the loss. Rows that failed numerically before any loss of contact (non-finite
+state, solver failure) or were not run (input problems) leave the denominator (`n_failed`); constraint drift
+is flagged and its values kept. A row with `Status.BEFORE_EARTHQUAKE` (a loss of contact or a derailment or
+offload exceedance on the deck before the earthquake arrived: the train's own running, not an earthquake
+effect) leaves both the numerator and the denominator of every earthquake statistic, whatever its other
+bits; such rows are counted apart (`n_before_earthquake`, with their speeds and vehicles).
 """
 
 from __future__ import annotations
@@ -106,6 +109,8 @@ STATUS_TREATMENT = {
     "input problem (not run)": "left out (n_failed)",
     "constraint drift": "counted with its values, flagged (n_drift)",
     "non-finite gradient": "counted with its values (only the gradient columns are missing)",
+    "contact loss or limit exceeded before the earthquake arrived": "left out of every earthquake statistic "
+    "(numerator and denominator), counted apart (n_before_earthquake)",
 }
 _FAILURE_NAMES = {Status.NONFINITE: "non-finite state", Status.SOLVER: "solver failure", Status.INPUT: "input"}
 
@@ -155,7 +160,7 @@ def contact_loss_by_vehicle(df: pd.DataFrame, n_vehicles: int | None = None) -> 
     return lost
 
 
-def counted_results(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
+def counted_results(df: pd.DataFrame, limits: Mapping[str, float] | None = None) -> tuple[pd.DataFrame, dict]:
     """The rows of a campaign table the statistics count, and how each status was treated (the rule in the
     module docstring, `STATUS_TREATMENT`). A table without `status` counts every row as it is.
 
@@ -163,13 +168,19 @@ def counted_results(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
 
     - `df`: a campaign results table, one row per scenario, with an integer `status` column (bits of
       `vbi_jax.coupled` and `vbi_jax.campaign`) and its per-vehicle columns.
+    - `limits`: {metric: limit} naming the vehicles of the rows flagged `BEFORE_EARTHQUAKE` (those that lost
+      contact or whose peak of a wheel-load metric exceeds its limit; the peak may come after the earthquake's
+      arrival); default `DEFAULT_LIMITS`. No other effect.
 
     **Returns:**
 
     `(rows, info)`: the counted rows, in which the wheel-load columns (`WHEEL_LOAD_METRICS`) of each vehicle
     that lost contact are +inf, so that every table, fit and plot counts them as exceeding; and a dict with
-    `n_scenarios`, `n_counted`, `n_failed` (left out), `n_contact_loss`, `n_drift`, `failure_reasons`
-    ({reason: rows}) and `status_treatment`.
+    `n_scenarios`, `n_counted`, `n_failed` (left out: failed numerically or not run), `n_before_earthquake`
+    (left out: flagged `BEFORE_EARTHQUAKE`), `before_earthquake` ({`speeds_kmh`: {speed: rows},
+    `vehicles`: {vehicle: rows}, `scenario_ids`: [...]} of those rows; empty dicts and list when none),
+    `n_contact_loss` and `n_drift` (of the counted rows), `failure_reasons` ({reason: rows}) and
+    `status_treatment`. `n_counted + n_failed + n_before_earthquake = n_scenarios`.
     """
     if not isinstance(df, pd.DataFrame):
         raise VbiInputError(f"expected a pandas DataFrame, got {type(df).__name__}", field="df")
@@ -177,6 +188,8 @@ def counted_results(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
         "n_scenarios": int(len(df)),
         "n_counted": int(len(df)),
         "n_failed": 0,
+        "n_before_earthquake": 0,
+        "before_earthquake": {"speeds_kmh": {}, "vehicles": {}, "scenario_ids": []},
         "n_contact_loss": 0,
         "n_drift": 0,
         "failure_reasons": {},
@@ -187,7 +200,8 @@ def counted_results(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
     status = _status(df)
     lost = contact_loss_by_vehicle(df)
     loss = lost.any(axis=1) | ((status & Status.CONTACT_LOSS) != 0)
-    failed = ((status & STATUS_FAILED) != 0) & ~loss
+    before = (status & Status.BEFORE_EARTHQUAKE) != 0
+    failed = ((status & STATUS_FAILED) != 0) & ~loss & ~before
     reasons: dict[str, int] = {}
     texts = df["status_text"].astype(str).to_numpy() if "status_text" in df.columns else None
     for r in np.nonzero(failed)[0]:
@@ -197,7 +211,7 @@ def counted_results(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
             else "; ".join(t for b, t in _FAILURE_NAMES.items() if status[r] & b)
         )
         reasons[why] = reasons.get(why, 0) + 1
-    keep = ~failed
+    keep = ~failed & ~before
     out = df.loc[keep].copy()
     lost_kept = lost[keep]
     for metric in WHEEL_LOAD_METRICS:
@@ -208,11 +222,40 @@ def counted_results(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
     info.update(
         n_counted=int(keep.sum()),
         n_failed=int(failed.sum()),
-        n_contact_loss=int(loss.sum()),
-        n_drift=int(((status & Status.DRIFT) != 0).sum()),
+        n_before_earthquake=int(before.sum()),
+        before_earthquake=_before_earthquake_rows(df, before, lost, DEFAULT_LIMITS if limits is None else limits),
+        n_contact_loss=int((loss & keep).sum()),
+        n_drift=int(((status & Status.DRIFT) != 0)[keep].sum()),
         failure_reasons=reasons,
     )
     return out, info
+
+
+def _before_earthquake_rows(df: pd.DataFrame, before: np.ndarray, lost: np.ndarray, limits) -> dict:
+    """The speeds ({km/h: rows}), vehicles ({i: rows}) and scenario ids of the rows flagged `before`: a
+    vehicle is named when it lost contact or a wheel-load peak of it exceeds its limit in that row."""
+    rows = np.nonzero(before)[0]
+    out = {"speeds_kmh": {}, "vehicles": {}, "scenario_ids": []}
+    if not rows.size:
+        return out
+    named = lost[rows].copy()
+    for metric in WHEEL_LOAD_METRICS:
+        if metric not in limits:
+            continue
+        for i, col in vehicle_columns(df, metric).items():
+            if i <= named.shape[1]:
+                vals = pd.to_numeric(df[col], errors="coerce").to_numpy(dtype=float)[rows]
+                named[:, i - 1] |= vals > float(limits[metric])
+    for i in range(named.shape[1]):
+        if named[:, i].any():
+            out["vehicles"][i + 1] = int(named[:, i].sum())
+    if "speed_kmh" in df.columns:
+        speeds = pd.to_numeric(df["speed_kmh"], errors="coerce").to_numpy(dtype=float)[rows]
+        for v in np.unique(speeds[np.isfinite(speeds)]):
+            out["speeds_kmh"][float(v)] = int((speeds == v).sum())
+    ids = df["scenario_id"].to_numpy()[rows] if "scenario_id" in df.columns else rows
+    out["scenario_ids"] = [int(i) for i in ids]
+    return out
 
 
 def vehicle_columns(df: pd.DataFrame, metric: str) -> dict[int, str]:
@@ -256,8 +299,9 @@ def exceedance_table(
 
     The `status` column is treated as `counted_results` says: a vehicle that lost wheel-rail contact counts
     as exceeding every wheel-load limit (and the train with it); rows that failed numerically before any
-    loss of contact, or were not run, are left out of every statistic (their number is
-    `table.attrs["n_excluded"]`); constraint drift is kept. `table.attrs["status"]` holds the counts.
+    loss of contact, or were not run, and those flagged `BEFORE_EARTHQUAKE`, are left out of every statistic
+    (their number is `table.attrs["n_excluded"]`); constraint drift is kept. `table.attrs["status"]` holds
+    the counts.
 
     **Arguments:**
 
@@ -281,7 +325,7 @@ def exceedance_table(
     explicit = limits is not None
     limits = dict(DEFAULT_LIMITS if limits is None else limits)
     ok, info = counted_results(df)
-    n_excluded = info["n_failed"]
+    n_excluded = info["n_failed"] + info["n_before_earthquake"]
     rows = []
     for metric, limit in limits.items():
         cols = vehicle_columns(df, metric)
@@ -396,3 +440,37 @@ def exceedance_by_bin(
         r = exceedance_probability(y[inside & (idx == b)], limit, confidence)
         rows.append(dict(bin_low=edges[b], bin_high=edges[b + 1], bin_mid=0.5 * (edges[b] + edges[b + 1]), **_pick(r)))
     return pd.DataFrame(rows, columns=["bin_low", "bin_high", "bin_mid", "probability", "ci_low", "ci_high", "n", "k"])
+
+
+def exceedance_by_group(
+    df: pd.DataFrame, metric_column: str, limit: float, by: str, confidence: float = 0.95
+) -> pd.DataFrame:
+    """Exceedance probability, with its Wilson interval, per distinct value of a scenario column (a record's
+    name, a speed of a grid). Rows with a missing `by` or a NaN metric, and those `counted_results` leaves
+    out, are left out (a loss of contact counts as exceeding).
+
+    **Arguments:**
+
+    - `df`: a campaign results table, one row per scenario.
+    - `metric_column`: the result column compared with `limit`; a metric name without a column of its own
+      but with per-vehicle columns `{metric}_v{i}` gives the train's exceedance.
+    - `limit`: a value exceeds when it is strictly greater (same unit as the metric).
+    - `by`: the column to group by, e.g. `record` or `speed_kmh` (km/h).
+    - `confidence`: the two-sided confidence level of the Wilson intervals, in (0, 1).
+
+    **Returns:**
+
+    A DataFrame with columns `value, probability, ci_low, ci_high, n, k`, one row per distinct value of `by`
+    in increasing order (numbers numerically, text alphabetically).
+    """
+    ok, _ = counted_results(df)
+    if by not in df.columns:
+        raise VbiInputError(f"no column {by!r} in the table (columns: {list(df.columns)})", field="by")
+    y = _column_values(ok, metric_column, float(limit))
+    key = ok[by]
+    present = key.notna().to_numpy()
+    rows = []
+    for value in sorted(pd.unique(key[present])):
+        r = exceedance_probability(y[present & (key == value).to_numpy()], limit, confidence)
+        rows.append(dict(value=value.item() if hasattr(value, "item") else value, **_pick(r)))
+    return pd.DataFrame(rows, columns=["value", "probability", "ci_low", "ci_high", "n", "k"])

@@ -1,5 +1,6 @@
 """Lognormal fragility curves P(fail | IM) = Phi(ln(IM / theta) / beta) fitted by maximum likelihood to the
-binary outcomes of a scenario campaign. NumPy, SciPy and pandas; nothing needs JAX."""
+binary outcomes of a scenario campaign, the counts a meaningful fit needs (`FIT_MINIMUM`) and a bootstrap band
+of the curve and of its median. NumPy, SciPy and pandas; nothing needs JAX."""
 
 from __future__ import annotations
 
@@ -109,6 +110,18 @@ def fit_lognormal_fragility(im, failed) -> Fragility:
             f"im={np.exp(lx[y == 1].min()):g}",
             field="failed",
         )
+    return _maximise_likelihood(lx, y, np.array(_start(lx, y)))
+
+
+def _separated(lx: np.ndarray, y: np.ndarray) -> bool:
+    """Whether the outcomes allow no maximum-likelihood fit: all equal, or every failure above every survival."""
+    k = int(y.sum())
+    return k == 0 or k == y.size or bool(lx[y == 1].min() > lx[y == 0].max())
+
+
+def _maximise_likelihood(lx: np.ndarray, y: np.ndarray, x0: np.ndarray) -> Fragility:
+    """The maximum-likelihood `Fragility` of outcomes `y` at log intensities `lx`, by BFGS from (ln theta,
+    ln beta) = `x0`, with the analytic gradient."""
 
     def nll(params):
         ln_theta, ln_beta = params
@@ -121,7 +134,6 @@ def fit_lognormal_fragility(im, failed) -> Fragility:
         grad = np.array([np.sum(dz) / beta, np.sum(dz * z)])
         return value, grad
 
-    x0 = np.array(_start(lx, y))
     res = optimize.minimize(nll, x0, jac=True, method="BFGS", options=dict(gtol=1e-10, maxiter=500))
     ln_theta, ln_beta = res.x
     if not np.all(np.isfinite(res.x)):
@@ -149,3 +161,162 @@ def fragility_curve(fragility: Fragility, im=None, *, n_points: int = 200) -> pd
         im = np.linspace(0.0, fragility.theta * np.exp(3.0 * fragility.beta), int(n_points))
     im = np.asarray(im, dtype=float).ravel()
     return pd.DataFrame(dict(im=im, probability=np.atleast_1d(fragility.probability(im))))
+
+
+#: the fewest exceedances, non-exceedances and distinct intensity levels for which `fragility_fit_problem`
+#: allows a fit: with fewer, the two parameters rest on a handful of outcomes and the median is an
+#: extrapolation
+FIT_MINIMUM = {"exceedances": 5, "non_exceedances": 5, "levels": 3}
+
+
+def fragility_counts(im, failed) -> dict:
+    """The counts that decide whether a fragility fit is meaningful.
+
+    **Arguments:**
+
+    - `im`: the intensity measures of the scenarios (> 0, e.g. PGA in g), a 1-D array.
+    - `failed`: their 0/1 (or boolean) outcomes, the same length.
+
+    **Returns:**
+
+    A dict: `n` (outcomes), `exceedances`, `non_exceedances` and `levels` (distinct intensities).
+    """
+    x, y = _fragility_data(im, failed)
+    k = int(y.sum())
+    return {"n": int(y.size), "exceedances": k, "non_exceedances": int(y.size) - k, "levels": int(np.unique(x).size)}
+
+
+def fragility_fit_problem(im, failed, minimum=None) -> str | None:
+    """Why no meaningful lognormal fragility can be fitted to the outcomes, or None when one can.
+
+    **Arguments:**
+
+    - `im`: the intensity measures of the scenarios (> 0, e.g. PGA in g), a 1-D array.
+    - `failed`: their 0/1 (or boolean) outcomes, the same length.
+    - `minimum`: {`exceedances`, `non_exceedances`, `levels`: the fewest of each}; default `FIT_MINIMUM`.
+
+    **Returns:**
+
+    None, or the reason with the counts (e.g. "3 exceedances and 37 non-exceedances at 8 intensity levels:
+    a fit needs at least 5 of each at 3 or more levels"), or the maximum-likelihood estimate's absence when
+    the outcomes are perfectly separated by IM.
+    """
+    need = dict(FIT_MINIMUM if minimum is None else minimum)
+    c = fragility_counts(im, failed)
+    counts = (
+        f"{c['exceedances']} exceedances and {c['non_exceedances']} non-exceedances at {c['levels']} intensity levels"
+    )
+    if (
+        c["exceedances"] < need["exceedances"]
+        or c["non_exceedances"] < need["non_exceedances"]
+        or c["levels"] < need["levels"]
+    ):
+        return (
+            f"{counts}: a fit needs at least {need['exceedances']} exceedances, {need['non_exceedances']} "
+            f"non-exceedances and {need['levels']} intensity levels"
+        )
+    x, y = _fragility_data(im, failed)
+    if _separated(np.log(x), y):
+        return (
+            f"{counts}, perfectly separated by IM (every failure above every non-failure): the maximum-likelihood "
+            f"beta is 0; add scenarios between im={x[y == 0].max():g} and im={x[y == 1].min():g}"
+        )
+    return None
+
+
+@dataclasses.dataclass(frozen=True)
+class FragilityBand:
+    """A fitted fragility with its bootstrap band: the scenarios resampled with replacement, each resample
+    refitted, and the `low` and `high` quantiles (default 5 % and 95 %) of the resampled curves at each
+    intensity of `im` and of the resampled medians and betas.
+
+    `fragility` is the fit to all outcomes; `im` the intensities of the band (same unit as the IM);
+    `curve_low`, `curve_high` the band of P(fail | IM) there; `theta_low`, `theta_high` the band of the
+    median; `beta_low`, `beta_high` that of beta; `n_resamples` the resamples drawn and `n_fitted` those
+    that could be fitted (a resample with no failure, or perfectly separated, has no estimate and is left
+    out); `quantiles` the (low, high) quantiles; `seed` the resampling generator's seed.
+    """
+
+    fragility: Fragility
+    im: np.ndarray
+    curve_low: np.ndarray
+    curve_high: np.ndarray
+    theta_low: float
+    theta_high: float
+    beta_low: float
+    beta_high: float
+    n_resamples: int
+    n_fitted: int
+    quantiles: tuple[float, float]
+    seed: int
+
+
+def bootstrap_fragility(
+    im, failed, *, n_resamples: int = 300, seed: int = 0, quantiles=(0.05, 0.95), im_grid=None
+) -> FragilityBand:
+    """Maximum-likelihood lognormal fragility (`fit_lognormal_fragility`) with a bootstrap band: the
+    scenarios resampled with replacement (`numpy.random.default_rng(seed)`, deterministic for a seed), each
+    resample refitted from the full fit, and the quantiles of the resampled curves and parameters.
+
+    **Arguments:**
+
+    - `im`: the intensity measures of the scenarios (> 0, e.g. PGA in g), a 1-D array.
+    - `failed`: their 0/1 (or boolean) outcomes (1: the limit was exceeded), the same length.
+    - `n_resamples`: the number of bootstrap resamples (>= 10).
+    - `seed`: the seed of the resampling generator.
+    - `quantiles`: the (low, high) quantiles of the band, in (0, 1).
+    - `im_grid`: the intensities of the curve's band (same unit as `im`); default 200 from 0 to the larger
+      of the largest `im` and theta exp(2 beta).
+
+    **Returns:**
+
+    The `FragilityBand`. Raises `VbiInputError` as `fit_lognormal_fragility` does, and when fewer than half
+    of the resamples can be fitted (the band would describe only the resamples that happen to overlap).
+    """
+    fit = fit_lognormal_fragility(im, failed)
+    x, y = _fragility_data(im, failed)
+    if int(n_resamples) < 10:
+        raise VbiInputError(f"expected at least 10 resamples, got {n_resamples!r}", field="n_resamples")
+    q_low, q_high = (float(q) for q in quantiles)
+    if not 0.0 < q_low < q_high < 1.0:
+        raise VbiInputError(f"expected 0 < low < high < 1, got {quantiles!r}", field="quantiles")
+    grid = (
+        np.linspace(0.0, max(x.max(), fit.theta * np.exp(2.0 * fit.beta)), 200)
+        if im_grid is None
+        else np.asarray(im_grid, dtype=float).ravel()
+    )
+    lx = np.log(x)
+    x0 = np.array([np.log(fit.theta), np.log(fit.beta)])
+    rng = np.random.default_rng(seed)
+    params = []
+    for _ in range(int(n_resamples)):
+        idx = rng.integers(0, x.size, x.size)
+        if _separated(lx[idx], y[idx]):
+            continue
+        try:
+            f = _maximise_likelihood(lx[idx], y[idx], x0)
+        except VbiInputError:
+            continue
+        params.append((f.theta, f.beta))
+    if 2 * len(params) < int(n_resamples):
+        raise VbiInputError(
+            f"only {len(params)} of {int(n_resamples)} bootstrap resamples could be fitted (the others have no "
+            "failure or are perfectly separated): too few outcomes near the transition for a band",
+            field="failed",
+        )
+    p = np.array(params)
+    curves = np.array([Fragility(theta=t, beta=b, log_likelihood=np.nan, n=x.size).probability(grid) for t, b in p])
+    return FragilityBand(
+        fragility=fit,
+        im=grid,
+        curve_low=np.quantile(curves, q_low, axis=0),
+        curve_high=np.quantile(curves, q_high, axis=0),
+        theta_low=float(np.quantile(p[:, 0], q_low)),
+        theta_high=float(np.quantile(p[:, 0], q_high)),
+        beta_low=float(np.quantile(p[:, 1], q_low)),
+        beta_high=float(np.quantile(p[:, 1], q_high)),
+        n_resamples=int(n_resamples),
+        n_fitted=len(params),
+        quantiles=(q_low, q_high),
+        seed=int(seed),
+    )
