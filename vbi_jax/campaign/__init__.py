@@ -31,6 +31,7 @@ from ._exceedance import METRIC_DEFINITIONS as METRIC_DEFINITIONS
 from ._exceedance import TRAIN as TRAIN
 from ._exceedance import definition_limits as definition_limits
 from ._exceedance import exceedance_by_bin as exceedance_by_bin
+from ._exceedance import exceedance_by_group as exceedance_by_group
 from ._exceedance import exceedance_table as exceedance_table
 from ._exceedance import contact_loss_by_vehicle as contact_loss_by_vehicle
 from ._exceedance import counted_results as counted_results
@@ -44,10 +45,16 @@ from ._intervals import wilson_interval as wilson_interval
 from ._fragility import Fragility as Fragility
 from ._fragility import fit_lognormal_fragility as fit_lognormal_fragility
 from ._fragility import fragility_curve as fragility_curve
+from ._fragility import FIT_MINIMUM as FIT_MINIMUM
+from ._fragility import FragilityBand as FragilityBand
+from ._fragility import bootstrap_fragility as bootstrap_fragility
+from ._fragility import fragility_fit_problem as fragility_fit_problem
 from ._plots import plot_by_bin as plot_by_bin
 from ._plots import plot_convergence as plot_convergence
 from ._plots import plot_exceedance as plot_exceedance
 from ._plots import plot_fragility as plot_fragility
+from ._plots import plot_by_group as plot_by_group
+from ._plots import plot_timing as plot_timing
 from ._report import campaign_report as campaign_report
 from ._example import EXAMPLE_CONFIG as EXAMPLE_CONFIG
 from ._example import example_config as example_config
@@ -123,6 +130,13 @@ __all__ = [
     "convergence_curve",
     "definition_limits",
     "exceedance_by_bin",
+    "exceedance_by_group",
+    "FIT_MINIMUM",
+    "FragilityBand",
+    "bootstrap_fragility",
+    "fragility_fit_problem",
+    "plot_by_group",
+    "plot_timing",
     "exceedance_probability",
     "exceedance_table",
     "contact_loss_by_vehicle",

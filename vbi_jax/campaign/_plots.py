@@ -110,7 +110,7 @@ def plot_convergence(curve: pd.DataFrame, path=None, title: str | None = None, b
     ax.set_ylabel(PROBABILITY_LABEL)
     ax.set_ylim(0, 1)
     ax.legend(fontsize="small")
-    _title(fig, title, ax=ax)
+    _title(fig, title, fontsize=9.0)
     return _finish(fig, path)
 
 
@@ -148,7 +148,7 @@ def plot_by_bin(
     ax.set_xlabel(xlabel)
     ax.set_ylabel(PROBABILITY_LABEL)
     ax.legend(fontsize="small")
-    _title(fig, title, ax=ax)
+    _title(fig, title, fontsize=9.0)
     return _finish(fig, path)
 
 
@@ -204,7 +204,7 @@ def plot_by_group(
         ax.set_xlabel(PROBABILITY_LABEL)
         ax.set_ylabel(label)
     ax.legend(fontsize="small")
-    _title(fig, title, ax=ax)
+    _title(fig, title, fontsize=9.0)
     return _finish(fig, path)
 
 
@@ -283,7 +283,7 @@ def plot_fragility(
     ax.set_ylabel("P(exceedance | IM)")
     ax.set_ylim(-0.05, 1.05)
     ax.legend(fontsize="x-small", loc="upper left")
-    _title(fig, title, ax=ax)
+    _title(fig, title, fontsize=9.0)
     return _finish(fig, path)
 
 
@@ -325,5 +325,5 @@ def plot_timing(timing: pd.DataFrame, throughput: dict | None = None, path=None,
             compile_s = throughput.get("compile_s")
             if compile_s is not None and np.isfinite(float(compile_s)):
                 title += f", of which {float(compile_s):.1f} s compilation and set-up"
-    _title(fig, title, ax=ax)
+    _title(fig, title, fontsize=9.0)
     return _finish(fig, path)
