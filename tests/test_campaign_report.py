@@ -114,10 +114,21 @@ def test_exceedance_per_record_speed_and_pga_bin(tmp_path):
     by_speed = pd.DataFrame(rep["exceedance_by_speed_kmh"])
     assert by_speed["value"].tolist() == [200.0, 250.0, 300.0] and by_speed["n"].tolist() == [32, 32, 32]
     np.testing.assert_allclose(by_speed["probability"], failed.groupby(res["speed_kmh"]).mean(), rtol=1e-12)
+    # 6 PGA levels, at most `bins` (8): per level
     by_pga = pd.DataFrame(rep["exceedance_by_pga_g"])
-    assert by_pga["n"].sum() == 96 and by_pga["k"].sum() == int(failed.sum())
+    assert by_pga["value"].tolist() == [0.05, 0.1, 0.2, 0.3, 0.4, 0.6]
+    np.testing.assert_array_equal(by_pga["k"], failed.groupby(res["pga_g"]).sum())
     text = rep["text"]
-    assert "per record:" in text and "per speed:" in text and "per PGA bin:" in text
+    assert "per record:" in text and "per speed:" in text and "per PGA:" in text
+    # more levels than bins: per bin, [low, high) and the last closed
+    binned = campaign_report(tmp_path / "c", plots=False, bins=2)
+    by_bin = pd.DataFrame(binned["exceedance_by_pga_g"])
+    assert by_bin["bin_high"].tolist() == pytest.approx([0.325, 0.6])
+    assert by_bin["n"].tolist() == [64, 32] and by_bin["k"].tolist() == [
+        int(failed[res["pga_g"] < 0.325].sum()),
+        int(failed[res["pga_g"] > 0.325].sum()),
+    ]
+    assert "per PGA bin:" in binned["text"] and "[0.325, 0.6]" in binned["text"]
     row = next(s for s in text.splitlines() if s.strip().startswith("Kobe KJMA"))
     assert row.split()[2:4] == [str(by_record.loc["Kobe KJMA", "n"]), str(by_record.loc["Kobe KJMA", "k"])]
 
@@ -235,7 +246,7 @@ def test_throughput_is_printed_or_not_recorded(tmp_path, capsys):
     out = capsys.readouterr().out
     line = next(s for s in out.splitlines() if s.startswith("throughput:"))
     assert "64 scenarios in 131.0 s wall time: 29.3 scenarios a minute" in line
-    assert "compilation and set-up 113.0 s" in line and "260.0 a minute after the first chunk" in line
+    assert "compilation and set-up 113.0 s" in line and "260.0 a minute after the first round of chunks" in line
     assert main(["report", str(d), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["throughput"]["compile_s"] == 113.0
     (d / "throughput.json").unlink()

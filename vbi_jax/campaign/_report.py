@@ -36,7 +36,8 @@ from ._store import CampaignStore
 
 
 #: scenario columns the report bins the train's exceedance by, when the campaign varies them, with their
-#: axis labels: the timing, the intensity and the swept parameters (exceedance against parameter)
+#: axis labels: the timing, the intensity and the swept parameters (exceedance against parameter); a column
+#: with at most `bins` distinct values (the levels of a grid) is taken per value instead
 BIN_COLUMNS = {
     "arrival_time_s": "earthquake arrival time (s)",
     "pga_g": "PGA (g)",
@@ -196,10 +197,11 @@ def campaign_report(
         `n_before_earthquake` and `before_earthquake` (left out: flagged `BEFORE_EARTHQUAKE`, with their
         speeds, vehicles and scenario ids), `n_contact_loss` (counted as exceeding every wheel-load limit),
         `n_drift`, `failure_reasons`, `status_treatment` (`counted_results`); `train_event`, `convergence`;
-        `exceedance_by_record`, `exceedance_by_speed_kmh` (per distinct value, or per bin) and
-        `exceedance_by_{column}` for each swept `BIN_COLUMNS` column (rows with `n`, `k`, `probability`
-        and its interval); `fragility` (`theta_g`, `beta`, their 5-95 % bootstrap bands `theta_g_band`,
-        `beta_band`, `n`, the counts, `n_resamples`, `n_fitted`, `seed`, and a `warning` when the median
+        `exceedance_by_record`, `exceedance_by_speed_kmh` and `exceedance_by_{column}` for each swept
+        `BIN_COLUMNS` column (rows with `n`, `k`, `probability` and its interval; per distinct `value`
+        for records and for columns with few values, else per bin `bin_low`, `bin_high`, `bin_mid`);
+        `fragility` (`theta_g`, `beta`, their 5-95 % bootstrap bands `theta_g_band`, `beta_band`, `n`, the
+        counts, `n_resamples`, `n_fitted`, `seed`, and a `warning` when the median
         lies outside the campaign's PGA range; or `note`: "not fitted: " and why, with the counts);
         `throughput` (`DIR/throughput.json`, None when not recorded); `plots` (the report folder);
         `definition` (the chosen `metric`); `text` (the printed report). Raises `VbiInputError` for an
@@ -316,40 +318,33 @@ def campaign_report(
 
 
 def _by_parameter(work, rep, outdir, event, bins, confidence, plots):
-    """The train's exceedance per record and speed (`GROUP_COLUMNS`) and per bin of each swept `BIN_COLUMNS`
-    column, into `rep` and the report folder."""
+    """The train's exceedance per record and speed (`GROUP_COLUMNS`) and for each swept `BIN_COLUMNS` column
+    per bin, or per value where it takes at most `bins` values (the levels of a grid), into `rep` and the
+    report folder."""
     level = f"{confidence * 100:g} % Wilson score interval"
-    grouped = set()
-    for col, label in GROUP_COLUMNS.items():
-        if col in work and work[col].notna().any() and (col == "record" or 1 < work[col].nunique() <= MAX_GROUPS):
+    columns = {**GROUP_COLUMNS, **BIN_COLUMNS}
+    for col, label in columns.items():
+        if col not in work or not work[col].notna().any():
+            continue
+        distinct = int(work[col].nunique())
+        if col == "record" or 1 < distinct <= (MAX_GROUPS if col in GROUP_COLUMNS else bins):
             g = exceedance_by_group(work, "train_unsafe", 0.5, col, confidence=confidence)
-            g.to_csv(outdir / f"exceedance_by_{col}.csv", index=False)
-            rep[f"exceedance_by_{col}"] = g.to_dict(orient="records")
-            grouped.add(col)
-            if plots:
-                plot_by_group(
-                    g,
-                    label,
-                    outdir / f"exceedance_by_{col}.png",
-                    title=f"P({event}) per {label}",
-                    interval_label=level,
-                )
-    # the timing and intensity, and every other scenario parameter the campaign sweeps
-    for col, label in BIN_COLUMNS.items():
-        if col not in grouped and col in work and work[col].notna().sum() > 1 and work[col].nunique() > 1:
-            b = exceedance_by_bin(
-                work, "train_unsafe", 0.5, col, min(bins, int(work[col].nunique())), confidence=confidence
+            kind, table, plot = "per", g, plot_by_group
+        elif col in BIN_COLUMNS and distinct > 1:
+            b = exceedance_by_bin(work, "train_unsafe", 0.5, col, min(bins, distinct), confidence=confidence)
+            kind, table, plot = "per bin of", b, plot_by_bin
+        else:
+            continue
+        table.to_csv(outdir / f"exceedance_by_{col}.csv", index=False)
+        rep[f"exceedance_by_{col}"] = table.to_dict(orient="records")
+        if plots:
+            plot(
+                table,
+                label,
+                outdir / f"exceedance_by_{col}.png",
+                title=f"P({event}) {kind} {label}",
+                interval_label=level,
             )
-            b.to_csv(outdir / f"exceedance_by_{col}.csv", index=False)
-            rep[f"exceedance_by_{col}"] = b.to_dict(orient="records")
-            if plots:
-                plot_by_bin(
-                    b,
-                    label,
-                    outdir / f"exceedance_by_{col}.png",
-                    title=f"P({event}) per bin of {label}",
-                    interval_label=level,
-                )
 
 
 def _fragility(work, failed, rep, outdir, event, plots, n_resamples, seed):

@@ -109,6 +109,7 @@ def _by(rep: dict, key: str, label: str, unit: str = "") -> list[str]:
         return []
     if "value" in rows[0]:
         first = [f"{r['value']:g}" if isinstance(r["value"], (int, float)) else str(r["value"]) for r in rows]
+        label = label.replace(" bin", "")
     else:
         first = [
             f"[{r['bin_low']:.3g}, {r['bin_high']:.3g}{']' if j == len(rows) - 1 else ')'}" for j, r in enumerate(rows)
@@ -149,7 +150,7 @@ def throughput_text(rec: dict | None) -> str:
 
     Returns:
         One line: scenarios a minute over the wall time, the compilation and set-up time apart, the rate
-        after the first chunk, workers and mode; "not recorded" without a record.
+        after the first round of chunks (one per worker), workers and mode; "not recorded" without a record.
     """
     if not rec:
         return "throughput: not recorded (no throughput.json in the campaign folder)"
@@ -161,7 +162,8 @@ def throughput_text(rec: dict | None) -> str:
         text += f"; compilation and set-up {float(rec['compile_s']):.1f} s (before the first chunk's result)"
     steady = rec.get("steady_scenarios_per_minute")
     if steady is not None and math.isfinite(float(steady)):
-        text += f"; {float(steady):.1f} a minute after the first chunk"
+        first = "round of chunks (one per worker)" if int(rec.get("workers") or 1) > 1 else "chunk"
+        text += f"; {float(steady):.1f} a minute after the first {first}"
     extra = ", ".join(f"{k} {rec[k]}" for k in ("workers", "mode") if rec.get(k) is not None)
     return text + (f" ({extra})" if extra else "")
 
