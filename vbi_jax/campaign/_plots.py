@@ -187,8 +187,8 @@ def plot_by_group(
         ax.set_xlabel(label)
         ax.set_ylabel(PROBABILITY_LABEL)
     else:
-        names = [textwrap.shorten(str(v), 28, placeholder="...") for v in shown["value"]]
-        fig = _figure((6.0, 1.6 + 0.28 * max(1, len(names))))
+        names = [str(v) if len(str(v)) <= 40 else str(v)[:37] + "..." for v in shown["value"]]
+        fig = _figure((7.0, 1.8 + 0.28 * max(1, len(names))))
         ax = fig.subplots()
         ax.barh(
             range(len(names)),
@@ -203,7 +203,7 @@ def plot_by_group(
         ax.set_xlim(0, 1)
         ax.set_xlabel(PROBABILITY_LABEL)
         ax.set_ylabel(label)
-    ax.legend(fontsize="small")
+    ax.legend(fontsize="small", loc="lower right" if not numeric else "best")
     _title(fig, title, fontsize=9.0)
     return _finish(fig, path)
 
