@@ -8,7 +8,7 @@ import dataclasses
 
 import numpy as np
 import pandas as pd
-from scipy import optimize, stats
+from scipy import optimize, special, stats
 
 from .._errors import VbiInputError
 
@@ -117,6 +117,28 @@ def _separated(lx: np.ndarray, y: np.ndarray) -> bool:
     """Whether the outcomes allow no maximum-likelihood fit: all equal, or every failure above every survival."""
     k = int(y.sum())
     return k == 0 or k == y.size or bool(lx[y == 1].min() > lx[y == 0].max())
+
+
+def _resample_likelihood(lx: np.ndarray, y: np.ndarray, x0: np.ndarray) -> tuple[float, float] | None:
+    """(theta, beta) maximising the likelihood of a bootstrap resample, by BFGS from `x0` with the analytic
+    gradient and SciPy's special functions directly (the resamples' band needs no more than 1e-7 of the
+    gradient); None when the maximisation does not converge to finite values."""
+    s = 2.0 * y - 1.0  # +1 failed, -1 survived: P(outcome) = Phi(s z)
+
+    def nll(params):
+        beta = np.exp(params[1])
+        z = (lx - params[0]) / beta
+        log_p = special.log_ndtr(s * z)
+        dz = s * np.exp(-0.5 * z * z - _LOG_SQRT_2PI - log_p)
+        return -np.sum(log_p), np.array([np.sum(dz) / beta, np.sum(dz * z)])
+
+    res = optimize.minimize(nll, x0, jac=True, method="BFGS", options=dict(gtol=1e-7, maxiter=200))
+    if not np.all(np.isfinite(res.x)):
+        return None
+    return float(np.exp(res.x[0])), float(np.exp(res.x[1]))
+
+
+_LOG_SQRT_2PI = 0.5 * np.log(2.0 * np.pi)
 
 
 def _maximise_likelihood(lx: np.ndarray, y: np.ndarray, x0: np.ndarray) -> Fragility:
@@ -293,11 +315,9 @@ def bootstrap_fragility(
         idx = rng.integers(0, x.size, x.size)
         if _separated(lx[idx], y[idx]):
             continue
-        try:
-            f = _maximise_likelihood(lx[idx], y[idx], x0)
-        except VbiInputError:
-            continue
-        params.append((f.theta, f.beta))
+        fitted = _resample_likelihood(lx[idx], y[idx], x0)
+        if fitted is not None:
+            params.append(fitted)
     if 2 * len(params) < int(n_resamples):
         raise VbiInputError(
             f"only {len(params)} of {int(n_resamples)} bootstrap resamples could be fitted (the others have no "
