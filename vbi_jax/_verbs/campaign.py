@@ -131,11 +131,12 @@ def run(args) -> int:
     else:
         print(
             f"campaign: {len(df)} scenarios in {out}/results ({summary['n_flagged']} flagged, "
-            f"{status['n_failed']} of them left out of the statistics); `vbi-jax report {out}` for the statistics"
+            f"{status['n_failed'] + status['n_before_earthquake']} of them left out of the statistics, "
+            f"{status['n_before_earthquake']} before the earthquake); `vbi-jax report {out}` for the statistics"
         )
         for why, k in summary["flagged"].items():
             print(f"  {k} x {why}")
-    if len(df) and status["n_counted"] == 0:
+    if len(df) and status["n_counted"] + status["n_before_earthquake"] == 0:  # rows before the earthquake ran
         print("vbi-jax campaign: no scenario could be run (see the reasons above)", file=sys.stderr)
         return 1
     return 0
