@@ -108,6 +108,7 @@ _PUBLIC = {
         "simulate_shared",
         "vehicle_linearisation",
     ),
+    "scenario": ("steady_curving",),
     "campaign": (
         "CampaignConfig",
         "CampaignStore",

@@ -1,7 +1,8 @@
 """Scenario stage, below the campaign and sensitivity stages (it imports neither): the keys of the
 configuration files (type, unit, default, range; checked before any compute), their typed, frozen sections,
 the scenario tables (grids, Monte Carlo and Latin hypercube samples, files, their validation), the names of
-the parameters a sensitivity differentiates with respect to, and the one function that turns a row of a
+the parameters a sensitivity differentiates with respect to, the train's steady curving at each speed
+(checked before any compute: `steady_curving`), and the one function that turns a row of a
 scenario table into a coupled system and a ground motion (`scenario_inputs`).
 """
 
@@ -46,6 +47,11 @@ from ._table import scenario_problems as scenario_problems
 from ._table import scenario_table as scenario_table
 from ._table import scenarios_from_file as scenarios_from_file
 from ._table import validate_scenarios as validate_scenarios
+from ._steady import STEADY_COLUMNS as STEADY_COLUMNS
+from ._steady import cant_deficiency as cant_deficiency
+from ._steady import steady_curving as steady_curving
+from ._steady import steady_curving_text as steady_curving_text
+from ._steady import unsafe_speeds as unsafe_speeds
 
 __all__ = [
     "CAMPAIGN_SCHEMA",
@@ -57,6 +63,7 @@ __all__ = [
     "PARAMETER_COLUMNS",
     "SCENARIO_AXES",
     "SCENARIO_COLUMNS",
+    "STEADY_COLUMNS",
     "SENSITIVITY_PARAMETERS",
     "SENSITIVITY_SCHEMA",
     "SYNTHETIC",
@@ -72,6 +79,7 @@ __all__ = [
     "ScenariosConfig",
     "SensitivityOptions",
     "base_system",
+    "cant_deficiency",
     "check_keys",
     "check_records",
     "check_value",
@@ -87,5 +95,8 @@ __all__ = [
     "scenario_system",
     "scenario_table",
     "scenarios_from_file",
+    "steady_curving",
+    "steady_curving_text",
+    "unsafe_speeds",
     "validate_scenarios",
 ]
