@@ -1,5 +1,5 @@
 """`vbi-jax demo`'s inputs: the campaign's ranges for PGA and speed, checked before any compute, with the
-values in the units the user gave them."""
+values in the units the user gave them; a speed unsafe in steady curving refused before compute."""
 
 import re
 
@@ -32,3 +32,13 @@ def test_the_help_states_the_ranges_that_are_checked(capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert re.search(rf"PGA of the synthetic motion, g, in \(0, {MAX_PGA_G:g}\]", text)
     assert re.search(rf"train speed, km/h, in \(0, {MAX_SPEED_KMH:g}\]", text)
+
+
+def test_the_demo_refuses_an_unsafe_speed_before_compute(capsys, tmp_path):
+    out = tmp_path / "demo"
+    assert cli.main(["demo", "--out", str(out), "--no-progress", "--speed", "250"]) == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert "--speed: at this speed the train's steady curving" in err
+    assert "250 km/h: cant deficiency 663 mm, steady Q/P" in err and "offload" in err
+    assert "a wheel loses contact" in err and "pass --allow-unsafe" in err
+    assert not out.exists()

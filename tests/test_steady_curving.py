@@ -14,7 +14,14 @@ import pytest
 
 from vbi_jax import GRAVITY
 from vbi_jax.bridge import BridgeSpec
-from vbi_jax.scenario import STEADY_COLUMNS, cant_deficiency, steady_curving, steady_curving_text, unsafe_speeds
+from vbi_jax.scenario import (
+    STEADY_COLUMNS,
+    bridge_track,
+    cant_deficiency,
+    steady_curving,
+    steady_curving_text,
+    unsafe_speeds,
+)
 from vbi_jax.track import Track, balance_speed, unbalanced_acceleration
 from vbi_jax.vehicle import Train, VehicleParameters, steady_state
 from vbi_jax.vehicle._bodies import body_heights, sprung_body_inertia
@@ -89,6 +96,12 @@ def test_the_cant_deficiency_is_the_closed_form():
 
 
 def test_the_reference_curve_is_unsafe_at_250_kmh_and_safe_at_120(table):
+    track = bridge_track(SPEC)  # the reference bridge's line 1, as the coupled system lays it
+    for name in ("curvature", "cant", "half_gauge"):
+        assert float(getattr(track, name)) == float(getattr(TRACK, name))
+    np.testing.assert_allclose(
+        steady_curving(SPEC, SPEEDS_KMH)[list(STEADY_COLUMNS[1:5])], table[list(STEADY_COLUMNS[1:5])], rtol=1e-12
+    )
     row = table.set_index("speed_kmh")
     assert bool(row.loc[250.0, "contact_loss"]) and bool(row.loc[250.0, "exceeds_limits"])
     assert row.loc[250.0, "min_wheel_load_N"] < 0

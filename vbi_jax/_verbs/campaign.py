@@ -79,6 +79,13 @@ def add_parser(sub):
         "irregularity and model parameters continue one earthquake-free run up to their arrival: "
         "the same results, to rounding)",
     )
+    p.add_argument(
+        "--allow-unsafe",
+        action="store_true",
+        help="run speeds at which the train's steady curving on the case's curve and cant already exceeds the "
+        "derailment (0.8) or offload (0.6) limit or lifts a wheel (otherwise refused before compute, naming "
+        "the speed, cant deficiency, steady Q/P and offload); a warning names them ([run] allow_unsafe)",
+    )
     p.add_argument("--example", action="store_true", help="print a small, documented example configuration")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a summary object at the end")
@@ -96,6 +103,8 @@ def run(args) -> int:
     if not args.config:
         raise VbiInputError("expected CONFIG.toml (or --example)", field="config")
     cfg = load_config(args.config)
+    if args.allow_unsafe:
+        cfg = cfg.updated({"run": {"allow_unsafe": True}})
     out = args.out or f"vbi_out/{cfg.campaign.name}"
     workers = args.workers if args.workers is not None else default_workers()
     try:

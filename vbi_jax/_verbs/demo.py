@@ -29,6 +29,13 @@ def add_parser(sub):
     p.add_argument("--vehicles", type=int, default=10, help="number of vehicles (default 10)")
     p.add_argument("--speed", type=float, default=120.0, help="train speed, km/h, in (0, 500] (default 120)")
     p.add_argument("--conventional", action="store_true", help="also run the bridge-only analyses (0 and 0.3 Q_k)")
+    p.add_argument(
+        "--allow-unsafe",
+        action="store_true",
+        help="run a speed at which the train's steady curving on the curve already exceeds the derailment "
+        "(0.8) or offload (0.6) limit or lifts a wheel (otherwise refused before compute with the cant "
+        "deficiency, steady Q/P and offload); a warning gives the same figures",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--no-progress", action="store_true", help="no progress display (on stderr) while it works")
     p.set_defaults(func=run)
@@ -39,7 +46,8 @@ def run(args) -> int:
     # the subpackages load here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
     from ..ground import synthetic_ground_motion
     from ..metrics import SafetyLimits
-    from ..scenario import MAX_PGA_G, MAX_SPEED_KMH
+    from ..bridge import BridgeSpec
+    from ..scenario import MAX_PGA_G, MAX_SPEED_KMH, check_steady_curving
     from ..studies import coupled_seismic_study, wheel_name
 
     # the campaign's ranges, checked before any compute
@@ -51,6 +59,8 @@ def run(args) -> int:
         raise VbiInputError(
             f"expected a speed in (0, {MAX_SPEED_KMH:g}] km/h, got {args.speed:g} km/h", field="--speed"
         )
+    # the train's steady curving at the speed, before compute: a run that starts beyond a limit is refused
+    check_steady_curving(BridgeSpec(), [args.speed], allow_unsafe=args.allow_unsafe, field="--speed")
     t0 = time.perf_counter()
     motion = synthetic_ground_motion(seed=args.seed, pga_horizontal=args.pga * GRAVITY)
     s = coupled_seismic_study(

@@ -21,6 +21,12 @@ def add_parser(sub):
     p.add_argument(
         "--json", action="store_true", help="print a list of {measure, parameter, value, gradient, finite_difference}"
     )
+    p.add_argument(
+        "--allow-unsafe",
+        action="store_true",
+        help="run a speed at which the train's steady curving on the curve already exceeds the derailment "
+        "(0.8) or offload (0.6) limit or lifts a wheel (otherwise refused before compute with the figures)",
+    )
     p.add_argument("--example", action="store_true", help="print a small, documented example configuration")
     p.set_defaults(func=run)
     return p
@@ -35,7 +41,7 @@ def run(args) -> int:
         return 0
     if not args.config:
         raise VbiInputError("expected CONFIG.toml (or --example)", field="config")
-    df = run_sensitivity(load_sensitivity_config(args.config), check_fd=args.check_fd)
+    df = run_sensitivity(load_sensitivity_config(args.config), check_fd=args.check_fd, allow_unsafe=args.allow_unsafe)
     if args.json:
         keep = ["measure", "parameter", "value", "gradient", "finite_difference"]
         rows = [

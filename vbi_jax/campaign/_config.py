@@ -83,8 +83,15 @@ class CampaignConfig:
         return CampaignConfig.from_tables(tables, source=self.source, base_dir=self.base_dir)
 
     def public(self) -> dict:
-        """The tables as given (a copy): what the results folder stores."""
-        return copy.deepcopy(self.tables)
+        """The tables as given (a copy): what the results folder stores, without `[run] allow_unsafe` (how one
+        invocation treats the check before compute, not part of the campaign: a resume need not repeat it)."""
+        tables = copy.deepcopy(self.tables)
+        run = tables.get("run")
+        if isinstance(run, dict) and "allow_unsafe" in run:
+            del run["allow_unsafe"]
+            if not run:
+                del tables["run"]
+        return tables
 
     def evaluation(self) -> EN14363Evaluation:
         """The `vbi_jax.metrics.EN14363Evaluation` of `[safety]` (its defaults without one): `en14363`."""

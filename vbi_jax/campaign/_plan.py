@@ -1,6 +1,7 @@
 """A campaign's plan, decided without JAX: its scenario table, the order it runs in, how chunks run and how
 large they are, which rows of a chunk run in shared-schedule batches, and whether each earthquake acts on
-the run.
+the run; and the one check that computes before the campaign does: the train's steady curving at each of
+its speeds (`check_scenario_speeds`).
 
 Scenarios whose coupled systems are identical (`scenario_group`) share their earthquake-free run; the
 campaign stores and chunks them grouped, by arrival time within a group (`order_for_sharing`). On a CPU a
@@ -23,7 +24,7 @@ import pandas as pd
 from .._errors import VbiInputError
 from .._status import Status
 from ..ground import survey_record_folder
-from ..scenario import DEFAULT_SCENARIO, PARAMETER_COLUMNS, complete_row, record_folders
+from ..scenario import DEFAULT_SCENARIO, PARAMETER_COLUMNS, check_steady_curving, complete_row, record_folders
 from ..scenario import sample_scenarios, scenario_grid, scenarios_from_file
 from ._config import as_config
 
@@ -313,3 +314,45 @@ def check_arrivals(cfg, scenarios: pd.DataFrame, inputs: CampaignInputs) -> None
         )
     if len(bad) == len(problems):
         raise VbiInputError(f"no scenario can run; first problem: {bad[0]}", source=cfg.source, field="scenarios")
+
+
+def scenario_speeds(scenarios: pd.DataFrame) -> np.ndarray:
+    """The distinct speeds a campaign runs at.
+
+    Arguments:
+        scenarios: the scenario table.
+
+    Returns:
+        Its `speed_kmh` values (a missing column or value: `DEFAULT_SCENARIO`'s, as the rows run), rounded
+        to 0.1 km/h, without the speeds that are not > 0 (`scenario_problems` reports those rows), sorted.
+    """
+    default = float(DEFAULT_SCENARIO["speed_kmh"])
+    col = scenarios["speed_kmh"] if "speed_kmh" in scenarios.columns else pd.Series(default, index=scenarios.index)
+    v = pd.to_numeric(col, errors="coerce").fillna(default).to_numpy(dtype=float)
+    return np.unique(np.round(v[np.isfinite(v) & (v > 0)], 1))
+
+
+def check_scenario_speeds(cfg, scenarios: pd.DataFrame, inputs: CampaignInputs) -> pd.DataFrame:
+    """Before compute: the train's steady curving on the case's curve and cant at every distinct speed of the
+    campaign (`scenario_speeds`; `vbi_jax.scenario.check_steady_curving`). A speed at which the steady state
+    already exceeds the derailment or offload limit, or lifts a wheel, is refused unless `[run]
+    allow_unsafe`; with it the campaign runs and a warning gives the same figures.
+
+    Arguments:
+        cfg: the `CampaignConfig` (or its tables).
+        scenarios: its scenario table.
+        inputs: its set-up (`prepare`): the base system (vehicle, track).
+
+    Returns:
+        The steady-curving table (one row per speed). Raises `VbiInputError` naming each unsafe speed (km/h),
+        its cant deficiency (mm), steady Q/P, offload and smallest wheel load, and how to run anyway.
+    """
+    cfg = as_config(cfg)
+    return check_steady_curving(
+        inputs.system,
+        scenario_speeds(scenarios),
+        allow_unsafe=cfg.run.allow_unsafe,
+        override="set [run] allow_unsafe = true (or vbi-jax campaign --allow-unsafe)",
+        source=cfg.source,
+        field="scenarios.speed_kmh",
+    )

@@ -27,7 +27,7 @@ from ._chunks import CampaignInputs, PrefixCache, prepare, run_chunk
 from ._config import CampaignConfig, as_config
 from ._grow import grow_campaign
 from ._plan import available_records, campaign_scenarios, check_arrivals, default_batch, default_mode
-from ._plan import order_for_sharing
+from ._plan import check_scenario_speeds, order_for_sharing
 from ..scenario import scenario_problems
 from ._store import CampaignStore
 from ._workers import run_worker_chunk, worker_pool
@@ -98,6 +98,7 @@ def run_campaign(
         with setup:
             inputs = prepare(cfg, scen)
         check_arrivals(cfg, scen, inputs)
+        check_scenario_speeds(cfg, scen, inputs)
     public = cfg.public()
     scen = grow_campaign(store, public, scen, batch)  # only n of a nested sample grew: the new rows appended
     store.initialise(public, scen, batch)

@@ -48,7 +48,9 @@ from ._table import scenario_table as scenario_table
 from ._table import scenarios_from_file as scenarios_from_file
 from ._table import validate_scenarios as validate_scenarios
 from ._steady import STEADY_COLUMNS as STEADY_COLUMNS
+from ._steady import bridge_track as bridge_track
 from ._steady import cant_deficiency as cant_deficiency
+from ._steady import check_steady_curving as check_steady_curving
 from ._steady import steady_curving as steady_curving
 from ._steady import steady_curving_text as steady_curving_text
 from ._steady import unsafe_speeds as unsafe_speeds
@@ -79,9 +81,11 @@ __all__ = [
     "ScenariosConfig",
     "SensitivityOptions",
     "base_system",
+    "bridge_track",
     "cant_deficiency",
     "check_keys",
     "check_records",
+    "check_steady_curving",
     "check_value",
     "complete_row",
     "configuration_markdown",

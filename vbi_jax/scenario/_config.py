@@ -124,12 +124,14 @@ class ScenariosConfig(_Section):
 
 @dataclasses.dataclass(frozen=True)
 class RunConfig(_Section):
-    """`[run]`: the end time and the step of every run (0: computed)."""
+    """`[run]`: the end time and the step of every run (0: computed), and whether speeds that are unsafe in
+    steady curving run (`allow_unsafe`)."""
 
     _keys: ClassVar = CAMPAIGN_SCHEMA["run"]
 
     t_end: float = 0.0  # s; 0: the slowest scenario's passage
     dt: float = 0.0  # s; 0: the production default
+    allow_unsafe: bool = False
 
 
 @dataclasses.dataclass(frozen=True)

@@ -205,6 +205,14 @@ CAMPAIGN_SCHEMA: dict[str, dict[str, Key]] = {
     "run": {
         "t_end": _f(0.0, "s", "end of every run (0: the slowest scenario's passage, last axle off the deck)", low=0.0),
         "dt": _f(0.0, "s", "time step (0: the production default, 5 ms at 60 km/h and above)", low=0.0, high=0.05),
+        "allow_unsafe": Key(
+            "bool",
+            False,
+            "-",
+            "run scenario speeds at which the train's steady curving on the case's curve already exceeds the "
+            "derailment or offload limit or lifts a wheel (false: such a campaign is refused before compute; "
+            "`vbi-jax campaign --allow-unsafe` sets it true for one run)",
+        ),
     },
     "safety": _SAFETY,
     "sensitivity": _SENS_CAMPAIGN,

@@ -4,10 +4,14 @@ earthquake) gives a run whose every outcome is that steady state's, not the eart
 
 `steady_curving(system, speeds_kmh)` solves `vbi_jax.vehicle.steady_state` for all speeds in one jitted,
 vmapped program and returns one row per speed; `unsafe_speeds` keeps the rows over a limit and
-`steady_curving_text` says each in words (the verbs' refusal and warning).
+`steady_curving_text` says each in words; `check_steady_curving` is the verbs' check: it refuses the unsafe
+speeds with those figures, or, where the user asked to run anyway, warns with them.
 """
 
 from __future__ import annotations
+
+import math
+import sys
 
 import equinox as eqx
 import jax
@@ -17,8 +21,10 @@ import pandas as pd
 
 from .._constants import GRAVITY
 from .._errors import VbiInputError
+from ..bridge import BridgeSpec
 from ..metrics import SafetyLimits, derailment_factor, offload_factor
-from ..vehicle import steady_state
+from ..track import Track
+from ..vehicle import VehicleParameters, steady_state
 
 #: the columns of `steady_curving`'s table
 STEADY_COLUMNS = (
@@ -60,16 +66,37 @@ def cant_deficiency(track, speeds) -> np.ndarray:
     return 2.0 * float(track.half_gauge) * (np.sin(equilibrium) - np.sin(float(track.cant)))
 
 
-def steady_curving(system, speeds_kmh, *, track=None, limits: SafetyLimits | None = None) -> pd.DataFrame:
+def bridge_track(spec: BridgeSpec) -> Track:
+    """The smooth track of a bridge's line 1 as `vbi_jax.coupled.build_coupled_system` lays it: radius R + e
+    (e the track's outward offset; straight for an infinite R), the track's cant and half the contact
+    distance as the half gauge.
+
+    Arguments:
+        spec: the `vbi_jax.bridge.BridgeSpec`.
+
+    Returns:
+        The `vbi_jax.track.Track`, without irregularity."""
+    tr = spec.track
+    b = 0.5 * float(tr.contact_distance)
+    R = float(spec.radius)
+    if math.isinf(R):
+        return Track.straight(half_gauge=b, cant=tr.cant)
+    return Track.curve(radius=R + float(tr.outward_offset), cant=tr.cant, half_gauge=b)
+
+
+def steady_curving(case, speeds_kmh, *, track=None, vehicle=None, limits: SafetyLimits | None = None) -> pd.DataFrame:
     """The steady curving state of the train's vehicle at each speed on the case's curve and cant (smooth
     rails, no earthquake): what every run at that speed starts from.
 
     Arguments:
-        system: a `vbi_jax.coupled.CoupledSystem` (its `train.vehicle` on its `track`, line 1 with the
-            curvature 1 / (R + e) and the cant), or a `vbi_jax.vehicle.Train` or `VehicleParameters` with
-            `track`.
+        case: a `vbi_jax.coupled.CoupledSystem` (its `train.vehicle` on its `track`, line 1 with the
+            curvature 1 / (R + e) and the cant); a `vbi_jax.bridge.BridgeSpec` (its line 1, `bridge_track`,
+            with `vehicle`); or a `vbi_jax.vehicle.Train` or `VehicleParameters` with `track`.
         speeds_kmh: the speeds (km/h), a number or a sequence; each must be > 0.
-        track: the `vbi_jax.track.Track` (only with a train or vehicle parameters; default the system's).
+        track: the `vbi_jax.track.Track` (with a train or vehicle parameters; default the system's or the
+            bridge's).
+        vehicle: the `vbi_jax.vehicle.VehicleParameters` on a `BridgeSpec` (default: the CRH380A-type
+            vehicle of `VehicleParameters()`).
         limits: the `vbi_jax.metrics.SafetyLimits` checked (default: the paper's, derailment factor 0.8,
             offload factor 0.6).
 
@@ -83,10 +110,13 @@ def steady_curving(system, speeds_kmh, *, track=None, limits: SafetyLimits | Non
         not a number > 0.
     """
     limits = SafetyLimits() if limits is None else limits
-    if hasattr(system, "train") and hasattr(system, "track"):
-        vehicle, track = system.train.vehicle, system.track if track is None else track
+    if isinstance(case, BridgeSpec):
+        vehicle = VehicleParameters() if vehicle is None else vehicle
+        track = bridge_track(case) if track is None else track
+    elif hasattr(case, "train") and hasattr(case, "track"):
+        vehicle, track = case.train.vehicle, case.track if track is None else track
     else:
-        vehicle = getattr(system, "vehicle", system)
+        vehicle = getattr(case, "vehicle", case)
         if track is None:
             raise VbiInputError("a train or vehicle parameters need the track they run on", field="track")
     kmh = np.atleast_1d(np.asarray(speeds_kmh, dtype=float)).reshape(-1)
@@ -96,7 +126,9 @@ def steady_curving(system, speeds_kmh, *, track=None, limits: SafetyLimits | Non
     if not kmh.size:
         return pd.DataFrame({c: [] for c in STEADY_COLUMNS})
     speeds = kmh / 3.6
-    Q, P = _steady_wheel_forces(vehicle, track, jnp.asarray(speeds))
+    # padded to a multiple of 8 speeds (the last repeated): few distinct programs over many campaigns
+    padded = np.concatenate([speeds, np.full(-len(speeds) % 8, speeds[-1])])
+    Q, P = (np.asarray(x)[: len(speeds)] for x in _steady_wheel_forces(vehicle, track, jnp.asarray(padded)))
     P0 = float(vehicle.nominal_wheel_load)
     qp = np.asarray(derailment_factor(Q, P)).max(axis=1)
     off = np.asarray(offload_factor(P, P0)).max(axis=1)
@@ -144,3 +176,47 @@ def steady_curving_text(row, limits: SafetyLimits | None = None) -> str:
         f"{float(row['min_wheel_load_N']) / 1e3:.1f} kN"
     )
     return text + (": a wheel loses contact" if bool(row["contact_loss"]) else "")
+
+
+def check_steady_curving(
+    case,
+    speeds_kmh,
+    *,
+    vehicle=None,
+    allow_unsafe: bool = False,
+    override: str = "pass --allow-unsafe",
+    source: str | None = None,
+    field: str | None = "speed_kmh",
+    stream=None,
+) -> pd.DataFrame:
+    """Before compute: the train's steady curving at each speed (`steady_curving`, the paper's limits); a
+    speed over a limit or with a wheel off its rail is refused, or, with `allow_unsafe`, run with a warning.
+
+    Arguments:
+        case: the `vbi_jax.coupled.CoupledSystem` of the run (its vehicle, curve and cant), or its
+            `vbi_jax.bridge.BridgeSpec` with `vehicle` (as `steady_curving`).
+        speeds_kmh: the speeds the run or campaign uses (km/h), each > 0.
+        vehicle: the `VehicleParameters` on a `BridgeSpec` (default `VehicleParameters()`).
+        allow_unsafe: run the unsafe speeds anyway (a warning on `stream` names them).
+        override: how the user asks to run anyway, named in the refusal (e.g. "pass --allow-unsafe").
+        source, field: where the speeds come from, for the error (a file and a key).
+        stream: where the warning goes (default `sys.stderr`).
+
+    Returns:
+        `steady_curving`'s table. Raises `VbiInputError` naming each unsafe speed with its cant deficiency,
+        steady derailment and offload factors and smallest wheel load, and `override`, unless
+        `allow_unsafe`."""
+    table = steady_curving(case, speeds_kmh, vehicle=vehicle)
+    unsafe = unsafe_speeds(table)
+    if not len(unsafe):
+        return table
+    lines = "\n".join(f"  {steady_curving_text(row)}" for _, row in unsafe.iterrows())
+    where = "at this speed" if len(table) == 1 else f"at {len(unsafe)} of {len(table)} speeds"
+    head = (
+        f"{where} the train's steady curving on the smooth curve already exceeds a running-safety limit, "
+        "before any earthquake (a run starts beyond it)"
+    )
+    if allow_unsafe:
+        print(f"vbi-jax: warning: {head}; run anyway as asked:\n{lines}", file=stream or sys.stderr)
+        return table
+    raise VbiInputError(f"{head}:\n{lines}\nto run anyway: {override}", source=source, field=field)

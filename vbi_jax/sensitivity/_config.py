@@ -15,6 +15,7 @@ from ..scenario import (
     ModelConfig,
     SensitivityOptions,
     check_keys,
+    check_steady_curving,
     record_folders,
     scenario_inputs,
     scenario_problems,
@@ -101,7 +102,7 @@ def load_sensitivity_config(path) -> SensitivityConfig:
     )
 
 
-def run_sensitivity(cfg: SensitivityConfig, *, check_fd: bool = False) -> pd.DataFrame:
+def run_sensitivity(cfg: SensitivityConfig, *, check_fd: bool = False, allow_unsafe: bool = False) -> pd.DataFrame:
     """The gradients of the configuration's scenario (see `sensitivities`), checked before any compute. The
     scenario's system and motion come from `vbi_jax.scenario.scenario_inputs`, as a campaign row's do.
 
@@ -109,6 +110,9 @@ def run_sensitivity(cfg: SensitivityConfig, *, check_fd: bool = False) -> pd.Dat
 
     - `cfg`: the checked configuration (`load_sensitivity_config`).
     - `check_fd`: also central finite differences on the same function (two runs per parameter).
+    - `allow_unsafe`: run a speed at which the train's steady curving already exceeds the derailment or
+      offload limit or lifts a wheel (otherwise refused: `vbi_jax.scenario.check_steady_curving`); a
+      warning gives the figures.
 
     **Returns:**
 
@@ -122,6 +126,13 @@ def run_sensitivity(cfg: SensitivityConfig, *, check_fd: bool = False) -> pd.Dat
         raise VbiInputError(prob.iloc[0], source=cfg.source, field="scenario")
     setup = scenario_setup(cfg.model, cfg.ground, cfg.base_dir, source=cfg.source)
     inputs = scenario_inputs(row.iloc[0], setup)
+    check_steady_curving(
+        inputs.system,
+        [float(inputs.system.train.speed) * 3.6],
+        allow_unsafe=allow_unsafe,
+        source=cfg.source,
+        field="scenario.speed_kmh",
+    )
     s = cfg.sensitivity
     for nm in s.parameters:
         parameter(nm, inputs.system)
