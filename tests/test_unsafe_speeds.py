@@ -85,3 +85,24 @@ def test_the_config_key_is_the_same_override(tiny):
     assert cfg.run.allow_unsafe and "run" in cfg.public() and "allow_unsafe" not in cfg.public()["run"]
     with pytest.raises(VbiInputError, match="allow_unsafe: expected"):
         load_config(tiny / "campaign.toml").updated({"run": {"allow_unsafe": "yes"}})
+
+
+@pytest.mark.parametrize(
+    "old, new, message",
+    [
+        ("pga_g = 0.1", "pga_g = 50.0", "expected a finite target PGA in (0, 2] g"),
+        ("speed_kmh = 120.0", "speed_kmh = -250.0", "expected a finite speed in (0, 500] km/h"),
+        ("speed_kmh = 120.0", "speed_kmh = 250.0", "250 km/h: cant deficiency"),
+    ],
+)
+def test_the_sensitivity_verb_checks_the_same_ranges_and_the_steady_state(old, new, message, tmp_path, capsys):
+    from vbi_jax.sensitivity import EXAMPLE_SENSITIVITY_CONFIG
+
+    assert old in EXAMPLE_SENSITIVITY_CONFIG
+    cfg = tmp_path / "sensitivity.toml"
+    cfg.write_text(EXAMPLE_SENSITIVITY_CONFIG.replace(old, new))
+    assert cli.main(["sensitivity", str(cfg)]) == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert message in err
+    if "cant deficiency" in message:
+        assert "scenario.speed_kmh" in err and "pass --allow-unsafe" in err
