@@ -93,7 +93,7 @@ def test_critical_wheel_histories_are_the_peaks(lifted, tmp_path):
     # the demo's figure shows the Q/P and offload histories of the wheels that reached the peaks: with a
     # history at every step, their maxima are the in-loop peaks (a second evaluation of the same forces)
     from vbi_jax.studies import critical_wheels, wheel_name
-    from vbi_jax.studies._coupled import _history_frame, _plot_histories
+    from vbi_jax.studies._coupled import _history_frame, _plot_histories, wheel_column
 
     system, t_arrival, _ = lifted
     acc = np.zeros((3, 200))
@@ -111,10 +111,13 @@ def test_critical_wheel_histories_are_the_peaks(lifted, tmp_path):
     hist = _history_frame(res, system)
     for key in ("derailment", "offload"):
         v, k = crit[key]
-        col = f"{key}_car{v}_wheel{k}"
+        col = f"{key}_{wheel_column(v, k)}"
         peaks = np.asarray(getattr(res.peaks, key))
         assert peaks[v - 1, k - 1] == peaks.max()
         np.testing.assert_allclose(hist[col].max(), peaks.max(), rtol=1e-12)
     assert wheel_name(1, 4) == "vehicle 1, wheelset 2, right wheel"
+    assert wheel_column(1, 4) == "vehicle1_wheelset2_right" and wheel_column(3, 7) == "vehicle3_wheelset4_left"
+    # one numbering: every history column that names a vehicle or a wheel names it as wheel_name does
+    assert not [c for c in hist.columns if "car" in c.replace("carbody", "") or "wheel" in c and "wheelset" not in c]
     _plot_histories(hist, tmp_path / "h.png", "test", last=True)
     assert (tmp_path / "h.png").stat().st_size > 10_000

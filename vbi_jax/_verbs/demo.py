@@ -45,10 +45,9 @@ def add_parser(sub):
 def run(args) -> int:
     # the subpackages load here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
     from ..ground import synthetic_ground_motion
-    from ..metrics import SafetyLimits
     from ..bridge import BridgeSpec
     from ..scenario import MAX_PGA_G, MAX_SPEED_KMH, check_steady_curving
-    from ..studies import coupled_seismic_study, wheel_name
+    from ..studies import coupled_seismic_study
 
     # the campaign's ranges, checked before any compute
     if args.vehicles < 1:
@@ -71,70 +70,113 @@ def run(args) -> int:
         conventional=args.conventional,
         progress=not args.no_progress,
     )
+    summary = demo_summary(s, args, time.perf_counter() - t0)
+    if args.json:
+        print(dumps(summary))
+    else:
+        print("\n".join(demo_lines(summary)))
+    return 0
+
+
+#: the demo's peaks beside their limits: label, the study's summary key (the same in summary.json and in
+#: the demo's JSON), the `SafetyLimits` field, unit, the key that says where (a wheel, or a vehicle)
+CHECKS = (
+    ("peak derailment factor Q/P", "peak_derailment_factor", "derailment_factor", "", "peak_derailment_factor_where"),
+    ("peak offload factor dP/P0", "peak_offload_factor", "offload_factor", "", "peak_offload_factor_where"),
+    (
+        "peak car-body acceleration, vertical",
+        "peak_carbody_acc_vertical_ms2",
+        "car_body_acc_vertical",
+        "m/s2",
+        "peak_carbody_acc_vertical_vehicle",
+    ),
+    (
+        "peak car-body acceleration, lateral",
+        "peak_carbody_acc_lateral_ms2",
+        "car_body_acc_lateral",
+        "m/s2",
+        "peak_carbody_acc_lateral_vehicle",
+    ),
+)
+
+#: the bridge's peaks and the run's health: label, the study's summary key, unit, format
+BRIDGE_LINES = (
+    ("peak midspan vertical displacement", "peak_midspan_vertical_mm", "mm", ".3g"),
+    ("peak midspan radial displacement", "peak_midspan_radial_mm", "mm", ".3g"),
+    ("peak deck vertical displacement", "peak_deck_vertical_mm", "mm", ".3g"),
+    ("largest wheel-rail constraint residual", "max_constraint_residual_m", "m", ".2g"),
+)
+
+
+def demo_summary(s: dict, args, total_wall_s: float) -> dict:
+    """The demo's summary from the study's (`coupled_seismic_study`, what it writes to summary.json): every
+    value under the study's key, each check's value the train's peak that summary.json holds.
+
+    Arguments:
+        s: the study's summary.
+        args: the demo's parsed arguments (seed, pga, speed, out).
+        total_wall_s: the demo's wall time (s).
+
+    Returns:
+        The summary (a dict, as `--json` prints it)."""
+    # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
+    from ..metrics import SafetyLimits
+
     lim = SafetyLimits()
-
-    def worst(key):  # every limit over every vehicle (each vehicle's value its worst wheel's), naming which
-        values = [float(v) for v in s[key]]
-        i = max(range(len(values)), key=lambda j: values[j] if values[j] == values[j] else float("-inf"))
-        return values[i], i + 1
-
+    n = s["n_vehicles"]
     checks = []
-    for name, key, limit, unit in (
-        ("peak derailment factor Q/P", "peak_derailment_factor_per_vehicle", lim.derailment_factor, ""),
-        ("peak offload factor dP/P0", "peak_offload_factor_per_vehicle", lim.offload_factor, ""),
-        (
-            "peak car-body acceleration, vertical",
-            "peak_carbody_acc_vertical_all_ms2",
-            lim.car_body_acc_vertical,
-            "m/s2",
-        ),
-        ("peak car-body acceleration, lateral", "peak_carbody_acc_lateral_all_ms2", lim.car_body_acc_lateral, "m/s2"),
-    ):
-        v, veh = worst(key)
-        where = f"vehicle {veh} of {len(s[key])}"
-        factor = key.split("_factor")[0].replace("peak_", "") if "_factor_" in key else None
-        if factor and f"peak_{factor}_factor_wheel" in s:  # the wheel, too (its vehicle is the worst one's)
-            where = (
-                wheel_name(s[f"peak_{factor}_factor_vehicle"], s[f"peak_{factor}_factor_wheel"])
-                + f" (of {len(s[key])} vehicles)"
-            )
-        checks.append((f"{name}, {where}", v, float(limit), unit))
+    for name, key, limit, unit, where_key in CHECKS:
+        where = s.get(where_key)
+        where = f"vehicle {where}" if isinstance(where, int) else str(where)
+        value, bound = float(s[key]), float(getattr(lim, limit))
+        checks.append(
+            {
+                "metric": f"{name}, {where} (of {n} vehicles)",
+                "key": key,
+                "value": value,
+                "limit": bound,
+                "unit": unit,
+                "exceeded": bool(value > bound),
+            }
+        )
     summary = {
         "ground_motion": f"synthetic Clough-Penzien, seed {args.seed}, PGA {args.pga} g horizontal",
-        "n_vehicles": s["n_vehicles"],
+        "n_vehicles": n,
         "n_modes": s["n_modes"],
         "speed_kmh": args.speed,
-        "checks": [{"metric": m, "value": v, "limit": L, "unit": u, "exceeded": bool(v > L)} for m, v, L, u in checks],
-        "peak_midspan_vertical_mm": s["peak_midspan_vertical_mm"],
-        "peak_midspan_radial_mm": s["peak_midspan_radial_mm"],
-        "peak_deck_vertical_mm": s["peak_deck_vertical_mm"],
-        "max_constraint_residual_m": s["max_constraint_residual_m"],
+        "checks": checks,
+        **{key: s[key] for _, key, _, _ in BRIDGE_LINES},
         "status": s["status"],
         "run_wall_time_s": s["wall_time_s"],
-        "total_wall_time_s": time.perf_counter() - t0,
+        "total_wall_time_s": total_wall_s,
         "out": args.out,
     }
     if "total_amplitude_mm" in s:
         summary["total_amplitude_midspan_mm"] = s["total_amplitude_mm"]
-    if args.json:
-        print(dumps(summary))
-    else:
-        print(
-            f"vbi-jax demo: {s['n_vehicles']} vehicles at {args.speed:g} km/h on the reference curved bridge "
-            f"(R = 750 m), {s['n_modes']} modes, {summary['ground_motion']}"
-        )
-        for c in summary["checks"]:
-            flag = "EXCEEDED" if c["exceeded"] else "ok"
-            print(f"  {c['metric']}: {c['value']:.3f} {c['unit']} (limit {c['limit']:g}) {flag}")
-        for k in (
-            "peak_midspan_vertical_mm",
-            "peak_midspan_radial_mm",
-            "peak_deck_vertical_mm",
-            "max_constraint_residual_m",
-            "status",
-        ):
-            v = summary[k]
-            print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")  # meaningful digits
-        print(f"  wall time: {summary['total_wall_time_s']:.1f} s (run incl. compilation {s['wall_time_s']:.1f} s)")
-        print(f"  figures and tables: {args.out}")
-    return 0
+    return summary
+
+
+def demo_lines(summary: dict) -> list[str]:
+    """The demo's printed report of `demo_summary`'s summary: formatted lines, each value with its unit.
+
+    Arguments:
+        summary: `demo_summary`'s summary.
+
+    Returns:
+        The lines (str)."""
+    lines = [
+        f"vbi-jax demo: {summary['n_vehicles']} vehicles at {summary['speed_kmh']:g} km/h on the reference curved "
+        f"bridge (R = 750 m), {summary['n_modes']} modes, {summary['ground_motion']}"
+    ]
+    for c in summary["checks"]:
+        flag = "EXCEEDED" if c["exceeded"] else "ok"
+        unit = f" {c['unit']}" if c["unit"] else ""
+        lines.append(f"  {c['metric']}: {c['value']:.3f}{unit} (limit {c['limit']:g}) {flag}")
+    for label, key, unit, fmt in BRIDGE_LINES:
+        lines.append(f"  {label}: {summary[key]:{fmt}} {unit}")
+    lines.append(f"  status: {summary['status']}")
+    lines.append(
+        f"  wall time: {summary['total_wall_time_s']:.1f} s (run incl. compilation {summary['run_wall_time_s']:.1f} s)"
+    )
+    lines.append(f"  figures and tables: {summary['out']} (summary.json: the same peaks under the same keys)")
+    return lines

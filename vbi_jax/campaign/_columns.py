@@ -47,8 +47,8 @@ RESULT_COLUMNS = {
     "low-passed wheel forces (-)",
     "yq_en14363_max": "the train's largest yq_en14363 (-)",
     "yq_en14363_vehicle": "its vehicle (1..n)",
-    "yq_en14363_wheel": "its wheel (1..8: 2 x wheelset + side - 1, wheelsets from the front, side 1 the "
-    "left, 2 the right wheel)",
+    "yq_en14363_wheel": "its wheel (1..8: 2 (wheelset - 1) + side, wheelsets 1-4 from the front, side 1 the "
+    "left, 2 the right wheel: wheel 6 is wheelset 3's right wheel)",
     "yq_en14363_time_s": "when it occurred (s; 0 = first axle on the deck)",
     "yq_en14363_position_m": "where: the wheel's track arc length at that time (m from the deck entry; the "
     "window covers the window_m behind it)",

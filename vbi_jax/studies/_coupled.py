@@ -5,6 +5,7 @@ analysis beside it for the damping effect of the train (Figure 14's three approa
 from __future__ import annotations
 
 import hashlib
+import re
 import time
 
 import jax
@@ -34,10 +35,10 @@ PAPER_VALUES = {
 def _en14363_summary(res) -> dict:
     """The EN 14363-style evaluation of the run beside the paper's peaks (see docs/safety_evaluation.md):
     `peak_derailment_factor_en14363` (max of the 2 m sliding mean of Y/Q from the 20 Hz low-passed wheel
-    forces; `_per_vehicle`, and the `_vehicle` and `_wheel` (1-based), `_time_s` and `_position_m` (track
-    arc length from the deck entry) of the peak), `peak_offload_factor_sliding_mean` (the offload factor's
-    2 m sliding mean, our choice; `_per_vehicle`), `flange_climb` (a wheel above Nadal's limit over more
-    than 2 m), `nadal_limit`, `nadal_distance_max_m`."""
+    forces; `_per_vehicle`, and the `_vehicle` and `_wheel` (1-based), the wheel's `wheel_name` (`_where`),
+    `_time_s` and `_position_m` (track arc length from the deck entry) of the peak),
+    `peak_offload_factor_sliding_mean` (the offload factor's 2 m sliding mean, our choice; `_per_vehicle`),
+    `flange_climb` (a wheel above Nadal's limit over more than 2 m), `nadal_limit`, `nadal_distance_max_m`."""
     sd = res.en14363
     if sd is None:
         return {}
@@ -47,6 +48,7 @@ def _en14363_summary(res) -> dict:
         "peak_derailment_factor_en14363_per_vehicle": [float(x) for x in np.asarray(sd.yq).max(axis=1)],
         "peak_derailment_factor_en14363_vehicle": w["vehicle"] + 1,
         "peak_derailment_factor_en14363_wheel": w["wheel"] + 1,
+        "peak_derailment_factor_en14363_where": wheel_name(w["vehicle"] + 1, w["wheel"] + 1),
         "peak_derailment_factor_en14363_time_s": w["time_s"],
         "peak_derailment_factor_en14363_position_m": w["position_m"],
         "peak_offload_factor_sliding_mean": float(np.max(sd.offload)),
@@ -58,7 +60,10 @@ def _en14363_summary(res) -> dict:
 
 
 def _peaks_summary(system, res) -> dict:
-    """The paper's peaks (instantaneous maxima) of a coupled run, then `_en14363_summary`'s beside them."""
+    """The paper's peaks (instantaneous maxima) of a coupled run, then `_en14363_summary`'s beside them. Each
+    is the train's (the largest over its vehicles), with the vehicle or wheel that reached it (`_vehicle`,
+    `_wheel`, 1-based, and `_where`, its `wheel_name`) and, for the per-vehicle peaks, every vehicle's
+    (`_per_vehicle`)."""
     pk = res.peaks
     return {
         "peak_derailment_factor": float(np.max(pk.derailment)),
@@ -76,10 +81,8 @@ def _peaks_summary(system, res) -> dict:
             (abs(float(pk.midspan_radial_max)) + abs(float(pk.midspan_radial_min))) * 1e3
         ),
         "peak_deck_vertical_mm": float(pk.deck_vertical) * 1e3,
-        "peak_carbody_acc_vertical_ms2": float(pk.car_acc_vertical[0]),
-        "peak_carbody_acc_lateral_ms2": float(pk.car_acc_lateral[0]),
-        "peak_carbody_acc_vertical_all_ms2": [float(x) for x in np.asarray(pk.car_acc_vertical)],
-        "peak_carbody_acc_lateral_all_ms2": [float(x) for x in np.asarray(pk.car_acc_lateral)],
+        **_train_peak("peak_carbody_acc_vertical", pk.car_acc_vertical, "_ms2"),
+        **_train_peak("peak_carbody_acc_lateral", pk.car_acc_lateral, "_ms2"),
         "peak_derailment_factor_per_vehicle": [float(x) for x in np.asarray(pk.derailment).max(axis=1)],
         "peak_offload_factor_per_vehicle": [float(x) for x in np.asarray(pk.offload).max(axis=1)],
         "min_wheel_load_kN": float(np.min(pk.min_wheel_load)) / 1e3,
@@ -94,7 +97,20 @@ def _peaks_summary(system, res) -> dict:
             for k, vk in critical_wheels(res).items()
             for i, what in enumerate(("vehicle", "wheel"))
         },
+        **{f"peak_{k}_factor_where": wheel_name(*vk) for k, vk in critical_wheels(res).items()},
         **_en14363_summary(res),
+    }
+
+
+def _train_peak(key: str, per_vehicle, unit: str) -> dict:
+    """The train's peak of a per-vehicle peak (`key` + `unit`), its vehicle (`key` + "_vehicle", 1-based, the
+    first of equal ones) and every vehicle's (`key` + "_per_vehicle" + `unit`)."""
+    v = np.asarray(per_vehicle, dtype=float)
+    i = int(np.nanargmax(np.where(np.isfinite(v), v, -np.inf)))
+    return {
+        f"{key}{unit}": float(v[i]),
+        f"{key}_vehicle": i + 1,
+        f"{key}_per_vehicle{unit}": [float(x) for x in v],
     }
 
 
@@ -102,6 +118,21 @@ def wheel_name(vehicle: int, wheel: int) -> str:
     """A wheel by its place: vehicle and wheel 1-based (wheel k = 2 (wheelset - 1) + side + 1, side 0 the
     left wheel, on the +y side), e.g. "vehicle 7, wheelset 3, right wheel"."""
     return f"vehicle {vehicle}, wheelset {(wheel - 1) // 2 + 1}, {'left' if (wheel - 1) % 2 == 0 else 'right'} wheel"
+
+
+def wheel_column(vehicle: int, wheel: int) -> str:
+    """`wheel_name`'s wheel as a column name, e.g. "vehicle7_wheelset3_right" (vehicle and wheel 1-based)."""
+    return f"vehicle{vehicle}_wheelset{(wheel - 1) // 2 + 1}_{'left' if (wheel - 1) % 2 == 0 else 'right'}"
+
+
+#: `wheel_column`'s name read back: vehicle, wheelset, side
+_WHEEL_COLUMN = re.compile(r"vehicle(\d+)_wheelset(\d+)_(left|right)")
+
+
+def _wheel_of_column(column: str) -> tuple[int, int]:
+    """(vehicle, wheel), 1-based, of a column that names a wheel as `wheel_column` does."""
+    m = _WHEEL_COLUMN.search(column)
+    return int(m.group(1)), 2 * (int(m.group(2)) - 1) + (1 if m.group(3) == "left" else 2)
 
 
 def critical_wheels(res) -> dict:
@@ -117,9 +148,12 @@ def critical_wheels(res) -> dict:
 
 
 def _history_frame(res, system=None) -> pd.DataFrame:
-    """The saved histories as a table; with `system`, also the derailment factor Q/P and the offload
-    factor of the critical wheels (`critical_wheels`), columns `derailment_car{v}_wheel{k}` and
-    `offload_car{v}_wheel{k}` (sampled as the history is; the peaks are every step's)."""
+    """The saved histories as a table, vehicles and wheels named as `wheel_name` does: the deck midspan,
+    each vehicle's car-body accelerations (`vehicle{v}_carbody_acc_vertical_ms2`, `_lateral_ms2`), the
+    forces on the leading left wheel of vehicle 1 (`vehicle1_wheelset1_left_normal_kN`, `_lateral_kN`); with
+    `system`, also the derailment factor Q/P and the offload factor of the critical wheels
+    (`critical_wheels`), columns `derailment_` and `offload_` + `wheel_column` (e.g.
+    `derailment_vehicle7_wheelset3_right`; sampled as the history is; the peaks are every step's)."""
     h = res.history
     df = pd.DataFrame(
         {
@@ -131,18 +165,20 @@ def _history_frame(res, system=None) -> pd.DataFrame:
     acc_v, acc_l = np.asarray(h["car_acc_vertical"]), np.asarray(h["car_acc_lateral"])
     P, Q = np.asarray(h["wheel_load"]), np.asarray(h["lateral_force"])
     for j in range(acc_v.shape[1]):
-        df[f"car{j + 1}_acc_vertical_ms2"] = acc_v[:, j]
-        df[f"car{j + 1}_acc_lateral_ms2"] = acc_l[:, j]
-    # the paper's Figure 16 (e, f): wheel 2 (inner, here the left wheel of the leading wheelset) of vehicle 1
-    df["car1_wheel2_normal_kN"] = P[:, 0, 0] / 1e3
-    df["car1_wheel2_lateral_kN"] = Q[:, 0, 0] / 1e3
+        df[f"vehicle{j + 1}_carbody_acc_vertical_ms2"] = acc_v[:, j]
+        df[f"vehicle{j + 1}_carbody_acc_lateral_ms2"] = acc_l[:, j]
+    # the paper's Figure 16 (e, f): the inner wheel of vehicle 1's leading wheelset (the paper's "wheel 2"),
+    # the left one on this left-hand curve
+    lead = wheel_column(1, 1)
+    df[f"{lead}_normal_kN"] = P[:, 0, 0] / 1e3
+    df[f"{lead}_lateral_kN"] = Q[:, 0, 0] / 1e3
     if system is not None:
         crit = critical_wheels(res)
         v, k = crit["derailment"]
-        df[f"derailment_car{v}_wheel{k}"] = np.asarray(derailment_factor(Q[:, v - 1, k - 1], P[:, v - 1, k - 1]))
+        df[f"derailment_{wheel_column(v, k)}"] = np.asarray(derailment_factor(Q[:, v - 1, k - 1], P[:, v - 1, k - 1]))
         v, k = crit["offload"]
         P0 = float(system.train.vehicle.nominal_wheel_load)
-        df[f"offload_car{v}_wheel{k}"] = np.asarray(offload_factor(P[:, v - 1, k - 1], P0))
+        df[f"offload_{wheel_column(v, k)}"] = np.asarray(offload_factor(P[:, v - 1, k - 1], P0))
     return df
 
 
@@ -329,7 +365,9 @@ def _plot_histories(hist, path, title, last=False):
     lim = SafetyLimits()
     pyplot = plt()
     cars = [1] + (
-        [int(c.split("_")[0][3:]) for c in hist.columns if c.endswith("_acc_vertical_ms2")][-1:] if last else []
+        [int(c.split("_")[0][len("vehicle") :]) for c in hist.columns if c.endswith("_carbody_acc_vertical_ms2")][-1:]
+        if last
+        else []
     )
     fig, ax = pyplot.subplots(4, 2, figsize=(11, 10.5))
     ax[0, 0].plot(hist.time_s, hist.midspan_vertical_mm, lw=0.8)
@@ -337,8 +375,8 @@ def _plot_histories(hist, path, title, last=False):
     ax[0, 1].plot(hist.time_s, hist.midspan_radial_mm, lw=0.8)
     ax[0, 1].set_ylabel("midspan radial (mm)")
     for c in sorted(set(cars)):
-        ax[1, 0].plot(hist.time_s, hist[f"car{c}_acc_vertical_ms2"], lw=0.6, label=f"vehicle {c}")
-        ax[1, 1].plot(hist.time_s, hist[f"car{c}_acc_lateral_ms2"], lw=0.6, label=f"vehicle {c}")
+        ax[1, 0].plot(hist.time_s, hist[f"vehicle{c}_carbody_acc_vertical_ms2"], lw=0.6, label=f"vehicle {c}")
+        ax[1, 1].plot(hist.time_s, hist[f"vehicle{c}_carbody_acc_lateral_ms2"], lw=0.6, label=f"vehicle {c}")
     _limit_lines(ax[1, 0], lim.car_body_acc_vertical, f"limit +/-{lim.car_body_acc_vertical:g} m/s2", both=True)
     _limit_lines(ax[1, 1], lim.car_body_acc_lateral, f"limit +/-{lim.car_body_acc_lateral:g} m/s2", both=True)
     ax[1, 0].set_ylabel("car body vertical (m/s2)")
@@ -346,23 +384,24 @@ def _plot_histories(hist, path, title, last=False):
     ax[1, 0].legend(fontsize=7)
     ax[1, 1].legend(fontsize=7)
     for a, prefix, limit, label in (
-        (ax[2, 0], "derailment_car", lim.derailment_factor, "derailment factor Q/P"),
-        (ax[2, 1], "offload_car", lim.offload_factor, "offload factor dP/P0"),
+        (ax[2, 0], "derailment_vehicle", lim.derailment_factor, "derailment factor Q/P"),
+        (ax[2, 1], "offload_vehicle", lim.offload_factor, "offload factor dP/P0"),
     ):
         col = next((c for c in hist.columns if c.startswith(prefix)), None)
         if col is None:
             a.set_visible(False)
             continue
-        v, k = (int(x) for x in col[len(prefix) :].split("_wheel"))
+        v, k = _wheel_of_column(col)
         a.plot(hist.time_s, hist[col], lw=0.6, label="critical wheel")
         _limit_lines(a, limit, f"limit {limit:g}")
         a.set_ylabel(label)
         a.set_title(f"critical wheel: {wheel_name(v, k)}", fontsize=8)
         a.legend(fontsize=7)
-    ax[3, 0].plot(hist.time_s, hist.car1_wheel2_normal_kN, lw=0.6)
+    lead = wheel_column(1, 1)
+    ax[3, 0].plot(hist.time_s, hist[f"{lead}_normal_kN"], lw=0.6)
     ax[3, 0].set_ylabel("wheel normal force (kN)")
     ax[3, 0].set_title(f"{wheel_name(1, 1)} (the paper's Figure 16)", fontsize=8)
-    ax[3, 1].plot(hist.time_s, hist.car1_wheel2_lateral_kN, lw=0.6)
+    ax[3, 1].plot(hist.time_s, hist[f"{lead}_lateral_kN"], lw=0.6)
     ax[3, 1].set_ylabel("wheel lateral force (kN)")
     ax[3, 1].set_title(f"{wheel_name(1, 1)} (the paper's Figure 16)", fontsize=8)
     for a in ax[-1]:
