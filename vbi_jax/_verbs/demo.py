@@ -131,7 +131,7 @@ def demo_summary(s: dict, args, total_wall_s: float) -> dict:
         value, bound = float(s[key]), float(getattr(lim, limit))
         checks.append(
             {
-                "metric": f"{name}, {where} (of {n} vehicles)",
+                "metric": f"{name}, {where} (of {_vehicles(n)})",
                 "key": key,
                 "value": value,
                 "limit": bound,
@@ -165,7 +165,7 @@ def demo_lines(summary: dict) -> list[str]:
     Returns:
         The lines (str)."""
     lines = [
-        f"vbi-jax demo: {summary['n_vehicles']} vehicles at {summary['speed_kmh']:g} km/h on the reference curved "
+        f"vbi-jax demo: {_vehicles(summary['n_vehicles'])} at {summary['speed_kmh']:g} km/h on the reference curved "
         f"bridge (R = 750 m), {summary['n_modes']} modes, {summary['ground_motion']}"
     ]
     for c in summary["checks"]:
@@ -180,3 +180,8 @@ def demo_lines(summary: dict) -> list[str]:
     )
     lines.append(f"  figures and tables: {summary['out']} (summary.json: the same peaks under the same keys)")
     return lines
+
+
+def _vehicles(n: int) -> str:
+    """The count with its noun: 1 vehicle, 10 vehicles."""
+    return f"{n} vehicle" + ("" if n == 1 else "s")
