@@ -1,14 +1,16 @@
 """The steady-curving check before compute (`vbi_jax.scenario.steady_curving`) against the quasi-static balance
 of a vehicle on a canted curve: the rails' net lateral force m (V^2/R cos(cant) - g sin(cant)) (zero at the
-balance speed), equal left and right wheel loads at the balance speed, the load transfer's sign and size
-from the rigid vehicle's closed form m (V^2/R cos - g sin) h_cg / b; and the reference bridge's curve
-flagged at 250 km/h, not at 120 km/h."""
+balance speed), equal left and right wheel loads at the balance speed, the load transfer of a rigid vehicle
+(its suspension 1000 times as stiff) from the closed form m (V^2/R cos - g sin) h_cg / b and the suspended
+one's sign and size; and the reference bridge's curve flagged at 250 km/h, not at 120 km/h."""
 
 from __future__ import annotations
 
 import math
 
+import equinox as eqx
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -41,11 +43,29 @@ def table():
     return steady_curving(Train.make(PARAMS, n_vehicles=2), SPEEDS_KMH, track=TRACK)
 
 
+@eqx.filter_jit
+def _wheel_forces(params, speeds):
+    cf = jax.vmap(lambda v: steady_state(params, TRACK, v)[1])(speeds)
+    return cf.lateral, cf.wheel_load
+
+
 @pytest.fixture(scope="module")
 def forces():
-    run = jax.jit(jax.vmap(lambda v: steady_state(PARAMS, TRACK, v)[1]))
-    cf = run(np.asarray(SPEEDS_KMH) / 3.6)
-    return np.asarray(cf.lateral), np.asarray(cf.wheel_load)
+    Q, P = _wheel_forces(PARAMS, jnp.asarray(SPEEDS_KMH) / 3.6)
+    return np.asarray(Q), np.asarray(P)
+
+
+@pytest.fixture(scope="module")
+def rigid_forces():
+    """The vehicle with its suspension 1000 times as stiff: a rigid vehicle to within 2 % of its load transfer
+    (100 times: 4 %)."""
+    stiff = eqx.tree_at(
+        lambda p: (p.primary_stiffness, p.secondary_stiffness),
+        PARAMS,
+        (PARAMS.primary_stiffness * 1e3, PARAMS.secondary_stiffness * 1e3),
+    )
+    Q, P = _wheel_forces(stiff, jnp.asarray(SPEEDS_KMH) / 3.6)
+    return np.asarray(Q), np.asarray(P)
 
 
 def _mass_and_height():
@@ -75,16 +95,18 @@ def test_at_the_balance_speed_the_cant_deficiency_is_zero_and_the_sides_carry_th
     assert not table["exceeds_limits"].iloc[0]
 
 
-def test_the_load_transfer_off_balance_has_the_sign_and_size_of_the_closed_form(forces):
-    _, P = forces
+def test_the_load_transfer_off_balance_is_the_rigid_vehicles_closed_form(forces, rigid_forces):
     mass, h_cg = _mass_and_height()
     b = float(TRACK.half_gauge)
     for i, kmh in enumerate(SPEEDS_KMH[1:4], start=1):
         rigid = mass * float(unbalanced_acceleration(TRACK, kmh / 3.6)) * h_cg / b  # outer (right) minus inner
+        _, P = rigid_forces
+        np.testing.assert_allclose(P[i, 1::2].sum() - P[i, 0::2].sum(), rigid, rtol=0.03, err_msg=str(kmh))
+        # the suspended car body shifts and rolls outwards: the same sign, more than the rigid vehicle's
+        # (1.6 times at 60-160 km/h), not twice as much
+        _, P = forces
         transfer = P[i, 1::2].sum() - P[i, 0::2].sum()
-        assert np.sign(transfer) == np.sign(rigid), kmh
-        # the suspended car body shifts and rolls outwards: more than the rigid vehicle, not twice as much
-        assert 1.0 < transfer / rigid < 2.0, (kmh, transfer / rigid)
+        assert 1.2 < transfer / rigid < 2.0, (kmh, transfer / rigid)
 
 
 def test_the_cant_deficiency_is_the_closed_form():
