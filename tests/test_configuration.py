@@ -13,7 +13,7 @@ import pytest
 
 from vbi_jax._errors import VbiInputError
 from vbi_jax.campaign import load_config
-from vbi_jax.scenario import CAMPAIGN_SCHEMA, SENSITIVITY_SCHEMA, configuration_markdown, scenario_problems
+from vbi_jax.scenario import CAMPAIGN_SCHEMA, SENSITIVITY_SCHEMA, ModelConfig, configuration_markdown, scenario_problems
 from vbi_jax.sensitivity import EXAMPLE_SENSITIVITY_CONFIG, load_sensitivity_config
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
@@ -63,11 +63,15 @@ def test_schema_defaults_are_the_codes():
     }  # speed: the scenarios' speed_kmh
     spec = BridgeSpec()
     model = CAMPAIGN_SCHEMA["model"]
-    assert set(model) == set(sig) | {"max_deck_element", "pier_elements", "stiffness"}
+    assert set(model) == set(sig) | {"max_deck_element", "pier_elements", "stiffness", "bridge", "vehicle", "speed_kmh"}
     for k, v in sig.items():
         assert model[k].default == v, k
-    for k in ("max_deck_element", "pier_elements", "stiffness"):
-        assert model[k].default == getattr(spec, k), k
+    for k in ("max_deck_element", "pier_elements", "stiffness"):  # not given: the bridge file's
+        assert model[k].default is None, k
+        assert f"{getattr(spec, k)!r}".strip("'") in model[k].doc, k  # the reference's value, in its doc
+    for k in ("bridge", "vehicle", "speed_kmh"):  # not given: the reference case
+        assert model[k].default is None, k
+    assert ModelConfig().default_speed_kmh / 3.6 == inspect.signature(build_coupled_system).parameters["speed"].default
     fields = {f.name: f.default for f in dataclasses.fields(EN14363Evaluation)}
     assert {k: key.default for k, key in CAMPAIGN_SCHEMA["safety"].items()} == fields
 
@@ -229,7 +233,10 @@ def test_model_section_builds_what_the_keywords_build():
     m = ModelConfig.from_table({"n_vehicles": 2, "spectrum": "high"})
     kw = m.system_kwargs()
     assert kw["n_vehicles"] == 2 and kw["spectrum"] == "high" and "n_modes" not in kw
-    assert set(m.bridge_kwargs()) == {"max_deck_element", "pier_elements", "stiffness"}
+    assert m.bridge_kwargs() == {}  # the mesh keys not given: the bridge file's
+    given = ModelConfig.from_table({"max_deck_element": 6.0, "pier_elements": 4, "stiffness": "uncracked"})
+    assert given.bridge_kwargs() == {"max_deck_element": 6.0, "pier_elements": 4, "stiffness": "uncracked"}
+    assert not {"bridge", "vehicle", "speed_kmh", "max_deck_element"} & set(given.system_kwargs())
     assert ModelConfig.from_table({"n_modes": 12}).system_kwargs()["n_modes"] == 12
 
 

@@ -131,6 +131,7 @@ _PUBLIC = {
         "smooth_response",
         "smoothed_exceedance",
     ),
+    "scenario": ("BridgeCase", "Case", "load_bridge", "load_vehicle"),
     "verify": ("CaseResult", "registered_cases", "run_verification"),
 }
 _HOME = {name: sub for sub, names in _PUBLIC.items() for name in names}

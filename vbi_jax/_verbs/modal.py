@@ -26,7 +26,8 @@ def add_parser(sub):
         "--bridge",
         metavar="FILE.toml",
         default=None,
-        help="bridge description (TOML, layout of vbi_jax/data/reference_bridge.toml)",
+        help="bridge description (TOML, layout of vbi_jax/data/reference_bridge.toml, or an imported FE model: "
+        "an [import] table of stiffness, mass and dof_map files, with radius and [track])",
     )
     p.add_argument("--json", action="store_true", help="print a JSON object instead of a table")
     p.set_defaults(func=run)
@@ -35,19 +36,21 @@ def add_parser(sub):
 
 def run(args) -> int:
     # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
-    from ..bridge import BridgeSpec, assemble_bridge, describe_mode, modal_reduction, mode_table
+    from ..bridge import describe_mode, mode_table
+    from ..scenario import BridgeCase, load_bridge
 
-    spec = BridgeSpec.from_toml(args.bridge) if args.bridge else BridgeSpec()
+    bridge = load_bridge(args.bridge) if args.bridge else BridgeCase()
     if args.stiffness is not None:
-        spec = spec.replace(stiffness=args.stiffness)
+        bridge = bridge.with_mesh(stiffness=args.stiffness, source=args.bridge, prefix="--")
     if args.modes < 1:
         raise VbiInputError(f"expected N >= 1, got {args.modes}", field="--modes")
-    modal = modal_reduction(assemble_bridge(spec), n_modes=args.modes)
+    stiffness = "imported" if bridge.imported is not None else bridge.spec.stiffness
+    modal = bridge.modal(n_modes=args.modes)
     table = mode_table(modal)
     descriptions = [describe_mode(modal, i) for i in range(modal.n_modes)]
     if args.json:
         out = {
-            "stiffness": spec.stiffness,
+            "stiffness": stiffness,
             "periods_s": [float(x) for x in table["period_s"]],
             "frequencies_hz": [float(x) for x in table["frequency_hz"]],
             "directions": list(table["direction"]),
@@ -58,7 +61,7 @@ def run(args) -> int:
         }
         print(json.dumps(out, indent=2))
         return 0
-    print(f"bridge: {args.bridge or 'reference'}; stiffness: {spec.stiffness}; {modal.n_modes} modes")
+    print(f"bridge: {args.bridge or 'reference'}; stiffness: {stiffness}; {modal.n_modes} modes")
     print(f"{'mode':>4} {'T (s)':>8} {'f (Hz)':>8}  description")
     for i, row in table.iterrows():
         print(f"{int(row['mode']):4d} {row['period_s']:8.4f} {row['frequency_hz']:8.3f}  {descriptions[i]}")

@@ -8,6 +8,7 @@ SI units: m, kg, s, N, Pa, rad.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import sys
 from pathlib import Path
@@ -227,7 +228,9 @@ class BridgeSpec:
         names = {f.name for f in dataclasses.fields(cls)}
         for key, value in data.items():
             if key not in names:
-                raise VbiInputError(f"unknown key (expected one of {sorted(names)})", source=source, field=key)
+                raise VbiInputError(
+                    f"unknown key (expected one of {sorted(names)}){_nearest(key, names)}", source=source, field=key
+                )
             if key in sub:
                 if not isinstance(value, dict):
                     raise VbiInputError("expected a table", source=source, field=key)
@@ -280,6 +283,12 @@ class BridgeSpec:
         )
 
 
+def _nearest(word: str, options) -> str:
+    """ "; did you mean 'x'?" for the option nearest `word` (difflib), "" when none is near."""
+    near = difflib.get_close_matches(str(word), sorted(options), n=1, cutoff=0.6)
+    return f"; did you mean {near[0]!r}?" if near else ""
+
+
 def _bare(exc: VbiInputError) -> str:
     msg = str(exc)
     if exc.field is not None and msg.startswith(f"{exc.field}: "):
@@ -292,7 +301,9 @@ def _build(klass, values: dict, source: str, prefix: str):
     for key in values:
         if key not in names:
             raise VbiInputError(
-                f"unknown key (expected one of {sorted(names)})", source=source, field=f"{prefix}.{key}"
+                f"unknown key (expected one of {sorted(names)}){_nearest(key, names)}",
+                source=source,
+                field=f"{prefix}.{key}",
             )
     try:
         return klass(**values)

@@ -20,6 +20,7 @@ from ..scenario import (
     ScenariosConfig,
     SensitivityOptions,
     check_keys,
+    model_case,
     scenario_grid,
     validate_scenarios,
 )
@@ -57,9 +58,11 @@ class CampaignConfig:
         tables.setdefault("campaign", {})
         en14363 = check_config(tables, source=source)
         sens = tables.get("sensitivity")
+        model = ModelConfig.from_table(tables.get("model"))
+        model_case(model, base_dir, source=source)  # the bridge and vehicle files checked before any compute
         return cls(
             campaign=CampaignOptions.from_table(tables.get("campaign")),
-            model=ModelConfig.from_table(tables.get("model")),
+            model=model,
             ground=GroundConfig.from_table(tables.get("ground")),
             scenarios=ScenariosConfig.from_table(tables.get("scenarios")),
             run=RunConfig.from_table(tables.get("run")),

@@ -48,17 +48,19 @@ def campaign_scenarios(cfg) -> pd.DataFrame:
 
     Returns:
         The table of its `[scenarios]` section: the file it names (relative to the configuration's folder),
-        its grid, or its sample (Monte Carlo or Latin hypercube), in the order given.
+        its grid, or its sample (Monte Carlo or Latin hypercube), in the order given; where it sets no
+        `speed_kmh`, every row runs at `[model] speed_kmh` (default 120 km/h).
     """
     cfg = as_config(cfg)
     sc = cfg.scenarios
+    speed = cfg.model.default_speed_kmh
     if sc.file is not None:
         f = Path(sc.file)
         if not f.is_absolute():
             f = Path(cfg.base_dir) / f
-        return scenarios_from_file(f)
+        return scenarios_from_file(f, defaults={"speed_kmh": speed})
     if sc.grid is not None:
-        return scenario_grid(**sc.grid)
+        return scenario_grid(**{**sc.grid, "speed_kmh": sc.grid.get("speed_kmh", [speed])})
     distributions = dict(sc.distributions)
     spec = distributions.get("record")
     if isinstance(spec, Mapping) and spec.get("dist") == "all":
@@ -69,7 +71,8 @@ def campaign_scenarios(cfg) -> pd.DataFrame:
                 field="scenarios.distributions.record",
             )
         distributions["record"] = {"dist": "choice", "values": usable_records(cfg)}
-    return sample_scenarios(sc.n, distributions, seed=sc.seed, method=sc.method)
+    table = sample_scenarios(sc.n, distributions, seed=sc.seed, method=sc.method)
+    return table if "speed_kmh" in distributions else table.assign(speed_kmh=speed)
 
 
 def usable_records(cfg) -> list[str]:

@@ -22,7 +22,7 @@ from tqdm.auto import tqdm
 
 from .._errors import VbiInputError
 from .._progress import Stage
-from ..scenario import MODES, SYNTHETIC, InputCache
+from ..scenario import MODES, SYNTHETIC, InputCache, write_case_record
 from ._chunks import CampaignInputs, PrefixCache, prepare, run_chunk
 from ._config import CampaignConfig, as_config
 from ._grow import grow_campaign
@@ -112,6 +112,7 @@ def run_campaign(
     if inputs is None:
         with setup:
             inputs = prepare(cfg, scen)
+    write_case_record(out, cfg, inputs.system)  # DIR/model.json: the bridge, its modes, the train, the track
     settings = _ChunkSettings(cfg, inputs, drift_tolerance, batch, mode, share_prefix)
     if scheduler:
         executor = _DaskExecutor(settings, scheduler)

@@ -1,11 +1,21 @@
-"""Scenario stage, below the campaign and sensitivity stages (it imports neither): the keys of the
-configuration files (type, unit, default, range; checked before any compute), their typed, frozen sections,
-the scenario tables (grids, Monte Carlo and Latin hypercube samples, files, their validation), the names of
-the parameters a sensitivity differentiates with respect to, and the one function that turns a row of a
-scenario table into a coupled system and a ground motion (`scenario_inputs`).
+"""Scenario stage, below the campaign and sensitivity stages (it imports neither): the keys of the configuration
+files (type, unit, default, range; checked before any compute), their typed, frozen sections, the scenario
+tables (grids, Monte Carlo and Latin hypercube samples, files, their validation), a user's case (the bridge,
+vehicle and speed of `[model]`, `model_case`, and its record `model.json`), the names of the parameters a
+sensitivity differentiates with respect to, and the one function that turns a row of a scenario table into a
+coupled system and a ground motion (`scenario_inputs`).
 """
 
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
+from ._case import MODEL_RECORD as MODEL_RECORD
+from ._case import BridgeCase as BridgeCase
+from ._case import Case as Case
+from ._case import ImportedModel as ImportedModel
+from ._case import case_record as case_record
+from ._case import load_bridge as load_bridge
+from ._case import load_vehicle as load_vehicle
+from ._case import model_case as model_case
+from ._case import write_case_record as write_case_record
 from ._config import CampaignOptions as CampaignOptions
 from ._config import GroundConfig as GroundConfig
 from ._config import ModelConfig as ModelConfig
@@ -52,6 +62,7 @@ __all__ = [
     "DEFAULT_SCENARIO",
     "DISTRIBUTIONS",
     "MAX_PGA_G",
+    "MODEL_RECORD",
     "MAX_SPEED_KMH",
     "MODES",
     "PARAMETER_COLUMNS",
@@ -60,8 +71,11 @@ __all__ = [
     "SENSITIVITY_PARAMETERS",
     "SENSITIVITY_SCHEMA",
     "SYNTHETIC",
+    "BridgeCase",
     "CampaignOptions",
+    "Case",
     "GroundConfig",
+    "ImportedModel",
     "InputCache",
     "Key",
     "ModelConfig",
@@ -72,11 +86,15 @@ __all__ = [
     "ScenariosConfig",
     "SensitivityOptions",
     "base_system",
+    "case_record",
     "check_keys",
     "check_records",
     "check_value",
     "complete_row",
     "configuration_markdown",
+    "load_bridge",
+    "load_vehicle",
+    "model_case",
     "record_folders",
     "sample_scenarios",
     "scenario_grid",
@@ -88,4 +106,5 @@ __all__ = [
     "scenario_table",
     "scenarios_from_file",
     "validate_scenarios",
+    "write_case_record",
 ]

@@ -13,7 +13,7 @@ import dataclasses
 from collections.abc import Mapping
 from typing import ClassVar
 
-from ._schema import CAMPAIGN_SCHEMA, SENSITIVITY_SCHEMA, Key
+from ._schema import CAMPAIGN_SCHEMA, DEFAULT_SCENARIO, SENSITIVITY_SCHEMA, Key
 
 
 def _cast(key: Key, v):
@@ -54,6 +54,9 @@ class ModelConfig(_Section):
 
     _keys: ClassVar = CAMPAIGN_SCHEMA["model"]
 
+    bridge: str | None = None  # a bridge TOML; None: the reference bridge
+    vehicle: str | None = None  # a vehicle TOML; None: the CRH380A-type set
+    speed_kmh: float | None = None  # km/h; None: DEFAULT_SCENARIO's
     n_vehicles: int = 10
     spacing: float = 25.0  # m
     front_axle_arc_length: float = 0.0  # m
@@ -67,19 +70,29 @@ class ModelConfig(_Section):
     approach_length: float = 60.0  # m
     taper_length: float = 20.0  # m
     rail_transition_length: float = 3.0  # m
-    max_deck_element: float = 1.5  # m
-    pier_elements: int = 8
-    stiffness: str = "effective"
+    max_deck_element: float | None = None  # m; None: the bridge file's (the reference's 1.5)
+    pier_elements: int | None = None  # None: the bridge file's (the reference's 8)
+    stiffness: str | None = None  # None: the bridge file's (the reference's "effective")
 
-    #: the fields that describe the bridge's FE model (`BridgeSpec`), not `build_coupled_system`'s
+    #: the fields that change the bridge's FE model (`BridgeSpec`) when given, not `build_coupled_system`'s
     BRIDGE_FIELDS: ClassVar[tuple[str, ...]] = ("max_deck_element", "pier_elements", "stiffness")
+    #: the fields that name the case's files and its speed (`vbi_jax.scenario.model_case`)
+    CASE_FIELDS: ClassVar[tuple[str, ...]] = ("bridge", "vehicle", "speed_kmh")
 
     def bridge_kwargs(self) -> dict:
-        return {k: getattr(self, k) for k in self.BRIDGE_FIELDS}
+        """The bridge-mesh fields given (they override the bridge file's)."""
+        return {k: getattr(self, k) for k in self.BRIDGE_FIELDS if getattr(self, k) is not None}
+
+    @property
+    def default_speed_kmh(self) -> float:
+        """The speed of the scenarios whose table sets none (km/h): `speed_kmh`, else `DEFAULT_SCENARIO`'s."""
+        return float(DEFAULT_SCENARIO["speed_kmh"] if self.speed_kmh is None else self.speed_kmh)
 
     def system_kwargs(self) -> dict:
-        """The keyword arguments of `build_coupled_system` (n_modes only when given)."""
-        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in self.BRIDGE_FIELDS}
+        """The keyword arguments of `build_coupled_system` besides the bridge, the vehicle and the speed
+        (n_modes only when given)."""
+        skip = self.BRIDGE_FIELDS + self.CASE_FIELDS
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip}
         if out["n_modes"] is None:
             del out["n_modes"]
         return out

@@ -20,9 +20,9 @@ import numpy as np
 
 from .._constants import GRAVITY
 from .._errors import VbiInputError
-from ..bridge import BridgeSpec
-from ..coupled import build_coupled_system, with_irregularity_seed
+from ..coupled import with_irregularity_seed
 from ..ground import GroundMotion, synthetic_ground_motion
+from ._case import model_case
 from ._config import GroundConfig, ModelConfig
 from ._schema import DEFAULT_SCENARIO, SYNTHETIC
 
@@ -89,10 +89,11 @@ def check_records(folders: dict, names) -> dict:
     return bad
 
 
-def base_system(model: ModelConfig):
-    """The coupled system of `[model]` (FE model, modes, train, track; NumPy set-up)."""
-    spec = BridgeSpec().replace(**model.bridge_kwargs())
-    return build_coupled_system(spec, **model.system_kwargs())
+def base_system(model: ModelConfig, base_dir=".", *, source: str = "config"):
+    """The coupled system of `[model]` (FE model, modes, train, track; NumPy set-up): its case
+    (`model_case`: the bridge and vehicle files, relative to `base_dir`, and the default speed) with its
+    train, truncation and track options."""
+    return model_case(model, base_dir, source=source).coupled_system(**model.system_kwargs())
 
 
 def scenario_setup(
@@ -109,7 +110,7 @@ def scenario_setup(
     ground = ground or GroundConfig()
     folders = record_folders(ground, base_dir, source=source)
     return ScenarioSetup(
-        system=base_system(model),
+        system=base_system(model, base_dir, source=source),
         records=folders,
         duration_s=ground.duration_s,
         ground_dt=ground.dt,

@@ -84,6 +84,30 @@ def _i(default, unit, doc, **kw):
 
 
 _MODEL = {
+    "bridge": Key(
+        "str",
+        None,
+        "-",
+        "the bridge: a BridgeSpec TOML (layout of vbi_jax/data/reference_bridge.toml) or an imported FE model "
+        "(a TOML with an [import] table: stiffness, mass and dof_map files, damping; radius and [track]); "
+        "relative to the configuration's folder (default: the reference bridge)",
+    ),
+    "vehicle": Key(
+        "str",
+        None,
+        "-",
+        "the vehicle: a TOML of VehicleParameters' fields, absent fields at their defaults (relative to the "
+        "configuration's folder; default: the CRH380A-type set)",
+    ),
+    "speed_kmh": _f(
+        None,
+        "km/h",
+        f"the train speed of every scenario whose table sets none (a speed_kmh column wins; default: "
+        f"{DEFAULT_SCENARIO['speed_kmh']:g})",
+        low=0.0,
+        high=MAX_SPEED_KMH,
+        low_open=True,
+    ),
     "n_vehicles": _i(10, "-", "vehicles of the train (the paper: 10)", low=1),
     "spacing": _f(25.0, "m", "distance between the vehicles' centres", low=0.0, low_open=True),
     "front_axle_arc_length": _f(0.0, "m", "the first axle's track arc length at t = 0 (0: at the deck entry)"),
@@ -102,10 +126,28 @@ _MODEL = {
         3.0, "m", "beyond each deck end the rail blends to the embankment over this length", low=0.0
     ),
     "max_deck_element": _f(
-        1.5, "m", "longest deck element of the FE model (the reference bridge: 1.5)", low=0.0, low_open=True
+        None,
+        "m",
+        "longest deck element of the FE model, given: it overrides the bridge file's (default: the bridge "
+        "file's, the reference bridge's 1.5; not for an imported model)",
+        low=0.0,
+        low_open=True,
     ),
-    "pier_elements": _i(8, "-", "elements per pier", low=1),
-    "stiffness": Key("str", "effective", "-", "bridge stiffness case", choices=("effective", "uncracked")),
+    "pier_elements": _i(
+        None,
+        "-",
+        "elements per pier, given: it overrides the bridge file's (default: the bridge file's, the reference "
+        "bridge's 8; not for an imported model)",
+        low=1,
+    ),
+    "stiffness": Key(
+        "str",
+        None,
+        "-",
+        "bridge stiffness case, given: it overrides the bridge file's (default: the bridge file's, the "
+        "reference bridge's 'effective'; not for an imported model)",
+        choices=("effective", "uncracked"),
+    ),
 }
 
 _GROUND = {

@@ -58,13 +58,14 @@ _INT_COLUMNS = ("scenario_id", "seed", "irregularity_seed")
 _FLOAT_COLUMNS = ("pga_g", "scale", "incidence_deg", "arrival_time_s", "speed_kmh")
 
 
-def _complete(df: pd.DataFrame, source: str | None = None) -> pd.DataFrame:
-    """A copy of `df` with the missing standard columns at their defaults, `scenario_id` = 0..N-1 when absent,
-    standard columns first and in their dtypes (int64, str, float64), extra columns after, index reset."""
+def _complete(df: pd.DataFrame, source: str | None = None, defaults: Mapping | None = None) -> pd.DataFrame:
+    """A copy of `df` with the missing standard columns at their defaults (`defaults` over `DEFAULT_SCENARIO`),
+    `scenario_id` = 0..N-1 when absent, standard columns first and in their dtypes (int64, str, float64),
+    extra columns after, index reset."""
     out = df.reset_index(drop=True).copy()
     if "scenario_id" not in out.columns:
         out["scenario_id"] = np.arange(len(out), dtype=np.int64)
-    for col, default in DEFAULT_SCENARIO.items():
+    for col, default in {**DEFAULT_SCENARIO, **dict(defaults or {})}.items():
         if col not in out.columns:
             out[col] = default
     for col in _INT_COLUMNS:
@@ -313,16 +314,17 @@ def sample_scenarios(
 # --------------------------------------------------------------------------------------------------------------
 
 
-def scenarios_from_file(path: str | os.PathLike) -> pd.DataFrame:
+def scenarios_from_file(path: str | os.PathLike, *, defaults: Mapping | None = None) -> pd.DataFrame:
     """Read a scenario table from CSV (`.csv`) or Parquet (`.parquet`, `.pq`).
 
-    Missing standard columns take `DEFAULT_SCENARIO`; `scenario_id` numbers the rows 0..N-1 when absent;
-    extra columns are kept. An empty `pga_g` cell is NaN (use `scale`). Run `validate_scenarios` on the result
-    before computing.
+    Missing standard columns take `defaults`, else `DEFAULT_SCENARIO`; `scenario_id` numbers the rows 0..N-1
+    when absent; extra columns are kept. An empty `pga_g` cell is NaN (use `scale`). Run `validate_scenarios` on
+    the result before computing.
 
     **Arguments:**
 
     - `path`: the file.
+    - `defaults`: {column: value} for the standard columns the file lacks (e.g. `[model] speed_kmh`).
 
     **Returns:**
 
@@ -339,7 +341,7 @@ def scenarios_from_file(path: str | os.PathLike) -> pd.DataFrame:
     else:
         raise VbiInputError(f"expected a .csv or .parquet file, got {p.suffix!r}", source=str(p))
     frame.columns = [str(c).strip() for c in frame.columns]
-    return _complete(frame, source=str(p))
+    return _complete(frame, source=str(p), defaults=defaults)
 
 
 # --------------------------------------------------------------------------------------------------------------

@@ -15,6 +15,7 @@ from ..scenario import (
     ModelConfig,
     SensitivityOptions,
     check_keys,
+    model_case,
     record_folders,
     scenario_inputs,
     scenario_problems,
@@ -76,8 +77,10 @@ class SensitivityConfig:
     def from_tables(cls, tables, *, source: str = "config", base_dir: str = ".") -> "SensitivityConfig":
         """Check `tables` (a parsed TOML file) and parse it."""
         check_keys(tables, SENSITIVITY_SCHEMA, source=source)  # every table and key known, typed, in range
+        model = ModelConfig.from_table(tables.get("model"))
+        model_case(model, base_dir, source=source)  # the bridge and vehicle files checked before any compute
         return cls(
-            model=ModelConfig.from_table(tables.get("model")),
+            model=model,
             ground=GroundConfig.from_table(tables.get("ground")),
             scenario=dict(tables.get("scenario") or {}),
             sensitivity=SensitivityOptions.from_table(tables.get("sensitivity")),
@@ -115,7 +118,7 @@ def run_sensitivity(cfg: SensitivityConfig, *, check_fd: bool = False) -> pd.Dat
     The DataFrame of `sensitivities`, one row per (measure, parameter): the KS value, its gradient (per unit
     of the parameter) and, with `check_fd`, the finite difference beside it.
     """
-    row = scenario_table(pd.DataFrame([cfg.scenario]))
+    row = scenario_table(pd.DataFrame([{"speed_kmh": cfg.model.default_speed_kmh, **cfg.scenario}]))
     folders = record_folders(cfg.ground, cfg.base_dir, source=cfg.source)
     prob = scenario_problems(row, records=set(folders) | {SYNTHETIC})
     if prob.iloc[0]:

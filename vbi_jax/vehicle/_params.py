@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -44,6 +45,12 @@ _FIELDS: tuple[tuple[str, str], ...] = (
     ("traction_damping_ratio", "s"),
 )
 _SET_NAMES = ("crh380a", "manchester", "pioneer")
+
+
+def _nearest(word: str, options) -> str:
+    """ "; did you mean 'x'?" for the option nearest `word` (difflib), "" when none is near."""
+    near = difflib.get_close_matches(str(word), sorted(options), n=1, cutoff=0.6)
+    return f"; did you mean {near[0]!r}?" if near else ""
 
 
 def _arr(x):
@@ -196,7 +203,8 @@ class VehicleParameters(eqx.Module):
                 for ck, cv in val.items():
                     if ck not in cfields:
                         raise VbiInputError(
-                            f"unknown contact parameter {ck!r}; expected one of {sorted(cfields)}",
+                            f"unknown contact parameter {ck!r}; expected one of {sorted(cfields)}"
+                            + _nearest(ck, cfields),
                             source=source,
                             field=f"contact.{ck}",
                         )
@@ -204,10 +212,16 @@ class VehicleParameters(eqx.Module):
                 continue
             if key not in known:
                 raise VbiInputError(
-                    f"unknown vehicle parameter {key!r}; expected one of {sorted(known)}", source=source, field=key
+                    f"unknown vehicle parameter {key!r}; expected one of {sorted(known)}{_nearest(key, known)}",
+                    source=source,
+                    field=key,
                 )
             if known[key] == "v3":
                 if not isinstance(val, (list, tuple)) or len(val) != 3:
+                    raise VbiInputError(
+                        f"expected a list of 3 numbers (x, y, z), got {val!r}", source=source, field=key
+                    )
+                if any(isinstance(v, bool) for v in val):
                     raise VbiInputError(
                         f"expected a list of 3 numbers (x, y, z), got {val!r}", source=source, field=key
                     )
