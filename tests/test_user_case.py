@@ -284,3 +284,50 @@ def test_a_case_in_python_builds_the_campaigns_system(case_dir):
     for x, y in zip(jax.tree_util.tree_leaves(system), jax.tree_util.tree_leaves(same)):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     assert float(system.train.speed) == 150.0 / 3.6 and float(system.train.vehicle.car_mass) == 40000.0
+
+
+def test_the_verbs_refuse_a_bad_case_file_before_compute(case_dir, tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("car_mas = 4.0e4\n")
+    for argv in (
+        ["demo", "--vehicle", str(bad), "--out", str(tmp_path / "demo")],
+        ["demo", "--bridge", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "demo")],
+        ["study", "no-earthquake", "--vehicle", str(bad), "--out", str(tmp_path / "study")],
+        ["bench", "--quick", "--bridge", str(bad), "--out", str(tmp_path / "bench.json")],
+    ):
+        assert cli.main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert "did you mean 'car_mass'" in err or "not found" in err or "unknown key" in err, (argv, err)
+    assert not (tmp_path / "demo").exists() and not (tmp_path / "study").exists()
+    # a study that runs no coupled system takes no case
+    assert cli.main(["study", "modes", "--bridge", str(case_dir / "bridge3.toml"), "--out", str(tmp_path / "m")]) == 2
+    assert "do not apply to this study" in capsys.readouterr().err
+
+
+def test_sensitivity_and_bench_take_the_case_files(case_dir, monkeypatch):
+    from vbi_jax._verbs._bench_case import CASE_ENVIRONMENT, paper_campaign_tables, paper_system
+    from vbi_jax.sensitivity import SensitivityConfig
+
+    cfg = SensitivityConfig.from_tables({"model": {"n_vehicles": 1}}, base_dir=str(case_dir))
+    cased = cfg.with_case_files(bridge=case_dir / "imported.toml", vehicle=case_dir / "vehicle.toml")
+    case = model_case(cased.model, cased.base_dir)
+    assert case.bridge.imported is not None and float(case.vehicle.car_mass) == 40000.0
+    with pytest.raises(VbiInputError, match="--bridge: file not found"):
+        cfg.with_case_files(bridge=case_dir / "missing.toml")
+    monkeypatch.setenv(CASE_ENVIRONMENT["bridge"], str(case_dir / "bridge3.toml"))
+    assert paper_campaign_tables()["model"]["bridge"] == str(case_dir / "bridge3.toml")
+    system = paper_system(n_vehicles=1, n_modes=4)
+    assert math.isclose(float(system.modal.length), 112.0) and float(system.track.curvature) == 0.0
+
+
+def test_the_demo_runs_and_names_a_users_case(case_dir, tmp_path, capsys):
+    out = tmp_path / "demo"
+    argv = ["demo", "--bridge", str(case_dir / "bridge3.toml"), "--vehicle", str(case_dir / "vehicle.toml")]
+    argv += ["--vehicles", "1", "--speed", "250", "--out", str(out), "--no-progress"]
+    assert cli.main(argv) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.startswith(
+        "vbi-jax demo: 1 vehicles (vehicle.toml) at 250 km/h on the bridge bridge3.toml (32 + 48 + 32 m, straight)"
+    ), first
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["case"].startswith("vehicles (vehicle.toml) at 250 km/h on the bridge bridge3.toml")

@@ -23,7 +23,6 @@ from ..campaign import prepare, run_chunk
 from ..coupled import (
     CoupledState,
     StepGrid,
-    build_coupled_system,
     coupled_accelerations,
     default_time_step,
     initial_state,
@@ -35,7 +34,7 @@ from ..coupled import (
 from ..ground import synthetic_ground_motion
 from ..integrate import ScanRungeKutta
 from ..internal import CoupledField, production_run, start_state, vector_field
-from ..scenario import InputCache
+from ..scenario import InputCache, ModelConfig, model_case
 from ..vehicle import N_DOF, N_WHEELS
 
 #: SciPy BDF's first step (s): BDF's own choice, from a field that vanishes at steady curving, can let its
@@ -43,8 +42,20 @@ from ..vehicle import N_DOF, N_WHEELS
 BDF_FIRST_STEP_S = 1e-3
 
 
+#: `vbi-jax bench --bridge/--vehicle`: the environment variables that hold the bench case's files (absolute
+#: paths), read here and in the worker processes the bench spawns (they inherit the environment)
+CASE_ENVIRONMENT = {"bridge": "VBI_BENCH_BRIDGE", "vehicle": "VBI_BENCH_VEHICLE"}
+
+
+def case_files() -> dict:
+    """The bench case's files: {"bridge": path, "vehicle": path} as `CASE_ENVIRONMENT` names them (empty: the
+    paper's case)."""
+    return {k: os.environ[v] for k, v in CASE_ENVIRONMENT.items() if os.environ.get(v)}
+
+
 def paper_system(n_vehicles: int = 10, f_max: float = 30.0, n_modes: int | None = None):
-    """The paper's case: the reference bridge with `n_vehicles` vehicles.
+    """The paper's case: the reference bridge with `n_vehicles` vehicles (or the bridge and vehicle of
+    `case_files`).
 
     **Arguments:**
 
@@ -56,7 +67,8 @@ def paper_system(n_vehicles: int = 10, f_max: float = 30.0, n_modes: int | None 
 
     The `CoupledSystem`.
     """
-    return build_coupled_system(n_vehicles=n_vehicles, f_max=None if n_modes else f_max, n_modes=n_modes)
+    case = model_case(ModelConfig(**case_files()))
+    return case.coupled_system(n_vehicles=n_vehicles, f_max=None if n_modes else f_max, n_modes=n_modes)
 
 
 @functools.cache
@@ -81,6 +93,11 @@ PAPER_CAMPAIGN = {
     "ground": {"duration_s": 30.0, "dt": 0.005},
     "scenarios": {"file": "-"},
 }
+
+
+def paper_campaign_tables() -> dict:
+    """`PAPER_CAMPAIGN` with the bridge and vehicle of `case_files` in its `[model]`."""
+    return {**PAPER_CAMPAIGN, "model": {**PAPER_CAMPAIGN["model"], **case_files()}}
 
 
 def _scenarios(n: int, pga_g, arrival_time_s) -> pd.DataFrame:
@@ -111,7 +128,7 @@ def throughput(batch: int, n_chunks: int = 2) -> dict:
     `peak_rss_mib` (the process's peak resident memory, MiB) and `peak_rss_growth_mib` (its growth over the
     chunks).
     """
-    cfg = {"campaign": {"batch": batch}, **PAPER_CAMPAIGN}
+    cfg = {"campaign": {"batch": batch}, **paper_campaign_tables()}
     n = batch * n_chunks
     scen = _scenarios(n, 0.1, np.linspace(-4.0, 6.0, n))
     inputs = prepare(cfg, scen)
@@ -146,7 +163,7 @@ def paper_campaign(n: int, timing: bool, seed: int = 0) -> tuple[dict, pd.DataFr
 
     `(configuration, scenario table)`, for `vbi_jax.campaign.prepare`.
     """
-    cfg = {"campaign": {"batch": 1}, **PAPER_CAMPAIGN}
+    cfg = {"campaign": {"batch": 1}, **paper_campaign_tables()}
     rng = np.random.default_rng(seed)
     if timing:
         passage = float(default_paper_system().passage_time())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -35,6 +36,18 @@ def add_parser(sub):
         help="comma-separated chunk sizes (CPU default 1,4,8, quick 4; accelerators 1,8,32,128)",
     )
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: the cores)")
+    p.add_argument(
+        "--bridge",
+        metavar="FILE.toml",
+        default=None,
+        help="time this bridge instead (a BridgeSpec TOML or an imported FE model's TOML)",
+    )
+    p.add_argument(
+        "--vehicle",
+        metavar="FILE.toml",
+        default=None,
+        help="time this vehicle instead (a TOML of VehicleParameters' fields)",
+    )
     p.add_argument("--out", default="vbi_out/bench.json", help="JSON file to write (default vbi_out/bench.json)")
     p.add_argument("--json", action="store_true", help="print the JSON object on standard output")
     p.set_defaults(func=run)
@@ -43,11 +56,19 @@ def add_parser(sub):
 
 def run(args) -> int:
     # the harness imports JAX and the solver: not at `vbi-jax --help`, which builds every verb's parser
+    from ..scenario import case_from_files
     from ._bench import dump, format_table, run_bench
+    from ._bench_case import CASE_ENVIRONMENT
 
+    case = case_from_files(args.bridge, args.vehicle)  # checked before any compute
+    for key, path in (("bridge", args.bridge), ("vehicle", args.vehicle)):
+        if path is not None:  # this process and the worker processes it spawns
+            os.environ[CASE_ENVIRONMENT[key]] = str(Path(path).resolve())
     batches = tuple(int(x) for x in args.batches.split(",")) if args.batches else None
     say = (lambda m: print(m, file=sys.stderr)) if args.json else print
+    say(f"bench case: 10 {case.label()}")
     res = run_bench(quick=args.quick, batches=batches, progress=say, workers=args.workers)
+    res["case"] = case.label()
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     dump(res, args.out)
     if args.json:

@@ -28,6 +28,18 @@ def add_parser(sub):
     )
     p.add_argument("--vehicles", type=int, default=10, help="number of vehicles (default 10)")
     p.add_argument("--speed", type=float, default=120.0, help="train speed, km/h, in (0, 500] (default 120)")
+    p.add_argument(
+        "--bridge",
+        metavar="FILE.toml",
+        default=None,
+        help="the bridge: a BridgeSpec TOML or an imported FE model's TOML (default: the reference bridge)",
+    )
+    p.add_argument(
+        "--vehicle",
+        metavar="FILE.toml",
+        default=None,
+        help="the vehicle: a TOML of VehicleParameters' fields (default: the CRH380A-type set)",
+    )
     p.add_argument("--conventional", action="store_true", help="also run the bridge-only analyses (0 and 0.3 Q_k)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--no-progress", action="store_true", help="no progress display (on stderr) while it works")
@@ -39,7 +51,7 @@ def run(args) -> int:
     # the subpackages load here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
     from ..ground import synthetic_ground_motion
     from ..metrics import SafetyLimits
-    from ..scenario import MAX_PGA_G, MAX_SPEED_KMH
+    from ..scenario import MAX_PGA_G, MAX_SPEED_KMH, case_from_files
     from ..studies import coupled_seismic_study, wheel_name
 
     # the campaign's ranges, checked before any compute
@@ -51,11 +63,13 @@ def run(args) -> int:
         raise VbiInputError(
             f"expected a speed in (0, {MAX_SPEED_KMH:g}] km/h, got {args.speed:g} km/h", field="--speed"
         )
+    case = case_from_files(args.bridge, args.vehicle, speed_kmh=args.speed)  # checked before any compute
     t0 = time.perf_counter()
     motion = synthetic_ground_motion(seed=args.seed, pga_horizontal=args.pga * GRAVITY)
     s = coupled_seismic_study(
         args.out,
         motion=motion,
+        case=case,
         speed_kmh=args.speed,
         n_vehicles=args.vehicles,
         conventional=args.conventional,
@@ -90,6 +104,7 @@ def run(args) -> int:
             )
         checks.append((f"{name}, {where}", v, float(limit), unit))
     summary = {
+        "case": case.label(),
         "ground_motion": f"synthetic Clough-Penzien, seed {args.seed}, PGA {args.pga} g horizontal",
         "n_vehicles": s["n_vehicles"],
         "n_modes": s["n_modes"],
@@ -109,10 +124,7 @@ def run(args) -> int:
     if args.json:
         print(dumps(summary))
     else:
-        print(
-            f"vbi-jax demo: {s['n_vehicles']} vehicles at {args.speed:g} km/h on the reference curved bridge "
-            f"(R = 750 m), {s['n_modes']} modes, {summary['ground_motion']}"
-        )
+        print(f"vbi-jax demo: {s['n_vehicles']} {case.label()}, {s['n_modes']} modes, {summary['ground_motion']}")
         for c in summary["checks"]:
             flag = "EXCEEDED" if c["exceeded"] else "ok"
             print(f"  {c['metric']}: {c['value']:.3f} {c['unit']} (limit {c['limit']:g}) {flag}")

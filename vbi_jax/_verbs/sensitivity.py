@@ -21,6 +21,18 @@ def add_parser(sub):
     p.add_argument(
         "--json", action="store_true", help="print a list of {measure, parameter, value, gradient, finite_difference}"
     )
+    p.add_argument(
+        "--bridge",
+        metavar="FILE.toml",
+        default=None,
+        help="the bridge (a BridgeSpec TOML or an imported FE model's TOML), over the configuration's [model] bridge",
+    )
+    p.add_argument(
+        "--vehicle",
+        metavar="FILE.toml",
+        default=None,
+        help="the vehicle (a TOML of VehicleParameters' fields), over the configuration's [model] vehicle",
+    )
     p.add_argument("--example", action="store_true", help="print a small, documented example configuration")
     p.set_defaults(func=run)
     return p
@@ -35,7 +47,10 @@ def run(args) -> int:
         return 0
     if not args.config:
         raise VbiInputError("expected CONFIG.toml (or --example)", field="config")
-    df = run_sensitivity(load_sensitivity_config(args.config), check_fd=args.check_fd)
+    cfg = load_sensitivity_config(args.config)
+    if args.bridge is not None or args.vehicle is not None:
+        cfg = cfg.with_case_files(bridge=args.bridge, vehicle=args.vehicle)  # checked before any compute
+    df = run_sensitivity(cfg, check_fd=args.check_fd)
     if args.json:
         keep = ["measure", "parameter", "value", "gradient", "finite_difference"]
         rows = [

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import sys
 
@@ -45,6 +46,19 @@ def add_parser(sub):
         help="folder of recorded accelerograms (default: $VBI_RECORDS or ../shared/records; "
         "the synthetic generator when none is found)",
     )
+    p.add_argument(
+        "--bridge",
+        metavar="FILE.toml",
+        default=None,
+        help="the bridge, for the studies of a coupled run (no-earthquake, coupled-seismic): a BridgeSpec TOML or "
+        "an imported FE model's TOML (default: the reference bridge)",
+    )
+    p.add_argument(
+        "--vehicle",
+        metavar="FILE.toml",
+        default=None,
+        help="the vehicle, for the same studies: a TOML of VehicleParameters' fields (default: the CRH380A-type set)",
+    )
     p.add_argument("--no-plot", action="store_true", help="write tables only")
     p.set_defaults(func=run)
     return p
@@ -52,6 +66,7 @@ def add_parser(sub):
 
 def run(args) -> int:
     # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
+    from ..scenario import case_from_files
     from ..studies import STUDIES
 
     fn = STUDIES[args.name]
@@ -61,7 +76,17 @@ def run(args) -> int:
         kw["records"] = args.records
     if "plot" in params:
         kw["plot"] = not args.no_plot
-    if args.stiffness is not None:
+    if args.bridge is not None or args.vehicle is not None:
+        if "case" not in params:
+            print(f"vbi-jax study {args.name}: --bridge and --vehicle do not apply to this study", file=sys.stderr)
+            return 2
+        case = case_from_files(args.bridge, args.vehicle)  # checked before any compute
+        if args.stiffness is not None:  # over the bridge file's
+            case = dataclasses.replace(
+                case, bridge=case.bridge.with_mesh(stiffness=args.stiffness, source=args.bridge, prefix="--")
+            )
+        kw["case"] = case
+    elif args.stiffness is not None:
         if "stiffness" not in params:
             print(f"vbi-jax study {args.name}: --stiffness does not apply to this study", file=sys.stderr)
             return 2

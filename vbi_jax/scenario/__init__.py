@@ -11,6 +11,7 @@ from ._case import MODEL_RECORD as MODEL_RECORD
 from ._case import BridgeCase as BridgeCase
 from ._case import Case as Case
 from ._case import ImportedModel as ImportedModel
+from ._case import case_from_files as case_from_files
 from ._case import case_record as case_record
 from ._case import load_bridge as load_bridge
 from ._case import load_vehicle as load_vehicle
@@ -86,6 +87,7 @@ __all__ = [
     "ScenariosConfig",
     "SensitivityOptions",
     "base_system",
+    "case_from_files",
     "case_record",
     "check_keys",
     "check_records",

@@ -270,8 +270,30 @@ class Case:
 
     def label(self) -> str:
         """One line: the train, its speed and the bridge."""
-        name = f"{Path(self.vehicle_source).name}" if self.vehicle_source else "CRH380A-type"
-        return f"{name} vehicles at {self.speed_kmh:g} km/h on {self.bridge.label()}"
+        train = f"vehicles ({Path(self.vehicle_source).name})" if self.vehicle_source else "CRH380A-type vehicles"
+        return f"{train} at {self.speed_kmh:g} km/h on {self.bridge.label()}"
+
+
+def case_from_files(bridge=None, vehicle=None, *, speed_kmh: float = 120.0) -> Case:
+    """The `Case` of a verb's `--bridge FILE` and `--vehicle FILE` (paths as given, from the working folder).
+
+    Arguments:
+        bridge: the bridge file (`load_bridge`); None: the reference bridge.
+        vehicle: the vehicle file (`load_vehicle`); None: the CRH380A-type set.
+        speed_kmh: the train speed (km/h).
+
+    Returns:
+        The checked `Case`; raises `VbiInputError` naming the file and the field (`--bridge`, `--vehicle` when
+        a file is missing)."""
+    for path, flag in ((bridge, "--bridge"), (vehicle, "--vehicle")):
+        if path is not None and not Path(path).is_file():
+            raise VbiInputError(f"file not found: {path}", field=flag)
+    return Case(
+        bridge=BridgeCase() if bridge is None else load_bridge(bridge),
+        vehicle=None if vehicle is None else load_vehicle(vehicle),
+        vehicle_source=None if vehicle is None else str(vehicle),
+        speed_kmh=float(speed_kmh),
+    )
 
 
 def _resolve(path: str, base_dir) -> Path:

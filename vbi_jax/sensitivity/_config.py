@@ -88,6 +88,17 @@ class SensitivityConfig:
             source=source,
         )
 
+    def with_case_files(self, *, bridge=None, vehicle=None) -> "SensitivityConfig":
+        """The configuration with `bridge` and `vehicle` files (from the working folder; None: keep
+        `[model]`'s) as its `[model] bridge` and `vehicle`, checked (`vbi_jax.scenario.model_case`)."""
+        for path, flag in ((bridge, "--bridge"), (vehicle, "--vehicle")):
+            if path is not None and not Path(path).is_file():
+                raise VbiInputError(f"file not found: {path}", field=flag)
+        changes = {k: str(Path(v).resolve()) for k, v in (("bridge", bridge), ("vehicle", vehicle)) if v is not None}
+        model = dataclasses.replace(self.model, **changes)
+        model_case(model, self.base_dir, source=self.source)
+        return dataclasses.replace(self, model=model)
+
 
 def load_sensitivity_config(path) -> SensitivityConfig:
     """Read and check a sensitivity TOML file (see `EXAMPLE_SENSITIVITY_CONFIG`).

@@ -4,6 +4,7 @@ analysis beside it for the damping effect of the train (Figure 14's three approa
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import time
 
@@ -12,12 +13,13 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from ..bridge import BridgeSpec, assemble_bridge, bridge_seismic_response, deck_point_modes, modal_reduction
+from ..bridge import BridgeSpec, bridge_seismic_response, deck_point_modes, modal_reduction
 from ..bridge import traffic_mass_model
 from .._progress import Stage
 from .._status import status_text
-from ..coupled import build_coupled_system, simulate
+from ..coupled import simulate
 from ..metrics import SafetyLimits, derailment_factor, offload_factor, worst_wheel
+from ..scenario import BridgeCase, Case
 from ._bridge import _plot_shapes
 from ._common import out_dir, paper_record, plt, write_json
 
@@ -159,11 +161,19 @@ def _shapes(system, res, times) -> pd.DataFrame:
     return pd.concat(rows, ignore_index=True)
 
 
-def _run(spec, motion, *, speed_kmh, n_vehicles, dt, irregularity_seed, f_max, save_every, progress=False):
-    key = repr((spec, n_vehicles, f_max))
+def _study_case(case: Case | None, spec: BridgeSpec | None, stiffness: str) -> Case:
+    """The case a study runs: `case` as given (its bridge's stiffness its file's), else the default vehicle on
+    `spec` (default the reference bridge) in the stiffness case `stiffness`."""
+    if case is not None:
+        return case
+    return Case(bridge=BridgeCase((BridgeSpec() if spec is None else spec).replace(stiffness=stiffness)))
+
+
+def _run(case, motion, *, speed_kmh, n_vehicles, dt, irregularity_seed, f_max, save_every, progress=False):
+    key = repr((case.bridge, case.vehicle_source, n_vehicles, f_max))
     with Stage("set-up: bridge FE model, modes, train and track", key=f"study-setup:{_h(key)}", enabled=progress):
-        system = build_coupled_system(
-            spec, n_vehicles=n_vehicles, speed=speed_kmh / 3.6, f_max=f_max, irregularity_seed=irregularity_seed
+        system = dataclasses.replace(case, speed_kmh=speed_kmh).coupled_system(
+            n_vehicles=n_vehicles, f_max=f_max, irregularity_seed=irregularity_seed
         )
     t0 = time.perf_counter()
     run_key = repr((key, speed_kmh, dt, save_every, motion is None))
@@ -171,6 +181,10 @@ def _run(spec, motion, *, speed_kmh, n_vehicles, dt, irregularity_seed, f_max, s
         res = simulate(system, motion, dt=dt, save_every=save_every)
         jax.block_until_ready(res.status)
     return system, res, time.perf_counter() - t0
+
+
+def _stiffness(case: Case) -> str:
+    return "imported" if case.bridge.imported is not None else case.bridge.spec.stiffness
 
 
 def _h(text: str) -> str:
@@ -187,16 +201,19 @@ def no_earthquake_study(
     irregularity_seed: int = 0,
     f_max: float = 30.0,
     spec: BridgeSpec | None = None,
+    case: Case | None = None,
     plot: bool = True,
 ) -> dict:
     """Figures 7-8: 10 vehicles at 120 km/h over the reference bridge, no earthquake. Writes histories, the
     deformed shapes at t = 1.1, 3.1, 6.2 s, a comparison with the paper's stated values, and figures. The
     summary's `peak_derailment_factor` and `peak_offload_factor` are the paper's instantaneous maxima; beside
-    them the EN 14363-style keys of `_en14363_summary` (`peak_derailment_factor_en14363`, ...)."""
-    spec = (BridgeSpec() if spec is None else spec).replace(stiffness=stiffness)
+    them the EN 14363-style keys of `_en14363_summary` (`peak_derailment_factor_en14363`, ...). `case`: a
+    user's `vbi_jax.scenario.Case` (its bridge and vehicle, at `speed_kmh`) instead of `spec` and
+    `stiffness`."""
+    case = _study_case(case, spec, stiffness)
     d = out_dir(out)
     system, res, wall = _run(
-        spec,
+        case,
         None,
         speed_kmh=speed_kmh,
         n_vehicles=n_vehicles,
@@ -205,7 +222,13 @@ def no_earthquake_study(
         f_max=f_max,
         save_every=2,
     )
-    summary = {"stiffness": stiffness, "speed_kmh": speed_kmh, **_peaks_summary(system, res), "wall_time_s": wall}
+    summary = {
+        "case": case.label(),
+        "stiffness": _stiffness(case),
+        "speed_kmh": speed_kmh,
+        **_peaks_summary(system, res),
+        "wall_time_s": wall,
+    }
     hist = _history_frame(res, system)
     hist.to_csv(d / "histories.csv", index=False)
     shapes = _shapes(system, res, (1.1, 3.1, 6.2))
@@ -241,6 +264,7 @@ def coupled_seismic_study(
     irregularity_seed: int = 0,
     f_max: float = 30.0,
     spec: BridgeSpec | None = None,
+    case: Case | None = None,
     plot: bool = True,
     conventional: bool = True,
     progress: bool = False,
@@ -251,15 +275,16 @@ def coupled_seismic_study(
     Nakagawa PGAs, or the synthetic generator). Beside it, the conventional bridge-only analysis with and
     without 0.3 Q_k, for the damping effect of the running train on the deck (`conventional=False` skips
     them). `progress`: show each stage (set-up, compilation and run, the bridge-only analyses, figures) with
-    its elapsed time and the time probably left."""
-    spec = (BridgeSpec() if spec is None else spec).replace(stiffness=stiffness)
+    its elapsed time and the time probably left. `case`: a user's `vbi_jax.scenario.Case` (its bridge and
+    vehicle, at `speed_kmh`) instead of `spec` and `stiffness`."""
+    case = _study_case(case, spec, stiffness)
     d = out_dir(out)
     label = motion.label if motion is not None and motion.label else "the ground motion passed in"
     if motion is None:
         motion, label = paper_record(records)
     motion = motion.without_metadata().with_arrival(t_eq)
     system, res, wall = _run(
-        spec,
+        case,
         motion,
         speed_kmh=speed_kmh,
         n_vehicles=n_vehicles,
@@ -272,7 +297,8 @@ def coupled_seismic_study(
     summary = {
         "record": label,
         "t_eq_s": t_eq,
-        "stiffness": stiffness,
+        "case": case.label(),
+        "stiffness": _stiffness(case),
         "speed_kmh": speed_kmh,
         **_peaks_summary(system, res),
         "wall_time_s": wall,
@@ -286,10 +312,10 @@ def coupled_seismic_study(
         t_end = float(system.passage_time())
         with Stage(
             "bridge-only analyses (without and with 0.3 Q_k)",
-            key=f"study-conventional:{_h(repr((spec, f_max)))}",
+            key=f"study-conventional:{_h(repr((case.bridge, f_max)))}",
             enabled=progress,
         ):
-            model = assemble_bridge(spec)
+            model = case.bridge.fe_model()
             conv = {}
             for key, mdl in (("bridge_only", model), ("bridge_with_0.3Q", traffic_mass_model(model))):
                 r = bridge_seismic_response(modal_reduction(mdl, f_max=f_max), motion, t_end=t_end)
