@@ -4,7 +4,9 @@ of a non-reference bridge against closed forms."""
 
 import json
 import math
+import re
 import textwrap
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -17,6 +19,8 @@ from vbi_jax._errors import VbiInputError
 from vbi_jax.bridge import BridgeSpec, assemble_bridge, export_bridge, modal_reduction
 from vbi_jax.campaign import CampaignConfig, campaign_scenarios, load_config, run_campaign
 from vbi_jax.scenario import Case, ModelConfig, base_system, load_bridge, load_vehicle, model_case
+
+REPO = Path(__file__).resolve().parents[1]
 
 #: a straight 3-span bridge (32 + 48 + 32 m) on a coarse mesh, cant 0
 BRIDGE3 = """\
@@ -331,3 +335,68 @@ def test_the_demo_runs_and_names_a_users_case(case_dir, tmp_path, capsys):
     ), first
     summary = json.loads((out / "summary.json").read_text())
     assert summary["case"].startswith("vehicles (vehicle.toml) at 250 km/h on the bridge bridge3.toml")
+
+
+def _readme_files() -> dict:
+    """The files of README's "Your own bridge" section: each ```toml block whose first line names its file."""
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    section = text.split("## Your own bridge", 1)[1].split("\n## ", 1)[0]
+    files = {}
+    for block in re.findall(r"```toml\n(.*?)```", section, flags=re.DOTALL):
+        name = re.match(r"# (\S+\.toml)", block)
+        if name:
+            files[name.group(1)] = block
+    return files
+
+
+def _write_station(folder, name, seed):
+    rng = np.random.default_rng(seed)
+    t = np.arange(500) * 0.01
+    folder.mkdir(parents=True)
+    for comp, col, scale in (("H1", "acc_g", 0.15), ("H2", "acc_g", 0.1), ("V", "acc_gal", 60.0)):
+        a = scale * np.sin(2 * np.pi * rng.uniform(1.0, 4.0) * t) * np.exp(-0.5 * t)
+        lines = [f"time_s,{col}"] + [f"{x:.4f},{y:.8f}" for x, y in zip(t, a)]
+        (folder / f"{name}_{comp}.csv").write_text("\n".join(lines) + "\n")
+
+
+def test_the_readme_example_runs_end_to_end(tmp_path, capsys):
+    files = _readme_files()
+    assert set(files) == {"bridge3.toml", "vehicle.toml", "imported.toml", "campaign.toml"}
+    for name, body in files.items():
+        (tmp_path / name).write_text(body)
+    for i, station in enumerate(("StationA", "StationB")):
+        _write_station(tmp_path / "records" / station, station, i)
+    cfg = load_config(tmp_path / "campaign.toml")
+    assert cfg.model.speed_kmh == 250.0 and cfg.model.n_vehicles == 8  # the README's case, checked as given
+    small = cfg.updated(  # small settings: 1 vehicle, modes to 6 Hz, 3 scenarios over 0.4 s
+        {
+            "model": {"n_vehicles": 1, "f_max": 6.0, "approach_length": 10.0},
+            "ground": {"duration_s": 4.0, "dt": 0.01},
+            "scenarios": {"n": 3},
+            "run": {"t_end": 0.4},
+        }
+    )
+    small = small.updated(
+        {
+            "scenarios": {
+                "distributions": {**cfg.scenarios.distributions, "arrival_time_s": {"dist": "constant", "value": -0.5}}
+            }
+        }
+    )
+    out = tmp_path / "vbi_out" / "bridge3"
+    df = run_campaign(small, out, progress=False)
+    assert len(df) == 3 and (df["status"] == 0).all(), df["status"].tolist()
+    assert set(df["record"]) <= {"StationA", "StationB"} and set(df["speed_kmh"]) == {250.0}
+    record = json.loads((out / "model.json").read_text())
+    periods = np.array(record["modes"]["periods_s"])
+    spec = BridgeSpec.from_toml(tmp_path / "bridge3.toml")
+    assert spec.spans == (32.0, 48.0, 32.0) and math.isinf(spec.radius)
+    direct = np.asarray(modal_reduction(assemble_bridge(spec), n_modes=periods.size).periods)
+    np.testing.assert_allclose(periods, direct, rtol=1e-9)
+    np.testing.assert_allclose(periods, _modal_verb_periods(capsys, tmp_path / "bridge3.toml", periods.size), rtol=1e-9)
+    assert record["vehicle"]["parameters"]["car_mass"] == 42000.0 and record["speed_kmh"] == 250.0
+    assert record["vehicle"]["source"].endswith("vehicle.toml")
+    # the README's imported model: the same bridge exported as matrices
+    export_bridge(assemble_bridge(spec), tmp_path / "K.mtx", tmp_path / "M.mtx", tmp_path / "dofs.csv")
+    imported = load_bridge(tmp_path / "imported.toml")
+    np.testing.assert_allclose(np.asarray(imported.modal(n_modes=periods.size).periods), direct, rtol=1e-8)
