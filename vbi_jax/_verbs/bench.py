@@ -27,7 +27,8 @@ def add_parser(sub):
         "through NumPy) over 4 s (2 s --quick), its cost read at growing windows (its cost per simulated second "
         "settles), and diffrax "
         "Kvaerno5 over 0.1 s on the same equations, scaling with vehicles, modes and simulated time, and the "
-        "arithmetic rate reached. --quick: chunks of 4, BDF over 2 s, no scaling (about 5-6 minutes on 2 cores).",
+        "arithmetic rate reached. --quick: chunks of 4, BDF over 2 s, no scaling (about 5-6 minutes on 2 cores). "
+        "--bridge FILE and --vehicle FILE time a user's bridge and vehicle instead.",
     )
     p.add_argument("--quick", action="store_true", help="the reduced run (about 6 minutes)")
     p.add_argument(

@@ -19,7 +19,8 @@ def add_parser(sub):
         "vehicles at 120 km/h, the earthquake (the package's synthetic three-component Clough-Penzien motion, "
         "0.1 g horizontal) striking as the first axle enters the deck. Prints the peaks beside the limits they "
         "are checked against and writes histories, deformed shapes and figures to --out; with --conventional "
-        "also the bridge-only analyses with and without 0.3 Q_k (the damping effect of the train).",
+        "also the bridge-only analyses with and without 0.3 Q_k (the damping effect of the train). "
+        "--bridge FILE and --vehicle FILE run a user's bridge and vehicle instead.",
     )
     p.add_argument("--out", default="vbi_out/demo", help="output folder (default: vbi_out/demo)")
     p.add_argument("--seed", type=int, default=0, help="seed of the synthetic ground motion (default 0)")
