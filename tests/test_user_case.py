@@ -400,3 +400,20 @@ def test_the_readme_example_runs_end_to_end(tmp_path, capsys):
     export_bridge(assemble_bridge(spec), tmp_path / "K.mtx", tmp_path / "M.mtx", tmp_path / "dofs.csv")
     imported = load_bridge(tmp_path / "imported.toml")
     np.testing.assert_allclose(np.asarray(imported.modal(n_modes=periods.size).periods), direct, rtol=1e-8)
+
+
+def test_a_campaign_resumed_with_a_changed_bridge_file_is_refused(case_dir, spec_campaign):
+    cfg = load_config_text(case_dir, _campaign_toml("bridge3.toml", speed_kmh=150.0))
+    out = case_dir / "spec_run"
+    assert len(run_campaign(cfg, out, progress=False, max_chunks=0)) == 2  # the same case: resumed
+    changed = case_dir / "bridge3_changed.toml"
+    changed.write_text(BRIDGE3.replace("height = 14.0", "height = 15.0"))
+    (case_dir / "bridge3.toml").rename(case_dir / "bridge3_original.toml")
+    changed.rename(case_dir / "bridge3.toml")
+    try:
+        cfg = load_config_text(case_dir, _campaign_toml("bridge3.toml", speed_kmh=150.0))
+        with pytest.raises(VbiInputError, match=r"model: the case differs in 'bridge'.*new folder"):
+            run_campaign(cfg, out, progress=False, max_chunks=0)
+    finally:
+        (case_dir / "bridge3.toml").rename(changed)
+        (case_dir / "bridge3_original.toml").rename(case_dir / "bridge3.toml")

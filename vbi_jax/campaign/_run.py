@@ -101,6 +101,7 @@ def run_campaign(
     public = cfg.public()
     scen = grow_campaign(store, public, scen, batch)  # only n of a nested sample grew: the new rows appended
     store.initialise(public, scen, batch)
+    write_case_record(out, cfg, None if inputs is None else inputs.system)  # DIR/model.json: the case it runs
     pending = store.pending()
     refused = [i for i in pending if store.chunk_path(i).is_file()]
     if refused and progress:  # rows refused for their inputs: computed again, the inputs may have been fixed
@@ -112,7 +113,6 @@ def run_campaign(
     if inputs is None:
         with setup:
             inputs = prepare(cfg, scen)
-    write_case_record(out, cfg, inputs.system)  # DIR/model.json: the bridge, its modes, the train, the track
     settings = _ChunkSettings(cfg, inputs, drift_tolerance, batch, mode, share_prefix)
     if scheduler:
         executor = _DaskExecutor(settings, scheduler)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 import math
 from pathlib import Path
 
@@ -341,30 +342,33 @@ def vehicle_description(vehicle: VehicleParameters | None) -> dict:
     return out
 
 
-def case_record(case: Case, model: ModelConfig, system) -> dict:
+def case_record(case: Case, model: ModelConfig, system, *, modes: bool = True) -> dict:
     """The record of the case a run analyses (what `DIR/model.json` holds).
 
     Arguments:
         case: the `Case`.
         model: its `[model]` (train, truncation and track options).
         system: the base `CoupledSystem` built from them (its modes are the ones recorded).
+        modes: record the modes (False: the record without its "modes", `system` unused).
 
     Returns:
         {"bridge": the bridge's description, "modes": {n_modes, periods_s (s), frequencies_hz}, "vehicle":
         {source, parameters}, "speed_kmh", "train": {n_vehicles, spacing_m, front_axle_arc_length_m}, "track":
         {radius_m, cant_rad, ..., approach_length_m, irregularity, spectrum, irregularity_seed, taper_length_m,
         rail_transition_length_m}}."""
-    omega = np.asarray(system.modal.omega)
     track = case.bridge.spec.track
+    record = {"bridge": case.bridge.description()}
+    if modes:
+        omega = np.asarray(system.modal.omega)
+        record["modes"] = {
+            "n_modes": int(omega.size),
+            "truncation": {"n_modes": model.n_modes} if model.n_modes is not None else {"f_max_hz": model.f_max},
+            "periods_s": (2 * np.pi / omega).tolist(),
+            "frequencies_hz": (omega / (2 * np.pi)).tolist(),
+        }
     return _inf_as_text(
         {
-            "bridge": case.bridge.description(),
-            "modes": {
-                "n_modes": int(omega.size),
-                "truncation": {"n_modes": model.n_modes} if model.n_modes is not None else {"f_max_hz": model.f_max},
-                "periods_s": (2 * np.pi / omega).tolist(),
-                "frequencies_hz": (omega / (2 * np.pi)).tolist(),
-            },
+            **record,
             "vehicle": {"source": case.vehicle_source, "parameters": vehicle_description(case.vehicle)},
             "speed_kmh": case.speed_kmh,
             "train": {
@@ -400,17 +404,47 @@ def _inf_as_text(obj):
     return obj
 
 
-def write_case_record(out, cfg, system) -> Path:
-    """Write `out/model.json`: the record of the case the campaign `cfg` runs (`case_record`).
+def write_case_record(out, cfg, system=None) -> Path:
+    """Write `out/model.json`: the record of the case the campaign `cfg` runs (`case_record`). A campaign
+    resumed or grown in `out` must run the case it started with: the same bridge (its fields, or its files'
+    contents), vehicle, speed, train and track (the files' paths may differ).
 
     Arguments:
         out: the campaign's folder.
         cfg: its configuration (a `CampaignConfig`: `model`, `base_dir`, `source`).
-        system: its base `CoupledSystem` (the campaign's set-up).
+        system: its base `CoupledSystem` (the campaign's set-up; None: built here when the record is new,
+            else the stored record is checked and kept).
 
     Returns:
-        The file's path."""
+        The file's path. Raises `VbiInputError` naming the configuration when `out/model.json` records
+        another case (a bridge or vehicle file changed since the campaign started)."""
     case = model_case(cfg.model, cfg.base_dir, source=cfg.source)
     path = Path(out) / MODEL_RECORD
+    if path.is_file():
+        before = _without_paths(json.loads(path.read_text()))
+        if system is None:  # the modes follow from the rest
+            before.pop("modes", None)
+        now = _without_paths(json.loads(dumps(case_record(case, cfg.model, system, modes=system is not None))))
+        if before != now:
+            key = next(k for k in sorted(set(before) | set(now)) if before.get(k) != now.get(k))
+            raise VbiInputError(
+                f"the case differs in {key!r} from the one this campaign ran ({path}): a bridge or vehicle file "
+                "changed; run it into a new folder (--out), or restore the files",
+                source=cfg.source,
+                field="model",
+            )
+        if system is None:
+            return path
+    if system is None:
+        system = case.coupled_system(**cfg.model.system_kwargs())
     path.write_text(dumps(case_record(case, cfg.model, system), indent=2) + "\n")
     return path
+
+
+def _without_paths(record):
+    """The record without the files' paths (`source`, `file`): what makes two cases the same."""
+    if isinstance(record, dict):
+        return {k: _without_paths(v) for k, v in record.items() if k not in ("source", "file")}
+    if isinstance(record, list):
+        return [_without_paths(v) for v in record]
+    return record
