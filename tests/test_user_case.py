@@ -417,3 +417,12 @@ def test_a_campaign_resumed_with_a_changed_bridge_file_is_refused(case_dir, spec
     finally:
         (case_dir / "bridge3.toml").rename(changed)
         (case_dir / "bridge3_original.toml").rename(case_dir / "bridge3.toml")
+
+
+def test_the_mesh_keys_given_override_the_bridge_files_and_only_then(case_dir):
+    path = str(case_dir / "bridge3.toml")
+    spec = model_case(ModelConfig.from_table({"bridge": path})).bridge.spec
+    assert (spec.max_deck_element, spec.pier_elements, spec.stiffness) == (8.0, 3, "effective")  # the file's
+    given = ModelConfig.from_table({"bridge": path, "max_deck_element": 4.0, "stiffness": "uncracked"})
+    spec = model_case(given).bridge.spec
+    assert (spec.max_deck_element, spec.pier_elements, spec.stiffness) == (4.0, 3, "uncracked")

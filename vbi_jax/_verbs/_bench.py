@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -437,8 +438,10 @@ def format_table(res: dict) -> str:
 
     The table, one figure or group of figures a line.
     """
+    files = ", ".join(Path(f).name for f in res.get("case_files", {}).values())  # `vbi-jax bench --bridge ...`
+    title = f"case {files}" if files else "paper's case"
     lines = [
-        f"paper's case: {res['n_vehicles']} vehicles, {res['n_modes']} modes, {res['simulated_s']:.2f} s "
+        f"{title}: {res['n_vehicles']} vehicles, {res['n_modes']} modes, {res['simulated_s']:.2f} s "
         f"simulated, {res['n_steps']} RK4 steps ({res['device']})",
         f"  single run {res['single_run_s']:.2f} s after compile {res['compile_s']:.1f} s (single-threaded worker; "
         f"{res['single_run_s_multithreaded']:.2f} s with XLA's default threading)",

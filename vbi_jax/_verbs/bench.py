@@ -70,6 +70,7 @@ def run(args) -> int:
     say(f"bench case: 10 {case.label()}")
     res = run_bench(quick=args.quick, batches=batches, progress=say, workers=args.workers)
     res["case"] = case.label()
+    res["case_files"] = {k: str(v) for k, v in (("bridge", args.bridge), ("vehicle", args.vehicle)) if v}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     dump(res, args.out)
     if args.json:

@@ -80,8 +80,15 @@ class BridgeCase:
         return self.imported is None and self.spec == BridgeSpec()
 
     def with_mesh(self, *, source: str = "config", prefix: str = "model.", **mesh) -> "BridgeCase":
-        """The bridge with the given mesh fields (`max_deck_element`, `pier_elements`, `stiffness`) of its spec;
-        an imported model takes none (`VbiInputError` naming `source` and the field, `prefix` + its name)."""
+        """The bridge with other mesh fields.
+
+        Arguments:
+            source, prefix: the file (or verb) and the field prefix the error names.
+            mesh: `max_deck_element` (m), `pier_elements`, `stiffness`, over the spec's.
+
+        Returns:
+            The `BridgeCase`; an imported model takes none (`VbiInputError` naming `source` and the field,
+            `prefix` + its name)."""
         if not mesh:
             return self
         if self.imported is not None:
@@ -94,7 +101,11 @@ class BridgeCase:
         return dataclasses.replace(self, spec=self.spec.replace(**mesh))
 
     def fe_model(self):
-        """The `vbi_jax.bridge.BridgeModel`: assembled from the spec, or imported."""
+        """The FE model.
+
+        Returns:
+            The `vbi_jax.bridge.BridgeModel`: assembled from the spec (`assemble_bridge`), or imported
+            (`import_bridge`)."""
         if self.imported is None:
             return assemble_bridge(self.spec)
         m = self.imported
@@ -103,13 +114,23 @@ class BridgeCase:
         )
 
     def modal(self, n_modes: int | None = None, f_max: float | None = 30.0):
-        """The `vbi_jax.bridge.ModalBridge`: the lowest `n_modes` modes, else all up to `f_max` (Hz), as
-        `build_coupled_system` reduces a spec."""
+        """The modal model, reduced as `build_coupled_system` reduces a spec.
+
+        Arguments:
+            n_modes: the lowest modes kept (None: every mode up to `f_max`).
+            f_max: the highest frequency kept (Hz) when `n_modes` is None.
+
+        Returns:
+            The `vbi_jax.bridge.ModalBridge`."""
         return modal_reduction(self.fe_model(), n_modes=n_modes, f_max=None if n_modes is not None else f_max)
 
     def description(self) -> dict:
-        """What the bridge is, for the record: the spec's fields, or an imported model's files (name and
-        sha256), damping, radius and track."""
+        """What the bridge is, for the record.
+
+        Returns:
+            {"kind": "BridgeSpec", "source", "spec": the spec's fields}, or for an imported model {"kind":
+            "imported", "source", "files": {stiffness, mass, dof_map: {file, sha256}}, "damping_ratio",
+            "damping_modes", "deck_length_m", "radius_m", "track"}."""
         spec = self.spec
         if self.imported is None:
             return {"kind": "BridgeSpec", "source": self.source, "spec": dataclasses.asdict(spec)}
@@ -128,7 +149,10 @@ class BridgeCase:
         }
 
     def label(self) -> str:
-        """A short description: "the reference curved bridge (R = 750 m)" or the file, its spans and curve."""
+        """A short description.
+
+        Returns:
+            "the reference curved bridge (R = 750 m)", or the file with its spans (or deck length) and curve."""
         r = self.spec.radius
         curve = "straight" if math.isinf(r) else f"R = {r:g} m"
         if self.is_reference:
@@ -270,7 +294,10 @@ class Case:
         )
 
     def label(self) -> str:
-        """One line: the train, its speed and the bridge."""
+        """One line: the train, its speed and the bridge.
+
+        Returns:
+            E.g. "CRH380A-type vehicles at 120 km/h on the reference curved bridge (R = 750 m)"."""
         train = f"vehicles ({Path(self.vehicle_source).name})" if self.vehicle_source else "CRH380A-type vehicles"
         return f"{train} at {self.speed_kmh:g} km/h on {self.bridge.label()}"
 
@@ -331,7 +358,13 @@ def model_case(model: ModelConfig | None = None, base_dir=".", *, source: str = 
 
 
 def vehicle_description(vehicle: VehicleParameters | None) -> dict:
-    """The vehicle's parameters as plain numbers ({field: value}, the contact parameters under `contact`)."""
+    """The vehicle's parameters as plain numbers.
+
+    Arguments:
+        vehicle: the `VehicleParameters` (None: the CRH380A-type set).
+
+    Returns:
+        {"name", field: value (SI units), "contact": {the contact parameters}}."""
     v = VehicleParameters() if vehicle is None else vehicle
     out = {"name": v.name}
     for f in dataclasses.fields(v):
