@@ -426,3 +426,19 @@ def test_the_mesh_keys_given_override_the_bridge_files_and_only_then(case_dir):
     given = ModelConfig.from_table({"bridge": path, "max_deck_element": 4.0, "stiffness": "uncracked"})
     spec = model_case(given).bridge.spec
     assert (spec.max_deck_element, spec.pier_elements, spec.stiffness) == (4.0, 3, "uncracked")
+
+
+def test_the_bridge_only_study_of_an_imported_model_equals_its_bridgespecs(case_dir, tmp_path, capsys):
+    peaks = {}
+    for name in ("bridge3.toml", "imported.toml"):
+        argv = ["study", "bridge-seismic", "--bridge", str(case_dir / name), "--no-plot", "--json"]
+        assert cli.main([*argv, "--out", str(tmp_path / name), "--records", str(tmp_path / "none")]) == 0
+        peaks[name] = json.loads(capsys.readouterr().out)
+    a, b = peaks["bridge3.toml"], peaks["imported.toml"]
+    assert b["stiffness"] == "imported" and a["stiffness"] == "effective"
+    keys = [k for k, v in a.items() if k.startswith(("bridge_only_", "with_0.3Q_")) and isinstance(v, float)]
+    assert len(keys) >= 4
+    for k in keys:
+        assert b[k] == pytest.approx(a[k], rel=1e-5, abs=1e-12), k
+    assert cli.main(["study", "bridge-seismic", "--vehicle", str(case_dir / "vehicle.toml")]) == 2
+    assert "--vehicle does not apply" in capsys.readouterr().err

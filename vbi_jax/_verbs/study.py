@@ -50,14 +50,15 @@ def add_parser(sub):
         "--bridge",
         metavar="FILE.toml",
         default=None,
-        help="the bridge, for the studies of a coupled run (no-earthquake, coupled-seismic): a BridgeSpec TOML or "
-        "an imported FE model's TOML (default: the reference bridge)",
+        help="the bridge, for bridge-seismic, no-earthquake and coupled-seismic: a BridgeSpec TOML or an imported "
+        "FE model's TOML (default: the reference bridge)",
     )
     p.add_argument(
         "--vehicle",
         metavar="FILE.toml",
         default=None,
-        help="the vehicle, for the same studies: a TOML of VehicleParameters' fields (default: the CRH380A-type set)",
+        help="the vehicle, for no-earthquake and coupled-seismic: a TOML of VehicleParameters' fields (default: "
+        "the CRH380A-type set)",
     )
     p.add_argument("--no-plot", action="store_true", help="write tables only")
     p.set_defaults(func=run)
@@ -79,6 +80,9 @@ def run(args) -> int:
     if args.bridge is not None or args.vehicle is not None:
         if "case" not in params:
             print(f"vbi-jax study {args.name}: --bridge and --vehicle do not apply to this study", file=sys.stderr)
+            return 2
+        if args.vehicle is not None and "n_vehicles" not in params:
+            print(f"vbi-jax study {args.name}: --vehicle does not apply to this study (no train)", file=sys.stderr)
             return 2
         case = case_from_files(args.bridge, args.vehicle)  # checked before any compute
         if args.stiffness is not None:  # over the bridge file's

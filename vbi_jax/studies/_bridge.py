@@ -78,6 +78,7 @@ def bridge_seismic_study(
     motion=None,
     spec: BridgeSpec | None = None,
     stiffness: str | None = None,
+    case=None,
     f_max: float = 30.0,
     dt: float = 0.005,
     snapshot_times=(1.1, 3.1, 6.2),
@@ -87,17 +88,20 @@ def bridge_seismic_study(
     stand-in, see `vbi_jax.studies.paper_record`), effective stiffness, without and with 0.3 Q_k; their
     Fourier spectra; the deformed shape at `snapshot_times` (without the traffic mass, as the paper).
     Writes CSV tables and `figure10_bridge_seismic.png`, `figure11_deformed_shape.png`. `stiffness`
-    overrides the spec's stiffness case (default effective, as in all the paper's seismic analyses)."""
-    spec = BridgeSpec() if spec is None else spec
-    if stiffness is not None:
+    overrides the spec's stiffness case (default effective, as in all the paper's seismic analyses). `case`: a
+    user's `vbi_jax.scenario.Case` whose bridge (a spec or an imported model, its own stiffness) is analysed
+    instead of `spec`."""
+    spec = (BridgeSpec() if spec is None else spec) if case is None else case.bridge.spec
+    if stiffness is not None and case is None:
         spec = spec.replace(stiffness=stiffness)
     d = out_dir(out)
     label = motion.label if motion is not None and motion.label else "the ground motion passed in"
     if motion is None:
         motion, label = paper_record(records)
-    model = assemble_bridge(spec)
+    model = assemble_bridge(spec) if case is None else case.bridge.fe_model()
+    loaded = traffic_mass_model(model, lateral=-spec.track.outward_offset, height=spec.track.rail_height)
     results = {}
-    for key, mdl in (("bridge_only", model), ("with_0.3Q", traffic_mass_model(model))):
+    for key, mdl in (("bridge_only", model), ("with_0.3Q", loaded)):
         modal = modal_reduction(mdl, f_max=f_max)
         results[key] = (modal, bridge_seismic_response(modal, motion, dt=dt))
     hist = pd.DataFrame({"time_s": results["bridge_only"][1].time})
@@ -116,7 +120,7 @@ def bridge_seismic_study(
     shapes.to_csv(d / "deformed_shapes.csv", index=False)
     summary = {
         "record": label,
-        "stiffness": spec.stiffness,
+        "stiffness": "imported" if case is not None and case.bridge.imported is not None else spec.stiffness,
         "f_max_hz": f_max,
         "n_modes": {k: int(v[0].n_modes) for k, v in results.items()},
         "first_period_s": {k: float(v[0].periods[0]) for k, v in results.items()},

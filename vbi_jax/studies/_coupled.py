@@ -316,8 +316,10 @@ def coupled_seismic_study(
             enabled=progress,
         ):
             model = case.bridge.fe_model()
+            track = case.bridge.spec.track  # an imported model's track is the case's, not in its matrices
+            loaded = traffic_mass_model(model, lateral=-track.outward_offset, height=track.rail_height)
             conv = {}
-            for key, mdl in (("bridge_only", model), ("bridge_with_0.3Q", traffic_mass_model(model))):
+            for key, mdl in (("bridge_only", model), ("bridge_with_0.3Q", loaded)):
                 r = bridge_seismic_response(modal_reduction(mdl, f_max=f_max), motion, t_end=t_end)
                 conv[key] = r.peaks
         summary["total_amplitude_mm"] = {
