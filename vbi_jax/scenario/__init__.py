@@ -1,9 +1,11 @@
-"""Scenario stage, below the campaign and sensitivity stages (it imports neither): the keys of the configuration
-files (type, unit, default, range; checked before any compute), their typed, frozen sections, the scenario
-tables (grids, Monte Carlo and Latin hypercube samples, files, their validation), a user's case (the bridge,
-vehicle and speed of `[model]`, `model_case`, and its record `model.json`), the names of the parameters a
-sensitivity differentiates with respect to, and the one function that turns a row of a scenario table into a
-coupled system and a ground motion (`scenario_inputs`).
+"""Scenario stage, below the campaign and sensitivity stages (it imports neither): the keys of the
+configuration files (type, unit, default, range; checked before any compute), their typed, frozen sections,
+the scenario tables (grids, Monte Carlo and Latin hypercube samples, files, their validation), the names of
+the parameters a sensitivity differentiates with respect to, and the one function that turns a row of a
+scenario table into a coupled system and a ground motion (`scenario_inputs`).
+
+A user's case: the bridge, vehicle and speed of `[model]` (`model_case`, `load_bridge`, `load_vehicle`), and
+the record of the case a campaign ran (`model.json`, `write_case_record`).
 """
 
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
