@@ -116,6 +116,7 @@ def test_the_reference_case_is_every_default():
     case = model_case(ModelConfig())
     assert case.bridge.is_reference and case.vehicle is None and case.speed_kmh == 120.0
     assert case.label() == "CRH380A-type vehicles at 120 km/h on the reference curved bridge (R = 750 m)"
+    assert case.label(1) == "1 CRH380A-type vehicle at 120 km/h on the reference curved bridge (R = 750 m)"
     # the mesh keys given: the same system as the keywords build
     model = ModelConfig.from_table({"n_vehicles": 1, "n_modes": 6, "max_deck_element": 6.0, "pier_elements": 4})
     a = base_system(model)
@@ -331,7 +332,7 @@ def test_the_demo_runs_and_names_a_users_case(case_dir, tmp_path, capsys):
     assert cli.main(argv) == 0
     first = capsys.readouterr().out.splitlines()[0]
     assert first.startswith(
-        "vbi-jax demo: 1 vehicles (vehicle.toml) at 250 km/h on the bridge bridge3.toml (32 + 48 + 32 m, straight)"
+        "vbi-jax demo: 1 vehicle (vehicle.toml) at 250 km/h on the bridge bridge3.toml (32 + 48 + 32 m, straight)"
     ), first
     summary = json.loads((out / "summary.json").read_text())
     assert summary["case"].startswith("vehicles (vehicle.toml) at 250 km/h on the bridge bridge3.toml")

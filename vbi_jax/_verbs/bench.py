@@ -67,7 +67,7 @@ def run(args) -> int:
             os.environ[CASE_ENVIRONMENT[key]] = str(Path(path).resolve())
     batches = tuple(int(x) for x in args.batches.split(",")) if args.batches else None
     say = (lambda m: print(m, file=sys.stderr)) if args.json else print
-    say(f"bench case: 10 {case.label()}")
+    say(f"bench case: {case.label(10)}")
     res = run_bench(quick=args.quick, batches=batches, progress=say, workers=args.workers)
     res["case"] = case.label()
     res["case_files"] = {k: str(v) for k, v in (("bridge", args.bridge), ("vehicle", args.vehicle)) if v}

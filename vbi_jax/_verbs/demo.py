@@ -125,7 +125,7 @@ def run(args) -> int:
     if args.json:
         print(dumps(summary))
     else:
-        print(f"vbi-jax demo: {s['n_vehicles']} {case.label()}, {s['n_modes']} modes, {summary['ground_motion']}")
+        print(f"vbi-jax demo: {case.label(s['n_vehicles'])}, {s['n_modes']} modes, {summary['ground_motion']}")
         for c in summary["checks"]:
             flag = "EXCEEDED" if c["exceeded"] else "ok"
             print(f"  {c['metric']}: {c['value']:.3f} {c['unit']} (limit {c['limit']:g}) {flag}")

@@ -293,13 +293,18 @@ class Case:
             self.bridge.spec, modal=modal, vehicle=self.vehicle, speed=self.speed_kmh / 3.6, **options
         )
 
-    def label(self) -> str:
+    def label(self, n_vehicles: int | None = None) -> str:
         """One line: the train, its speed and the bridge.
 
+        Arguments:
+            n_vehicles: the train's vehicles, counted in the line (None: not counted).
+
         Returns:
-            E.g. "CRH380A-type vehicles at 120 km/h on the reference curved bridge (R = 750 m)"."""
-        train = f"vehicles ({Path(self.vehicle_source).name})" if self.vehicle_source else "CRH380A-type vehicles"
-        return f"{train} at {self.speed_kmh:g} km/h on {self.bridge.label()}"
+            E.g. "10 CRH380A-type vehicles at 120 km/h on the reference curved bridge (R = 750 m)"."""
+        noun = "vehicle" if n_vehicles == 1 else "vehicles"
+        train = f"{noun} ({Path(self.vehicle_source).name})" if self.vehicle_source else f"CRH380A-type {noun}"
+        count = "" if n_vehicles is None else f"{n_vehicles} "
+        return f"{count}{train} at {self.speed_kmh:g} km/h on {self.bridge.label()}"
 
 
 def case_from_files(bridge=None, vehicle=None, *, speed_kmh: float = 120.0) -> Case:
