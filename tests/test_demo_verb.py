@@ -58,7 +58,7 @@ def test_the_printed_peaks_are_the_written_ones_under_one_wheel_numbering(capsys
     printed = capsys.readouterr().out
     written = json.loads((out / "summary.json").read_text())
     args = SimpleNamespace(seed=0, pga=0.1, speed=120.0, out=str(out))
-    summary = demo_summary(written, args, 1.0)
+    summary = demo_summary(written, args, 1.0, "2 CRH380A-type vehicles at 120 km/h on the reference curved bridge")
     assert [c["key"] for c in summary["checks"]] == [
         "peak_derailment_factor",
         "peak_offload_factor",

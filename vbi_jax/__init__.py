@@ -108,7 +108,7 @@ _PUBLIC = {
         "simulate_shared",
         "vehicle_linearisation",
     ),
-    "scenario": ("steady_curving",),
+    "scenario": ("BridgeCase", "Case", "load_bridge", "load_vehicle", "steady_curving"),
     "campaign": (
         "CampaignConfig",
         "CampaignStore",

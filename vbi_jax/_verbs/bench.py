@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -26,7 +27,8 @@ def add_parser(sub):
         "through NumPy) over 4 s (2 s --quick), its cost read at growing windows (its cost per simulated second "
         "settles), and diffrax "
         "Kvaerno5 over 0.1 s on the same equations, scaling with vehicles, modes and simulated time, and the "
-        "arithmetic rate reached. --quick: chunks of 4, BDF over 2 s, no scaling (about 5-6 minutes on 2 cores).",
+        "arithmetic rate reached. --quick: chunks of 4, BDF over 2 s, no scaling (about 5-6 minutes on 2 cores). "
+        "--bridge FILE and --vehicle FILE time a user's bridge and vehicle instead.",
     )
     p.add_argument("--quick", action="store_true", help="the reduced run (about 6 minutes)")
     p.add_argument(
@@ -35,6 +37,18 @@ def add_parser(sub):
         help="comma-separated chunk sizes (CPU default 1,4,8, quick 4; accelerators 1,8,32,128)",
     )
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: the cores)")
+    p.add_argument(
+        "--bridge",
+        metavar="FILE.toml",
+        default=None,
+        help="time this bridge instead (a BridgeSpec TOML or an imported FE model's TOML)",
+    )
+    p.add_argument(
+        "--vehicle",
+        metavar="FILE.toml",
+        default=None,
+        help="time this vehicle instead (a TOML of VehicleParameters' fields)",
+    )
     p.add_argument("--out", default="vbi_out/bench.json", help="JSON file to write (default vbi_out/bench.json)")
     p.add_argument("--json", action="store_true", help="print the JSON object on standard output")
     p.set_defaults(func=run)
@@ -43,11 +57,20 @@ def add_parser(sub):
 
 def run(args) -> int:
     # the harness imports JAX and the solver: not at `vbi-jax --help`, which builds every verb's parser
+    from ..scenario import case_from_files
     from ._bench import dump, format_table, run_bench
+    from ._bench_case import CASE_ENVIRONMENT
 
+    case = case_from_files(args.bridge, args.vehicle)  # checked before any compute
+    for key, path in (("bridge", args.bridge), ("vehicle", args.vehicle)):
+        if path is not None:  # this process and the worker processes it spawns
+            os.environ[CASE_ENVIRONMENT[key]] = str(Path(path).resolve())
     batches = tuple(int(x) for x in args.batches.split(",")) if args.batches else None
     say = (lambda m: print(m, file=sys.stderr)) if args.json else print
+    say(f"bench case: {case.label(10)}")
     res = run_bench(quick=args.quick, batches=batches, progress=say, workers=args.workers)
+    res["case"] = case.label()
+    res["case_files"] = {k: str(v) for k, v in (("bridge", args.bridge), ("vehicle", args.vehicle)) if v}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     dump(res, args.out)
     if args.json:

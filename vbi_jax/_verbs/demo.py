@@ -19,7 +19,8 @@ def add_parser(sub):
         "vehicles at 120 km/h, the earthquake (the package's synthetic three-component Clough-Penzien motion, "
         "0.1 g horizontal) striking as the first axle enters the deck. Prints the peaks beside the limits they "
         "are checked against and writes histories, deformed shapes and figures to --out; with --conventional "
-        "also the bridge-only analyses with and without 0.3 Q_k (the damping effect of the train).",
+        "also the bridge-only analyses with and without 0.3 Q_k (the damping effect of the train). "
+        "--bridge FILE and --vehicle FILE run a user's bridge and vehicle instead.",
     )
     p.add_argument("--out", default="vbi_out/demo", help="output folder (default: vbi_out/demo)")
     p.add_argument("--seed", type=int, default=0, help="seed of the synthetic ground motion (default 0)")
@@ -28,6 +29,18 @@ def add_parser(sub):
     )
     p.add_argument("--vehicles", type=int, default=10, help="number of vehicles (default 10)")
     p.add_argument("--speed", type=float, default=120.0, help="train speed, km/h, in (0, 500] (default 120)")
+    p.add_argument(
+        "--bridge",
+        metavar="FILE.toml",
+        default=None,
+        help="the bridge: a BridgeSpec TOML or an imported FE model's TOML (default: the reference bridge)",
+    )
+    p.add_argument(
+        "--vehicle",
+        metavar="FILE.toml",
+        default=None,
+        help="the vehicle: a TOML of VehicleParameters' fields (default: the CRH380A-type set)",
+    )
     p.add_argument("--conventional", action="store_true", help="also run the bridge-only analyses (0 and 0.3 Q_k)")
     p.add_argument(
         "--allow-unsafe",
@@ -45,8 +58,7 @@ def add_parser(sub):
 def run(args) -> int:
     # the subpackages load here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
     from ..ground import synthetic_ground_motion
-    from ..bridge import BridgeSpec
-    from ..scenario import MAX_PGA_G, MAX_SPEED_KMH, check_steady_curving
+    from ..scenario import MAX_PGA_G, MAX_SPEED_KMH, case_from_files, check_steady_curving
     from ..studies import coupled_seismic_study
 
     # the campaign's ranges, checked before any compute
@@ -58,19 +70,23 @@ def run(args) -> int:
         raise VbiInputError(
             f"expected a speed in (0, {MAX_SPEED_KMH:g}] km/h, got {args.speed:g} km/h", field="--speed"
         )
+    case = case_from_files(args.bridge, args.vehicle, speed_kmh=args.speed)  # checked before any compute
     # the train's steady curving at the speed, before compute: a run that starts beyond a limit is refused
-    check_steady_curving(BridgeSpec(), [args.speed], allow_unsafe=args.allow_unsafe, field="--speed")
+    check_steady_curving(
+        case.bridge.spec, [args.speed], vehicle=case.vehicle, allow_unsafe=args.allow_unsafe, field="--speed"
+    )
     t0 = time.perf_counter()
     motion = synthetic_ground_motion(seed=args.seed, pga_horizontal=args.pga * GRAVITY)
     s = coupled_seismic_study(
         args.out,
         motion=motion,
+        case=case,
         speed_kmh=args.speed,
         n_vehicles=args.vehicles,
         conventional=args.conventional,
         progress=not args.no_progress,
     )
-    summary = demo_summary(s, args, time.perf_counter() - t0)
+    summary = demo_summary(s, args, time.perf_counter() - t0, case.label(s["n_vehicles"]))
     if args.json:
         print(dumps(summary))
     else:
@@ -108,7 +124,7 @@ BRIDGE_LINES = (
 )
 
 
-def demo_summary(s: dict, args, total_wall_s: float) -> dict:
+def demo_summary(s: dict, args, total_wall_s: float, case_label: str) -> dict:
     """The demo's summary from the study's (`coupled_seismic_study`, what it writes to summary.json): every
     value under the study's key, each check's value the train's peak that summary.json holds.
 
@@ -116,6 +132,7 @@ def demo_summary(s: dict, args, total_wall_s: float) -> dict:
         s: the study's summary.
         args: the demo's parsed arguments (seed, pga, speed, out).
         total_wall_s: the demo's wall time (s).
+        case_label: the case's line (`vbi_jax.Case.label`: the train, its speed and the bridge).
 
     Returns:
         The summary (a dict, as `--json` prints it)."""
@@ -140,6 +157,7 @@ def demo_summary(s: dict, args, total_wall_s: float) -> dict:
             }
         )
     summary = {
+        "case": case_label,
         "ground_motion": f"synthetic Clough-Penzien, seed {args.seed}, PGA {args.pga} g horizontal",
         "n_vehicles": n,
         "n_modes": s["n_modes"],
@@ -164,10 +182,7 @@ def demo_lines(summary: dict) -> list[str]:
 
     Returns:
         The lines (str)."""
-    lines = [
-        f"vbi-jax demo: {_vehicles(summary['n_vehicles'])} at {summary['speed_kmh']:g} km/h on the reference curved "
-        f"bridge (R = 750 m), {summary['n_modes']} modes, {summary['ground_motion']}"
-    ]
+    lines = [f"vbi-jax demo: {summary['case']}, {summary['n_modes']} modes, {summary['ground_motion']}"]
     for c in summary["checks"]:
         flag = "EXCEEDED" if c["exceeded"] else "ok"
         unit = f" {c['unit']}" if c["unit"] else ""

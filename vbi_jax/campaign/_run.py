@@ -22,7 +22,7 @@ from tqdm.auto import tqdm
 
 from .._errors import VbiInputError
 from .._progress import Stage
-from ..scenario import MODES, SYNTHETIC, InputCache
+from ..scenario import MODES, SYNTHETIC, InputCache, write_case_record
 from ._chunks import CampaignInputs, PrefixCache, prepare, run_chunk
 from ._config import CampaignConfig, as_config
 from ._grow import grow_campaign
@@ -102,6 +102,7 @@ def run_campaign(
     public = cfg.public()
     scen = grow_campaign(store, public, scen, batch)  # only n of a nested sample grew: the new rows appended
     store.initialise(public, scen, batch)
+    write_case_record(out, cfg, None if inputs is None else inputs.system)  # DIR/model.json: the case it runs
     pending = store.pending()
     refused = [i for i in pending if store.chunk_path(i).is_file()]
     if refused and progress:  # rows refused for their inputs: computed again, the inputs may have been fixed

@@ -4,9 +4,22 @@ the scenario tables (grids, Monte Carlo and Latin hypercube samples, files, thei
 the parameters a sensitivity differentiates with respect to, the train's steady curving at each speed
 (checked before any compute: `steady_curving`), and the one function that turns a row of a
 scenario table into a coupled system and a ground motion (`scenario_inputs`).
+
+A user's case: the bridge, vehicle and speed of `[model]` (`model_case`, `load_bridge`, `load_vehicle`), and
+the record of the case a campaign ran (`model.json`, `write_case_record`).
 """
 
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
+from ._case import MODEL_RECORD as MODEL_RECORD
+from ._case import BridgeCase as BridgeCase
+from ._case import Case as Case
+from ._case import ImportedModel as ImportedModel
+from ._case import case_from_files as case_from_files
+from ._case import case_record as case_record
+from ._case import load_bridge as load_bridge
+from ._case import load_vehicle as load_vehicle
+from ._case import model_case as model_case
+from ._case import write_case_record as write_case_record
 from ._config import CampaignOptions as CampaignOptions
 from ._config import GroundConfig as GroundConfig
 from ._config import ModelConfig as ModelConfig
@@ -60,6 +73,7 @@ __all__ = [
     "DEFAULT_SCENARIO",
     "DISTRIBUTIONS",
     "MAX_PGA_G",
+    "MODEL_RECORD",
     "MAX_SPEED_KMH",
     "MODES",
     "PARAMETER_COLUMNS",
@@ -69,8 +83,11 @@ __all__ = [
     "SENSITIVITY_PARAMETERS",
     "SENSITIVITY_SCHEMA",
     "SYNTHETIC",
+    "BridgeCase",
     "CampaignOptions",
+    "Case",
     "GroundConfig",
+    "ImportedModel",
     "InputCache",
     "Key",
     "ModelConfig",
@@ -83,12 +100,17 @@ __all__ = [
     "base_system",
     "bridge_track",
     "cant_deficiency",
+    "case_from_files",
+    "case_record",
     "check_keys",
     "check_records",
     "check_steady_curving",
     "check_value",
     "complete_row",
     "configuration_markdown",
+    "load_bridge",
+    "load_vehicle",
+    "model_case",
     "record_folders",
     "sample_scenarios",
     "scenario_grid",
@@ -103,4 +125,5 @@ __all__ = [
     "steady_curving_text",
     "unsafe_speeds",
     "validate_scenarios",
+    "write_case_record",
 ]

@@ -16,6 +16,7 @@ from ..scenario import (
     SensitivityOptions,
     check_keys,
     check_steady_curving,
+    model_case,
     record_folders,
     scenario_inputs,
     scenario_problems,
@@ -77,14 +78,27 @@ class SensitivityConfig:
     def from_tables(cls, tables, *, source: str = "config", base_dir: str = ".") -> "SensitivityConfig":
         """Check `tables` (a parsed TOML file) and parse it."""
         check_keys(tables, SENSITIVITY_SCHEMA, source=source)  # every table and key known, typed, in range
+        model = ModelConfig.from_table(tables.get("model"))
+        model_case(model, base_dir, source=source)  # the bridge and vehicle files checked before any compute
         return cls(
-            model=ModelConfig.from_table(tables.get("model")),
+            model=model,
             ground=GroundConfig.from_table(tables.get("ground")),
             scenario=dict(tables.get("scenario") or {}),
             sensitivity=SensitivityOptions.from_table(tables.get("sensitivity")),
             base_dir=str(base_dir),
             source=source,
         )
+
+    def with_case_files(self, *, bridge=None, vehicle=None) -> "SensitivityConfig":
+        """The configuration with `bridge` and `vehicle` files (from the working folder; None: keep
+        `[model]`'s) as its `[model] bridge` and `vehicle`, checked (`vbi_jax.scenario.model_case`)."""
+        for path, flag in ((bridge, "--bridge"), (vehicle, "--vehicle")):
+            if path is not None and not Path(path).is_file():
+                raise VbiInputError(f"file not found: {path}", field=flag)
+        changes = {k: str(Path(v).resolve()) for k, v in (("bridge", bridge), ("vehicle", vehicle)) if v is not None}
+        model = dataclasses.replace(self.model, **changes)
+        model_case(model, self.base_dir, source=self.source)
+        return dataclasses.replace(self, model=model)
 
 
 def load_sensitivity_config(path) -> SensitivityConfig:
@@ -119,7 +133,7 @@ def run_sensitivity(cfg: SensitivityConfig, *, check_fd: bool = False, allow_uns
     The DataFrame of `sensitivities`, one row per (measure, parameter): the KS value, its gradient (per unit
     of the parameter) and, with `check_fd`, the finite difference beside it.
     """
-    row = scenario_table(pd.DataFrame([cfg.scenario]))
+    row = scenario_table(pd.DataFrame([{"speed_kmh": cfg.model.default_speed_kmh, **cfg.scenario}]))
     folders = record_folders(cfg.ground, cfg.base_dir, source=cfg.source)
     prob = scenario_problems(row, records=set(folders) | {SYNTHETIC})
     if prob.iloc[0]:
