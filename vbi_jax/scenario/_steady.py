@@ -159,8 +159,9 @@ def unsafe_speeds(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def steady_curving_text(row, limits: SafetyLimits | None = None) -> str:
-    """One row of `steady_curving` in words, e.g. "250 km/h: cant deficiency 382 mm, steady Q/P 3.47 (limit
-    0.8), offload 1.05 (limit 0.6), smallest wheel load -2.9 kN: a wheel loses contact".
+    """One row of `steady_curving` in words, e.g. "250 km/h: cant deficiency 663 mm, steady Q/P undefined
+    (limit 0.8), offload 1.68 (limit 0.6), smallest wheel load -46.9 kN: a wheel loses contact" (Q/P is
+    undefined where a wheel is off its rail).
 
     Arguments:
         row: a row of `steady_curving`'s table (a mapping or a `pandas.Series`).
@@ -169,13 +170,16 @@ def steady_curving_text(row, limits: SafetyLimits | None = None) -> str:
     Returns:
         The sentence (str)."""
     limits = SafetyLimits() if limits is None else limits
+    lifted = bool(row["contact_loss"])
+    # with a wheel off its rail (P <= 0) its Q/P divides by the 1 N floor: a number without meaning
+    qp = "undefined" if lifted else f"{float(row['derailment_factor']):.3g}"
     text = (
         f"{float(row['speed_kmh']):g} km/h: cant deficiency {float(row['cant_deficiency_mm']):.0f} mm, steady Q/P "
-        f"{float(row['derailment_factor']):.3g} (limit {limits.derailment_factor:g}), offload "
+        f"{qp} (limit {limits.derailment_factor:g}), offload "
         f"{float(row['offload_factor']):.3g} (limit {limits.offload_factor:g}), smallest wheel load "
         f"{float(row['min_wheel_load_N']) / 1e3:.1f} kN"
     )
-    return text + (": a wheel loses contact" if bool(row["contact_loss"]) else "")
+    return text + (": a wheel loses contact" if lifted else "")
 
 
 def check_steady_curving(
