@@ -23,7 +23,8 @@ import pandas as pd
 
 from .._errors import VbiInputError
 from .._status import Status, status_text
-from ..coupled import SimulationResult, StepGrid, default_time_step, jitted_linearisation, run_en14363_setup, step_count
+from ..coupled import PeakWindow, SimulationResult, StepGrid, default_time_step, jitted_linearisation
+from ..coupled import run_en14363_setup, step_count
 from ..integrate import ScanRungeKutta
 from ..internal import prefix_placeholder, quiet_steps, shared_production_run
 from ..metrics import EN14363Evaluation
@@ -38,7 +39,7 @@ from ..scenario import (
     scenario_inputs,
     scenario_setup,
 )
-from ._columns import en14363_columns, gradient_columns, peaks_columns, result_columns
+from ._columns import en14363_columns, gradient_columns, peaks_columns, result_columns, window_columns
 from ._config import as_config
 from ._plan import default_mode, scenario_group, schedule_misfit, shared_batches
 from ._programs import _linearise_batch, _run_batch, _run_sequential, _shard, _stack, _summary
@@ -53,8 +54,9 @@ class CampaignInputs(ScenarioSetup):
     records, motion grid), the step `dt` (s) and step count `n_steps`, the fixed end time `t_end_fixed` (s;
     None: each scenario's passage), the gradient columns' `sensitivity` options (None: no gradient columns),
     the `[safety]` evaluation `en14363` (None: its defaults) and the size of its sliding-mean ring buffer
-    `en14363_size` (samples: the slowest scenario's window), and how chunks run (`mode`, the `[campaign]`
-    mode; None: `default_mode` of the backend). Built by `prepare`; another step is
+    `en14363_size` (samples: the slowest scenario's window), how chunks run (`mode`, the `[campaign]`
+    mode; None: `default_mode` of the backend) and over which part of a run each vehicle's peaks count
+    (`peak_window`, `[run] peak_window` and `settling_distance`). Built by `prepare`; another step is
     `dataclasses.replace(inputs, dt=..., n_steps=...)`."""
 
     dt: float
@@ -64,6 +66,7 @@ class CampaignInputs(ScenarioSetup):
     en14363: EN14363Evaluation | None = None
     en14363_size: int = 1
     mode: str | None = None
+    peak_window: PeakWindow = PeakWindow()
 
 
 class PrefixCache:
@@ -199,6 +202,7 @@ def prepare(cfg, scenarios: pd.DataFrame) -> CampaignInputs:
         en14363=std,
         en14363_size=size,
         mode=cfg.campaign.mode,
+        peak_window=PeakWindow(cfg.run.peak_window, float(cfg.run.settling_distance)),
     )
 
 
@@ -262,6 +266,7 @@ def run_chunk(
         res["schedule_run_again"][good] = sim.run_again
         rowsres = peaks_columns(sim.result.peaks, n)
         rowsres.update(en14363_columns(sim.result.en14363, n))
+        rowsres.update(window_columns(systems, inputs.peak_window, inputs.t_end_fixed))
         if inputs.sensitivity:
             pad = [motions[-1]] * (max(batch or 0, len(motions)) - len(motions))  # the campaign's compiled shape
             rowsres.update(
@@ -386,6 +391,7 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
             ScanRungeKutta.rk4(),
             jnp.asarray(drift_tolerance),
             D,
+            inputs.peak_window,
         )
     else:
         quiet, shared = _sharing(sub, t0s, inputs, pad, share_prefix)
@@ -403,6 +409,7 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
             jnp.asarray(quiet),
             jnp.asarray(shared),
             jnp.arange(len(systems)) < len(sub),
+            inputs.peak_window,
         )
     return _simulation(out, len(sub))
 
@@ -427,13 +434,19 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
     linear = jitted_linearisation(system)
     grid = StepGrid(jnp.asarray(t0), jnp.asarray(inputs.dt), jnp.asarray(inputs.n_steps))
     solver = ScanRungeKutta.rk4()
-    watch = {"t_stop": jnp.asarray(t_stop), "drift_tolerance": jnp.asarray(drift_tolerance), "en14363": std}
+    watch = {
+        "t_stop": jnp.asarray(t_stop),
+        "drift_tolerance": jnp.asarray(drift_tolerance),
+        "en14363": std,
+        "window": inputs.peak_window,
+    }
     key = (
         repr(scenario_group(complete_row(sub.iloc[0]))),
         float(inputs.dt),
         int(inputs.n_steps),
         float(t_stop),
         int(std.size) if std is not None else 0,
+        inputs.peak_window,
     )
     # a carry past this batch's start is ignored inside the run, as the placeholder is
     prefix = prefixes.carry(key)

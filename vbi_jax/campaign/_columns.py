@@ -1,6 +1,6 @@
 """The results table's columns: their schema (`RESULT_COLUMNS`, `result_columns`) and the columns of a chunk's
-batched results: the paper's peaks (`peaks_columns`), the EN 14363-style evaluation (`en14363_columns`) and
-the KS aggregates with their gradients (`gradient_columns`).
+batched results: the paper's peaks (`peaks_columns`), the EN 14363-style evaluation (`en14363_columns`), each
+vehicle's peak window (`window_columns`) and the KS aggregates with their gradients (`gradient_columns`).
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import jax.numpy as jnp
 import numpy as np
 
+from ..coupled import vehicle_windows
 from ..sensitivity import MEASURES, batch_jacobian, end_position, parameter_value, window_start
 from ._programs import _stack
 
@@ -17,14 +18,16 @@ if TYPE_CHECKING:  # annotations only (`_chunks` builds the columns with these f
     from ._chunks import CampaignInputs
 
 #: The results columns of a campaign (one row per scenario; `{i}` the vehicle number 1..n from the front):
-#: the paper's instantaneous measures, then the EN 14363-style ones (see docs/safety_evaluation.md).
+#: the paper's instantaneous measures, then the EN 14363-style ones (see docs/safety_evaluation.md). A
+#: vehicle's measures count over its peak window (`[run] peak_window`, recorded in `peak_window_*_s_v{i}`),
+#: the bridge's over the whole run.
 RESULT_COLUMNS = {
-    "derailment_v{i}": "the paper's derailment factor: max over the run and the vehicle's 8 wheels of the "
-    "instantaneous, unfiltered |Q| / P (-)",
+    "derailment_v{i}": "the paper's derailment factor: max over the vehicle's peak window and its 8 wheels of "
+    "the instantaneous, unfiltered |Q| / P (-)",
     "offload_v{i}": "the paper's offload factor: max of (P0 - P) / P0, instantaneous (-)",
     "car_acc_vertical_v{i}": "peak vertical car-body acceleration (m/s^2)",
     "car_acc_lateral_v{i}": "peak lateral car-body acceleration (m/s^2)",
-    "min_wheel_load_kN": "smallest wheel load of the train (kN)",
+    "min_wheel_load_kN": "smallest wheel load of the train, each vehicle over its peak window (kN)",
     "midspan_vertical_amplitude_mm": "max - min of the midspan vertical displacement (mm)",
     "midspan_radial_amplitude_mm": "max - min of the midspan radial displacement (mm, + outward)",
     "midspan_vertical_peak_mm": "max |midspan vertical displacement| (mm)",
@@ -32,7 +35,7 @@ RESULT_COLUMNS = {
     "deck_vertical_peak_mm": "max |vertical displacement| over the deck (mm)",
     "max_constraint_residual_m": "largest wheel-rail constraint residual |g_N| (m)",
     "adjacent_relative_m": "largest relative displacement of adjacent car bodies (m)",
-    "contact_loss_time_s": "first time a wheel load reached 0 (s; NaN if never)",
+    "contact_loss_time_s": "first time a wheel load reached 0 inside its vehicle's peak window (s; NaN if never)",
     "contact_loss_vehicle": "the vehicle of that first loss of contact (1..n; NaN if never)",
     "contact_loss_time_s_v{i}": "first time a wheel load of vehicle i reached 0 (s; NaN if never): the vehicle "
     "counts as exceeding every wheel-load limit (see exceedance_table)",
@@ -42,8 +45,8 @@ RESULT_COLUMNS = {
     "schedule_run_again": "shared-schedule batches: 1 if the row was run again on the exact path (its offset above "
     "SCHEDULE_TOLERANCE_M, or its constraint drift above the tolerance in the shared batch), "
     "0 if its shared result stands, NaN for rows only run on the exact path",
-    "yq_en14363_v{i}": "Y/Q as EN 14363 evaluates it: max over the run and the vehicle's 8 wheels of the "
-    "[safety] window_m (2 m) sliding mean of |Y| / Q formed from the cutoff_hz (20 Hz) "
+    "yq_en14363_v{i}": "Y/Q as EN 14363 evaluates it: max over the vehicle's peak window and its 8 wheels of "
+    "the [safety] window_m (2 m) sliding mean of |Y| / Q formed from the cutoff_hz (20 Hz) "
     "low-passed wheel forces (-)",
     "yq_en14363_max": "the train's largest yq_en14363 (-)",
     "yq_en14363_vehicle": "its vehicle (1..n)",
@@ -59,6 +62,10 @@ RESULT_COLUMNS = {
     "flange_climb_v{i}": "1 if a wheel of the vehicle stayed above Nadal's limit over more than "
     "flange_climb_distance_m (2 m), else 0",
     "flange_climb": "1 if any vehicle's flange_climb_v{i} is 1, else 0",
+    "peak_window_start_s_v{i}": "start of vehicle i's peak window (s; 0 = first axle on the deck): with "
+    "[run] peak_window = deck its first axle at settling_distance before the deck entry, with run 0",
+    "peak_window_end_s_v{i}": "end of vehicle i's peak window (s): with deck its last axle at the deck exit "
+    "(at most the run's end), with run the run's end",
 }
 
 
@@ -94,7 +101,32 @@ def result_columns(n: int) -> list[str]:
     cols += ["yq_en14363_max", "yq_en14363_vehicle", "yq_en14363_wheel", "yq_en14363_time_s", "yq_en14363_position_m"]
     cols += [f"offload_sliding_mean_v{i + 1}" for i in range(n)]
     cols += ["nadal_limit", "nadal_distance_max_m"] + [f"flange_climb_v{i + 1}" for i in range(n)] + ["flange_climb"]
+    cols += [f"peak_window_start_s_v{i + 1}" for i in range(n)] + [f"peak_window_end_s_v{i + 1}" for i in range(n)]
     return cols
+
+
+def window_columns(systems, window, t_end_fixed: float | None) -> dict:
+    """Each vehicle's peak window of a batch's scenarios (`vbi_jax.coupled.vehicle_windows`).
+
+    Arguments:
+        systems: the scenarios' coupled systems (a list).
+        window: the campaign's `vbi_jax.coupled.PeakWindow`.
+        t_end_fixed: the campaign's fixed end time (s), or None: each scenario's passage.
+
+    Returns:
+        Column name -> its values over the scenarios: `peak_window_start_s_v{i}`, `peak_window_end_s_v{i}`
+        (s; the run's end where the window has none).
+    """
+    bounds = []
+    for s in systems:
+        t_stop = t_end_fixed if t_end_fixed else float(s.passage_time())
+        begin, end = vehicle_windows(s, window, t_stop)
+        bounds.append((np.asarray(begin, dtype=float), np.asarray(end, dtype=float)))
+    out = {}
+    for i in range(systems[0].n_vehicles):
+        out[f"peak_window_start_s_v{i + 1}"] = np.array([b[0][i] for b in bounds])
+        out[f"peak_window_end_s_v{i + 1}"] = np.array([b[1][i] for b in bounds])
+    return out
 
 
 def en14363_columns(sd, n: int) -> dict:
@@ -197,6 +229,7 @@ def gradient_columns(systems, M, inputs: CampaignInputs, n_good: int) -> dict:
         jnp.asarray(k0),
         jnp.asarray(ends),
         float(sens.rho),
+        inputs.peak_window,
     )
     ks, jac = np.asarray(resp.ks)[:n_good], np.asarray(jac)[:n_good]
     out = {}

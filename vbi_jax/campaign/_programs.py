@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ..coupled import StepGrid, vehicle_linearisation
+from ..coupled import PeakWindow, StepGrid, vehicle_linearisation
 from ..internal import CoupledField, Run, drive, production_observers, production_result, production_run
 from ..internal import start, start_state
 
@@ -22,11 +22,20 @@ def _summary(res):
     return eqx.tree_at(lambda r: r.final_state, res, None, is_leaf=lambda x: x is None)
 
 
-def _scenario_run(system, motion, linear, t0, t_stop, dt, n_steps, solver, drift_tolerance, en14363=None):
-    """One scenario's production run (`production_run`, fixed-step RK4 from `t0` (s), `n_steps` static)."""
+def _scenario_run(
+    system, motion, linear, t0, t_stop, dt, n_steps, solver, drift_tolerance, en14363=None, window=PeakWindow()
+):
+    """One scenario's production run (`production_run`, fixed-step RK4 from `t0` (s), `n_steps` static; the
+    vehicles' peaks over their `window`)."""
     field = CoupledField(system, motion, linear)
     res = production_run(
-        field, StepGrid(t0, dt, n_steps), solver, t_stop=t_stop, drift_tolerance=drift_tolerance, en14363=en14363
+        field,
+        StepGrid(t0, dt, n_steps),
+        solver,
+        t_stop=t_stop,
+        drift_tolerance=drift_tolerance,
+        en14363=en14363,
+        window=window,
     )
     return _summary(res)
 
@@ -43,16 +52,41 @@ def _linearise_batch(systems):
 
 
 @eqx.filter_jit
-def _run_batch(systems, motions, linears, t0, t_stop, dt, n_steps, solver, drift_tolerance, en14363_setups=None):
+def _run_batch(
+    systems,
+    motions,
+    linears,
+    t0,
+    t_stop,
+    dt,
+    n_steps,
+    solver,
+    drift_tolerance,
+    en14363_setups=None,
+    window=PeakWindow(),
+):
     """The exact path as one vmapped batch (every array argument with a leading scenario axis but `dt`)."""
     return jax.vmap(
-        lambda s, m, lin, a, b, sd: _scenario_run(s, m, lin, a, b, dt, n_steps, solver, drift_tolerance, sd)
+        lambda s, m, lin, a, b, sd: _scenario_run(s, m, lin, a, b, dt, n_steps, solver, drift_tolerance, sd, window)
     )(systems, motions, linears, t0, t_stop, en14363_setups)
 
 
 @eqx.filter_jit
 def _run_sequential(
-    systems, motions, linears, t0, t_stop, dt, n_steps, solver, drift_tolerance, en14363_setups, quiet, shared, active
+    systems,
+    motions,
+    linears,
+    t0,
+    t_stop,
+    dt,
+    n_steps,
+    solver,
+    drift_tolerance,
+    en14363_setups,
+    quiet,
+    shared,
+    active,
+    window=PeakWindow(),
 ):
     """The scenarios of a chunk one after the other (`lax.scan`, each at batch 1), the earthquake-free part
     of each run shared: scenario i starts from the previous scenario's carry after its `quiet[i - 1]`
@@ -60,12 +94,13 @@ def _run_sequential(
     it is driven to its `quiet[i]` steps (`quiet_steps`: its motion is exactly zero before them, so that carry
     is the earthquake-free run's), which it keeps for the next scenario, then on to `n_steps` with its ground
     motion. The observers (peaks, flags, EN 14363's windows) ride in the carry, so every scenario's result
-    equals its full run's. Step counts are traced (`drive(until=...)`): one program for every arrival time.
-    A scenario not `active` (the padding of a short chunk) takes no step."""
+    equals its full run's (the vehicles' peaks over their `window`). Step counts are traced
+    (`drive(until=...)`): one program for every arrival time. A scenario not `active` (the padding of a short
+    chunk) takes no step."""
 
     def body(prev, x):
         s, m, lin, a, b, sd, kq, same, act = x
-        observers = production_observers(s, b, sd, drift_tolerance)
+        observers = production_observers(s, b, sd, drift_tolerance, window)
         run = Run(CoupledField(s, m, lin), a, dt, solver)
         fresh = start(run, observers, start_state(s, lin, None))
         carry = jax.tree_util.tree_map(lambda p, f: jnp.where(same, p, f), prev, fresh)
@@ -78,7 +113,7 @@ def _run_sequential(
         return jax.tree_util.tree_map(lambda v: v[0], x)
 
     s0, m0, lin0, a0, b0, sd0 = first((systems, motions, linears, t0, t_stop, en14363_setups))
-    obs0 = production_observers(s0, b0, sd0, drift_tolerance)
+    obs0 = production_observers(s0, b0, sd0, drift_tolerance, window)
     run0 = Run(CoupledField(s0, m0, lin0), a0, dt, solver)
     shape = jax.eval_shape(lambda: start(run0, obs0, start_state(s0, lin0, None)))
     init = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shape)  # never used: shared[0] is False

@@ -3,7 +3,9 @@ wheel-rail constraints, integrated with diffrax.
 
 - `simulate`: the production path (fixed-step explicit Runge-Kutta, peaks accumulated in the loop);
 - `simulate_shared`: shared-schedule batches of one system under many ground motions;
-- `simulate_reference`: the adaptive reference path (`diffrax.Kvaerno5` by default), the check of the others.
+- `simulate_reference`: the adaptive reference path (`diffrax.Kvaerno5` by default), the check of the others;
+- `PeakWindow`: which part of the run each vehicle's peaks count (by default its passage of the deck,
+  `deck_passage`; or from a settling distance before it, or the whole run); the bridge's over the whole run.
 
 The loop's building blocks (`Run`, the fields, `drive`, the observers) are in `vbi_jax.internal`.
 """
@@ -23,6 +25,7 @@ from ._simulate import (
     run_en14363_setup,
     simulate,
 )
+from ._window import WINDOW_KINDS, PeakWindow, as_peak_window, deck_passage, vehicle_windows
 from ._system import (
     CoupledState,
     CoupledSystem,
@@ -41,15 +44,19 @@ __all__ = [
     "CoupledState",
     "CoupledSystem",
     "HISTORY_SIGNALS",
+    "PeakWindow",
     "Peaks",
     "RailModes",
     "RailTable",
     "SimulationResult",
     "StepGrid",
     "VehicleModel",
+    "WINDOW_KINDS",
+    "as_peak_window",
     "build_coupled_system",
     "build_rail_table",
     "coupled_accelerations",
+    "deck_passage",
     "default_time_step",
     "exact_vehicle_accelerations",
     "history_differences",
@@ -67,5 +74,6 @@ __all__ = [
     "state_scales",
     "step_count",
     "vehicle_linearisation",
+    "vehicle_windows",
     "with_irregularity_seed",
 ]

@@ -12,10 +12,10 @@ field evaluation.
 from __future__ import annotations
 
 import abc
+import dataclasses
 from typing import ClassVar
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
@@ -53,11 +53,12 @@ class AbstractObserver(eqx.Module):
 
 
 class Peaks(eqx.Module):
-    """Peaks over the run (m, N, m/s^2, -). Per wheel (n, 8): `derailment` max Q/P, `offload` max
-    (P0 - P)/P0, `min_wheel_load` N; per vehicle (n,): `car_acc_vertical`, `car_acc_lateral` max |a|;
-    bridge: `midspan_vertical_max/min`, `midspan_radial_max/min` (m; radial + outward), `deck_vertical`
-    max |u_z| over the deck grid; `max_gap` max |g_N| (m); `adjacent_relative` max distance between the
-    car bodies of adjacent vehicles relative to their nominal spacing (m)."""
+    """Peaks of a run (m, N, m/s^2, -). Per wheel (n, 8), over each vehicle's window (`PeakWindow`; by
+    default its passage of the deck): `derailment` max Q/P, `offload` max (P0 - P)/P0, `min_wheel_load` N;
+    per vehicle (n,), over the same window: `car_acc_vertical`, `car_acc_lateral` max |a|; the bridge's,
+    over the whole run t in [0, t_stop]: `midspan_vertical_max/min`, `midspan_radial_max/min` (m; radial +
+    outward), `deck_vertical` max |u_z| over the deck grid; `max_gap` max |g_N| (m); `adjacent_relative` max
+    distance between the car bodies of adjacent vehicles relative to their nominal spacing (m)."""
 
     derailment: Float[Array, "n 8"]
     offload: Float[Array, "n 8"]
@@ -74,8 +75,9 @@ class Peaks(eqx.Module):
 
 
 class ContactLoss(eqx.Module):
-    """The first loss of wheel-rail contact (normal force <= 0): `time` (s, inf if never), `vehicle` and
-    `wheel` (-1 if never), and `vehicle_time` (n,): each vehicle's first loss (s, inf if never)."""
+    """The first loss of wheel-rail contact (normal force <= 0) inside a vehicle's window: `time` (s, inf if
+    never), `vehicle` and `wheel` (-1 if never), and `vehicle_time` (n,): each vehicle's first loss inside
+    its window (s, inf if never)."""
 
     time: Float[Array, ""]
     vehicle: Int[Array, ""]
@@ -85,12 +87,15 @@ class ContactLoss(eqx.Module):
 
 class PeakRecord(eqx.Module):
     """What `PeakObserver` carries and returns: the running `peaks`, the first contact loss, whether any
-    state was non-finite, and whether the constraint drifted above the tolerance (`drift`)."""
+    state was non-finite, whether the constraint drifted above the tolerance (`drift`), and per vehicle
+    (n,) the first time inside its window a wheel exceeded the derailment or the offload limit
+    (`exceedance_time`, s; inf if never)."""
 
     peaks: Peaks
     loss: ContactLoss
     nonfinite: Bool[Array, ""]
     drift: Bool[Array, ""]
+    exceedance_time: Float[Array, " n"]
 
 
 def no_peaks(n_vehicles: int) -> Peaks:
@@ -138,18 +143,35 @@ def _peaks_with(pk: Peaks, aux: CoupledAux, state: CoupledState, system: Coupled
     )
 
 
-def update_peaks(pk: Peaks, aux: CoupledAux, state: CoupledState, system: CoupledSystem, mid, grid, inside) -> Peaks:
-    """The peaks after a sample, which counts where `inside` (a boolean) holds."""
+#: the fields of `Peaks` that are a vehicle's (counted over its window), the rest the bridge's
+VEHICLE_PEAKS = ("derailment", "offload", "min_wheel_load", "car_acc_vertical", "car_acc_lateral")
+
+
+def update_peaks(
+    pk: Peaks, aux: CoupledAux, state: CoupledState, system: CoupledSystem, mid, grid, inside, vehicle_inside=None
+) -> Peaks:
+    """The peaks after a sample: the bridge's count where `inside` (a boolean) holds, a vehicle's where its
+    entry of `vehicle_inside` (n,) holds (default: `inside` for every vehicle)."""
     new = _peaks_with(pk, aux, state, system, mid, grid)
-    return jax.tree_util.tree_map(lambda a, b: jnp.where(inside, a, b), new, pk)
+    vehicle_inside = jnp.broadcast_to(inside, (system.n_vehicles,)) if vehicle_inside is None else vehicle_inside
+
+    def keep(name):
+        if name not in VEHICLE_PEAKS:
+            return jnp.where(inside, getattr(new, name), getattr(pk, name))
+        a, b = getattr(new, name), getattr(pk, name)
+        return jnp.where(vehicle_inside.reshape(vehicle_inside.shape + (1,) * (a.ndim - 1)), a, b)
+
+    return Peaks(**{f.name: keep(f.name) for f in dataclasses.fields(Peaks)})
 
 
 def record_loss(loss: ContactLoss, aux: CoupledAux, t, inside) -> ContactLoss:
-    """`loss` after the sample at time `t` (s): the first wheel whose normal force is <= 0 where `inside`."""
-    lost = aux.P <= 0.0
-    first = jnp.isinf(loss.time) & jnp.any(lost) & inside
+    """`loss` after the sample at time `t` (s): the first wheel whose normal force is <= 0 where `inside`
+    (a boolean, or (n,) one per vehicle)."""
+    inside = jnp.broadcast_to(inside, aux.P.shape[:1])
+    lost = (aux.P <= 0.0) & inside[:, None]
+    first = jnp.isinf(loss.time) & jnp.any(lost)
     idx = jnp.argmax(lost.reshape(-1))
-    per = jnp.where(jnp.isinf(loss.vehicle_time) & jnp.any(lost, axis=1) & inside, t, loss.vehicle_time)
+    per = jnp.where(jnp.isinf(loss.vehicle_time) & jnp.any(lost, axis=1), t, loss.vehicle_time)
     return ContactLoss(
         jnp.where(first, t, loss.time),
         jnp.where(first, idx // 8, loss.vehicle),
@@ -170,29 +192,61 @@ def window_begin(dt):
     return -1e-6 * dt
 
 
+def first_exceedance(
+    times: Float[Array, " n"], system: CoupledSystem, aux: CoupledAux, t, inside, derailment_limit, offload_limit
+) -> Float[Array, " n"]:
+    """Per vehicle (n,), the first time (s; `times` so far, inf if never) a wheel's derailment factor exceeded
+    `derailment_limit` or its offload factor `offload_limit` (-) at a sample at time `t` (s) inside the
+    vehicle's window (`inside`, (n,))."""
+    qp, off = wheel_measures(system, aux)
+    over = jnp.any((qp > derailment_limit) | (off > offload_limit), axis=1) & inside
+    return jnp.where(jnp.isinf(times) & over, t, times)
+
+
 class PeakObserver(AbstractObserver):
-    """The running peaks (`Peaks`), the first contact loss and the non-finite and drift flags over t in
-    [0, `t_stop`] (s; a step time within a millionth of a step of either end counts).
+    """The running peaks (`Peaks`), the first contact loss, the non-finite and drift flags and each vehicle's
+    first limit exceedance. The bridge's peaks count over t in [0, `t_stop`], a vehicle's over its window
+    [`vehicle_begin`, `vehicle_end`] (`vbi_jax.coupled.PeakWindow`, `vehicle_windows`); a step time within
+    a millionth of a step of an end counts.
 
     Fields: `mid` (m, 4) and `grid` (ng, m, 4) the deck's mode shapes at its midpoint and along its grid;
-    `t_stop` (s) the window's end; `drift_tolerance` (m) the largest constraint residual |g_N| before the
-    run is flagged."""
+    `t_stop` (s) the bridge's window's end; `drift_tolerance` (m) the largest constraint residual |g_N|
+    before the run is flagged; `vehicle_begin`, `vehicle_end` (n,) (s) each vehicle's window;
+    `derailment_limit`, `offload_limit` (-) the limits whose first exceedance is recorded
+    (`vbi_jax.metrics.SafetyLimits`)."""
 
     mid: Float[Array, "m 4"]
     grid: Float[Array, "ng m 4"]
     t_stop: Float[Array, ""]
     drift_tolerance: Float[Array, ""]
+    vehicle_begin: Float[Array, " n"]
+    vehicle_end: Float[Array, " n"]
+    derailment_limit: Float[Array, ""]
+    offload_limit: Float[Array, ""]
+
+    def _inside(self, run, t):
+        """(the bridge's window holds t, each vehicle's (n,))."""
+        inside = (t >= window_begin(run.dt)) & (t <= window_end(self.t_stop, run.dt))
+        vehicle = (t >= self.vehicle_begin - 1e-6 * run.dt) & (t <= window_end(self.vehicle_end, run.dt))
+        return inside, vehicle
 
     def _record(self, run, record: PeakRecord, t, state, aux, finite) -> PeakRecord:
-        inside = (t >= window_begin(run.dt)) & (t <= window_end(self.t_stop, run.dt))
-        peaks = update_peaks(record.peaks, aux, state, run.system, self.mid, self.grid, inside)
-        return PeakRecord(peaks, record_loss(record.loss, aux, t, inside), record.nonfinite | ~finite, record.drift)
+        inside, vehicle = self._inside(run, t)
+        peaks = update_peaks(record.peaks, aux, state, run.system, self.mid, self.grid, inside, vehicle)
+        return PeakRecord(
+            peaks,
+            record_loss(record.loss, aux, t, vehicle),
+            record.nonfinite | ~finite,
+            record.drift,
+            first_exceedance(
+                record.exceedance_time, run.system, aux, t, vehicle, self.derailment_limit, self.offload_limit
+            ),
+        )
 
     def init(self, run, t, state, aux) -> PeakRecord:
         n = run.system.n_vehicles
-        inside = t >= window_begin(run.dt)
-        peaks = update_peaks(no_peaks(n), aux, state, run.system, self.mid, self.grid, inside)
-        return PeakRecord(peaks, record_loss(no_loss(n), aux, t, inside), jnp.asarray(False), jnp.asarray(False))
+        empty = PeakRecord(no_peaks(n), no_loss(n), jnp.asarray(False), jnp.asarray(False), jnp.full(n, jnp.inf))
+        return self._record(run, empty, t, state, aux, jnp.asarray(True))
 
     def update(self, run, value: PeakRecord, k, t, state, aux) -> PeakRecord:
         finite = jnp.all(jnp.isfinite(aux.P)) & jnp.all(jnp.isfinite(state.qb))
@@ -204,11 +258,13 @@ class PeakObserver(AbstractObserver):
 
 class EN14363Observer(AbstractObserver):
     """EN 14363's running-safety evaluation of every wheel (`vbi_jax.metrics.EN14363Setup`): filters, sliding
-    windows and the distance above Nadal's limit run from the start (steady at it); the peaks count the
-    windows inside [0, `t_stop`] (s), the part of the run `PeakObserver` counts."""
+    windows and the distance above Nadal's limit run from the start (steady at it); a vehicle's peaks count
+    the sliding windows inside its window [`vehicle_begin`, `vehicle_end`] (n,) (s), the part of the run
+    `PeakObserver` counts for it."""
 
     setup: EN14363Setup
-    t_stop: Float[Array, ""]
+    vehicle_begin: Float[Array, " n"]
+    vehicle_end: Float[Array, " n"]
 
     def init(self, run, t, state, aux):
         return en14363_initial_state(self.setup, aux.Q, aux.P), en14363_peaks_init(self.setup, aux.P.shape)
@@ -217,7 +273,8 @@ class EN14363Observer(AbstractObserver):
         st, pk = value
         st, _, m_yq, m_off = en14363_step(self.setup, st, aux.Q, aux.P)
         position = wheel_arc_lengths(run.system.train, t, state.qv)
-        inside = window_inside(self.setup, t, 0.0, window_end(self.t_stop, run.dt))
+        begin, end = self.vehicle_begin[:, None], window_end(self.vehicle_end, run.dt)[:, None]
+        inside = window_inside(self.setup, t, begin, end)
         return st, en14363_peaks_update(self.setup, pk, st, m_yq, m_off, t, position, inside)
 
     def finalise(self, run, value) -> EN14363Peaks:

@@ -19,9 +19,11 @@ from ..ground import GroundMotion
 from ..metrics import EN14363Evaluation, evaluate_en14363_history, window_inside
 from ..vehicle import N_DOF, LinearVehicle, wheel_arc_lengths
 from ._loop import CoupledField, Run, start_state, vector_field
+from ._observers import window_end
 from ._simulate import (
     SimulationResult,
     VehicleModel,
+    arrival_time,
     history_row,
     production_observers,
     run_en14363_setup,
@@ -29,6 +31,7 @@ from ._simulate import (
     vehicle_model_of,
 )
 from ._system import CoupledState, CoupledSystem
+from ._window import PeakWindow, as_peak_window
 
 
 def state_scales(system: CoupledSystem, length: float = 1e-3, velocity: float = 1e-2) -> CoupledState:
@@ -50,8 +53,8 @@ def _scaled_field(t, z, args):
 
 
 @eqx.filter_jit
-def _reference_run(field: CoupledField, y0, t0, t1, ts, save_dt, rtol, atol, dt0, max_steps, drift_tolerance,
-                   en14363, solver):  # fmt: skip
+def _reference_solve(field: CoupledField, y0, t0, t1, ts, rtol, atol, dt0, max_steps, solver):
+    """The adaptive solve alone: (the states at the save times `ts`, diffrax's result code, its step count)."""
     system = field.system
     y0 = start_state(system, field.linear, y0)
     S = state_scales(system)
@@ -70,10 +73,26 @@ def _reference_run(field: CoupledField, y0, t0, t1, ts, save_dt, rtol, atol, dt0
         throw=False,
     )
     states = jax.tree_util.tree_map(lambda a, b: a * b, sol.ys, S)
+    return states, sol.result, sol.stats["num_steps"]
+
+
+def _reference_run(field: CoupledField, y0, t0, t1, ts, save_dt, rtol, atol, dt0, max_steps, drift_tolerance,
+                   en14363, solver, window):  # fmt: skip
+    """The reference run: the adaptive solve (`_reference_solve`), then the observers over its save times in a
+    program of their own (`_reference_observe`), so that the solve compiles the same whatever is observed."""
+    states, result, n_steps = _reference_solve(field, y0, t0, t1, ts, rtol, atol, dt0, max_steps, solver)
+    res = _reference_observe(field, t0, ts, states, result, save_dt, drift_tolerance, en14363, solver, window)
+    return res, n_steps
+
+
+@eqx.filter_jit
+def _reference_observe(field: CoupledField, t0, ts, states, result, save_dt, drift_tolerance, en14363, solver,
+                       window):  # fmt: skip
+    system = field.system
     aux = jax.vmap(lambda t, st: field(t, st)[1])(ts, states)
     # the saved samples through the production path's observer, the first starting it
     run = Run(field, t0, save_dt, solver)
-    (peaks,) = production_observers(system, jnp.inf, None, drift_tolerance)
+    (peaks,) = production_observers(system, jnp.inf, None, drift_tolerance, window)
     first = jax.tree_util.tree_map(lambda a: a[0], (ts, states, aux))
     rest = jax.tree_util.tree_map(lambda a: a[1:], (ts, states, aux))
 
@@ -83,19 +102,24 @@ def _reference_run(field: CoupledField, y0, t0, t1, ts, save_dt, rtol, atol, dt0
 
     value, _ = jax.lax.scan(body, peaks.init(run, *first), rest)
     w = peaks.finalise(run, value)
+    early = jnp.minimum(jnp.min(w.loss.vehicle_time), jnp.min(w.exceedance_time)) < arrival_time(field.motion)
     status = run_status(
         nonfinite=w.nonfinite,
         drift=w.drift,
-        solver=sol.result != dfx.RESULTS.successful,
+        solver=result != dfx.RESULTS.successful,
         contact_loss=jnp.isfinite(w.loss.time),
+        before_earthquake=early,
     )
     hist = jax.vmap(lambda t, st, ax: history_row(t, st, ax, peaks.mid))(ts, states, aux)
     final = jax.tree_util.tree_map(lambda a: a[-1], states)
     sd = None
     if en14363 is not None:  # on the saved samples, the state steady at the first one
         pos = jax.vmap(lambda t, st: wheel_arc_lengths(system.train, t, st.qv))(ts, states)
-        sd = evaluate_en14363_history(en14363, ts, aux.Q, aux.P, pos, window_inside(en14363, ts))
-    result = SimulationResult(
+        # each vehicle's sliding windows inside its window (n_t, n, 1), as the production path's
+        end = window_end(peaks.vehicle_end, save_dt)[:, None]
+        active = window_inside(en14363, ts[:, None, None], peaks.vehicle_begin[:, None], end)
+        sd = evaluate_en14363_history(en14363, ts, aux.Q, aux.P, pos, active)
+    return SimulationResult(
         peaks=w.peaks,
         status=status,
         contact_loss_time=w.loss.time,
@@ -106,7 +130,6 @@ def _reference_run(field: CoupledField, y0, t0, t1, ts, save_dt, rtol, atol, dt0
         en14363=sd,
         contact_loss_vehicle_time=w.loss.vehicle_time,
     )
-    return result, sol.stats["num_steps"]
 
 
 def simulate_reference(
@@ -125,6 +148,7 @@ def simulate_reference(
     t_start: float | None = None,
     en14363_evaluation: EN14363Evaluation | None = EN14363Evaluation(),
     solver: dfx.AbstractAdaptiveSolver | None = None,
+    peak_window: PeakWindow | str | None = None,
 ) -> SimulationResult:
     """The reference path: the production run's equations with an adaptive solver under a PID controller.
 
@@ -133,8 +157,8 @@ def simulate_reference(
     number of accepted and rejected steps in `result.history["n_steps"]`.
 
     Arguments:
-        system, motion, t_end, drift_tolerance, initial, t_start, en14363_evaluation: as `simulate` (EN 14363's
-            evaluation on the save times, the state steady at the first one).
+        system, motion, t_end, drift_tolerance, initial, t_start, en14363_evaluation, peak_window: as
+            `simulate` (EN 14363's evaluation on the save times, the state steady at the first one).
         save_dt: the interval of the save times (s).
         rtol, atol: the controller's tolerances on the scaled state.
         dt0: the first step (s).
@@ -177,6 +201,7 @@ def simulate_reference(
         jnp.asarray(drift_tolerance),
         run_en14363_setup(system, save_dt, en14363_evaluation),
         solver,
+        as_peak_window(peak_window),
     )
     hist = dict(res.history)
     hist["n_steps"] = n_steps

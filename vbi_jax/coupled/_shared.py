@@ -49,6 +49,7 @@ from ._loop import AbstractField, CoupledField, Run, RunCarry, StepGrid, drive, 
 from ._observers import AbstractObserver
 from ._simulate import (
     SimulationResult,
+    arrival_time,
     default_time_step,
     jitted_linearisation,
     production_observers,
@@ -57,6 +58,7 @@ from ._simulate import (
     run_window,
 )
 from ._system import CoupledState, CoupledSystem
+from ._window import PeakWindow, as_peak_window
 
 #: refinement steps of the shared Schur solve (each one more factor of about 1e-3 on its error; a third
 #: step changed the peaks of the bench's timing chunks, members up to 0.17 m off the schedule, by 3.8e-12)
@@ -312,6 +314,7 @@ def shared_production_run(
     en14363=None,
     reference: bool = True,
     prefix: RunCarry | None = None,
+    window: PeakWindow = PeakWindow(),
 ):
     """A shared-schedule batch of one group of scenarios (one system and linearised vehicle, ground motions
     free), jitted.
@@ -328,7 +331,8 @@ def shared_production_run(
         grid: the `StepGrid` (its `n_steps` traced: one program for any length).
         solver: the explicit fixed-step solver.
         k_start: the earthquake-free prefix's step count (traced).
-        t_stop, drift_tolerance, en14363: the observers' (`production_observers`).
+        t_stop, drift_tolerance, en14363, window: the observers' (`production_observers`; the
+            earthquake-free prefix's observers the same, so its peaks obey the same windows).
         reference: the earthquake-free schedule (True) or member 0's own.
         prefix: with `reference`, the group's earthquake-free carry after `prefix.k` steps from an earlier
             batch (the third value returned), continued instead of starting again when `prefix.k` <= `k_start`
@@ -338,7 +342,7 @@ def shared_production_run(
     Returns:
         (`SimulationResult` with a leading batch axis over `motions`, the schedule offsets (b,) (m)), and with
         `prefix` the earthquake-free carry after `k_start` steps."""
-    observers = production_observers(system, t_stop, en14363, drift_tolerance)
+    observers = production_observers(system, t_stop, en14363, drift_tolerance, window)
     batch_observers = observers + (ScheduleOffsetObserver(),)
     y0 = start_state(system, linear, None)
     if reference:
@@ -358,8 +362,8 @@ def shared_production_run(
         cont = RunCarry(pre.k, rep[0], rep[1], rep[2] + (jnp.zeros(b),))
         carry = jax.tree_util.tree_map(lambda f, c: jnp.where(k_start > 0, c, f), carry, cont)
     end, _ = drive(batch, batch_observers, carry, until=grid.n_steps)
-    res = jax.vmap(lambda st, ss, ob: production_result(batch, observers, RunCarry(end.k, st, ss, ob)))(
-        end.state, end.solver_state, end.observed[:-1]
+    res = jax.vmap(lambda st, ss, ob, a: production_result(batch, observers, RunCarry(end.k, st, ss, ob), arrival=a))(
+        end.state, end.solver_state, end.observed[:-1], arrival_time(motions)
     )
     offset = end.observed[-1]
     if reference:
@@ -369,13 +373,14 @@ def shared_production_run(
 
 
 def prefix_placeholder(
-    system, linear, grid: StepGrid, solver, *, t_stop, drift_tolerance=1e-5, en14363=None
+    system, linear, grid: StepGrid, solver, *, t_stop, drift_tolerance=1e-5, en14363=None, window=PeakWindow()
 ) -> RunCarry:
     """A `prefix` for `shared_production_run` that it ignores (its step count is the largest integer): the
-    shape of the earthquake-free carry, as NumPy zeros (traced, not compiled)."""
+    shape of the earthquake-free carry (its observers those of `window`, `production_observers`), as NumPy
+    zeros (traced, not compiled)."""
 
     def begin(system, linear, t0, dt, t_stop, drift_tolerance):
-        observers = production_observers(system, t_stop, en14363, drift_tolerance)
+        observers = production_observers(system, t_stop, en14363, drift_tolerance, window)
         alone = Run(CoupledField(system, None, linear), t0, dt, solver)
         return start(alone, observers, start_state(system, linear, None))
 
@@ -398,6 +403,7 @@ def simulate_shared(
     schedule: str = "earthquake-free",
     solver: dfx.AbstractSolver | None = None,
     en14363_evaluation=None,
+    peak_window: PeakWindow | str | None = None,
 ) -> tuple[SimulationResult, Float[Array, " b"]]:
     """A batch of runs of one system under several ground motions, integrated as a shared-schedule batch
     (see the module's docstring): the production path's equations and step, the rail evaluated once per
@@ -407,8 +413,8 @@ def simulate_shared(
         system: the `CoupledSystem`.
         motions: a `GroundMotion` with a leading batch axis (e.g.
             `jax.tree_util.tree_map(lambda *a: jnp.stack(a), *records)`).
-        t_end, dt, drift_tolerance, solver, en14363_evaluation: as `simulate` (EN 14363's evaluation None by
-            default here).
+        t_end, dt, drift_tolerance, solver, en14363_evaluation, peak_window: as `simulate` (EN 14363's
+            evaluation None by default here).
         linear: the linearised vehicle (default: `jitted_linearisation(system)`).
         share_prefix: start the batch from the earthquake-free run at the earliest step at which some
             member's motion is non-zero (`quiet_steps`) instead of the start (equal results to rounding).
@@ -440,4 +446,5 @@ def simulate_shared(
         drift_tolerance=jnp.asarray(drift_tolerance),
         en14363=run_en14363_setup(system, dt, en14363_evaluation),
         reference=schedule == "earthquake-free",
+        window=as_peak_window(peak_window),
     )

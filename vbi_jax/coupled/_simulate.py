@@ -30,12 +30,13 @@ from .._status import run_status
 from ..bridge import deck_point_modes
 from ..ground import GroundMotion
 from ..integrate import ScanRungeKutta
-from ..metrics import EN14363Evaluation, EN14363Peaks, EN14363Setup, en14363_setup
+from ..metrics import EN14363Evaluation, EN14363Peaks, EN14363Setup, SafetyLimits, en14363_setup
 from ..vehicle import LinearVehicle
 from ._field import CoupledAux
 from ._loop import CoupledField, Run, RunCarry, StepGrid, drive, start, start_state
 from ._observers import EN14363Observer, PeakObserver, Peaks
 from ._system import CoupledState, CoupledSystem, vehicle_linearisation
+from ._window import PeakWindow, as_peak_window, vehicle_windows
 
 
 class SimulationResult(eqx.Module):
@@ -174,29 +175,68 @@ def history_row(t, state: CoupledState, aux: CoupledAux, mid) -> dict:
 
 
 def production_observers(
-    system: CoupledSystem, t_stop=jnp.inf, en14363: EN14363Setup | None = None, drift_tolerance=1e-5
+    system: CoupledSystem,
+    t_stop=jnp.inf,
+    en14363: EN14363Setup | None = None,
+    drift_tolerance=1e-5,
+    window: PeakWindow = PeakWindow(),
+    limits: SafetyLimits = SafetyLimits(),
 ) -> tuple:
     """The production path's observers.
 
     Arguments:
         system: the coupled system.
-        t_stop: the end (s) of the peaks' window [0, t_stop].
+        t_stop: the end (s) of the whole run's window [0, t_stop]: the bridge's peaks', and every vehicle's
+            end at the latest.
         en14363: EN 14363's set-up (`run_en14363_setup`), or None for no such evaluation.
         drift_tolerance: the largest constraint residual |g_N| (m) before the run is flagged.
+        window: which part of the run a vehicle's peaks count (`PeakWindow`; default its passage of the deck).
+        limits: the derailment and offload limits whose first exceedance per vehicle is recorded
+            (`vbi_jax.metrics.SafetyLimits`; the paper's 0.8 and 0.6 by default).
 
     Returns:
         (`PeakObserver`,) or (`PeakObserver`, `EN14363Observer`)."""
     mid, grid = deck_watch(system)
     t_stop = jnp.asarray(t_stop, dtype=float)
-    peaks = PeakObserver(mid, grid, t_stop, jnp.asarray(drift_tolerance, dtype=float))
-    return (peaks,) if en14363 is None else (peaks, EN14363Observer(en14363, t_stop))
+    begin, end = vehicle_windows(system, window, t_stop)
+    peaks = PeakObserver(
+        mid,
+        grid,
+        t_stop,
+        jnp.asarray(drift_tolerance, dtype=float),
+        begin,
+        end,
+        jnp.asarray(limits.derailment_factor, dtype=float),
+        jnp.asarray(limits.offload_factor, dtype=float),
+    )
+    return (peaks,) if en14363 is None else (peaks, EN14363Observer(en14363, begin, end))
 
 
-def production_result(run: Run, observers: tuple, carry: RunCarry, history=None) -> SimulationResult:
-    """The `SimulationResult` of a production run from its final carry (statuses from the observers)."""
+def arrival_time(motion: GroundMotion | None):
+    """The earthquake's arrival (s, the motion's `t_start`; inf for no motion)."""
+    return jnp.asarray(jnp.inf) if motion is None else motion.t_start
+
+
+def production_result(run: Run, observers: tuple, carry: RunCarry, history=None, arrival=None) -> SimulationResult:
+    """The `SimulationResult` of a production run from its final carry (statuses from the observers).
+
+    Arguments:
+        run: the run (its field's ground motion gives the arrival unless `arrival` is given).
+        observers: the run's observers (`production_observers`).
+        carry: its final carry.
+        history: the history rows, or None.
+        arrival: the earthquake's arrival (s; default `arrival_time` of the run's field's motion). A contact
+            loss or limit exceedance inside a vehicle's window before it sets `Status.BEFORE_EARTHQUAKE`.
+
+    Returns:
+        The `SimulationResult`."""
     w = observers[0].finalise(run, carry.observed[0])
     sd = observers[1].finalise(run, carry.observed[1]) if len(observers) > 1 else None
-    status = run_status(nonfinite=w.nonfinite, drift=w.drift, contact_loss=jnp.isfinite(w.loss.time))
+    arrival = arrival_time(getattr(run.field, "motion", None)) if arrival is None else arrival
+    early = jnp.minimum(jnp.min(w.loss.vehicle_time), jnp.min(w.exceedance_time)) < arrival
+    status = run_status(
+        nonfinite=w.nonfinite, drift=w.drift, contact_loss=jnp.isfinite(w.loss.time), before_earthquake=early
+    )
     return SimulationResult(
         peaks=w.peaks,
         status=status,
@@ -221,6 +261,7 @@ def production_run(
     t_stop=jnp.inf,
     drift_tolerance=1e-5,
     en14363: EN14363Setup | None = None,
+    window: PeakWindow = PeakWindow(),
 ) -> SimulationResult:
     """The production path, jitted (`simulate` checks and prepares its arguments).
 
@@ -231,12 +272,12 @@ def production_run(
         y0: the initial state (None: steady curving, `start_state`).
         save_every: a history row every that many steps (the run then takes whole chunks of them, up to
             `save_every - 1` steps past the grid's end), or None for no history.
-        t_stop, drift_tolerance, en14363: the observers' (`production_observers`).
+        t_stop, drift_tolerance, en14363, window: the observers' (`production_observers`).
 
     Returns:
         The `SimulationResult`."""
     run = Run(field, grid.t0, grid.dt, solver)
-    observers = production_observers(field.system, t_stop, en14363, drift_tolerance)
+    observers = production_observers(field.system, t_stop, en14363, drift_tolerance, window)
     carry = start(run, observers, start_state(field.system, field.linear, y0))
     mid = observers[0].mid
     keep = save_every is not None
@@ -287,10 +328,15 @@ def simulate(
     vehicle_model: VehicleModel | LinearVehicle | str = VehicleModel.LINEARISED,
     t_start: float | None = None,
     en14363_evaluation: EN14363Evaluation | None = EN14363Evaluation(),
+    peak_window: PeakWindow | str | None = None,
 ) -> SimulationResult:
     """The production path: the coupled run from the start of the settling run to `t_end`.
 
-    t = 0 is the first axle at the deck entry; peaks count from there. The step count
+    t = 0 is the first axle at the deck entry. A vehicle's peaks count over its `peak_window` (by default
+    from its first axle entering the deck to its last axle leaving it), the bridge's from t = 0 to the end.
+    A contact loss or a derailment or offload limit exceeded inside a vehicle's window before the
+    earthquake's arrival (`motion.t_start`; every one without a motion) sets `Status.BEFORE_EARTHQUAKE`.
+    The step count
     `step_count(t_start, t_end, dt)` is static: runs with the same count share one compilation.
 
     Arguments:
@@ -312,9 +358,12 @@ def simulate(
             (`vbi_jax.metrics.EN14363Evaluation`; default: 20 Hz 4th-order Butterworth low-pass of the wheel
             forces, 2 m sliding means of Y/Q and of the offload factor, Nadal's limit of the 70 degree
             flange and the contact's mu); None: none. The paper's peaks do not depend on it.
+        peak_window: which part of the run a vehicle's peaks count (`PeakWindow`, or `"deck"` / `"run"`;
+            default None: `PeakWindow()`, each vehicle's passage of the deck).
 
     Returns:
         The `SimulationResult`."""
+    window = as_peak_window(peak_window)
     dt = default_time_step(system) if dt is None else check_positive(dt, "dt")
     t0, t_end = run_window(system, t_end, t_start)
     grid = StepGrid.spanning(t0, t_end, dt)
@@ -335,4 +384,5 @@ def simulate(
         t_stop=jnp.asarray(jnp.inf),
         drift_tolerance=jnp.asarray(drift_tolerance),
         en14363=run_en14363_setup(system, dt, en14363_evaluation),
+        window=window,
     )

@@ -124,12 +124,16 @@ class ScenariosConfig(_Section):
 
 @dataclasses.dataclass(frozen=True)
 class RunConfig(_Section):
-    """`[run]`: the end time and the step of every run (0: computed)."""
+    """`[run]`: the end time and the step of every run (0: computed), and over which part of it each
+    vehicle's peaks count (`vbi_jax.coupled.PeakWindow`: `peak_window` "deck" or "run", with the deck's
+    `settling_distance`)."""
 
     _keys: ClassVar = CAMPAIGN_SCHEMA["run"]
 
     t_end: float = 0.0  # s; 0: the slowest scenario's passage
     dt: float = 0.0  # s; 0: the production default
+    peak_window: str = "deck"  # "deck": each vehicle's passage of the deck; "run": the whole run
+    settling_distance: float = 0.0  # m before the deck (peak_window = "deck")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -205,6 +205,19 @@ CAMPAIGN_SCHEMA: dict[str, dict[str, Key]] = {
     "run": {
         "t_end": _f(0.0, "s", "end of every run (0: the slowest scenario's passage, last axle off the deck)", low=0.0),
         "dt": _f(0.0, "s", "time step (0: the production default, 5 ms at 60 km/h and above)", low=0.0, high=0.05),
+        "peak_window": Key(
+            "str",
+            "deck",
+            "-",
+            "over which part of the run each vehicle's peaks count (derailment, offload, car-body "
+            "accelerations, contact loss, EN 14363): deck (from its first axle entering the deck, less "
+            "settling_distance, to its last axle leaving it; the paper's definition) or run (every vehicle "
+            "from the first axle's entry, t = 0, to the run's end); the bridge's peaks count over the run",
+            choices=("deck", "run"),
+        ),
+        "settling_distance": _f(
+            0.0, "m", "with peak_window = deck: how far before the deck each vehicle's window opens", low=0.0
+        ),
     },
     "safety": _SAFETY,
     "sensitivity": _SENS_CAMPAIGN,

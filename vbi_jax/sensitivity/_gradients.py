@@ -22,13 +22,14 @@ import numpy as np
 import pandas as pd
 
 from .._errors import VbiInputError
+from ..coupled import PeakWindow, as_peak_window
 from ._parameters import apply_parameters, parameter, parameter_value
 from ._response import MEASURE_DOCS, MEASURES, default_n_steps, smooth_response, window_start
 
 _MODES = ("forward", "reverse", "auto")
 
 
-def _measures_fn(system, motion, names, n_steps, k_start, rho, reference, end=None):
+def _measures_fn(system, motion, names, n_steps, k_start, rho, reference, end=None, window=PeakWindow()):
     def f(theta):
         r = smooth_response(
             apply_parameters(system, names, theta, reference),
@@ -37,6 +38,7 @@ def _measures_fn(system, motion, names, n_steps, k_start, rho, reference, end=No
             k_start=k_start,
             rho=rho,
             end=end,
+            window=window,
         )
         return r.ks, r
 
@@ -73,27 +75,30 @@ def _jac(f, theta, mode):
 
 
 @eqx.filter_jit
-def _jacobian(system, motion, names, theta, n_steps, k_start, rho, reference, mode):
-    f = _measures_fn(system, motion, names, n_steps, k_start, rho, reference)
+def _jacobian(system, motion, names, theta, n_steps, k_start, rho, reference, mode, window):
+    f = _measures_fn(system, motion, names, n_steps, k_start, rho, reference, window=window)
     return _jac(f, theta, mode)
 
 
 @eqx.filter_jit
-def _values(system, motion, names, thetas, n_steps, k_start, rho, reference):
-    f = _measures_fn(system, motion, names, n_steps, k_start, rho, reference)
+def _values(system, motion, names, thetas, n_steps, k_start, rho, reference, window):
+    f = _measures_fn(system, motion, names, n_steps, k_start, rho, reference, window=window)
     return jax.vmap(lambda th: f(th)[1])(thetas) if _batched() else jax.lax.map(lambda th: f(th)[1], thetas)
 
 
 @eqx.filter_jit
-def batch_jacobian(systems, motions, names: tuple, thetas, n_steps: int, k_starts, ends, rho: float = 100.0):
+def batch_jacobian(
+    systems, motions, names: tuple, thetas, n_steps: int, k_starts, ends, rho: float = 100.0, window=PeakWindow()
+):
     """(SmoothResponse, jacobian (B, m, p)) for a batch (leading axis) of systems, motions, parameter vectors
     `thetas` (B, p), window starts `k_starts` (B,) and end positions `ends` (B,) (m), by forward mode;
-    scale factors relative to each scenario's own system. The campaign's gradient columns. Batched by
-    `vmap` off the CPU; on the CPU mapped (see `_jac`)."""
+    scale factors relative to each scenario's own system; the vehicles' measures over their `window`
+    (`smooth_response`). The campaign's gradient columns. Batched by `vmap` off the CPU; on the CPU mapped
+    (see `_jac`)."""
 
     def one(x):
         s, m, th, k0, e = x
-        return _jac(_measures_fn(s, m, names, n_steps, k0, rho, s, e), th, "forward")
+        return _jac(_measures_fn(s, m, names, n_steps, k0, rho, s, e, window), th, "forward")
 
     # on the CPU one scenario after the other (see `_jac` for why not vmap)
     xs = (systems, motions, thetas, k_starts, ends)
@@ -125,6 +130,7 @@ def sensitivities(
     check_fd: bool = False,
     fd_step: float = 1e-7,
     reference=None,
+    window=None,
 ) -> pd.DataFrame:
     """Gradients of the smooth measures (`MEASURES`, KS aggregates) of the run of `system` under `motion`.
 
@@ -145,6 +151,8 @@ def sensitivities(
             t dV / V well below the record's sampling interval to resolve the derivative; the rounding error at
             1e-7 is still far smaller.
         reference: the system whose values scale factors multiply (default `system` itself).
+        window: the vehicles' measures' window (`vbi_jax.coupled.PeakWindow`, `"deck"` / `"run"`; default
+            None: each vehicle's passage of the deck, smoothly weighted outside it; see `smooth_response`).
 
     Returns:
         A DataFrame with one row per (measure, parameter): `measure`, `parameter`, `unit`, `parameter_value`,
@@ -165,11 +173,12 @@ def sensitivities(
     if n_steps < 1:
         raise VbiInputError(f"expected n_steps >= 1, got {n_steps}", field="n_steps")
     mode = _resolve_mode(mode, len(names))
+    window = as_peak_window(window)
     # the window's first step from the system at the evaluation point (speed-independent anyway)
     at = apply_parameters(system, names, jnp.asarray(theta), reference)
     k0 = window_start(at, n_steps)
     tic = time.perf_counter()
-    resp, jac = _jacobian(system, motion, names, jnp.asarray(theta), n_steps, k0, float(rho), reference, mode)
+    resp, jac = _jacobian(system, motion, names, jnp.asarray(theta), n_steps, k0, float(rho), reference, mode, window)
     jac = np.asarray(jax.block_until_ready(jac))
     t_grad = time.perf_counter() - tic
     fd = np.full_like(jac, np.nan)
@@ -179,7 +188,7 @@ def sensitivities(
         E = np.eye(len(names)) * h[:, None]
         thetas = np.concatenate([theta[None] + E, theta[None] - E])
         tic = time.perf_counter()
-        vals = _values(system, motion, names, jnp.asarray(thetas), n_steps, k0, float(rho), reference)
+        vals = _values(system, motion, names, jnp.asarray(thetas), n_steps, k0, float(rho), reference, window)
         ks = np.asarray(jax.block_until_ready(vals.ks))
         t_fd = time.perf_counter() - tic
         p = len(names)

@@ -9,9 +9,16 @@ function of the model inputs:
   positions at every step whatever the speed: a change of speed moves no step across a deck element, an
   irregularity sample or the window's edge, and the step count never jumps.
 - **Kreisselmeier-Steinhauser aggregates** instead of peaks, accumulated in the loop as running
-  log-sum-exps over the steps of the window t in [0, t_passage] and over wheels or vehicles:
-  KS = (s / rho) ln sum_k exp(rho x_k / s), with `s` the measure's scale (`MEASURE_SCALES`). Bound:
-  peak <= KS <= peak + s ln(n) / rho, n the number of samples (`SmoothResponse.bound`).
+  log-sum-exps over the steps of the window and over wheels or vehicles:
+  KS = (s / rho) ln sum_k w_k exp(rho x_k / s), with `s` the measure's scale (`MEASURE_SCALES`). The
+  bridge's measures count the steps of t in [0, t_passage] (w = 1). A vehicle's measures count the
+  steps of its `PeakWindow` (by default its passage of the deck) with w = 1 and the steps outside it
+  with the smooth weight w = exp(-(d / width)^2), d the time outside the window and `width`
+  `WINDOW_WIDTH_STEPS` steps, so that the window's ends (which move with the speed) leave the measure
+  continuously differentiable; with `PeakWindow.whole_run()` every vehicle counts [0, t_passage] with
+  w = 1. Bound: peak <= KS <= peak + s ln(n) / rho, n the samples' summed weight
+  (`SmoothResponse.bound`; with the smooth weights it holds as long as no sample outside a window, at
+  most a few steps from it, exceeds the peak inside by more than its weight's share).
 
 The scan is checkpointed at two levels (chunks of about sqrt(n_steps) steps, and each step), so reverse
 mode stores O(sqrt(n_steps)) states, not every stage of every step; forward mode is unaffected.
@@ -27,7 +34,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
 from .._status import run_status
-from ..coupled import CoupledSystem, default_time_step, step_count, vehicle_linearisation
+from ..coupled import CoupledSystem, PeakWindow, default_time_step, step_count, vehicle_linearisation, vehicle_windows
 from ..integrate import ScanRungeKutta
 from ..internal import AbstractObserver, CoupledField, Run, deck_watch, drive, start, start_state, wheel_measures
 
@@ -50,6 +57,10 @@ MEASURE_DOCS = {
     "midspan_vertical": ("+/- vertical displacement of the deck's midpoint", 1e-3, "m"),
 }
 MEASURE_SCALES = tuple(MEASURE_DOCS[m][1] for m in MEASURES)
+#: the vehicles' measures (the first of `MEASURES`), counted over each vehicle's window
+VEHICLE_MEASURES = 4
+#: the width of the smooth weight of a vehicle's window outside it (steps)
+WINDOW_WIDTH_STEPS = 3.0
 
 
 class SmoothResponse(eqx.Module):
@@ -105,21 +116,41 @@ def _samples(system, aux, state, mid):
     return tuple(x / s for x, s in zip(raw, MEASURE_SCALES))
 
 
+def _vehicle_log_weights(t, begin, end, width, hard):
+    """Per sample of the vehicles' measures (a tuple of 1-D arrays as `_samples`'), the log of the smooth
+    weight (0 inside a vehicle's window [begin, end] (n,) (s), -(d / width)^2 at d outside) and whether the
+    sample lies inside it (`hard`, (n,))."""
+    d = jnp.maximum(begin - t, 0.0) + jnp.maximum(t - end, 0.0)
+    lw = -((d / width) ** 2)
+    per_wheel, per_sign = jnp.repeat(lw, 8), jnp.concatenate([lw, lw])
+    inside_wheel, inside_sign = jnp.repeat(hard, 8), jnp.concatenate([hard, hard])
+    return (per_wheel, per_wheel, per_sign, per_sign), (inside_wheel, inside_wheel, inside_sign, inside_sign)
+
+
 class KSObserver(AbstractObserver):
-    """Running KS aggregates of `MEASURES` over the steps k >= `k_start`: (log-sum-exps of rho x / s, true
-    peaks of x / s, the largest |g_N| (m), non-finite flag, contact-loss flag); `mid` (m, 4) the deck
-    midpoint's mode shapes."""
+    """Running KS aggregates of `MEASURES`: (log-sum-exps of rho x / s + ln w, true peaks of x / s, the
+    largest |g_N| (m), non-finite flag, contact-loss flag, log of the summed weights); the bridge's
+    measures over the steps k >= `k_start`, the vehicles' the same or, with `vehicle_begin` and
+    `vehicle_end` (n,) (s), each over its window, smoothly weighted outside it (see the module's
+    docstring; `width` (s) the weight's width); `mid` (m, 4) the deck midpoint's mode shapes."""
 
     mid: Float[Array, "m 4"]
     rho: Float[Array, ""]
     k_start: Int[Array, ""]
+    vehicle_begin: Float[Array, " n"] | None = None
+    vehicle_end: Float[Array, " n"] | None = None
+    width: Float[Array, ""] | None = None
 
     def init(self, run: Run, t, state, aux):
         m = len(MEASURES)
         acc0 = (jnp.full(m, -jnp.inf), jnp.full(m, -jnp.inf), jnp.asarray(0.0), jnp.asarray(False), jnp.asarray(False))
+        if self.vehicle_begin is not None:
+            acc0 = acc0 + (jnp.full(m, -jnp.inf),)
         return self.update(run, acc0, 0, t, state, aux)
 
     def update(self, run: Run, acc, k, t, st, aux):
+        if self.vehicle_begin is not None:
+            return self._update_windows(run, acc, k, t, st, aux)
         lse, pk, gap, bad, lost = acc
         xs = _samples(run.system, aux, st, self.mid)
         now_lse = jnp.stack([jax.nn.logsumexp(self.rho * x) for x in xs])
@@ -132,6 +163,29 @@ class KSObserver(AbstractObserver):
             jnp.maximum(gap, jnp.max(jnp.abs(aux.gap))),
             bad | ~finite,
             lost | (inside & jnp.any(aux.P <= 0.0)),
+        )
+
+    def _update_windows(self, run: Run, acc, k, t, st, aux):
+        lse, pk, gap, bad, lost, lw_sum = acc
+        xs = _samples(run.system, aux, st, self.mid)
+        hard = (t >= self.vehicle_begin - 1e-6 * run.dt) & (t <= self.vehicle_end + 1e-6 * run.dt)
+        lws, ins = _vehicle_log_weights(t, self.vehicle_begin, self.vehicle_end, self.width, hard)
+        bridge = k >= self.k_start
+        nv = VEHICLE_MEASURES
+        veh_lse = [jax.nn.logsumexp(self.rho * x + lw) for x, lw in zip(xs[:nv], lws)]
+        veh_pk = [jnp.max(jnp.where(i, x, -jnp.inf)) for x, i in zip(xs[:nv], ins)]
+        veh_lw = [jax.nn.logsumexp(lw) for lw in lws]
+        br_lse = [jnp.where(bridge, jax.nn.logsumexp(self.rho * x), -jnp.inf) for x in xs[nv:]]
+        br_pk = [jnp.where(bridge, jnp.max(x), -jnp.inf) for x in xs[nv:]]
+        br_lw = [jnp.where(bridge, jnp.log(float(x.size)), -jnp.inf) for x in xs[nv:]]
+        finite = jnp.all(jnp.isfinite(aux.P)) & jnp.all(jnp.isfinite(st.qb))
+        return (
+            jnp.logaddexp(lse, jnp.stack(veh_lse + br_lse)),
+            jnp.maximum(pk, jnp.stack(veh_pk + br_pk)),
+            jnp.maximum(gap, jnp.max(jnp.abs(aux.gap))),
+            bad | ~finite,
+            lost | jnp.any((aux.P <= 0.0) & hard[:, None]),
+            jnp.logaddexp(lw_sum, jnp.stack(veh_lw + br_lw)),
         )
 
     def finalise(self, run: Run, acc):
@@ -150,6 +204,7 @@ def smooth_response(
     drift_tolerance: float = 1e-5,
     linear=None,
     cubic_ground: bool = True,
+    window: PeakWindow = PeakWindow(),
 ) -> SmoothResponse:
     """Smooth measures of the coupled run of `system` under `motion` (None: no earthquake), on `n_steps`
     RK4 steps from `system.start_time()` to `system.passage_time()` (`default_n_steps`), or to the time the
@@ -160,8 +215,11 @@ def smooth_response(
     computed here, so it is differentiated with the rest). `cubic_ground`: interpolate the record by
     Catmull-Rom cubics (`GroundMotion.smooth`), so that the response is C1 in the speed (the step times
     move with it; the production path's linear interpolant gives a kink at every sample a step crosses,
-    and central differences then disagree with the derivative by up to a few percent). Differentiable with
-    respect to every array leaf of `system` and `motion`; vmappable. Static: `n_steps`, `k_start`."""
+    and central differences then disagree with the derivative by up to a few percent). `window`: the
+    vehicles' measures' `PeakWindow` (default each vehicle's passage of the deck, smoothly weighted
+    outside it; `PeakWindow.whole_run()`: every vehicle from step `k_start` on, as the bridge's measures).
+    Differentiable with respect to every array leaf of `system` and `motion`; vmappable. Static:
+    `n_steps`, `k_start`, `window`."""
     linear = vehicle_linearisation(system) if linear is None else linear
     if motion is not None and cubic_ground:
         motion = motion.smooth()
@@ -170,17 +228,23 @@ def smooth_response(
     dt = (t1 - t0) / n_steps
     run = Run(CoupledField(system, motion, linear), t0, dt, ScanRungeKutta.rk4())
     mid, _ = deck_watch(system)
-    observers = (KSObserver(mid, jnp.asarray(rho, dtype=float), jnp.asarray(k_start)),)
+    ks = KSObserver(mid, jnp.asarray(rho, dtype=float), jnp.asarray(k_start))
+    if window.kind != "run":
+        begin, end = vehicle_windows(system, window, t1)
+        ks = KSObserver(ks.mid, ks.rho, ks.k_start, begin, end, WINDOW_WIDTH_STEPS * dt)
+    observers = (ks,)
     carry = start(run, observers, start_state(system, linear, None))
     carry, _ = drive(run, observers, carry, steps=n_steps, checkpoint=True)
-    lse, pk, gap, bad, lost = carry.observed[0]
+    lse, pk, gap, bad, lost = carry.observed[0][:5]
     scales = jnp.asarray(MEASURE_SCALES)
     rho = observers[0].rho
-    n_per_step = jnp.asarray(
-        [8 * system.n_vehicles, 8 * system.n_vehicles, 2 * system.n_vehicles, 2 * system.n_vehicles, 2, 2], dtype=float
-    )
-    n_samples = n_per_step * (n_steps + 1 - jnp.asarray(k_start))
+    if window.kind != "run":
+        log_n = carry.observed[0][5]
+    else:
+        n_per_step = jnp.asarray(
+            [8 * system.n_vehicles, 8 * system.n_vehicles, 2 * system.n_vehicles, 2 * system.n_vehicles, 2, 2],
+            dtype=float,
+        )
+        log_n = jnp.log(n_per_step * (n_steps + 1 - jnp.asarray(k_start)))
     status = run_status(nonfinite=bad, drift=gap > drift_tolerance, contact_loss=lost)
-    return SmoothResponse(
-        ks=scales * lse / rho, peak=scales * pk, bound=scales * jnp.log(n_samples) / rho, status=status, dt=dt
-    )
+    return SmoothResponse(ks=scales * lse / rho, peak=scales * pk, bound=scales * log_n / rho, status=status, dt=dt)
