@@ -58,8 +58,13 @@ def setup(tmp_path_factory):
 
 
 def _relative(a, b):
+    """Per leaf, the largest difference over the largest finite value (equal entries, infinities of a vehicle
+    with no sample in its window among them, differ by 0)."""
     return [
-        float(jnp.max(jnp.abs(u - v)) / jnp.maximum(jnp.max(jnp.abs(u)), 1e-300))
+        float(
+            jnp.max(jnp.where(u == v, 0.0, jnp.abs(u - v)))
+            / jnp.maximum(jnp.max(jnp.where(jnp.isfinite(u), jnp.abs(u), 0.0)), 1e-300)
+        )
         for u, v in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b))
     ]
 
