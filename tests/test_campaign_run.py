@@ -65,6 +65,10 @@ def test_results_table(uninterrupted):
     assert (df["status"] == 0).all(), df["status_text"].tolist()
     for c in ("derailment_v1", "offload_v1", "car_acc_vertical_v1", "car_acc_lateral_v1", "midspan_radial_peak_mm"):
         assert np.all(np.isfinite(df[c])) and np.all(df[c] >= 0)
+    # the vehicle's peak window (the default, its deck passage) recorded: from its first axle's entry at t = 0
+    # to the run's end ([run] t_end = 0.6 s, before its last axle leaves the deck)
+    np.testing.assert_allclose(df["peak_window_start_s_v1"], 0.0, atol=1e-12)
+    np.testing.assert_allclose(df["peak_window_end_s_v1"], 0.6, rtol=1e-12)
 
 
 def test_batch_equals_single_runs(tiny, uninterrupted):

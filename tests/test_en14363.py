@@ -214,7 +214,9 @@ def test_in_loop_evaluation_equals_offline_on_the_history(curved_small):
     from vbi_jax.coupled import jitted_linearisation
 
     system = curved_small
-    res = simulate(system, t_end=0.5, save_every=1)
+    # every vehicle over the whole run (the default deck window would leave the second vehicle, still
+    # before the deck at 0.5 s, without a sample)
+    res = simulate(system, t_end=0.5, save_every=1, peak_window="run")
     sd = res.en14363
     h = res.history
     # the forces at the run's start (the evaluation starts steady there), then every step's end

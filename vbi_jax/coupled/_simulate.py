@@ -11,7 +11,8 @@ the fastest coupled dynamics (the creep damping of the wheelsets, which grows as
 the highest kept mode): the default `dt` is 5 ms at 60 km/h and above, proportionally smaller below.
 
 Failures do not raise: `SimulationResult.status` carries `vbi_jax.Status` bits (non-finite state,
-constraint drift above `drift_tolerance`, loss of wheel-rail contact with when and where).
+constraint drift above `drift_tolerance`, loss of wheel-rail contact with when and where, a contact loss or
+derailment or offload limit exceeded inside a vehicle's peak window before the earthquake arrived).
 """
 
 from __future__ import annotations
@@ -42,9 +43,11 @@ from ._window import PeakWindow, as_peak_window, vehicle_windows
 class SimulationResult(eqx.Module):
     """Result of one coupled run.
 
-    Fields: `peaks` (`Peaks`); `status` (a bit set of `vbi_jax.Status`); `contact_loss_time` (s, the first
-    time a normal force <= 0; inf if never), `contact_loss_vehicle`, `contact_loss_wheel` (-1 if never),
-    `contact_loss_vehicle_time` (n,): each vehicle's first loss (s, inf if never); `final_state`; `history`
+    Fields: `peaks` (`Peaks`: a vehicle's over its peak window, `PeakWindow`, by default its passage of the
+    deck; the bridge's over the run); `status` (a bit set of `vbi_jax.Status`); `contact_loss_time` (s, the
+    first time a normal force <= 0 inside its vehicle's window; inf if never), `contact_loss_vehicle`,
+    `contact_loss_wheel` (-1 if never), `contact_loss_vehicle_time` (n,): each vehicle's first loss inside
+    its window (s, inf if never); `final_state`; `history`
     (a dict of arrays at the save times, or None); `en14363`: EN 14363's evaluation per wheel
     (`vbi_jax.metrics.EN14363Peaks`: max of the 2 m sliding mean of the 20 Hz-low-passed Y/Q with its time and
     position, the offload factor's sliding mean, the distance above Nadal's limit and the flange-climb flag;

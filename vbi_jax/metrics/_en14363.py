@@ -355,8 +355,9 @@ class EN14363Peaks(eqx.Module):
     - `flange_climb`: `nadal_distance` > the flange-climb distance (bool);
     - `nadal_limit`, `window_steps`: the limit and the window in samples used.
 
-    Which samples count is the caller's (`active` of `en14363_peaks_update`); the coupled runs count the
-    windows inside [0, t_stop] (`window_inside`)."""
+    Which samples count is the caller's (`active` of `en14363_peaks_update`); the coupled runs count, per
+    vehicle, the sliding windows inside the vehicle's peak window (`window_inside` with per-vehicle bounds;
+    `vbi_jax.coupled.PeakWindow`: by default its passage of the deck)."""
 
     yq: Float[Array, "*w"]
     yq_time: Float[Array, "*w"]
@@ -424,7 +425,8 @@ def window_inside(setup: EN14363Setup, t, t_start=0.0, t_stop=jnp.inf):
     """Whether the sliding window that ends with the sample at `t` (s) lies inside [t_start, t_stop]: its
     oldest sample, `count - 1` samples back, at or after `t_start` (to a millionth of a step) and `t` at or
     before `t_stop`. The peaks of a run count only such windows, so they see no sample outside the counted
-    part of the run (e.g. the settling run before the deck)."""
+    part of the run (e.g. the settling run before the deck). `t`, `t_start` and `t_stop` broadcast: bounds
+    of shape (n, 1) give each vehicle's own window over its 8 wheels."""
     first = t - (setup.count - 1) * setup.sample_interval
     return (first >= t_start - 1e-6 * setup.sample_interval) & (t <= t_stop)
 
@@ -462,7 +464,7 @@ def evaluate_en14363_history(
     """The same evaluation over saved histories (leading axis time, samples every setup's dt): a `lax.scan`
     of `en14363_step`. The state starts steady at the first sample (or at `initial` = (lateral, vertical)
     forces before the first sample, which then is the first step); `active` (n_t,) which samples count
-    (default all)."""
+    (default all), or (n_t, *w') broadcast against the wheels (e.g. (n_t, n, 1), each vehicle's own)."""
     t = jnp.asarray(t, dtype=float)
     Y = jnp.asarray(lateral_force, dtype=float)
     Q = jnp.asarray(vertical_force, dtype=float)

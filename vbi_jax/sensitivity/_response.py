@@ -170,22 +170,27 @@ class KSObserver(AbstractObserver):
         xs = _samples(run.system, aux, st, self.mid)
         hard = (t >= self.vehicle_begin - 1e-6 * run.dt) & (t <= self.vehicle_end + 1e-6 * run.dt)
         lws, ins = _vehicle_log_weights(t, self.vehicle_begin, self.vehicle_end, self.width, hard)
-        bridge = k >= self.k_start
         nv = VEHICLE_MEASURES
-        veh_lse = [jax.nn.logsumexp(self.rho * x + lw) for x, lw in zip(xs[:nv], lws)]
-        veh_pk = [jnp.max(jnp.where(i, x, -jnp.inf)) for x, i in zip(xs[:nv], ins)]
-        veh_lw = [jax.nn.logsumexp(lw) for lw in lws]
-        br_lse = [jnp.where(bridge, jax.nn.logsumexp(self.rho * x), -jnp.inf) for x in xs[nv:]]
-        br_pk = [jnp.where(bridge, jnp.max(x), -jnp.inf) for x in xs[nv:]]
-        br_lw = [jnp.where(bridge, jnp.log(float(x.size)), -jnp.inf) for x in xs[nv:]]
+        now_lse = jnp.stack(
+            [jax.nn.logsumexp(self.rho * x + lw) for x, lw in zip(xs[:nv], lws)]
+            + [jax.nn.logsumexp(self.rho * x) for x in xs[nv:]]
+        )
+        now_pk = jnp.stack(
+            [jnp.max(jnp.where(i, x, -jnp.inf)) for x, i in zip(xs[:nv], ins)] + [jnp.max(x) for x in xs[nv:]]
+        )
+        now_lw = jnp.stack([jax.nn.logsumexp(lw) for lw in lws] + [jnp.log(float(x.size)) for x in xs[nv:]])
+        # the vehicles' samples always count (by their weights), the bridge's from step k_start on; selected
+        # after the sum, as the whole-run path, so that no log-sum-exp of two -inf enters the derivative
+        count = jnp.arange(len(MEASURES)) < nv
+        count = count | (k >= self.k_start)
         finite = jnp.all(jnp.isfinite(aux.P)) & jnp.all(jnp.isfinite(st.qb))
         return (
-            jnp.logaddexp(lse, jnp.stack(veh_lse + br_lse)),
-            jnp.maximum(pk, jnp.stack(veh_pk + br_pk)),
+            jnp.where(count, jnp.logaddexp(lse, now_lse), lse),
+            jnp.where(count, jnp.maximum(pk, now_pk), pk),
             jnp.maximum(gap, jnp.max(jnp.abs(aux.gap))),
             bad | ~finite,
             lost | jnp.any((aux.P <= 0.0) & hard[:, None]),
-            jnp.logaddexp(lw_sum, jnp.stack(veh_lw + br_lw)),
+            jnp.where(count, jnp.logaddexp(lw_sum, now_lw), lw_sum),
         )
 
     def finalise(self, run: Run, acc):
