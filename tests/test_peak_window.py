@@ -15,7 +15,7 @@ import vbi_jax  # noqa: F401  (float64)
 from vbi_jax import Status, VbiInputError
 from vbi_jax.coupled import PeakWindow, deck_passage, simulate, simulate_shared, vehicle_windows
 from vbi_jax.track import TabulatedIrregularity, sample_irregularity, tabulate_irregularity
-from helpers import small_bridge_motion, small_bridge_system
+from helpers import small_bridge_motion, small_bridge_system, tiny_campaign_toml
 
 N_VEHICLES = 3
 
@@ -112,3 +112,25 @@ def test_a_limit_exceeded_before_the_earthquake_has_its_own_status(system):
     assert bits.tolist() == [0, int(Status.BEFORE_EARTHQUAKE)]
     # without the patch nothing is exceeded: no such status
     assert not int(simulate(system, None, en14363_evaluation=None).status) & Status.BEFORE_EARTHQUAKE
+
+
+def test_the_campaign_takes_the_window_from_its_configuration(tmp_path):
+    import pandas as pd
+
+    from vbi_jax.campaign import load_config, prepare
+
+    pd.DataFrame({"scenario_id": [0], "record": ["synthetic"], "speed_kmh": [120.0]}).to_csv(
+        tmp_path / "scenarios.csv", index=False
+    )
+    path = tmp_path / "campaign.toml"
+    for lines, want in (
+        ("", PeakWindow()),
+        ('peak_window = "run"', PeakWindow.whole_run()),
+        ("settling_distance = 15.0", PeakWindow.deck(15.0)),
+    ):
+        path.write_text(tiny_campaign_toml() + lines + "\n")
+        assert prepare(load_config(path), pd.read_csv(tmp_path / "scenarios.csv")).peak_window == want
+    for bad in ('peak_window = "all"', "settling_distance = -1.0"):
+        path.write_text(tiny_campaign_toml() + bad + "\n")
+        with pytest.raises(VbiInputError):
+            load_config(path)
