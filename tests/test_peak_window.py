@@ -30,7 +30,7 @@ def axle_span(system) -> float:
     return 2.0 * float(p.half_bogie_spacing + p.half_wheelbase)
 
 
-def with_rough_patch(system, start: float, length: float, scale: float = 4.0):
+def with_rough_patch(system, start: float, length: float, scale: float):
     """`system` with a rough patch of track added to its irregularity: a sample `scale` times the low German
     spectrum, faded in over 1 m from `start` (m of track) and out again over 1 m from `start + length`."""
     tab = system.track.irregularity
@@ -80,7 +80,7 @@ def test_a_rough_patch_after_the_deck_changes_only_the_whole_run_peaks(system):
     # the patch starts 2 m past where the first vehicle's front axle is when its last axle leaves the deck:
     # every vehicle meets it only after its window, the first one (and the second) before the run ends
     start = float(system.track_deck_length) + axle_span(system) + 2.0
-    rough = with_rough_patch(system, start, 6.0)
+    rough = with_rough_patch(system, start, 6.0, scale=1.5)
     deck, deck_rough = (per_vehicle(simulate(s, None)) for s in (system, rough))
     run, run_rough = (per_vehicle(simulate(s, None, peak_window="run")) for s in (system, rough))
     np.testing.assert_allclose(deck_rough, deck, rtol=1e-9)
@@ -95,10 +95,11 @@ def test_the_vehicles_peaks_on_the_deck_are_close(system):
 
 
 def test_a_limit_exceeded_before_the_earthquake_has_its_own_status(system):
-    # a rough patch on the deck that drives the wheels past the derailment limit
-    rough = with_rough_patch(system, 20.0, 6.0, scale=12.0)
+    # a rough patch on the deck that drives the wheels past the derailment limit (with no loss of contact)
+    rough = with_rough_patch(system, 20.0, 6.0, scale=3.5)
     quiet = simulate(rough, None, en14363_evaluation=None)
     assert np.asarray(quiet.peaks.derailment).max() > 0.8
+    assert np.asarray(quiet.peaks.min_wheel_load).min() > 0.0 and not int(quiet.status) & Status.CONTACT_LOSS
     assert int(quiet.status) & Status.BEFORE_EARTHQUAKE
     motion = small_bridge_motion(seed=2, duration=4.0, pga_horizontal=0.01).without_metadata()
     t0, t_end = float(system.start_time()), float(system.passage_time())
