@@ -20,7 +20,7 @@ sample_scenarios scenario_grid scenarios_from_file sensitivities simulate simula
 simulate_shared smooth_response smoothed_exceedance status_text steady_curving steady_state survey_records
 synthetic_ground_motion traffic_mass_model unbalanced_acceleration vehicle_linearisation vehicle_parameters
 wilson_interval
-BridgeCase Case load_bridge load_vehicle
+BridgeCase Case load_bridge load_vehicle PeakWindow
 """.split()
 
 

@@ -96,6 +96,7 @@ _PUBLIC = {
         "ContactLoss",
         "CoupledState",
         "CoupledSystem",
+        "PeakWindow",
         "Peaks",
         "SimulationResult",
         "StepGrid",
