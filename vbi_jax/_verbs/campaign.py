@@ -89,6 +89,7 @@ def add_parser(sub):
 def run(args) -> int:
     # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
     from ..campaign import EXAMPLE_CONFIG, counted_results, default_workers, load_config, run_campaign
+    from ..campaign import throughput_text
 
     if args.example:
         print(EXAMPLE_CONFIG, end="")
@@ -125,6 +126,7 @@ def run(args) -> int:
         "n_flagged": int((df["status"] != 0).sum()) if len(df) else 0,
         "n_contact_loss": status["n_contact_loss"],
         "flagged": {str(k): int(v) for k, v in dict(flagged).items()},
+        "throughput": df.attrs.get("throughput"),  # None: nothing was left to compute
     }
     if args.json:
         print(dumps(summary))
@@ -135,6 +137,10 @@ def run(args) -> int:
         )
         for why, k in summary["flagged"].items():
             print(f"  {k} x {why}")
+        if summary["throughput"]:
+            print(throughput_text(summary["throughput"]))
+        else:
+            print("throughput: nothing left to compute (every chunk was finished)")
     if len(df) and status["n_counted"] == 0:
         print("vbi-jax campaign: no scenario could be run (see the reasons above)", file=sys.stderr)
         return 1

@@ -6,8 +6,9 @@ samples, files, validation before any compute) are `vbi_jax.scenario`'s, re-expo
 
 `run_campaign` (`_run`) runs the scenarios through the coupled solver in chunks (`_chunks`: the set-up
 `prepare`, `run_chunk`; `_programs`: the batch programs), in this process, in worker processes (`_workers`)
-or on a Dask cluster, in the order and chunk sizes its plan sets (`_plan`, no JAX of its own); the
-statistics, scenario tables and the store need no JAX. The results columns (`RESULT_COLUMNS`) carry the
+or on a Dask cluster, in the order and chunk sizes its plan sets (`_plan`, no JAX of its own), and records
+each call's real throughput (`_throughput`: DIR/throughput.json); the statistics, scenario tables and the
+store need no JAX. The results columns (`RESULT_COLUMNS`) carry the
 paper's instantaneous Q/P and offload factor and, beside them, Y/Q as EN 14363 evaluates it (`[safety]`
 section, `vbi_jax.metrics.EN14363Evaluation`); the report uses the paper's by default, the standard's with
 `metric="en14363"` (docs/safety_evaluation.md).
@@ -78,6 +79,8 @@ from ._workers import run_worker_chunk as run_worker_chunk
 from ._workers import worker_pool as worker_pool
 from ._workers import worker_xla_flags as worker_xla_flags
 from ._run import run_campaign as run_campaign
+from ._throughput import THROUGHPUT_FILE as THROUGHPUT_FILE
+from ._throughput import throughput_text as throughput_text
 from ._store import CampaignStore as CampaignStore
 from ._store import package_version as package_version
 
@@ -96,6 +99,8 @@ __all__ = [
     "available_records",
     "prepare",
     "run_campaign",
+    "THROUGHPUT_FILE",
+    "throughput_text",
     "run_chunk",
     "run_worker_chunk",
     "MODES",

@@ -1,7 +1,8 @@
 """Running a campaign into its folder (`run_campaign`): scenarios validated before any compute, the chunks run
 by one of three executors (this process, a pool of worker processes, a Dask cluster), each finished chunk
-written atomically to the `CampaignStore` as it arrives (a rerun resumes), with the progress shown and each
-chunk's wall time appended to DIR/timing.jsonl.
+written atomically to the `CampaignStore` as it arrives (a rerun resumes), with the progress shown, each
+chunk's wall time appended to DIR/timing.jsonl and the call's throughput (wall clock from its start) written
+to DIR/throughput.json.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from pathlib import Path
 
 import jax
 import pandas as pd
-from tqdm.auto import tqdm
 
 from .._errors import VbiInputError
 from .._progress import Stage
@@ -30,6 +30,7 @@ from ._plan import available_records, campaign_scenarios, check_arrivals, defaul
 from ._plan import order_for_sharing
 from ..scenario import scenario_problems
 from ._store import CampaignStore
+from ._throughput import CampaignBar, CampaignClock, write_throughput
 from ._workers import run_worker_chunk, worker_pool
 
 
@@ -72,8 +73,12 @@ def run_campaign(
             accelerators).
 
     Returns:
-        The results table (the finished chunks, sorted by scenario_id).
+        The results table (the finished chunks, sorted by scenario_id). When this call computed chunks, its
+        throughput (`CampaignClock.record`: wall time from the call's start, the time before the first
+        result, scenarios a minute) is in the table's `attrs["throughput"]` and in `out/throughput.json`
+        (a call with nothing left to compute leaves the file as it was).
     """
+    started = time.perf_counter()
     workers = int(workers)
     if workers < 1:
         raise VbiInputError(f"expected workers >= 1, got {workers}", field="workers")
@@ -120,14 +125,25 @@ def run_campaign(
     else:
         executor = _InProcessExecutor(settings)
     n_todo = sum(len(store.chunk(i)) for i in pending)
-    shown = _Progress(progress, n_todo, f"campaign-first-chunk:{shape[1]}", len(store.chunk(pending[0])))
-    with executor, shown:
-        for i, df, wall in executor.finished((i, store.chunk(i)) for i in pending):
-            store.write_chunk(i, df)
-            if wall is not None:
-                _log_timing(out, i, len(df), wall)
-            shown.update(len(df))
-    return store.results()
+    resolved = mode or cfg.campaign.mode or default_mode(jax.default_backend())
+    clock = CampaignClock(getattr(executor, "n", 1), resolved, start=started)
+    shown = _Progress(progress, clock, n_todo, f"campaign-first-chunk:{shape[1]}", len(store.chunk(pending[0])))
+    record = None
+    try:
+        with executor, shown:
+            for i, df, wall in executor.finished((i, store.chunk(i)) for i in pending):
+                store.write_chunk(i, df)
+                if wall is not None:
+                    _log_timing(out, i, len(df), wall)
+                clock.chunk_done(len(df))
+                shown.update()
+    finally:  # an interrupted call records what it computed
+        if clock.finished:
+            record = clock.record()
+            write_throughput(out, record)
+    results = store.results()
+    results.attrs["throughput"] = record
+    return results
 
 
 def _chunk_size(cfg: CampaignConfig, store: CampaignStore, batch, mode, n_scenarios: int, workers: int) -> int:
@@ -304,40 +320,27 @@ def _shape_key(cfg, batch, mode, workers) -> tuple[str, str]:
 
 class _Progress:
     """The campaign's progress: until the first chunk is back, a `Stage` ("compiling the run program and
-    running the first chunk", with the time left from the last such wait on this machine); then a bar over
-    the scenarios whose time left comes from the chunks after the first (compilation left out)."""
+    running the first chunk", with the time left from the last such wait on this machine); then the
+    `CampaignBar` over the scenarios, its clock from the call's start (set-up and compilation included)."""
 
-    def __init__(self, enabled: bool, total: int, key: str, first: int):
-        self.enabled, self.total, self.done = enabled, total, 0
+    def __init__(self, enabled: bool, clock: CampaignClock, total: int, key: str, first: int):
+        self.enabled = enabled
         self.stage = Stage(f"first chunk: compiling the run program, then {first} scenarios", key=key, enabled=enabled)
-        self.bar = None
+        self.bar = CampaignBar(clock, total, enabled=enabled)
 
     def __enter__(self):
         self.stage.__enter__()
         return self
 
-    def update(self, n: int):
-        self.done += n
-        if self.bar is None and self.stage is not None:
+    def update(self):
+        """Show a finished chunk (the first ends the `Stage`)."""
+        if self.stage is not None:
             self.stage.__exit__(None, None, None)
             self.stage = None
-            if self.enabled and self.done < self.total:
-                # `initial`: the rate (and the time left) counts the scenarios after the first chunk only
-                self.bar = tqdm(
-                    total=self.total,
-                    initial=self.done,
-                    unit="scenario",
-                    desc="campaign",
-                    smoothing=0.1,
-                    dynamic_ncols=True,
-                )
-            return
-        if self.bar is not None:
-            self.bar.update(n)
+        self.bar.update()
 
     def __exit__(self, exc_type, exc, tb):
         if self.stage is not None:
             self.stage.__exit__(exc_type, exc, tb)
-        if self.bar is not None:
-            self.bar.close()
+        self.bar.close()
         return False
