@@ -1,17 +1,21 @@
-"""A campaign's real throughput: the clock of a `run_campaign` call from its start (the steady rate after the
-first round of chunks, the time left), DIR/throughput.json and the line the campaign verb prints."""
+"""What a campaign shows the user: its real throughput (the clock of a `run_campaign` call from its start, the
+steady rate after the first round of chunks, the time left, DIR/throughput.json and the line the campaign verb
+prints) and the passage window it prints at its start."""
 
 import json
 import math
 import time
 
+import equinox as eqx
+import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import pytest
 
 from helpers import tiny_campaign_toml
 
-from vbi_jax.campaign import THROUGHPUT_FILE, load_config, run_campaign, throughput_text
+from vbi_jax.campaign import THROUGHPUT_FILE, arrival_problems, load_config, prepare, run_campaign, throughput_text
+from vbi_jax.campaign import passage_window, passage_window_text
 from vbi_jax.campaign._throughput import CampaignBar, CampaignClock
 from vbi_jax.cli import main
 
@@ -111,3 +115,28 @@ def test_a_campaign_writes_its_throughput_and_the_verb_prints_it(tmp_path, capsy
     assert "before the first result (set-up and compilation)" in out.out
     # the bar's clock runs from the campaign's start: its elapsed time covers the first chunk's
     assert "since the start" in out.err and "set-up and compilation included" in out.err
+    # and the campaign starts with its passage window ([run] t_end = 0.6 s ends the run)
+    assert "passage window: arrivals in [-4, 0.6] s put the shaking on the deck while the train crosses" in out.err
+
+
+def test_the_passage_window_is_where_the_arrival_checks_let_the_shaking_act(tmp_path):
+    # without [run] t_end the run ends as the last axle leaves the deck: the window's end scales as 1 / speed
+    (tmp_path / "c.toml").write_text(tiny_campaign_toml("window").replace("t_end = 0.6", ""))
+    cfg = load_config(tmp_path / "c.toml")
+    scen = pd.DataFrame({"scenario_id": [0, 1], "record": "synthetic", "speed_kmh": [100.0, 140.0]})
+    inputs = prepare(cfg, scen)
+    low, fast, slow = passage_window(inputs, scen["speed_kmh"])
+    at_100 = eqx.tree_at(lambda s: s.train.speed, inputs.system, jnp.asarray(100 / 3.6))
+    assert slow == pytest.approx(float(at_100.passage_time()), rel=1e-12)
+    assert slow / fast == pytest.approx(1.4, rel=1e-12) and low == -4.0  # [ground] duration_s = 4
+    rows = pd.DataFrame(
+        {
+            "arrival_time_s": [low + 1e-3, low - 1e-3, slow - 1e-3, slow + 1e-3, fast - 1e-3, fast + 1e-3],
+            "speed_kmh": [100.0, 100.0, 100.0, 100.0, 140.0, 140.0],
+        }
+    )
+    acts = [not p for p in arrival_problems(rows, inputs)]
+    assert acts == [True, False, True, False, True, False]
+    text = passage_window_text(inputs, scen["speed_kmh"])
+    assert text.startswith(f"passage window: arrivals in [-4, {fast:.4g} .. {slow:.4g}] s put the shaking on the deck")
+    assert "first axle at the deck entry" in text and "at 140 km/h" in text

@@ -23,7 +23,7 @@ import pandas as pd
 from .._errors import VbiInputError
 from .._progress import Stage
 from ..scenario import MODES, SYNTHETIC, InputCache
-from ._chunks import CampaignInputs, PrefixCache, prepare, run_chunk
+from ._chunks import CampaignInputs, PrefixCache, passage_window_text, prepare, run_chunk
 from ._config import CampaignConfig, as_config
 from ._grow import grow_campaign
 from ._plan import available_records, campaign_scenarios, check_arrivals, default_batch, default_mode
@@ -117,6 +117,8 @@ def run_campaign(
     if inputs is None:
         with setup:
             inputs = prepare(cfg, scen)
+    if progress:
+        print(passage_window_text(inputs, scen["speed_kmh"]), file=sys.stderr, flush=True)
     settings = _ChunkSettings(cfg, inputs, drift_tolerance, batch, mode, share_prefix)
     if scheduler:
         executor = _DaskExecutor(settings, scheduler)

@@ -151,7 +151,9 @@ _SCENARIO_AXES = {
     "pga_g": f"target horizontal PGA, g, in (0, {MAX_PGA_G:g}] (NaN: use scale)",
     "scale": "scale factor on the record when pga_g is NaN, > 0",
     "incidence_deg": "angle of the record's first horizontal component to the track, degrees",
-    "arrival_time_s": "earthquake arrival, s, relative to the first axle entering the deck",
+    "arrival_time_s": "earthquake arrival, s, relative to the first axle entering the deck; it shakes the deck "
+    "while the train is on it for arrivals in [-[ground] duration_s, (deck length along the track + the train's "
+    "length from its first to its last axle) / speed] (the passage window, printed at a campaign's start)",
     "speed_kmh": f"train speed, km/h, in (0, {MAX_SPEED_KMH:g}]",
     "irregularity_seed": "track irregularity sample (integer >= 0)",
     "bridge_damping_ratio": "modal damping ratio of every bridge mode, in (0, 1)",
