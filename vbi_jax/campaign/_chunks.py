@@ -41,7 +41,7 @@ from ..scenario import (
 from ._columns import en14363_columns, gradient_columns, peaks_columns, result_columns
 from ._config import as_config
 from ._plan import default_mode, scenario_group, schedule_misfit, shared_batches
-from ._programs import _linearise_batch, _run_batch, _run_sequential, _shard, _stack, _summary
+from ._programs import _run_batch, _run_sequential, _shard, _stack, _summary
 
 #: the groups whose earthquake-free carry a `PrefixCache` keeps for the group's next shared batch
 MAX_CACHED_PREFIXES = 16
@@ -428,7 +428,7 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
     stds = [run_en14363_setup(s, inputs.dt, ev, size=size) for s in systems]
     S, M = _shard(_stack(systems), n_dev), _shard(_stack(motions), n_dev)
     D = _shard(_stack(stds), n_dev)
-    L = _linearise_batch(S)
+    L = _shard(_stack(_linearisations(sub, systems)), n_dev)
     if mode == "vmap":
         out = _run_batch(
             S,
@@ -460,6 +460,21 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
             jnp.arange(len(systems)) < len(sub),
         )
     return _simulation(out, len(sub))
+
+
+def _linearisations(sub: pd.DataFrame, systems) -> list:
+    """The vehicle linearisation of each of `systems` (the rows `sub`, then copies of the last as padding):
+    `jitted_linearisation`, the program that the shared-schedule batches and single runs use, once per
+    `scenario_group` (identical systems), each call unbatched (jaxlib's CPU LAPACK kernels split a batched
+    call over the intra-op thread pool, where two concurrent ones can wait for each other on a small
+    machine)."""
+    keys = [repr(scenario_group(complete_row(r))) for _, r in sub.iterrows()]
+    keys += [keys[-1]] * (len(systems) - len(keys))
+    done: dict = {}
+    for k, system in zip(keys, systems):
+        if k not in done:
+            done[k] = jitted_linearisation(system)
+    return [done[k] for k in keys]
 
 
 def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_prefix, prefixes) -> ChunkSimulation:

@@ -1,7 +1,8 @@
 """The JAX programs a campaign chunk runs: a vmapped batch of production runs (`_run_batch`), the scenarios one
-after the other with their earthquake-free runs shared (`_run_sequential`), the vehicle linearisations of a
-batch (`_linearise_batch`), and the stacking (`_stack`) and sharding over local devices (`_shard`) of their
-inputs. Each returns a `SimulationResult` with a leading axis over the scenarios, without final states.
+after the other with their earthquake-free runs shared (`_run_sequential`), and the stacking (`_stack`) and
+sharding over local devices (`_shard`) of their inputs (the vehicle linearisations come from
+`vbi_jax.coupled.jitted_linearisation`, one unbatched call per distinct system). Each returns a
+`SimulationResult` with a leading axis over the scenarios, without final states.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ..coupled import StepGrid, vehicle_linearisation
+from ..coupled import StepGrid
 from ..internal import CoupledField, Run, drive, production_observers, production_result, production_run
 from ..internal import start, start_state
 
@@ -29,17 +30,6 @@ def _scenario_run(system, motion, linear, t0, t_stop, dt, n_steps, solver, drift
         field, StepGrid(t0, dt, n_steps), solver, t_stop=t_stop, drift_tolerance=drift_tolerance, en14363=en14363
     )
     return _summary(res)
-
-
-@eqx.filter_jit
-def _linearise_batch(systems):
-    """The vehicle linearisation of each scenario, one after the other (`lax.map`), in its own program.
-
-    Why not `vmap` it into the run: jaxlib's CPU LAPACK kernels split a batched call over the intra-op
-    thread pool and wait for it there; two such calls running concurrently (the linearisation holds several
-    independent solves) can occupy every worker of a small pool and wait for each other forever (seen on
-    2 cores at batch 32). Mapped one scenario at a time, each call is unbatched."""
-    return jax.lax.map(vehicle_linearisation, systems)
 
 
 @eqx.filter_jit
