@@ -72,8 +72,8 @@ from ._chunks import CampaignInputs as CampaignInputs
 from ._chunks import PrefixCache as PrefixCache
 from ._chunks import en14363_evaluation as en14363_evaluation
 from ._chunks import prepare as prepare
-from ._chunks import passage_window as passage_window
-from ._chunks import passage_window_text as passage_window_text
+from ._passage import passage_window as passage_window
+from ._passage import passage_window_text as passage_window_text
 from ._chunks import run_chunk as run_chunk
 from ._workers import WORKER_XLA_FLAGS as WORKER_XLA_FLAGS
 from ._workers import default_workers as default_workers

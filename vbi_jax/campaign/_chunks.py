@@ -202,61 +202,6 @@ def prepare(cfg, scenarios: pd.DataFrame) -> CampaignInputs:
     )
 
 
-def passage_window(inputs: CampaignInputs, speeds_kmh) -> tuple[float, float, float]:
-    """The arrival times for which a campaign's earthquake shakes the deck while the train is on it.
-
-    The shaking lasts `[ground] duration_s` from its arrival; the train is on the deck from t = 0 (the first
-    axle at the deck entry) until its last axle leaves (`CoupledSystem.passage_time` at the scenario's
-    speed: the deck's length along the track plus the train's, from its first axle to its last, over the
-    speed), or until `[run] t_end` when that is set. The same bounds as `arrival_problems`.
-
-    Arguments:
-        inputs: the campaign's set-up (`prepare`).
-        speeds_kmh: the scenarios' train speeds (km/h; not finite or not positive ones are left out).
-
-    Returns:
-        (earliest arrival, latest arrival at the fastest speed, latest arrival at the slowest speed), s;
-        the two latest are equal with one speed or a `[run] t_end`.
-    """
-    base = inputs.system
-    speeds = np.asarray(speeds_kmh, dtype=float) / 3.6
-    speeds = speeds[np.isfinite(speeds) & (speeds > 0)]
-    if not speeds.size:
-        speeds = np.asarray([float(base.train.speed)])
-    if inputs.t_end_fixed:
-        latest = (float(inputs.t_end_fixed),) * 2
-    else:
-        length = float(base.passage_time()) * float(base.train.speed)  # the passage's track length, m
-        latest = (length / float(speeds.max()), length / float(speeds.min()))
-    return -float(inputs.duration_s), latest[0], latest[1]
-
-
-def passage_window_text(inputs: CampaignInputs, speeds_kmh) -> str:
-    """The line a campaign prints at its start: its `passage_window`.
-
-    Arguments:
-        inputs, speeds_kmh: as `passage_window`.
-
-    Returns:
-        "passage window: arrivals in [a, b] s put the shaking on the deck while the train crosses (...)".
-    """
-    low, fast, slow = passage_window(inputs, speeds_kmh)
-    v = np.asarray(speeds_kmh, dtype=float)
-    v = v[np.isfinite(v) & (v > 0)]
-    v = v if v.size else np.asarray([float(inputs.system.train.speed) * 3.6])
-    if inputs.t_end_fixed:
-        high, why = f"{slow:.4g}", f"the run ends at [run] t_end = {slow:g} s"
-    elif abs(slow - fast) < 1e-9:
-        high, why = f"{slow:.4g}", f"the last axle leaves the deck at {slow:.4g} s at {v.max():g} km/h"
-    else:
-        high = f"{fast:.4g} .. {slow:.4g}"
-        why = f"the last axle leaves the deck at {fast:.4g} s at {v.max():g} km/h, {slow:.4g} s at {v.min():g} km/h"
-    return (
-        f"passage window: arrivals in [{low:g}, {high}] s put the shaking on the deck while the train crosses "
-        f"(t = 0: first axle at the deck entry; {why}; the shaking lasts [ground] duration_s = {-low:g} s)"
-    )
-
-
 def run_chunk(
     rows: pd.DataFrame,
     inputs: CampaignInputs,
@@ -298,9 +243,7 @@ def run_chunk(
     mode = mode or inputs.mode or default_mode(jax.default_backend())
     if mode not in MODES:
         raise VbiInputError(f"expected mode in {MODES}, got {mode!r}", field="mode")
-    problems = scenario_problems(rows, records=set(inputs.records) | {SYNTHETIC})
-    bad = inputs.bad_records or {}
-    problems = [p or bad.get(str(r), "") for p, r in zip(problems, rows["record"])]
+    problems = _row_problems(rows, inputs)
     good = [i for i, p in enumerate(problems) if not p]
     n = inputs.system.n_vehicles
     out = rows.reset_index(drop=True).copy()
@@ -350,6 +293,82 @@ def run_chunk(
     new = pd.DataFrame({**{c: res[c] for c in names}, "status": status, "status_text": text}, index=out.index)
     # one concatenation (a column at a time fragments the frame); result columns replace any of the input's
     return pd.concat([out.drop(columns=[c for c in new.columns if c in out.columns]), new], axis=1)
+
+
+def _row_problems(rows: pd.DataFrame, inputs: CampaignInputs) -> list[str]:
+    """Per row, why it cannot run ("" if it can): `scenario_problems`, or its record's reading error."""
+    problems = scenario_problems(rows, records=set(inputs.records) | {SYNTHETIC})
+    bad = inputs.bad_records or {}
+    return [p or bad.get(str(r), "") for p, r in zip(problems, rows["record"])]
+
+
+#: the programs a chunk of each mode may run (`compile_chunk_program`): the shared-schedule batch and the
+#: exact path the rows it does not fit run again on; the exact path
+CHUNK_PROGRAMS = {"shared": ("shared", "exact"), "sequential": ("exact",), "vmap": ("exact",)}
+
+
+def compile_chunk_program(
+    rows: pd.DataFrame,
+    inputs: CampaignInputs,
+    program: str,
+    *,
+    drift_tolerance: float = 1e-5,
+    caches: InputCache | None = None,
+    batch: int | None = None,
+    mode: str | None = None,
+    share_prefix: bool = True,
+    prefixes: PrefixCache | None = None,
+) -> bool:
+    """Compile one of the programs that `run_chunk` runs for `rows`, without running it.
+
+    With JAX's persistent compilation cache set, the program is written there, so that every process of
+    the campaign loads it instead of compiling it again: the same arguments as `run_chunk` build the same
+    program (the campaign's shapes are fixed: chunks padded to `batch`).
+
+    Arguments:
+        rows: a chunk's scenarios.
+        inputs: the campaign's set-up (`prepare`).
+        program: one of `CHUNK_PROGRAMS[mode]`: `"shared"` (the shared-schedule batch of the first group
+            large enough for one) or `"exact"` (the exact path: in `"shared"` mode the sequential one that
+            the rows the schedule does not fit run again on).
+        drift_tolerance, caches, batch, mode, share_prefix, prefixes: as `run_chunk`.
+
+    Returns:
+        Whether `rows` run that program (False: no row can run, or no group large enough for a shared
+        batch); then nothing was compiled.
+    """
+    caches = caches if caches is not None else InputCache()
+    prefixes = prefixes if prefixes is not None else PrefixCache()
+    mode = mode or inputs.mode or default_mode(jax.default_backend())
+    if program not in CHUNK_PROGRAMS.get(mode, ()):
+        raise VbiInputError(f"expected program in {CHUNK_PROGRAMS.get(mode)}, got {program!r}", field="program")
+    good = [i for i, p in enumerate(_row_problems(rows, inputs)) if not p]
+    if not good:
+        return False
+    sub = rows.iloc[good]
+    pairs = [scenario_inputs(r, inputs, caches) for _, r in sub.iterrows()]
+    systems, motions = [p.system for p in pairs], [p.motion for p in pairs]
+    if program == "shared":
+        plan = shared_batches(sub, batch)
+        if not plan.batches:
+            return False
+        part = list(plan.batches[0])
+        args, kwargs, _ = _shared_call(
+            sub.iloc[part],
+            systems[part[0]],
+            [motions[i] for i in part],
+            inputs,
+            drift_tolerance,
+            plan.size,
+            share_prefix,
+            prefixes,
+        )
+        shared_production_run.lower(*args, **kwargs).compile()
+        return True
+    exact_mode = "sequential" if mode == "shared" else mode
+    run, args = _exact_call(sub, systems, motions, inputs, drift_tolerance, batch, exact_mode, share_prefix)
+    run.lower(*args).compile()
+    return True
 
 
 def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix, prefixes):
@@ -412,6 +431,12 @@ def _scatter(out, idx, r, n):
 def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix) -> ChunkSimulation:
     """The exact production path over rows `sub` (their systems and motions): one vmapped batch (`"vmap"`)
     or one scenario after the other with shared earthquake-free runs (otherwise), padded to `batch`."""
+    program, args = _exact_call(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix)
+    return _simulation(program(*args), len(sub))
+
+
+def _exact_call(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix):
+    """The program of `_exact_rows` and its arguments: (`_run_batch` or `_run_sequential`, args)."""
     n_dev = jax.local_device_count() if mode == "vmap" else 1  # sequential: one device per process
     # every call is padded to the campaign's batch size (and to a multiple of the device count) with
     # copies of its last scenario, so that one compiled program serves the whole campaign
@@ -430,7 +455,7 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
     D = _shard(_stack(stds), n_dev)
     L = _shard(_stack(_linearisations(sub, systems)), n_dev)
     if mode == "vmap":
-        out = _run_batch(
+        return _run_batch, (
             S,
             M,
             L,
@@ -442,24 +467,22 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
             jnp.asarray(drift_tolerance),
             D,
         )
-    else:
-        quiet, shared = _sharing(sub, t0s, inputs, pad, share_prefix)
-        out = _run_sequential(
-            S,
-            M,
-            L,
-            jnp.asarray(t0s),
-            jnp.asarray(tstops),
-            jnp.asarray(inputs.dt),
-            jnp.asarray(inputs.n_steps),
-            ScanRungeKutta.rk4(),
-            jnp.asarray(drift_tolerance),
-            D,
-            jnp.asarray(quiet),
-            jnp.asarray(shared),
-            jnp.arange(len(systems)) < len(sub),
-        )
-    return _simulation(out, len(sub))
+    quiet, shared = _sharing(sub, t0s, inputs, pad, share_prefix)
+    return _run_sequential, (
+        S,
+        M,
+        L,
+        jnp.asarray(t0s),
+        jnp.asarray(tstops),
+        jnp.asarray(inputs.dt),
+        jnp.asarray(inputs.n_steps),
+        ScanRungeKutta.rk4(),
+        jnp.asarray(drift_tolerance),
+        D,
+        jnp.asarray(quiet),
+        jnp.asarray(shared),
+        jnp.arange(len(systems)) < len(sub),
+    )
 
 
 def _linearisations(sub: pd.DataFrame, systems) -> list:
@@ -482,6 +505,17 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
     (`vbi_jax.coupled.simulate_shared`), started from the group's earthquake-free run at the earliest arrival.
     That run continues the one an earlier batch of the group left in `prefixes` (a `PrefixCache`). The rows'
     `run_again`: whether the schedule does not fit them (`schedule_misfit`)."""
+    args, kwargs, key = _shared_call(sub, system, motions, inputs, drift_tolerance, batch, share_prefix, prefixes)
+    res, off, pre = shared_production_run(*args, **kwargs)
+    prefixes.keep(key, jax.tree_util.tree_map(np.asarray, pre))
+    offset = np.asarray(off)[: len(sub)]
+    sim = _simulation(_summary(res), len(sub), schedule_offset=offset)
+    return dataclasses.replace(sim, run_again=schedule_misfit(offset, sim.result.status).astype(float))
+
+
+def _shared_call(sub, system, motions, inputs, drift_tolerance, batch, share_prefix, prefixes):
+    """The arguments of `_shared_rows`' `shared_production_run`: (args, kwargs, the group's `PrefixCache`
+    key)."""
     pad = max(batch or 0, len(motions)) - len(motions)
     M = _stack(list(motions) + [motions[-1]] * pad)
     t0 = float(system.start_time())
@@ -516,13 +550,7 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
             shape,
             lambda: prefix_placeholder(system, linear, grid, solver, **watch),
         )
-    res, off, pre = shared_production_run(
-        system, M, linear, grid, solver, k_start=jnp.asarray(k), prefix=prefix, **watch
-    )
-    prefixes.keep(key, jax.tree_util.tree_map(np.asarray, pre))
-    offset = np.asarray(off)[: len(sub)]
-    sim = _simulation(_summary(res), len(sub), schedule_offset=offset)
-    return dataclasses.replace(sim, run_again=schedule_misfit(offset, sim.result.status).astype(float))
+    return (system, M, linear, grid, solver), {"k_start": jnp.asarray(k), "prefix": prefix, **watch}, key
 
 
 def _sharing(sub: pd.DataFrame, t0s, inputs: CampaignInputs, pad: int, share: bool):

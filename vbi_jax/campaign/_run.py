@@ -8,10 +8,13 @@ to DIR/throughput.json.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import dataclasses
+import functools
 import hashlib
 import json
 import os
+import pickle
 import sys
 import time
 from collections.abc import Iterable, Iterator
@@ -23,15 +26,16 @@ import pandas as pd
 from .._errors import VbiInputError
 from .._progress import Stage
 from ..scenario import MODES, SYNTHETIC, InputCache
-from ._chunks import CampaignInputs, PrefixCache, passage_window_text, prepare, run_chunk
+from ._chunks import CHUNK_PROGRAMS, CampaignInputs, PrefixCache, prepare, run_chunk
 from ._config import CampaignConfig, as_config
 from ._grow import grow_campaign
+from ._passage import passage_window_text
 from ._plan import available_records, campaign_scenarios, check_arrivals, default_batch, default_mode
 from ._plan import order_for_sharing
 from ..scenario import scenario_problems
 from ._store import CampaignStore
 from ._throughput import CampaignBar, CampaignClock, write_throughput
-from ._workers import run_worker_chunk, worker_pool
+from ._workers import compile_worker_program, run_worker_chunk, worker_pool, worker_ready
 
 
 def run_campaign(
@@ -98,54 +102,74 @@ def run_campaign(
 
     # a new campaign is set up (system, records, step) before its folder is written: a set-up error
     # leaves nothing behind that a corrected run would refuse as "a different campaign"
-    inputs = None
-    if not store.config_path.is_file():
-        with setup:
-            inputs = prepare(cfg, scen)
-        check_arrivals(cfg, scen, inputs)
-    public = cfg.public()
-    scen = grow_campaign(store, public, scen, batch)  # only n of a nested sample grew: the new rows appended
-    store.initialise(public, scen, batch)
-    pending = store.pending()
-    refused = [i for i in pending if store.chunk_path(i).is_file()]
-    if refused and progress:  # rows refused for their inputs: computed again, the inputs may have been fixed
-        print(f"{len(refused)} chunk(s) with scenarios refused for their inputs run again", file=sys.stderr)
-    if max_chunks is not None:
-        pending = pending[:max_chunks]
-    if not pending:
-        return store.results()
-    if inputs is None:
-        with setup:
-            inputs = prepare(cfg, scen)
-    if progress:
-        print(passage_window_text(inputs, scen["speed_kmh"]), file=sys.stderr, flush=True)
-    settings = _ChunkSettings(cfg, inputs, drift_tolerance, batch, mode, share_prefix)
-    if scheduler:
-        executor = _DaskExecutor(settings, scheduler)
-    elif workers > 1:
-        executor = _PoolExecutor(settings, min(workers, len(pending)))
-    else:
-        executor = _InProcessExecutor(settings)
-    n_todo = sum(len(store.chunk(i)) for i in pending)
-    resolved = mode or cfg.campaign.mode or default_mode(jax.default_backend())
-    clock = CampaignClock(getattr(executor, "n", 1), resolved, start=started)
-    shown = _Progress(progress, clock, n_todo, f"campaign-first-chunk:{shape[1]}", len(store.chunk(pending[0])))
-    record = None
-    try:
-        with executor, shown:
-            for i, df, wall in executor.finished((i, store.chunk(i)) for i in pending):
-                store.write_chunk(i, df)
-                if wall is not None:
-                    _log_timing(out, i, len(df), wall)
-                clock.chunk_done(len(df))
-                shown.update()
-    finally:  # an interrupted call records what it computed
-        if clock.finished:
-            record = clock.record()
-            write_throughput(out, record)
+    with contextlib.ExitStack() as stack:
+        # a pool's workers start up (spawn, imports, XLA) while this process sets the campaign up
+        pool = None
+        inputs = None
+        if not store.config_path.is_file():
+            pool = _early_pool(stack, workers, scheduler, -(-len(scen) // batch), max_chunks)
+            with setup:
+                inputs = prepare(cfg, scen)
+            check_arrivals(cfg, scen, inputs)
+        public = cfg.public()
+        scen = grow_campaign(store, public, scen, batch)  # only n of a nested sample grew: the new rows appended
+        store.initialise(public, scen, batch)
+        pending = store.pending()
+        refused = [i for i in pending if store.chunk_path(i).is_file()]
+        if refused and progress:  # rows refused for their inputs: computed again, the inputs may have been fixed
+            print(f"{len(refused)} chunk(s) with scenarios refused for their inputs run again", file=sys.stderr)
+        if max_chunks is not None:
+            pending = pending[:max_chunks]
+        if not pending:
+            return store.results()
+        if inputs is None:
+            pool = _early_pool(stack, workers, scheduler, len(pending), None)
+            with setup:
+                inputs = prepare(cfg, scen)
+        if progress:
+            print(passage_window_text(inputs, scen["speed_kmh"]), file=sys.stderr, flush=True)
+        resolved = mode or cfg.campaign.mode or default_mode(jax.default_backend())
+        settings = _ChunkSettings(cfg, inputs, drift_tolerance, batch, mode, share_prefix, resolved)
+        if scheduler:
+            executor = stack.enter_context(_DaskExecutor(settings, scheduler))
+        elif pool is not None:
+            executor = pool.use(settings)
+        else:
+            executor = _InProcessExecutor(settings)
+        n_todo = sum(len(store.chunk(i)) for i in pending)
+        clock = CampaignClock(getattr(executor, "n", 1), resolved, start=started)
+        first = f"first chunk: compiling the run program, then {len(store.chunk(pending[0]))} scenarios"
+        if isinstance(executor, _PoolExecutor) and executor.compiles_first():
+            first = (
+                f"compiling the run programs ({', '.join(CHUNK_PROGRAMS[resolved])}: each once, in parallel "
+                f"over the workers), then the first chunk of {len(store.chunk(pending[0]))} scenarios"
+            )
+        shown = _Progress(progress, clock, n_todo, f"campaign-first-chunk:{shape[1]}", first)
+        record = None
+        try:
+            with shown:
+                for i, df, wall in executor.finished((i, store.chunk(i)) for i in pending):
+                    store.write_chunk(i, df)
+                    if wall is not None:
+                        _log_timing(out, i, len(df), wall)
+                    clock.chunk_done(len(df))
+                    shown.update()
+        finally:  # an interrupted call records what it computed
+            if clock.finished:
+                record = clock.record()
+                write_throughput(out, record)
     results = store.results()
     results.attrs["throughput"] = record
     return results
+
+
+def _early_pool(stack, workers: int, scheduler, n_chunks: int, max_chunks) -> _PoolExecutor | None:
+    """The worker pool of a campaign that runs in worker processes (None otherwise), started now (its
+    processes start up while this process sets the campaign up) and closed by `stack`."""
+    n = min(workers, n_chunks, max_chunks if max_chunks is not None else n_chunks)
+    if scheduler or workers <= 1 or n < 1:
+        return None
+    return stack.enter_context(_PoolExecutor(n))
 
 
 def _chunk_size(cfg: CampaignConfig, store: CampaignStore, batch, mode, n_scenarios: int, workers: int) -> int:
@@ -168,7 +192,7 @@ def _chunk_size(cfg: CampaignConfig, store: CampaignStore, batch, mode, n_scenar
 # ------------------------------------------------------------------------------------------ executors
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass
 class _ChunkSettings:
     """How every chunk of a campaign runs: its configuration and set-up, and `run_chunk`'s options."""
 
@@ -178,9 +202,15 @@ class _ChunkSettings:
     batch: int
     mode: str | None
     share_prefix: bool
+    resolved_mode: str = "shared"  # the mode the chunks run in (`mode`, else the configuration's or default)
+
+    @functools.cached_property
+    def prepared(self) -> bytes:
+        """The set-up (`inputs`) pickled once for the worker processes (they do not build it again)."""
+        return pickle.dumps(self.inputs)
 
     def worker_args(self, rows: pd.DataFrame) -> tuple:
-        """The arguments of `run_worker_chunk` for the chunk `rows`."""
+        """The arguments of `run_worker_chunk` (and `compile_worker_program`) for the chunk `rows`."""
         inp = self.inputs
         return (
             rows,
@@ -192,6 +222,7 @@ class _ChunkSettings:
             inp.en14363_size,
             self.mode,
             self.share_prefix,
+            self.prepared,
         )
 
 
@@ -229,15 +260,23 @@ class _InProcessExecutor:
 
 
 class _PoolExecutor:
-    """The chunks in `n` worker processes (`worker_pool`, `run_worker_chunk`), all submitted at once; a
-    chunk's wall time runs from its submission. Ctrl-C stops the workers at once (they ignore it)."""
+    """The chunks in `n` worker processes (`worker_pool`, `run_worker_chunk`). The pool starts on entry
+    (each worker's first task, `worker_ready`, starts its XLA client) and runs chunks once given their
+    settings (`use`). With a persistent compilation cache and more than one worker, each program the
+    chunks run (`CHUNK_PROGRAMS` of the mode) is compiled once, by one worker, the programs in parallel
+    over the workers (`compile_worker_program`); the chunks are submitted once the program they run first
+    is in the cache, and the workers load the programs from it. A chunk's wall time runs from its
+    submission. Ctrl-C stops the workers at once (they ignore it)."""
 
-    def __init__(self, settings: _ChunkSettings, n: int):
-        self.settings, self.n = settings, n
+    def __init__(self, n: int):
+        self.n = int(n)
+        self.settings = None
         self.pool = None
 
     def __enter__(self):
         self.pool = worker_pool(self.n).__enter__()
+        for _ in range(self.n):
+            self.pool.submit(worker_ready)
         return self
 
     def __exit__(self, exc_type, exc, tb):
@@ -247,8 +286,28 @@ class _PoolExecutor:
             self.pool.shutdown(wait=False, cancel_futures=True)
         return self.pool.__exit__(exc_type, exc, tb)
 
+    def use(self, settings: _ChunkSettings) -> _PoolExecutor:
+        """Run chunks with these settings; returns the executor."""
+        self.settings = settings
+        return self
+
+    def compiles_first(self) -> bool:
+        """Whether the programs are compiled once before the chunks: a persistent compilation cache (the
+        workers share it) and more than one worker."""
+        return self.n > 1 and bool(jax.config.jax_compilation_cache_dir)
+
     def finished(self, chunks: Iterable[tuple[int, pd.DataFrame]]) -> Iterator[tuple[int, pd.DataFrame, float]]:
         """(chunk index, results, wall seconds) of each of `chunks` ((index, rows) pairs), as each finishes."""
+        chunks = list(chunks)
+        compiling = []
+        if chunks and self.compiles_first():
+            # the chunks start once the program they run first is in the cache: a worker then loads it, and
+            # by the time a chunk needs the next (the exact path, for the rows a shared schedule does not
+            # fit), the worker that compiles it has most likely written it
+            args = self.settings.worker_args(chunks[0][1])
+            programs = CHUNK_PROGRAMS[self.settings.resolved_mode]
+            compiling = [self.pool.submit(compile_worker_program, *args, program=p) for p in programs]
+            compiling[0].result()
         futs, tics = {}, {}
         for i, rows in chunks:
             futs[self.pool.submit(run_worker_chunk, *self.settings.worker_args(rows))] = i
@@ -256,6 +315,8 @@ class _PoolExecutor:
         for fut in cf.as_completed(futs):
             i = futs[fut]
             yield i, fut.result(), time.perf_counter() - tics[i]
+        for fut in compiling:
+            fut.result()
 
 
 class _DaskExecutor:
@@ -325,9 +386,9 @@ class _Progress:
     running the first chunk", with the time left from the last such wait on this machine); then the
     `CampaignBar` over the scenarios, its clock from the call's start (set-up and compilation included)."""
 
-    def __init__(self, enabled: bool, clock: CampaignClock, total: int, key: str, first: int):
+    def __init__(self, enabled: bool, clock: CampaignClock, total: int, key: str, first: str):
         self.enabled = enabled
-        self.stage = Stage(f"first chunk: compiling the run program, then {first} scenarios", key=key, enabled=enabled)
+        self.stage = Stage(first, key=key, enabled=enabled)
         self.bar = CampaignBar(clock, total, enabled=enabled)
 
     def __enter__(self):

@@ -1,7 +1,8 @@
 """Campaign chunks in worker processes: the pool of spawned processes with single-threaded XLA on the CPU
 (`worker_pool`, `WORKER_XLA_FLAGS`), their start-up (each pinned to a core of its own), and what a worker runs
-for a chunk (`run_worker_chunk`, also what a Dask worker runs), with the worker's own set-up cached between
-its chunks.
+for a chunk (`run_worker_chunk`, also what a Dask worker runs) or to compile one of the campaign's programs
+ahead of the chunks (`compile_worker_program`), with the worker's set-up (the parent's `prepare`, sent
+pickled, or its own) cached between its tasks.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import concurrent.futures as cf
 import dataclasses
 import multiprocessing as mp
 import os
+import pickle
 import signal
 import threading
 import time
@@ -19,7 +21,7 @@ import pandas as pd
 
 from .._jaxconfig import merge_xla_flags, pin_to_one_cpu
 from ..scenario import InputCache
-from ._chunks import CampaignInputs, PrefixCache, prepare, run_chunk
+from ._chunks import CampaignInputs, PrefixCache, compile_chunk_program, prepare, run_chunk
 from ._config import as_config
 
 #: XLA flags of a worker process: no Eigen intra-op threads (one process per core instead, each pinned to
@@ -32,9 +34,10 @@ WORKER_XLA_FLAGS = "--xla_cpu_multi_thread_eigen=false --xla_backend_optimizatio
 
 @dataclasses.dataclass
 class _WorkerSetup:
-    """A worker process's set-up of one campaign configuration: `prepare`'s inputs (at the step of the first
-    chunk's rows), the tracks and records read (`InputCache`), the earthquake-free carries of its groups
-    (`PrefixCache`), and the inputs at each campaign step it was asked for (dt, n_steps, en14363_size)."""
+    """A worker process's set-up of one campaign configuration: `prepare`'s inputs (the parent's, or the
+    worker's own of its first task's rows), the tracks and records read (`InputCache`), the earthquake-free
+    carries of its groups (`PrefixCache`), and the inputs at each campaign step it was asked for (dt,
+    n_steps, en14363_size)."""
 
     prepared: CampaignInputs
     records: InputCache
@@ -51,6 +54,23 @@ def _configuration_key(cfg) -> str:
     return repr(cfg) + repr(sorted(cfg.tables.items()))
 
 
+def _worker_inputs(cfg, rows, dt, n_steps, en14363_size, prepared) -> tuple[_WorkerSetup, CampaignInputs]:
+    """This process's set-up of a configuration (built once: the parent's `prepared` inputs unpickled, else
+    `prepare` of `rows`) and its inputs at the campaign's step."""
+    key = _configuration_key(cfg)
+    setup = _WORKER_SETUPS.get(key)
+    if setup is None:
+        inputs = pickle.loads(prepared) if prepared is not None else prepare(cfg, rows)
+        setup = _WORKER_SETUPS[key] = _WorkerSetup(inputs, InputCache(), PrefixCache(), {})
+    step = (float(dt), int(n_steps), int(en14363_size))
+    inputs = setup.steps.get(step)
+    if inputs is None:
+        inputs = setup.steps[step] = dataclasses.replace(
+            setup.prepared, dt=dt, n_steps=n_steps, en14363_size=en14363_size
+        )
+    return setup, inputs
+
+
 def run_worker_chunk(
     rows: pd.DataFrame,
     cfg,
@@ -61,14 +81,16 @@ def run_worker_chunk(
     en14363_size: int = 1,
     mode: str | None = None,
     share_prefix: bool = True,
+    prepared: bytes | None = None,
 ) -> pd.DataFrame:
     """A campaign chunk in a worker process (of `worker_pool`, or a Dask worker).
 
-    The worker prepares the configuration once (`prepare`, cached per process with its `InputCache` and
-    `PrefixCache`) and runs the chunk at the campaign's step (`dataclasses.replace` of the prepared inputs;
-    cached per configuration, dt, n_steps and en14363_size). A Dask cluster's workers are its own processes,
-    not pinned here: on a CPU give them one thread each (`--nthreads 1`, one worker per core) and
-    `OPENBLAS_NUM_THREADS=1` (see `worker_pool` for why).
+    The worker sets the configuration up once (the parent's `prepared` inputs, else `prepare` of the
+    chunk's rows; cached per process with its `InputCache` and `PrefixCache`) and runs the chunk at the
+    campaign's step (`dataclasses.replace` of the set-up; cached per configuration, dt, n_steps and
+    en14363_size). A Dask cluster's workers are its own processes, not pinned here: on a CPU give them one
+    thread each (`--nthreads 1`, one worker per core) and `OPENBLAS_NUM_THREADS=1` (see `worker_pool` for
+    why).
 
     Arguments:
         rows: the chunk's scenarios.
@@ -80,21 +102,14 @@ def run_worker_chunk(
         en14363_size: the ring buffer of the standard's sliding mean (samples).
         mode: as `run_chunk`.
         share_prefix: as `run_chunk`.
+        prepared: the campaign's `prepare` (its `CampaignInputs`) pickled by the parent: the worker does not
+            build the bridge's FE model, modes and records again (None: it does, from `cfg`).
 
     Returns:
         The chunk's results rows (`run_chunk`).
     """
     cfg = as_config(cfg)
-    key = _configuration_key(cfg)
-    setup = _WORKER_SETUPS.get(key)
-    if setup is None:
-        setup = _WORKER_SETUPS[key] = _WorkerSetup(prepare(cfg, rows), InputCache(), PrefixCache(), {})
-    step = (float(dt), int(n_steps), int(en14363_size))
-    inputs = setup.steps.get(step)
-    if inputs is None:
-        inputs = setup.steps[step] = dataclasses.replace(
-            setup.prepared, dt=dt, n_steps=n_steps, en14363_size=en14363_size
-        )
+    setup, inputs = _worker_inputs(cfg, rows, dt, n_steps, en14363_size, prepared)
     return run_chunk(
         rows,
         inputs,
@@ -105,6 +120,55 @@ def run_worker_chunk(
         share_prefix=share_prefix,
         prefixes=setup.prefixes,
     )
+
+
+def compile_worker_program(
+    rows: pd.DataFrame,
+    cfg,
+    dt: float,
+    n_steps: int,
+    drift_tolerance: float,
+    batch: int | None,
+    en14363_size: int = 1,
+    mode: str | None = None,
+    share_prefix: bool = True,
+    prepared: bytes | None = None,
+    *,
+    program: str,
+) -> float:
+    """Compile one of a campaign's programs in a worker process, into the persistent compilation cache
+    (`compile_chunk_program`), with the worker's set-up as `run_worker_chunk` builds it.
+
+    Arguments:
+        rows, cfg, dt, n_steps, drift_tolerance, batch, en14363_size, mode, share_prefix, prepared: as
+            `run_worker_chunk` (a chunk whose rows run the program).
+        program: the program (`vbi_jax.campaign._chunks.CHUNK_PROGRAMS`).
+
+    Returns:
+        The seconds it took (set-up included).
+    """
+    tic = time.perf_counter()
+    cfg = as_config(cfg)
+    setup, inputs = _worker_inputs(cfg, rows, dt, n_steps, en14363_size, prepared)
+    compile_chunk_program(
+        rows,
+        inputs,
+        program,
+        drift_tolerance=drift_tolerance,
+        caches=setup.records,
+        batch=batch,
+        mode=mode,
+        share_prefix=share_prefix,
+        prefixes=setup.prefixes,
+    )
+    return time.perf_counter() - tic
+
+
+def worker_ready() -> int:
+    """A worker's first task: its XLA client started (the pool's processes start up while the parent sets
+    the campaign up). Returns the process id."""
+    jax.block_until_ready(jax.numpy.zeros(1))
+    return os.getpid()
 
 
 def worker_xla_flags(existing: str = "") -> str:
