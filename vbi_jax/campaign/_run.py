@@ -24,7 +24,7 @@ import jax
 import pandas as pd
 
 from .._errors import VbiInputError
-from .._progress import Stage
+from .._progress import Stage, last_time, record_time
 from ..scenario import MODES, SYNTHETIC, InputCache
 from ._chunks import CHUNK_PROGRAMS, CampaignInputs, PrefixCache, prepare, run_chunk
 from ._config import CampaignConfig, as_config
@@ -130,6 +130,7 @@ def run_campaign(
             print(passage_window_text(inputs, scen["speed_kmh"]), file=sys.stderr, flush=True)
         resolved = mode or cfg.campaign.mode or default_mode(jax.default_backend())
         settings = _ChunkSettings(cfg, inputs, drift_tolerance, batch, mode, share_prefix, resolved)
+        settings.programs_key = _programs_key(shape[1], inputs)
         if scheduler:
             executor = stack.enter_context(_DaskExecutor(settings, scheduler))
         elif pool is not None:
@@ -203,6 +204,7 @@ class _ChunkSettings:
     mode: str | None
     share_prefix: bool
     resolved_mode: str = "shared"  # the mode the chunks run in (`mode`, else the configuration's or default)
+    programs_key: str = ""  # what identifies the chunks' programs on this machine (`_programs_key`)
 
     @functools.cached_property
     def prepared(self) -> bytes:
@@ -293,13 +295,17 @@ class _PoolExecutor:
 
     def compiles_first(self) -> bool:
         """Whether the programs are compiled once before the chunks: a persistent compilation cache (the
-        workers share it) and more than one worker."""
-        return self.n > 1 and bool(jax.config.jax_compilation_cache_dir)
+        workers share it), more than one worker, and programs this cache has not been given yet (a compile
+        phase that finished is noted with the stage times of `vbi_jax._progress`: a warm cache goes
+        straight to the chunks)."""
+        key = f"campaign-programs:{self.settings.programs_key}" if self.settings is not None else None
+        return self.n > 1 and bool(jax.config.jax_compilation_cache_dir) and not (key and last_time(key))
 
     def finished(self, chunks: Iterable[tuple[int, pd.DataFrame]]) -> Iterator[tuple[int, pd.DataFrame, float]]:
         """(chunk index, results, wall seconds) of each of `chunks` ((index, rows) pairs), as each finishes."""
         chunks = list(chunks)
         compiling = []
+        tic = time.perf_counter()
         if chunks and self.compiles_first():
             # the chunks start once the program they run first is in the cache: a worker then loads it, and
             # by the time a chunk needs the next (the exact path, for the rows a shared schedule does not
@@ -317,6 +323,8 @@ class _PoolExecutor:
             yield i, fut.result(), time.perf_counter() - tics[i]
         for fut in compiling:
             fut.result()
+        if compiling:
+            record_time(f"campaign-programs:{self.settings.programs_key}", time.perf_counter() - tic)
 
 
 class _DaskExecutor:
@@ -368,6 +376,13 @@ def _rss_mib() -> float:
             return int(f.read().split()[1]) * (os.sysconf("SC_PAGE_SIZE") / 2**20)
     except (OSError, ValueError):
         return float("nan")
+
+
+def _programs_key(shape: str, inputs: CampaignInputs) -> str:
+    """What identifies a campaign's programs in a persistent compilation cache: the first chunk's key of
+    `_shape_key`, the run's step, step count and ring-buffer size, JAX's version and the XLA flags."""
+    what = (shape, inputs.dt, inputs.n_steps, inputs.en14363_size, jax.__version__, os.environ.get("XLA_FLAGS"))
+    return hashlib.sha1(repr(what).encode()).hexdigest()[:12]
 
 
 def _shape_key(cfg, batch, mode, workers) -> tuple[str, str]:
