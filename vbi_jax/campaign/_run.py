@@ -66,13 +66,15 @@ def run_campaign(
         batch: scenarios per chunk (default `[campaign] batch`, else the stored campaign's, else
             `default_batch`).
         scheduler: a Dask distributed scheduler address: each Dask worker runs whole chunks.
-        progress: show the set-up, the first chunk (compilation) and a progress bar.
+        progress: show the passage window (`passage_window_text`), the set-up, the first chunk (compilation)
+            and a progress bar whose clock runs from the call's start (`CampaignBar`).
         drift_tolerance: as `run_chunk` (m).
         max_chunks: stop after that many new chunks (for tests and partial runs).
         workers: 1 runs the chunks in this process; more, in that many spawned worker processes
             (`worker_pool`), each with single-threaded XLA (`worker_xla_flags`: on a CPU one such process per
             core beats XLA's intra-op threads and wide batches) and this process's persistent compilation
-            cache.
+            cache. The workers start while this process sets the campaign up and take its set-up (pickled);
+            on a persistent cache each program is compiled once, by one worker (`_PoolExecutor`).
         mode, share_prefix: as `run_chunk` (default: shared-schedule batches on CPUs, vmapped batches on
             accelerators).
 

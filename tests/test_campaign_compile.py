@@ -1,0 +1,69 @@
+"""A campaign in a pool of worker processes on a persistent compilation cache: each program written to the
+cache once (one key per program), the results equal to the chunks run in this process; and the same pool
+without a cache."""
+
+import jax
+import numpy as np
+import pandas as pd
+import pytest
+
+from helpers import tiny_campaign_toml
+
+from vbi_jax.campaign import load_config, run_campaign
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    d = tmp_path_factory.mktemp("compile")
+    (d / "campaign.toml").write_text(tiny_campaign_toml("compile", batch=4, mode="shared"))
+    # two groups of the shared mode (120 km/h: shared batches; one row at 100 km/h: the exact path)
+    pd.DataFrame(
+        {
+            "scenario_id": np.arange(9),
+            "record": "synthetic",
+            "seed": np.arange(9),
+            "pga_g": 0.1,
+            "arrival_time_s": np.linspace(-0.5, 0.3, 9),
+            "speed_kmh": [120.0] * 8 + [100.0],
+        }
+    ).to_csv(d / "scenarios.csv", index=False)
+    return d
+
+
+@pytest.fixture
+def no_cache():
+    old = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", None)  # what the workers are given: none
+    yield
+    jax.config.update("jax_compilation_cache_dir", old)
+
+
+@pytest.fixture
+def cache_dir(tmp_path):
+    old = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", str(tmp_path / "cache"))
+    yield tmp_path / "cache"
+    jax.config.update("jax_compilation_cache_dir", old)
+
+
+def _peaks(df):
+    return df.sort_values("scenario_id")[["derailment_v1", "offload_v1", "car_acc_lateral_v1"]].to_numpy(float)
+
+
+def test_a_pool_writes_each_program_once_and_gives_the_in_process_results(tiny, cache_dir):
+    cfg = load_config(tiny / "campaign.toml")
+    pooled = run_campaign(cfg, tiny / "pooled", progress=False, workers=2)
+    entries = sorted(p.name.rsplit("-", 2)[0] for p in cache_dir.iterdir() if p.name.endswith("-cache"))
+    # the shared batch and the exact path: each under one key (the workers' programs are the same)
+    assert entries.count("jit_shared_production_run") == 1
+    assert entries.count("jit__run_sequential") == 1
+    here = run_campaign(cfg, tiny / "here", progress=False, workers=1)
+    np.testing.assert_allclose(_peaks(pooled), _peaks(here), rtol=1e-9)
+    assert pooled.attrs["throughput"]["workers"] == 2 and pooled.attrs["throughput"]["n_scenarios"] == 9
+
+
+def test_a_pool_without_a_persistent_cache_runs(tiny, no_cache):
+    df = run_campaign(load_config(tiny / "campaign.toml"), tiny / "no_cache", progress=False, workers=2)
+    here = run_campaign(load_config(tiny / "campaign.toml"), tiny / "no_cache_here", progress=False, workers=1)
+    assert len(df) == 9 and (df["status"] == 0).all()
+    np.testing.assert_allclose(_peaks(df), _peaks(here), rtol=1e-9)
