@@ -42,7 +42,7 @@ from ..scenario import (
 from ._columns import en14363_columns, gradient_columns, peaks_columns, result_columns, window_columns
 from ._config import as_config
 from ._plan import default_mode, scenario_group, schedule_misfit, shared_batches
-from ._programs import _linearise_batch, _run_batch, _run_sequential, _shard, _stack, _summary
+from ._programs import _run_batch, _run_sequential, _shard, _stack, _summary
 
 #: the groups whose earthquake-free carry a `PrefixCache` keeps for the group's next shared batch
 MAX_CACHED_PREFIXES = 16
@@ -247,9 +247,7 @@ def run_chunk(
     mode = mode or inputs.mode or default_mode(jax.default_backend())
     if mode not in MODES:
         raise VbiInputError(f"expected mode in {MODES}, got {mode!r}", field="mode")
-    problems = scenario_problems(rows, records=set(inputs.records) | {SYNTHETIC})
-    bad = inputs.bad_records or {}
-    problems = [p or bad.get(str(r), "") for p, r in zip(problems, rows["record"])]
+    problems = _row_problems(rows, inputs)
     good = [i for i, p in enumerate(problems) if not p]
     n = inputs.system.n_vehicles
     out = rows.reset_index(drop=True).copy()
@@ -300,6 +298,82 @@ def run_chunk(
     new = pd.DataFrame({**{c: res[c] for c in names}, "status": status, "status_text": text}, index=out.index)
     # one concatenation (a column at a time fragments the frame); result columns replace any of the input's
     return pd.concat([out.drop(columns=[c for c in new.columns if c in out.columns]), new], axis=1)
+
+
+def _row_problems(rows: pd.DataFrame, inputs: CampaignInputs) -> list[str]:
+    """Per row, why it cannot run ("" if it can): `scenario_problems`, or its record's reading error."""
+    problems = scenario_problems(rows, records=set(inputs.records) | {SYNTHETIC})
+    bad = inputs.bad_records or {}
+    return [p or bad.get(str(r), "") for p, r in zip(problems, rows["record"])]
+
+
+#: the programs a chunk of each mode may run (`compile_chunk_program`): the shared-schedule batch and the
+#: exact path the rows it does not fit run again on; the exact path
+CHUNK_PROGRAMS = {"shared": ("shared", "exact"), "sequential": ("exact",), "vmap": ("exact",)}
+
+
+def compile_chunk_program(
+    rows: pd.DataFrame,
+    inputs: CampaignInputs,
+    program: str,
+    *,
+    drift_tolerance: float = 1e-5,
+    caches: InputCache | None = None,
+    batch: int | None = None,
+    mode: str | None = None,
+    share_prefix: bool = True,
+    prefixes: PrefixCache | None = None,
+) -> bool:
+    """Compile one of the programs that `run_chunk` runs for `rows`, without running it.
+
+    With JAX's persistent compilation cache set, the program is written there, so that every process of
+    the campaign loads it instead of compiling it again: the same arguments as `run_chunk` build the same
+    program (the campaign's shapes are fixed: chunks padded to `batch`).
+
+    Arguments:
+        rows: a chunk's scenarios.
+        inputs: the campaign's set-up (`prepare`).
+        program: one of `CHUNK_PROGRAMS[mode]`: `"shared"` (the shared-schedule batch of the first group
+            large enough for one) or `"exact"` (the exact path: in `"shared"` mode the sequential one that
+            the rows the schedule does not fit run again on).
+        drift_tolerance, caches, batch, mode, share_prefix, prefixes: as `run_chunk`.
+
+    Returns:
+        Whether `rows` run that program (False: no row can run, or no group large enough for a shared
+        batch); then nothing was compiled.
+    """
+    caches = caches if caches is not None else InputCache()
+    prefixes = prefixes if prefixes is not None else PrefixCache()
+    mode = mode or inputs.mode or default_mode(jax.default_backend())
+    if program not in CHUNK_PROGRAMS.get(mode, ()):
+        raise VbiInputError(f"expected program in {CHUNK_PROGRAMS.get(mode)}, got {program!r}", field="program")
+    good = [i for i, p in enumerate(_row_problems(rows, inputs)) if not p]
+    if not good:
+        return False
+    sub = rows.iloc[good]
+    pairs = [scenario_inputs(r, inputs, caches) for _, r in sub.iterrows()]
+    systems, motions = [p.system for p in pairs], [p.motion for p in pairs]
+    if program == "shared":
+        plan = shared_batches(sub, batch)
+        if not plan.batches:
+            return False
+        part = list(plan.batches[0])
+        args, kwargs, _ = _shared_call(
+            sub.iloc[part],
+            systems[part[0]],
+            [motions[i] for i in part],
+            inputs,
+            drift_tolerance,
+            plan.size,
+            share_prefix,
+            prefixes,
+        )
+        shared_production_run.lower(*args, **kwargs).compile()
+        return True
+    exact_mode = "sequential" if mode == "shared" else mode
+    run, args = _exact_call(sub, systems, motions, inputs, drift_tolerance, batch, exact_mode, share_prefix)
+    run.lower(*args).compile()
+    return True
 
 
 def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix, prefixes):
@@ -362,6 +436,12 @@ def _scatter(out, idx, r, n):
 def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix) -> ChunkSimulation:
     """The exact production path over rows `sub` (their systems and motions): one vmapped batch (`"vmap"`)
     or one scenario after the other with shared earthquake-free runs (otherwise), padded to `batch`."""
+    program, args = _exact_call(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix)
+    return _simulation(program(*args), len(sub))
+
+
+def _exact_call(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix):
+    """The program of `_exact_rows` and its arguments: (`_run_batch` or `_run_sequential`, args)."""
     n_dev = jax.local_device_count() if mode == "vmap" else 1  # sequential: one device per process
     # every call is padded to the campaign's batch size (and to a multiple of the device count) with
     # copies of its last scenario, so that one compiled program serves the whole campaign
@@ -378,9 +458,9 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
     stds = [run_en14363_setup(s, inputs.dt, ev, size=size) for s in systems]
     S, M = _shard(_stack(systems), n_dev), _shard(_stack(motions), n_dev)
     D = _shard(_stack(stds), n_dev)
-    L = _linearise_batch(S)
+    L = _shard(_stack(_linearisations(sub, systems)), n_dev)
     if mode == "vmap":
-        out = _run_batch(
+        return _run_batch, (
             S,
             M,
             L,
@@ -393,25 +473,38 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
             D,
             inputs.peak_window,
         )
-    else:
-        quiet, shared = _sharing(sub, t0s, inputs, pad, share_prefix)
-        out = _run_sequential(
-            S,
-            M,
-            L,
-            jnp.asarray(t0s),
-            jnp.asarray(tstops),
-            jnp.asarray(inputs.dt),
-            jnp.asarray(inputs.n_steps),
-            ScanRungeKutta.rk4(),
-            jnp.asarray(drift_tolerance),
-            D,
-            jnp.asarray(quiet),
-            jnp.asarray(shared),
-            jnp.arange(len(systems)) < len(sub),
-            inputs.peak_window,
-        )
-    return _simulation(out, len(sub))
+    quiet, shared = _sharing(sub, t0s, inputs, pad, share_prefix)
+    return _run_sequential, (
+        S,
+        M,
+        L,
+        jnp.asarray(t0s),
+        jnp.asarray(tstops),
+        jnp.asarray(inputs.dt),
+        jnp.asarray(inputs.n_steps),
+        ScanRungeKutta.rk4(),
+        jnp.asarray(drift_tolerance),
+        D,
+        jnp.asarray(quiet),
+        jnp.asarray(shared),
+        jnp.arange(len(systems)) < len(sub),
+        inputs.peak_window,
+    )
+
+
+def _linearisations(sub: pd.DataFrame, systems) -> list:
+    """The vehicle linearisation of each of `systems` (the rows `sub`, then copies of the last as padding):
+    `jitted_linearisation`, the program that the shared-schedule batches and single runs use, once per
+    `scenario_group` (identical systems), each call unbatched (jaxlib's CPU LAPACK kernels split a batched
+    call over the intra-op thread pool, where two concurrent ones can wait for each other on a small
+    machine)."""
+    keys = [repr(scenario_group(complete_row(r))) for _, r in sub.iterrows()]
+    keys += [keys[-1]] * (len(systems) - len(keys))
+    done: dict = {}
+    for k, system in zip(keys, systems):
+        if k not in done:
+            done[k] = jitted_linearisation(system)
+    return [done[k] for k in keys]
 
 
 def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_prefix, prefixes) -> ChunkSimulation:
@@ -419,6 +512,17 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
     (`vbi_jax.coupled.simulate_shared`), started from the group's earthquake-free run at the earliest arrival.
     That run continues the one an earlier batch of the group left in `prefixes` (a `PrefixCache`). The rows'
     `run_again`: whether the schedule does not fit them (`schedule_misfit`)."""
+    args, kwargs, key = _shared_call(sub, system, motions, inputs, drift_tolerance, batch, share_prefix, prefixes)
+    res, off, pre = shared_production_run(*args, **kwargs)
+    prefixes.keep(key, jax.tree_util.tree_map(np.asarray, pre))
+    offset = np.asarray(off)[: len(sub)]
+    sim = _simulation(_summary(res), len(sub), schedule_offset=offset)
+    return dataclasses.replace(sim, run_again=schedule_misfit(offset, sim.result.status).astype(float))
+
+
+def _shared_call(sub, system, motions, inputs, drift_tolerance, batch, share_prefix, prefixes):
+    """The arguments of `_shared_rows`' `shared_production_run`: (args, kwargs, the group's `PrefixCache`
+    key)."""
     pad = max(batch or 0, len(motions)) - len(motions)
     M = _stack(list(motions) + [motions[-1]] * pad)
     t0 = float(system.start_time())
@@ -459,13 +563,7 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
             shape,
             lambda: prefix_placeholder(system, linear, grid, solver, **watch),
         )
-    res, off, pre = shared_production_run(
-        system, M, linear, grid, solver, k_start=jnp.asarray(k), prefix=prefix, **watch
-    )
-    prefixes.keep(key, jax.tree_util.tree_map(np.asarray, pre))
-    offset = np.asarray(off)[: len(sub)]
-    sim = _simulation(_summary(res), len(sub), schedule_offset=offset)
-    return dataclasses.replace(sim, run_again=schedule_misfit(offset, sim.result.status).astype(float))
+    return (system, M, linear, grid, solver), {"k_start": jnp.asarray(k), "prefix": prefix, **watch}, key
 
 
 def _sharing(sub: pd.DataFrame, t0s, inputs: CampaignInputs, pad: int, share: bool):

@@ -33,6 +33,7 @@ from ._intervals import convergence_curve
 from ._plots import plot_by_bin, plot_by_group, plot_convergence, plot_exceedance, plot_fragility, plot_timing
 from ._report_text import MEASURE_LABELS, interval_text, report_text
 from ._store import CampaignStore
+from ._throughput import THROUGHPUT_FILE
 
 
 #: scenario columns the report bins the train's exceedance by, when the campaign varies them, with their
@@ -67,7 +68,6 @@ MEASURE_ORDER = (
 #: the campaign's throughput record, written by `run_campaign`: {n_scenarios, wall_s (s), compile_s (s; set-up
 #: and compilation before the first chunk's result), scenarios_per_minute, steady_scenarios_per_minute,
 #: workers, mode}
-THROUGHPUT_FILE = "throughput.json"
 #: the wall time of each chunk, one JSON object a line: {chunk, n_scenarios, wall_s (s), rss_mib}
 TIMING_FILE = "timing.jsonl"
 

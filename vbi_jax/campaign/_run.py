@@ -1,16 +1,20 @@
 """Running a campaign into its folder (`run_campaign`): scenarios validated before any compute, the chunks run
 by one of three executors (this process, a pool of worker processes, a Dask cluster), each finished chunk
-written atomically to the `CampaignStore` as it arrives (a rerun resumes), with the progress shown and each
-chunk's wall time appended to DIR/timing.jsonl.
+written atomically to the `CampaignStore` as it arrives (a rerun resumes), with the progress shown, each
+chunk's wall time appended to DIR/timing.jsonl and the call's throughput (wall clock from its start) written
+to DIR/throughput.json.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import dataclasses
+import functools
 import hashlib
 import json
 import os
+import pickle
 import sys
 import time
 from collections.abc import Iterable, Iterator
@@ -18,19 +22,20 @@ from pathlib import Path
 
 import jax
 import pandas as pd
-from tqdm.auto import tqdm
 
 from .._errors import VbiInputError
-from .._progress import Stage
+from .._progress import Stage, last_time, record_time
 from ..scenario import MODES, SYNTHETIC, InputCache, write_case_record
-from ._chunks import CampaignInputs, PrefixCache, prepare, run_chunk
+from ._chunks import CHUNK_PROGRAMS, CampaignInputs, PrefixCache, prepare, run_chunk
 from ._config import CampaignConfig, as_config
 from ._grow import grow_campaign
+from ._passage import passage_window_text
 from ._plan import available_records, campaign_scenarios, check_arrivals, default_batch, default_mode
 from ._plan import check_scenario_speeds, order_for_sharing
 from ..scenario import scenario_problems
 from ._store import CampaignStore
-from ._workers import run_worker_chunk, worker_pool
+from ._throughput import CampaignBar, CampaignClock, write_throughput
+from ._workers import compile_worker_program, run_worker_chunk, worker_pool, worker_ready
 
 
 def run_campaign(
@@ -61,19 +66,25 @@ def run_campaign(
         batch: scenarios per chunk (default `[campaign] batch`, else the stored campaign's, else
             `default_batch`).
         scheduler: a Dask distributed scheduler address: each Dask worker runs whole chunks.
-        progress: show the set-up, the first chunk (compilation) and a progress bar.
+        progress: show the passage window (`passage_window_text`), the set-up, the first chunk (compilation)
+            and a progress bar whose clock runs from the call's start (`CampaignBar`).
         drift_tolerance: as `run_chunk` (m).
         max_chunks: stop after that many new chunks (for tests and partial runs).
         workers: 1 runs the chunks in this process; more, in that many spawned worker processes
             (`worker_pool`), each with single-threaded XLA (`worker_xla_flags`: on a CPU one such process per
             core beats XLA's intra-op threads and wide batches) and this process's persistent compilation
-            cache.
+            cache. The workers start while this process sets the campaign up and take its set-up (pickled);
+            on a persistent cache each program is compiled once, by one worker (`_PoolExecutor`).
         mode, share_prefix: as `run_chunk` (default: shared-schedule batches on CPUs, vmapped batches on
             accelerators).
 
     Returns:
-        The results table (the finished chunks, sorted by scenario_id).
+        The results table (the finished chunks, sorted by scenario_id). When this call computed chunks, its
+        throughput (`CampaignClock.record`: wall time from the call's start, the time before the first
+        result, scenarios a minute) is in the table's `attrs["throughput"]` and in `out/throughput.json`
+        (a call with nothing left to compute leaves the file as it was).
     """
+    started = time.perf_counter()
     workers = int(workers)
     if workers < 1:
         raise VbiInputError(f"expected workers >= 1, got {workers}", field="workers")
@@ -93,43 +104,77 @@ def run_campaign(
 
     # a new campaign is set up (system, records, step) before its folder is written: a set-up error
     # leaves nothing behind that a corrected run would refuse as "a different campaign"
-    inputs = None
-    if not store.config_path.is_file():
-        with setup:
-            inputs = prepare(cfg, scen)
-        check_arrivals(cfg, scen, inputs)
-        check_scenario_speeds(cfg, scen, inputs)
-    public = cfg.public()
-    scen = grow_campaign(store, public, scen, batch)  # only n of a nested sample grew: the new rows appended
-    store.initialise(public, scen, batch)
-    write_case_record(out, cfg, None if inputs is None else inputs.system)  # DIR/model.json: the case it runs
-    pending = store.pending()
-    refused = [i for i in pending if store.chunk_path(i).is_file()]
-    if refused and progress:  # rows refused for their inputs: computed again, the inputs may have been fixed
-        print(f"{len(refused)} chunk(s) with scenarios refused for their inputs run again", file=sys.stderr)
-    if max_chunks is not None:
-        pending = pending[:max_chunks]
-    if not pending:
-        return store.results()
-    if inputs is None:
-        with setup:
-            inputs = prepare(cfg, scen)
-    settings = _ChunkSettings(cfg, inputs, drift_tolerance, batch, mode, share_prefix)
-    if scheduler:
-        executor = _DaskExecutor(settings, scheduler)
-    elif workers > 1:
-        executor = _PoolExecutor(settings, min(workers, len(pending)))
-    else:
-        executor = _InProcessExecutor(settings)
-    n_todo = sum(len(store.chunk(i)) for i in pending)
-    shown = _Progress(progress, n_todo, f"campaign-first-chunk:{shape[1]}", len(store.chunk(pending[0])))
-    with executor, shown:
-        for i, df, wall in executor.finished((i, store.chunk(i)) for i in pending):
-            store.write_chunk(i, df)
-            if wall is not None:
-                _log_timing(out, i, len(df), wall)
-            shown.update(len(df))
-    return store.results()
+    with contextlib.ExitStack() as stack:
+        # a pool's workers start up (spawn, imports, XLA) while this process sets the campaign up
+        pool = None
+        inputs = None
+        if not store.config_path.is_file():
+            pool = _early_pool(stack, workers, scheduler, -(-len(scen) // batch), max_chunks)
+            with setup:
+                inputs = prepare(cfg, scen)
+            check_arrivals(cfg, scen, inputs)
+            check_scenario_speeds(cfg, scen, inputs)
+        public = cfg.public()
+        scen = grow_campaign(store, public, scen, batch)  # only n of a nested sample grew: the new rows appended
+        store.initialise(public, scen, batch)
+        write_case_record(out, cfg, None if inputs is None else inputs.system)  # DIR/model.json: the case it runs
+        pending = store.pending()
+        refused = [i for i in pending if store.chunk_path(i).is_file()]
+        if refused and progress:  # rows refused for their inputs: computed again, the inputs may have been fixed
+            print(f"{len(refused)} chunk(s) with scenarios refused for their inputs run again", file=sys.stderr)
+        if max_chunks is not None:
+            pending = pending[:max_chunks]
+        if not pending:
+            return store.results()
+        if inputs is None:
+            pool = _early_pool(stack, workers, scheduler, len(pending), None)
+            with setup:
+                inputs = prepare(cfg, scen)
+        if progress:
+            print(passage_window_text(inputs, scen["speed_kmh"]), file=sys.stderr, flush=True)
+        resolved = mode or cfg.campaign.mode or default_mode(jax.default_backend())
+        settings = _ChunkSettings(cfg, inputs, drift_tolerance, batch, mode, share_prefix, resolved)
+        settings.programs_key = _programs_key(shape[1], inputs)
+        if scheduler:
+            executor = stack.enter_context(_DaskExecutor(settings, scheduler))
+        elif pool is not None:
+            executor = pool.use(settings)
+        else:
+            executor = _InProcessExecutor(settings)
+        n_todo = sum(len(store.chunk(i)) for i in pending)
+        clock = CampaignClock(getattr(executor, "n", 1), resolved, start=started)
+        first = f"first chunk: compiling the run program, then {len(store.chunk(pending[0]))} scenarios"
+        if isinstance(executor, _PoolExecutor) and executor.compiles_first():
+            first = (
+                f"compiling the run programs ({', '.join(CHUNK_PROGRAMS[resolved])}: each once, in parallel "
+                f"over the workers), then the first chunk of {len(store.chunk(pending[0]))} scenarios"
+            )
+        shown = _Progress(progress, clock, n_todo, f"campaign-first-chunk:{shape[1]}", first)
+        record = None
+        try:
+            with shown:
+                for i, df, wall in executor.finished((i, store.chunk(i)) for i in pending):
+                    store.write_chunk(i, df)
+                    if wall is not None:
+                        _log_timing(out, i, len(df), wall)
+                    clock.chunk_done(len(df))
+                    shown.update()
+        finally:  # an interrupted call records what it computed
+            if clock.finished:
+                record = clock.record()
+                write_throughput(out, record)
+    results = store.results()
+    results.attrs["throughput"] = record
+    return results
+
+
+def _early_pool(stack, workers: int, scheduler, n_chunks: int, max_chunks) -> _PoolExecutor | None:
+    """The worker pool of a campaign that runs in worker processes (None otherwise), started now (its
+    processes start up while this process sets the campaign up) and closed by `stack`."""
+    n = min(workers, n_chunks, max_chunks if max_chunks is not None else n_chunks)
+    if scheduler or workers <= 1 or n < 1:
+        return None
+    return stack.enter_context(_PoolExecutor(n))
 
 
 def _chunk_size(cfg: CampaignConfig, store: CampaignStore, batch, mode, n_scenarios: int, workers: int) -> int:
@@ -152,7 +197,7 @@ def _chunk_size(cfg: CampaignConfig, store: CampaignStore, batch, mode, n_scenar
 # ------------------------------------------------------------------------------------------ executors
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass
 class _ChunkSettings:
     """How every chunk of a campaign runs: its configuration and set-up, and `run_chunk`'s options."""
 
@@ -162,9 +207,16 @@ class _ChunkSettings:
     batch: int
     mode: str | None
     share_prefix: bool
+    resolved_mode: str = "shared"  # the mode the chunks run in (`mode`, else the configuration's or default)
+    programs_key: str = ""  # what identifies the chunks' programs on this machine (`_programs_key`)
+
+    @functools.cached_property
+    def prepared(self) -> bytes:
+        """The set-up (`inputs`) pickled once for the worker processes (they do not build it again)."""
+        return pickle.dumps(self.inputs)
 
     def worker_args(self, rows: pd.DataFrame) -> tuple:
-        """The arguments of `run_worker_chunk` for the chunk `rows`."""
+        """The arguments of `run_worker_chunk` (and `compile_worker_program`) for the chunk `rows`."""
         inp = self.inputs
         return (
             rows,
@@ -176,6 +228,7 @@ class _ChunkSettings:
             inp.en14363_size,
             self.mode,
             self.share_prefix,
+            self.prepared,
         )
 
 
@@ -213,15 +266,23 @@ class _InProcessExecutor:
 
 
 class _PoolExecutor:
-    """The chunks in `n` worker processes (`worker_pool`, `run_worker_chunk`), all submitted at once; a
-    chunk's wall time runs from its submission. Ctrl-C stops the workers at once (they ignore it)."""
+    """The chunks in `n` worker processes (`worker_pool`, `run_worker_chunk`). The pool starts on entry
+    (each worker's first task, `worker_ready`, starts its XLA client) and runs chunks once given their
+    settings (`use`). With a persistent compilation cache and more than one worker, each program the
+    chunks run (`CHUNK_PROGRAMS` of the mode) is compiled once, by one worker, the programs in parallel
+    over the workers (`compile_worker_program`); the chunks are submitted once the program they run first
+    is in the cache, and the workers load the programs from it. A chunk's wall time runs from its
+    submission. Ctrl-C stops the workers at once (they ignore it)."""
 
-    def __init__(self, settings: _ChunkSettings, n: int):
-        self.settings, self.n = settings, n
+    def __init__(self, n: int):
+        self.n = int(n)
+        self.settings = None
         self.pool = None
 
     def __enter__(self):
         self.pool = worker_pool(self.n).__enter__()
+        for _ in range(self.n):
+            self.pool.submit(worker_ready)
         return self
 
     def __exit__(self, exc_type, exc, tb):
@@ -231,8 +292,32 @@ class _PoolExecutor:
             self.pool.shutdown(wait=False, cancel_futures=True)
         return self.pool.__exit__(exc_type, exc, tb)
 
+    def use(self, settings: _ChunkSettings) -> _PoolExecutor:
+        """Run chunks with these settings; returns the executor."""
+        self.settings = settings
+        return self
+
+    def compiles_first(self) -> bool:
+        """Whether the programs are compiled once before the chunks: a persistent compilation cache (the
+        workers share it), more than one worker, and programs this cache has not been given yet (a compile
+        phase that finished is noted with the stage times of `vbi_jax._progress`: a warm cache goes
+        straight to the chunks)."""
+        key = f"campaign-programs:{self.settings.programs_key}" if self.settings is not None else None
+        return self.n > 1 and bool(jax.config.jax_compilation_cache_dir) and not (key and last_time(key))
+
     def finished(self, chunks: Iterable[tuple[int, pd.DataFrame]]) -> Iterator[tuple[int, pd.DataFrame, float]]:
         """(chunk index, results, wall seconds) of each of `chunks` ((index, rows) pairs), as each finishes."""
+        chunks = list(chunks)
+        compiling = []
+        tic = time.perf_counter()
+        if chunks and self.compiles_first():
+            # the chunks start once the program they run first is in the cache: a worker then loads it, and
+            # by the time a chunk needs the next (the exact path, for the rows a shared schedule does not
+            # fit), the worker that compiles it has most likely written it
+            args = self.settings.worker_args(chunks[0][1])
+            programs = CHUNK_PROGRAMS[self.settings.resolved_mode]
+            compiling = [self.pool.submit(compile_worker_program, *args, program=p) for p in programs]
+            compiling[0].result()
         futs, tics = {}, {}
         for i, rows in chunks:
             futs[self.pool.submit(run_worker_chunk, *self.settings.worker_args(rows))] = i
@@ -240,6 +325,10 @@ class _PoolExecutor:
         for fut in cf.as_completed(futs):
             i = futs[fut]
             yield i, fut.result(), time.perf_counter() - tics[i]
+        for fut in compiling:
+            fut.result()
+        if compiling:
+            record_time(f"campaign-programs:{self.settings.programs_key}", time.perf_counter() - tic)
 
 
 class _DaskExecutor:
@@ -293,6 +382,13 @@ def _rss_mib() -> float:
         return float("nan")
 
 
+def _programs_key(shape: str, inputs: CampaignInputs) -> str:
+    """What identifies a campaign's programs in a persistent compilation cache: the first chunk's key of
+    `_shape_key`, the run's step, step count and ring-buffer size, JAX's version and the XLA flags."""
+    what = (shape, inputs.dt, inputs.n_steps, inputs.en14363_size, jax.__version__, os.environ.get("XLA_FLAGS"))
+    return hashlib.sha1(repr(what).encode()).hexdigest()[:12]
+
+
 def _shape_key(cfg, batch, mode, workers) -> tuple[str, str]:
     """Keys of the set-up and of the first chunk (compilation) for the times kept by `Stage`: what sets
     their cost (the model; and its run's shapes and how chunks run)."""
@@ -306,40 +402,27 @@ def _shape_key(cfg, batch, mode, workers) -> tuple[str, str]:
 
 class _Progress:
     """The campaign's progress: until the first chunk is back, a `Stage` ("compiling the run program and
-    running the first chunk", with the time left from the last such wait on this machine); then a bar over
-    the scenarios whose time left comes from the chunks after the first (compilation left out)."""
+    running the first chunk", with the time left from the last such wait on this machine); then the
+    `CampaignBar` over the scenarios, its clock from the call's start (set-up and compilation included)."""
 
-    def __init__(self, enabled: bool, total: int, key: str, first: int):
-        self.enabled, self.total, self.done = enabled, total, 0
-        self.stage = Stage(f"first chunk: compiling the run program, then {first} scenarios", key=key, enabled=enabled)
-        self.bar = None
+    def __init__(self, enabled: bool, clock: CampaignClock, total: int, key: str, first: str):
+        self.enabled = enabled
+        self.stage = Stage(first, key=key, enabled=enabled)
+        self.bar = CampaignBar(clock, total, enabled=enabled)
 
     def __enter__(self):
         self.stage.__enter__()
         return self
 
-    def update(self, n: int):
-        self.done += n
-        if self.bar is None and self.stage is not None:
+    def update(self):
+        """Show a finished chunk (the first ends the `Stage`)."""
+        if self.stage is not None:
             self.stage.__exit__(None, None, None)
             self.stage = None
-            if self.enabled and self.done < self.total:
-                # `initial`: the rate (and the time left) counts the scenarios after the first chunk only
-                self.bar = tqdm(
-                    total=self.total,
-                    initial=self.done,
-                    unit="scenario",
-                    desc="campaign",
-                    smoothing=0.1,
-                    dynamic_ncols=True,
-                )
-            return
-        if self.bar is not None:
-            self.bar.update(n)
+        self.bar.update()
 
     def __exit__(self, exc_type, exc, tb):
         if self.stage is not None:
             self.stage.__exit__(exc_type, exc, tb)
-        if self.bar is not None:
-            self.bar.close()
+        self.bar.close()
         return False
