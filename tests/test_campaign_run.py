@@ -464,7 +464,11 @@ def test_the_example_configuration_is_a_valid_campaign(tmp_path):
     optional = re.sub(r"(?m)^# (\[\w+\]|\w+ += )", r"\1", text)
     assert optional.count("\n[safety]") == 1 and optional.count("\n[sensitivity]") == 1
     (tmp_path / "full.toml").write_text(optional)
+    # the case files it names: the reference bridge written out, a vehicle file of one field
+    vj.BridgeSpec().to_toml(tmp_path / "bridge.toml")
+    (tmp_path / "vehicle.toml").write_text("car_mass = 42000.0\n")
     full = load_config(tmp_path / "full.toml")
+    assert full.model.bridge == "bridge.toml" and full.model.vehicle == "vehicle.toml"
     assert full.campaign.mode == "shared" and full.sensitivity.parameters == ("speed_kmh", "secondary_damping_scale")
     contact = vj.contact.ContactParameters()  # the model's: flange angle 70 degrees, mu 0.3
     given, default = full.evaluation().resolved(contact), vj.EN14363Evaluation().resolved(contact)
