@@ -160,7 +160,8 @@ class CampaignBar:
             self.bar = tqdm(
                 total=self.total,
                 desc="campaign",
-                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} scenarios [{postfix}]",
+                # tqdm's {postfix} is ", " and the postfix string
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} scenarios{postfix}",
                 dynamic_ncols=True,
             )
         self.bar.n = self.clock.n_done

@@ -122,7 +122,9 @@ def record_suite_study(
     folder, names = _suite_names(records, suite)
     scaled = pga_g is not None
     rows = [{"record": n, "seed": 0, "pga_g": pga_g if scaled else math.nan, "scale": 1.0} for n in names]
-    rows += [{"record": "synthetic", "seed": k, "pga_g": pga_g if scaled else 0.1} for k in range(n_synthetic)]
+    rows += [
+        {"record": "synthetic", "seed": k, "pga_g": pga_g if scaled else 0.1, "scale": 1.0} for k in range(n_synthetic)
+    ]
     scen = scenario_table(rows)
     scen.to_csv(d / "scenarios.csv", index=False)
     cfg = _cfg(folder, d, n_vehicles, batch)
