@@ -25,7 +25,8 @@ def test_stage_keeps_its_time_and_estimates_the_next(cache_dir):
         time.sleep(0.3)
     assert 0.3 <= st.elapsed < 5.0
     assert abs(last_time("test:stage") - st.elapsed) < 1e-3  # kept, to the millisecond
-    assert json.loads((cache_dir / "vbi-jax-stage-times.json").read_text())["test:stage"] > 0.3
+    # kept to the millisecond (rounded): a 0.3004 s stage is kept as 0.3
+    assert json.loads((cache_dir / "vbi-jax-stage-times.json").read_text())["test:stage"] >= 0.3
     text = out.getvalue()
     assert "no earlier run to estimate from" in text and f"compiling: done in {st.elapsed:.1f} s" in text
     out = io.StringIO()
