@@ -12,7 +12,7 @@ import pytest
 
 from helpers import tiny_campaign_toml
 
-from vbi_jax import VbiInputError, cli
+from vbi_jax import Status, VbiInputError, cli
 from vbi_jax.campaign import load_config, prepare, run_campaign
 from vbi_jax.scenario import steady_curving
 
@@ -29,7 +29,7 @@ def tiny(tmp_path_factory):
             "record": "synthetic",
             "seed": [1, 2, 3],
             "pga_g": 0.1,
-            "arrival_time_s": 0.0,
+            "arrival_time_s": [0.0, 0.0, 0.5],  # the last: the wheel lifts before the shaking arrives
             "speed_kmh": [SAFE_KMH, UNSAFE_KMH, UNSAFE_KMH + 0.01],  # the last two: one speed at 0.1 km/h
         }
     )
@@ -72,6 +72,9 @@ def test_the_override_runs_it_with_a_warning(tiny, capsys):
     res = res.sort_values("scenario_id").reset_index(drop=True)
     assert len(res) == 3 and res.loc[0, "status"] == 0
     assert (res.loc[1:, "status"] != 0).all() and np.isfinite(res.loc[1:, "contact_loss_time_s"]).all()
+    # the contact is lost in steady curving, at the start: before an arrival at 0.5 s, not before one at 0
+    assert res.loc[2, "contact_loss_time_s"] < 0.5 and res.loc[2, "status"] & Status.BEFORE_EARTHQUAKE
+    assert not res.loc[1, "status"] & Status.BEFORE_EARTHQUAKE
     stored = json.loads((out / "config.json").read_text())
     assert "allow_unsafe" not in json.dumps(stored)  # how one call treats the check, not the campaign
     # a resume without the flag is the same campaign (the check ran when it started)
