@@ -97,6 +97,11 @@ class PeakRecord(eqx.Module):
     drift: Bool[Array, ""]
     exceedance_time: Float[Array, " n"]
 
+    def before(self, arrival) -> Bool[Array, ""]:
+        """Whether a vehicle lost contact or exceeded a limit inside its window before `arrival` (s, the
+        earthquake's; `Status.BEFORE_EARTHQUAKE`)."""
+        return jnp.minimum(jnp.min(self.loss.vehicle_time), jnp.min(self.exceedance_time)) < arrival
+
 
 def no_peaks(n_vehicles: int) -> Peaks:
     """The peaks before any sample: maxima at -inf, minima at +inf, the non-negative ones at 0."""

@@ -102,7 +102,7 @@ def _reference_observe(field: CoupledField, t0, ts, states, result, save_dt, dri
 
     value, _ = jax.lax.scan(body, peaks.init(run, *first), rest)
     w = peaks.finalise(run, value)
-    early = jnp.minimum(jnp.min(w.loss.vehicle_time), jnp.min(w.exceedance_time)) < arrival_time(field.motion)
+    early = w.before(arrival_time(field.motion))
     status = run_status(
         nonfinite=w.nonfinite,
         drift=w.drift,

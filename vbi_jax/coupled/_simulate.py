@@ -236,7 +236,7 @@ def production_result(run: Run, observers: tuple, carry: RunCarry, history=None,
     w = observers[0].finalise(run, carry.observed[0])
     sd = observers[1].finalise(run, carry.observed[1]) if len(observers) > 1 else None
     arrival = arrival_time(getattr(run.field, "motion", None)) if arrival is None else arrival
-    early = jnp.minimum(jnp.min(w.loss.vehicle_time), jnp.min(w.exceedance_time)) < arrival
+    early = w.before(arrival)
     status = run_status(
         nonfinite=w.nonfinite, drift=w.drift, contact_loss=jnp.isfinite(w.loss.time), before_earthquake=early
     )
