@@ -192,20 +192,28 @@ def shared_accelerations(
     G0 = (WB @ WB.T).reshape(n, N_WHEELS, n, N_WHEELS).at[iv, :, iv, :].add(G_v0).reshape(n * N_WHEELS, -1)
     cho = jax.scipy.linalg.cho_factor(G0)
 
+    def wb_t_increment(y):  # (W_B - WB)^T y per member (b, m)
+        return jnp.concatenate([dsw * y, dslope * y], axis=1) @ WB1Y
+
+    def wb_increment(u):  # (W_B - WB) u per member (b, 8n)
+        v = u @ WB1Y.T
+        return dsw * v[:, : n * N_WHEELS] + dslope * v[:, n * N_WHEELS :]
+
     def wb_t(y):  # W_B^T y per member (b, m)
-        return y @ WB + jnp.concatenate([dsw * y, dslope * y], axis=1) @ WB1Y
+        return y @ WB + wb_t_increment(y)
 
     def wb(u):  # W_B u per member (b, 8n)
-        v = u @ WB1Y.T
-        return u @ WB.T + dsw * v[:, : n * N_WHEELS] + dslope * v[:, n * N_WHEELS :]
+        return u @ WB.T + wb_increment(u)
 
     def schur_solve(rhs, steps):  # G_b y = rhs per member (b, 8n): refined from G0's factor
         y = jax.scipy.linalg.cho_solve(cho, rhs.T).T
         for _ in range(steps):
+            # (W_B W_B^T - WB WB^T) y without forming WB WB^T y: E (W_B^T y) + WB (E^T y), E = W_B - WB
+            du = wb_t_increment(y)
             corr = (
                 jnp.einsum("bnij,bnj->bni", dG, y.reshape(B, n, N_WHEELS)).reshape(B, -1)
-                + wb(wb_t(y))
-                - (y @ WB) @ WB.T
+                + wb_increment(y @ WB + du)
+                + du @ WB.T
             )
             y = jax.scipy.linalg.cho_solve(cho, (rhs - corr).T).T
         return y

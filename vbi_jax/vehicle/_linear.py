@@ -170,43 +170,55 @@ class ContactAlgebra(eqx.Module):
 
     with P0 = M^-1 W0, P_j = M^-1 E_j, A = W0^T P0, B_j = W0^T P_j, C_jl = E_j^T P_l (units of M^-1).
 
-    - `w0` (38, 8): W0 (m/m, m/rad); `w0_varying` (8, 3): W0's entries at the varying DOFs;
-    - `p0` (38, 8); `p1` (38, 8, 3): P_j's columns, [:, k, j]; `a` (8, 8); `b` (8, 3, 8): B_j[a, k] at
-      [k, j, a]; `c` (8, 3, 8, 3): C_jl[k, i] at [k, j, i, l];
+    - `w0` (38, 8): W0 (m/m, m/rad); `w0_varying` (3, 8): W0's entries at the varying DOFs, [j, k];
+    - `p0` (38, 8); `p1` (3, 4, 38): P_j's columns per wheelset (the two wheels of a wheelset load the same
+      DOFs), [j, w, :]; `a` (8, 8); `b` (3, 8, 8): B_j; `c` (3, 3, 8, 8): C_jl;
     - `mi_wheel` (38, 8, 5): M^-1's columns at each wheel's wheelset DOFs (`WHEEL_ROWS`): the creep and
       flange forces act there;
     - `acc_ref` (38,): M^-1 F_s (m/s^2, rad/s^2);
     - `body_map` (97, 38): the linear body forces' accelerations, M^-1 F_body - `acc_ref` =
       [q - q_s, q', a_g (7 x 3, body frames)] @ `body_map` (rows: -(M^-1 K)^T, -(M^-1 C)^T, (M^-1 S)^T).
+
+    The increments d are laid out (..., 3, 8), [j, k], and the products are sums of a few (..., 8, 8)
+    elementwise terms: on batches of small blocks XLA runs those as one fused loop, where contractions
+    (einsum) over the 3 entries become batched dots with transposes, some 5x slower.
     """
 
     w0: Float[Array, "38 8"]
-    w0_varying: Float[Array, "8 3"]
+    w0_varying: Float[Array, "3 8"]
     p0: Float[Array, "38 8"]
-    p1: Float[Array, "38 8 3"]
+    p1: Float[Array, "3 4 38"]
     a: Float[Array, "8 8"]
-    b: Float[Array, "8 3 8"]
-    c: Float[Array, "8 3 8 3"]
+    b: Float[Array, "3 8 8"]
+    c: Float[Array, "3 3 8 8"]
     mi_wheel: Float[Array, "38 8 5"]
     acc_ref: Float[Array, "38"]
     body_map: Float[Array, "97 38"]
 
-    def increments(self, cols: Float[Array, "*n 8 5"]) -> Float[Array, "*n 8 3"]:
-        """d_j (..., 8, 3): the varying parts of `contact_parts`' columns `cols` (..., 8, 5)."""
-        return cols[..., VARYING_ENTRIES] - self.w0_varying
+    def increments(self, cols: Float[Array, "*n 8 5"]) -> Float[Array, "*n 3 8"]:
+        """d (..., 3, 8), [j, k]: the varying parts of `contact_parts`' columns `cols` (..., 8, 5)."""
+        return jnp.swapaxes(cols[..., VARYING_ENTRIES], -1, -2) - self.w0_varying
 
-    def schur_blocks(self, d: Float[Array, "*n 8 3"]) -> Float[Array, "*n 8 8"]:
-        """W^T M^-1 W (..., 8, 8) for the increments `d` (..., 8, 3)."""
-        t = jnp.einsum("kja,...kj->...ak", self.b, d)
-        return self.a + t + jnp.swapaxes(t, -1, -2) + jnp.einsum("...kj,kjil,...il->...ki", d, self.c, d)
+    def schur_blocks(self, d: Float[Array, "*n 3 8"]) -> Float[Array, "*n 8 8"]:
+        """W^T M^-1 W (..., 8, 8) for the increments `d` (..., 3, 8)."""
+        out = self.a
+        for j in range(len(VARYING_ENTRIES)):
+            # B_j diag(d_j) + diag(d_j) (B_j^T + sum_l C_jl diag(d_l))
+            right = self.b[j].T + sum(self.c[j, l] * d[..., l, None, :] for l in range(len(VARYING_ENTRIES)))
+            out = out + self.b[j] * d[..., j, None, :] + d[..., j, :, None] * right
+        return out
 
-    def transpose_product(self, X: Float[Array, "*n 38"], d: Float[Array, "*n 8 3"]) -> Float[Array, "*n 8"]:
+    def transpose_product(self, X: Float[Array, "*n 38"], d: Float[Array, "*n 3 8"]) -> Float[Array, "*n 8"]:
         """W^T X (..., 8) for vectors X (..., 38) and the increments `d`."""
-        return X @ self.w0 + jnp.sum(d * X[..., _VARYING_ROWS], axis=-1)
+        Xv = X[..., _VARYING_ROWS.T]  # (..., 3, 8)
+        return X @ self.w0 + sum(d[..., j, :] * Xv[..., j, :] for j in range(len(VARYING_ENTRIES)))
 
-    def mass_weighted(self, lam: Float[Array, "*n 8"], d: Float[Array, "*n 8 3"]) -> Float[Array, "*n 38"]:
+    def mass_weighted(self, lam: Float[Array, "*n 8"], d: Float[Array, "*n 3 8"]) -> Float[Array, "*n 38"]:
         """M^-1 W lam (..., 38) for the normal forces `lam` (..., 8) and the increments `d`."""
-        return lam @ self.p0.T + jnp.einsum("ekj,...kj->...e", self.p1, d * lam[..., None])
+        dl = d * lam[..., None, :]
+        per_wheelset = (dl[..., 0::2] + dl[..., 1::2]).reshape(lam.shape[:-1] + (-1,))  # (..., 12): [j, w]
+        p = jnp.concatenate([self.p0.T, self.p1.reshape(-1, N_DOF)], axis=0)  # (20, 38)
+        return jnp.concatenate([lam, per_wheelset], axis=-1) @ p
 
 
 #: the entries of W_N that vary (`contact_parts`): the x, y and phi columns of `WHEEL_ROWS`
@@ -227,20 +239,20 @@ def contact_algebra(lin: LinearVehicle, params: VehicleParameters, track) -> Con
     w0 = jnp.zeros((N_DOF, N_WHEELS)).at[rows, k[:, None]].set(cols0)
     Mi = lin.mass_inverse
     p0 = Mi @ w0
-    vr = jnp.asarray(_VARYING_ROWS)
-    p1 = Mi[:, vr]  # (38, 8, 3)
+    vr = jnp.asarray(_VARYING_ROWS.T)  # (3, 8)
+    p1 = jnp.moveaxis(Mi[:, vr], 0, -1)  # (3, 8, 38): P_j's columns, [j, k, :]
     body_map = jnp.concatenate(
         [-(Mi @ lin.stiffness).T, -(Mi @ lin.damping).T, jnp.einsum("de,ebi->bid", Mi, lin.seismic).reshape(-1, N_DOF)],
         axis=0,
     )
     return ContactAlgebra(
         w0=w0,
-        w0_varying=cols0[:, VARYING_ENTRIES],
+        w0_varying=cols0[:, VARYING_ENTRIES].T,
         p0=p0,
-        p1=p1,
+        p1=p1[:, ::2],
         a=w0.T @ p0,
-        b=p0[vr],
-        c=p1[vr],
+        b=jnp.swapaxes(p0[vr], -1, -2),
+        c=Mi[vr[:, None, :, None], vr[None, :, None, :]],  # [j, l, k, i]: M^-1 at (row_j(k), row_l(i))
         mi_wheel=Mi[:, rows],
         acc_ref=Mi @ lin.force_ref,
         body_map=body_map,
