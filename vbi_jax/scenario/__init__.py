@@ -5,8 +5,9 @@ the parameters a sensitivity differentiates with respect to, the train's steady 
 (checked before any compute: `steady_curving`), and the one function that turns a row of a
 scenario table into a coupled system and a ground motion (`scenario_inputs`).
 
-A user's case: the bridge, vehicle and speed of `[model]` (`model_case`, `load_bridge`, `load_vehicle`), and
-the record of the case a campaign ran (`model.json`, `write_case_record`).
+A user's case: the bridge, vehicle, wheel-rail contact and speed of `[model]` (`model_case`, `load_bridge`,
+`load_vehicle`, `read_vehicle_file`, `ContactCase`: the contact model and the profile model's profiles and
+geometry), and the record of the case a campaign ran (`model.json`, `write_case_record`).
 """
 
 from .. import _jaxconfig  # noqa: F401  (float64 before any array)
@@ -16,10 +17,14 @@ from ._case import Case as Case
 from ._case import ImportedModel as ImportedModel
 from ._case import case_from_files as case_from_files
 from ._case import case_record as case_record
+from ._case import contact_description as contact_description
 from ._case import load_bridge as load_bridge
 from ._case import load_vehicle as load_vehicle
 from ._case import model_case as model_case
 from ._case import write_case_record as write_case_record
+from ._contact import ContactCase as ContactCase
+from ._contact import rail_inclination_slope as rail_inclination_slope
+from ._contact import read_vehicle_file as read_vehicle_file
 from ._config import CampaignOptions as CampaignOptions
 from ._config import GroundConfig as GroundConfig
 from ._config import ModelConfig as ModelConfig
@@ -39,6 +44,9 @@ from ._inputs import scenario_motion as scenario_motion
 from ._inputs import scenario_setup as scenario_setup
 from ._inputs import scenario_system as scenario_system
 from ._schema import CAMPAIGN_SCHEMA as CAMPAIGN_SCHEMA
+from ._schema import CONTACT_MODEL_NAMES as CONTACT_MODEL_NAMES
+from ._schema import CONTACT_PARAMETER_NAMES as CONTACT_PARAMETER_NAMES
+from ._schema import VEHICLE_CONTACT_KEYS as VEHICLE_CONTACT_KEYS
 from ._schema import DEFAULT_SCENARIO as DEFAULT_SCENARIO
 from ._schema import MAX_PGA_G as MAX_PGA_G
 from ._schema import MAX_SPEED_KMH as MAX_SPEED_KMH
@@ -70,6 +78,9 @@ from ._steady import unsafe_speeds as unsafe_speeds
 
 __all__ = [
     "CAMPAIGN_SCHEMA",
+    "CONTACT_MODEL_NAMES",
+    "CONTACT_PARAMETER_NAMES",
+    "VEHICLE_CONTACT_KEYS",
     "DEFAULT_SCENARIO",
     "DISTRIBUTIONS",
     "MAX_PGA_G",
@@ -86,6 +97,7 @@ __all__ = [
     "BridgeCase",
     "CampaignOptions",
     "Case",
+    "ContactCase",
     "GroundConfig",
     "ImportedModel",
     "InputCache",
@@ -102,6 +114,7 @@ __all__ = [
     "cant_deficiency",
     "case_from_files",
     "case_record",
+    "contact_description",
     "check_keys",
     "check_records",
     "check_steady_curving",
@@ -111,6 +124,8 @@ __all__ = [
     "load_bridge",
     "load_vehicle",
     "model_case",
+    "rail_inclination_slope",
+    "read_vehicle_file",
     "record_folders",
     "sample_scenarios",
     "scenario_grid",

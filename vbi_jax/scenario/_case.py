@@ -7,8 +7,10 @@ the reference bridge's values) or an imported FE model: a TOML with an `[import]
 mass and DOF-map files (`vbi_jax.bridge.import_bridge`; paths relative to the TOML) and the Rayleigh damping,
 beside the curve the track follows (`radius`, m, `inf` for a straight deck) and a `[track]` table of
 `vbi_jax.bridge.TrackSpec` fields (offset, rail height, contact distance, cant). A vehicle file holds fields
-of `vbi_jax.vehicle.VehicleParameters` (absent ones at the CRH380A-type defaults). Every key is checked (an
-unknown one with the nearest known key), and the errors name the file and the field.
+of `vbi_jax.vehicle.VehicleParameters` (absent ones at the CRH380A-type defaults) and an optional `[contact]`
+table: its contact numbers, the contact model and the profile model's profiles and geometry (`ContactCase`,
+`read_vehicle_file`); `[model] contact` and the verbs' `--contact` override the file's model. Every key is
+checked (an unknown one with the nearest known key), and the errors name the file and the field.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from ..bridge import BridgeSpec, assemble_bridge, import_bridge, modal_reduction
 from ..coupled import build_coupled_system
 from ..vehicle import VehicleParameters
 from ._config import ModelConfig
+from ._contact import ContactCase, read_vehicle_file
 from ._schema import Key, _nearest, check_value
 
 #: the keys of an imported model's `[import]` table
@@ -256,27 +259,66 @@ def _check_plan_curve(dof_map, radius: float, source: str) -> None:
 
 def load_vehicle(path) -> VehicleParameters:
     """Read a vehicle file: a TOML of `VehicleParameters` fields (absent ones at the CRH380A-type defaults;
-    an optional `[contact]` table), or of `[<set name>]` tables of them (the only one is taken).
+    an optional `[contact]` table, `read_vehicle_file`), or of `[<set name>]` tables of them (the only one is
+    taken).
 
     Arguments:
         path: the TOML file.
 
     Returns:
-        The checked `VehicleParameters` (unknown fields with the nearest known one, shapes, ranges; errors name
-        the file and the field)."""
-    return VehicleParameters.from_toml(Path(path))
+        The checked `VehicleParameters` with the file's contact model: for `model = "profile"` with its
+        contact tables built (`ContactCase.vehicle`, some 15 s). Errors name the file and the field (unknown
+        fields with the nearest known one, shapes, ranges, profile files)."""
+    vehicle, contact = read_vehicle_file(path)
+    return contact.vehicle(vehicle)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Case:
     """A user's case: the `bridge` (a `BridgeCase`; default the reference bridge), the `vehicle` (a
-    `VehicleParameters`; None: the CRH380A-type set), its file `vehicle_source` (None: given in Python) and the
-    train speed `speed_kmh` (km/h; the scenarios' default)."""
+    `VehicleParameters`; None: the CRH380A-type set), its file `vehicle_source` (None: given in Python), the
+    wheel-rail `contact` (a `ContactCase`: the model and the profile model's profiles and geometry, applied to
+    the vehicle by `vehicle_parameters`; None: the vehicle's own contact as given, e.g. a `VehicleParameters`
+    from `vbi_jax.vehicle.with_profile_contact`) and the train speed `speed_kmh` (km/h; the scenarios'
+    default)."""
 
     bridge: BridgeCase = dataclasses.field(default_factory=BridgeCase)
     vehicle: VehicleParameters | None = None
     vehicle_source: str | None = None
     speed_kmh: float = 120.0
+    contact: ContactCase | None = None
+
+    @property
+    def contact_model(self) -> str:
+        """The case's contact model: "knife-edge" or "profile"."""
+        if self.contact is not None:
+            return self.contact.model
+        return "knife-edge" if self.vehicle is None else self.vehicle.contact.model
+
+    def vehicle_parameters(self) -> VehicleParameters | None:
+        """The vehicle as the case runs it.
+
+        Returns:
+            `vehicle` with the case's `contact` (`ContactCase.vehicle`: for the profile model with its tables,
+            built once per process); None for the CRH380A-type set with the knife-edge model."""
+        if self.contact is None or (self.contact.model == "knife-edge" and self.vehicle is None):
+            return self.vehicle
+        return self.contact.vehicle(VehicleParameters() if self.vehicle is None else self.vehicle)
+
+    def with_contact(self, model: str | None, *, source: str | None = None, field: str = "--contact") -> "Case":
+        """The case with another contact model (the profiles and geometry its vehicle file's, else the
+        defaults).
+
+        Arguments:
+            model: "knife-edge" or "profile" (None: the case as it is).
+            source, field: what an unknown model's error names.
+
+        Returns:
+            The `Case`."""
+        if model is None:
+            return self
+        contact = self.contact if self.contact is not None else ContactCase()
+        return dataclasses.replace(self, contact=contact.with_model(model, source=source, field=field))
 
     def coupled_system(self, *, n_modes: int | None = None, f_max: float | None = 30.0, **options):
         """The case's `vbi_jax.coupled.CoupledSystem`.
@@ -286,11 +328,12 @@ class Case:
             options: any other keyword of `build_coupled_system` (n_vehicles, spacing, irregularity, ...).
 
         Returns:
-            `build_coupled_system(bridge.spec, modal=bridge.modal(...), vehicle=vehicle, speed=speed_kmh / 3.6,
-            **options)`."""
+            `build_coupled_system(bridge.spec, modal=bridge.modal(...), vehicle=vehicle_parameters(),
+            speed=speed_kmh / 3.6, **options)`."""
+        vehicle = self.vehicle_parameters()
         modal = self.bridge.modal(n_modes=n_modes, f_max=f_max)
         return build_coupled_system(
-            self.bridge.spec, modal=modal, vehicle=self.vehicle, speed=self.speed_kmh / 3.6, **options
+            self.bridge.spec, modal=modal, vehicle=vehicle, speed=self.speed_kmh / 3.6, **options
         )
 
     def label(self, n_vehicles: int | None = None) -> str:
@@ -300,32 +343,43 @@ class Case:
             n_vehicles: the train's vehicles, counted in the line (None: not counted).
 
         Returns:
-            E.g. "10 CRH380A-type vehicles at 120 km/h on the reference curved bridge (R = 750 m)"."""
+            E.g. "10 CRH380A-type vehicles at 120 km/h on the reference curved bridge (R = 750 m)", with the
+            contact when it is the profile model ("..., profile contact (S1002 on 60E1 at 1:40)")."""
         noun = "vehicle" if n_vehicles == 1 else "vehicles"
         train = f"{noun} ({Path(self.vehicle_source).name})" if self.vehicle_source else f"CRH380A-type {noun}"
         count = "" if n_vehicles is None else f"{n_vehicles} "
-        return f"{count}{train} at {self.speed_kmh:g} km/h on {self.bridge.label()}"
+        line = f"{count}{train} at {self.speed_kmh:g} km/h on {self.bridge.label()}"
+        if self.contact_model == "profile":
+            line += ", " + (self.contact.label() if self.contact is not None else "profile contact (tables given)")
+        return line
 
 
-def case_from_files(bridge=None, vehicle=None, *, speed_kmh: float = 120.0) -> Case:
-    """The `Case` of a verb's `--bridge FILE` and `--vehicle FILE` (paths as given, from the working folder).
+def case_from_files(bridge=None, vehicle=None, *, speed_kmh: float = 120.0, contact: str | None = None) -> Case:
+    """The `Case` of a verb's `--bridge FILE`, `--vehicle FILE` and `--contact MODEL` (paths as given, from the
+    working folder).
 
     Arguments:
         bridge: the bridge file (`load_bridge`); None: the reference bridge.
-        vehicle: the vehicle file (`load_vehicle`); None: the CRH380A-type set.
+        vehicle: the vehicle file (`read_vehicle_file`: its fields and its `[contact]`); None: the
+            CRH380A-type set.
         speed_kmh: the train speed (km/h).
+        contact: the contact model, "knife-edge" or "profile", over the vehicle file's (None: the file's,
+            else knife-edge).
 
     Returns:
-        The checked `Case`; raises `VbiInputError` naming the file and the field (`--bridge`, `--vehicle` when
-        a file is missing)."""
+        The checked `Case`, nothing built (a profile model's tables are built by `Case.vehicle_parameters`);
+        raises `VbiInputError` naming the file and the field (`--bridge`, `--vehicle` when a file is missing,
+        `--contact`)."""
     for path, flag in ((bridge, "--bridge"), (vehicle, "--vehicle")):
         if path is not None and not Path(path).is_file():
             raise VbiInputError(f"file not found: {path}", field=flag)
+    params, file_contact = (None, ContactCase()) if vehicle is None else read_vehicle_file(vehicle)
     return Case(
         bridge=BridgeCase() if bridge is None else load_bridge(bridge),
-        vehicle=None if vehicle is None else load_vehicle(vehicle),
+        vehicle=params,
         vehicle_source=None if vehicle is None else str(vehicle),
         speed_kmh=float(speed_kmh),
+        contact=file_contact.with_model(contact, field="--contact"),
     )
 
 
@@ -336,7 +390,8 @@ def _resolve(path: str, base_dir) -> Path:
 
 def model_case(model: ModelConfig | None = None, base_dir=".", *, source: str = "config") -> Case:
     """The `Case` of a configuration's `[model]`: its bridge and vehicle files (relative to `base_dir`), the
-    mesh keys it gives (over the bridge file's) and its default speed.
+    mesh keys it gives (over the bridge file's), its contact model (over the vehicle file's) and its default
+    speed.
 
     Arguments:
         model: the `ModelConfig` (default: every default, the paper's reference case).
@@ -353,13 +408,16 @@ def model_case(model: ModelConfig | None = None, base_dir=".", *, source: str = 
             raise VbiInputError(f"bridge file not found: {f}", source=source, field="model.bridge")
         bridge = load_bridge(f)
     bridge = bridge.with_mesh(source=source, **model.bridge_kwargs())
-    vehicle, vsource = None, None
+    vehicle, vsource, contact = None, None, ContactCase()
     if model.vehicle:
         f = _resolve(model.vehicle, base_dir)
         if not f.is_file():
             raise VbiInputError(f"vehicle file not found: {f}", source=source, field="model.vehicle")
-        vehicle, vsource = load_vehicle(f), str(f)
-    return Case(bridge=bridge, vehicle=vehicle, vehicle_source=vsource, speed_kmh=model.default_speed_kmh)
+        (vehicle, contact), vsource = read_vehicle_file(f), str(f)
+    contact = contact.with_model(model.contact, source=source, field="model.contact")
+    return Case(
+        bridge=bridge, vehicle=vehicle, vehicle_source=vsource, speed_kmh=model.default_speed_kmh, contact=contact
+    )
 
 
 def vehicle_description(vehicle: VehicleParameters | None) -> dict:
@@ -369,15 +427,41 @@ def vehicle_description(vehicle: VehicleParameters | None) -> dict:
         vehicle: the `VehicleParameters` (None: the CRH380A-type set).
 
     Returns:
-        {"name", field: value (SI units), "contact": {the contact parameters}}."""
+        {"name", field: value (SI units), "contact": {the contact parameters' numbers}} (the contact model
+        and a profile model's tables are the case's `contact` record)."""
     v = VehicleParameters() if vehicle is None else vehicle
     out = {"name": v.name}
     for f in dataclasses.fields(v):
         if f.name in ("name", "contact"):
             continue
         out[f.name] = np.asarray(getattr(v, f.name)).tolist()
-    out["contact"] = {f.name: np.asarray(getattr(v.contact, f.name)).tolist() for f in dataclasses.fields(v.contact)}
+    out["contact"] = {
+        f.name: np.asarray(getattr(v.contact, f.name)).tolist()
+        for f in dataclasses.fields(v.contact)
+        if f.name not in ("model", "profile")
+    }
     return out
+
+
+def contact_description(case: Case) -> dict:
+    """The case's contact for the record.
+
+    Arguments:
+        case: the `Case`.
+
+    Returns:
+        `ContactCase.description` (the model; for the profile model the profiles with their digests and the
+        geometry), or for tables given in Python {"model", "source": "tables given in Python",
+        "tables_sha256"}."""
+    if case.contact is not None:
+        return case.contact.description()
+    if case.contact_model == "knife-edge":
+        return {"model": "knife-edge"}
+    tables = case.vehicle.contact.profile
+    digest = hashlib.sha256()
+    for leaf in (tables.pose, tables.tread, tables.flange):
+        digest.update(np.ascontiguousarray(np.asarray(leaf, dtype=float)).tobytes())
+    return {"model": "profile", "source": "tables given in Python", "tables_sha256": digest.hexdigest()}
 
 
 def case_record(case: Case, model: ModelConfig, system, *, modes: bool = True) -> dict:
@@ -391,9 +475,9 @@ def case_record(case: Case, model: ModelConfig, system, *, modes: bool = True) -
 
     Returns:
         {"bridge": the bridge's description, "modes": {n_modes, periods_s (s), frequencies_hz}, "vehicle":
-        {source, parameters}, "speed_kmh", "train": {n_vehicles, spacing_m, front_axle_arc_length_m}, "track":
-        {radius_m, cant_rad, ..., approach_length_m, irregularity, spectrum, irregularity_seed, taper_length_m,
-        rail_transition_length_m}}."""
+        {source, parameters}, "contact": `contact_description`, "speed_kmh", "train": {n_vehicles, spacing_m,
+        front_axle_arc_length_m}, "track": {radius_m, cant_rad, ..., approach_length_m, irregularity,
+        spectrum, irregularity_seed, taper_length_m, rail_transition_length_m}}."""
     track = case.bridge.spec.track
     record = {"bridge": case.bridge.description()}
     if modes:
@@ -408,6 +492,7 @@ def case_record(case: Case, model: ModelConfig, system, *, modes: bool = True) -
         {
             **record,
             "vehicle": {"source": case.vehicle_source, "parameters": vehicle_description(case.vehicle)},
+            "contact": contact_description(case),
             "speed_kmh": case.speed_kmh,
             "train": {
                 "n_vehicles": model.n_vehicles,
@@ -445,7 +530,8 @@ def _inf_as_text(obj):
 def write_case_record(out, cfg, system=None) -> Path:
     """Write `out/model.json`: the record of the case the campaign `cfg` runs (`case_record`). A campaign
     resumed or grown in `out` must run the case it started with: the same bridge (its fields, or its files'
-    contents), vehicle, speed, train and track (the files' paths may differ).
+    contents), vehicle, contact (its model, its profile files' contents and geometry), speed, train and track
+    (the files' paths may differ).
 
     Arguments:
         out: the campaign's folder.
@@ -459,7 +545,7 @@ def write_case_record(out, cfg, system=None) -> Path:
     case = model_case(cfg.model, cfg.base_dir, source=cfg.source)
     path = Path(out) / MODEL_RECORD
     if path.is_file():
-        before = _without_paths(json.loads(path.read_text()))
+        before = _without_paths(_with_contact_record(json.loads(path.read_text())))
         if system is None:  # the modes follow from the rest
             before.pop("modes", None)
         now = _without_paths(json.loads(dumps(case_record(case, cfg.model, system, modes=system is not None))))
@@ -477,6 +563,17 @@ def write_case_record(out, cfg, system=None) -> Path:
         system = case.coupled_system(**cfg.model.system_kwargs())
     path.write_text(dumps(case_record(case, cfg.model, system), indent=2) + "\n")
     return path
+
+
+def _with_contact_record(record: dict) -> dict:
+    """A stored record in the layout of `case_record`: one written without a "contact" entry (its vehicle's
+    contact numbers with the model beside them, always the knife-edge model then) with it."""
+    if "contact" in record:
+        return record
+    numbers = record.get("vehicle", {}).get("parameters", {}).get("contact", {})
+    model = numbers.pop("model", "knife-edge")
+    numbers.pop("profile", None)
+    return {**record, "contact": {"model": model}}
 
 
 def _without_paths(record):

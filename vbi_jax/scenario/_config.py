@@ -56,6 +56,7 @@ class ModelConfig(_Section):
 
     bridge: str | None = None  # a bridge TOML; None: the reference bridge
     vehicle: str | None = None  # a vehicle TOML; None: the CRH380A-type set
+    contact: str | None = None  # "knife-edge" | "profile"; None: the vehicle file's, else "knife-edge"
     speed_kmh: float | None = None  # km/h; None: DEFAULT_SCENARIO's
     n_vehicles: int = 10
     spacing: float = 25.0  # m
@@ -76,8 +77,8 @@ class ModelConfig(_Section):
 
     #: the fields that change the bridge's FE model (`BridgeSpec`) when given, not `build_coupled_system`'s
     BRIDGE_FIELDS: ClassVar[tuple[str, ...]] = ("max_deck_element", "pier_elements", "stiffness")
-    #: the fields that name the case's files and its speed (`vbi_jax.scenario.model_case`)
-    CASE_FIELDS: ClassVar[tuple[str, ...]] = ("bridge", "vehicle", "speed_kmh")
+    #: the fields that name the case's files, its contact model and its speed (`vbi_jax.scenario.model_case`)
+    CASE_FIELDS: ClassVar[tuple[str, ...]] = ("bridge", "vehicle", "contact", "speed_kmh")
 
     def bridge_kwargs(self) -> dict:
         """The bridge-mesh fields given (they override the bridge file's)."""

@@ -21,6 +21,10 @@ MAX_PGA_G = 2.0
 MAX_SPEED_KMH = 500.0
 #: execution modes of a campaign chunk (`run_chunk(mode=...)`, `[campaign] mode`)
 MODES = ("shared", "sequential", "vmap")
+#: the wheel-rail contact models (`vbi_jax.contact.ContactParameters.model`), here so that the verbs' `--help`
+#: need not import JAX: the paper's knife-edge rails under conical wheels, or contact from the wheel and rail
+#: profiles' tables
+CONTACT_MODEL_NAMES = ("knife-edge", "profile")
 
 #: The name of the synthetic ground motion in the `record` column (always a known record).
 SYNTHETIC = "synthetic"
@@ -98,6 +102,17 @@ _MODEL = {
         "-",
         "the vehicle: a TOML of VehicleParameters' fields, absent fields at their defaults (relative to the "
         "configuration's folder; default: the CRH380A-type set)",
+    ),
+    "contact": Key(
+        "str",
+        None,
+        "-",
+        "the wheel-rail contact model, given: it overrides the vehicle file's [contact] model: knife-edge (the "
+        "paper's: knife-edge rails under conical wheels) or profile (the wheel and rail profiles' contact tables, "
+        "built once at set-up; the profiles and the geometry from the vehicle file's [contact] table, default "
+        "S1002 on 60E1 at 1:40, gauge 1.435 m, back-to-back 1.360 m) (default: the vehicle file's, else "
+        "knife-edge)",
+        choices=CONTACT_MODEL_NAMES,
     ),
     "speed_kmh": _f(
         None,
@@ -211,6 +226,94 @@ _SENS_CAMPAIGN = {
         "differentiate with respect to these (speed_kmh, bridge_damping_scale, ..., or a path into the system)",
     ),
     "rho": _f(100.0, "-", "KS sharpness per measure scale: KS - peak <= scale ln(n) / rho", low=0.0, low_open=True),
+}
+
+#: the numbers of a vehicle file's `[contact]` table: `vbi_jax.contact.ContactParameters`' fields (friction,
+#: steel, the knife-edge model's cone, crown and flange), their meaning and units in its docstring
+CONTACT_PARAMETER_NAMES = (
+    "mu",
+    "E",
+    "nu",
+    "wheel_radius",
+    "rail_crown_radius",
+    "conicity",
+    "flange_clearance",
+    "flange_stiffness",
+    "flange_smoothing",
+    "flange_angle",
+    "normal_force_smoothing",
+)
+#: the kind of `rail_inclination`: a slope or the text "1:n"
+SLOPE_KIND = "float or '1:n'"
+
+#: a vehicle file's `[contact]` table besides `CONTACT_PARAMETER_NAMES`: the contact model and, for the
+#: profile model, the profiles and where the wheelset and the rails sit (`vbi_jax.contact.WheelsetTrackGeometry`)
+VEHICLE_CONTACT_KEYS: dict[str, Key] = {
+    "model": Key(
+        "str",
+        "knife-edge",
+        "-",
+        "the wheel-rail contact model: knife-edge (the paper's) or profile (the profiles' contact tables, "
+        "built once per case at set-up; `[model] contact` and the verbs' --contact override it)",
+        choices=CONTACT_MODEL_NAMES,
+    ),
+    "wheel_profile": Key(
+        "str",
+        "S1002",
+        "-",
+        "the wheel profile: S1002 (package data, EN 13715) or a file, relative to the vehicle file's folder: "
+        "SIMPACK (.prw) or two columns (lateral, vertical; origin at the tape circle, lateral towards the "
+        "field side, vertical down; units from the file or profile_units)",
+    ),
+    "rail_profile": Key(
+        "str",
+        "60E1",
+        "-",
+        "the upright rail profile: 60E1 (package data, EN 13674-1; also UIC60) or a file, relative to the "
+        "vehicle file's folder: SIMPACK (.prr) or two columns (origin at the top of the head)",
+    ),
+    "profile_units": Key(
+        "str",
+        None,
+        "-",
+        "the units of two-column profile files that do not say (default: the file must say)",
+        choices=("mm", "m"),
+    ),
+    "rail_inclination": Key(
+        SLOPE_KIND,
+        0.025,
+        "-",
+        'the rails\' inclination towards the track centre: a slope (0.025) or "1:40", "1:20" (0: upright, or a '
+        "rail profile whose points are already inclined)",
+        low=0.0,
+        high=0.1,
+    ),
+    "track_gauge": _f(
+        1.435, "m", "distance between the rails' gauge faces, gauge_measuring_depth below the top", low=0.6, high=2.0
+    ),
+    "gauge_measuring_depth": _f(
+        0.014,
+        "m",
+        "depth below the running surface at which the gauge is measured (EN 13848-1)",
+        low=0.0,
+        high=0.05,
+        low_open=True,
+    ),
+    "back_to_back": _f(
+        1.360,
+        "m",
+        "distance between the flange backs of a wheelset's two wheels, below track_gauge",
+        low=0.0,
+        low_open=True,
+    ),
+    "flange_back_offset": _f(
+        0.070,
+        "m",
+        "lateral distance from a wheel's flange back to its tape circle (EN 13715)",
+        low=0.0,
+        high=0.15,
+        low_open=True,
+    ),
 }
 
 #: the campaign configuration: {table: {key: Key}}; `[scenarios.grid]` and `[scenarios.distributions]`
@@ -445,4 +548,35 @@ def configuration_markdown() -> str:
                 "folder that makes a three-component run), with equal weights, without spelling them out.",
                 "",
             ]
+    out += [
+        "## Vehicle file (`[model] vehicle`, `--vehicle FILE`): [contact]",
+        "",
+        "A vehicle file holds fields of `vbi_jax.vehicle.VehicleParameters` (absent ones at the CRH380A-type "
+        "defaults) and an optional `[contact]` table: the contact model, its profiles and geometry (below), "
+        "and the numbers of `vbi_jax.contact.ContactParameters` ("
+        + ", ".join(f"`{k}`" for k in CONTACT_PARAMETER_NAMES)
+        + "; SI units, defaults in its docstring). The contact model is the vehicle file's `model`, unless "
+        "`[model] contact` or a verb's `--contact` gives one; with `profile`, the wheelset's contact table "
+        "is built once per case at set-up (some 15 s for S1002 on 60E1) and travels with the case's system "
+        "to a campaign's workers. A file with only a `[contact]` table is the CRH380A-type vehicle with that "
+        "contact. Unknown keys (with the nearest known key), unknown models, missing or unreadable profile "
+        "files and inclinations out of range are errors before any compute, naming the file and the key.",
+        "",
+        "| key | unit | default | range | meaning |",
+        "|---|---|---|---|---|",
+    ]
+    for k, key in VEHICLE_CONTACT_KEYS.items():
+        default = "-" if key.default is None else repr(key.default)
+        out.append(f"| `{k}` | {key.unit or '-'} | {default} | {key.range_text() or '-'} | {key.doc} |")
+    out += [
+        "",
+        "For example, S1002 wheels on 60E1 rails at 1:20:",
+        "",
+        "```toml",
+        "[contact]",
+        'model = "profile"',
+        'rail_inclination = "1:20"',
+        "```",
+        "",
+    ]
     return "\n".join(out)
