@@ -42,20 +42,21 @@ from ..vehicle import N_DOF, N_WHEELS
 BDF_FIRST_STEP_S = 1e-3
 
 
-#: `vbi-jax bench --bridge/--vehicle`: the environment variables that hold the bench case's files (absolute
-#: paths), read here and in the worker processes the bench spawns (they inherit the environment)
-CASE_ENVIRONMENT = {"bridge": "VBI_BENCH_BRIDGE", "vehicle": "VBI_BENCH_VEHICLE"}
+#: `vbi-jax bench --bridge/--vehicle/--contact`: the environment variables that hold the bench case's files
+#: (absolute paths) and contact model, read here and in the worker processes the bench spawns (they inherit
+#: the environment)
+CASE_ENVIRONMENT = {"bridge": "VBI_BENCH_BRIDGE", "vehicle": "VBI_BENCH_VEHICLE", "contact": "VBI_BENCH_CONTACT"}
 
 
 def case_files() -> dict:
-    """The bench case's files: {"bridge": path, "vehicle": path} as `CASE_ENVIRONMENT` names them (empty: the
-    paper's case)."""
+    """The bench case's `[model]` keys: {"bridge": path, "vehicle": path, "contact": model} as
+    `CASE_ENVIRONMENT` names them (empty: the paper's case)."""
     return {k: os.environ[v] for k, v in CASE_ENVIRONMENT.items() if os.environ.get(v)}
 
 
 def paper_system(n_vehicles: int = 10, f_max: float = 30.0, n_modes: int | None = None):
-    """The paper's case: the reference bridge with `n_vehicles` vehicles (or the bridge and vehicle of
-    `case_files`).
+    """The paper's case: the reference bridge with `n_vehicles` vehicles (or the bridge, vehicle and contact
+    model of `case_files`).
 
     **Arguments:**
 
@@ -96,7 +97,7 @@ PAPER_CAMPAIGN = {
 
 
 def paper_campaign_tables() -> dict:
-    """`PAPER_CAMPAIGN` with the bridge and vehicle of `case_files` in its `[model]`."""
+    """`PAPER_CAMPAIGN` with the bridge, vehicle and contact model of `case_files` in its `[model]`."""
     return {**PAPER_CAMPAIGN, "model": {**PAPER_CAMPAIGN["model"], **case_files()}}
 
 

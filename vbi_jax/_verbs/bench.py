@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from .._json import dumps
+from ._contact_option import add_contact_option
 
 
 def add_parser(sub):
@@ -28,7 +29,8 @@ def add_parser(sub):
         "settles), and diffrax "
         "Kvaerno5 over 0.1 s on the same equations, scaling with vehicles, modes and simulated time, and the "
         "arithmetic rate reached. --quick: chunks of 4, BDF over 2 s, no scaling (about 5-6 minutes on 2 cores). "
-        "--bridge FILE and --vehicle FILE time a user's bridge and vehicle instead.",
+        "--bridge FILE and --vehicle FILE time a user's bridge and vehicle instead, --contact profile the "
+        "wheel-rail contact from the wheel and rail profiles.",
     )
     p.add_argument("--quick", action="store_true", help="the reduced run (about 6 minutes)")
     p.add_argument(
@@ -47,8 +49,9 @@ def add_parser(sub):
         "--vehicle",
         metavar="FILE.toml",
         default=None,
-        help="time this vehicle instead (a TOML of VehicleParameters' fields)",
+        help="time this vehicle instead (a TOML of VehicleParameters' fields with an optional [contact] table)",
     )
+    add_contact_option(p)
     p.add_argument("--out", default="vbi_out/bench.json", help="JSON file to write (default vbi_out/bench.json)")
     p.add_argument("--json", action="store_true", help="print the JSON object on standard output")
     p.set_defaults(func=run)
@@ -61,16 +64,19 @@ def run(args) -> int:
     from ._bench import dump, format_table, run_bench
     from ._bench_case import CASE_ENVIRONMENT
 
-    case = case_from_files(args.bridge, args.vehicle)  # checked before any compute
+    case = case_from_files(args.bridge, args.vehicle, contact=args.contact)  # checked before any compute
     for key, path in (("bridge", args.bridge), ("vehicle", args.vehicle)):
         if path is not None:  # this process and the worker processes it spawns
             os.environ[CASE_ENVIRONMENT[key]] = str(Path(path).resolve())
+    if args.contact is not None:
+        os.environ[CASE_ENVIRONMENT["contact"]] = args.contact
     batches = tuple(int(x) for x in args.batches.split(",")) if args.batches else None
     say = (lambda m: print(m, file=sys.stderr)) if args.json else print
     say(f"bench case: {case.label(10)}")
     res = run_bench(quick=args.quick, batches=batches, progress=say, workers=args.workers)
     res["case"] = case.label()
     res["case_files"] = {k: str(v) for k, v in (("bridge", args.bridge), ("vehicle", args.vehicle)) if v}
+    res["contact_model"] = case.contact_model
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     dump(res, args.out)
     if args.json:

@@ -6,6 +6,7 @@ import sys
 
 from .._errors import VbiInputError
 from .._json import dumps
+from ._contact_option import add_contact_option
 
 
 #: The two running-safety definitions side by side (the campaign's and the report's --help)
@@ -86,6 +87,7 @@ def add_parser(sub):
         "derailment (0.8) or offload (0.6) limit or lifts a wheel (otherwise refused before compute, naming "
         "the speed, cant deficiency, steady Q/P and offload); a warning names them ([run] allow_unsafe)",
     )
+    add_contact_option(p, applies_to="the whole campaign, as [model] contact (stored with its configuration)")
     p.add_argument("--example", action="store_true", help="print a small, documented example configuration")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a summary object at the end")
@@ -106,6 +108,8 @@ def run(args) -> int:
     cfg = load_config(args.config)
     if args.allow_unsafe:
         cfg = cfg.updated({"run": {"allow_unsafe": True}})
+    if args.contact is not None:
+        cfg = cfg.updated({"model": {"contact": args.contact}})
     out = args.out or f"vbi_out/{cfg.campaign.name}"
     workers = args.workers if args.workers is not None else default_workers()
     try:

@@ -7,6 +7,7 @@ import time
 from .._constants import GRAVITY
 from .._errors import VbiInputError
 from .._json import dumps
+from ._contact_option import add_contact_option
 
 
 def add_parser(sub):
@@ -20,7 +21,8 @@ def add_parser(sub):
         "0.1 g horizontal) striking as the first axle enters the deck. Prints the peaks beside the limits they "
         "are checked against and writes histories, deformed shapes and figures to --out; with --conventional "
         "also the bridge-only analyses with and without 0.3 Q_k (the damping effect of the train). "
-        "--bridge FILE and --vehicle FILE run a user's bridge and vehicle instead.",
+        "--bridge FILE and --vehicle FILE run a user's bridge and vehicle instead, --contact profile the "
+        "wheel-rail contact from the wheel and rail profiles.",
     )
     p.add_argument("--out", default="vbi_out/demo", help="output folder (default: vbi_out/demo)")
     p.add_argument("--seed", type=int, default=0, help="seed of the synthetic ground motion (default 0)")
@@ -39,8 +41,10 @@ def add_parser(sub):
         "--vehicle",
         metavar="FILE.toml",
         default=None,
-        help="the vehicle: a TOML of VehicleParameters' fields (default: the CRH380A-type set)",
+        help="the vehicle: a TOML of VehicleParameters' fields with an optional [contact] table (the contact "
+        "model, its profiles and geometry; docs/configuration.md) (default: the CRH380A-type set)",
     )
+    add_contact_option(p)
     p.add_argument("--conventional", action="store_true", help="also run the bridge-only analyses (0 and 0.3 Q_k)")
     p.add_argument(
         "--allow-unsafe",
@@ -70,10 +74,15 @@ def run(args) -> int:
         raise VbiInputError(
             f"expected a speed in (0, {MAX_SPEED_KMH:g}] km/h, got {args.speed:g} km/h", field="--speed"
         )
-    case = case_from_files(args.bridge, args.vehicle, speed_kmh=args.speed)  # checked before any compute
+    # checked before any compute
+    case = case_from_files(args.bridge, args.vehicle, speed_kmh=args.speed, contact=args.contact)
     # the train's steady curving at the speed, before compute: a run that starts beyond a limit is refused
     check_steady_curving(
-        case.bridge.spec, [args.speed], vehicle=case.vehicle, allow_unsafe=args.allow_unsafe, field="--speed"
+        case.bridge.spec,
+        [args.speed],
+        vehicle=case.vehicle_parameters(),
+        allow_unsafe=args.allow_unsafe,
+        field="--speed",
     )
     t0 = time.perf_counter()
     motion = synthetic_ground_motion(seed=args.seed, pga_horizontal=args.pga * GRAVITY)

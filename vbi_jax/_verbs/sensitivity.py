@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from .._errors import VbiInputError
 from .._json import dumps
+from ._contact_option import add_contact_option
 
 
 def add_parser(sub):
@@ -37,8 +40,10 @@ def add_parser(sub):
         "--vehicle",
         metavar="FILE.toml",
         default=None,
-        help="the vehicle (a TOML of VehicleParameters' fields), over the configuration's [model] vehicle",
+        help="the vehicle (a TOML of VehicleParameters' fields with an optional [contact] table), over the "
+        "configuration's [model] vehicle",
     )
+    add_contact_option(p, applies_to="the scenario's train, over the configuration's [model] contact")
     p.add_argument("--example", action="store_true", help="print a small, documented example configuration")
     p.set_defaults(func=run)
     return p
@@ -56,6 +61,8 @@ def run(args) -> int:
     cfg = load_sensitivity_config(args.config)
     if args.bridge is not None or args.vehicle is not None:
         cfg = cfg.with_case_files(bridge=args.bridge, vehicle=args.vehicle)  # checked before any compute
+    if args.contact is not None:  # over [model] contact and the vehicle file's
+        cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, contact=args.contact))
     df = run_sensitivity(cfg, check_fd=args.check_fd, allow_unsafe=args.allow_unsafe)
     if args.json:
         keep = ["measure", "parameter", "value", "gradient", "finite_difference"]

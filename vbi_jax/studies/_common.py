@@ -74,6 +74,12 @@ def paper_record(records=None, *, synthetic_seed: int = 13):
     return m, f"synthetic Clough-Penzien record (seed {synthetic_seed}) at the Nakagawa PGAs {NAKAGAWA_PGA_G} g"
 
 
+def contact_key(contact: str) -> dict:
+    """A study campaign's `[model] contact` entry: {} for the knife-edge model (the configuration's default,
+    so that a study's campaign folder stays the one it was), else {"contact": `contact`}."""
+    return {} if contact == "knife-edge" else {"contact": contact}
+
+
 def out_dir(path) -> Path:
     p = Path(path)
     p.mkdir(parents=True, exist_ok=True)

@@ -206,7 +206,7 @@ def _study_case(case: Case | None, spec: BridgeSpec | None, stiffness: str) -> C
 
 
 def _run(case, motion, *, speed_kmh, n_vehicles, dt, irregularity_seed, f_max, save_every, progress=False):
-    key = repr((case.bridge, case.vehicle_source, n_vehicles, f_max))
+    key = repr((case.bridge, case.vehicle_source, case.contact, n_vehicles, f_max))
     with Stage("set-up: bridge FE model, modes, train and track", key=f"study-setup:{_h(key)}", enabled=progress):
         system = dataclasses.replace(case, speed_kmh=speed_kmh).coupled_system(
             n_vehicles=n_vehicles, f_max=f_max, irregularity_seed=irregularity_seed
@@ -261,6 +261,7 @@ def no_earthquake_study(
     summary = {
         "case": case.label(),
         "stiffness": _stiffness(case),
+        "contact_model": case.contact_model,
         "speed_kmh": speed_kmh,
         **_peaks_summary(system, res),
         "wall_time_s": wall,
@@ -335,6 +336,7 @@ def coupled_seismic_study(
         "t_eq_s": t_eq,
         "case": case.label(),
         "stiffness": _stiffness(case),
+        "contact_model": case.contact_model,
         "speed_kmh": speed_kmh,
         **_peaks_summary(system, res),
         "wall_time_s": wall,

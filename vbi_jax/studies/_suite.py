@@ -24,7 +24,7 @@ from .._errors import VbiInputError
 from ..bridge import BridgeSpec, assemble_bridge, bridge_seismic_response, modal_reduction, traffic_mass_model
 from ..campaign import prepare, run_campaign, scenario_table
 from ..scenario import InputCache, check_records, scenario_motion
-from ._common import find_records_dir, out_dir, plt, write_json
+from ._common import contact_key, find_records_dir, out_dir, plt, write_json
 
 
 #: The paper's Table I (number, event, station) -> the record folders of `../shared/records` that hold it:
@@ -80,10 +80,10 @@ def _table_i_number(name: str) -> int | None:
     return next((k for k, (_, folders) in TABLE_I_RECORDS.items() if name in folders), None)
 
 
-def _cfg(folder, d, n_vehicles, batch):
+def _cfg(folder, d, n_vehicles, batch, contact="knife-edge"):
     return {
         "campaign": {"name": d.name, "batch": batch},
-        "model": {"n_vehicles": n_vehicles, "f_max": 30.0},
+        "model": {"n_vehicles": n_vehicles, "f_max": 30.0, **contact_key(contact)},
         "ground": {"records": str(folder) if folder is not None else "", "duration_s": 30.0, "dt": 0.005},
         "scenarios": {"file": str((d / "scenarios.csv").resolve())},
         "_base": str(d),
@@ -100,6 +100,7 @@ def record_suite_study(
     n_vehicles: int = 10,
     batch: int = 4,
     plot: bool = True,
+    contact: str = "knife-edge",
 ) -> dict:
     """Figures 14 and 15 over the record suite, each record arriving as the first axle enters the deck.
 
@@ -114,6 +115,8 @@ def record_suite_study(
         n_vehicles: vehicles of the train.
         batch: the campaign's chunk size.
         plot: write the figure.
+        contact: the wheel-rail contact model, "knife-edge" (the paper's) or "profile" (S1002 on 60E1 at
+            1:40; the campaign's `[model] contact`).
 
     Returns:
         The summary (records used with their Table I numbers and horizontal PGAs, the ratios of the coupled
@@ -127,7 +130,7 @@ def record_suite_study(
     ]
     scen = scenario_table(rows)
     scen.to_csv(d / "scenarios.csv", index=False)
-    cfg = _cfg(folder, d, n_vehicles, batch)
+    cfg = _cfg(folder, d, n_vehicles, batch, contact)
     df = run_campaign(cfg, d / "campaign", batch=batch)
     # the two conventional approaches on the same motions (bridge only, over the passage window)
     inputs = prepare(cfg, scen)
@@ -223,19 +226,22 @@ def arrival_positions_study(
     n_vehicles: int = 10,
     batch: int = 4,
     plot: bool = True,
+    contact: str = "knife-edge",
 ) -> dict:
     """Figure 17: the earthquake striking when the train is at `n_positions` positions from the first axle at
     the deck entry to the last axle leaving it (arrival times spread over the passage), one record
-    (default the K-NET stand-in for the paper's record; synthetic without records)."""
+    (default the K-NET stand-in for the paper's record; synthetic without records). `contact`: the wheel-rail
+    contact model, "knife-edge" (the paper's) or "profile" (S1002 on 60E1 at 1:40; `[model] contact`)."""
     d = out_dir(out)
     folder, names = _suite_names(records)
     rec = record if record in names else "synthetic"
-    probe = prepare(_cfg(folder, d, n_vehicles, batch) | {"scenarios": {"file": "x"}}, scenario_table([{}]))
+    cfg = _cfg(folder, d, n_vehicles, batch, contact)
+    probe = prepare(cfg | {"scenarios": {"file": "x"}}, scenario_table([{}]))
     T = float(probe.system.passage_time())
     times = np.linspace(0.0, T, n_positions)
     scen = scenario_table([{"record": rec, "pga_g": pga_g, "seed": 13, "arrival_time_s": float(t)} for t in times])
     scen.to_csv(d / "scenarios.csv", index=False)
-    df = run_campaign(_cfg(folder, d, n_vehicles, batch), d / "campaign", batch=batch)
+    df = run_campaign(cfg, d / "campaign", batch=batch)
     df.to_csv(d / "figure17.csv", index=False)
     vs = [v for v in (1, 5, 10) if v <= n_vehicles]
     if plot:

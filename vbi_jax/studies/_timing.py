@@ -11,7 +11,7 @@ import numpy as np
 
 from ..campaign import campaign_report, run_campaign, sample_scenarios
 from ..scenario import check_records
-from ._common import find_records_dir, out_dir, write_json
+from ._common import contact_key, find_records_dir, out_dir, write_json
 
 
 def timing_campaign_study(
@@ -31,6 +31,7 @@ def timing_campaign_study(
     max_deck_element: float | None = None,
     duration_s: float = 30.0,
     max_chunks: int | None = None,
+    contact: str = "knife-edge",
 ) -> dict:
     """`n` scenarios of the paper's case (reference bridge, `n_vehicles` at 120 km/h, modes up to `f_max`),
     the earthquake arriving uniformly in `arrival_range` (s, relative to the first axle entering the deck),
@@ -39,7 +40,8 @@ def timing_campaign_study(
     `pga_beta`). Resumable in `out`. Returns the report's exceedance table (as records), the campaign
     throughput and the records used. `speed_kmh`, `max_deck_element` (m; None = the reference mesh),
     `duration_s` (each motion's length) set a reduced model for large campaigns; `max_chunks` stops after
-    that many new chunks (rerun to resume)."""
+    that many new chunks (rerun to resume). `contact`: the wheel-rail contact model, "knife-edge" (the
+    paper's) or "profile" (S1002 wheels on 60E1 rails at 1:40; the campaign's `[model] contact`)."""
     del plot
     d = out_dir(out)
     folder = find_records_dir(records)
@@ -62,6 +64,7 @@ def timing_campaign_study(
             "n_vehicles": n_vehicles,
             "f_max": f_max,
             **({"max_deck_element": float(max_deck_element)} if max_deck_element else {}),
+            **contact_key(contact),
         },
         "ground": {"records": str(folder) if folder is not None else "", "duration_s": float(duration_s), "dt": 0.005},
         "scenarios": {"file": str((d / "scenarios.csv").resolve())},
@@ -77,6 +80,7 @@ def timing_campaign_study(
         "n_failed": rep["n_failed"],
         "batch": batch,
         "n_vehicles": n_vehicles,
+        "contact_model": contact,
         "records": choices,
         "records_skipped": skipped,
         "scenarios_per_minute_after_compile": per_min,

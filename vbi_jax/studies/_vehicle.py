@@ -8,8 +8,8 @@ import pandas as pd
 
 from ..bridge import BridgeSpec
 from ..track import Track, sample_irregularity
-from .._errors import VbiInputError
-from ..vehicle import Train, embankment_summary, simulate_embankment, vehicle_parameters, with_profile_contact
+from ..scenario import ContactCase
+from ..vehicle import Train, VehicleParameters, embankment_summary, simulate_embankment, vehicle_parameters
 from ._common import out_dir, paper_record, plt, write_json
 
 
@@ -20,12 +20,12 @@ def embankment_study(
     speed_kmh: float = 120.0,
     radius: float = 750.0,
     cant: float = 0.105,
-    vehicle: str = "crh380a",
+    vehicle: str | VehicleParameters = "crh380a",
     duration: float = 3.0,
     seed: int = 0,
     hunting: bool = True,
     plot: bool = True,
-    contact: str = "knife-edge",
+    contact: str | ContactCase = "knife-edge",
 ) -> dict:
     """One vehicle at `speed_kmh` on the embankment: the headline numbers of `embankment_summary` (static
     wheel load, balance speed, net lateral track force at the balance speed, hunting speed, peak Q/P and
@@ -39,18 +39,17 @@ def embankment_study(
     has no running criterion for it), `flange_climb` (a wheel's low-passed Y/Q above Nadal's limit over more
     than 2 m); the summary's headline numbers have the same keys (see `embankment_summary`).
 
-    `contact`: the wheel-rail contact model, "knife-edge" (the paper's) or "profile" (S1002 wheels on 60E1
-    rails at 1:40, `vbi_jax.vehicle.with_profile_contact`); the summary names it as `contact_model`."""
-    if contact not in ("knife-edge", "profile"):
-        raise VbiInputError(
-            f"unknown contact model {contact!r}; expected 'knife-edge' or 'profile'",
-            source="embankment",
-            field="contact",
-        )
+    `vehicle`: a shipped set's name (`vbi_jax.vehicle.vehicle_parameters`) or a `VehicleParameters` (a
+    vehicle file's: `vbi_jax.scenario.read_vehicle_file`). `contact`: the wheel-rail contact model,
+    "knife-edge" (the paper's) or "profile" (S1002 wheels on 60E1 rails at 1:40,
+    `vbi_jax.vehicle.with_profile_contact`), or a `vbi_jax.scenario.ContactCase` (a vehicle file's profiles
+    and geometry); the summary names it as `contact_model`, with its `contact` record (the profiles with
+    their digests, the geometry)."""
+    if not isinstance(contact, ContactCase):
+        contact = ContactCase().with_model(contact, source="embankment", field="contact")
     d = out_dir(out)
-    params = vehicle_parameters(vehicle)
-    if contact == "profile":
-        params = with_profile_contact(params)
+    params = vehicle_parameters(vehicle) if isinstance(vehicle, str) else vehicle
+    params = contact.vehicle(params)
     summary = embankment_summary(
         speed_kmh=speed_kmh, radius=radius, cant=cant, vehicle=params, seed=seed, duration=duration, hunting=hunting
     )
@@ -92,7 +91,8 @@ def embankment_study(
     table = pd.DataFrame(rows)
     table.to_csv(d / "embankment_cases.csv", index=False)
     summary["ground_motion"] = label
-    summary["contact_model"] = contact
+    summary["contact_model"] = contact.model
+    summary["contact"] = contact.description()
     summary["cases"] = rows
     if plot:
         pyplot = plt()
