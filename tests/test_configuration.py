@@ -63,13 +63,21 @@ def test_schema_defaults_are_the_codes():
     }  # speed: the scenarios' speed_kmh
     spec = BridgeSpec()
     model = CAMPAIGN_SCHEMA["model"]
-    assert set(model) == set(sig) | {"max_deck_element", "pier_elements", "stiffness", "bridge", "vehicle", "speed_kmh"}
+    assert set(model) == set(sig) | {
+        "max_deck_element",
+        "pier_elements",
+        "stiffness",
+        "bridge",
+        "vehicle",
+        "contact",
+        "speed_kmh",
+    }
     for k, v in sig.items():
         assert model[k].default == v, k
     for k in ("max_deck_element", "pier_elements", "stiffness"):  # not given: the bridge file's
         assert model[k].default is None, k
         assert f"{getattr(spec, k)!r}".strip("'") in model[k].doc, k  # the reference's value, in its doc
-    for k in ("bridge", "vehicle", "speed_kmh"):  # not given: the reference case
+    for k in ("bridge", "vehicle", "contact", "speed_kmh"):  # not given: the reference case
         assert model[k].default is None, k
     assert ModelConfig().default_speed_kmh / 3.6 == inspect.signature(build_coupled_system).parameters["speed"].default
     fields = {f.name: f.default for f in dataclasses.fields(EN14363Evaluation)}
