@@ -38,6 +38,7 @@ from vbi_jax.scenario import (
     ModelConfig,
     case_from_files,
     case_record,
+    load_vehicle,
     model_case,
     read_vehicle_file,
     write_case_record,
@@ -188,16 +189,18 @@ def test_model_contact_overrides_the_vehicle_file_and_nothing_is_built(tmp_path,
     case = case_from_files(vehicle=tmp_path / "vehicle.toml", contact="knife-edge")
     assert case.contact_model == "knife-edge" and case.contact.source == str(tmp_path / "vehicle.toml")
     assert case_from_files(contact="profile").contact == ContactCase(model="profile")
+    assert case_from_files().with_contact("profile").contact == ContactCase(model="profile")
     with pytest.raises(VbiInputError, match="--contact: unknown contact model 'wheel'"):
         case_from_files(contact="wheel")
     assert case_from_files().vehicle_parameters() is None  # the knife-edge default: the vehicle as it was
     assert coarse_tables == []
 
 
-def test_the_tables_are_built_once_per_case_and_pickle(coarse_tables):
+def test_the_tables_are_built_once_per_case_and_pickle(tmp_path, coarse_tables):
     """Two cases of the same inputs share one build; another inclination builds again; the built vehicle
     pickles (the campaign's set-up goes to its workers pickled) with its tables equal and runs steady
-    curving to the same wheel forces."""
+    curving to the same wheel forces; `load_vehicle` (the Python API) gives a profile file's vehicle with its
+    tables."""
     first = case_from_files(contact="profile").vehicle_parameters()
     again = model_case(ModelConfig(contact="profile")).vehicle_parameters()
     assert again is first and len(coarse_tables) == 1
@@ -213,6 +216,9 @@ def test_the_tables_are_built_once_per_case_and_pickle(coarse_tables):
     b = steady_state(copy, track, 120.0 / 3.6)[1]
     np.testing.assert_allclose(np.asarray(b.wheel_load), np.asarray(a.wheel_load), rtol=1e-12)
     assert float(np.min(a.wheel_load)) > 30e3  # a loaded curving wheelset, not an empty result
+    loaded = load_vehicle(_write(tmp_path, "v.toml", '[contact]\nmodel = "profile"\nrail_inclination = "1:20"\n'))
+    assert loaded.contact.model == "profile" and loaded.contact.profile is not None
+    assert coarse_tables[-1] == ("S1002", "60E1", 0.05)
 
 
 def test_model_json_records_the_contact(tmp_path):
@@ -297,7 +303,8 @@ def test_the_study_verb_passes_the_contact_on(tmp_path, monkeypatch, capsys):
         (["study", "sensitivity", "--contact", "profile"], "--contact does not apply"),
         (["study", "bridge-seismic", "--contact", "profile"], "--contact does not apply"),
         (["study", "embankment", "--bridge", str(vehicle)], "--bridge does not apply"),
-        (["study", "timing", "--vehicle", str(vehicle)], "--vehicle does not apply"),
+        (["study", "timing", "--vehicle", str(vehicle)], "--bridge and --vehicle do not apply"),
+        (["study", "bridge-seismic", "--vehicle", str(vehicle)], "--vehicle does not apply to this study (no train)"),
     ):
         assert main(argv) == 2, argv
         assert what in capsys.readouterr().err

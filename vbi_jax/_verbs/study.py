@@ -88,8 +88,11 @@ def run(args) -> int:
     if args.contact is not None and "contact" not in params and not train_case:
         print(f"vbi-jax study {args.name}: --contact does not apply to this study", file=sys.stderr)
         return 2
+    if (args.bridge is not None or args.vehicle is not None) and "case" not in params and "vehicle" not in params:
+        print(f"vbi-jax study {args.name}: --bridge and --vehicle do not apply to this study", file=sys.stderr)
+        return 2
     if args.bridge is not None and "case" not in params:
-        print(f"vbi-jax study {args.name}: --bridge does not apply to this study", file=sys.stderr)
+        print(f"vbi-jax study {args.name}: --bridge does not apply to this study (no bridge)", file=sys.stderr)
         return 2
     if args.vehicle is not None and not (train_case or "vehicle" in params):
         print(f"vbi-jax study {args.name}: --vehicle does not apply to this study (no train)", file=sys.stderr)
