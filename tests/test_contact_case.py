@@ -133,7 +133,7 @@ def test_the_benchmarks_simpack_profiles(tmp_path):
     _, contact = read_vehicle_file(_write(tmp_path, "v.toml", text))
     assert contact.wheel().kind == "wheel" and contact.rail().kind == "rail"
     record = contact.description()
-    assert record["wheel_profile"]["name"] == "MBench_S1002_v3.prw"
+    assert record["wheel_profile"]["name"] is None and record["wheel_profile"]["file"] == str(wheel)
     assert record["wheel_profile"]["sha256"] == hashlib.sha256(wheel.read_bytes()).hexdigest()
     assert record["rail_inclination_ratio"] == "upright"
     swapped = text.replace(f'wheel_profile = "{wheel}"', f'wheel_profile = "{rail}"')
@@ -234,7 +234,7 @@ def test_model_json_records_the_contact(tmp_path):
     record = json.loads(json.dumps(case_record(case, cfg.model, None, modes=False)))
     contact = record["contact"]
     assert contact["model"] == "profile" and contact["rail_inclination_ratio"] == "1:40"
-    assert contact["wheel_profile"]["file"] == str(wheel.resolve())
+    assert contact["wheel_profile"]["file"] == str(wheel.resolve()) and contact["wheel_profile"]["name"] is None
     assert contact["wheel_profile"]["sha256"] == hashlib.sha256(wheel.read_bytes()).hexdigest()
     assert contact["rail_profile"] == {**contact["rail_profile"], "name": "60E1", "file": None, "sha256": None}
     assert contact["wheel_profile"]["points_sha256"] != contact["rail_profile"]["points_sha256"]
@@ -248,6 +248,11 @@ def test_model_json_records_the_contact(tmp_path):
     out.mkdir()
     (out / MODEL_RECORD).write_text(json.dumps(record))
     assert write_case_record(out, cfg) == out / MODEL_RECORD  # the same case: kept, nothing built
+    (tmp_path / "moved").mkdir()  # the same files elsewhere: the same case
+    (tmp_path / "moved" / "w.csv").write_bytes(wheel.read_bytes())
+    _write(tmp_path / "moved", "vehicle.toml", '[contact]\nmodel = "profile"\nwheel_profile = "w.csv"\n')
+    moved = load_config(_write(tmp_path / "moved", "c.toml", (tmp_path / "c.toml").read_text()))
+    assert write_case_record(out, moved) == out / MODEL_RECORD
     wheel.write_text(wheel.read_text().replace("y_mm,z_mm", "# the same points\ny_mm,z_mm"))
     with pytest.raises(VbiInputError, match="the case differs in 'contact'"):
         write_case_record(out, cfg)

@@ -234,9 +234,10 @@ class ContactCase:
 
         Returns:
             {"model": "knife-edge"}, or for the profile model {"model": "profile", "wheel_profile",
-            "rail_profile": {name, file (None: package data), sha256 (the file's), points_sha256 (the
-            profile's points as read)}, "profile_units", "rail_inclination" (slope), "rail_inclination_ratio"
-            ("1:40"), "track_gauge_m", "gauge_measuring_depth_m", "back_to_back_m", "flange_back_offset_m"}."""
+            "rail_profile": {name (a package profile's), file (None: package data), sha256 (the file's),
+            points_sha256 (the profile's points as read)}, "profile_units", "rail_inclination" (slope),
+            "rail_inclination_ratio" ("1:40"), "track_gauge_m", "gauge_measuring_depth_m", "back_to_back_m",
+            "flange_back_offset_m"}."""
         if self.model == "knife-edge":
             return {"model": self.model}
         return {
@@ -311,11 +312,12 @@ def _read_profile(name: str, kind: str, units: str | None, source: str | None) -
 
 
 def _profile_description(name: str, profile: Profile) -> dict:
-    """{name, file (None: package data), sha256 (the file's), points_sha256 (the points, m)}."""
+    """{name (a package profile's; None for a file), file (None: package data), sha256 (the file's),
+    points_sha256 (the points, m)}: a file's path is not part of the case (`_without_paths`), its content is."""
     is_file = Path(name).is_absolute()
     points = np.ascontiguousarray(np.column_stack([profile.lateral, profile.vertical]), dtype=float)
     return {
-        "name": Path(name).name if is_file else name,
+        "name": None if is_file else name,
         "file": name if is_file else None,
         "sha256": _sha256_bytes(Path(name).read_bytes()) if is_file else None,
         "points_sha256": _sha256_bytes(points.tobytes()),
