@@ -63,15 +63,8 @@ def test_schema_defaults_are_the_codes():
     }  # speed: the scenarios' speed_kmh
     spec = BridgeSpec()
     model = CAMPAIGN_SCHEMA["model"]
-    assert set(model) == set(sig) | {
-        "max_deck_element",
-        "pier_elements",
-        "stiffness",
-        "bridge",
-        "vehicle",
-        "contact",
-        "speed_kmh",
-    }
+    case_keys = {"max_deck_element", "pier_elements", "stiffness", "bridge", "vehicle", "contact", "speed_kmh"}
+    assert set(model) == set(sig) | case_keys
     for k, v in sig.items():
         assert model[k].default == v, k
     for k in ("max_deck_element", "pier_elements", "stiffness"):  # not given: the bridge file's

@@ -22,7 +22,9 @@ import pytest
 
 from contact_benchmark import contact_dir
 
+import vbi_jax._verbs._bench as bench
 import vbi_jax.studies as studies
+import vbi_jax.studies._vehicle as embankment
 from vbi_jax._errors import VbiInputError
 from vbi_jax._verbs._bench_case import CASE_ENVIRONMENT, case_files, paper_campaign_tables
 from vbi_jax._verbs._contact_option import CONTACT_CHOICES
@@ -122,6 +124,9 @@ def test_a_vehicle_files_contact_table(tmp_path):
     assert vehicle2.name == "my_train" and float(vehicle2.car_mass) == 41000.0
     assert contact2.model == "profile" and contact2.rail_inclination == 0.05
     assert contact2.wheel_profile == "S1002"
+    beside = '[my_train]\ncar_mass = 41000.0\n[contact]\nmodel = "profile"\n'
+    with pytest.raises(VbiInputError, match=r"sets\.toml: contact: .*write it as \[my_train\.contact\]"):
+        read_vehicle_file(_write(tmp_path, "sets.toml", beside))
 
 
 def test_the_benchmarks_simpack_profiles(tmp_path):
@@ -192,7 +197,7 @@ def test_model_contact_overrides_the_vehicle_file_and_nothing_is_built(tmp_path,
     assert case_from_files().with_contact("profile").contact == ContactCase(model="profile")
     with pytest.raises(VbiInputError, match="--contact: unknown contact model 'wheel'"):
         case_from_files(contact="wheel")
-    assert case_from_files().vehicle_parameters() is None  # the knife-edge default: the vehicle as it was
+    assert case_from_files().vehicle_parameters() is None  # the knife-edge default: the vehicle as given
     assert coarse_tables == []
 
 
@@ -327,7 +332,6 @@ def test_the_embankment_study_runs_a_vehicle_files_profiles(tmp_path, monkeypatc
     the file's vehicle with the tables of those profiles; an unknown model is refused by name. (The run
     itself, some 2.5 minutes on 2 cores at 0.2 s, is `vbi-jax study embankment --contact profile`'s; here the
     summary's first computation stops it.)"""
-    import vbi_jax.studies._vehicle as embankment
 
     def summary(**kw):
         raise _Vehicle(kw["vehicle"])
@@ -374,8 +378,6 @@ def test_the_coupled_verbs_take_the_profile_model_to_the_coupled_system(tmp_path
 def test_the_bench_case_carries_the_contact_model(tmp_path, monkeypatch):
     """`vbi-jax bench --contact profile`: the model reaches the bench's case (its environment, for the worker
     processes too) and its campaign's `[model]`, and the result names it."""
-    import vbi_jax._verbs._bench as bench
-
     monkeypatch.setenv(CASE_ENVIRONMENT["contact"], "")  # restored (unset) after the test
 
     def run_bench(**kw):

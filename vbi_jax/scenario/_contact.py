@@ -372,8 +372,14 @@ def read_vehicle_file(path) -> tuple[VehicleParameters, ContactCase]:
     if sets:
         if len(sets) != 1:
             raise VbiInputError(f"several sets {sorted(sets)}; expected one", source=src, field="set_name")
-        name, data = next(iter(sets.items()))
-        src = f"{src} [{name}]"
+        name = next(iter(sets))
+        if "contact" in data:
+            raise VbiInputError(
+                f"a [contact] table beside the set [{name}] is not the set's; write it as [{name}.contact]",
+                source=src,
+                field="contact",
+            )
+        data, src = sets[name], f"{src} [{name}]"
     data = dict(data)
     numbers, contact = split_contact_table(data.pop("contact", {}), source=src, base_dir=p.resolve().parent)
     if numbers:

@@ -75,8 +75,8 @@ def paper_record(records=None, *, synthetic_seed: int = 13):
 
 
 def contact_key(contact: str) -> dict:
-    """A study campaign's `[model] contact` entry: {} for the knife-edge model (the configuration's default,
-    so that a study's campaign folder stays the one it was), else {"contact": `contact`}."""
+    """A study campaign's `[model] contact` entry: {} for the knife-edge model (the configuration's default:
+    a knife-edge study's configuration leaves the key out), else {"contact": `contact`}."""
     return {} if contact == "knife-edge" else {"contact": contact}
 
 
