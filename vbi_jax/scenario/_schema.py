@@ -1,6 +1,7 @@
-"""The keys of the campaign and sensitivity configuration files: type, default, unit, range and meaning of
-each, checked before any compute (`check_keys`) and listed in docs/configuration.md (`configuration_markdown`,
-tested to list exactly these keys). NumPy-free, JAX-free.
+"""The keys of the campaign and sensitivity configuration files and of a vehicle file's `[contact]` table
+(`VEHICLE_CONTACT_KEYS`): type, default, unit, range and meaning of each, checked before any compute
+(`check_keys`) and listed in docs/configuration.md (`configuration_markdown`, tested to list exactly these
+keys). NumPy-free, JAX-free.
 
 Every unknown key is an error naming the file, the table and the key, with the nearest known key: a
 misspelled key (`arival_time_s` in `[scenarios.grid]`, `bach` in `[campaign]`, `duraton_s` in `[ground]`)

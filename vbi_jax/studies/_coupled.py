@@ -20,7 +20,7 @@ from .._progress import Stage
 from .._status import status_text
 from ..coupled import simulate
 from ..metrics import SafetyLimits, derailment_factor, offload_factor, worst_wheel
-from ..scenario import BridgeCase, Case
+from ..scenario import BridgeCase, Case, contact_description
 from ._bridge import _plot_shapes
 from ._common import out_dir, paper_record, plt, write_json
 
@@ -262,6 +262,7 @@ def no_earthquake_study(
         "case": case.label(),
         "stiffness": _stiffness(case),
         "contact_model": case.contact_model,
+        "contact": contact_description(case),
         "speed_kmh": speed_kmh,
         **_peaks_summary(system, res),
         "wall_time_s": wall,
@@ -337,6 +338,7 @@ def coupled_seismic_study(
         "case": case.label(),
         "stiffness": _stiffness(case),
         "contact_model": case.contact_model,
+        "contact": contact_description(case),
         "speed_kmh": speed_kmh,
         **_peaks_summary(system, res),
         "wall_time_s": wall,
