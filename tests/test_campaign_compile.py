@@ -144,3 +144,81 @@ def test_the_programs_key_follows_the_package_source(tmp_path):
     (tmp_path / "pkg" / "notes.txt").write_text("not a source")
     source_fingerprint.cache_clear()
     assert source_fingerprint(tmp_path / "pkg") == first  # only the Python sources count
+
+
+def test_rows_run_again_as_tasks_of_their_own_give_the_in_process_results(tiny, cache_dir):
+    # a drift tolerance no run meets: every row of the shared batches runs again on the exact path, in the
+    # pool as tasks of their own (split over the workers), in this process inside its chunk
+    cfg = load_config(tiny / "campaign.toml")
+    pooled = run_campaign(cfg, tiny / "again_pooled", progress=False, workers=2, drift_tolerance=1e-12)
+    here = run_campaign(cfg, tiny / "again_here", progress=False, workers=1, drift_tolerance=1e-12)
+    a, b = pooled.sort_values("scenario_id"), here.sort_values("scenario_id")
+    np.testing.assert_allclose(_peaks(a), _peaks(b), rtol=1e-9)
+    assert (a["status"].to_numpy() == b["status"].to_numpy()).all()
+    shared = a["speed_kmh"].to_numpy() == 120.0  # the rows of the shared batches
+    assert np.all(a["schedule_run_again"].to_numpy()[shared] == 1.0)
+    np.testing.assert_array_equal(a["schedule_offset_m"].to_numpy(), b["schedule_offset_m"].to_numpy())
+
+
+def test_a_chunks_reruns_go_before_the_next_chunk_and_are_merged_into_it():
+    import concurrent.futures as cf
+
+    from vbi_jax.campaign import _run
+
+    def table(rows, again):
+        return pd.DataFrame(
+            {
+                "scenario_id": rows["scenario_id"].to_numpy(),
+                "derailment_v1": np.where(again, -1.0, 0.5),  # -1: a shared result to be replaced
+                "schedule_offset_m": 0.3,
+                "schedule_run_again": again.astype(float),
+                "status": 0,
+            }
+        )
+
+    class Pool:
+        def __init__(self):
+            self.tasks = []
+
+        def submit(self, fn, rows, mode=None, defer_reruns=False):
+            self.tasks.append((list(rows["scenario_id"]), mode))
+            again = rows["scenario_id"].to_numpy() % 3 == 0 if defer_reruns else np.zeros(len(rows), bool)
+            out = table(rows, again)
+            if mode == "sequential":  # the exact path: its own result, no shared batch
+                out["derailment_v1"] = rows["scenario_id"].to_numpy() / 10.0
+                out["schedule_offset_m"] = np.nan
+                out["schedule_run_again"] = np.nan
+            fut = cf.Future()
+            fut.set_result(out)
+            return fut
+
+    class Settings:
+        resolved_mode = "shared"
+
+        class inputs:
+            sensitivity = None
+
+        def worker_args(self, rows, mode=None):
+            return (rows, mode)
+
+    ex = _run._PoolExecutor(2)
+    ex.pool, ex.settings = Pool(), Settings()
+    rows = pd.DataFrame({"scenario_id": np.arange(12)})
+    chunks = [(i, rows.iloc[4 * i : 4 * i + 4]) for i in range(3)]
+    got = {i: df for i, df, _ in ex._run_chunks(chunks)}
+    # two chunks in flight; chunk 0's reruns (rows 0 and 3, a part each over the 2 workers), then chunk 1's
+    # (row 6), before chunk 2
+    assert ex.pool.tasks == [
+        ([0, 1, 2, 3], None),
+        ([4, 5, 6, 7], None),
+        ([0], "sequential"),
+        ([3], "sequential"),
+        ([6], "sequential"),
+        ([8, 9, 10, 11], None),
+        ([9], "sequential"),
+    ]
+    assert sorted(got) == [0, 1, 2]
+    merged = got[0]
+    np.testing.assert_array_equal(merged["derailment_v1"], [0.0, 0.5, 0.5, 0.3])  # the exact results in
+    np.testing.assert_array_equal(merged["schedule_offset_m"], [0.3] * 4)  # the shared batch's offsets kept
+    np.testing.assert_array_equal(merged["schedule_run_again"], [1.0, 0.0, 0.0, 1.0])

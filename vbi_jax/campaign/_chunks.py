@@ -216,6 +216,7 @@ def run_chunk(
     mode: str | None = None,
     share_prefix: bool = True,
     prefixes: PrefixCache | None = None,
+    defer_reruns: bool = False,
 ) -> pd.DataFrame:
     """Run one chunk of scenarios and give its results rows.
 
@@ -237,6 +238,10 @@ def run_chunk(
             to rounding; shared: each batch starts at its earliest arrival).
         prefixes: the earthquake-free carries of shared batches kept from earlier chunks in this process
             (`PrefixCache`; None: a fresh one).
+        defer_reruns: `"shared"` mode: leave the rows the schedule does not fit with their shared results
+            (`schedule_run_again` 1) for the caller to run again on the exact path (`run_chunk` of those rows
+            in `"sequential"` mode, the program the chunk would run them on), so that another worker can
+            take them; their offsets and flags are the chunk's.
 
     Returns:
         The rows with their results columns (`RESULT_COLUMNS`, and the gradient columns of a
@@ -259,7 +264,9 @@ def run_chunk(
         sub = rows.iloc[good]
         pairs = [scenario_inputs(r, inputs, caches) for _, r in sub.iterrows()]
         systems, motions = [p.system for p in pairs], [p.motion for p in pairs]
-        sim = _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix, prefixes)
+        sim = _simulate_rows(
+            sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix, prefixes, defer_reruns
+        )
         res["schedule_offset_m"][good] = sim.schedule_offset
         res["schedule_run_again"][good] = sim.run_again
         rowsres = peaks_columns(sim.result.peaks, n)
@@ -376,10 +383,10 @@ def compile_chunk_program(
     return True
 
 
-def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix, prefixes):
+def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix, prefixes, defer=False):
     """The `ChunkSimulation` of rows `sub` (their systems and motions). `"shared"`: the `shared_batches` of
     the rows in shared-schedule batches of the campaign's size; the rows of groups too small for a batch,
-    and those the schedule does not fit (`schedule_misfit`), on the exact path (sequential)."""
+    and those the schedule does not fit (`schedule_misfit`, unless `defer`), on the exact path (sequential)."""
     if mode != "shared":
         return _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix)
     plan = shared_batches(sub, batch)
@@ -402,7 +409,8 @@ def _simulate_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, 
         out = _scatter(out, part, r, len(sub))
         offset[part] = r.schedule_offset
         again[part] = r.run_again
-        exact += [i for i, b_ in zip(part, r.run_again) if b_]
+        if not defer:
+            exact += [i for i, b_ in zip(part, r.run_again) if b_]
     if exact:
         exact = sorted(exact)
         r = _exact_rows(

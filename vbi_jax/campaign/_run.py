@@ -21,6 +21,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import jax
+import numpy as np
 import pandas as pd
 
 from .._errors import VbiInputError
@@ -227,8 +228,9 @@ class _ChunkSettings:
         """The set-up (`inputs`) pickled once for the worker processes (they do not build it again)."""
         return pickle.dumps(self.inputs)
 
-    def worker_args(self, rows: pd.DataFrame) -> tuple:
-        """The arguments of `run_worker_chunk` (and `compile_worker_program`) for the chunk `rows`."""
+    def worker_args(self, rows: pd.DataFrame, mode: str | None = None) -> tuple:
+        """The arguments of `run_worker_chunk` (and `compile_worker_program`) for the chunk `rows` (in `mode`,
+        else the campaign's)."""
         inp = self.inputs
         return (
             rows,
@@ -238,7 +240,7 @@ class _ChunkSettings:
             self.drift_tolerance,
             self.batch,
             inp.en14363_size,
-            self.mode,
+            mode or self.mode,
             self.share_prefix,
             self.prepared,
         )
@@ -347,18 +349,75 @@ class _PoolExecutor:
             # by the time a chunk needs the next (the exact path, for the rows a shared schedule does not
             # fit), the worker that compiles it has most likely written it
             self.building[0].result()
-        futs, tics = {}, {}
-        for i, rows in chunks:
-            futs[self.pool.submit(run_worker_chunk, *self.settings.worker_args(rows))] = i
-            tics[i] = time.perf_counter()
-        for fut in cf.as_completed(futs):
-            i = futs[fut]
-            yield i, fut.result(), time.perf_counter() - tics[i]
+        yield from self._run_chunks(chunks)
         for fut in self.building:
             fut.result()
         if self.building and self.compiling:
             record_time(f"campaign-programs:{self.settings.programs_key}", time.perf_counter() - self.started)
             self.compiling = False
+
+    def defers_reruns(self) -> bool:
+        """Whether the rows a shared schedule does not fit run again as tasks of their own (`run_chunk`'s
+        `defer_reruns`): in `"shared"` mode with more than one worker, so that an idle worker takes them
+        instead of waiting for the chunk that holds them (gradients are taken inline)."""
+        s = self.settings
+        return self.n > 1 and s.resolved_mode == "shared" and not s.inputs.sensitivity
+
+    def _run_chunks(self, chunks: list[tuple[int, pd.DataFrame]]) -> Iterator[tuple[int, pd.DataFrame, float]]:
+        """`finished`'s chunks, at most one task a worker in flight: the reruns of a finished chunk's rows
+        (`defers_reruns`, split in contiguous parts over the workers) go before the next chunk, and the chunk
+        is given once they are merged into it (`_merge_reruns`)."""
+        s, defer = self.settings, self.defers_reruns()
+        queue, reruns = list(chunks), []
+        inflight: dict[cf.Future, tuple[int, object]] = {}
+        rows_of, held, tics = dict(chunks), {}, {}
+        while queue or reruns or inflight:
+            while len(inflight) < self.n and (queue or reruns):
+                if reruns:
+                    i, part = reruns.pop(0)
+                    args = s.worker_args(rows_of[i].iloc[part], mode="sequential")
+                    inflight[self.pool.submit(run_worker_chunk, *args)] = (i, part)
+                else:
+                    i, rows = queue.pop(0)
+                    tics[i] = time.perf_counter()
+                    inflight[self.pool.submit(run_worker_chunk, *s.worker_args(rows), defer_reruns=defer)] = (i, None)
+            done, _ = cf.wait(inflight, return_when=cf.FIRST_COMPLETED)
+            for fut in [f for f in inflight if f in done]:  # in the order submitted
+                i, part = inflight.pop(fut)
+                df = fut.result()
+                if part is None:
+                    again = _rows_to_run_again(df) if defer else []
+                    if not len(again):
+                        yield i, df, time.perf_counter() - tics[i]
+                        continue
+                    parts = np.array_split(again, min(self.n, len(again)))
+                    held[i] = [df, len(parts)]
+                    reruns += [(i, p) for p in parts]
+                else:
+                    held[i][0] = _merge_reruns(held[i][0], part, df)
+                    held[i][1] -= 1
+                    if held[i][1] == 0:
+                        yield i, held.pop(i)[0], time.perf_counter() - tics[i]
+
+
+#: the columns a row run again keeps from its shared batch: why it was run again
+_SHARED_BATCH_COLUMNS = ("schedule_offset_m", "schedule_run_again")
+
+
+def _rows_to_run_again(table: pd.DataFrame) -> np.ndarray:
+    """The positions of a chunk's rows (`run_chunk` with `defer_reruns`) that its shared schedule does not fit."""
+    return np.flatnonzero(table["schedule_run_again"].to_numpy() == 1)
+
+
+def _merge_reruns(table: pd.DataFrame, part, rerun: pd.DataFrame) -> pd.DataFrame:
+    """`table` with its rows at positions `part` replaced by their exact-path results `rerun` (`run_chunk`
+    of those rows in `"sequential"` mode), their shared batch's columns (`_SHARED_BATCH_COLUMNS`) kept."""
+    out = table.copy()
+    idx = out.index[np.asarray(part)]
+    for c in rerun.columns:
+        if c not in _SHARED_BATCH_COLUMNS:
+            out.loc[idx, c] = rerun[c].to_numpy()
+    return out
 
 
 class _DaskExecutor:

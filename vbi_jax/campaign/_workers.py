@@ -82,6 +82,7 @@ def run_worker_chunk(
     mode: str | None = None,
     share_prefix: bool = True,
     prepared: bytes | None = None,
+    defer_reruns: bool = False,
 ) -> pd.DataFrame:
     """A campaign chunk in a worker process (of `worker_pool`, or a Dask worker).
 
@@ -104,6 +105,7 @@ def run_worker_chunk(
         share_prefix: as `run_chunk`.
         prepared: the campaign's `prepare` (its `CampaignInputs`) pickled by the parent: the worker does not
             build the bridge's FE model, modes and records again (None: it does, from `cfg`).
+        defer_reruns: as `run_chunk`.
 
     Returns:
         The chunk's results rows (`run_chunk`).
@@ -119,6 +121,7 @@ def run_worker_chunk(
         mode=mode,
         share_prefix=share_prefix,
         prefixes=setup.prefixes,
+        defer_reruns=defer_reruns,
     )
 
 
