@@ -47,6 +47,8 @@ from ._linear import steady_state_linear as steady_state_linear
 from ._profile_contact import ProfileContact as ProfileContact
 from ._profile_contact import ProfileTangentialForces as ProfileTangentialForces
 from ._profile_contact import profile_contact as profile_contact
+from ._profile_contact import profile_contact_parts as profile_contact_parts
+from ._profile_contact import profile_tangential_wheel_forces as profile_tangential_wheel_forces
 from ._profile_contact import with_profile_contact as with_profile_contact
 from ._embankment import embankment_summary as embankment_summary
 from ._embankment import simulate_embankment as simulate_embankment
@@ -100,6 +102,8 @@ __all__ = [
     "wheel_arc_lengths",
     "with_profile_contact",
     "profile_contact",
+    "profile_contact_parts",
+    "profile_tangential_wheel_forces",
     "body_forces",
     "body_heights",
     "body_offsets",

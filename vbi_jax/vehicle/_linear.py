@@ -35,6 +35,7 @@ from ._dynamics import (
 )
 from ._dofs import N_DOF, N_WHEELS, SIDE_SIGN, WHEEL_ROWS
 from ._params import VehicleParameters
+from ._profile_contact import profile_contact_parts
 
 
 class LinearVehicle(eqx.Module):
@@ -45,7 +46,8 @@ class LinearVehicle(eqx.Module):
     - `stiffness`, `damping` (38, 38): K = -dF/dq (N/m ...) and C = -dF/dq' (N s/m ...);
     - `mass_inverse` (38, 38): M(q_s)^-1;
     - `seismic` (38, 7, 3): generalised force per unit ground acceleration in each body's frame (kg, kg m);
-    - `kalker`: the Kalker coefficients at the nominal wheel load (fixed, as in the paper);
+    - `kalker`: the Kalker coefficients at the nominal wheel load (fixed, as in the paper; the knife edge's:
+      the profile contact model takes its own from its tables);
     - `wheel_load_ref` (8,): the tread normal forces of steady curving (N), at which the first of the two
       passes of the normal-force solve saturates the creep forces (the second saturates at the first's
       result), so that steady running reproduces the self-consistent steady state.
@@ -216,12 +218,15 @@ _VARYING_ROWS = WHEEL_ROWS[:, VARYING_ENTRIES]  # (8, 3): those DOFs of each whe
 
 def contact_algebra(lin: LinearVehicle, params: VehicleParameters, track) -> ContactAlgebra:
     """The `ContactAlgebra` of `lin` for the vehicle `params` on `track` (its half gauge). Pure jnp:
-    differentiable with respect to the vehicle parameters and the speed through `lin`."""
+    differentiable with respect to the vehicle parameters and the speed through `lin`. With the profile
+    contact model W0 is its W_N at the centred pose (`profile_centred_columns`)."""
     sig = jnp.asarray(SIDE_SIGN)
     lam, r0, b = params.contact.conicity, params.wheel_radius, track.half_gauge
     z = 0.0 * sig
     # W0's entries at (x, y, z, phi, psi): `contact_parts`' columns at u = phi = 0 on smooth rails
     cols0 = jnp.stack([z, -sig * lam + z, 1.0 + z, sig * (b - lam * r0), z], axis=1)
+    if params.contact.model == "profile":  # its W_N at the centred pose (`profile_centred_columns`)
+        cols0 = profile_centred_columns(params, track)
     rows = jnp.asarray(WHEEL_ROWS)
     k = jnp.arange(N_WHEELS)
     w0 = jnp.zeros((N_DOF, N_WHEELS)).at[rows, k[:, None]].set(cols0)
@@ -247,6 +252,22 @@ def contact_algebra(lin: LinearVehicle, params: VehicleParameters, track) -> Con
     )
 
 
+def profile_centred_columns(params: VehicleParameters, track) -> Float[Array, "8 5"]:
+    """W0's entries of the profile contact model (`ContactParameters.model = "profile"`): its W_N at each
+    wheel's wheelset DOFs (x, y, z, phi, psi) at the centred pose, the wheelset at u = 0 and phi = 0 on
+    smooth rails (`profile_contact_parts`). Its z and psi entries, 1 and 0, are those of every state, so
+    that `ContactAlgebra.increments` holds the state-dependent parts of the x, y and phi entries.
+
+    Arguments:
+        params: the `VehicleParameters` with the profile contact model's tables.
+        track: the `Track`.
+
+    Returns:
+        The entries (8, 5) (m/m, m/rad)."""
+    zero = jnp.zeros(N_DOF)
+    return profile_contact_parts(params, track, zero, zero, RailInput.smooth(), 0.0)[0]
+
+
 __all__ = [
     "ContactAlgebra",
     "LinearVehicle",
@@ -255,5 +276,6 @@ __all__ = [
     "linear_body_forces",
     "linearise_vehicle",
     "linearised_steady_curving",
+    "profile_centred_columns",
     "steady_state_linear",
 ]
