@@ -17,7 +17,6 @@ import pytest
 from vbi_jax import GRAVITY
 from vbi_jax._errors import VbiInputError
 from vbi_jax.cli import main
-from vbi_jax.coupled import build_coupled_system
 from vbi_jax.contact import ContactParameters, WheelRailPair, WheelsetDimensions, build_contact_table
 from vbi_jax.studies import embankment_study
 from vbi_jax.track import Track, sample_irregularity, unbalanced_acceleration
@@ -193,10 +192,7 @@ def test_s1002_reference_curve(s1002):
 
 
 def test_profile_model_is_validated(s1002):
-    """A contact model outside the two is refused with a suggestion; the profile model without its tables too;
-    the coupled bridge path refuses the profile model, naming it (its vehicle algebra takes W_N constant)."""
-    with pytest.raises(VbiInputError, match="contact model 'profile'"):
-        build_coupled_system(vehicle=s1002)
+    """A contact model outside the two is refused with a suggestion; the profile model without its tables too."""
     with pytest.raises(VbiInputError, match="did you mean 'profile'"):
         ContactParameters(model="profiles").validate()
     with pytest.raises(VbiInputError, match="needs its tables"):

@@ -6,7 +6,8 @@ modal coordinates, and the wheel forces, at one time (paper Section 2.3, Eqs. 12
 - `exact_vehicle_accelerations`: the exact nonlinear vehicle kinematics (`coupled_accelerations` with
   `linear=None` dispatches to it).
 
-Both solve the normal forces from one 8n x 8n Schur complement (see `vbi_jax.coupled._system`'s docstring).
+Both solve the normal forces from one 8n x 8n Schur complement (see `vbi_jax.coupled._system`'s docstring),
+with the vehicle's contact model, the knife edge or the profiles' tables (`_contact_model`).
 """
 
 from __future__ import annotations
@@ -26,17 +27,16 @@ from ..vehicle import (
     body_frame_ground_acceleration,
     contact_algebra,
     contact_constraint,
-    contact_parts,
     dofs,
     global_to_frame,
     kalker_nominal,
     rail_on_embankment,
     tangential_forces,
-    tangential_wheel_forces,
     vehicle_arc_lengths,
     vehicle_mass_matrix,
     wheel_arc_lengths,
 )
+from ._contact_model import deck_reactions, wheel_contact_parts, wheel_tangential_forces
 from ._rail import rail_nodal_contact, rail_table_contact
 from ._system import CoupledState, CoupledSystem
 
@@ -44,7 +44,8 @@ from ._system import CoupledState, CoupledSystem
 class CoupledAux(eqx.Module):
     """What the metrics need at one time: per wheel (n, 8) the total vertical wheel force `P` (N, normal to the
     track plane: tread normal force + the flange's and the creep force's upward components; EN 14363's Q), the
-    total lateral force `Q` (N, in the rail plane, + left; EN 14363's Y), longitudinal creep `Fx` (N), gap (m);
+    total lateral force `Q` (N, in the rail plane, + left; EN 14363's Y), longitudinal creep `Fx` (N; with the
+    profile contact model the tread's and the flange's), gap (m);
     per vehicle (n,) car-body accelerations (m/s^2) normal to and in the track plane (relative to steady
     curving, ground acceleration included)."""
 
@@ -128,7 +129,8 @@ def coupled_accelerations(
     rails = _rail_inputs(system, sigma, sigma_dot, rc.proj)
     arc = vehicle_arc_lengths(train, t)
     rows = jnp.asarray(_WHEEL_ROWS)
-    cols, gap, rate_rail, bias = jax.vmap(lambda q, qd, rail: contact_parts(params, tr, q, qd, rail, V))(qv, qvd, rails)
+    parts = jax.vmap(lambda q, qd, rail: wheel_contact_parts(params, tr, q, qd, rail, V))
+    cols, gap, rate_rail, bias = parts(qv, qvd, rails)
     d = alg.increments(cols)  # (n, 8, 3): W's varying entries (irregularity slope, roll, contact arm)
     qd_w = qvd[:, rows]  # (n, 8, 5)
     rate = jnp.sum(cols * qd_w, axis=-1) + rate_rail
@@ -154,15 +156,13 @@ def coupled_accelerations(
 
     def solve(normal_load):
         def forces(q, qd, rail, nl):
-            return tangential_wheel_forces(params, tr, q, qd, rail, V, nl, kalker)
+            return wheel_tangential_forces(params, tr, q, qd, rail, V, nl, kalker)
 
         gen, tf = jax.vmap(forces)(qv, qvd, rails, normal_load)  # gen (n, 8, 5) on each wheel's wheelset
-        creep = tf.creep
         MiF = MiFb + jnp.einsum("dka,nka->nd", alg.mi_wheel, gen)
-        lat = creep[..., 1] + tf.flange  # on the wheel, + left, in the rail plane
         # the deck takes the reactions (lateral, longitudinal creep, the tangential forces' normal part) through
         # the rail's (Y, N, T) vectors: summed on the window rows first, then one product with the rows
-        react = jnp.stack([lat, tf.vertical, creep[..., 0]], axis=-1).reshape(n, 4, 2, 3)  # on (Y, N, T)
+        react = jnp.stack(deck_reactions(params, tf), axis=-1).reshape(n, 4, 2, 3)  # on (Y, N, T)
         rr = jnp.einsum("nwscj,nwsc->nwj", vw, react)  # (n, 4, 14): the reactions on the window rows
         F_B = F_B0 - rr.reshape(-1) @ rc.rows.reshape(-1, rc.rows.shape[-1])
         r = alg.transpose_product(MiF, d) + stab
@@ -183,7 +183,7 @@ def coupled_accelerations(
     aux = CoupledAux(
         P=cf.wheel_load,
         Q=cf.lateral,
-        Fx=tf.creep[..., 0],
+        Fx=deck_reactions(params, tf)[2],
         gap=gap,
         car_acc_vertical=qvdd[:, dofs.car_body_dof("z")] + ag_f[:, 2],
         car_acc_lateral=qvdd[:, dofs.car_body_dof("y")] + ag_f[:, 1],
@@ -244,15 +244,15 @@ def exact_vehicle_accelerations(system: CoupledSystem, t, state: CoupledState, m
             return tangential_forces(params, tr, q, qd, rail, V, nl, kalker)
 
         Ft, tf = jax.vmap(forces)(qv, qvd, rails, normal_load)
-        creep = tf.creep
         MiF = MiFb + mi_tangential(Ft)
-        lat = creep[..., 1] + tf.flange  # on the wheel, + left, in the rail plane
-        # the deck takes the reactions: lateral, longitudinal creep, the tangential forces' normal part
+        # the deck takes the reactions: lateral (+ left, in the rail plane), longitudinal creep, the tangential
+        # forces' normal part
+        lat, vertical, longitudinal = deck_reactions(params, tf)
         F_B = (
             F_B0
             - jnp.einsum("nkm,nk->m", rY, lat)
-            - jnp.einsum("nkm,nk->m", rT, creep[..., 0])
-            - jnp.einsum("nkm,nk->m", rN, tf.vertical)
+            - jnp.einsum("nkm,nk->m", rT, longitudinal)
+            - jnp.einsum("nkm,nk->m", rN, vertical)
         )
         r = w_transpose(MiF) + stab
         rhs = r.reshape(-1) + WBf @ F_B
@@ -271,7 +271,7 @@ def exact_vehicle_accelerations(system: CoupledSystem, t, state: CoupledState, m
     aux = CoupledAux(
         P=cf.wheel_load,
         Q=cf.lateral,
-        Fx=tf.creep[..., 0],
+        Fx=deck_reactions(params, tf)[2],
         gap=ck.gap,
         car_acc_vertical=qvdd[:, dofs.car_body_dof("z")] + ag_f[:, 2],
         car_acc_lateral=qvdd[:, dofs.car_body_dof("y")] + ag_f[:, 1],

@@ -13,8 +13,9 @@ the batch), gaps and rates, the body forces as one product, creep and flange for
 from the shared factor with `REFINEMENT_STEPS` refinement steps for the member's own blocks (G = G0 +
 blockdiag(dG_v) + the change of W_B W_B^T; relative corrections of about 1e-3, so the refined solve is
 exact to rounding; the first pass, whose normal forces only saturate the second pass's creep forces, takes
-`FIRST_PASS_REFINEMENT_STEPS`). The rails' modal vectors and their slopes at the shared positions are formed
-once per evaluation; W_B, its slope and the reactions' map to the deck are their combinations.
+`FIRST_PASS_REFINEMENT_STEPS`, with profiles `PROFILE_FIRST_PASS_REFINEMENT_STEPS`). The rails' modal
+vectors and their slopes at the shared positions are formed once per evaluation; W_B, its slope and the
+reactions' map to the deck are their combinations.
 
 The approximation: each member's deck is seen from the shared positions. The deck's displacement under
 its own wheels (r, r', r'') is the shared element's quintic evaluated there by its Taylor series (exact
@@ -41,10 +42,11 @@ from jaxtyping import Array, Float
 
 from ..ground import GroundMotion, ground_acceleration
 from ..vehicle import LinearVehicle, N_WHEELS, body_frame_ground_acceleration, vehicle_arc_lengths, wheel_arc_lengths
-from ..vehicle import ContactForces, contact_algebra, contact_parts, dofs, tangential_wheel_forces
+from ..vehicle import ContactForces, contact_algebra, dofs
 from ._rail import rail_node_jumps, rail_nodal_contact
 from .._errors import VbiInputError
 from ..integrate import ScanRungeKutta
+from ._contact_model import deck_reactions, is_profile, wheel_contact_parts, wheel_tangential_forces
 from ._field import CoupledAux, _rail_inputs
 from ._loop import AbstractField, CoupledField, Run, RunCarry, StepGrid, drive, quiet_steps, start, start_state
 from ._observers import AbstractObserver
@@ -66,6 +68,10 @@ from ._window import PeakWindow, as_peak_window
 REFINEMENT_STEPS = 2
 #: those of the first pass, whose normal forces only saturate the creep forces of the second
 FIRST_PASS_REFINEMENT_STEPS = 1
+#: those of the first pass with the profile contact model, whose members' blocks differ more (the tread's
+#: slope and arm change steeply with the shift on the gauge corner): with one step member 0 of the test's batch
+#: (tests/test_profile_bridge.py) is 6e-8 from the production field, with two 2e-11
+PROFILE_FIRST_PASS_REFINEMENT_STEPS = 2
 #: derivatives of the deck's displacement formed at the shared positions: all six of the rail table's
 #: quintics, so that a member's deck is its shared element's polynomial evaluated exactly at its wheels
 DECK_DERIVATIVES = 6
@@ -150,7 +156,7 @@ def shared_accelerations(
     rails = jax.vmap(lambda s, sd, p: _rail_inputs(system, s, sd, p))(sigma, sigma_dot, proj)
     arc = vehicle_arc_lengths(train, t)
     rows = jnp.asarray(dofs.WHEEL_ROWS)
-    parts = jax.vmap(jax.vmap(lambda q, qd, rail: contact_parts(params, tr, q, qd, rail, V)))
+    parts = jax.vmap(jax.vmap(lambda q, qd, rail: wheel_contact_parts(params, tr, q, qd, rail, V)))
     cols, gap, rate_rail, bias = parts(qv, qvd, rails)
     d = alg.increments(cols)  # (b, n, 8, 3): W's varying entries (irregularity and deck slope, roll, arm)
     rate = jnp.sum(cols * qvd[:, :, rows], axis=-1) + rate_rail
@@ -212,13 +218,11 @@ def shared_accelerations(
 
     def solve(normal_load, steps):
         forces = jax.vmap(
-            jax.vmap(lambda q, qd, rail, nl: tangential_wheel_forces(params, tr, q, qd, rail, V, nl, kalker))
+            jax.vmap(lambda q, qd, rail, nl: wheel_tangential_forces(params, tr, q, qd, rail, V, nl, kalker))
         )
         gen, tf = forces(qv, qvd, rails, normal_load)  # gen (b, n, 8, 5)
-        creep = tf.creep
         MiF = MiFb + jnp.einsum("dka,bnka->bnd", alg.mi_wheel, gen)
-        lat = creep[..., 1] + tf.flange
-        react = jnp.stack([lat, tf.vertical, creep[..., 0]], axis=-1).reshape(B, n, 4, 2, 3)
+        react = jnp.stack(deck_reactions(params, tf), axis=-1).reshape(B, n, 4, 2, 3)
         # at each member's own wheels: the weights to first order in its distance from the shared position
         F_B = (
             F_B0
@@ -232,14 +236,15 @@ def shared_accelerations(
         qbdd = F_B + wb_t(lam)
         return qvdd, qbdd, lam_w, tf
 
-    _, _, lam1, _ = solve(linear.wheel_load_ref + jnp.zeros((B, n, N_WHEELS)), FIRST_PASS_REFINEMENT_STEPS)
+    first_steps = PROFILE_FIRST_PASS_REFINEMENT_STEPS if is_profile(params) else FIRST_PASS_REFINEMENT_STEPS
+    _, _, lam1, _ = solve(linear.wheel_load_ref + jnp.zeros((B, n, N_WHEELS)), first_steps)
     qvdd, qbdd, lam, tf = solve(lam1, REFINEMENT_STEPS)
     cf = jax.vmap(jax.vmap(lambda l, t, g: ContactForces.assemble(params, l, t, g)))(lam, tf, gap)
     ag_f = agf[:, :, 0]
     aux = CoupledAux(
         P=cf.wheel_load,
         Q=cf.lateral,
-        Fx=tf.creep[..., 0],
+        Fx=deck_reactions(params, tf)[2],
         gap=gap,
         car_acc_vertical=qvdd[..., dofs.car_body_dof("z")] + ag_f[..., 2],
         car_acc_lateral=qvdd[..., dofs.car_body_dof("y")] + ag_f[..., 1],

@@ -19,7 +19,9 @@ forces from one Schur complement,
 so no matrix of the size of the whole system is ever factorised: 38 x 38 per vehicle (independent, vmapped)
 and one 8n x 8n solve. w_bar holds the terms of the moving contact point, 2 v W_B'^T q_B' + v^2 W_B''^T q_B
 (errata 1: W' in the damping, W'' in the stiffness term), with v each wheelset's own s-dot (errata 2).
-The wheel's creep and flange forces act on the deck as reactions through the rail's modal vectors.
+The wheel's creep and flange forces act on the deck as reactions through the rail's modal vectors. The
+vehicle's contact model (the knife edge or the profiles' tables, `ContactParameters.model`) chooses the
+constraint's entries, the tangential forces and the rail the lateral forces act on (`_contact_model`).
 """
 
 from __future__ import annotations
@@ -179,16 +181,10 @@ def build_coupled_system(
     Returns:
         The `CoupledSystem`. Raises `VbiInputError` if `modal` is not a `ModalBridge`, `baumgarte` or
         `deck_grid_step` not finite and > 0, `approach_length` or `rail_transition_length` negative, or the
-        curve's radius not larger than the track's offset from the deck axis, or a vehicle whose contact
-        model is not "knife-edge".
+        curve's radius not larger than the track's offset from the deck axis, or an invalid vehicle
+        (`VehicleParameters.validate`: its contact model one of "knife-edge" and "profile", the latter with
+        its tables; both run on every evaluation of the field, `vbi_jax.coupled._contact_model`).
     """
-    model = "knife-edge" if vehicle is None else vehicle.contact.model
-    if model != "knife-edge":  # the field's vehicle algebra takes W_N constant but for its x entry
-        raise VbiInputError(
-            f"the coupled bridge path runs the 'knife-edge' contact model only, got contact model {model!r} (its "
-            "precomputed vehicle algebra takes W_N constant; the 'profile' model runs on the embankment)",
-            field="contact.model",
-        )
     spec = BridgeSpec() if spec is None else spec
     if modal is None:
         modal = modal_reduction(assemble_bridge(spec), n_modes=n_modes, f_max=None if n_modes is not None else f_max)
