@@ -112,7 +112,9 @@ def test_precomputed_products_equal_the_dense_contact_jacobians(case):
         np.testing.assert_array_equal(cols[:, 2], 1.0)  # the z and psi entries the algebra takes constant
         np.testing.assert_array_equal(cols[:, 4], 0.0)
         d = alg.increments(cols)
-        assert float(jnp.min(jnp.max(jnp.abs(d[:, 1:]), axis=0))) > 1e-3  # the lateral and roll entries vary
+        rows, wheels = jnp.asarray(dofs.WHEEL_ROWS), jnp.arange(8)
+        for j in (1, 3):  # the lateral and roll entries really vary from W0's
+            assert float(jnp.max(jnp.abs((W - alg.w0)[rows[:, j], wheels]))) > 1e-3, j
         X = jnp.asarray(rng.normal(size=38))
         lam = jnp.asarray(rng.normal(size=8) * 1e4)
         atol = 1e-12 * float(jnp.abs(Mi).max())
