@@ -12,6 +12,9 @@ S1002 wheels on 60E1 rails at 1:40 against the paper's knife edge. Each model co
 interleaved, `--rounds` of each; the ratio is of the medians.
 
     python benchmarks/profile_contact_cost.py [--path embankment|coupled] [--rounds 3] [--duration 3.0]
+
+On a shared 2-core CPU, `--path coupled --rounds 3`: knife edge 1.96 s, profile 2.82 s a passage (after
+14 s and 25 s for the first call, compilation included), ratio 1.44.
 """
 
 from __future__ import annotations
