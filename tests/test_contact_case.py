@@ -5,8 +5,8 @@ the profile model's tables built once per case and process, and pickled with the
 
 The profile tables here are built on a grid of 0.2 mm instead of the default 0.02 mm (`COARSE_STEP`, some
 2 s instead of 12 s on 2 cores): the tests check what reaches the tables, not the tables. The coupled verbs
-(demo, sensitivity, campaign) run the profile model up to `build_coupled_system`, whose refusal of it (naming
-`contact.model`) shows that the option got there."""
+demo and sensitivity run up to `build_coupled_system`, which is given the profile model's vehicle; a tiny
+campaign runs it to the end."""
 
 from __future__ import annotations
 
@@ -350,29 +350,49 @@ def test_the_embankment_study_runs_a_vehicle_files_profiles(tmp_path, monkeypatc
         studies.embankment_study(tmp_path / "emb", contact="profiles")
 
 
-def test_the_coupled_verbs_take_the_profile_model_to_the_coupled_system(tmp_path, capsys):
-    """demo (after its steady-curving check with the profile tables), sensitivity and campaign (--contact
-    and [model] contact) build their case's system with the profile model: `build_coupled_system` refuses
-    it by name (`contact.model`), and a refused campaign leaves no folder behind."""
-    assert (
-        main(["demo", "--contact", "profile", "--vehicles", "1", "--out", str(tmp_path / "demo"), "--no-progress"]) == 2
-    )
-    assert "contact.model" in capsys.readouterr().err
+class _System(Exception):
+    """Raised in place of building a coupled system: its vehicle's contact model."""
+
+
+def test_the_coupled_verbs_take_the_profile_model_to_the_coupled_system(tmp_path, monkeypatch):
+    """demo (after its steady-curving check with the profile tables) and sensitivity build their case's
+    system with the profile model (stopped there: `build_coupled_system` is given its vehicle)."""
+    import vbi_jax.scenario._case as case_module
+
+    def build(*args, vehicle=None, **kw):  # no vehicle: the default one, the knife edge
+        raise _System("knife-edge" if vehicle is None else vehicle.contact.model)
+
+    monkeypatch.setattr(case_module, "build_coupled_system", build)
+    with pytest.raises(_System, match="profile"):
+        main(["demo", "--contact", "profile", "--vehicles", "1", "--out", str(tmp_path / "demo"), "--no-progress"])
     sens = _write(tmp_path, "sens.toml", EXAMPLE_SENSITIVITY_CONFIG)
-    assert main(["sensitivity", str(sens), "--contact", "profile"]) == 2
-    assert "contact.model" in capsys.readouterr().err
-    grid = "[campaign]\nbatch = 1\n[model]\nn_vehicles = 1\n{}\n[ground]\nduration_s = 2.0\n"
-    grid += "[scenarios.grid]\npga_g = [0.1]\n"
-    cfg = _write(tmp_path, "c.toml", grid.format(""))
-    out = tmp_path / "campaign"
-    assert (
-        main(["campaign", str(cfg), "--contact", "profile", "--workers", "1", "--out", str(out), "--no-progress"]) == 2
+    with pytest.raises(_System, match="profile"):
+        main(["sensitivity", str(sens), "--contact", "profile"])
+    with pytest.raises(_System, match="knife-edge"):
+        main(["sensitivity", str(sens)])
+
+
+def test_a_campaign_runs_the_profile_model(tmp_path):
+    """`[model] contact = "profile"` through a whole (tiny) campaign: the row runs to a result within the
+    limits (Q/P well below 0.8 at 0.1 g) and the case's record names the profile model."""
+    import pandas as pd
+
+    from helpers import tiny_campaign_toml
+
+    text = tiny_campaign_toml("profile", batch=1, mode="sequential").replace(
+        "[model]\n", '[model]\ncontact = "profile"\n'
     )
-    assert "contact.model" in capsys.readouterr().err
-    cfg = _write(tmp_path, "c.toml", grid.format('contact = "profile"'))
-    assert main(["campaign", str(cfg), "--workers", "1", "--out", str(out), "--no-progress"]) == 2
-    assert "contact.model" in capsys.readouterr().err
-    assert not (out / "config.json").exists()
+    cfg = _write(tmp_path, "campaign.toml", text)
+    pd.DataFrame(
+        {"scenario_id": [0], "record": "synthetic", "seed": [3], "pga_g": [0.1], "arrival_time_s": [0.1]}
+    ).to_csv(tmp_path / "scenarios.csv", index=False)
+    out = tmp_path / "out"
+    assert main(["campaign", str(cfg), "--workers", "1", "--out", str(out), "--no-progress"]) == 0
+    df = pd.read_parquet(out / "results")
+    assert (df["status"] == 0).all(), df["status_text"].tolist()
+    record = json.loads((out / MODEL_RECORD).read_text())
+    assert record["contact"]["model"] == "profile"
+    assert 0.0 < float(df["derailment_v1"].iloc[0]) < 0.8
 
 
 def test_the_bench_case_carries_the_contact_model(tmp_path, monkeypatch):
