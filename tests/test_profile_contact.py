@@ -191,6 +191,29 @@ def test_s1002_reference_curve(s1002):
     assert float(jnp.abs(cf.flange_vertical).max()) == 0.0
 
 
+def test_constraint_gap_where_the_wheelsets_run_onto_their_flanges(s1002):
+    """One vehicle on the irregular reference curve (low-level irregularity of seed 0) for 2.9 s in 5 ms RK4
+    steps, Baumgarte rate 60 1/s (the coupled path's): both leading wheelsets run onto their flanges, beyond
+    7 mm (across the tread pose's kink at 6.25 mm, where the tread point reaches the flange root, within a
+    step or two), the largest constraint gap stays below 2 um (measured 0.39 um; the drift tolerance is
+    10 um; a Gaussian of 0.3 mm on the pose leaves 17 um)."""
+    irregularity = sample_irregularity(0, spectrum="low", n_terms=256, wavelength_min=1.0, wavelength_max=80.0)
+    track = Track.curve(750.0, 0.105, irregularity=irregularity)
+    h = simulate_embankment(
+        Train.make(s1002, n_vehicles=1, speed=SPEED),
+        track,
+        duration=2.9,
+        dt=5e-3,
+        save_every=1,
+        heading_reference_s=0.0,
+        baumgarte=60.0,
+        en14363_evaluation=None,
+    )
+    y = np.asarray(h["q"])[:, 0, 18:38].reshape(-1, 4, 5)[:, :, 1]
+    assert np.all(y[:, 0::2].min(axis=0) < -7e-3)
+    assert np.abs(np.asarray(h["gap"])).max() < 2e-6
+
+
 def test_profile_model_is_validated(s1002):
     """A contact model outside the two is refused with a suggestion; the profile model without its tables too."""
     with pytest.raises(VbiInputError, match="did you mean 'profile'"):

@@ -29,13 +29,21 @@ derivatives, u' = y_w' - y_R' along the wheelset's own s' = V + x_w':
 
 with G_uu = H'' + e_k'' (phi_w - Phi) - 2 e_k' Phi' - e_k Phi''; the table's cubic is differentiated in
 u by forward mode (`jax.jvp`, twice). Where the rigid contact point jumps (S1002 / 60E1: across the tread
-near the centre, onto the gauge corner near 4.9 mm) the pose has a kink and the point jumps along the
-profiles within one cell of the grid, so that G_u would change by up to 0.5 within 0.02 mm and G_uu reach
-some 1e4 1/m: the pose and the tread point are smoothed over the shift with a Gaussian of 0.3 mm
-(`jump_smoothing`; the patch of an elastic contact spans a jump over some tenths of a millimetre, and a
-smooth function changes by sigma^2 f'' / 2 = 4.5e-8 m^2 f''). In the embankment run on the reference curve
-(`benchmarks/profile_contact_cost.py`) 0.1 mm leaves single-sample spikes of a wheel's load (470 kN) where a
-wheelset runs onto its flange; 0.3 mm none, the constraint's gap within 7 um.
+near the centre, onto the gauge corner near 4.9 mm) and where the tread point reaches the flange root (6.25
+mm, as the flange comes onto its rail) the pose has a kink and the point jumps along the profiles within one
+cell of the grid, so that G_u would change by up to 0.5 within 0.02 mm and G_uu reach some 1e4 1/m: the
+pose and the tread point are smoothed over the shift with a Gaussian of 0.5 mm (`jump_smoothing`; the
+patch of an elastic contact spans a jump over some tenths of a millimetre to a millimetre, and a smooth
+function changes by sigma^2 f'' / 2 = 1.25e-7 m^2 f'') and interpolated by the cubic spline through the
+smoothed values (twice continuously differentiable: G_uu continuous). Both are for the integrator, whose
+stages must see the bias G_uu u'^2 smooth over what a wheelset crosses in one step (0.35 to 0.5 mm at 0.07
+to 0.1 m/s in 5 ms steps). One vehicle on the embankment of the reference curve (low-level irregularity of
+seed 0, Baumgarte rate 60 1/s, 2.9 s; tests/test_profile_contact.py), its leading wheelsets running onto
+their flanges up to 7.9 mm out: the largest gap is 0.39 um in 5 ms RK4 steps, 0.023 um in 2.5 ms (the
+method's fourth order). A Gaussian of 0.3 mm leaves the kink at 6.25 mm to be crossed within one step: 17
+um at 5 ms, 2.7 um at 2.5 ms; a Hermite cubic on monotone (PCHIP) slopes, only once continuously
+differentiable, lets G_uu jump by some 15 % at every node, 0.1 um at 1 ms. 0.1 mm leaves single-sample
+spikes of a wheel's load (470 kN) where a wheelset runs onto its flange.
 
 **Spin.** The wheelset's pitch is not a DOF (its rolling angle follows its arc length): it spins at s' /
 r_m, r_m the mean of its two treads' rolling radii at u, the free-rolling rate at which the treads'
@@ -84,7 +92,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array
-from scipy.interpolate import PchipInterpolator
+from scipy.interpolate import CubicSpline, PchipInterpolator
 from scipy.ndimage import gaussian_filter1d
 from scipy.special import ellipk
 
@@ -164,6 +172,13 @@ def _slopes(values: np.ndarray, step: float) -> np.ndarray:
     return np.stack([values, PchipInterpolator(x, values, axis=-1).derivative(1)(x)])
 
 
+def _spline_slopes(values: np.ndarray, step: float) -> np.ndarray:
+    """[values, slopes of the cubic spline through them (not-a-knot) along the last axis] stacked on a new
+    first axis: the tables' Hermite cubic on them is that spline, twice continuously differentiable."""
+    x = np.arange(values.shape[-1]) * step
+    return np.stack([values, CubicSpline(x, values, axis=-1).derivative(1)(x)])
+
+
 def _point_ellipse(channel, nominal_load: float, E: float, nu: float):
     """Hertz semi-axes (a along rolling, b across; m) at `nominal_load` of a table channel's points (2, n)."""
     angle = np.asarray(channel.contact_angle[0])
@@ -198,7 +213,7 @@ def profile_contact(
     E: float = 206e9,
     nu: float = 0.25,
     penetration_smoothing: float = 2.0e-6,
-    jump_smoothing: float = 3.0e-4,
+    jump_smoothing: float = 5.0e-4,
 ) -> ProfileContact:
     """The profile contact model's tables from a wheelset's contact table (module docstring).
 
@@ -209,7 +224,8 @@ def profile_contact(
         E, nu: Young's modulus (Pa) and Poisson ratio of wheel and rail steel.
         penetration_smoothing: scale of the smooth positive part of the flange's penetration, m.
         jump_smoothing: standard deviation of the Gaussian over the shift with which the tread pose and the
-            tread point are smoothed, m (0: none; module docstring).
+            tread point are smoothed and then interpolated by their cubic spline, m (0: neither, monotone
+            slopes as for the flange point; module docstring).
 
     Returns:
         the `ProfileContact`."""
@@ -229,9 +245,11 @@ def profile_contact(
         k = kalker_coefficients(a, b, G, float(nu))
         return [np.asarray(v) for v in (k.f11, k.f22, k.f23, k.f33)], a, b
 
-    def smooth(values):  # node values (..., n) -> [value, slope] of the smoothed values
+    def smooth(values):  # node values (..., n) -> [value, slope] of the smoothed values' spline
         width = jump_smoothing / step
-        return _slopes(gaussian_filter1d(values, width, axis=-1, mode="nearest") if width > 0 else values, step)
+        if width > 0:
+            return _spline_slopes(gaussian_filter1d(values, width, axis=-1, mode="nearest"), step)
+        return _slopes(values, step)
 
     def geometry(channel):
         return [smooth(np.asarray(getattr(channel, name)[0])) for name in TREAD_FIELDS[:4]]
