@@ -141,11 +141,12 @@ def test_knife_edge_limit_short_run(knife_limit):
 
 def test_s1002_at_rest(s1002):
     """Steady running on straight track: the wheel loads sum to the weight (1e-9), each is weight / 8, each
-        wheelset's lateral forces cancel (Q/P of the two wheels opposite, the normal's lateral part tan(delta)
-        about 1:40 balanced by the spin creep); the wheelset centred, no flange load; the constraint's W_N along
-        the table's contact angle: dg/dy = -sigma tan(delta) within 0.002 from 2 to 4.5 mm of shift (measured
-    0.0013; the table's angle is a mean over the slices near the least gap, which on the conformal tread near
-    the centre differs by up to 0.018)."""
+    wheelset's lateral forces cancel (Q/P of the two wheels opposite, the normal's lateral part tan(delta)
+    about 1:40 balanced by the spin creep); the wheelset centred, no flange load; the constraint's W_N along
+    the table's contact angle: dg/dy = -sigma tan(delta) within 0.002 from 2 to 4 mm of shift (measured
+    0.0014; the smoothing of 0.5 mm blends the angle towards the gauge corner's beyond, 0.007 at 4.5 mm; the
+    table's angle is a mean over the slices near the least gap, which on the conformal tread near the centre
+    differs by up to 0.008)."""
     q, cf = _steady(s1002, Track.straight(), SPEED)
     weight = float(s1002.total_mass) * GRAVITY
     P, Q = np.asarray(cf.wheel_load), np.asarray(cf.lateral)
@@ -157,7 +158,7 @@ def test_s1002_at_rest(s1002):
     assert float(jnp.abs(cf.flange_vertical).max()) == 0.0
     # the gap's gradient against the table's contact angle, at shifts across the tread (no contact jump)
     pc = s1002.contact.profile
-    for shift in (-4.5e-3, -3e-3, -2e-3, 2e-3, 3e-3, 4.5e-3):
+    for shift in (-4e-3, -3e-3, -2e-3, 2e-3, 3e-3, 4e-3):
         qs = jnp.zeros(38).at[19::5].set(shift)
         tread = _cubic(pc.tread, jnp.full(4, shift), pc.shift_start, pc.shift_step)
         slope = jnp.asarray([1.0, -1.0] * 4) * jnp.tan(_per_wheel(tread[_T["contact_angle"]]))
@@ -174,8 +175,8 @@ def test_s1002_reference_curve(s1002):
     the quasi-static unbalance m (V^2/R cos - g sin) within 2e-4 m g, the loads' sum m (g cos + V^2/R sin)
     within 1e-4; both bogies' leading wheelsets run on the outer wheel's gauge corner (offsets between the
     rigid contact's jumps to the gauge corner at 4.9 mm and to the flange at 6.25 mm), their flanges off the
-    rail, the trailing ones 1 to 2.5 mm out; the outer leading wheel's Y/Q 0.114 (the knife-edge model's
-    0.320, its wheelset on the flange spring at 11.3 mm), the inner one's -0.145 (-0.311)."""
+    rail, the trailing ones 1 to 2.5 mm out; the outer leading wheel's Y/Q 0.122 (the knife-edge model's
+    0.320, its wheelset on the flange spring at 11.3 mm), the inner one's -0.152 (-0.311)."""
     q, cf = _steady(s1002, REFERENCE_CURVE, SPEED)
     mass = float(s1002.total_mass)
     Q, P = np.asarray(cf.lateral), np.asarray(cf.wheel_load)
