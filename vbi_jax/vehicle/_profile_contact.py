@@ -19,31 +19,31 @@ true gap along the pose), so W_N = dg/dq = (x: -z_R,k' - G_u y_R', y: G_u, z: 1,
 G_u = H' + e_k' (phi_w - Phi) - e_k Phi' is the contact normal (-s_k, 1) with its moment about the centre,
 and the multiplier P_k is the normal force's component normal to the track plane. On S1002 / 60E1 the
 table's contact angle, a mean over the slices near the least gap (`vbi_jax.contact.ContactTable`), gives
-tan(delta) within 0.002 of -G_u from 2 to 4.5 mm of shift, within 0.02 on the conformal tread near the
-centre, 0.07 on the gauge corner beyond 5 mm: the normal force follows G_u (so that the forces balance),
+tan(delta) within 0.002 of -G_u from 2 to 4 mm of shift, within 0.02 on the conformal tread near the
+centre, 0.08 on the gauge corner beyond 5 mm: the normal force follows G_u (so that the forces balance),
 the creepages the table's angle. H(0) is taken off so that the centred wheelset sits at z = 0. Its time
 derivatives, u' = y_w' - y_R' along the wheelset's own s' = V + x_w':
 
     g' = W_N^T q' + rate_rail,   g'' = W_N^T q'' + bias,
     bias = -(z_R,k'' + z_R,k,ss s'^2) - G_u (y_R'' + y_R,ss s'^2) + G_uu u'^2 + 2 e_k' u' phi_w'
 
-with G_uu = H'' + e_k'' (phi_w - Phi) - 2 e_k' Phi' - e_k Phi''; the table's cubic is differentiated in
-u by forward mode (`jax.jvp`, twice). Where the rigid contact point jumps (S1002 / 60E1: across the tread
-near the centre, onto the gauge corner near 4.9 mm) and where the tread point reaches the flange root (6.25
-mm, as the flange comes onto its rail) the pose has a kink and the point jumps along the profiles within one
-cell of the grid, so that G_u would change by up to 0.5 within 0.02 mm and G_uu reach some 1e4 1/m: the
-pose and the tread point are smoothed over the shift with a Gaussian of 0.5 mm (`jump_smoothing`; the
-patch of an elastic contact spans a jump over some tenths of a millimetre to a millimetre, and a smooth
+with G_uu = H'' + e_k'' (phi_w - Phi) - 2 e_k' Phi' - e_k Phi''; the tables' cubic gives its value and both
+derivatives in u in closed form from one gather per table. Where the rigid contact point jumps (S1002 / 60E1:
+across the tread near the centre, onto the gauge corner near 4.9 mm) and where the tread point reaches the
+flange root (6.25 mm, as the flange comes onto its rail) the pose has a kink and the point jumps along the
+profiles within one cell of the grid, so that G_u would change by up to 0.5 within 0.02 mm and G_uu reach some
+1e4 1/m: the pose and the tread point are smoothed over the shift with a Gaussian of 0.5 mm (`jump_smoothing`;
+the patch of an elastic contact spans a jump over some tenths of a millimetre to a millimetre, and a smooth
 function changes by sigma^2 f'' / 2 = 1.25e-7 m^2 f'') and interpolated by the cubic spline through the
 smoothed values (twice continuously differentiable: G_uu continuous). Both are for the integrator, whose
-stages must see the bias G_uu u'^2 smooth over what a wheelset crosses in one step (0.35 to 0.5 mm at 0.07
-to 0.1 m/s in 5 ms steps). One vehicle on the embankment of the reference curve (low-level irregularity of
-seed 0, Baumgarte rate 60 1/s, 2.9 s; tests/test_profile_contact.py), its leading wheelsets running onto
-their flanges up to 7.9 mm out: the largest gap is 0.39 um in 5 ms RK4 steps, 0.023 um in 2.5 ms (the
-method's fourth order). A Gaussian of 0.3 mm leaves the kink at 6.25 mm to be crossed within one step: 17
-um at 5 ms, 2.7 um at 2.5 ms; a Hermite cubic on monotone (PCHIP) slopes, only once continuously
-differentiable, lets G_uu jump by some 15 % at every node, 0.1 um at 1 ms. 0.1 mm leaves single-sample
-spikes of a wheel's load (470 kN) where a wheelset runs onto its flange.
+stages must see the bias G_uu u'^2 smooth over what a wheelset crosses in one step (0.35 to 0.5 mm at 0.07 to
+0.1 m/s in 5 ms steps). One vehicle on the embankment of the reference curve (low-level irregularity of seed
+0, Baumgarte rate 60 1/s, 2.9 s; tests/test_profile_contact.py), its leading wheelsets running onto their
+flanges up to 7.9 mm out: the largest gap is 0.39 um in 5 ms RK4 steps, 0.023 um in 2.5 ms (the method's
+fourth order). A Gaussian of 0.3 mm leaves the kink at 6.25 mm to be crossed within one step: 17 um at 5 ms,
+2.7 um at 2.5 ms; a Hermite cubic on monotone (PCHIP) slopes, only once continuously differentiable, lets G_uu
+jump by some 15 % at every node, 0.1 um at 1 ms. 0.1 mm leaves single-sample spikes of a wheel's load (470 kN)
+where a wheelset runs onto its flange.
 
 **Spin.** The wheelset's pitch is not a DOF (its rolling angle follows its arc length): it spins at s' /
 r_m, r_m the mean of its two treads' rolling radii at u, the free-rolling rate at which the treads'
@@ -88,7 +88,6 @@ from __future__ import annotations
 import dataclasses
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array
@@ -343,14 +342,27 @@ def with_profile_contact(
 def _cubic(values: Array, shift, start: float, step: float) -> Array:
     """The tables' cubic Hermite interpolant ([value, slope], ..., n) at the wheelsets' shifts (4,), m:
     (..., 4); clamped to the grid's ends."""
+    return _cubic_derivatives(values, shift, start, step)[0]
+
+
+def _cubic_derivatives(values: Array, shift, start: float, step: float) -> tuple[Array, Array, Array]:
+    """The tables' cubic Hermite interpolant ([value, slope], ..., n) at the wheelsets' shifts (4,), m, and
+    its first and second derivatives in the shift (per m, per m^2), from one gather of the cell's ends:
+    three arrays (..., 4); clamped to the grid's ends, where the derivatives are zero."""
     n = values.shape[-1]
-    s = (jnp.clip(shift, start, start + (n - 1) * step) - start) / step
+    end = start + (n - 1) * step
+    s = (jnp.clip(shift, start, end) - start) / step
     index = jnp.clip(jnp.floor(s).astype(int), 0, n - 2)
     t = s - index
     v0, v1 = values[0][..., index], values[0][..., index + 1]
     d0, d1 = values[1][..., index] * step, values[1][..., index + 1] * step
     t2, t3 = t * t, t * t * t
-    return (2 * t3 - 3 * t2 + 1) * v0 + (t3 - 2 * t2 + t) * d0 + (-2 * t3 + 3 * t2) * v1 + (t3 - t2) * d1
+    value = (2 * t3 - 3 * t2 + 1) * v0 + (t3 - 2 * t2 + t) * d0 + (-2 * t3 + 3 * t2) * v1 + (t3 - t2) * d1
+    per_step = jnp.where((shift > start) & (shift < end), 1.0 / step, 0.0)
+    rise = v0 - v1
+    slope = ((6 * t2 - 6 * t) * rise + (3 * t2 - 4 * t + 1) * d0 + (3 * t2 - 2 * t) * d1) * per_step
+    curvature = ((12 * t - 6) * rise + (6 * t - 4) * d0 + (6 * t - 2) * d1) * (per_step * per_step)
+    return value, slope, curvature
 
 
 def _per_wheel(x: Array) -> Array:
@@ -369,12 +381,36 @@ def _point_place(pc: ProfileContact, rail_lateral, rail_vertical, angle, shift, 
     return c, d, sig * jnp.tan(_per_wheel(angle))
 
 
-def _gap_terms(pc: ProfileContact, shift):
-    """(H(u) - H(0) (4,), Phi(u) (4,), e(u) (8,)) of the gap (module docstring)."""
-    roll, height = _cubic(pc.pose, shift, pc.shift_start, pc.shift_step)
-    tread = _cubic(pc.tread[:, : _T["contact_angle"] + 1], shift, pc.shift_start, pc.shift_step)
-    c, d, s = _point_place(pc, tread[0], tread[1], tread[2], shift, height)
-    return height - pc.centred_height, roll, c - s * d
+def _tread_geometry(pc: ProfileContact, shift):
+    """The tread pose's roll and height ((2, 4) each) and the tread point's fields ((len(TREAD_FIELDS), 2,
+    4) each) at the wheelsets' shifts `shift` (4,), m: (value, first, second derivative in the shift) of
+    each (`_cubic_derivatives`)."""
+    start, step = pc.shift_start, pc.shift_step
+    return _cubic_derivatives(pc.pose, shift, start, step), _cubic_derivatives(pc.tread, shift, start, step)
+
+
+def _gap_terms(pc: ProfileContact, shift, pose, tread):
+    """((H(u) - H(0), H', H'') (4,) each, (Phi, Phi', Phi'') (4,), (e, e', e'') (8,)) of the gap (module
+    docstring), from the tread pose's and point's (value, first, second derivative) `pose` and `tread`
+    (`_tread_geometry`) at the wheelsets' shifts `shift` (4,), m: e = c - s d with c, d, s of
+    `_point_place` differentiated in closed form (s = sigma tan(delta), s' = sigma (1 + tan^2) delta')."""
+    (roll, height), (droll, dheight), (ddroll, ddheight) = pose
+    values, slopes, curvatures = tread
+    lateral, vertical, angle = (_T[name] for name in ("rail_lateral", "rail_vertical", "contact_angle"))
+    c, d, s = _point_place(pc, values[lateral], values[vertical], values[angle], shift, height)
+    sig = jnp.asarray(SIDE_SIGN)
+    w = jnp.asarray(WHEELSET_OF_WHEEL)
+    dc, ddc = sig * _per_wheel(slopes[lateral]) - 1.0, sig * _per_wheel(curvatures[lateral])
+    dd = _per_wheel(slopes[vertical]) - dheight[w]
+    ddd = _per_wheel(curvatures[vertical]) - ddheight[w]
+    dangle, ddangle = _per_wheel(slopes[angle]), _per_wheel(curvatures[angle])
+    secant2 = 1.0 + s * s
+    ds = sig * secant2 * dangle
+    dds = secant2 * (sig * ddangle + 2.0 * s * dangle * dangle)
+    e = c - s * d
+    de = dc - ds * d - s * dd
+    dde = ddc - dds * d - 2.0 * ds * dd - s * ddd
+    return (height - pc.centred_height, dheight, ddheight), (roll, droll, ddroll), (e, de, dde)
 
 
 def _track_centre(rail):
@@ -404,12 +440,7 @@ def profile_contact_parts(params, track, q, qd, rail, speed):
     centre, centre_rate, centre_acc, centre_slope, centre_curvature = _track_centre(rail)
     shift = wq[:, 1] - centre
     shift_rate = wqd[:, 1] - centre_rate - centre_slope * sd
-    ones = jnp.ones_like(shift)
-
-    def first(u):
-        return jax.jvp(lambda v: _gap_terms(pc, v), (u,), (ones,))
-
-    ((h, roll, e), (dh, droll, de)), (_, (ddh, ddroll, dde)) = jax.jvp(first, (shift,), (ones,))
+    (h, dh, ddh), (roll, droll, ddroll), (e, de, dde) = _gap_terms(pc, shift, *_tread_geometry(pc, shift))
     w = jnp.asarray(WHEELSET_OF_WHEEL)
     iz = rail.irregularity_vertical
     dphi = wq[w, 3] - roll[w]
@@ -478,10 +509,10 @@ def profile_tangential_wheel_forces(params, track, q, qd, rail, speed, normal_lo
     wq, wqd = wheelset_poses(q), wheelset_poses(qd)
     centre = _track_centre(rail)[0]
     shift = wq[:, 1] - centre
-    _, height = _cubic(pc.pose, shift, pc.shift_start, pc.shift_step)
-    (_, roll, e), (dh, droll, de) = jax.jvp(lambda v: _gap_terms(pc, v), (shift,), (jnp.ones_like(shift),))
+    pose, tread_geometry = _tread_geometry(pc, shift)
+    (_, dh, _), (roll, droll, _), (e, de, _) = _gap_terms(pc, shift, pose, tread_geometry)
+    height, tread = pose[0][1], tread_geometry[0]
     normal_lateral = dh[w] + de * (wq[w, 3] - roll[w]) - e * droll[w]  # W_N's y entry, G_u
-    tread = _cubic(pc.tread, shift, pc.shift_start, pc.shift_step)
     flange = _cubic(pc.flange, shift, pc.shift_start, pc.shift_step)
     # the wheelset's spin (its pitch is not a DOF) that of free rolling on its two treads' mean radius
     radius = tread[_T["rolling_radius"]]
