@@ -549,7 +549,8 @@ def profile_tangential_wheel_forces(params, track, q, qd, rail, speed, normal_lo
     ratio = n_f / pc.nominal_load
     loaded = ratio > 1e-12
     safe = jnp.where(loaded, ratio, 1.0)
-    scale = [jnp.where(loaded, safe**p, 0.0) for p in (2.0 / 3.0, 2.0 / 3.0, 1.0, 4.0 / 3.0)]
+    third = jnp.cbrt(safe)  # the powers 2/3, 2/3, 1, 4/3 of the load ratio from one cube root
+    scale = [jnp.where(loaded, m, 0.0) for m in (third * third, third * third, safe, safe * third)]
     coeffs_f = KalkerCoefficients(*(f * m for f, m in zip(kal_f, scale)))
     creep_f = creep_forces(xi_f, n_f, coeffs_f, cp.mu, cp.normal_force_smoothing)
 
