@@ -133,9 +133,9 @@ def coupled_accelerations(
     cols, gap, rate_rail, bias = parts(qv, qvd, rails)
     d = alg.increments(cols)  # (n, 8, 3): W's varying entries (irregularity slope, roll, contact arm)
     qd_w = qvd[:, rows]  # (n, 8, 5)
-    rate = jnp.sum(cols * qd_w, axis=-1) + rate_rail
+    rate = wheel_rate(cols, qd_w) + rate_rail
 
-    G_v = alg.schur_blocks(d)  # (n, 8, 8)
+    G_v = alg.wheelset_blocks(d)  # (n, 4, 2, 2): W^T M^-1 W is block diagonal per wheelset
     agf = jax.vmap(lambda s: body_frame_ground_acceleration(params, tr, s, ag, system.heading_reference_s))(arc)
     z = jnp.concatenate([qv - linear.q_ref, qvd, agf.reshape(n, -1)], axis=1)  # (n, 97)
     MiFb = alg.acc_ref + z @ alg.body_map
@@ -150,8 +150,7 @@ def coupled_accelerations(
     WBf = WB.reshape(n * N_WHEELS, -1)
     F_B0 = -2.0 * modal.zeta * modal.omega * qbd - modal.omega**2 * qb - modal.participation @ ag
     # G = blockdiag(G_v) + WB WB^T: the vehicle blocks added into the deck's part in one scatter
-    iv = jnp.arange(n)
-    G = (WBf @ WBf.T).reshape(n, N_WHEELS, n, N_WHEELS).at[iv, :, iv, :].add(G_v).reshape(n * N_WHEELS, -1)
+    G = _add_wheelset_blocks(WBf @ WBf.T, G_v)
     cho = jax.scipy.linalg.cho_factor(G)  # symmetric positive definite; factorised once for both passes
 
     def solve(normal_load):
@@ -189,6 +188,19 @@ def coupled_accelerations(
         car_acc_lateral=qvdd[:, dofs.car_body_dof("y")] + ag_f[:, 1],
     )
     return qvdd, qbdd, aux
+
+
+def wheel_rate(cols: Float[Array, "*n 8 5"], qd_w: Float[Array, "*n 8 5"]) -> Float[Array, "*n 8"]:
+    """W_N^T q' at each wheel (..., 8) from its entries `cols` and its wheelset's rates `qd_w` (..., 8, 5): the
+    five products summed in one elementwise loop (as a reduction XLA's CPU runs it some 8x slower)."""
+    return sum(cols[..., a] * qd_w[..., a] for a in range(cols.shape[-1]))
+
+
+def _add_wheelset_blocks(G: Float[Array, "k k"], blocks: Float[Array, "n 4 2 2"]) -> Float[Array, "k k"]:
+    """`G` (8n, 8n) with the wheelset blocks `blocks` (n, 4, 2, 2) added on its diagonal, in one scatter."""
+    n = blocks.shape[0]
+    iv, iw = jnp.arange(n)[:, None], jnp.arange(4)[None, :]
+    return G.reshape(n, 4, 2, n, 4, 2).at[iv, iw, :, iv, iw, :].add(blocks).reshape(G.shape)
 
 
 def exact_vehicle_accelerations(system: CoupledSystem, t, state: CoupledState, motion: GroundMotion | None):

@@ -42,12 +42,12 @@ from jaxtyping import Array, Float
 
 from ..ground import GroundMotion, ground_acceleration
 from ..vehicle import LinearVehicle, N_WHEELS, body_frame_ground_acceleration, vehicle_arc_lengths, wheel_arc_lengths
-from ..vehicle import ContactForces, contact_algebra, dofs
+from ..vehicle import ContactForces, contact_algebra, dofs, wheelset_product
 from ._rail import rail_node_jumps, rail_nodal_contact
 from .._errors import VbiInputError
 from ..integrate import ScanRungeKutta
 from ._contact_model import deck_reactions, is_profile, wheel_contact_parts, wheel_tangential_forces
-from ._field import CoupledAux, _rail_inputs
+from ._field import CoupledAux, _add_wheelset_blocks, _rail_inputs, wheel_rate
 from ._loop import AbstractField, CoupledField, Run, RunCarry, StepGrid, drive, quiet_steps, start, start_state
 from ._observers import AbstractObserver
 from ._simulate import (
@@ -101,26 +101,33 @@ def member_deck(
     nd = DECK_DERIVATIVES
     table, scale = system.rail_table, system.deck_scale
     rc = rail_nodal_contact(table, s_shared * scale, scale, Q, nd)
-    pd = jnp.moveaxis(rc.proj.reshape(rc.proj.shape[:-1] + (B, 2)), -2, 0)  # (b, n, 8, nd, 2, 2)
-    dw = ds[..., dofs.WHEELSET_OF_WHEEL, None, None]  # (b, n, 8, 1, 1)
+    # the series in the projections' own layout [n, wheel, derivative, Y / N, member, column] (the
+    # members' axis inner: read in order), moved to the members' axis first once at the end
+    pd = rc.proj.reshape(rc.proj.shape[:-1] + (B, 2))  # (n, 8, nd, 2, b, 2)
+
+    def per_wheel(x):  # (b, n, 4) per wheelset -> (n, 8, 1, b, 1) per wheel, in the projections' layout
+        return jnp.moveaxis(x[..., dofs.WHEELSET_OF_WHEEL], 0, -1)[:, :, None, :, None]
+
+    dw = per_wheel(ds)
 
     def taylor(d):  # sum_k ds^k / k! r^(d + k), by Horner's rule
-        acc = pd[:, :, :, nd - 1]
+        acc = pd[:, :, nd - 1]
         for j in range(nd - 1, d, -1):
-            acc = pd[:, :, :, j - 1] + (dw / (j - d)) * acc
+            acc = pd[:, :, j - 1] + (dw / (j - d)) * acc
         return acc
 
-    proj = jnp.stack([taylor(0), taylor(1), taylor(2)], axis=3)  # (b, n, 8, 3, 2, 2)
+    proj = jnp.stack([taylor(0), taylor(1), taylor(2)], axis=2)  # (n, 8, 3, 2, b, 2)
     node_s, jump = rail_node_jumps(table, s_shared * scale, scale, Q)
     d_sh = s_shared - node_s / scale  # (n, 4): the shared position past its nearest node (track, m)
     d_b = d_sh + ds  # (b, n, 4): each member's wheelsets past it
-    side = jnp.where((d_b > 0.0) != (d_sh > 0.0), jnp.sign(d_b), 0.0)[..., dofs.WHEELSET_OF_WHEEL, None, None]
-    db = d_b[..., dofs.WHEELSET_OF_WHEEL, None, None]  # (b, n, 8, 1, 1)
-    jb = side[:, :, :, None] * jnp.moveaxis(jump.reshape(jump.shape[:-1] + (B, 2)), -2, 0)  # (b, n, 8, 3, 2, 2)
-    j1, j2, j3 = jb[:, :, :, 0], jb[:, :, :, 1], jb[:, :, :, 2]
+    side = per_wheel(jnp.where((d_b > 0.0) != (d_sh > 0.0), jnp.sign(d_b), 0.0))
+    db = per_wheel(d_b)
+    jb = side[:, :, None] * jump.reshape(jump.shape[:-1] + (B, 2))  # (n, 8, 3, 2, b, 2)
+    j1, j2, j3 = jb[:, :, 0], jb[:, :, 1], jb[:, :, 2]
     proj = proj + jnp.stack(
-        [db * (j1 + db * (0.5 * j2 + db * j3 / 6.0)), j1 + db * (j2 + 0.5 * db * j3), j2 + db * j3], axis=3
+        [db * (j1 + db * (0.5 * j2 + db * j3 / 6.0)), j1 + db * (j2 + 0.5 * db * j3), j2 + db * j3], axis=2
     )
+    proj = jnp.moveaxis(proj, 4, 0)  # (b, n, 8, 3, 2, 2)
     return rc, proj
 
 
@@ -159,10 +166,10 @@ def shared_accelerations(
     parts = jax.vmap(jax.vmap(lambda q, qd, rail: wheel_contact_parts(params, tr, q, qd, rail, V)))
     cols, gap, rate_rail, bias = parts(qv, qvd, rails)
     d = alg.increments(cols)  # (b, n, 8, 3): W's varying entries (irregularity and deck slope, roll, arm)
-    rate = jnp.sum(cols * qvd[:, :, rows], axis=-1) + rate_rail
+    rate = wheel_rate(cols, qvd[:, :, rows]) + rate_rail
 
-    G_v = alg.schur_blocks(d)  # (b, n, 8, 8)
-    G_v0 = alg.schur_blocks(jnp.mean(d, axis=0))  # the batch's nominal blocks (the member's own for a batch of one)
+    G_v = alg.wheelset_blocks(d)  # (b, n, 4, 2, 2): W^T M^-1 W is block diagonal per wheelset
+    G_v0 = alg.wheelset_blocks(jnp.mean(d, axis=0))  # the batch's nominal blocks (the member's own for a batch of one)
     dG = G_v - G_v0
     agf = jax.vmap(
         lambda a: jax.vmap(lambda s: body_frame_ground_acceleration(params, tr, s, a, system.heading_reference_s))(arc)
@@ -189,21 +196,24 @@ def shared_accelerations(
     WB = wb_rows(VR[:, :, 0]).reshape(n * N_WHEELS, m)  # (8n, m), shared
     WB1 = wb_rows(VR[:, :, 1]).reshape(n * N_WHEELS, m)  # its slope (1/m)
     VRf = jnp.moveaxis(VR, 2, 0).reshape(2 * n * N_WHEELS * 3, m)  # rows (value/slope, n, w, side, Y/N/T)
-    WB1Y = jnp.concatenate([WB1, VR[:, :, 0, :, 0].reshape(n * N_WHEELS, m)])  # (16n, m): W_B's slope, the Y rows
+    # the lateral rows of a wheelset's two rails are equal to rounding (both lie in the canted track plane of
+    # a rigid deck section: -cos(a) h + sin(a) l is the same at both), so the left rail's serve the pair
+    WB1Y = jnp.concatenate([WB1, VR[:, :, 0, 0, 0].reshape(n * 4, m)])  # (12n, m): W_B's slope, the Y rows
     dsw = ds[..., 0, 0].reshape(B, -1)  # (b, 8n): each wheel's distance from the shared position (m)
     # member b's W_B = WB + diag(ds_b) WB1 + diag(dslope_b) Y (first order in both); G_b = G0 +
     # blockdiag(dG_v) + (W_B W_B^T - WB WB^T)
     F_B0 = -2.0 * modal.zeta * modal.omega * qbd - modal.omega**2 * qb - ag @ modal.participation.T
-    iv = jnp.arange(n)
-    G0 = (WB @ WB.T).reshape(n, N_WHEELS, n, N_WHEELS).at[iv, :, iv, :].add(G_v0).reshape(n * N_WHEELS, -1)
+    G0 = _add_wheelset_blocks(WB @ WB.T, G_v0)
     cho = jax.scipy.linalg.cho_factor(G0)
 
     def wb_t_increment(y):  # (W_B - WB)^T y per member (b, m)
-        return jnp.concatenate([dsw * y, dslope * y], axis=1) @ WB1Y
+        sy = dslope * y
+        return jnp.concatenate([dsw * y, sy[:, 0::2] + sy[:, 1::2]], axis=1) @ WB1Y
 
     def wb_increment(u):  # (W_B - WB) u per member (b, 8n)
         v = u @ WB1Y.T
-        return dsw * v[:, : n * N_WHEELS] + dslope * v[:, n * N_WHEELS :]
+        vy = v[:, n * N_WHEELS :, None]
+        return dsw * v[:, : n * N_WHEELS] + dslope * jnp.concatenate([vy, vy], axis=-1).reshape(B, -1)
 
     def wb_t(y):  # W_B^T y per member (b, m)
         return y @ WB + wb_t_increment(y)
@@ -217,9 +227,7 @@ def shared_accelerations(
             # (W_B W_B^T - WB WB^T) y without forming WB WB^T y: E (W_B^T y) + WB (E^T y), E = W_B - WB
             du = wb_t_increment(y)
             corr = (
-                jnp.einsum("bnij,bnj->bni", dG, y.reshape(B, n, N_WHEELS)).reshape(B, -1)
-                + wb_increment(y @ WB + du)
-                + du @ WB.T
+                wheelset_product(dG, y.reshape(B, n, N_WHEELS)).reshape(B, -1) + wb_increment(y @ WB + du) + du @ WB.T
             )
             y = jax.scipy.linalg.cho_solve(cho, (rhs - corr).T).T
         return y

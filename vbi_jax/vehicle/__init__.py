@@ -39,11 +39,13 @@ from ._kinematics import global_to_frame as global_to_frame
 from ._kinematics import relative_frame as relative_frame
 from ._linear import ContactAlgebra as ContactAlgebra
 from ._linear import LinearVehicle as LinearVehicle
+from ._linear import block_diagonal as block_diagonal
 from ._linear import contact_algebra as contact_algebra
 from ._linear import linear_body_forces as linear_body_forces
 from ._linear import linearise_vehicle as linearise_vehicle
 from ._linear import linearised_steady_curving as linearised_steady_curving
 from ._linear import steady_state_linear as steady_state_linear
+from ._linear import wheelset_product as wheelset_product
 from ._profile_contact import ProfileContact as ProfileContact
 from ._profile_contact import ProfileTangentialForces as ProfileTangentialForces
 from ._profile_contact import profile_contact as profile_contact

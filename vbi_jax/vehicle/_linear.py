@@ -171,28 +171,32 @@ class ContactAlgebra(eqx.Module):
         W^T M^-1 W = A + sum_j (B_j diag(d_j) + diag(d_j) B_j^T) + sum_jl diag(d_j) C_jl diag(d_l),
 
     with P0 = M^-1 W0, P_j = M^-1 E_j, A = W0^T P0, B_j = W0^T P_j, C_jl = E_j^T P_l (units of M^-1).
+    M is block diagonal per body (paper Eq. 8, `vehicle_mass_matrix`) and a wheel's column of W has entries
+    only at its wheelset's DOFs, so W^T M^-1 W is block diagonal per wheelset: A, B_j and C_jl are kept as
+    their four 2 x 2 wheelset blocks (the other entries are zero).
 
     - `w0` (38, 8): W0 (m/m, m/rad); `w0_varying` (3, 8): W0's entries at the varying DOFs, [j, k];
     - `p0` (38, 8); `p1` (3, 4, 38): P_j's columns per wheelset (the two wheels of a wheelset load the same
-      DOFs), [j, w, :]; `a` (8, 8); `b` (3, 8, 8): B_j; `c` (3, 3, 8, 8): C_jl;
+      DOFs), [j, w, :]; `a` (4, 2, 2), `b` (3, 4, 2, 2), `c` (3, 3, 4, 2, 2): the wheelset blocks of A, B_j
+      and C_jl, [..., w, side, side];
     - `mi_wheel` (38, 8, 5): M^-1's columns at each wheel's wheelset DOFs (`WHEEL_ROWS`): the creep and
       flange forces act there;
     - `acc_ref` (38,): M^-1 F_s (m/s^2, rad/s^2);
     - `body_map` (97, 38): the linear body forces' accelerations, M^-1 F_body - `acc_ref` =
       [q - q_s, q', a_g (7 x 3, body frames)] @ `body_map` (rows: -(M^-1 K)^T, -(M^-1 C)^T, (M^-1 S)^T).
 
-    The increments d are laid out (..., 3, 8), [j, k], and the products are sums of a few (..., 8, 8)
-    elementwise terms: on batches of small blocks XLA runs those as one fused loop, where contractions
-    (einsum) over the 3 entries become batched dots with transposes, some 5x slower.
+    The increments d are laid out (..., 3, 8), [j, k], and the products are sums of a few elementwise terms
+    on the (..., 4, 2, 2) blocks: on batches of small blocks XLA runs those as one fused loop, where
+    contractions (einsum) over the 3 entries become batched dots with transposes, some 5x slower.
     """
 
     w0: Float[Array, "38 8"]
     w0_varying: Float[Array, "3 8"]
     p0: Float[Array, "38 8"]
     p1: Float[Array, "3 4 38"]
-    a: Float[Array, "8 8"]
-    b: Float[Array, "3 8 8"]
-    c: Float[Array, "3 3 8 8"]
+    a: Float[Array, "4 2 2"]
+    b: Float[Array, "3 4 2 2"]
+    c: Float[Array, "3 3 4 2 2"]
     mi_wheel: Float[Array, "38 8 5"]
     acc_ref: Float[Array, "38"]
     body_map: Float[Array, "97 38"]
@@ -201,14 +205,21 @@ class ContactAlgebra(eqx.Module):
         """d (..., 3, 8), [j, k]: the varying parts of `contact_parts`' columns `cols` (..., 8, 5)."""
         return jnp.swapaxes(cols[..., VARYING_ENTRIES], -1, -2) - self.w0_varying
 
-    def schur_blocks(self, d: Float[Array, "*n 3 8"]) -> Float[Array, "*n 8 8"]:
-        """W^T M^-1 W (..., 8, 8) for the increments `d` (..., 3, 8)."""
+    def wheelset_blocks(self, d: Float[Array, "*n 3 8"]) -> Float[Array, "*n 4 2 2"]:
+        """W^T M^-1 W's wheelset blocks (..., 4, 2, 2), [w, side, side], for the increments `d` (..., 3, 8)."""
+        dw = d.reshape(d.shape[:-1] + (4, 2))  # (..., 3, 4, 2): [j, w, side]
         out = self.a
         for j in range(len(VARYING_ENTRIES)):
             # B_j diag(d_j) + diag(d_j) (B_j^T + sum_l C_jl diag(d_l))
-            right = self.b[j].T + sum(self.c[j, l] * d[..., l, None, :] for l in range(len(VARYING_ENTRIES)))
-            out = out + self.b[j] * d[..., j, None, :] + d[..., j, :, None] * right
+            right = jnp.swapaxes(self.b[j], -1, -2) + sum(
+                self.c[j, l] * dw[..., l, :, None, :] for l in range(len(VARYING_ENTRIES))
+            )
+            out = out + self.b[j] * dw[..., j, :, None, :] + dw[..., j, :, :, None] * right
         return out
+
+    def schur_blocks(self, d: Float[Array, "*n 3 8"]) -> Float[Array, "*n 8 8"]:
+        """W^T M^-1 W (..., 8, 8) for the increments `d` (..., 3, 8): `wheelset_blocks` on the diagonal."""
+        return block_diagonal(self.wheelset_blocks(d))
 
     def transpose_product(self, X: Float[Array, "*n 38"], d: Float[Array, "*n 3 8"]) -> Float[Array, "*n 8"]:
         """W^T X (..., 8) for vectors X (..., 38) and the increments `d`."""
@@ -221,6 +232,18 @@ class ContactAlgebra(eqx.Module):
         per_wheelset = (dl[..., 0::2] + dl[..., 1::2]).reshape(lam.shape[:-1] + (-1,))  # (..., 12): [j, w]
         p = jnp.concatenate([self.p0.T, self.p1.reshape(-1, N_DOF)], axis=0)  # (20, 38)
         return jnp.concatenate([lam, per_wheelset], axis=-1) @ p
+
+
+def block_diagonal(blocks: Float[Array, "*n 4 2 2"]) -> Float[Array, "*n 8 8"]:
+    """The (..., 8, 8) matrices with the wheelset blocks `blocks` (..., 4, 2, 2) on their diagonal."""
+    eye = jnp.eye(4)[:, None, :, None]  # [w, side, v, side]
+    return (blocks[..., :, :, None, :] * eye).reshape(blocks.shape[:-3] + (N_WHEELS, N_WHEELS))
+
+
+def wheelset_product(blocks: Float[Array, "*n 4 2 2"], y: Float[Array, "*n 8"]) -> Float[Array, "*n 8"]:
+    """The block-diagonal matrices of the wheelset blocks `blocks` (..., 4, 2, 2) times `y` (..., 8)."""
+    yw = y.reshape(y.shape[:-1] + (4, 1, 2))
+    return jnp.sum(blocks * yw, axis=-1).reshape(y.shape)
 
 
 #: the entries of W_N that vary (`contact_parts`): the x, y and phi columns of `WHEEL_ROWS`
@@ -255,13 +278,20 @@ def contact_algebra(lin: LinearVehicle, params: VehicleParameters, track) -> Con
         w0_varying=cols0[:, VARYING_ENTRIES].T,
         p0=p0,
         p1=p1[:, ::2],
-        a=w0.T @ p0,
-        b=jnp.swapaxes(p0[vr], -1, -2),
-        c=Mi[vr[:, None, :, None], vr[None, :, None, :]],  # [j, l, k, i]: M^-1 at (row_j(k), row_l(i))
+        a=_wheelset_diagonal(w0.T @ p0),
+        b=_wheelset_diagonal(jnp.swapaxes(p0[vr], -1, -2)),
+        c=_wheelset_diagonal(Mi[vr[:, None, :, None], vr[None, :, None, :]]),  # M^-1 at (row_j(k), row_l(i))
         mi_wheel=Mi[:, rows],
         acc_ref=Mi @ lin.force_ref,
         body_map=body_map,
     )
+
+
+def _wheelset_diagonal(x: Float[Array, "*j 8 8"]) -> Float[Array, "*j 4 2 2"]:
+    """The four 2 x 2 wheelset blocks on the diagonal of (..., 8, 8) matrices."""
+    xw = x.reshape(x.shape[:-2] + (4, 2, 4, 2))
+    w = jnp.arange(4)
+    return jnp.moveaxis(xw[..., w, :, w, :], 0, -3)
 
 
 def profile_centred_columns(params: VehicleParameters, track) -> Float[Array, "8 5"]:
@@ -283,6 +313,7 @@ def profile_centred_columns(params: VehicleParameters, track) -> Float[Array, "8
 __all__ = [
     "ContactAlgebra",
     "LinearVehicle",
+    "block_diagonal",
     "contact_algebra",
     "body_frame_ground_acceleration",
     "linear_body_forces",
@@ -290,4 +321,5 @@ __all__ = [
     "linearised_steady_curving",
     "profile_centred_columns",
     "steady_state_linear",
+    "wheelset_product",
 ]
