@@ -1,6 +1,6 @@
 """A campaign in a pool of worker processes on a persistent compilation cache: each program written to the
-cache once (one key per program), the results equal to the chunks run in this process; and the same pool
-without a cache."""
+cache once (one key per program), the results of a cold and a warm pool equal to the chunks run in this
+process; and a pool without a cache, its rows run again as tasks of their own."""
 
 import jax
 import numpy as np
@@ -50,33 +50,35 @@ def _peaks(df):
     return df.sort_values("scenario_id")[["derailment_v1", "offload_v1", "car_acc_lateral_v1"]].to_numpy(float)
 
 
-def test_a_pool_writes_each_program_once_and_gives_the_in_process_results(tiny, cache_dir):
+def test_a_pool_writes_each_program_once_and_a_warm_pool_gives_the_in_process_results(tiny, cache_dir):
     cfg = load_config(tiny / "campaign.toml")
-    pooled = run_campaign(cfg, tiny / "pooled", progress=False, workers=2)
-    entries = sorted(p.name.rsplit("-", 2)[0] for p in cache_dir.iterdir() if p.name.endswith("-cache"))
+    cold = run_campaign(cfg, tiny / "cold", progress=False, workers=2)  # the compile phase writes the programs
     # the shared batch and the exact path: each under one key (the workers' programs are the same)
+    entries = sorted(p.name.rsplit("-", 2)[0] for p in cache_dir.iterdir() if p.name.endswith("-cache"))
     assert entries.count("jit_shared_production_run") == 1
     assert entries.count("jit__run_sequential") == 1
-    here = run_campaign(cfg, tiny / "here", progress=False, workers=1)
-    np.testing.assert_allclose(_peaks(pooled), _peaks(here), rtol=1e-9)
-    assert pooled.attrs["throughput"]["workers"] == 2 and pooled.attrs["throughput"]["n_scenarios"] == 9
-
-
-def test_a_pool_without_a_persistent_cache_runs(tiny, no_cache):
-    df = run_campaign(load_config(tiny / "campaign.toml"), tiny / "no_cache", progress=False, workers=2)
-    here = run_campaign(load_config(tiny / "campaign.toml"), tiny / "no_cache_here", progress=False, workers=1)
-    assert len(df) == 9 and (df["status"] == 0).all()
-    np.testing.assert_allclose(_peaks(df), _peaks(here), rtol=1e-9)
-
-
-def test_a_warm_pool_builds_the_programs_in_every_worker_and_gives_the_same_results(tiny, cache_dir):
-    cfg = load_config(tiny / "campaign.toml")
-    run_campaign(cfg, tiny / "cold", progress=False, workers=2)  # the compile phase writes the programs
     warm = run_campaign(cfg, tiny / "warm", progress=False, workers=2)  # every worker loads them first
     entries = sorted(p.name.rsplit("-", 2)[0] for p in cache_dir.iterdir() if p.name.endswith("-cache"))
     assert entries.count("jit_shared_production_run") == 1 and entries.count("jit__run_sequential") == 1
-    here = run_campaign(cfg, tiny / "warm_here", progress=False, workers=1)
+    here = run_campaign(cfg, tiny / "here", progress=False, workers=1)
+    np.testing.assert_allclose(_peaks(cold), _peaks(here), rtol=1e-9)
     np.testing.assert_allclose(_peaks(warm), _peaks(here), rtol=1e-9)
+    assert cold.attrs["throughput"]["workers"] == 2 and cold.attrs["throughput"]["n_scenarios"] == 9
+
+
+def test_a_pool_without_a_persistent_cache_runs_its_rows_again_as_tasks_of_their_own(tiny, no_cache):
+    # a drift tolerance no run meets: every row of the shared batches runs again on the exact path, in the
+    # pool as tasks of their own (split over the workers), in this process inside its chunk
+    cfg = load_config(tiny / "campaign.toml")
+    pooled = run_campaign(cfg, tiny / "again_pooled", progress=False, workers=2, drift_tolerance=1e-12)
+    here = run_campaign(cfg, tiny / "again_here", progress=False, workers=1, drift_tolerance=1e-12)
+    a, b = pooled.sort_values("scenario_id"), here.sort_values("scenario_id")
+    assert len(a) == 9
+    np.testing.assert_allclose(_peaks(a), _peaks(b), rtol=1e-9)
+    assert (a["status"].to_numpy() == b["status"].to_numpy()).all()
+    shared = a["speed_kmh"].to_numpy() == 120.0  # the rows of the shared batches
+    assert np.all(a["schedule_run_again"].to_numpy()[shared] == 1.0)
+    np.testing.assert_array_equal(a["schedule_offset_m"].to_numpy(), b["schedule_offset_m"].to_numpy())
 
 
 class _FakeFuture:
@@ -144,20 +146,6 @@ def test_the_programs_key_follows_the_package_source(tmp_path):
     (tmp_path / "pkg" / "notes.txt").write_text("not a source")
     source_fingerprint.cache_clear()
     assert source_fingerprint(tmp_path / "pkg") == first  # only the Python sources count
-
-
-def test_rows_run_again_as_tasks_of_their_own_give_the_in_process_results(tiny, cache_dir):
-    # a drift tolerance no run meets: every row of the shared batches runs again on the exact path, in the
-    # pool as tasks of their own (split over the workers), in this process inside its chunk
-    cfg = load_config(tiny / "campaign.toml")
-    pooled = run_campaign(cfg, tiny / "again_pooled", progress=False, workers=2, drift_tolerance=1e-12)
-    here = run_campaign(cfg, tiny / "again_here", progress=False, workers=1, drift_tolerance=1e-12)
-    a, b = pooled.sort_values("scenario_id"), here.sort_values("scenario_id")
-    np.testing.assert_allclose(_peaks(a), _peaks(b), rtol=1e-9)
-    assert (a["status"].to_numpy() == b["status"].to_numpy()).all()
-    shared = a["speed_kmh"].to_numpy() == 120.0  # the rows of the shared batches
-    assert np.all(a["schedule_run_again"].to_numpy()[shared] == 1.0)
-    np.testing.assert_array_equal(a["schedule_offset_m"].to_numpy(), b["schedule_offset_m"].to_numpy())
 
 
 def test_a_chunks_reruns_go_before_the_next_chunk_and_are_merged_into_it():
