@@ -54,6 +54,25 @@ def test_nodal_rail_equals_the_fitted_table(case):
             assert float(jnp.max(jnp.abs(a - b))) <= 1e-12 * float(jnp.max(jnp.abs(b))), (k, cmp)
 
 
+def test_a_wheelsets_two_rails_have_equal_lateral_modal_vectors(case):
+    # both rails lie in the canted track plane of a rigid deck section, so a section's rotation about the deck
+    # axis moves them alike in that plane: the shared batch's roll correction uses one rail's lateral rows for
+    # the pair (`shared_accelerations`); their vertical (N) rows differ by the rotation times the gauge
+    from vbi_jax.coupled._rail import rail_nodal_contact
+
+    system = case[0]
+    assert float(abs(system.track.cant)) > 0.05 and float(abs(system.track.curvature)) > 0.0
+    L, c = float(system.track_deck_length), system.deck_scale
+    sw = jnp.linspace(1.0, L - 1.0, 4 * 101).reshape(101, 4)
+    rc = rail_nodal_contact(system.rail_table, sw * c, c, jnp.eye(system.n_modes), 3)
+    weights = jnp.stack([rc.value_weights, rc.slope_weights], 2)  # (n, 4, value / slope, side, Y / N / T, 14)
+    vr = jnp.einsum("nwvscj,nwjm->nwvscm", weights, rc.rows)
+    for v in range(2):  # the value and its slope
+        y, z = vr[:, :, v, :, 0], vr[:, :, v, :, 1]
+        assert float(jnp.max(jnp.abs(y[:, :, 0] - y[:, :, 1]))) <= 1e-12 * float(jnp.max(jnp.abs(y)))
+        assert float(jnp.max(jnp.abs(z[:, :, 0] - z[:, :, 1]))) > 1e-3 * float(jnp.max(jnp.abs(z)))
+
+
 def test_precomputed_algebra_equals_the_algebra_formed_in_the_field(case):
     system, linear, motion = case
     y0 = initial_state(system, linear)

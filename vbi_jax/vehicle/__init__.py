@@ -39,7 +39,6 @@ from ._kinematics import global_to_frame as global_to_frame
 from ._kinematics import relative_frame as relative_frame
 from ._linear import ContactAlgebra as ContactAlgebra
 from ._linear import LinearVehicle as LinearVehicle
-from ._linear import block_diagonal as block_diagonal
 from ._linear import contact_algebra as contact_algebra
 from ._linear import linear_body_forces as linear_body_forces
 from ._linear import linearise_vehicle as linearise_vehicle

@@ -313,7 +313,6 @@ def profile_centred_columns(params: VehicleParameters, track) -> Float[Array, "8
 __all__ = [
     "ContactAlgebra",
     "LinearVehicle",
-    "block_diagonal",
     "contact_algebra",
     "body_frame_ground_acceleration",
     "linear_body_forces",
