@@ -192,7 +192,8 @@ def coupled_accelerations(
 
 def wheel_rate(cols: Float[Array, "*n 8 5"], qd_w: Float[Array, "*n 8 5"]) -> Float[Array, "*n 8"]:
     """W_N^T q' at each wheel (..., 8) from its entries `cols` and its wheelset's rates `qd_w` (..., 8, 5): the
-    five products summed in one elementwise loop (as a reduction XLA's CPU runs it some 8x slower)."""
+    five products summed in one elementwise loop (as a reduction over 5 XLA's CPU made it a library call of
+    its own: 43 us of a shared batch of 32's 1100 us)."""
     return sum(cols[..., a] * qd_w[..., a] for a in range(cols.shape[-1]))
 
 
