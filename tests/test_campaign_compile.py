@@ -9,6 +9,7 @@ import pytest
 
 from helpers import tiny_campaign_toml
 
+from vbi_jax._traces import TRACE_FOLDER
 from vbi_jax.campaign import load_config, run_campaign
 
 
@@ -50,16 +51,35 @@ def _peaks(df):
     return df.sort_values("scenario_id")[["derailment_v1", "offload_v1", "car_acc_lateral_v1"]].to_numpy(float)
 
 
+#: the traces a shared-mode campaign keeps (`vbi_jax._traces`): its two programs, the linearisation, the
+#: steady-curving check and the earthquake-free carry's shape
+_PROGRAM_TRACES = [
+    "prefix_start",
+    "run_sequential",
+    "shared_production_run",
+    "steady_wheel_forces",
+    "vehicle_linearisation",
+]
+
+
+def _traces_kept(cache_dir) -> list[str]:
+    return sorted(p.name.rsplit("-", 1)[0] for p in (cache_dir / TRACE_FOLDER).glob("*.pkl"))
+
+
 def test_a_pool_writes_each_program_once_and_a_warm_pool_gives_the_in_process_results(tiny, cache_dir):
     cfg = load_config(tiny / "campaign.toml")
     cold = run_campaign(cfg, tiny / "cold", progress=False, workers=2)  # the compile phase writes the programs
     # the shared batch and the exact path: each under one key (the workers' programs are the same)
     entries = sorted(p.name.rsplit("-", 2)[0] for p in cache_dir.iterdir() if p.name.endswith("-cache"))
     assert entries.count("jit_shared_production_run") == 1
-    assert entries.count("jit__run_sequential") == 1
+    assert entries.count("jit_run_sequential") == 1
+    # their traces kept beside the cache (`vbi_jax._traces`): the programs, the linearisation, the steady
+    # check and the prefix's shape, each once
+    assert _traces_kept(cache_dir) == _PROGRAM_TRACES
     warm = run_campaign(cfg, tiny / "warm", progress=False, workers=2)  # every worker loads them first
     entries = sorted(p.name.rsplit("-", 2)[0] for p in cache_dir.iterdir() if p.name.endswith("-cache"))
-    assert entries.count("jit_shared_production_run") == 1 and entries.count("jit__run_sequential") == 1
+    assert entries.count("jit_shared_production_run") == 1 and entries.count("jit_run_sequential") == 1
+    assert _traces_kept(cache_dir) == _PROGRAM_TRACES  # loaded, not traced again
     here = run_campaign(cfg, tiny / "here", progress=False, workers=1)
     np.testing.assert_allclose(_peaks(cold), _peaks(here), rtol=1e-9)
     np.testing.assert_allclose(_peaks(warm), _peaks(here), rtol=1e-9)
@@ -131,7 +151,7 @@ def test_the_programs_are_built_once_per_worker_on_a_warm_cache_and_once_each_on
 
 def test_the_programs_key_follows_the_package_source(tmp_path):
     # changed code traces other programs: a campaign after an edit or an upgrade compiles them once again
-    from vbi_jax.campaign._run import source_fingerprint
+    from vbi_jax._traces import source_fingerprint
 
     (tmp_path / "pkg" / "sub").mkdir(parents=True)
     (tmp_path / "pkg" / "a.py").write_text("x = 1\n")

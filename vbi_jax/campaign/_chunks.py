@@ -23,6 +23,7 @@ import pandas as pd
 
 from .._errors import VbiInputError
 from .._status import Status, status_text
+from .._traces import cached_call, cached_compile
 from ..coupled import PeakWindow, SimulationResult, StepGrid, default_time_step, jitted_linearisation
 from ..coupled import run_en14363_setup, step_count
 from ..integrate import ScanRungeKutta
@@ -375,11 +376,14 @@ def compile_chunk_program(
             share_prefix,
             prefixes,
         )
-        shared_production_run.lower(*args, **kwargs).compile()
+        cached_compile("shared_production_run", shared_production_run, *args, **kwargs)
         return True
     exact_mode = "sequential" if mode == "shared" else mode
     run, args = _exact_call(sub, systems, motions, inputs, drift_tolerance, batch, exact_mode, share_prefix)
-    run.lower(*args).compile()
+    if run is _run_sequential:
+        cached_compile("run_sequential", run, *args)
+    else:
+        run.lower(*args).compile()
     return True
 
 
@@ -445,6 +449,8 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
     """The exact production path over rows `sub` (their systems and motions): one vmapped batch (`"vmap"`)
     or one scenario after the other with shared earthquake-free runs (otherwise), padded to `batch`."""
     program, args = _exact_call(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix)
+    if program is _run_sequential:  # one device: its trace kept across processes (vmapped batches may be sharded)
+        return _simulation(cached_call("run_sequential", program, *args), len(sub))
     return _simulation(program(*args), len(sub))
 
 
@@ -521,7 +527,7 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
     That run continues the one an earlier batch of the group left in `prefixes` (a `PrefixCache`). The rows'
     `run_again`: whether the schedule does not fit them (`schedule_misfit`)."""
     args, kwargs, key = _shared_call(sub, system, motions, inputs, drift_tolerance, batch, share_prefix, prefixes)
-    res, off, pre = shared_production_run(*args, **kwargs)
+    res, off, pre = cached_call("shared_production_run", shared_production_run, *args, **kwargs)
     prefixes.keep(key, jax.tree_util.tree_map(np.asarray, pre))
     offset = np.asarray(off)[: len(sub)]
     sim = _simulation(_summary(res), len(sub), schedule_offset=offset)

@@ -26,6 +26,7 @@ import pandas as pd
 
 from .._errors import VbiInputError
 from .._progress import Stage, last_time, record_time
+from .._traces import source_fingerprint
 from ..scenario import MODES, SYNTHETIC, InputCache, write_case_record
 from ._chunks import CHUNK_PROGRAMS, CampaignInputs, PrefixCache, prepare, run_chunk
 from ._config import CampaignConfig, as_config
@@ -485,22 +486,6 @@ def _programs_key(shape: str, inputs: CampaignInputs) -> str:
         source_fingerprint(Path(__file__).resolve().parent.parent),
     )
     return hashlib.sha1(repr(what).encode()).hexdigest()[:12]
-
-
-@functools.cache
-def source_fingerprint(root: Path) -> str:
-    """A digest of the Python sources under `root` (their paths relative to it and their bytes).
-
-    Arguments:
-        root: a package's folder.
-
-    Returns:
-        The SHA-1 digest, hexadecimal (the same files give the same digest on every machine).
-    """
-    digest = hashlib.sha1()
-    for f in sorted(root.rglob("*.py")):
-        digest.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
-    return digest.hexdigest()
 
 
 def _shape_key(cfg, batch, mode, workers) -> tuple[str, str]:

@@ -45,6 +45,7 @@ from ..vehicle import LinearVehicle, N_WHEELS, body_frame_ground_acceleration, v
 from ..vehicle import ContactForces, contact_algebra, dofs, wheelset_product
 from ._rail import rail_node_jumps, rail_nodal_contact
 from .._errors import VbiInputError
+from .._traces import cached_eval_shape
 from ..integrate import ScanRungeKutta
 from ._contact_model import deck_reactions, is_profile, wheel_contact_parts, wheel_tangential_forces
 from ._field import CoupledAux, _add_wheelset_blocks, _rail_inputs, wheel_rate
@@ -393,21 +394,32 @@ def shared_production_run(
     return res, offset
 
 
+def _prefix_start(system, linear, t0, dt, solver, t_stop, drift_tolerance, en14363, window) -> RunCarry:
+    """The earthquake-free run's start carry (what `prefix_placeholder` takes the shape of)."""
+    observers = production_observers(system, t_stop, en14363, drift_tolerance, window)
+    alone = Run(CoupledField(system, None, linear), t0, dt, solver)
+    return start(alone, observers, start_state(system, linear, None))
+
+
 def prefix_placeholder(
     system, linear, grid: StepGrid, solver, *, t_stop, drift_tolerance=1e-5, en14363=None, window=PeakWindow()
 ) -> RunCarry:
     """A `prefix` for `shared_production_run` that it ignores (its step count is the largest integer): the
     shape of the earthquake-free carry (its observers those of `window`, `production_observers`), as NumPy
-    zeros (traced, not compiled)."""
-
-    def begin(system, linear, t0, dt, t_stop, drift_tolerance):
-        observers = production_observers(system, t_stop, en14363, drift_tolerance, window)
-        alone = Run(CoupledField(system, None, linear), t0, dt, solver)
-        return start(alone, observers, start_state(system, linear, None))
-
-    args = (system, linear, grid.t0, grid.dt, jnp.asarray(t_stop), jnp.asarray(drift_tolerance))
-    dyn, static = eqx.partition(args, eqx.is_array)
-    shape = jax.eval_shape(lambda d: begin(*eqx.combine(d, static)), dyn)
+    zeros (traced, not compiled; the trace kept across processes, `vbi_jax._traces.cached_eval_shape`)."""
+    shape = cached_eval_shape(
+        "prefix_start",
+        _prefix_start,
+        system,
+        linear,
+        grid.t0,
+        grid.dt,
+        solver,
+        jnp.asarray(t_stop),
+        jnp.asarray(drift_tolerance),
+        en14363,
+        window,
+    )
     out = jax.tree_util.tree_map(lambda x: np.zeros(x.shape, x.dtype), shape)
     return eqx.tree_at(lambda c: c.k, out, np.asarray(np.iinfo(out.k.dtype).max, out.k.dtype))
 

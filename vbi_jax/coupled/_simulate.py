@@ -28,6 +28,7 @@ from jaxtyping import Array, Float, Int
 
 from .._errors import VbiInputError, check_positive
 from .._status import run_status
+from .._traces import cached_call
 from ..bridge import deck_point_modes
 from ..ground import GroundMotion
 from ..integrate import ScanRungeKutta
@@ -108,23 +109,16 @@ def deck_watch(system: CoupledSystem):
 #: emitters compile the paper case's linearisation in half the time and run it about as fast, equal to
 #: round-off (XLA's optimisation level 0 would compile it faster still but run it several times slower)
 _LINEARISATION_CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
-_LINEARISATION_COMPILED: dict = {}
 
 
 def jitted_linearisation(system: CoupledSystem) -> LinearVehicle:
     """`vehicle_linearisation(system)` compiled once per shape and process (with `_LINEARISATION_CPU_OPTIONS`
-    on the CPU) and shared by every run that needs it; inside a traced function it is traced inline."""
-    dyn, static = eqx.partition(system, eqx.is_array)
-    leaves, treedef = jax.tree_util.tree_flatten(dyn)
-    if any(isinstance(x, jax.core.Tracer) for x in leaves):
+    on the CPU), its trace kept across processes (`vbi_jax._traces.cached_call`), and shared by every run
+    that needs it; inside a traced function it is traced inline."""
+    if any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(system)):
         return vehicle_linearisation(system)
-    key = (treedef, tuple((x.shape, x.dtype) for x in leaves), static, jax.default_backend())
-    compiled = _LINEARISATION_COMPILED.get(key)
-    if compiled is None:
-        options = _LINEARISATION_CPU_OPTIONS if jax.default_backend() == "cpu" else {}
-        lowered = jax.jit(lambda d: vehicle_linearisation(eqx.combine(d, static))).lower(dyn)
-        compiled = _LINEARISATION_COMPILED[key] = lowered.compile(compiler_options=options)
-    return compiled(dyn)
+    options = _LINEARISATION_CPU_OPTIONS if jax.default_backend() == "cpu" else None
+    return cached_call("vehicle_linearisation", vehicle_linearisation, system, compiler_options=options)
 
 
 def run_en14363_setup(

@@ -21,6 +21,7 @@ import pandas as pd
 
 from .._constants import GRAVITY
 from .._errors import VbiInputError
+from .._traces import cached_call
 from ..bridge import BridgeSpec
 from ..metrics import SafetyLimits, derailment_factor, offload_factor
 from ..track import Track
@@ -128,7 +129,8 @@ def steady_curving(case, speeds_kmh, *, track=None, vehicle=None, limits: Safety
     speeds = kmh / 3.6
     # padded to a multiple of 8 speeds (the last repeated): few distinct programs over many campaigns
     padded = np.concatenate([speeds, np.full(-len(speeds) % 8, speeds[-1])])
-    Q, P = (np.asarray(x)[: len(speeds)] for x in _steady_wheel_forces(vehicle, track, jnp.asarray(padded)))
+    forces = cached_call("steady_wheel_forces", _steady_wheel_forces, vehicle, track, jnp.asarray(padded))
+    Q, P = (np.asarray(x)[: len(speeds)] for x in forces)
     P0 = float(vehicle.nominal_wheel_load)
     qp = np.asarray(derailment_factor(Q, P)).max(axis=1)
     off = np.asarray(offload_factor(P, P0)).max(axis=1)
