@@ -39,6 +39,12 @@ STEADY_COLUMNS = (
 )
 
 
+#: compile options of the steady-curving check on the CPU: XLA's elemental emitters instead of its MLIR fusion
+#: emitters compile it in 9.1-10.0 s instead of 14.1-15.4 s on one core (the paper's vehicle, 8 speeds) and
+#: run it as fast (0.23-0.30 s against 0.25-0.27 s), the same wheel forces
+_STEADY_CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+
+
 @eqx.filter_jit
 def _steady_wheel_forces(vehicle, track, speeds):
     """(Q, P) (n, 8): the lateral and vertical wheel forces (N) of steady curving at each of `speeds` (m/s)."""
@@ -129,7 +135,10 @@ def steady_curving(case, speeds_kmh, *, track=None, vehicle=None, limits: Safety
     speeds = kmh / 3.6
     # padded to a multiple of 8 speeds (the last repeated): few distinct programs over many campaigns
     padded = np.concatenate([speeds, np.full(-len(speeds) % 8, speeds[-1])])
-    forces = cached_call("steady_wheel_forces", _steady_wheel_forces, vehicle, track, jnp.asarray(padded))
+    options = _STEADY_CPU_OPTIONS if jax.default_backend() == "cpu" else None
+    forces = cached_call(
+        "steady_wheel_forces", _steady_wheel_forces, vehicle, track, jnp.asarray(padded), compiler_options=options
+    )
     Q, P = (np.asarray(x)[: len(speeds)] for x in forces)
     P0 = float(vehicle.nominal_wheel_load)
     qp = np.asarray(derailment_factor(Q, P)).max(axis=1)
