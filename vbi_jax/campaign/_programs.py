@@ -112,11 +112,12 @@ def _run_sequential(
 
 
 def _stack(items):
-    """The items' leaves stacked on a leading axis (in NumPy: `jnp.stack` would compile a program for every
-    leaf shape in every worker), each strongly typed: a leaf made from a Python scalar is weakly typed, and the
-    same chunk would otherwise build another program (another persistent-cache key) depending on whether its
-    inputs were read or taken from the `InputCache` (the values are the same)."""
-    return jax.tree_util.tree_map(lambda *x: jnp.asarray(np.stack([np.asarray(v) for v in x])), *items)
+    """The items' leaves stacked on a leading axis (in NumPy, then `jax.device_put`: `jnp.stack` and
+    `jnp.asarray` would compile a program for every leaf shape in every worker), each strongly typed: a leaf
+    made from a Python scalar is weakly typed, and the same chunk would otherwise build another program
+    (another persistent-cache key) depending on whether its inputs were read or taken from the `InputCache`
+    (the values are the same)."""
+    return jax.tree_util.tree_map(lambda *x: jax.device_put(np.stack([np.asarray(v) for v in x])), *items)
 
 
 def _shard(tree, n_dev):

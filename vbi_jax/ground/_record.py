@@ -153,7 +153,8 @@ class GroundMotion(eqx.Module):
             self.vel, self.disp = _integrate(acc, self.dt, self.n_valid)
         else:
             vel, disp = _integrate_numpy(np.asarray(acc), np.asarray(self.dt), int(self.n_valid))
-            self.vel, self.disp = jnp.asarray(vel), jnp.asarray(disp)
+            # device_put, not jnp.asarray: that compiles a program per record length (`lax.stage`)
+            self.vel, self.disp = jax.device_put(vel), jax.device_put(disp)
         self.names = tuple(str(s) for s in names)
         self.sources = tuple(str(s) for s in sources)
         self.label = str(label)

@@ -15,6 +15,7 @@ import math
 from pathlib import Path
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -155,7 +156,7 @@ def scenario_motion(row, setup: ScenarioSetup, cache: InputCache | None = None):
             raw = np.asarray(m.acc)[:, : int(m.n_valid)]
             arias = np.cumsum(raw[0] ** 2 + raw[1] ** 2)
             i0 = int(np.searchsorted(arias, setup.arias_start * arias[-1])) if arias[-1] > 0 else 0
-            cut = GroundMotion(jnp.asarray(raw[:, i0:]), m.dt, 0.0).resample(setup.ground_dt)
+            cut = GroundMotion(jax.device_put(raw[:, i0:]), m.dt, 0.0).resample(setup.ground_dt)
             a = np.zeros((3, n))
             v = np.asarray(cut.acc)[:, : min(n, int(cut.n_valid))]
             a[:, : v.shape[1]] = v
@@ -166,7 +167,7 @@ def scenario_motion(row, setup: ScenarioSetup, cache: InputCache | None = None):
         acc = acc * f
     if acc.shape[1] < n:
         acc = np.pad(acc, ((0, 0), (0, n - acc.shape[1])))
-    m = GroundMotion(jnp.asarray(acc), setup.ground_dt, 0.0)
+    m = GroundMotion(jax.device_put(acc), setup.ground_dt, 0.0)  # device_put: no program per record length
     return m.rotate(math.radians(float(row["incidence_deg"]))).with_arrival(float(row["arrival_time_s"]))
 
 
