@@ -7,8 +7,8 @@ subpackage's public `__init__`:
 - `from ..coupled import simulate` is fine; `from ..coupled._simulate import simulate` (a private module)
   and `from ..coupled import _start` (a private name) are not; `import vbi_jax.coupled._step` is not either;
 - inside its own subpackage a module imports anything (`from ._step import _vector_field`);
-- the top-level infrastructure modules (`_errors`, `_constants`, `_jaxconfig`, `_json`, `_progress`, `_status`,
-  `_traces`) are shared by every subpackage: they may be imported from anywhere, but only their public names
+- the top-level infrastructure modules (`_errors`, `_constants`, `_jaxconfig`, `_json`, `_pool`, `_progress`,
+  `_status`, `_traces`) are shared by every subpackage: they may be imported from anywhere, but only their public names
   (`from .._errors import VbiInputError`, `from .. import _jaxconfig`);
 - no private attribute is read through a name imported from another subpackage (`coupled._simulate`,
   `dofs._body_axis`); dunder attributes (`__wrapped__`) are not private in this sense.
@@ -27,7 +27,7 @@ from pathlib import Path
 PACKAGE = "vbi_jax"
 ROOT = Path(__file__).resolve().parents[1] / PACKAGE
 #: top-level private modules shared by every subpackage (public names only)
-INFRASTRUCTURE = {"_errors", "_constants", "_jaxconfig", "_json", "_progress", "_status", "_traces"}
+INFRASTRUCTURE = {"_errors", "_constants", "_jaxconfig", "_json", "_pool", "_progress", "_status", "_traces"}
 #: files (relative to the package) the rule does not apply to, with the reason in the module docstring
 EXEMPT = {"internal.py"}
 

@@ -97,3 +97,32 @@ def test_the_command_line_compiles_at_llvm_o2_unless_told_otherwise():
             [sys.executable, "-c", code, os.devnull], env=env, capture_output=True, text=True, timeout=120, check=True
         ).stdout.splitlines()
         assert out == [f"2|{want}", "None"], (given, out)
+
+
+def test_a_started_pool_has_imported_the_campaign_and_a_pool_run_campaign_does_not_use_is_closed(tmp_path):
+    import sys
+    import time
+
+    from vbi_jax._errors import VbiInputError
+    from vbi_jax._pool import started_pool
+    from vbi_jax.campaign import run_campaign
+
+    pool = started_pool(2)
+    # each worker's first task imported the code its chunks run, before any chunk was given
+    assert pool.submit(_imported, "vbi_jax.campaign._workers").result(timeout=120)
+    procs = list(pool._processes.values())
+    assert len(procs) == 2 and all(p.is_alive() for p in procs)
+    # a campaign refused before compute (no scenario can run) closes the pool it was given
+    bad = {"campaign": {"name": "bad"}, "scenarios": {"table": [{"record": "no_such_record"}]}}
+    with pytest.raises(VbiInputError):
+        run_campaign(bad, tmp_path / "out", progress=False, workers=2, pool=pool)
+    deadline = time.monotonic() + 30
+    while any(p.is_alive() for p in procs) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(p.is_alive() for p in procs), sys.platform
+
+
+def _imported(name: str) -> bool:
+    import sys
+
+    return name in sys.modules

@@ -96,22 +96,33 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
-    from ..campaign import EXAMPLE_CONFIG, counted_results, default_workers, load_config, run_campaign
-    from ..campaign import throughput_text
-
     if args.example:
+        from ..campaign import EXAMPLE_CONFIG
+
         print(EXAMPLE_CONFIG, end="")
         return 0
     if not args.config:
         raise VbiInputError("expected CONFIG.toml (or --example)", field="config")
-    cfg = load_config(args.config)
-    if args.allow_unsafe:
-        cfg = cfg.updated({"run": {"allow_unsafe": True}})
-    if args.contact is not None:
-        cfg = cfg.updated({"model": {"contact": args.contact}})
-    out = args.out or f"vbi_out/{cfg.campaign.name}"
+    # the worker processes start before this process imports the campaign's code (they import it meanwhile;
+    # `run_campaign` closes them, at once where it does not use them)
+    from .._pool import close_pool, default_workers, started_pool
+
     workers = args.workers if args.workers is not None else default_workers()
+    pool = started_pool(workers) if workers > 1 and not args.scheduler else None
+    try:
+        # the subpackage loads here, not at the top: `vbi-jax --help` imports every verb and stays JAX-free
+        from ..campaign import counted_results, load_config, run_campaign, throughput_text
+
+        cfg = load_config(args.config)
+        if args.allow_unsafe:
+            cfg = cfg.updated({"run": {"allow_unsafe": True}})
+        if args.contact is not None:
+            cfg = cfg.updated({"model": {"contact": args.contact}})
+    except BaseException:
+        if pool is not None:
+            close_pool(pool)
+        raise
+    out = args.out or f"vbi_out/{cfg.campaign.name}"
     try:
         df = run_campaign(
             cfg,
@@ -122,6 +133,7 @@ def run(args) -> int:
             workers=workers,
             mode=args.mode,
             share_prefix=not args.no_prefix_sharing,
+            pool=pool,
         )
     except KeyboardInterrupt:
         done, total = _finished(out)

@@ -37,7 +37,8 @@ from ._plan import check_scenario_speeds, order_for_sharing
 from ..scenario import scenario_problems
 from ._store import CampaignStore
 from ._throughput import CampaignBar, CampaignClock, write_throughput
-from ._workers import compile_worker_program, load_worker_programs, run_worker_chunk, worker_pool, worker_ready
+from .._pool import close_pool, started_pool
+from ._workers import compile_worker_program, load_worker_programs, run_worker_chunk
 
 
 def run_campaign(
@@ -52,6 +53,7 @@ def run_campaign(
     workers: int = 1,
     mode: str | None = None,
     share_prefix: bool = True,
+    pool: cf.ProcessPoolExecutor | None = None,
 ) -> pd.DataFrame:
     """Run (or resume) a campaign into a folder.
 
@@ -79,6 +81,9 @@ def run_campaign(
             on a persistent cache each program is compiled once, by one worker (`_PoolExecutor`).
         mode, share_prefix: as `run_chunk` (default: shared-schedule batches on CPUs, vmapped batches on
             accelerators).
+        pool: a `started_pool(workers)` the caller started (the command line starts it before it imports
+            the campaign's code, so that the workers import it meanwhile): used where this call would start a
+            pool of that size, closed when it returns.
 
     Returns:
         The results table (the finished chunks, sorted by scenario_id). When this call computed chunks, its
@@ -86,6 +91,29 @@ def run_campaign(
         result, scenarios a minute) is in the table's `attrs["throughput"]` and in `out/throughput.json`
         (a call with nothing left to compute leaves the file as it was).
     """
+    try:
+        return _run_campaign(
+            cfg,
+            out,
+            batch=batch,
+            scheduler=scheduler,
+            progress=progress,
+            drift_tolerance=drift_tolerance,
+            max_chunks=max_chunks,
+            workers=workers,
+            mode=mode,
+            share_prefix=share_prefix,
+            given=pool,
+        )
+    finally:
+        if pool is not None:  # the caller's pool: closed (at once where it was not used)
+            close_pool(pool)
+
+
+def _run_campaign(
+    cfg, out, *, batch, scheduler, progress, drift_tolerance, max_chunks, workers, mode, share_prefix, given
+) -> pd.DataFrame:
+    """`run_campaign`'s body; `given` is its `pool`."""
     started = time.perf_counter()
     workers = int(workers)
     if workers < 1:
@@ -107,11 +135,11 @@ def run_campaign(
     # a new campaign is set up (system, records, step) before its folder is written: a set-up error
     # leaves nothing behind that a corrected run would refuse as "a different campaign"
     with contextlib.ExitStack() as stack:
-        # a pool's workers start up (spawn, imports, XLA) while this process sets the campaign up
         pool = None
+        # a pool's workers start up (spawn, imports, XLA) while this process sets the campaign up
         inputs = settings = None
         if not store.config_path.is_file():
-            pool = _early_pool(stack, workers, scheduler, -(-len(scen) // batch), max_chunks)
+            pool = _early_pool(stack, workers, scheduler, -(-len(scen) // batch), max_chunks, given)
             with setup:
                 inputs = prepare(cfg, scen)
             if pool is not None:  # the workers build the programs while the checks run here
@@ -132,7 +160,7 @@ def run_campaign(
         if not pending:
             return store.results()
         if inputs is None:
-            pool = _early_pool(stack, workers, scheduler, len(pending), None)
+            pool = _early_pool(stack, workers, scheduler, len(pending), None, given)
             with setup:
                 inputs = prepare(cfg, scen)
         if progress:
@@ -173,13 +201,18 @@ def run_campaign(
     return results
 
 
-def _early_pool(stack, workers: int, scheduler, n_chunks: int, max_chunks) -> _PoolExecutor | None:
+def _early_pool(stack, workers: int, scheduler, n_chunks: int, max_chunks, given=None) -> _PoolExecutor | None:
     """The worker pool of a campaign that runs in worker processes (None otherwise), started now (its
-    processes start up while this process sets the campaign up) and closed by `stack`."""
+    processes start up while this process sets the campaign up) and closed by `stack`: `given` (a
+    `worker_pool` the caller started) where it has that many workers."""
     n = min(workers, n_chunks, max_chunks if max_chunks is not None else n_chunks)
     if scheduler or workers <= 1 or n < 1:
         return None
-    return stack.enter_context(_PoolExecutor(n))
+    return stack.enter_context(_PoolExecutor(n, given if given is not None and _pool_size(given) == n else None))
+
+
+def _pool_size(pool: cf.ProcessPoolExecutor) -> int:
+    return int(getattr(pool, "_max_workers", 0))
 
 
 def _chunk_size(cfg: CampaignConfig, store: CampaignStore, batch, mode, n_scenarios: int, workers: int) -> int:
@@ -291,18 +324,17 @@ class _PoolExecutor:
     (`load_worker_programs`). A chunk's wall time runs from its submission. An error or Ctrl-C here stops the
     workers at once (they ignore Ctrl-C)."""
 
-    def __init__(self, n: int):
+    def __init__(self, n: int, pool: cf.ProcessPoolExecutor | None = None):
         self.n = int(n)
         self.settings = None
-        self.pool = None
+        self.pool = pool  # a started `worker_pool(n)`, else started on entry
         self.building: list[cf.Future] = []  # the tasks that build the programs (`start_programs`)
         self.compiling = False  # whether they compile into the persistent cache (the chunks wait for the first)
         self.started = 0.0
 
     def __enter__(self):
-        self.pool = worker_pool(self.n).__enter__()
-        for _ in range(self.n):
-            self.pool.submit(worker_ready)
+        if self.pool is None:
+            self.pool = started_pool(self.n)
         return self
 
     def __exit__(self, exc_type, exc, tb):

@@ -1,35 +1,33 @@
-"""Campaign chunks in worker processes: the pool of spawned processes with single-threaded XLA on the CPU
-(`worker_pool`, `WORKER_XLA_FLAGS`), their start-up (each pinned to a core of its own), and what a worker runs
-for a chunk (`run_worker_chunk`, also what a Dask worker runs) or to build the campaign's programs ahead of
-the chunks (`compile_worker_program`, `load_worker_programs`), with the worker's set-up (the parent's `prepare`, sent
-pickled, or its own) cached between its tasks.
+"""Campaign chunks in worker processes: what a worker runs for a chunk (`run_worker_chunk`, also what a Dask
+worker runs) or to build the campaign's programs ahead of the chunks (`compile_worker_program`,
+`load_worker_programs`), with the worker's set-up (the parent's `prepare`, sent pickled, or its own) cached
+between its tasks. The pool itself (`worker_pool`, `WORKER_XLA_FLAGS`, each worker pinned to a core of its
+own) is `vbi_jax._pool`'s, re-exported here.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import dataclasses
-import multiprocessing as mp
-import os
 import pickle
-import signal
-import threading
 import time
 
-import jax
 import pandas as pd
 
-from .._jaxconfig import merge_xla_flags, pin_to_one_cpu
+from .._pool import WORKER_XLA_FLAGS, default_workers, worker_pool, worker_ready, worker_xla_flags
 from ..scenario import InputCache
 from ._chunks import CampaignInputs, PrefixCache, compile_chunk_program, prepare, run_chunk
 from ._config import as_config
 
-#: XLA flags of a worker process: no Eigen intra-op threads (one process per core instead, each pinned to
-#: its core: `pin_to_one_cpu`, which is what sizes XLA's own pool; the pool's batched LAPACK calls can also
-#: wait for each other on small machines), and LLVM's -O2 for the generated code instead of XLA's default
-#: -O3: the paper's production run 1.06x faster, shared-schedule batches 1.07x, the same results to 2e-11
-#: (one program compiled both ways in one process, `benchmarks/xla_options.py`)
-WORKER_XLA_FLAGS = "--xla_cpu_multi_thread_eigen=false --xla_backend_optimization_level=2"
+__all__ = [
+    "WORKER_XLA_FLAGS",
+    "compile_worker_program",
+    "default_workers",
+    "load_worker_programs",
+    "run_worker_chunk",
+    "worker_pool",
+    "worker_ready",
+    "worker_xla_flags",
+]
 
 
 @dataclasses.dataclass
@@ -205,88 +203,3 @@ def load_worker_programs(
 
 #: per worker process: the programs `load_worker_programs` built (their configuration, step and mode)
 _WORKER_PROGRAMS: set = set()
-
-
-def worker_ready() -> int:
-    """A worker's first task: its XLA client started (the pool's processes start up while the parent sets
-    the campaign up). Returns the process id."""
-    jax.block_until_ready(jax.numpy.zeros(1))
-    return os.getpid()
-
-
-def worker_xla_flags(existing: str = "") -> str:
-    """The XLA flags of a worker process.
-
-    Arguments:
-        existing: XLA_FLAGS as set (a token that is not a `--flag` is dropped with a warning:
-            `vbi_jax._jaxconfig.merge_xla_flags`).
-
-    Returns:
-        `existing` with the flags of `WORKER_XLA_FLAGS` added where not set (a flag the user set is kept).
-    """
-    return merge_xla_flags(existing, WORKER_XLA_FLAGS)
-
-
-def _start_worker(env: dict, cache_dir: str | None, parent: int | None = None, slots=None):
-    """A worker process's start-up (the pool's initializer): its environment (XLA_FLAGS, set before its first
-    computation creates its XLA client, which reads it), Ctrl-C left to the parent, an exit when the parent
-    is gone, the parent's persistent compilation cache, and on a CPU a core of its own."""
-    os.environ.update(env)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle (it stops the workers)
-    if parent is not None:  # a worker whose parent was killed (SIGKILL: no clean shutdown) exits
-
-        def watch():
-            while os.getppid() == parent:
-                time.sleep(0.5)
-            os._exit(1)
-
-        threading.Thread(target=watch, daemon=True, name="vbi-jax-parent-watch").start()
-    if cache_dir:
-        jax.config.update("jax_compilation_cache_dir", cache_dir)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-    if slots is not None:  # a CPU worker: a core of its own (`pin_to_one_cpu`), the next in turn
-        with slots.get_lock():
-            slot = slots.value
-            slots.value += 1
-        pin_to_one_cpu(slot)
-
-
-def default_workers() -> int:
-    """The worker processes of a campaign by default.
-
-    Returns:
-        On a CPU the cores this process may use; 1 on an accelerator (its batches are vmapped).
-    """
-    if jax.default_backend() != "cpu":
-        return 1
-    try:
-        return max(len(os.sched_getaffinity(0)), 1)
-    except AttributeError:
-        return max(os.cpu_count() or 1, 1)
-
-
-def worker_pool(n: int, pin: bool = True) -> cf.ProcessPoolExecutor:
-    """A pool of spawned processes that run campaign chunks (`run_worker_chunk`).
-
-    On the CPU each worker runs with single-threaded XLA (`worker_xla_flags`), on a core of its own with one
-    BLAS thread (`pin`: `vbi_jax._jaxconfig.pin_to_one_cpu`, in turn over the cores this process may use);
-    accelerators keep their defaults. Every worker shares this process's persistent compilation cache.
-
-    Arguments:
-        n: the number of worker processes.
-        pin: pin each CPU worker to a core of its own; False leaves the threads as XLA and OpenBLAS make
-            them, which on a small machine makes the workers spin against each other.
-
-    Returns:
-        The `concurrent.futures.ProcessPoolExecutor` (a context manager).
-    """
-    cpu = jax.default_backend() == "cpu"
-    env = {"XLA_FLAGS": worker_xla_flags(os.environ.get("XLA_FLAGS", ""))} if cpu else {}
-    ctx = mp.get_context("spawn")
-    # set by the initializer, before the worker's first computation creates its XLA client (which reads it)
-    return cf.ProcessPoolExecutor(
-        max_workers=int(n),
-        mp_context=ctx,
-        initializer=_start_worker,
-        initargs=(env, jax.config.jax_compilation_cache_dir, os.getpid(), ctx.Value("i", 0) if cpu and pin else None),
-    )
