@@ -116,7 +116,10 @@ def _release_compiled_programs():
     if _mapped_regions() > 30_000:
         import gc
 
+        from vbi_jax import _traces
+
         jax.clear_caches()
+        _traces.clear()
         gc.collect()
 
 

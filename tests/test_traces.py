@@ -112,6 +112,16 @@ def test_what_cannot_be_kept_is_traced_as_filter_jit_does(tmp_path, monkeypatch)
     np.testing.assert_allclose(np.asarray(got[0].k), 3.0 * np.arange(3.0) + np.sin(np.arange(3.0)), rtol=1e-15)
 
 
+def test_clear_drops_the_programs_kept_in_memory():
+    spring, x = _Spring(jnp.ones(3), "s"), jnp.arange(3.0)
+    _traces.cached_call("force-clear", _force, spring, x, scale=1.0)
+    assert _traces._PROGRAMS and _traces._KEPT
+    _traces.clear()
+    assert not _traces._PROGRAMS and not _traces._KEPT
+    got = _traces.cached_call("force-clear", _force, spring, x, scale=1.0)  # built again
+    np.testing.assert_allclose(np.asarray(got[0].k), np.ones(3) * np.arange(3.0) + np.sin(np.arange(3.0)))
+
+
 def test_eval_shape_is_kept_with_its_structure():
     spring, x = _Spring(jnp.ones(3), "s"), jnp.arange(3.0)
     got = _traces.cached_eval_shape("force-shape", _force, spring, x, scale=1.0)

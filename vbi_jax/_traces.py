@@ -36,6 +36,13 @@ _KEPT: dict[str, list] = {}  # key -> [the trace (exported, output structure) or
 _PROGRAMS: dict[tuple, tuple] = {}  # (key, compile options) -> (the compiled program, the output's tree)
 
 
+def clear() -> None:
+    """Drop this process's traces and compiled programs (what `jax.clear_caches` does for JAX's own; the
+    traces on disk stay)."""
+    _KEPT.clear()
+    _PROGRAMS.clear()
+
+
 @functools.cache
 def source_fingerprint(root: Path) -> str:
     """A digest of the Python sources under `root` (their paths relative to it and their bytes).
