@@ -116,7 +116,7 @@ def test_a_started_pool_has_imported_the_campaign_and_a_pool_run_campaign_does_n
     bad = {"campaign": {"name": "bad"}, "scenarios": {"table": [{"record": "no_such_record"}]}}
     with pytest.raises(VbiInputError):
         run_campaign(bad, tmp_path / "out", progress=False, workers=2, pool=pool)
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 10  # terminated, not left to finish their tasks
     while any(p.is_alive() for p in procs) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not any(p.is_alive() for p in procs), sys.platform

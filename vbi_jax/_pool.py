@@ -130,7 +130,9 @@ def started_pool(n: int) -> cf.ProcessPoolExecutor:
 
 
 def close_pool(pool: cf.ProcessPoolExecutor) -> None:
-    """Shut `pool` down without waiting, its processes stopped (a pool that was not used, or was shut down)."""
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+    """Stop `pool`'s processes and shut it down without waiting (a pool that was not used, a refusal, Ctrl-C;
+    one already shut down is left as it is). The processes are taken first: `shutdown` drops its list."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for proc in procs:
         proc.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)

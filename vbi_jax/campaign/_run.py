@@ -339,9 +339,7 @@ class _PoolExecutor:
 
     def __exit__(self, exc_type, exc, tb):
         if exc_type is not None:  # a refusal or Ctrl-C: the workers' tasks are of no use (finished chunks are kept)
-            for proc in list(getattr(self.pool, "_processes", {}).values()):
-                proc.terminate()
-            self.pool.shutdown(wait=False, cancel_futures=True)
+            close_pool(self.pool)
         return self.pool.__exit__(exc_type, exc, tb)
 
     def use(self, settings: _ChunkSettings) -> _PoolExecutor:
