@@ -109,6 +109,18 @@ def _transition(p0, p1, p2, h, entry: bool):
     return out
 
 
+@jax.jit
+def _deck_points(deck_dofs, deck_s, deck_psi, xi, lateral, height):
+    """The FE interpolant (`deck_interp_element`) of the point (`lateral`, `height`) (m) of the deck section
+    for the mode shapes `deck_dofs` (m', nd, 6) at the local coordinates `xi` (k,) of every element: (ne, k,
+    m', 4). The arrays are arguments, not constants of the program, so that one compiled program (in the
+    persistent cache) serves every bridge of the same size: the modes differ in their last bits between
+    two solves of the same model."""
+    elements = jnp.arange(deck_s.shape[0] - 1)
+    point = lambda e, x: deck_interp_element(deck_dofs, deck_s, deck_psi, e, x, lateral, height)  # noqa: E731
+    return jax.vmap(jax.vmap(point, in_axes=(None, 0)), in_axes=(0, None))(elements, xi)
+
+
 def _fit_deck(modal: ModalBridge, deck_dofs, rail_lateral, rail_height, cant_angle):
     """The degree-5 fit per element of the FE interpolant (Y, N, T) of the rail contact point for the mode
     shapes `deck_dofs` (m', nd, 6): (ne, 2 rails, 6 powers, 3, m')."""
@@ -116,21 +128,11 @@ def _fit_deck(modal: ModalBridge, deck_dofs, rail_lateral, rail_height, cant_ang
     ne = deck_s.size - 1
     ca, sa = float(np.cos(cant_angle)), float(np.sin(cant_angle))
     xi = 0.5 - 0.5 * np.cos(np.pi * (np.arange(_N_FIT) + 0.5) / _N_FIT)  # Chebyshev points in (0, 1)
-    dd = jnp.asarray(deck_dofs)
-    ev = jax.jit(
-        jax.vmap(
-            jax.vmap(
-                lambda e, x, lt, ht: deck_interp_element(dd, modal.deck_s, modal.deck_psi, e, x, lt, ht),
-                in_axes=(None, 0, None, None),
-            ),
-            in_axes=(0, None, None, None),
-        )
-    )
     V = np.vander(xi, _DEGREE + 1, increasing=True)  # (N_FIT, 6)
     out = []
     for r in range(2):
         lt, ht = float(rail_lateral[r]), float(rail_height[r])
-        p = np.asarray(ev(jnp.arange(ne), jnp.asarray(xi), lt, ht))  # (ne, N_FIT, m, 4)
+        p = np.asarray(_deck_points(deck_dofs, modal.deck_s, modal.deck_psi, xi, lt, ht))  # (ne, N_FIT, m, 4)
         comps = np.stack([ca * p[..., 1] + sa * p[..., 2], -sa * p[..., 1] + ca * p[..., 2], p[..., 0]], -1)
         cf, *_ = np.linalg.lstsq(V, np.moveaxis(comps, 1, 0).reshape(_N_FIT, -1), rcond=None)
         out.append(np.moveaxis(cf.reshape(_DEGREE + 1, ne, -1, 3), 1, 0).transpose(0, 1, 3, 2))  # (ne, 6, 3, m)
@@ -267,15 +269,6 @@ def build_rail_table(
     h = np.diff(deck_s)
     ca, sa = float(np.cos(cant_angle)), float(np.sin(cant_angle))
     xi = 0.5 - 0.5 * np.cos(np.pi * (np.arange(_N_FIT) + 0.5) / _N_FIT)  # Chebyshev points in (0, 1)
-    ev = jax.jit(
-        jax.vmap(
-            jax.vmap(
-                lambda e, x, lt, ht: deck_interp_element(modal.deck_modes, modal.deck_s, modal.deck_psi, e, x, lt, ht),
-                in_axes=(None, 0, None, None),
-            ),
-            in_axes=(0, None, None, None),
-        )
-    )
     V = np.vander(xi, _DEGREE + 1, increasing=True)  # (N_FIT, 6)
     # torsion: C2 spline through the nodal twist minus the FE's linear interpolation, per element, in xi
     rt = np.asarray(modal.deck_modes[:, :, 3]).T  # (nd, m)
@@ -288,7 +281,7 @@ def build_rail_table(
     out = []
     for r in range(2):
         lt, ht = float(rail_lateral[r]), float(rail_height[r])
-        p = np.asarray(ev(jnp.arange(ne), jnp.asarray(xi), lt, ht))  # (ne, N_FIT, m, 4)
+        p = np.asarray(_deck_points(modal.deck_modes, modal.deck_s, modal.deck_psi, xi, lt, ht))  # (ne, N_FIT, m, 4)
         comps = np.stack([ca * p[..., 1] + sa * p[..., 2], -sa * p[..., 1] + ca * p[..., 2], p[..., 0]], -1)
         cf, *_ = np.linalg.lstsq(V, np.moveaxis(comps, 1, 0).reshape(_N_FIT, -1), rcond=None)
         poly = np.moveaxis(cf.reshape(_DEGREE + 1, ne, -1, 3), 1, 0).transpose(0, 1, 3, 2)  # (ne, 6, 3, m)
