@@ -16,6 +16,14 @@ def backends_initialised() -> bool:
     return getattr(xla_bridge, "backends_are_initialized", lambda: bool(getattr(xla_bridge, "_backends", {})))()
 
 
+def use_compilation_cache(path: str) -> None:
+    """JAX's persistent compilation cache at `path` for every program, however quick its compilation: a
+    campaign's set-up runs about sixty small eager programs (the rail table's, the system's), compiled
+    again in every process otherwise (set-up of the paper's case 2.2 s against 3.0 s, warm)."""
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+
+
 def merge_xla_flags(existing: str, flags: str) -> str:
     """`existing` XLA_FLAGS with each of `flags` added where `existing` does not set that flag already
     (the user's own setting wins). A token of `existing` that is not a `--flag` is dropped with a warning:

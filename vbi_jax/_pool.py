@@ -18,7 +18,7 @@ import time
 
 import jax
 
-from ._jaxconfig import merge_xla_flags, pin_to_one_cpu
+from ._jaxconfig import merge_xla_flags, pin_to_one_cpu, use_compilation_cache
 
 #: XLA flags of a worker process: no Eigen intra-op threads (one process per core instead, each pinned to
 #: its core: `pin_to_one_cpu`, which is what sizes XLA's own pool; the pool's batched LAPACK calls can also
@@ -64,8 +64,7 @@ def _start_worker(env: dict, cache_dir: str | None, parent: int | None = None, s
 
         threading.Thread(target=watch, daemon=True, name="vbi-jax-parent-watch").start()
     if cache_dir:
-        jax.config.update("jax_compilation_cache_dir", cache_dir)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+        use_compilation_cache(cache_dir)
     if slots is not None:  # a CPU worker: a core of its own (`pin_to_one_cpu`), the next in turn
         with slots.get_lock():
             slot = slots.value

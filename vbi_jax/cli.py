@@ -10,6 +10,7 @@ import argparse
 import importlib
 import os
 import sys
+import time
 from pathlib import Path
 
 from . import __version__
@@ -55,10 +56,9 @@ def enable_compilation_cache() -> str | None:
         path.mkdir(parents=True, exist_ok=True)
     except OSError:
         return None
-    import jax  # here, not at the top: `vbi-jax --help` does not import JAX
+    from ._jaxconfig import use_compilation_cache  # imports JAX: not at the top (`vbi-jax --help`)
 
-    jax.config.update("jax_compilation_cache_dir", str(path))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    use_compilation_cache(str(path))
     return str(path)
 
 
@@ -81,8 +81,10 @@ def use_main_xla_flags() -> str | None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    started = time.perf_counter()  # a verb's clock (the campaign's throughput) includes its imports
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.started = started
     if args.verb is not None:
         use_main_xla_flags()
         enable_compilation_cache()
