@@ -9,7 +9,6 @@ import textwrap
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
 
 from ._exceedance import TRAIN
 from ._fragility import Fragility, FragilityBand, _fragility_data, fragility_curve
@@ -19,6 +18,9 @@ PROBABILITY_LABEL = "P(exceedance)"
 
 
 def _figure(figsize):
+    # matplotlib loads here: the campaign's worker processes import this package and never plot
+    from matplotlib.figure import Figure
+
     return Figure(figsize=figsize, layout="constrained")
 
 

@@ -61,7 +61,6 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from .._errors import VbiInputError, check_positive
@@ -470,6 +469,8 @@ def kinematic_oscillation(delta_r, amplitude, r0, e0, *, wavelengths=4, rtol=1e-
     secant = dr.value(grid) / (grid - y0)
     slope = max(float(np.min(secant[secant > 0.0], initial=np.inf)), 1e-12)
     x_end = 2.0 * (wavelengths + 1) * 2.0 * np.pi * np.sqrt(2.0 * e0_r0 / slope)
+    from scipy.integrate import solve_ivp  # here: scipy.integrate's import is the start of every campaign worker
+
     solution = solve_ivp(
         vector_field,
         (0.0, x_end),

@@ -32,7 +32,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, Int
-from scipy import signal
 
 from .._errors import VbiInputError, check_finite, check_positive
 
@@ -91,6 +90,8 @@ def butterworth_lowpass(cutoff_hz: float, dt: float, order: int = 4) -> LowPassF
         )
     if not (isinstance(order, (int, np.integer)) and not isinstance(order, bool) and 1 <= int(order) <= 12):
         raise VbiInputError(f"expected an integer filter order in 1..12, got {order!r}", field="filter_order")
+    from scipy import signal  # here: scipy.signal's import (0.5 s) is the start of every campaign worker
+
     sos = signal.butter(int(order), fc, btype="low", fs=1.0 / dt, output="sos")
     return LowPassFilter(jnp.asarray(sos, dtype=float))
 
