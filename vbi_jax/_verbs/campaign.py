@@ -134,6 +134,7 @@ def run(args) -> int:
             mode=args.mode,
             share_prefix=not args.no_prefix_sharing,
             pool=pool,
+            started=getattr(args, "started", None),
         )
     except KeyboardInterrupt:
         done, total = _finished(out)

@@ -54,6 +54,7 @@ def run_campaign(
     mode: str | None = None,
     share_prefix: bool = True,
     pool: cf.ProcessPoolExecutor | None = None,
+    started: float | None = None,
 ) -> pd.DataFrame:
     """Run (or resume) a campaign into a folder.
 
@@ -84,6 +85,8 @@ def run_campaign(
         pool: a `started_pool(workers)` the caller started (the command line starts it before it imports
             the campaign's code, so that the workers import it meanwhile): used where this call would start a
             pool of that size, closed when it returns.
+        started: where the throughput's clock starts (`time.perf_counter()` s; None: this call's start). The
+            command line gives its own start, so that the wall time it reports includes its imports.
 
     Returns:
         The results table (the finished chunks, sorted by scenario_id). When this call computed chunks, its
@@ -104,6 +107,7 @@ def run_campaign(
             mode=mode,
             share_prefix=share_prefix,
             given=pool,
+            started=started,
         )
     finally:
         if pool is not None:  # the caller's pool: closed (at once where it was not used)
@@ -111,10 +115,10 @@ def run_campaign(
 
 
 def _run_campaign(
-    cfg, out, *, batch, scheduler, progress, drift_tolerance, max_chunks, workers, mode, share_prefix, given
+    cfg, out, *, batch, scheduler, progress, drift_tolerance, max_chunks, workers, mode, share_prefix, given, started
 ) -> pd.DataFrame:
     """`run_campaign`'s body; `given` is its `pool`."""
-    started = time.perf_counter()
+    started = time.perf_counter() if started is None else float(started)
     workers = int(workers)
     if workers < 1:
         raise VbiInputError(f"expected workers >= 1, got {workers}", field="workers")
