@@ -3,6 +3,7 @@ cache once (one key per program), the results of a cold and a warm pool equal to
 process; and a pool without a cache, its rows run again as tasks of their own."""
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import pytest
@@ -11,6 +12,7 @@ from helpers import tiny_campaign_toml
 
 from vbi_jax._traces import TRACE_FOLDER
 from vbi_jax.campaign import load_config, run_campaign
+from vbi_jax.campaign._programs import _stack
 
 
 @pytest.fixture(scope="module")
@@ -230,3 +232,22 @@ def test_a_chunks_reruns_go_before_the_next_chunk_and_are_merged_into_it():
     np.testing.assert_array_equal(merged["derailment_v1"], [0.0, 0.5, 0.5, 0.3])  # the exact results in
     np.testing.assert_array_equal(merged["schedule_offset_m"], [0.3] * 4)  # the shared batch's offsets kept
     np.testing.assert_array_equal(merged["schedule_run_again"], [1.0, 0.0, 0.0, 1.0])
+
+
+def test_an_exact_call_stacks_a_groups_repeated_arrays_once():
+    # a group's system is one rail table and one set of modes in every row (`scenario_system` replaces the
+    # speed only): a slot's next call takes their stack again while they are the same arrays
+    big, small = jnp.arange(5000.0), jnp.arange(3.0)
+    rows = [{"big": big, "small": small, "speed": jnp.asarray(v)} for v in (30.0, 31.0, 32.0)]
+    plain = _stack(rows)
+    first = _stack(rows, "test")
+    for k in plain:
+        np.testing.assert_array_equal(first[k], plain[k])
+        assert first[k].dtype == plain[k].dtype and first[k].weak_type == plain[k].weak_type
+    again = _stack(rows[::-1], "test")
+    assert again["big"] is first["big"]  # the same array in every row: stacked once
+    assert again["small"] is not first["small"]  # below REPEATED_LEAF_SIZE: stacked each time
+    np.testing.assert_array_equal(again["speed"], [32.0, 31.0, 30.0])
+    other = jnp.arange(5000.0) + 0.0  # another array of equal values: its own stack
+    assert _stack([{"big": other, "small": small, "speed": jnp.asarray(1.0)}] * 3, "test")["big"] is not first["big"]
+    assert _stack(rows, "test")["big"] is not first["big"]  # only the slot's last call's stacks are kept

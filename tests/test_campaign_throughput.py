@@ -117,6 +117,11 @@ def test_a_campaign_writes_its_throughput_and_the_verb_prints_it(tmp_path, capsy
     assert "since the start" in out.err and "set-up and compilation included" in out.err
     # and the campaign starts with its passage window ([run] t_end = 0.6 s ends the run)
     assert "passage window: arrivals in [-4, 0.6] s put the shaking on the deck while the train crosses" in out.err
+    # a caller's start: the command line gives its own, so that the wall time it prints includes its imports
+    early = time.perf_counter() - 100.0
+    df = run_campaign(load_config(tmp_path / "campaign.toml"), tmp_path / "early", progress=False, started=early)
+    assert 100.0 < df.attrs["throughput"]["wall_s"] <= time.perf_counter() - early
+    assert df.attrs["throughput"]["compile_s"] > 100.0
 
 
 def test_the_passage_window_is_where_the_arrival_checks_let_the_shaking_act(tmp_path):

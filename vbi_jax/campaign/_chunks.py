@@ -470,9 +470,9 @@ def _exact_call(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
     ev = inputs.en14363 if inputs.en14363 is not None else en14363_evaluation()
     size = max(inputs.en14363_size, 1)
     stds = [run_en14363_setup(s, inputs.dt, ev, size=size) for s in systems]
-    S, M = _shard(_stack(systems), n_dev), _shard(_stack(motions), n_dev)
+    S, M = _shard(_stack(systems, "exact systems"), n_dev), _shard(_stack(motions), n_dev)
     D = _shard(_stack(stds), n_dev)
-    L = _shard(_stack(_linearisations(sub, systems)), n_dev)
+    L = _shard(_stack(_linearisations(sub, systems), "exact linearisations"), n_dev)
     if mode == "vmap":
         return _run_batch, (
             S,

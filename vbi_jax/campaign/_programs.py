@@ -111,13 +111,44 @@ def _run_sequential(
     return res
 
 
-def _stack(items):
+#: the smallest leaf (elements) whose stack of one repeated array `_stack` keeps for its next call
+REPEATED_LEAF_SIZE = 4096
+
+#: per call site of `_stack`, the stacks of repeated leaves it made last: {(id(leaf), n): (leaf, stacked)}
+_REPEATED: dict = {}
+
+
+def _stack(items, slot=None):
     """The items' leaves stacked on a leading axis (in NumPy, then `jax.device_put`: `jnp.stack` and
     `jnp.asarray` would compile a program for every leaf shape in every worker), each strongly typed: a leaf
     made from a Python scalar is weakly typed, and the same chunk would otherwise build another program
     (another persistent-cache key) depending on whether its inputs were read or taken from the `InputCache`
-    (the values are the same)."""
-    return jax.tree_util.tree_map(lambda *x: jax.device_put(np.stack([np.asarray(v) for v in x])), *items)
+    (the values are the same).
+
+    With a `slot` (the call site's name), a large leaf that is one array in every item (a group's rail table
+    and modes in every row of an exact-path call) is stacked once and taken again by the slot's next call
+    while it is the same array: a worker's exact-path calls of one group stacked 32 copies of a 7 MB system
+    each (a rerun's inputs: 0.3 s stacked anew, 0.1 s kept). Only the slot's last call's stacks are kept (the leaf with
+    its stack, so that its id stays its own)."""
+    if slot is None:
+        return jax.tree_util.tree_map(lambda *x: jax.device_put(np.stack([np.asarray(v) for v in x])), *items)
+    last, kept = _REPEATED.get(slot, {}), {}
+
+    def stack(*x):
+        first = x[0]
+        if getattr(first, "size", 0) >= REPEATED_LEAF_SIZE and all(v is first for v in x[1:]):
+            key = (id(first), len(x))
+            hit = last.get(key)
+            if hit is None or hit[0] is not first:
+                one = np.asarray(first)
+                hit = (first, jax.device_put(np.repeat(one[None], len(x), axis=0)))
+            kept[key] = hit
+            return hit[1]
+        return jax.device_put(np.stack([np.asarray(v) for v in x]))
+
+    out = jax.tree_util.tree_map(stack, *items)
+    _REPEATED[slot] = kept
+    return out
 
 
 def _shard(tree, n_dev):

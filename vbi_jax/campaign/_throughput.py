@@ -1,7 +1,7 @@
-"""A campaign's real throughput: the wall clock of one `run_campaign` call from its start (set-up,
-compilation and every chunk included), its record in DIR/throughput.json (`write_throughput`), the line the
-campaign verb prints (`throughput_text`) and the progress bar over the scenarios that shows it
-(`CampaignBar`).
+"""A campaign's real throughput: the wall clock of one `run_campaign` call from its start, or from the
+command line's (its imports, set-up, compilation and every chunk included), its record in
+DIR/throughput.json (`write_throughput`), the line the campaign verb prints (`throughput_text`) and the
+progress bar over the scenarios that shows it (`CampaignBar`).
 
 The first result of a call comes after the set-up and the compilation of the run programs; in a pool of
 worker processes each worker's first chunk carries its own start-up. The steady rate is therefore taken
