@@ -53,14 +53,16 @@ def _peaks(df):
     return df.sort_values("scenario_id")[["derailment_v1", "offload_v1", "car_acc_lateral_v1"]].to_numpy(float)
 
 
-#: the traces a shared-mode campaign keeps (`vbi_jax._traces`): its two programs, the linearisation, the
-#: steady-curving check and the earthquake-free carry's shape
+#: the traces a shared-mode campaign keeps (`vbi_jax._traces`): its two programs, the linearisation and its
+#: shapes (what the shared batch's program is compiled from), the steady-curving check and the earthquake-free
+#: carry's shape
 _PROGRAM_TRACES = [
     "prefix_start",
     "run_sequential",
     "shared_production_run",
     "steady_wheel_forces",
     "vehicle_linearisation",
+    "vehicle_linearisation_shape",
 ]
 
 
@@ -133,9 +135,10 @@ def test_the_programs_are_built_once_per_worker_on_a_warm_cache_and_once_each_on
     cold.pool = _FakePool()
     cold.start_programs(Settings(), None)
     cold.start_programs(Settings(), None)  # once: a second call submits nothing
-    assert [(n, k["program"]) for n, k in cold.pool.tasks] == [
-        ("compile_worker_program", "shared"),
-        ("compile_worker_program", "exact"),
+    # the program the chunks wait for first, the exact path's in the background (a low priority)
+    assert [(n, k["program"], k["background"]) for n, k in cold.pool.tasks] == [
+        ("compile_worker_program", "shared", False),
+        ("compile_worker_program", "exact", True),
     ]
     assert cold.compiling
 
@@ -251,3 +254,49 @@ def test_an_exact_call_stacks_a_groups_repeated_arrays_once():
     other = jnp.arange(5000.0) + 0.0  # another array of equal values: its own stack
     assert _stack([{"big": other, "small": small, "speed": jnp.asarray(1.0)}] * 3, "test")["big"] is not first["big"]
     assert _stack(rows, "test")["big"] is not first["big"]  # only the slot's last call's stacks are kept
+
+
+def test_a_background_compile_runs_in_a_thread_at_low_priority_and_raises_its_error():
+    import os
+    import sys
+    import threading
+
+    from vbi_jax.campaign._workers import BACKGROUND_NICENESS, _in_low_priority_thread
+
+    seen = {}
+
+    def probe():
+        seen["thread"] = threading.get_native_id()
+        seen["nice"] = os.getpriority(os.PRIO_PROCESS, seen["thread"])
+
+    before = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    _in_low_priority_thread(probe)
+    assert seen["thread"] != threading.get_native_id()
+    if sys.platform.startswith("linux"):  # a thread's niceness is its own (a process already nicer keeps its own)
+        assert seen["nice"] == max(before, BACKGROUND_NICENESS)
+    assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == before  # the caller's unchanged
+
+    def fails():
+        raise ValueError("no such program")
+
+    with pytest.raises(ValueError, match="no such program"):
+        _in_low_priority_thread(fails)
+
+
+def test_the_linearisation_placeholder_has_the_linearisations_types_and_commitment():
+    # the shared batch's program is compiled from it while another worker computes the linearisation: an
+    # argument of another type, weak type or commitment would lower to another module (another cache entry)
+    from helpers import small_bridge_system
+
+    from vbi_jax.coupled import jitted_linearisation, linearisation_placeholder
+
+    system = small_bridge_system(n_vehicles=1, n_modes=4, approach_length=5.0)
+    real, held = jitted_linearisation(system), linearisation_placeholder(system)
+    assert jax.tree_util.tree_structure(real) == jax.tree_util.tree_structure(held)
+    pairs = list(zip(jax.tree_util.tree_leaves(real), jax.tree_util.tree_leaves(held)))
+    assert len(pairs) > 10
+    for a, b in pairs:
+        assert jax.typeof(a) == jax.typeof(b) and a.weak_type == b.weak_type
+        assert a.committed == b.committed and a.sharding == b.sharding
+        assert not np.any(np.asarray(b))
+    assert np.any(np.asarray(real.q_ref))

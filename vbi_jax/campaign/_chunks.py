@@ -25,7 +25,7 @@ from .._errors import VbiInputError
 from .._status import Status, status_text
 from .._traces import cached_call, cached_compile
 from ..coupled import PeakWindow, SimulationResult, StepGrid, default_time_step, jitted_linearisation
-from ..coupled import run_en14363_setup, step_count
+from ..coupled import linearisation_placeholder, run_en14363_setup, step_count
 from ..integrate import ScanRungeKutta
 from ..internal import prefix_placeholder, quiet_steps, shared_production_run
 from ..metrics import EN14363Evaluation
@@ -331,6 +331,7 @@ def compile_chunk_program(
     mode: str | None = None,
     share_prefix: bool = True,
     prefixes: PrefixCache | None = None,
+    compile_with=None,
 ) -> bool:
     """Compile one of the programs that `run_chunk` runs for `rows`, without running it.
 
@@ -345,6 +346,8 @@ def compile_chunk_program(
             large enough for one) or `"exact"` (the exact path: in `"shared"` mode the sequential one that
             the rows the schedule does not fit run again on).
         drift_tolerance, caches, batch, mode, share_prefix, prefixes: as `run_chunk`.
+        compile_with: calls the exact path's compile (a function of no arguments), its inputs (and their
+            linearisation) built before it; None: calls it here.
 
     Returns:
         Whether `rows` run that program (False: no row can run, or no group large enough for a shared
@@ -366,24 +369,21 @@ def compile_chunk_program(
         if not plan.batches:
             return False
         part = list(plan.batches[0])
+        system, members = systems[part[0]], [motions[i] for i in part]
+        # from the linearisation's shapes: the exact path's task computes it meanwhile (both compiled it)
+        lin = linearisation_placeholder(system)
         args, kwargs, _ = _shared_call(
-            sub.iloc[part],
-            systems[part[0]],
-            [motions[i] for i in part],
-            inputs,
-            drift_tolerance,
-            plan.size,
-            share_prefix,
-            prefixes,
+            sub.iloc[part], system, members, inputs, drift_tolerance, plan.size, share_prefix, prefixes, lin
         )
         cached_compile("shared_production_run", shared_production_run, *args, **kwargs)
         return True
     exact_mode = "sequential" if mode == "shared" else mode
     run, args = _exact_call(sub, systems, motions, inputs, drift_tolerance, batch, exact_mode, share_prefix)
     if run is _run_sequential:
-        cached_compile("run_sequential", run, *args)
+        build = lambda: cached_compile("run_sequential", run, *args)  # noqa: E731
     else:
-        run.lower(*args).compile()
+        build = run.lower(*args).compile
+    (compile_with or (lambda f: f()))(build)
     return True
 
 
@@ -534,9 +534,9 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
     return dataclasses.replace(sim, run_again=schedule_misfit(offset, sim.result.status).astype(float))
 
 
-def _shared_call(sub, system, motions, inputs, drift_tolerance, batch, share_prefix, prefixes):
+def _shared_call(sub, system, motions, inputs, drift_tolerance, batch, share_prefix, prefixes, linear=None):
     """The arguments of `_shared_rows`' `shared_production_run`: (args, kwargs, the group's `PrefixCache`
-    key)."""
+    key); `linear` the group's linearisation (None: `jitted_linearisation`)."""
     pad = max(batch or 0, len(motions)) - len(motions)
     M = _stack(list(motions) + [motions[-1]] * pad)
     t0 = float(system.start_time())
@@ -549,7 +549,7 @@ def _shared_call(sub, system, motions, inputs, drift_tolerance, batch, share_pre
             quiet_steps(t0, inputs.dt, float(complete_row(r)["arrival_time_s"]), inputs.n_steps)
             for _, r in sub.iterrows()
         )
-    linear = jitted_linearisation(system)
+    linear = jitted_linearisation(system) if linear is None else linear
     grid = StepGrid(jnp.asarray(t0), jnp.asarray(inputs.dt), jnp.asarray(inputs.n_steps))
     solver = ScanRungeKutta.rk4()
     watch = {

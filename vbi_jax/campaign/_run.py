@@ -370,7 +370,11 @@ class _PoolExecutor:
         programs = CHUNK_PROGRAMS[settings.resolved_mode]
         self.compiling = self.compiles_first()
         if self.compiling:
-            self.building = [self.pool.submit(compile_worker_program, *args, program=p) for p in programs]
+            # the first program is the one the chunks wait for; the others compile at a low priority
+            self.building = [
+                self.pool.submit(compile_worker_program, *args, program=p, background=i > 0)
+                for i, p in enumerate(programs)
+            ]
         else:  # one task a worker: each idle worker takes one
             self.building = [self.pool.submit(load_worker_programs, *args, programs=programs) for _ in range(self.n)]
 

@@ -22,6 +22,7 @@ from ._simulate import (
     VehicleModel,
     default_time_step,
     jitted_linearisation,
+    linearisation_placeholder,
     run_en14363_setup,
     simulate,
 )
@@ -62,6 +63,7 @@ __all__ = [
     "history_differences",
     "initial_state",
     "jitted_linearisation",
+    "linearisation_placeholder",
     "rail_modes",
     "rail_modes_exact",
     "run_en14363_setup",

@@ -24,11 +24,12 @@ import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float, Int
 
 from .._errors import VbiInputError, check_positive
 from .._status import run_status
-from .._traces import cached_call
+from .._traces import cached_call, cached_eval_shape
 from ..bridge import deck_point_modes
 from ..ground import GroundMotion
 from ..integrate import ScanRungeKutta
@@ -119,6 +120,25 @@ def jitted_linearisation(system: CoupledSystem) -> LinearVehicle:
         return vehicle_linearisation(system)
     options = _LINEARISATION_CPU_OPTIONS if jax.default_backend() == "cpu" else None
     return cached_call("vehicle_linearisation", vehicle_linearisation, system, compiler_options=options)
+
+
+def linearisation_placeholder(system: CoupledSystem) -> LinearVehicle:
+    """A `LinearVehicle` with the structure, shapes and dtypes of `jitted_linearisation(system)`, its arrays
+    zeros: what a program that takes the linearisation as an argument needs to be compiled, without compiling
+    and running the linearisation (traced only, the trace kept across processes,
+    `vbi_jax._traces.cached_eval_shape`)."""
+    shape = cached_eval_shape("vehicle_linearisation_shape", vehicle_linearisation, system)
+    return jax.tree_util.tree_map(_zeros_of, shape)
+
+
+def _zeros_of(leaf):
+    """Zeros of a `jax.ShapeDtypeStruct`'s shape, dtype and weak type (other leaves as they are)."""
+    if not isinstance(leaf, jax.ShapeDtypeStruct):
+        return leaf
+    if leaf.weak_type:
+        return jnp.zeros_like(leaf)
+    # committed to the device, as a program's outputs are: an uncommitted argument lowers to another module
+    return jax.device_put(np.zeros(leaf.shape, leaf.dtype), jax.devices()[0])
 
 
 def run_en14363_setup(
