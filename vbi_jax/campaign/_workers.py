@@ -158,7 +158,6 @@ def compile_worker_program(
     tic = time.perf_counter()
     cfg = as_config(cfg)
     setup, inputs = _worker_inputs(cfg, rows, dt, n_steps, en14363_size, prepared)
-
     compile_chunk_program(
         rows,
         inputs,
