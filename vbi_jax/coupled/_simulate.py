@@ -132,11 +132,10 @@ def linearisation_placeholder(system: CoupledSystem) -> LinearVehicle:
 
 
 def _zeros_of(leaf):
-    """Zeros of a `jax.ShapeDtypeStruct`'s shape, dtype and weak type (other leaves as they are)."""
+    """Zeros of a `jax.ShapeDtypeStruct`'s shape and dtype (other leaves as they are; the kept structure has
+    no weak types, and the linearisation's arrays are strongly typed)."""
     if not isinstance(leaf, jax.ShapeDtypeStruct):
         return leaf
-    if leaf.weak_type:
-        return jnp.zeros_like(leaf)
     # committed to the device, as a program's outputs are: an uncommitted argument lowers to another module
     return jax.device_put(np.zeros(leaf.shape, leaf.dtype), jax.devices()[0])
 
