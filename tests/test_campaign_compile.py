@@ -1,6 +1,6 @@
 """A campaign in a pool of worker processes on a persistent compilation cache: each program written to the
 cache once (one key per program), the results of a cold and a warm pool equal to the chunks run in this
-process; and a pool without a cache, its rows run again as tasks of their own."""
+process; and a pool's rows run again as tasks of their own."""
 
 import jax
 import jax.numpy as jnp
@@ -33,11 +33,18 @@ def tiny(tmp_path_factory):
     return d
 
 
+@pytest.fixture(scope="module")
+def pool_cache_dir(tmp_path_factory):
+    """The pool tests' persistent compilation cache: the first test compiles into it (cold), the next loads
+    from it (the rows run again are the subject there, not the compile)."""
+    return tmp_path_factory.mktemp("pool") / "cache"
+
+
 @pytest.fixture
-def no_cache():
+def pool_cache(pool_cache_dir):
     old = jax.config.jax_compilation_cache_dir
-    jax.config.update("jax_compilation_cache_dir", None)  # what the workers are given: none
-    yield
+    jax.config.update("jax_compilation_cache_dir", str(pool_cache_dir))
+    yield pool_cache_dir
     jax.config.update("jax_compilation_cache_dir", old)
 
 
@@ -70,7 +77,9 @@ def _traces_kept(cache_dir) -> list[str]:
     return sorted(p.name.rsplit("-", 1)[0] for p in (cache_dir / TRACE_FOLDER).glob("*.pkl"))
 
 
-def test_a_pool_writes_each_program_once_and_a_warm_pool_gives_the_in_process_results(tiny, cache_dir):
+def test_a_pool_writes_each_program_once_and_a_warm_pool_gives_the_in_process_results(tiny, pool_cache):
+    cache_dir = pool_cache
+    assert not cache_dir.exists() or not any(cache_dir.iterdir())  # cold: the first test of the module to use it
     cfg = load_config(tiny / "campaign.toml")
     cold = run_campaign(cfg, tiny / "cold", progress=False, workers=2)  # the compile phase writes the programs
     # the shared batch and the exact path: each under one key (the workers' programs are the same)
@@ -90,9 +99,10 @@ def test_a_pool_writes_each_program_once_and_a_warm_pool_gives_the_in_process_re
     assert cold.attrs["throughput"]["workers"] == 2 and cold.attrs["throughput"]["n_scenarios"] == 9
 
 
-def test_a_pool_without_a_persistent_cache_runs_its_rows_again_as_tasks_of_their_own(tiny, no_cache):
+def test_a_pool_runs_its_rows_again_as_tasks_of_their_own(tiny, pool_cache):
     # a drift tolerance no run meets: every row of the shared batches runs again on the exact path, in the
-    # pool as tasks of their own (split over the workers), in this process inside its chunk
+    # pool as tasks of their own (split over the workers), in this process inside its chunk (the tolerance is
+    # an argument of the programs, which the previous test compiled: loaded here)
     cfg = load_config(tiny / "campaign.toml")
     pooled = run_campaign(cfg, tiny / "again_pooled", progress=False, workers=2, drift_tolerance=1e-12)
     here = run_campaign(cfg, tiny / "again_here", progress=False, workers=1, drift_tolerance=1e-12)

@@ -321,7 +321,10 @@ def test_sharded_over_two_host_devices(tiny, uninterrupted, tmp_path):
         out = run_chunk(scen.iloc[:3], prepare(cfg, scen), batch=3, mode="vmap")
         print(json.dumps(out["derailment_v1"].tolist()))
         """)
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    # the session's XLA flags kept (its compile level, `conftest.py`): on XLA's default level this program
+    # alone took a minute to compile
+    flags = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2"
+    env = dict(os.environ, XLA_FLAGS=flags)
     r = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     got = json.loads(r.stdout.strip().splitlines()[-1])
