@@ -2,6 +2,7 @@
 cache once (one key per program), the results of a cold and a warm pool equal to the chunks run in this
 process; and a pool's rows run again as tasks of their own."""
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -310,3 +311,30 @@ def test_the_linearisation_placeholder_has_the_linearisations_types_and_commitme
         assert a.committed == b.committed and a.sharding == b.sharding
         assert not np.any(np.asarray(b))
     assert np.any(np.asarray(real.q_ref))
+
+
+def test_one_linearisation_program_for_every_bridge_train_length_and_irregularity():
+    # the linearisation depends on the vehicle, the speed and the track's curve and cant (steady curving on
+    # smooth rails): systems that differ in their bridge's modes, their train's length and their irregularity
+    # sample run one program, whose result equals the linearisation traced inline (the whole system given)
+    from helpers import small_bridge_system
+
+    from vbi_jax._traces import _PROGRAMS
+    from vbi_jax.coupled import jitted_linearisation, vehicle_linearisation
+
+    systems = [
+        small_bridge_system(n_vehicles=1, n_modes=4, approach_length=5.0),
+        small_bridge_system(n_vehicles=2, n_modes=6, approach_length=15.0),
+        small_bridge_system(n_vehicles=1, n_modes=4, approach_length=10.0, irregularity=False),
+    ]
+    assert len({jax.tree_util.tree_leaves(s.modal)[0].shape for s in systems}) == 2  # the systems differ
+    before = {k for k in _PROGRAMS if k}
+    lins = [jitted_linearisation(s) for s in systems]
+    assert len({k for k in _PROGRAMS if k} - before) <= 1  # one program (none where an earlier test built it)
+    for system, lin in zip(systems, lins):
+        inline = jax.jit(vehicle_linearisation)(system)
+        for a, b in zip(jax.tree_util.tree_leaves(lin), jax.tree_util.tree_leaves(inline)):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-10, atol=1e-12 * np.abs(b).max())
+    # the linearisation does depend on what it is given: another speed, another state
+    other = jitted_linearisation(eqx.tree_at(lambda s: s.train.speed, systems[0], systems[0].train.speed + 5.0))
+    assert not np.allclose(np.asarray(other.q_ref), np.asarray(lins[0].q_ref))

@@ -353,14 +353,17 @@ def vehicle_linearisation(system: CoupledSystem) -> LinearVehicle:
     Returns:
         The `LinearVehicle`, anchored at its own steady-curving equilibrium `q_ref`, with its contact algebra
         (M^-1's products with the constant contact and force matrices)."""
-    train = system.train
-    lin, q = linearised_steady_curving(train.vehicle, system.track, train.speed)
+    return linearisation_of(system.train.vehicle, system.track, system.train.speed)
+
+
+def linearisation_of(vehicle: VehicleParameters, track: Track, speed) -> LinearVehicle:
+    """`vehicle_linearisation` of a vehicle at `speed` (m/s) on `track`: what it depends on, so that a program
+    of it is the same for every bridge, train length and mode count."""
+    lin, q = linearised_steady_curving(vehicle, track, speed)
     # re-anchor the (same) linear forces at the linear model's own equilibrium q
     lin = eqx.tree_at(lambda m: (m.q_ref, m.force_ref), lin, (q, lin.force_ref - lin.stiffness @ (q - lin.q_ref)))
     # M^-1's products with the constant contact and force matrices, once per run (the field's algebra)
-    return eqx.tree_at(
-        lambda m: m.algebra, lin, contact_algebra(lin, train.vehicle, system.track), is_leaf=lambda x: x is None
-    )
+    return eqx.tree_at(lambda m: m.algebra, lin, contact_algebra(lin, vehicle, track), is_leaf=lambda x: x is None)
 
 
 @eqx.filter_jit
