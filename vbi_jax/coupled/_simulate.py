@@ -17,7 +17,6 @@ derailment or offload limit exceeded inside a vehicle's peak window before the e
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import math
 
@@ -129,8 +128,7 @@ def _linearisation_args(system: CoupledSystem) -> tuple:
     """What `vehicle_linearisation` depends on: the vehicle, the speed and the track without its
     irregularities (steady curving is solved on smooth rails): one program for every bridge, mode count, train
     length and irregularity sample."""
-    track = dataclasses.replace(system.track, irregularity=None)
-    return system.train.vehicle, track, system.train.speed
+    return system.train.vehicle, system.track.smooth(), system.train.speed
 
 
 def linearisation_placeholder(system: CoupledSystem) -> LinearVehicle:

@@ -10,7 +10,6 @@ speeds with those figures, or, where the user asked to run anyway, warns with th
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
 
@@ -138,9 +137,13 @@ def steady_curving(case, speeds_kmh, *, track=None, vehicle=None, limits: Safety
     padded = np.concatenate([speeds, np.full(-len(speeds) % 8, speeds[-1])])
     options = _STEADY_CPU_OPTIONS if jax.default_backend() == "cpu" else None
     # steady curving is solved on smooth rails: without the irregularity sample, one program for every case
-    smooth = dataclasses.replace(track, irregularity=None)
     forces = cached_call(
-        "steady_wheel_forces", _steady_wheel_forces, vehicle, smooth, jnp.asarray(padded), compiler_options=options
+        "steady_wheel_forces",
+        _steady_wheel_forces,
+        vehicle,
+        track.smooth(),
+        jnp.asarray(padded),
+        compiler_options=options,
     )
     Q, P = (np.asarray(x)[: len(speeds)] for x in forces)
     P0 = float(vehicle.nominal_wheel_load)

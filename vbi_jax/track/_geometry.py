@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
@@ -61,6 +63,10 @@ class Track(eqx.Module):
         """Plan radius 1/|curvature|, m (inf for a straight track)."""
         k = jnp.abs(jnp.asarray(self.curvature, dtype=float))
         return jnp.where(k > 0, 1.0 / jnp.where(k > 0, k, 1.0), jnp.inf)
+
+    def smooth(self) -> "Track":
+        """The same curve, cant and gauge without irregularities (the rails steady curving is solved on)."""
+        return dataclasses.replace(self, irregularity=None)
 
     def validate(self, source: str = "Track") -> "Track":
         """Raise `VbiInputError` for non-physical values; return `self`."""
