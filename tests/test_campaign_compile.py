@@ -316,11 +316,12 @@ def test_the_linearisation_placeholder_has_the_linearisations_types_and_commitme
 def test_one_linearisation_program_for_every_bridge_train_length_and_irregularity():
     # the linearisation depends on the vehicle, the speed and the track's curve and cant (steady curving on
     # smooth rails): systems that differ in their bridge's modes, their train's length and their irregularity
-    # sample run one program, whose result equals the linearisation traced inline (the whole system given)
+    # sample run one program, whose result equals the linearisation traced inline on the irregular track
     from helpers import small_bridge_system
 
     from vbi_jax._traces import _PROGRAMS
-    from vbi_jax.coupled import jitted_linearisation, vehicle_linearisation
+    from vbi_jax.coupled import jitted_linearisation
+    from vbi_jax.coupled._system import linearisation_of
 
     systems = [
         small_bridge_system(n_vehicles=1, n_modes=4, approach_length=5.0),
@@ -328,11 +329,12 @@ def test_one_linearisation_program_for_every_bridge_train_length_and_irregularit
         small_bridge_system(n_vehicles=1, n_modes=4, approach_length=10.0, irregularity=False),
     ]
     assert len({jax.tree_util.tree_leaves(s.modal)[0].shape for s in systems}) == 2  # the systems differ
+    assert systems[0].track.irregularity is not None  # the inline reference below sees its irregular rails
     before = {k for k in _PROGRAMS if k}
     lins = [jitted_linearisation(s) for s in systems]
     assert len({k for k in _PROGRAMS if k} - before) <= 1  # one program (none where an earlier test built it)
     for system, lin in zip(systems, lins):
-        inline = jax.jit(vehicle_linearisation)(system)
+        inline = jax.jit(linearisation_of)(system.train.vehicle, system.track, system.train.speed)
         for a, b in zip(jax.tree_util.tree_leaves(lin), jax.tree_util.tree_leaves(inline)):
             np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-10, atol=1e-12 * np.abs(b).max())
     # the linearisation does depend on what it is given: another speed, another state

@@ -38,7 +38,7 @@ from ..vehicle import LinearVehicle
 from ._field import CoupledAux
 from ._loop import CoupledField, Run, RunCarry, StepGrid, drive, start, start_state
 from ._observers import EN14363Observer, PeakObserver, Peaks
-from ._system import CoupledState, CoupledSystem, linearisation_of, vehicle_linearisation
+from ._system import CoupledState, CoupledSystem, linearisation_inputs, linearisation_of, vehicle_linearisation
 from ._window import PeakWindow, as_peak_window, vehicle_windows
 
 
@@ -114,21 +114,14 @@ _LINEARISATION_CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 def jitted_linearisation(system: CoupledSystem) -> LinearVehicle:
     """`vehicle_linearisation(system)` compiled once per process and shape of what it depends on
-    (`_linearisation_args`; with `_LINEARISATION_CPU_OPTIONS` on the CPU), its trace kept across processes
+    (`linearisation_inputs`; with `_LINEARISATION_CPU_OPTIONS` on the CPU), its trace kept across processes
     (`vbi_jax._traces.cached_call`), and shared by every run that needs it; inside a traced function it is
     traced inline."""
     if any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(system)):
         return vehicle_linearisation(system)
     options = _LINEARISATION_CPU_OPTIONS if jax.default_backend() == "cpu" else None
-    args = _linearisation_args(system)
+    args = linearisation_inputs(system)
     return cached_call("vehicle_linearisation", linearisation_of, *args, compiler_options=options)
-
-
-def _linearisation_args(system: CoupledSystem) -> tuple:
-    """What `vehicle_linearisation` depends on: the vehicle, the speed and the track without its
-    irregularities (steady curving is solved on smooth rails): one program for every bridge, mode count, train
-    length and irregularity sample."""
-    return system.train.vehicle, system.track.smooth(), system.train.speed
 
 
 def linearisation_placeholder(system: CoupledSystem) -> LinearVehicle:
@@ -136,7 +129,7 @@ def linearisation_placeholder(system: CoupledSystem) -> LinearVehicle:
     zeros: what a program that takes the linearisation as an argument needs to be compiled, without compiling
     and running the linearisation (traced only, the trace kept across processes,
     `vbi_jax._traces.cached_eval_shape`)."""
-    shape = cached_eval_shape("vehicle_linearisation_shape", linearisation_of, *_linearisation_args(system))
+    shape = cached_eval_shape("vehicle_linearisation_shape", linearisation_of, *linearisation_inputs(system))
     return jax.tree_util.tree_map(_zeros_of, shape)
 
 

@@ -353,12 +353,18 @@ def vehicle_linearisation(system: CoupledSystem) -> LinearVehicle:
     Returns:
         The `LinearVehicle`, anchored at its own steady-curving equilibrium `q_ref`, with its contact algebra
         (M^-1's products with the constant contact and force matrices)."""
-    return linearisation_of(system.train.vehicle, system.track, system.train.speed)
+    return linearisation_of(*linearisation_inputs(system))
+
+
+def linearisation_inputs(system: CoupledSystem) -> tuple:
+    """What `vehicle_linearisation` depends on: (the vehicle, the track without its irregularities, the speed);
+    steady curving is solved on smooth rails, so a program of `linearisation_of` is the same for every bridge,
+    mode count, train length and irregularity sample."""
+    return system.train.vehicle, system.track.smooth(), system.train.speed
 
 
 def linearisation_of(vehicle: VehicleParameters, track: Track, speed) -> LinearVehicle:
-    """`vehicle_linearisation` of a vehicle at `speed` (m/s) on `track`: what it depends on, so that a program
-    of it is the same for every bridge, train length and mode count."""
+    """`vehicle_linearisation` of a vehicle at `speed` (m/s) on `track` (`linearisation_inputs`)."""
     lin, q = linearised_steady_curving(vehicle, track, speed)
     # re-anchor the (same) linear forces at the linear model's own equilibrium q
     lin = eqx.tree_at(lambda m: (m.q_ref, m.force_ref), lin, (q, lin.force_ref - lin.stiffness @ (q - lin.q_ref)))
