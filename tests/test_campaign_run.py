@@ -485,7 +485,10 @@ def test_default_batch_sizes():
     assert default_batch("sequential", 1000, 2) == 8  # the exact path: chunks are only for resuming
     assert default_batch("shared", 1024, 2) == 32  # wide shared batches for a large campaign
     assert default_batch("vmap", 1024, 1) == 32
-    assert default_batch("shared", 40, 2) == 24  # 20 a worker, rounded up to 8: two chunks, one per worker
+    assert default_batch("shared", 128, 2) == 32  # two chunks a worker at the widest batch
+    assert default_batch("shared", 64, 2) == 16  # two chunks a worker: the first (longest) and the last
+    assert default_batch("shared", 40, 2) == 16  # 10 a chunk, rounded up to 8
+    assert default_batch("vmap", 64, 1) == 32  # one worker: only the padding is kept small
     assert default_batch("shared", 10, 2) == 8  # never below 8
     assert default_batch("shared", 17, 1) == 24
 
@@ -499,10 +502,10 @@ def test_a_campaign_without_batch_takes_the_default_and_keeps_it(tmp_path):
     assert cfg.campaign.batch is None
     run_campaign(cfg, tmp_path / "out", progress=False, workers=2, max_chunks=0)  # set up, nothing run
     store = vj.campaign.CampaignStore(tmp_path / "out")
-    assert store.chunk_size == 16 and store.n_chunks == 2  # 21 scenarios: 11 a worker, rounded up to 16
+    assert store.chunk_size == 8 and store.n_chunks == 3  # 21 scenarios: 6 a chunk (two a worker), rounded up to 8
     # resumed with one worker (whose default would be 24): the stored chunks are kept, not "a different campaign"
     run_campaign(cfg, tmp_path / "out", progress=False, workers=1, max_chunks=0)
-    assert vj.campaign.CampaignStore(tmp_path / "out").chunk_size == 16
+    assert vj.campaign.CampaignStore(tmp_path / "out").chunk_size == 8
 
 
 def test_bad_config_is_rejected_before_compute(tmp_path):

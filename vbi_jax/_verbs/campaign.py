@@ -50,7 +50,8 @@ def add_parser(sub):
         type=int,
         default=None,
         help="scenarios per chunk (default: the config's, else 32 in shared-schedule and vmapped "
-        "chunks, at most each worker's share rounded up to 8, and 8 on the exact path)",
+        "chunks, with several workers at most half each worker's share rounded up to 8: two chunks a worker; "
+        "8 on the exact path)",
     )
     p.add_argument("--scheduler", default=None, help="Dask distributed scheduler address (e.g. tcp://host:8786)")
     p.add_argument(

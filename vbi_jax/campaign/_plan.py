@@ -144,11 +144,14 @@ def default_batch(mode: str, n_scenarios: int, workers: int = 1) -> int:
         8 on the exact path one scenario after the other (`"sequential"`: chunks are only for resuming); in
         shared-schedule and vmapped chunks `WIDE_BATCH`, but no more than each worker's share of the
         scenarios rounded up to a multiple of 8 (at least 8), so that a small campaign is not padded to a
-        wide batch and every worker gets a chunk.
+        wide batch; with several workers half that share, so that each worker gets two chunks: chunks run
+        in arrival order and a shared batch integrates from its first arrival, so the first chunk costs the
+        most and the last the least, and the worker that took the first takes the last.
     """
     if mode == "sequential":
         return 8
-    share = -(-int(n_scenarios) // max(int(workers), 1))
+    w = max(int(workers), 1)
+    share = -(-int(n_scenarios) // (2 * w if w > 1 else 1))
     return int(min(WIDE_BATCH, max(8, 8 * -(-share // 8))))
 
 
@@ -335,7 +338,7 @@ def scenario_speeds(scenarios: pd.DataFrame) -> np.ndarray:
     return np.unique(np.round(v[np.isfinite(v) & (v > 0)], 1))
 
 
-def check_scenario_speeds(cfg, scenarios: pd.DataFrame, inputs: CampaignInputs) -> pd.DataFrame:
+def check_scenario_speeds(cfg, scenarios: pd.DataFrame, inputs: CampaignInputs, table=None) -> pd.DataFrame:
     """Before compute: the train's steady curving on the case's curve and cant at every distinct speed of the
     campaign (`scenario_speeds`; `vbi_jax.scenario.check_steady_curving`). A speed at which the steady state
     already exceeds the derailment or offload limit, or lifts a wheel, is refused unless `[run]
@@ -345,6 +348,8 @@ def check_scenario_speeds(cfg, scenarios: pd.DataFrame, inputs: CampaignInputs) 
         cfg: the `CampaignConfig` (or its tables).
         scenarios: its scenario table.
         inputs: its set-up (`prepare`): the base system (vehicle, track).
+        table: the steady-curving table of `inputs.system` at `scenario_speeds(scenarios)` where already
+            computed (a worker's, `vbi_jax.campaign._workers.steady_curving_table`); None: computed here.
 
     Returns:
         The steady-curving table (one row per speed). Raises `VbiInputError` naming each unsafe speed (km/h),
@@ -358,4 +363,5 @@ def check_scenario_speeds(cfg, scenarios: pd.DataFrame, inputs: CampaignInputs) 
         override="set [run] allow_unsafe = true (or vbi-jax campaign --allow-unsafe)",
         source=cfg.source,
         field="scenarios.speed_kmh",
+        table=table,
     )
