@@ -144,14 +144,16 @@ def test_the_programs_are_built_once_per_worker_on_a_warm_cache_and_once_each_on
 
     cold = _run._PoolExecutor(3)
     cold.pool = _FakePool()
-    cold.start_programs(Settings(), None)
-    cold.start_programs(Settings(), None)  # once: a second call submits nothing
-    # the program the chunks wait for first, the exact path's in the background (a low priority)
-    assert [(n, k["program"], k["background"]) for n, k in cold.pool.tasks] == [
+    cold.start_programs(Settings(), None, speeds_kmh=[120.0])
+    cold.start_programs(Settings(), None, speeds_kmh=[120.0])  # once: a second call submits nothing
+    # the program the chunks wait for first, then the steady-curving check (the next idle worker's, so that
+    # the parent compiles nothing meanwhile), the exact path's in the background (a low priority)
+    assert [(n, k.get("program"), k.get("background")) for n, k in cold.pool.tasks] == [
         ("compile_worker_program", "shared", False),
+        ("steady_curving_table", None, None),
         ("compile_worker_program", "exact", True),
     ]
-    assert cold.compiling
+    assert cold.compiling and cold.steady_table() == 0.0  # the worker's table (here the fake's result)
 
     class WarmSettings(Settings):
         programs_key = "warm-key"
@@ -160,9 +162,9 @@ def test_the_programs_are_built_once_per_worker_on_a_warm_cache_and_once_each_on
     _run.record_time(f"campaign-programs:{WarmSettings.programs_key}", 1.0)  # a compile phase finished
     warm = _run._PoolExecutor(3)
     warm.pool = _FakePool()
-    warm.start_programs(WarmSettings(), None)
+    warm.start_programs(WarmSettings(), None, speeds_kmh=[120.0])
     assert [(n, k["programs"]) for n, k in warm.pool.tasks] == [("load_worker_programs", ("shared", "exact"))] * 3
-    assert not warm.compiling
+    assert not warm.compiling and warm.steady_table() is None  # the parent loads the check's program itself
 
 
 def test_the_programs_key_follows_the_package_source(tmp_path):

@@ -97,6 +97,14 @@ def test_the_command_line_compiles_at_llvm_o2_unless_told_otherwise():
             [sys.executable, "-c", code, os.devnull], env=env, capture_output=True, text=True, timeout=120, check=True
         ).stdout.splitlines()
         assert out == [f"2|{want}", "None"], (given, out)
+    # the campaign verb's process takes its workers' flags (part of the persistent cache's key: the programs a
+    # cold campaign's workers compiled, its steady-curving check among them, are the ones it loads)
+    from vbi_jax.campaign import WORKER_XLA_FLAGS
+
+    code = "from vbi_jax import cli\nprint(cli.use_main_xla_flags('campaign'))\n"
+    env = dict(os.environ, XLA_FLAGS="", JAX_PLATFORMS="cpu")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.split() == WORKER_XLA_FLAGS.split()
 
 
 def test_a_started_pool_has_imported_the_campaign_and_a_pool_run_campaign_does_not_use_is_closed(tmp_path):

@@ -69,14 +69,26 @@ def enable_compilation_cache() -> str | None:
 MAIN_XLA_FLAGS = "--xla_backend_optimization_level=2"
 
 
-def use_main_xla_flags() -> str | None:
+def use_main_xla_flags(verb: str | None = None) -> str | None:
     """Add `MAIN_XLA_FLAGS` to this process's XLA_FLAGS where they are not set (a level in XLA_FLAGS
-    wins), before XLA starts; returns the XLA_FLAGS in force, or None when XLA had already started."""
+    wins), before XLA starts; returns the XLA_FLAGS in force, or None when XLA had already started.
+
+    Arguments:
+        verb: the verb run; `campaign` takes the workers' flags (`vbi_jax.campaign.WORKER_XLA_FLAGS`)
+            instead: XLA's flags are part of the persistent cache's key, so that a program its workers
+            compiled (the steady-curving check of a cold campaign) is the one it loads, and its chunks in
+            this process (one worker) run as a worker's do.
+    """
     from ._jaxconfig import backends_initialised, merge_xla_flags  # imports JAX: not at the top, as above
 
     if backends_initialised():
         return None
-    os.environ["XLA_FLAGS"] = merge_xla_flags(os.environ.get("XLA_FLAGS", ""), MAIN_XLA_FLAGS)
+    flags = MAIN_XLA_FLAGS
+    if verb == "campaign":
+        from ._pool import WORKER_XLA_FLAGS
+
+        flags = WORKER_XLA_FLAGS
+    os.environ["XLA_FLAGS"] = merge_xla_flags(os.environ.get("XLA_FLAGS", ""), flags)
     return os.environ["XLA_FLAGS"]
 
 
@@ -86,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.started = started
     if args.verb is not None:
-        use_main_xla_flags()
+        use_main_xla_flags(args.verb)
         enable_compilation_cache()
     if args.version:
         print(__version__)

@@ -33,12 +33,12 @@ from ._config import CampaignConfig, as_config
 from ._grow import grow_campaign
 from ._passage import passage_window_text
 from ._plan import available_records, campaign_scenarios, check_arrivals, default_batch, default_mode
-from ._plan import check_scenario_speeds, order_for_sharing
+from ._plan import check_scenario_speeds, order_for_sharing, scenario_speeds
 from ..scenario import scenario_problems
 from ._store import CampaignStore
 from ._throughput import CampaignBar, CampaignClock, write_throughput
 from .._pool import close_pool, started_pool
-from ._workers import compile_worker_program, load_worker_programs, run_worker_chunk
+from ._workers import compile_worker_program, load_worker_programs, run_worker_chunk, steady_curving_table
 
 
 def run_campaign(
@@ -148,9 +148,9 @@ def _run_campaign(
                 inputs = prepare(cfg, scen)
             if pool is not None:  # the workers build the programs while the checks run here
                 settings = _ChunkSettings.of(cfg, inputs, drift_tolerance, batch, mode, share_prefix, shape[1])
-                pool.start_programs(settings, scen.iloc[:batch])
+                pool.start_programs(settings, scen.iloc[:batch], speeds_kmh=scenario_speeds(scen))
             check_arrivals(cfg, scen, inputs)
-            check_scenario_speeds(cfg, scen, inputs)
+            check_scenario_speeds(cfg, scen, inputs, table=None if pool is None else pool.steady_table())
         public = cfg.public()
         scen = grow_campaign(store, public, scen, batch)  # only n of a nested sample grew: the new rows appended
         store.initialise(public, scen, batch)
@@ -334,6 +334,7 @@ class _PoolExecutor:
         self.pool = pool  # a started `worker_pool(n)`, else started on entry
         self.building: list[cf.Future] = []  # the tasks that build the programs (`start_programs`)
         self.compiling = False  # whether they compile into the persistent cache (the chunks wait for the first)
+        self.steady: cf.Future | None = None  # the steady-curving check's table, computed by a worker
         self.started = 0.0
 
     def __enter__(self):
@@ -359,9 +360,12 @@ class _PoolExecutor:
         key = f"campaign-programs:{self.settings.programs_key}" if self.settings is not None else None
         return self.n > 1 and bool(jax.config.jax_compilation_cache_dir) and not (key and last_time(key))
 
-    def start_programs(self, settings: _ChunkSettings, rows: pd.DataFrame) -> None:
+    def start_programs(self, settings: _ChunkSettings, rows: pd.DataFrame, speeds_kmh=None) -> None:
         """Start building the chunks' programs in the workers (once): compiled once each into the persistent
-        cache (`compiles_first`), else traced or loaded by every worker, for chunks like `rows`."""
+        cache (`compiles_first`), else traced or loaded by every worker, for chunks like `rows`. When they
+        compile, the steady-curving check at `speeds_kmh` (if given) is a worker's task too, the second
+        (`steady_table`): on 2 cores the parent compiling it beside them slowed the program the chunks wait
+        for."""
         self.settings = settings
         if self.building:
             return
@@ -371,12 +375,23 @@ class _PoolExecutor:
         self.compiling = self.compiles_first()
         if self.compiling:
             # the first program is the one the chunks wait for; the others compile at a low priority
-            self.building = [
-                self.pool.submit(compile_worker_program, *args, program=p, background=i > 0)
-                for i, p in enumerate(programs)
+            # the program the chunks wait for first; the steady-curving check next (the parent waits for it
+            # before it gives any chunk: on 2 cores the other worker's first task), then the others at a low
+            # priority (the exact path's task computes the linearisation the chunks need first)
+            first, *others = programs
+            self.building = [self.pool.submit(compile_worker_program, *args, program=first, background=False)]
+            if speeds_kmh is not None:
+                self.steady = self.pool.submit(steady_curving_table, *args, speeds_kmh=np.asarray(speeds_kmh))
+            self.building += [
+                self.pool.submit(compile_worker_program, *args, program=p, background=True) for p in others
             ]
         else:  # one task a worker: each idle worker takes one
             self.building = [self.pool.submit(load_worker_programs, *args, programs=programs) for _ in range(self.n)]
+
+    def steady_table(self) -> pd.DataFrame | None:
+        """The steady-curving check's table computed by a worker (`start_programs`), or None (not asked of one:
+        the caller computes it)."""
+        return None if self.steady is None else self.steady.result()
 
     def finished(self, chunks: Iterable[tuple[int, pd.DataFrame]]) -> Iterator[tuple[int, pd.DataFrame, float]]:
         """(chunk index, results, wall seconds) of each of `chunks` ((index, rows) pairs), as each finishes."""

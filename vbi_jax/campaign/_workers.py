@@ -16,7 +16,7 @@ import time
 import pandas as pd
 
 from .._pool import WORKER_XLA_FLAGS, default_workers, worker_pool, worker_ready, worker_xla_flags
-from ..scenario import InputCache
+from ..scenario import InputCache, steady_curving
 from ._chunks import CampaignInputs, PrefixCache, compile_chunk_program, prepare, run_chunk
 from ._config import as_config
 
@@ -26,6 +26,7 @@ __all__ = [
     "default_workers",
     "load_worker_programs",
     "run_worker_chunk",
+    "steady_curving_table",
     "worker_pool",
     "worker_ready",
     "worker_xla_flags",
@@ -171,6 +172,37 @@ def compile_worker_program(
         compile_with=_in_low_priority_thread if background else None,
     )
     return time.perf_counter() - tic
+
+
+def steady_curving_table(
+    rows: pd.DataFrame,
+    cfg,
+    dt: float,
+    n_steps: int,
+    drift_tolerance: float,
+    batch: int | None,
+    en14363_size: int = 1,
+    mode: str | None = None,
+    share_prefix: bool = True,
+    prepared: bytes | None = None,
+    *,
+    speeds_kmh,
+) -> pd.DataFrame:
+    """The campaign's steady-curving check computed in a worker process (`vbi_jax.scenario.steady_curving` of
+    the set-up's base system): on a cold cache a worker compiles it beside the run programs, so that the parent
+    compiles nothing while they compile (on 2 cores a third compiling process slowed the one the chunks wait
+    for).
+
+    Arguments:
+        rows, cfg, dt, n_steps, drift_tolerance, batch, en14363_size, mode, share_prefix, prepared: as
+            `run_worker_chunk` (the worker's set-up).
+        speeds_kmh: the campaign's distinct speeds (km/h).
+
+    Returns:
+        `steady_curving`'s table, one row per speed.
+    """
+    setup, _ = _worker_inputs(as_config(cfg), rows, dt, n_steps, en14363_size, prepared)
+    return steady_curving(setup.prepared.system, speeds_kmh)
 
 
 #: the niceness of a worker's thread that compiles a program the campaign's first chunks do not wait for

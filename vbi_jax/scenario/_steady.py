@@ -209,6 +209,7 @@ def check_steady_curving(
     source: str | None = None,
     field: str | None = "speed_kmh",
     stream=None,
+    table: pd.DataFrame | None = None,
 ) -> pd.DataFrame:
     """Before compute: the train's steady curving at each speed (`steady_curving`, the paper's limits); a
     speed over a limit or with a wheel off its rail is refused, or, with `allow_unsafe`, run with a warning.
@@ -222,12 +223,14 @@ def check_steady_curving(
         override: how the user asks to run anyway, named in the refusal (e.g. "pass --allow-unsafe").
         source, field: where the speeds come from, for the error (a file and a key).
         stream: where the warning goes (default `sys.stderr`).
+        table: `steady_curving(case, speeds_kmh, vehicle=vehicle)` where already computed (e.g. by a
+            campaign's worker process while the others compile); None: computed here.
 
     Returns:
         `steady_curving`'s table. Raises `VbiInputError` naming each unsafe speed with its cant deficiency,
         steady derailment and offload factors and smallest wheel load, and `override`, unless
         `allow_unsafe`."""
-    table = steady_curving(case, speeds_kmh, vehicle=vehicle)
+    table = steady_curving(case, speeds_kmh, vehicle=vehicle) if table is None else table
     unsafe = unsafe_speeds(table)
     if not len(unsafe):
         return table
