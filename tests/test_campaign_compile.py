@@ -139,6 +139,8 @@ def test_the_programs_are_built_once_per_worker_on_a_warm_cache_and_once_each_on
         programs_key = "a-key-no-campaign-has"
         resolved_mode = "shared"
 
+        cfg, prepared = None, b""
+
         def worker_args(self, rows):
             return (rows,)
 

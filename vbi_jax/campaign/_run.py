@@ -381,7 +381,9 @@ class _PoolExecutor:
             first, *others = programs
             self.building = [self.pool.submit(compile_worker_program, *args, program=first, background=False)]
             if speeds_kmh is not None:
-                self.steady = self.pool.submit(steady_curving_table, *args, speeds_kmh=np.asarray(speeds_kmh))
+                self.steady = self.pool.submit(
+                    steady_curving_table, settings.cfg, settings.prepared, np.asarray(speeds_kmh)
+                )
             self.building += [
                 self.pool.submit(compile_worker_program, *args, program=p, background=True) for p in others
             ]

@@ -55,14 +55,20 @@ def _configuration_key(cfg) -> str:
     return repr(cfg) + repr(sorted(cfg.tables.items()))
 
 
-def _worker_inputs(cfg, rows, dt, n_steps, en14363_size, prepared) -> tuple[_WorkerSetup, CampaignInputs]:
-    """This process's set-up of a configuration (built once: the parent's `prepared` inputs unpickled, else
-    `prepare` of `rows`) and its inputs at the campaign's step."""
+def _worker_setup(cfg, rows, prepared) -> _WorkerSetup:
+    """This process's set-up of a configuration, built once: the parent's `prepared` inputs unpickled, else
+    `prepare` of `rows`."""
     key = _configuration_key(cfg)
     setup = _WORKER_SETUPS.get(key)
     if setup is None:
         inputs = pickle.loads(prepared) if prepared is not None else prepare(cfg, rows)
         setup = _WORKER_SETUPS[key] = _WorkerSetup(inputs, InputCache(), PrefixCache(), {})
+    return setup
+
+
+def _worker_inputs(cfg, rows, dt, n_steps, en14363_size, prepared) -> tuple[_WorkerSetup, CampaignInputs]:
+    """This process's set-up of a configuration (`_worker_setup`) and its inputs at the campaign's step."""
+    setup = _worker_setup(cfg, rows, prepared)
     step = (float(dt), int(n_steps), int(en14363_size))
     inputs = setup.steps.get(step)
     if inputs is None:
@@ -174,35 +180,21 @@ def compile_worker_program(
     return time.perf_counter() - tic
 
 
-def steady_curving_table(
-    rows: pd.DataFrame,
-    cfg,
-    dt: float,
-    n_steps: int,
-    drift_tolerance: float,
-    batch: int | None,
-    en14363_size: int = 1,
-    mode: str | None = None,
-    share_prefix: bool = True,
-    prepared: bytes | None = None,
-    *,
-    speeds_kmh,
-) -> pd.DataFrame:
+def steady_curving_table(cfg, prepared: bytes, speeds_kmh) -> pd.DataFrame:
     """The campaign's steady-curving check computed in a worker process (`vbi_jax.scenario.steady_curving` of
     the set-up's base system): on a cold cache a worker compiles it beside the run programs, so that the parent
     compiles nothing while they compile (on 2 cores a third compiling process slowed the one the chunks wait
     for).
 
     Arguments:
-        rows, cfg, dt, n_steps, drift_tolerance, batch, en14363_size, mode, share_prefix, prepared: as
-            `run_worker_chunk` (the worker's set-up).
+        cfg: the `CampaignConfig` (or its tables).
+        prepared: the parent's `prepare`, pickled (as `run_worker_chunk`'s).
         speeds_kmh: the campaign's distinct speeds (km/h).
 
     Returns:
         `steady_curving`'s table, one row per speed.
     """
-    setup, _ = _worker_inputs(as_config(cfg), rows, dt, n_steps, en14363_size, prepared)
-    return steady_curving(setup.prepared.system, speeds_kmh)
+    return steady_curving(_worker_setup(as_config(cfg), None, prepared).prepared.system, speeds_kmh)
 
 
 #: the niceness of a worker's thread that compiles a program the campaign's first chunks do not wait for
