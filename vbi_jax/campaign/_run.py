@@ -374,7 +374,6 @@ class _PoolExecutor:
         programs = CHUNK_PROGRAMS[settings.resolved_mode]
         self.compiling = self.compiles_first()
         if self.compiling:
-            # the first program is the one the chunks wait for; the others compile at a low priority
             # the program the chunks wait for first; the steady-curving check next (the parent waits for it
             # before it gives any chunk: on 2 cores the other worker's first task), then the others at a low
             # priority (the exact path's task computes the linearisation the chunks need first)
