@@ -5,7 +5,7 @@ losses, the EN 14363 peaks and final states of a production run with and without
 a shared-schedule batch, an exact-vehicle run, the smooth (KS) measures and the adaptive reference path.
 A restructuring of the solver keeps every value to 1e-10 of the largest value of its array (a reordering of the
 arithmetic that XLA's fusion choices bring changes a run's final state by about 1e-12; the constraint
-residuals g_N, round-off themselves, to 1e-10 of 1 um). The values were
+residuals g_N, round-off themselves, to 1e-10 of 10 um). The values were
 computed by the code whose behaviour they pin; a change that means to change the numbers records them again
 (`VBI_RECORD=1 python -m pytest tests/test_recorded_outputs.py`) and says why in its commit.
 
@@ -30,12 +30,16 @@ from helpers import small_bridge_motion, small_bridge_system
 
 DATA = Path(__file__).parent / "data" / "recorded"
 RTOL = 1e-10
-#: the adaptive reference path's final state: its step-size control carries the rounding of its compiled
-#: program (which XLA's optimisation of the whole program, the observer pass beside the solve included, may
-#: reorder) into the state; 7e-9 of the largest wheelset rate seen when that program's observer pass changed
-REFERENCE_FINAL_RTOL = 1e-8
-#: the scale below which a constraint residual (m) is round-off
-GAP_SCALE_M = 1e-6
+#: the adaptive reference path's final state and step count: its step-size control (rtol = atol = 1e-6 of the
+#: scaled state) turns the rounding of its compiled program into another sequence of steps, so they are pinned
+#: to the controller's tolerance, not to round-off: on another x86-64 CPU (AVX2, no AVX-512), the code
+#: unchanged, 323 steps instead of 318 and the final state within 1.25e-6 of its largest value (its peaks and
+#: statuses bit for bit as recorded)
+REFERENCE_FINAL_RTOL = 1e-5
+REFERENCE_STEPS_RTOL = 0.05
+#: the scale below which a constraint residual (m) is round-off: 1e-10 of it is 1e-15 m, a few units in the
+#: last place of the wheel radius the gap is formed from (1.2e-16 m between two x86-64 CPUs, the code unchanged)
+GAP_SCALE_M = 1e-5
 RECORD = os.environ.get("VBI_RECORD", "0") == "1"
 #: the whole run's window of the cases recorded before the deck window existed
 RUN = PeakWindow.whole_run()
@@ -61,7 +65,7 @@ def _arrays(tree) -> dict:
     return out
 
 
-def _check(name: str, tree, final_rtol: float = RTOL) -> None:
+def _check(name: str, tree, final_rtol: float = RTOL, steps_rtol: float = RTOL) -> None:
     got = _arrays(tree)
     path = DATA / f"{name}.json"
     if RECORD:
@@ -80,7 +84,7 @@ def _check(name: str, tree, final_rtol: float = RTOL) -> None:
             continue
         scale = max(float(np.max(np.abs(b[fin]))), GAP_SCALE_M if "gap" in key else 1e-300)
         err = float(np.max(np.abs(a[fin] - b[fin]))) / scale
-        rtol = final_rtol if "final_state" in key else RTOL
+        rtol = final_rtol if "final_state" in key else steps_rtol if "n_steps" in key else RTOL
         assert err <= rtol, f"{name}{key}: {err:.3g} of its largest value from the recorded output"
 
 
@@ -132,7 +136,12 @@ def test_smooth_response(system, motion):
 def test_reference_path(system, motion):
     t0 = float(system.start_time())
     res = simulate_reference(system, motion, t_end=t0 + 0.4, save_dt=4e-3, en14363_evaluation=None, peak_window=RUN)
-    _check("reference_path", {**_summary(res), "n_steps": res.history["n_steps"]}, REFERENCE_FINAL_RTOL)
+    _check(
+        "reference_path",
+        {**_summary(res), "n_steps": res.history["n_steps"]},
+        REFERENCE_FINAL_RTOL,
+        REFERENCE_STEPS_RTOL,
+    )
 
 
 def test_production_run_deck_window(system, motion):
