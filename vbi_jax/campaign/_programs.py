@@ -14,7 +14,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ..coupled import PeakWindow, StepGrid
-from ..internal import CoupledField, Run, drive, production_observers, production_result, production_run
+from ..internal import CoupledField, Run, drive_keeping, production_observers, production_result, production_run
 from ..internal import start, start_state
 
 
@@ -92,11 +92,10 @@ def _run_sequential(
         s, m, lin, a, b, sd, kq, same, act = x
         observers = production_observers(s, b, sd, drift_tolerance, window)
         run = Run(CoupledField(s, m, lin), a, dt, solver)
-        fresh = start(run, observers, start_state(s, lin, None))
+        fresh = start(run, observers, start_state(s, lin, None), lazy=True)
         carry = jax.tree_util.tree_map(lambda p, f: jnp.where(same, p, f), prev, fresh)
         k_end = jnp.where(act, n_steps, 0)
-        quiet_carry, _ = drive(run, observers, carry, until=jnp.minimum(kq, k_end))
-        end, _ = drive(run, observers, quiet_carry, until=k_end)
+        quiet_carry, end = drive_keeping(run, observers, carry, until=k_end, keep=kq)
         return quiet_carry, _summary(production_result(run, observers, end))
 
     def first(x):
@@ -105,7 +104,7 @@ def _run_sequential(
     s0, m0, lin0, a0, b0, sd0 = first((systems, motions, linears, t0, t_stop, en14363_setups))
     obs0 = production_observers(s0, b0, sd0, drift_tolerance, window)
     run0 = Run(CoupledField(s0, m0, lin0), a0, dt, solver)
-    shape = jax.eval_shape(lambda: start(run0, obs0, start_state(s0, lin0, None)))
+    shape = jax.eval_shape(lambda: start(run0, obs0, start_state(s0, lin0, None), lazy=True))
     init = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shape)  # never used: shared[0] is False
     _, res = jax.lax.scan(body, init, (systems, motions, linears, t0, t_stop, en14363_setups, quiet, shared, active))
     return res

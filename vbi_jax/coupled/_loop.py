@@ -23,7 +23,7 @@ import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float, Int, PyTree
+from jaxtyping import Array, Bool, Float, Int, PyTree
 
 from ..ground import GroundMotion
 from ..integrate import ScanRungeKutta
@@ -124,12 +124,17 @@ class Run(eqx.Module):
 class RunCarry(eqx.Module):
     """The loop's carry: `k` steps taken, the `state` at t0 + k dt, the solver's state (for `ScanRungeKutta`
     the field at that time, the next step's first stage) and one value per observer (`observed`; per member
-    of a batch, leading axis, for the observers that are not `batch_level`)."""
+    of a batch, leading axis, for the observers that are not `batch_level`).
+
+    `fresh`: None for a started carry; for a lazy one (`start(..., lazy=True)`) whether it is still to be
+    started (the field not yet evaluated at `state`, the observers not started; solver state and observed
+    values zeros until then)."""
 
     k: Int[Array, ""]
     state: CoupledState
     solver_state: PyTree
     observed: tuple
+    fresh: Bool[Array, ""] | None = None
 
 
 def start_state(system: CoupledSystem, linear: LinearVehicle | None, y0: CoupledState | None = None) -> CoupledState:
@@ -158,7 +163,7 @@ def _observe(run: Run, observers: tuple, method: str, values, *args):
     return tuple(out)
 
 
-def start(run: Run, observers: tuple, y0: CoupledState, k0=0) -> RunCarry:
+def start(run: Run, observers: tuple, y0: CoupledState, k0=0, *, lazy: bool = False) -> RunCarry:
     """The carry at step `k0` (default 0, time t0 + k0 dt) from the state `y0`, the observers started there.
 
     Arguments:
@@ -166,27 +171,58 @@ def start(run: Run, observers: tuple, y0: CoupledState, k0=0) -> RunCarry:
         observers: a tuple of `AbstractObserver`.
         y0: the state at step `k0` (a leading member axis for a batched field).
         k0: the step index of `y0`.
+        lazy: (a `ScanRungeKutta` run driven `until` a step) leave the start to the loop: its first iteration
+            evaluates the field at `y0` (a step of length zero) and starts the observers, so that the program
+            holds the field once, where a start of its own would be a second copy to compile.
 
     Returns:
-        The `RunCarry`."""
+        The `RunCarry` (`fresh` where `lazy`)."""
     t = run.time(k0)
+    if lazy:
+        if not isinstance(run.solver, ScanRungeKutta):
+            raise ValueError(f"start: a lazy start needs a ScanRungeKutta solver, got {type(run.solver).__name__}")
+        f0, observed = jax.eval_shape(lambda: _started(run, observers, t, y0))
+        f0, observed = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), (f0, observed))
+        return RunCarry(jnp.asarray(k0), y0, f0, observed, jnp.asarray(True))
+    f0, observed = _started(run, observers, t, y0)
+    if not isinstance(run.solver, ScanRungeKutta):
+        f0 = run.solver.init(dfx.ODETerm(vector_field), t, t + run.dt, y0, run.field)
+    return RunCarry(jnp.asarray(k0), y0, f0, observed)
+
+
+def _started(run: Run, observers: tuple, t, y0):
+    """(the field's derivative at (`t`, `y0`), the observers started there)."""
     f0, aux0 = run.field(t, y0)
-    term = dfx.ODETerm(vector_field)
-    sstate = f0 if isinstance(run.solver, ScanRungeKutta) else run.solver.init(term, t, t + run.dt, y0, run.field)
-    return RunCarry(jnp.asarray(k0), y0, sstate, _observe(run, observers, "init", None, t, y0, aux0))
+    return f0, _observe(run, observers, "init", None, t, y0, aux0)
 
 
 def step(run: Run, observers: tuple, carry: RunCarry):
-    """One step: (the carry after it, (its end time, state, aux))."""
+    """One step: (the carry after it, (its end time, state, aux)). A `fresh` carry is started instead (a step
+    of length zero: the field at its state, the observers started; `k` unchanged)."""
     ta = run.time(carry.k)
     tb = ta + run.dt
-    term = dfx.ODETerm(vector_field)
-    y1, _, _, ss1, _ = run.solver.step(term, ta, tb, carry.state, run.field, carry.solver_state, False)
-    f1, aux = run.field(tb, y1)
-    ss1 = f1 if isinstance(run.solver, ScanRungeKutta) else ss1
+    fresh = carry.fresh
+    if isinstance(run.solver, ScanRungeKutta):  # the field once in the program: the end is the last stage
+        tb = tb if fresh is None else jnp.where(fresh, ta, tb)
+        y1, ss1, aux = run.solver.step_evaluated(run.field, ta, tb, carry.state, carry.solver_state)
+    else:
+        term = dfx.ODETerm(vector_field)
+        y1, _, _, ss1, _ = run.solver.step(term, ta, tb, carry.state, run.field, carry.solver_state, False)
+        _, aux = run.field(tb, y1)
     k1 = carry.k + 1
-    observed = _observe(run, observers, "update", carry.observed, k1, tb, y1, aux)
-    return RunCarry(k1, y1, ss1, observed), (tb, y1, aux)
+
+    def update():
+        return _observe(run, observers, "update", carry.observed, k1, tb, y1, aux)
+
+    if fresh is None:
+        return RunCarry(k1, y1, ss1, update()), (tb, y1, aux)
+
+    def begin():
+        new = _observe(run, observers, "init", None, ta, y1, aux)
+        return jax.tree_util.tree_map(lambda n, o: jnp.asarray(n, o.dtype), new, carry.observed)
+
+    observed = jax.lax.cond(fresh, begin, update)
+    return RunCarry(jnp.where(fresh, carry.k, k1), y1, ss1, observed, jnp.zeros_like(fresh)), (tb, y1, aux)
 
 
 def _split(n_steps: int) -> tuple[int, int]:
@@ -227,7 +263,9 @@ def drive(
     if (steps is None) == (until is None):
         raise ValueError("drive: give exactly one of steps (static) and until (traced)")
     if until is not None:
-        return jax.lax.while_loop(lambda c: c.k < until, lambda c: step(run, observers, c)[0], carry), None
+        return jax.lax.while_loop(lambda c: _more(c, until), lambda c: step(run, observers, c)[0], carry), None
+    if carry.fresh is not None:
+        raise ValueError("drive: a lazy carry (start(..., lazy=True)) is driven until a step, not for steps")
     if checkpoint:
         n_outer, n_inner = _split(int(steps))
 
@@ -249,6 +287,31 @@ def drive(
         return c, (history(*last) if history is not None else None)
 
     return jax.lax.scan(chunk, carry, None, length=max(-(-int(steps) // per), 1))
+
+
+def _more(carry: RunCarry, until):
+    """Whether a while-loop drive takes another iteration: steps left, or a lazy carry to start."""
+    more = carry.k < until
+    return more if carry.fresh is None else more | carry.fresh
+
+
+def drive_keeping(run: Run, observers: tuple, carry: RunCarry, *, until, keep):
+    """`drive(run, observers, carry, until=until)` that also returns the carry after `keep` steps (traced),
+    in one loop (one field in the program where two drives would hold two).
+
+    Returns:
+        (the carry after `keep` steps (`carry` itself where `keep` <= `carry.k`; the end's where `keep` >=
+        `until`), the carry after `until` steps)."""
+    keep = jnp.minimum(keep, until)
+
+    def body(c):
+        new, kept = c
+        new = step(run, observers, new)[0]
+        kept = jax.tree_util.tree_map(lambda n, o: jnp.where(new.k == keep, n, o), new, kept)
+        return new, kept
+
+    end, kept = jax.lax.while_loop(lambda c: _more(c[0], until), body, (carry, carry))
+    return kept, end
 
 
 def quiet_steps(t0: float, dt: float, arrival: float, n_steps: int) -> int:

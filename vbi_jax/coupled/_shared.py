@@ -371,17 +371,17 @@ def shared_production_run(
         motions = jax.tree_util.tree_map(lambda q, m: jnp.concatenate([q[None], m]), quiet_motion(motions), motions)
     b = jax.tree_util.tree_leaves(motions)[0].shape[0]
     batch = Run(SharedScheduleField(system, motions, linear), grid.t0, grid.dt, solver)
-    carry = start(batch, batch_observers, _broadcast(y0, b))
+    carry = start(batch, batch_observers, _broadcast(y0, b), lazy=True)
     pre = None
     if reference:
         alone = Run(CoupledField(system, None, linear), grid.t0, grid.dt, solver)
-        begin = start(alone, observers, y0)
+        begin = start(alone, observers, y0, lazy=True)
         if prefix is not None:
             use = prefix.k <= k_start
             begin = jax.tree_util.tree_map(lambda p, f: jnp.where(use, p, f).astype(f.dtype), prefix, begin)
         pre, _ = drive(alone, observers, begin, until=k_start)
         rep = _broadcast((pre.state, pre.solver_state, pre.observed), b)
-        cont = RunCarry(pre.k, rep[0], rep[1], rep[2] + (jnp.zeros(b),))
+        cont = RunCarry(pre.k, rep[0], rep[1], rep[2] + (jnp.zeros(b),), pre.fresh)
         carry = jax.tree_util.tree_map(lambda f, c: jnp.where(k_start > 0, c, f), carry, cont)
     end, _ = drive(batch, batch_observers, carry, until=grid.n_steps)
     res = jax.vmap(lambda st, ss, ob, a: production_result(batch, observers, RunCarry(end.k, st, ss, ob), arrival=a))(
@@ -398,7 +398,7 @@ def _prefix_start(system, linear, t0, dt, solver, t_stop, drift_tolerance, en143
     """The earthquake-free run's start carry (what `prefix_placeholder` takes the shape of)."""
     observers = production_observers(system, t_stop, en14363, drift_tolerance, window)
     alone = Run(CoupledField(system, None, linear), t0, dt, solver)
-    return start(alone, observers, start_state(system, linear, None))
+    return start(alone, observers, start_state(system, linear, None), lazy=True)
 
 
 def prefix_placeholder(

@@ -237,3 +237,33 @@ class ScanRungeKutta(dfx.AbstractSolver):
 
     def func(self, terms, t0, y0, args):
         return terms.vf(t0, y0, args)
+
+    def step_evaluated(self, field: Callable, t0, t1, y0, f0):
+        """One step from `y0` at `t0` to `t1` (s) and the field at its end, with `field(t, y)` -> (dy/dt, aux)
+        appearing once in the program: the end's evaluation is the stages' scan's last (its row of the
+        tableau the weights), where a step followed by its own evaluation would hold the field twice.
+
+        Arguments:
+            field: the vector field with its by-products (`aux`, a pytree).
+            t0, t1: the step's start and end (s); `t1` = `t0` gives `y0` and the field there.
+            y0: the state at `t0`.
+            f0: the field's derivative at (`t0`, `y0`), the first stage (known to the caller).
+
+        Returns:
+            (the state at `t1`, the field's derivative there, its `aux` there)."""
+        h = t1 - t0
+        s = len(self.b)
+        # rows 1..s-1: the stages; row s: the weights (the end state); column s weighs nothing
+        A = jnp.asarray([list(r) + [0.0] for r in self.a] + [list(self.b) + [0.0]])
+        cc = jnp.asarray(tuple(self.c) + (1.0,))
+        ks0 = jtu.tree_map(lambda f: jnp.zeros((s + 1,) + jnp.shape(f), jnp.result_type(f)).at[0].set(f), f0)
+        aux0 = jtu.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(lambda: field(t0, y0)[1]))
+
+        def stage(carry, i):
+            ks, _, _ = carry
+            yi = jtu.tree_map(lambda y, k: y + h * jnp.tensordot(A[i], k, axes=1), y0, ks)
+            ki, aux = field(t0 + cc[i] * h, yi)
+            return (jtu.tree_map(lambda k, kn: k.at[i].set(kn), ks, ki), yi, aux), None
+
+        (ks, y1, aux), _ = jax.lax.scan(stage, (ks0, y0, aux0), jnp.arange(1, s + 1))
+        return y1, jtu.tree_map(lambda k: k[s], ks), aux
