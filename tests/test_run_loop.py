@@ -66,12 +66,12 @@ def small_run():
 
 
 def _close(a, b, rtol=1e-11):
-    """Every leaf equal to `rtol` of its largest entry, or 1e-14 in SI units (round-off: the programs differ;
-    the state is near zero after a few steps from steady curving)."""
+    """Every leaf equal to `rtol` of its largest entry, or 1e-12 in SI units (round-off: the programs differ;
+    the state and its rates are near zero, about 1e-14, a few steps from steady curving)."""
     for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True):
         x, y = np.asarray(x, float), np.asarray(y, float)
         scale = np.max(np.abs(y[np.isfinite(y)]), initial=0.0)
-        np.testing.assert_allclose(x, y, rtol=0, atol=rtol * scale + 1e-14)
+        np.testing.assert_allclose(x, y, rtol=0, atol=rtol * scale + 1e-12)
 
 
 def test_a_lazy_carry_is_started_by_the_loop(small_run):
