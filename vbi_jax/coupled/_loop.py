@@ -300,8 +300,8 @@ def drive_keeping(run: Run, observers: tuple, carry: RunCarry, *, until, keep):
     in one loop (one field in the program where two drives would hold two).
 
     Returns:
-        (the carry after `keep` steps (`carry` itself where `keep` <= `carry.k`; the end's where `keep` >=
-        `until`), the carry after `until` steps)."""
+        (the carry after `keep` steps (`carry` itself where `keep` <= `carry.k`, once started where it is
+        lazy; the end's where `keep` >= `until`), the carry after `until` steps)."""
     keep = jnp.minimum(keep, until)
 
     def body(c):
