@@ -61,14 +61,13 @@ def _peaks(df):
     return df.sort_values("scenario_id")[["derailment_v1", "offload_v1", "car_acc_lateral_v1"]].to_numpy(float)
 
 
-#: the traces a shared-mode campaign keeps (`vbi_jax._traces`): its two programs, the linearisation and its
-#: shapes (what the shared batch's program is compiled from), the steady-curving check and the earthquake-free
-#: carry's shape
+#: the traces a shared-mode campaign keeps (`vbi_jax._traces`): its two programs, the linearisation (which the
+#: steady-curving check reads too) and its shapes (what the shared batch's program is compiled from) and the
+#: earthquake-free carry's shape
 _PROGRAM_TRACES = [
     "prefix_start",
     "run_sequential",
     "shared_production_run",
-    "steady_wheel_forces",
     "vehicle_linearisation",
     "vehicle_linearisation_shape",
 ]
@@ -87,8 +86,8 @@ def test_a_pool_writes_each_program_once_and_a_warm_pool_gives_the_in_process_re
     entries = sorted(p.name.rsplit("-", 2)[0] for p in cache_dir.iterdir() if p.name.endswith("-cache"))
     assert entries.count("jit_shared_production_run") == 1
     assert entries.count("jit_run_sequential") == 1
-    # their traces kept beside the cache (`vbi_jax._traces`): the programs, the linearisation, the steady
-    # check and the prefix's shape, each once
+    # their traces kept beside the cache (`vbi_jax._traces`): the programs, the linearisation and the
+    # prefix's shape, each once
     assert _traces_kept(cache_dir) == _PROGRAM_TRACES
     warm = run_campaign(cfg, tiny / "warm", progress=False, workers=2)  # every worker loads them first
     entries = sorted(p.name.rsplit("-", 2)[0] for p in cache_dir.iterdir() if p.name.endswith("-cache"))

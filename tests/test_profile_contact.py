@@ -18,6 +18,8 @@ from vbi_jax import GRAVITY
 from vbi_jax._errors import VbiInputError
 from vbi_jax.cli import main
 from vbi_jax.contact import ContactParameters, WheelRailPair, WheelsetDimensions, build_contact_table
+from vbi_jax.metrics import derailment_factor
+from vbi_jax.scenario import steady_curving
 from vbi_jax.studies import embankment_study
 from vbi_jax.track import Track, sample_irregularity, unbalanced_acceleration
 from vbi_jax.vehicle import (
@@ -190,6 +192,23 @@ def test_s1002_reference_curve(s1002):
     ratio = Q / P
     assert 0.08 < ratio[1] < 0.14 and -0.17 < ratio[0] < -0.11
     assert float(jnp.abs(cf.flange_vertical).max()) == 0.0
+
+
+def test_the_runs_steady_state_is_the_exact_one_where_the_flanges_touch(s1002):
+    """The runs' linearisation solves steady curving as Newton's method on the exact forces (and the check
+    before compute reads its wheel forces, `steady_curving`): with the profiles it reaches the exact steady
+    state (`steady_state`, Newton on the exact model) at 160 km/h on the reference curve, where the outer
+    wheels run on their flanges (unlimited Newton steps on the linearised model overshot there: a wheel load
+    of -2.5e8 N), as at 120 km/h and at 250 km/h, where a wheel lifts."""
+    kmh = [120.0, 160.0, 250.0]
+    table = steady_curving(s1002, kmh, track=REFERENCE_CURVE)
+    for i, v in enumerate(kmh):
+        _, cf = _steady(s1002, REFERENCE_CURVE, v / 3.6)
+        Q, P = np.asarray(cf.lateral), np.asarray(cf.wheel_load)
+        np.testing.assert_allclose(table["min_wheel_load_N"].iloc[i], P.min(), rtol=1e-8, err_msg=str(v))
+        qp = float(np.asarray(derailment_factor(Q, P)).max())
+        np.testing.assert_allclose(table["derailment_factor"].iloc[i], qp, rtol=1e-8, err_msg=str(v))
+    assert list(table["contact_loss"]) == [False, False, True]
 
 
 def test_constraint_gap_where_the_wheelsets_run_onto_their_flanges(s1002):

@@ -112,6 +112,18 @@ def test_the_table_has_one_row_per_speed_in_order(table):
     np.testing.assert_allclose(table["speed_kmh"], SPEEDS_KMH, rtol=0, atol=0)
 
 
+def test_the_tables_steady_state_is_the_exact_models(table, forces):
+    # the table reads the runs' linearisation (Newton's method on the exact forces, outside a linear inner
+    # solve) and the exact model's Newton solve gives the same wheel forces: at every speed, 250 km/h (a wheel
+    # off its rail) included
+    Q, P = forces
+    P0 = float(PARAMS.nominal_wheel_load)
+    np.testing.assert_allclose(table["min_wheel_load_N"], P.min(axis=1), rtol=0, atol=1e-8 * P0)
+    np.testing.assert_allclose(table["offload_factor"], ((P0 - P) / P0).max(axis=1), rtol=0, atol=1e-9)
+    safe = P.min(axis=1) > 0
+    np.testing.assert_allclose(table["derailment_factor"][safe], (np.abs(Q) / P).max(axis=1)[safe], rtol=1e-9)
+
+
 def test_the_rails_lateral_force_is_the_quasi_static_unbalance(forces):
     Q, _ = forces
     mass, _ = _mass_and_height()

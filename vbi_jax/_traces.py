@@ -36,6 +36,18 @@ _KEPT: dict[str, list] = {}  # key -> [the trace (exported, output structure) or
 _PROGRAMS: dict[tuple, tuple] = {}  # (key, compile options) -> (the compiled program, the output's tree)
 
 
+#: XLA's compile options of the package's kept programs on the CPU (`cpu_options`): its elemental emitters
+#: instead of its MLIR fusion emitters compile them in about half the time and run them as fast (the paper's
+#: case, one core: a shared batch of 32 in 10.8-12.6 s instead of 23.4-23.5 s, 1.00-1.03x the run time; the
+#: exact path 8.0 s instead of 13.9 s, 0.93x; the vehicle linearisation 9.2 s instead of 18.4 s)
+CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+
+
+def cpu_options() -> dict | None:
+    """`CPU_OPTIONS` on the CPU backend, None (XLA's defaults) on an accelerator."""
+    return dict(CPU_OPTIONS) if jax.default_backend() == "cpu" else None
+
+
 def clear() -> None:
     """Drop this process's traces and compiled programs (what `jax.clear_caches` does for JAX's own; the
     traces on disk stay)."""

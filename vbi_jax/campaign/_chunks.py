@@ -4,11 +4,10 @@ batch programs (`_programs`) on the exact path or in shared-schedule batches, an
 
 A chunk of `batch` scenarios becomes one stacked `CoupledSystem` (speed, irregularity, bridge damping,
 suspension damping per scenario) and one stacked `GroundMotion` (records resampled to the campaign's dt, cut
-to its duration, zero-padded to one length), run by one compiled program: the shapes are fixed for the whole
-campaign (the step `dt` and the step count come from the slowest scenario), so it compiles once. Vmapped
-batches are sharded over the local devices. A group's shared-schedule batches continue the group's
-earthquake-free run from one batch to the next through a `PrefixCache` that the process running the chunks
-owns.
+to its duration, zero-padded to one length), run by one compiled program (`cpu_options` on the CPU): the
+shapes are fixed for the whole campaign (`dt` and the step count from the slowest scenario). Vmapped batches
+are sharded over the local devices. A group's shared-schedule batches continue its earthquake-free run from
+one batch to the next through a `PrefixCache` that the process running the chunks owns.
 """
 
 from __future__ import annotations
@@ -23,7 +22,7 @@ import pandas as pd
 
 from .._errors import VbiInputError
 from .._status import Status, status_text
-from .._traces import cached_call, cached_compile
+from .._traces import cached_call, cached_compile, cpu_options
 from ..coupled import PeakWindow, SimulationResult, StepGrid, default_time_step, jitted_linearisation
 from ..coupled import linearisation_placeholder, run_en14363_setup, step_count
 from ..integrate import ScanRungeKutta
@@ -53,12 +52,11 @@ MAX_CACHED_PREFIXES = 16
 class CampaignInputs(ScenarioSetup):
     """What a campaign holds fixed: a scenario's set-up (`vbi_jax.scenario.ScenarioSetup`: base system,
     records, motion grid), the step `dt` (s) and step count `n_steps`, the fixed end time `t_end_fixed` (s;
-    None: each scenario's passage), the gradient columns' `sensitivity` options (None: no gradient columns),
-    the `[safety]` evaluation `en14363` (None: its defaults) and the size of its sliding-mean ring buffer
-    `en14363_size` (samples: the slowest scenario's window), how chunks run (`mode`, the `[campaign]`
-    mode; None: `default_mode` of the backend) and over which part of a run each vehicle's peaks count
-    (`peak_window`, `[run] peak_window` and `settling_distance`). Built by `prepare`; another step is
-    `dataclasses.replace(inputs, dt=..., n_steps=...)`."""
+    None: each scenario's passage), the gradient columns' `sensitivity` options (None: none), the `[safety]`
+    evaluation `en14363` (None: its defaults) and its sliding mean's ring buffer `en14363_size` (samples: the
+    slowest scenario's window), how chunks run (`mode`, the `[campaign]` mode; None: `default_mode` of the
+    backend) and over which part of a run each vehicle's peaks count (`peak_window`, `[run] peak_window` and
+    `settling_distance`). Built by `prepare`; another step is `dataclasses.replace(inputs, dt=..., ...)`."""
 
     dt: float
     n_steps: int
@@ -74,13 +72,13 @@ class PrefixCache:
     """The earthquake-free runs that a process continues from one shared-schedule batch of a group to the next.
 
     A group's batch (`"shared"` mode) starts from the group's earthquake-free carry at its earliest arrival;
-    the carry it reaches there is kept here (by group, step, step count, end time and ring-buffer size), so
-    that the group's next batch in this process continues it: a campaign's chunks come in arrival order, so
-    each process integrates its groups' earthquake-free runs once, not once a chunk. A carry past a batch's
-    start is ignored inside the run. Owned by whoever runs the chunks (a worker process, `run_worker_chunk`;
-    the in-process executor of `run_campaign`); up to `max_groups` groups, the oldest dropped first. It also
-    keeps the placeholder carry a group's first batch starts from, one per shape of (system, linearisation,
-    standard set-up) (`vbi_jax.internal.prefix_placeholder`: tracing it costs a field's trace).
+    the carry it reaches there is kept here (by group, step, step count, end time and ring-buffer size) for
+    the group's next batch in this process: chunks come in arrival order, so each process integrates its
+    groups' earthquake-free runs once, not once a chunk. A carry past a batch's start is ignored inside the
+    run. Owned by whoever runs the chunks (a worker process, `run_worker_chunk`; the in-process executor of
+    `run_campaign`); up to `max_groups` groups, the oldest dropped first. It also keeps the placeholder carry
+    a group's first batch starts from, one per shape of (system, linearisation, standard set-up)
+    (`vbi_jax.internal.prefix_placeholder`: tracing it costs a field's trace).
 
     Arguments:
         max_groups: the groups whose carry is kept.
@@ -370,17 +368,17 @@ def compile_chunk_program(
             return False
         part = list(plan.batches[0])
         system, members = systems[part[0]], [motions[i] for i in part]
-        # from the linearisation's shapes: the exact path's task computes it meanwhile (both compiled it)
+        # from the linearisation's shapes: another task computes it meanwhile (the steady-curving check's)
         lin = linearisation_placeholder(system)
         args, kwargs, _ = _shared_call(
             sub.iloc[part], system, members, inputs, drift_tolerance, plan.size, share_prefix, prefixes, lin
         )
-        cached_compile("shared_production_run", shared_production_run, *args, **kwargs)
+        cached_compile("shared_production_run", shared_production_run, *args, compiler_options=cpu_options(), **kwargs)
         return True
     exact_mode = "sequential" if mode == "shared" else mode
     run, args = _exact_call(sub, systems, motions, inputs, drift_tolerance, batch, exact_mode, share_prefix)
     if run is _run_sequential:
-        build = lambda: cached_compile("run_sequential", run, *args)  # noqa: E731
+        build = lambda: cached_compile("run_sequential", run, *args, compiler_options=cpu_options())  # noqa: E731
     else:
         build = run.lower(*args).compile
     (compile_with or (lambda f: f()))(build)
@@ -450,7 +448,7 @@ def _exact_rows(sub, systems, motions, inputs, drift_tolerance, batch, mode, sha
     or one scenario after the other with shared earthquake-free runs (otherwise), padded to `batch`."""
     program, args = _exact_call(sub, systems, motions, inputs, drift_tolerance, batch, mode, share_prefix)
     if program is _run_sequential:  # one device: its trace kept across processes (vmapped batches may be sharded)
-        return _simulation(cached_call("run_sequential", program, *args), len(sub))
+        return _simulation(cached_call("run_sequential", program, *args, compiler_options=cpu_options()), len(sub))
     return _simulation(program(*args), len(sub))
 
 
@@ -527,7 +525,9 @@ def _shared_rows(sub, system, motions, inputs, drift_tolerance, batch, share_pre
     That run continues the one an earlier batch of the group left in `prefixes` (a `PrefixCache`). The rows'
     `run_again`: whether the schedule does not fit them (`schedule_misfit`)."""
     args, kwargs, key = _shared_call(sub, system, motions, inputs, drift_tolerance, batch, share_prefix, prefixes)
-    res, off, pre = cached_call("shared_production_run", shared_production_run, *args, **kwargs)
+    res, off, pre = cached_call(
+        "shared_production_run", shared_production_run, *args, compiler_options=cpu_options(), **kwargs
+    )
     prefixes.keep(key, jax.tree_util.tree_map(np.asarray, pre))
     offset = np.asarray(off)[: len(sub)]
     sim = _simulation(_summary(res), len(sub), schedule_offset=offset)

@@ -29,16 +29,18 @@ from jaxtyping import Array, Float, Int
 
 from .._errors import VbiInputError, check_positive
 from .._status import run_status
-from .._traces import cached_call, cached_eval_shape
+from .._traces import cached_call, cached_eval_shape, cpu_options
 from ..bridge import deck_point_modes
 from ..ground import GroundMotion
 from ..integrate import ScanRungeKutta
 from ..metrics import EN14363Evaluation, EN14363Peaks, EN14363Setup, SafetyLimits, en14363_setup
-from ..vehicle import LinearVehicle
+from ..track import Track
+from ..vehicle import LinearVehicle, VehicleParameters
 from ._field import CoupledAux
 from ._loop import CoupledField, Run, RunCarry, StepGrid, drive, start, start_state
 from ._observers import EN14363Observer, PeakObserver, Peaks
-from ._system import CoupledState, CoupledSystem, linearisation_inputs, linearisation_of, vehicle_linearisation
+from ._system import CoupledState, CoupledSystem, linearisation_inputs, linearisation_of, linearisation_shape_of
+from ._system import vehicle_linearisation
 from ._window import PeakWindow, as_peak_window, vehicle_windows
 
 
@@ -106,22 +108,28 @@ def deck_watch(system: CoupledSystem):
     return mid, grid
 
 
-#: compile options of `jitted_linearisation` on the CPU: XLA's elemental emitters instead of its MLIR fusion
-#: emitters compile the paper case's linearisation in half the time and run it about as fast, equal to
-#: round-off (XLA's optimisation level 0 would compile it faster still but run it several times slower)
-_LINEARISATION_CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
-
-
 def jitted_linearisation(system: CoupledSystem) -> LinearVehicle:
     """`vehicle_linearisation(system)` compiled once per process and shape of what it depends on
-    (`linearisation_inputs`; with `_LINEARISATION_CPU_OPTIONS` on the CPU), its trace kept across processes
+    (`linearisation_inputs`; with `vbi_jax._traces.cpu_options`), its trace kept across processes
     (`vbi_jax._traces.cached_call`), and shared by every run that needs it; inside a traced function it is
     traced inline."""
     if any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(system)):
         return vehicle_linearisation(system)
-    options = _LINEARISATION_CPU_OPTIONS if jax.default_backend() == "cpu" else None
-    args = linearisation_inputs(system)
-    return cached_call("vehicle_linearisation", linearisation_of, *args, compiler_options=options)
+    return jitted_linearisation_of(*linearisation_inputs(system))
+
+
+def jitted_linearisation_of(vehicle: VehicleParameters, track: Track, speed) -> LinearVehicle:
+    """`linearisation_of(vehicle, track, speed)` by `jitted_linearisation`'s program (one program for a run's
+    linearisation and for the steady-curving check of `vbi_jax.scenario.steady_curving`).
+
+    Arguments:
+        vehicle: the `VehicleParameters`.
+        track: the smooth `Track` (`Track.smooth`).
+        speed: the speed (m/s), a float64 scalar array as a `Train` holds it.
+
+    Returns:
+        The `LinearVehicle` (`linearisation_of`)."""
+    return cached_call("vehicle_linearisation", linearisation_of, vehicle, track, speed, compiler_options=cpu_options())
 
 
 def linearisation_placeholder(system: CoupledSystem) -> LinearVehicle:
@@ -129,7 +137,7 @@ def linearisation_placeholder(system: CoupledSystem) -> LinearVehicle:
     zeros: what a program that takes the linearisation as an argument needs to be compiled, without compiling
     and running the linearisation (traced only, the trace kept across processes,
     `vbi_jax._traces.cached_eval_shape`)."""
-    shape = cached_eval_shape("vehicle_linearisation_shape", linearisation_of, *linearisation_inputs(system))
+    shape = cached_eval_shape("vehicle_linearisation_shape", linearisation_shape_of, *linearisation_inputs(system))
     return jax.tree_util.tree_map(_zeros_of, shape)
 
 

@@ -46,7 +46,7 @@ from ..vehicle import (
     steady_state,
     wheel_arc_lengths,
 )
-from ..vehicle import LinearVehicle, linearised_steady_curving
+from ..vehicle import LinearVehicle, linearise_vehicle, linearised_steady_curving, steady_wheel_forces
 from ..vehicle import (
     contact_algebra,
     dofs,
@@ -368,8 +368,26 @@ def linearisation_of(vehicle: VehicleParameters, track: Track, speed) -> LinearV
     lin, q = linearised_steady_curving(vehicle, track, speed)
     # re-anchor the (same) linear forces at the linear model's own equilibrium q
     lin = eqx.tree_at(lambda m: (m.q_ref, m.force_ref), lin, (q, lin.force_ref - lin.stiffness @ (q - lin.q_ref)))
-    # M^-1's products with the constant contact and force matrices, once per run (the field's algebra)
-    return eqx.tree_at(lambda m: m.algebra, lin, contact_algebra(lin, vehicle, track), is_leaf=lambda x: x is None)
+    return _completed(lin, vehicle, track, speed)
+
+
+def linearisation_shape_of(vehicle: VehicleParameters, track: Track, speed) -> LinearVehicle:
+    """A function with `linearisation_of`'s output structure, shapes and dtypes, a third as costly to trace
+    (one linearisation at q = 0, no steady-state iterations): for `jax.eval_shape`."""
+    return _completed(linearise_vehicle(vehicle, track, speed, jnp.zeros(N_DOF)), vehicle, track, speed)
+
+
+def _completed(lin: LinearVehicle, vehicle: VehicleParameters, track: Track, speed) -> LinearVehicle:
+    """`lin` with M^-1's products with the constant contact and force matrices, once per run (the field's
+    algebra), and its steady state's wheel forces (what the check before compute reads,
+    `vbi_jax.scenario.steady_curving`)."""
+    forces = steady_wheel_forces(vehicle, track, speed, lin.q_ref, lin.wheel_load_ref)
+    return eqx.tree_at(
+        lambda m: (m.algebra, m.lateral_ref, m.vertical_ref),
+        lin,
+        (contact_algebra(lin, vehicle, track), *forces),
+        is_leaf=lambda x: x is None,
+    )
 
 
 @eqx.filter_jit

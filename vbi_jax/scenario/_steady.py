@@ -2,10 +2,11 @@
 already exceeds a running-safety limit, or lifts a wheel, on the smooth curve (no irregularity, no
 earthquake) gives a run whose every outcome is that steady state's, not the earthquake's.
 
-`steady_curving(system, speeds_kmh)` solves `vbi_jax.vehicle.steady_state` for all speeds in one jitted,
-vmapped program and returns one row per speed; `unsafe_speeds` keeps the rows over a limit and
-`steady_curving_text` says each in words; `check_steady_curving` is the verbs' check: it refuses the unsafe
-speeds with those figures, or, where the user asked to run anyway, warns with them.
+`steady_curving(system, speeds_kmh)` finds the steady state at each speed as the runs' vehicle linearisation
+does (`vbi_jax.coupled.jitted_linearisation_of`: the exact steady state, `vbi_jax.vehicle.steady_state`, to
+round-off, by the program the runs compile anyway) and returns one row per speed; `unsafe_speeds` keeps the
+rows over a limit and `steady_curving_text` says each in words; `check_steady_curving` is the verbs' check: it
+refuses the unsafe speeds with those figures, or, where the user asked to run anyway, warns with them.
 """
 
 from __future__ import annotations
@@ -13,19 +14,17 @@ from __future__ import annotations
 import math
 import sys
 
-import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
 from .._constants import GRAVITY
 from .._errors import VbiInputError
-from .._traces import cached_call
 from ..bridge import BridgeSpec
 from ..metrics import SafetyLimits, derailment_factor, offload_factor
+from ..coupled import jitted_linearisation_of
 from ..track import Track
-from ..vehicle import VehicleParameters, steady_state
+from ..vehicle import VehicleParameters
 
 #: the columns of `steady_curving`'s table
 STEADY_COLUMNS = (
@@ -37,23 +36,6 @@ STEADY_COLUMNS = (
     "contact_loss",
     "exceeds_limits",
 )
-
-
-#: compile options of the steady-curving check on the CPU: XLA's elemental emitters instead of its MLIR fusion
-#: emitters compile it in 9.1-10.0 s instead of 14.1-15.4 s on one core (the paper's vehicle, 8 speeds) and
-#: run it as fast (0.23-0.30 s against 0.25-0.27 s), the same wheel forces
-_STEADY_CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
-
-
-@eqx.filter_jit
-def _steady_wheel_forces(vehicle, track, speeds):
-    """(Q, P) (n, 8): the lateral and vertical wheel forces (N) of steady curving at each of `speeds` (m/s)."""
-
-    def at(speed):
-        cf = steady_state(vehicle, track, speed)[1]
-        return cf.lateral, cf.wheel_load
-
-    return jax.vmap(at)(speeds)
 
 
 def cant_deficiency(track, speeds) -> np.ndarray:
@@ -133,23 +115,18 @@ def steady_curving(case, speeds_kmh, *, track=None, vehicle=None, limits: Safety
     if not kmh.size:
         return pd.DataFrame({c: [] for c in STEADY_COLUMNS})
     speeds = kmh / 3.6
-    # padded to a multiple of 8 speeds (the last repeated): few distinct programs over many campaigns
-    padded = np.concatenate([speeds, np.full(-len(speeds) % 8, speeds[-1])])
-    options = _STEADY_CPU_OPTIONS if jax.default_backend() == "cpu" else None
-    # steady curving is solved on smooth rails: without the irregularity sample, one program for every case
-    forces = cached_call(
-        "steady_wheel_forces",
-        _steady_wheel_forces,
-        vehicle,
-        track.smooth(),
-        jnp.asarray(padded),
-        compiler_options=options,
-    )
-    Q, P = (np.asarray(x)[: len(speeds)] for x in forces)
+    # the steady state and its wheel forces at each distinct speed by the runs' linearisation program (its
+    # outer iteration is Newton's method on the exact forces: `vbi_jax.vehicle.steady_state`'s to round-off),
+    # compiled once for the check and the runs
+    smooth = track.smooth()
+    distinct, where = np.unique(speeds, return_inverse=True)
+    lins = [jitted_linearisation_of(vehicle, smooth, jnp.asarray(float(v))) for v in distinct]
+    Q = np.stack([np.asarray(lins[i].lateral_ref) for i in where])
+    P = np.stack([np.asarray(lins[i].vertical_ref) for i in where])
     P0 = float(vehicle.nominal_wheel_load)
     qp = np.asarray(derailment_factor(Q, P)).max(axis=1)
     off = np.asarray(offload_factor(P, P0)).max(axis=1)
-    p_min = np.asarray(P).min(axis=1)
+    p_min = P.min(axis=1)
     lost = ~(p_min > 0.0)
     return pd.DataFrame(
         {

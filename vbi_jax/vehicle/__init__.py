@@ -44,6 +44,7 @@ from ._linear import linear_body_forces as linear_body_forces
 from ._linear import linearise_vehicle as linearise_vehicle
 from ._linear import linearised_steady_curving as linearised_steady_curving
 from ._linear import steady_state_linear as steady_state_linear
+from ._linear import steady_wheel_forces as steady_wheel_forces
 from ._linear import wheelset_product as wheelset_product
 from ._profile_contact import ProfileContact as ProfileContact
 from ._profile_contact import ProfileTangentialForces as ProfileTangentialForces
@@ -94,6 +95,7 @@ __all__ = [
     "state_derivative",
     "steady_state",
     "steady_state_linear",
+    "steady_wheel_forces",
     "summarise",
     "suspension_deflections",
     "vehicle_arc_lengths",

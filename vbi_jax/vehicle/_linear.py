@@ -27,15 +27,17 @@ from jaxtyping import Array, Float
 from ..contact import KalkerCoefficients
 from ._bodies import body_frame_ground_acceleration, vehicle_mass_matrix
 from ._dynamics import (
+    ContactForces,
     RailInput,
     _body_forces_frames,
     contact_constraint,
     kalker_nominal,
     tangential_forces,
 )
-from ._dofs import N_DOF, N_WHEELS, SIDE_SIGN, WHEEL_ROWS
+from ._dofs import N_DOF, N_WHEELS, SIDE_SIGN, WHEEL_ROWS, WHEELSET_Y
 from ._params import VehicleParameters
 from ._profile_contact import profile_contact_parts
+from ._train import PROFILE_NEWTON_STEP
 
 
 class LinearVehicle(eqx.Module):
@@ -53,6 +55,8 @@ class LinearVehicle(eqx.Module):
       result), so that steady running reproduces the self-consistent steady state.
     - `algebra`: the products of M^-1 with the constant parts of the contact Jacobian and of the linear
       forces (`ContactAlgebra`, `contact_algebra`), or None (the coupled field then forms them per call).
+    - `lateral_ref`, `vertical_ref` (8,): the wheel forces Q and P of steady curving (N, `ContactForces`'
+      `lateral` and `wheel_load`, `steady_wheel_forces`), or None.
     """
 
     q_ref: Float[Array, "38"]
@@ -64,6 +68,8 @@ class LinearVehicle(eqx.Module):
     kalker: KalkerCoefficients
     wheel_load_ref: Float[Array, "8"]
     algebra: "ContactAlgebra | None" = None
+    lateral_ref: Float[Array, "8"] | None = None
+    vertical_ref: Float[Array, "8"] | None = None
 
 
 def linearise_vehicle(params: VehicleParameters, track, speed, q_ref: Float[Array, "38"]) -> LinearVehicle:
@@ -118,7 +124,10 @@ def _steady_linear(lin: LinearVehicle, params: VehicleParameters, track, speed, 
     z0 = jnp.concatenate([q0, params.nominal_wheel_load * jnp.ones(N_WHEELS)])
 
     def step(_, z):
-        return z - jnp.linalg.solve(jax.jacfwd(residual)(z), residual(z))
+        dz = jnp.linalg.solve(jax.jacfwd(residual)(z), residual(z))
+        if params.contact.model == "profile":  # as `steady_state`: the profiles' geometry is nonlinear
+            dz = dz * jnp.minimum(1.0, PROFILE_NEWTON_STEP / jnp.max(jnp.abs(dz[WHEELSET_Y])))
+        return z - dz
 
     z = jax.lax.fori_loop(0, n_iter, step, z0)
     return z[:N_DOF], z[N_DOF:]
@@ -143,6 +152,16 @@ def linearised_steady_curving(params: VehicleParameters, track, speed, n_outer: 
     lin0 = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), lin0)
     q, lam, lin = jax.lax.fori_loop(0, n_outer, outer, (q0, jnp.zeros(N_WHEELS), lin0))
     return eqx.tree_at(lambda m: m.wheel_load_ref, lin, lam), q
+
+
+def steady_wheel_forces(params: VehicleParameters, track, speed, q: Float[Array, "38"], normal: Float[Array, "8"]):
+    """(Q, P) (8,): the lateral and vertical wheel forces (N, `ContactForces.lateral` and `wheel_load`) of the
+    vehicle at rest in its frames at state `q` (m, rad) on the smooth `track` at `speed` (m/s), with the
+    tread's normal forces `normal` (N): a steady state's wheel forces."""
+    rail, qd = RailInput.smooth(), jnp.zeros(N_DOF)
+    gap = contact_constraint(params, track, q, qd, rail, speed).gap
+    cf = ContactForces.assemble(params, normal, tangential_forces(params, track, q, qd, rail, speed, normal)[1], gap)
+    return cf.lateral, cf.wheel_load
 
 
 def linear_body_forces(
