@@ -34,10 +34,10 @@ from ._dynamics import (
     kalker_nominal,
     tangential_forces,
 )
-from ._dofs import N_DOF, N_WHEELS, SIDE_SIGN, WHEEL_ROWS, WHEELSET_Y
+from ._dofs import N_DOF, N_WHEELS, SIDE_SIGN, WHEEL_ROWS
 from ._params import VehicleParameters
 from ._profile_contact import profile_contact_parts
-from ._train import PROFILE_NEWTON_STEP
+from ._train import limited_newton_step
 
 
 class LinearVehicle(eqx.Module):
@@ -124,10 +124,7 @@ def _steady_linear(lin: LinearVehicle, params: VehicleParameters, track, speed, 
     z0 = jnp.concatenate([q0, params.nominal_wheel_load * jnp.ones(N_WHEELS)])
 
     def step(_, z):
-        dz = jnp.linalg.solve(jax.jacfwd(residual)(z), residual(z))
-        if params.contact.model == "profile":  # as `steady_state`: the profiles' geometry is nonlinear
-            dz = dz * jnp.minimum(1.0, PROFILE_NEWTON_STEP / jnp.max(jnp.abs(dz[WHEELSET_Y])))
-        return z - dz
+        return z - limited_newton_step(params, jnp.linalg.solve(jax.jacfwd(residual)(z), residual(z)))
 
     z = jax.lax.fori_loop(0, n_iter, step, z0)
     return z[:N_DOF], z[N_DOF:]

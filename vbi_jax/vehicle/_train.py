@@ -95,6 +95,15 @@ def wheel_arc_lengths(train: Train, t, q: Float[Array, "n 38"] | None = None) ->
 PROFILE_NEWTON_STEP = 1.0e-3
 
 
+def limited_newton_step(params: VehicleParameters, dz: Float[Array, "46"]) -> Float[Array, "46"]:
+    """A Newton step `dz` on (q, lambda) of a steady-state solve, scaled so that no wheelset moves more than
+    `PROFILE_NEWTON_STEP` laterally with the profile contact model (whose geometry is nonlinear); the
+    knife-edge model's step as it is."""
+    if params.contact.model != "profile":
+        return dz
+    return dz * jnp.minimum(1.0, PROFILE_NEWTON_STEP / jnp.max(jnp.abs(dz[WHEELSET_Y])))
+
+
 def steady_state(
     params: VehicleParameters, track, speed, n_iter: int = 25, ground_acc=None
 ) -> tuple[Float[Array, "38"], ContactForces]:
@@ -131,10 +140,7 @@ def steady_state(
     def step(_, z):
         r = residual(z)
         J = jax.jacfwd(residual)(z)
-        dz = jnp.linalg.solve(J, r)
-        if params.contact.model == "profile":  # the profiles' geometry is nonlinear: wheelset steps <= 1 mm
-            dz = dz * jnp.minimum(1.0, PROFILE_NEWTON_STEP / jnp.max(jnp.abs(dz[WHEELSET_Y])))
-        return z - dz
+        return z - limited_newton_step(params, jnp.linalg.solve(J, r))
 
     z = jax.lax.fori_loop(0, n_iter, step, z0)
     q, lam = z[:N_DOF], z[N_DOF:]
