@@ -46,7 +46,7 @@ from ..vehicle import (
     steady_state,
     wheel_arc_lengths,
 )
-from ..vehicle import LinearVehicle, linearise_vehicle, linearised_steady_curving, steady_wheel_forces
+from ..vehicle import LinearVehicle, linearise_vehicle, linearised_steady_curving, steady_contact_forces
 from ..vehicle import (
     contact_algebra,
     dofs,
@@ -381,11 +381,11 @@ def _completed(lin: LinearVehicle, vehicle: VehicleParameters, track: Track, spe
     """`lin` with M^-1's products with the constant contact and force matrices, once per run (the field's
     algebra), and its steady state's wheel forces (what the check before compute reads,
     `vbi_jax.scenario.steady_curving`)."""
-    forces = steady_wheel_forces(vehicle, track, speed, lin.q_ref, lin.wheel_load_ref)
+    cf = steady_contact_forces(vehicle, track, speed, lin.q_ref, lin.wheel_load_ref)
     return eqx.tree_at(
         lambda m: (m.algebra, m.lateral_ref, m.vertical_ref),
         lin,
-        (contact_algebra(lin, vehicle, track), *forces),
+        (contact_algebra(lin, vehicle, track), cf.lateral, cf.wheel_load),
         is_leaf=lambda x: x is None,
     )
 

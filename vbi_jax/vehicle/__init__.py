@@ -44,7 +44,6 @@ from ._linear import linear_body_forces as linear_body_forces
 from ._linear import linearise_vehicle as linearise_vehicle
 from ._linear import linearised_steady_curving as linearised_steady_curving
 from ._linear import steady_state_linear as steady_state_linear
-from ._linear import steady_wheel_forces as steady_wheel_forces
 from ._linear import wheelset_product as wheelset_product
 from ._profile_contact import ProfileContact as ProfileContact
 from ._profile_contact import ProfileTangentialForces as ProfileTangentialForces
@@ -60,6 +59,7 @@ from ._train import bogie_lateral_forces as bogie_lateral_forces
 from ._train import critical_hunting_speed as critical_hunting_speed
 from ._train import max_growth_rate as max_growth_rate
 from ._train import state_derivative as state_derivative
+from ._train import steady_contact_forces as steady_contact_forces
 from ._train import steady_state as steady_state
 from ._train import vehicle_arc_lengths as vehicle_arc_lengths
 from ._train import wheel_arc_lengths as wheel_arc_lengths
@@ -93,9 +93,9 @@ __all__ = [
     "rail_on_embankment",
     "simulate_embankment",
     "state_derivative",
+    "steady_contact_forces",
     "steady_state",
     "steady_state_linear",
-    "steady_wheel_forces",
     "summarise",
     "suspension_deflections",
     "vehicle_arc_lengths",

@@ -27,7 +27,6 @@ from jaxtyping import Array, Float
 from ..contact import KalkerCoefficients
 from ._bodies import body_frame_ground_acceleration, vehicle_mass_matrix
 from ._dynamics import (
-    ContactForces,
     RailInput,
     _body_forces_frames,
     contact_constraint,
@@ -56,7 +55,7 @@ class LinearVehicle(eqx.Module):
     - `algebra`: the products of M^-1 with the constant parts of the contact Jacobian and of the linear
       forces (`ContactAlgebra`, `contact_algebra`), or None (the coupled field then forms them per call).
     - `lateral_ref`, `vertical_ref` (8,): the wheel forces Q and P of steady curving (N, `ContactForces`'
-      `lateral` and `wheel_load`, `steady_wheel_forces`), or None.
+      `lateral` and `wheel_load`, `steady_contact_forces`), or None.
     """
 
     q_ref: Float[Array, "38"]
@@ -149,16 +148,6 @@ def linearised_steady_curving(params: VehicleParameters, track, speed, n_outer: 
     lin0 = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), lin0)
     q, lam, lin = jax.lax.fori_loop(0, n_outer, outer, (q0, jnp.zeros(N_WHEELS), lin0))
     return eqx.tree_at(lambda m: m.wheel_load_ref, lin, lam), q
-
-
-def steady_wheel_forces(params: VehicleParameters, track, speed, q: Float[Array, "38"], normal: Float[Array, "8"]):
-    """(Q, P) (8,): the lateral and vertical wheel forces (N, `ContactForces.lateral` and `wheel_load`) of the
-    vehicle at rest in its frames at state `q` (m, rad) on the smooth `track` at `speed` (m/s), with the
-    tread's normal forces `normal` (N): a steady state's wheel forces."""
-    rail, qd = RailInput.smooth(), jnp.zeros(N_DOF)
-    gap = contact_constraint(params, track, q, qd, rail, speed).gap
-    cf = ContactForces.assemble(params, normal, tangential_forces(params, track, q, qd, rail, speed, normal)[1], gap)
-    return cf.lateral, cf.wheel_load
 
 
 def linear_body_forces(

@@ -144,9 +144,17 @@ def steady_state(
 
     z = jax.lax.fori_loop(0, n_iter, step, z0)
     q, lam = z[:N_DOF], z[N_DOF:]
-    ck = contact_constraint(params, track, q, qd0, rail, speed)
-    _, tf = tangential_forces(params, track, q, qd0, rail, speed, lam)
-    return q, ContactForces.assemble(params, lam, tf, ck.gap)
+    return q, steady_contact_forces(params, track, speed, q, lam)
+
+
+def steady_contact_forces(params: VehicleParameters, track, speed, q: Float[Array, "38"], normal) -> ContactForces:
+    """The wheel forces of the vehicle at rest in its frames at state `q` (m, rad) on the smooth `track` at
+    `speed` (m/s) with the tread's normal forces `normal` (8,) (N): a steady state's contact forces (of
+    `steady_state`, and of the linearisation's, `LinearVehicle.lateral_ref` and `vertical_ref`)."""
+    rail, qd = RailInput.smooth(), jnp.zeros(N_DOF)
+    gap = contact_constraint(params, track, q, qd, rail, speed).gap
+    _, tf = tangential_forces(params, track, q, qd, rail, speed, normal)
+    return ContactForces.assemble(params, normal, tf, gap)
 
 
 def bogie_lateral_forces(cf: ContactForces) -> Float[Array, "2"]:
