@@ -20,6 +20,7 @@ from vbi_jax.coupled import (
     coupled_accelerations,
     initial_state,
     jitted_linearisation,
+    linearisation_placeholder,
     rail_modes,
     shared_accelerations,
     simulate,
@@ -121,6 +122,18 @@ def test_precomputed_products_equal_the_dense_contact_jacobians(case):
         np.testing.assert_allclose(alg.schur_blocks(d), W.T @ Mi @ W, rtol=1e-10, atol=atol)
         np.testing.assert_allclose(alg.transpose_product(X, d), W.T @ X, rtol=1e-12, atol=1e-13)
         np.testing.assert_allclose(alg.mass_weighted(lam, d), Mi @ W @ lam, rtol=1e-10, atol=1e-12)
+
+
+def test_the_linearisation_placeholder_has_the_profile_linearisations_structure(case):
+    # the shared batch's program is compiled from the placeholder's shapes while another worker computes the
+    # linearisation: with the profile model's algebra too, the same structure, shapes and dtypes
+    system, linear, _ = case
+    held = linearisation_placeholder(system)
+    assert jax.tree_util.tree_structure(linear) == jax.tree_util.tree_structure(held)
+    pairs = list(zip(jax.tree_util.tree_leaves(linear), jax.tree_util.tree_leaves(held)))
+    assert len(pairs) > 10
+    for a, b in pairs:
+        assert jax.typeof(a) == jax.typeof(b) and a.weak_type == b.weak_type
 
 
 def test_production_field_equals_the_exact_vehicles_at_steady_curving(case):

@@ -46,7 +46,7 @@ from ..vehicle import (
     steady_state,
     wheel_arc_lengths,
 )
-from ..vehicle import LinearVehicle, linearise_vehicle, linearised_steady_curving, steady_contact_forces
+from ..vehicle import LinearVehicle, linear_vehicle_zeros, linearised_steady_curving, steady_contact_forces
 from ..vehicle import (
     contact_algebra,
     dofs,
@@ -372,9 +372,9 @@ def linearisation_of(vehicle: VehicleParameters, track: Track, speed) -> LinearV
 
 
 def linearisation_shape_of(vehicle: VehicleParameters, track: Track, speed) -> LinearVehicle:
-    """A function with `linearisation_of`'s output structure, shapes and dtypes, a third as costly to trace
-    (one linearisation at q = 0, no steady-state iterations): for `jax.eval_shape`."""
-    return _completed(linearise_vehicle(vehicle, track, speed, jnp.zeros(N_DOF)), vehicle, track, speed)
+    """A function with `linearisation_of`'s output structure, shapes and dtypes, a twentieth as costly to
+    trace (no Jacobians, no steady-state iterations: `linear_vehicle_zeros`): for `jax.eval_shape`."""
+    return _completed(linear_vehicle_zeros(vehicle), vehicle, track, speed)
 
 
 def _completed(lin: LinearVehicle, vehicle: VehicleParameters, track: Track, speed) -> LinearVehicle:

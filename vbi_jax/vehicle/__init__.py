@@ -41,6 +41,7 @@ from ._linear import ContactAlgebra as ContactAlgebra
 from ._linear import LinearVehicle as LinearVehicle
 from ._linear import contact_algebra as contact_algebra
 from ._linear import linear_body_forces as linear_body_forces
+from ._linear import linear_vehicle_zeros as linear_vehicle_zeros
 from ._linear import linearise_vehicle as linearise_vehicle
 from ._linear import linearised_steady_curving as linearised_steady_curving
 from ._linear import steady_state_linear as steady_state_linear
@@ -86,6 +87,7 @@ __all__ = [
     "embankment_summary",
     "kinetic_energy",
     "linear_body_forces",
+    "linear_vehicle_zeros",
     "linearise_vehicle",
     "linearised_steady_curving",
     "max_growth_rate",

@@ -33,7 +33,7 @@ from ._dynamics import (
     kalker_nominal,
     tangential_forces,
 )
-from ._dofs import N_DOF, N_WHEELS, SIDE_SIGN, WHEEL_ROWS
+from ._dofs import N_BODIES, N_DOF, N_WHEELS, SIDE_SIGN, WHEEL_ROWS
 from ._params import VehicleParameters
 from ._profile_contact import profile_contact_parts
 from ._train import limited_newton_step
@@ -94,6 +94,24 @@ def linearise_vehicle(params: VehicleParameters, track, speed, q_ref: Float[Arra
         seismic=S,
         kalker=kalker_nominal(params),
         wheel_load_ref=params.nominal_wheel_load + jnp.zeros(N_WHEELS),
+    )
+
+
+def linear_vehicle_zeros(params: VehicleParameters) -> LinearVehicle:
+    """A `LinearVehicle` with `linearise_vehicle`'s structure, shapes and dtypes, its linear forces' arrays
+    zeros (its Kalker coefficients and reference wheel loads as `linearise_vehicle` gives them): what a
+    program that takes a linearisation needs to be traced, without tracing the Jacobians (a tenth of the
+    trace)."""
+    n, z = N_DOF, jnp.zeros
+    return LinearVehicle(
+        q_ref=z(n),
+        force_ref=z(n),
+        stiffness=z((n, n)),
+        damping=z((n, n)),
+        mass_inverse=z((n, n)),
+        seismic=z((n, N_BODIES, 3)),
+        kalker=kalker_nominal(params),
+        wheel_load_ref=params.nominal_wheel_load + z(N_WHEELS),
     )
 
 
