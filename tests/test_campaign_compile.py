@@ -113,6 +113,17 @@ def test_a_pool_runs_its_rows_again_as_tasks_of_their_own(tiny, pool_cache):
     shared = a["speed_kmh"].to_numpy() == 120.0  # the rows of the shared batches
     assert np.all(a["schedule_run_again"].to_numpy()[shared] == 1.0)
     np.testing.assert_array_equal(a["schedule_offset_m"].to_numpy(), b["schedule_offset_m"].to_numpy())
+    # without the row at 100 km/h no chunk leaves rows to the exact path: the workers do not build it ahead,
+    # the first chunk's reruns build it (one task), then the others run: the same rows, the same results
+    d = tiny / "shared_only"
+    d.mkdir()
+    (d / "campaign.toml").write_text((tiny / "campaign.toml").read_text())
+    pd.read_csv(tiny / "scenarios.csv").iloc[:8].to_csv(d / "scenarios.csv", index=False)
+    lazy = run_campaign(load_config(d / "campaign.toml"), d / "out", progress=False, workers=2, drift_tolerance=1e-12)
+    c = lazy.sort_values("scenario_id")
+    assert len(c) == 8 and np.all(c["schedule_run_again"].to_numpy() == 1.0)
+    np.testing.assert_allclose(_peaks(c), _peaks(b.iloc[:8]), rtol=1e-9)
+    assert (c["status"].to_numpy() == b["status"].to_numpy()[:8]).all()
 
 
 class _FakeFuture:
@@ -131,30 +142,46 @@ class _FakePool:
         return _FakeFuture()
 
 
+def _sharing_rows(speeds):
+    return pd.DataFrame({"scenario_id": np.arange(len(speeds)), "record": "synthetic", "speed_kmh": speeds})
+
+
 def test_the_programs_are_built_once_per_worker_on_a_warm_cache_and_once_each_on_a_cold_one(cache_dir):
     from vbi_jax.campaign import _run
 
     class Settings:
         programs_key = "a-key-no-campaign-has"
         resolved_mode = "shared"
+        batch = 4
 
         cfg, prepared = None, b""
 
         def worker_args(self, rows):
             return (rows,)
 
+    shared_only, with_small_group = _sharing_rows([120.0] * 8), _sharing_rows([120.0] * 8 + [100.0])
     cold = _run._PoolExecutor(3)
     cold.pool = _FakePool()
-    cold.start_programs(Settings(), None, speeds_kmh=[120.0])
-    cold.start_programs(Settings(), None, speeds_kmh=[120.0])  # once: a second call submits nothing
-    # the program the chunks wait for first, then the steady-curving check (the next idle worker's, so that
-    # the parent compiles nothing meanwhile), the exact path's in the background (a low priority)
-    assert [(n, k.get("program"), k.get("background")) for n, k in cold.pool.tasks] == [
-        ("compile_worker_program", "shared", False),
-        ("steady_curving_table", None, None),
-        ("compile_worker_program", "exact", True),
+    cold.start_programs(Settings(), shared_only, speeds_kmh=[120.0])
+    cold.start_programs(Settings(), shared_only, speeds_kmh=[120.0])  # once: a second call submits nothing
+    # the program the chunks wait for, then the steady-curving check (the next idle worker's, so that the
+    # parent compiles nothing meanwhile); no exact path: no chunk leaves rows to it (the rows a schedule
+    # does not fit build it when they run again)
+    assert [(n, k.get("program")) for n, k in cold.pool.tasks] == [
+        ("compile_worker_program", "shared"),
+        ("steady_curving_table", None),
     ]
     assert cold.compiling and cold.steady_table() == 0.0  # the worker's table (here the fake's result)
+    assert cold.programs == ("shared",)
+    # a group too small for a shared batch (one row at 100 km/h) runs on the exact path: built ahead too
+    small = _run._PoolExecutor(3)
+    small.pool = _FakePool()
+    small.start_programs(Settings(), with_small_group, speeds_kmh=[100.0, 120.0])
+    assert [(n, k.get("program")) for n, k in small.pool.tasks] == [
+        ("compile_worker_program", "shared"),
+        ("steady_curving_table", None),
+        ("compile_worker_program", "exact"),
+    ]
 
     class WarmSettings(Settings):
         programs_key = "warm-key"
@@ -163,8 +190,8 @@ def test_the_programs_are_built_once_per_worker_on_a_warm_cache_and_once_each_on
     _run.record_time(f"campaign-programs:{WarmSettings.programs_key}", 1.0)  # a compile phase finished
     warm = _run._PoolExecutor(3)
     warm.pool = _FakePool()
-    warm.start_programs(WarmSettings(), None, speeds_kmh=[120.0])
-    assert [(n, k["programs"]) for n, k in warm.pool.tasks] == [("load_worker_programs", ("shared", "exact"))] * 3
+    warm.start_programs(WarmSettings(), shared_only, speeds_kmh=[120.0])
+    assert [(n, k["programs"]) for n, k in warm.pool.tasks] == [("load_worker_programs", ("shared",))] * 3
     assert not warm.compiling and warm.steady_table() is None  # the parent loads the check's program itself
 
 
@@ -230,6 +257,7 @@ def test_a_chunks_reruns_go_before_the_next_chunk_and_are_merged_into_it():
 
     ex = _run._PoolExecutor(2)
     ex.pool, ex.settings = Pool(), Settings()
+    ex.programs = ("shared", "exact")  # the exact path built ahead
     rows = pd.DataFrame({"scenario_id": np.arange(12)})
     chunks = [(i, rows.iloc[4 * i : 4 * i + 4]) for i in range(3)]
     got = {i: df for i, df, _ in ex._run_chunks(chunks)}
@@ -245,6 +273,22 @@ def test_a_chunks_reruns_go_before_the_next_chunk_and_are_merged_into_it():
         ([9], "sequential"),
     ]
     assert sorted(got) == [0, 1, 2]
+    # not built ahead: the first reruns are one task, which builds it; the next chunk goes on meanwhile,
+    # the other reruns wait for it
+    lazy = _run._PoolExecutor(2)
+    lazy.pool, lazy.settings = Pool(), Settings()
+    lazy.programs = ("shared",)
+    again = {i: df for i, df, _ in lazy._run_chunks(chunks)}
+    assert lazy.pool.tasks == [
+        ([0, 1, 2, 3], None),
+        ([4, 5, 6, 7], None),
+        ([0, 3], "sequential"),
+        ([8, 9, 10, 11], None),
+        ([6], "sequential"),
+        ([9], "sequential"),
+    ]
+    for i in range(3):
+        pd.testing.assert_frame_equal(again[i], got[i])
     merged = got[0]
     np.testing.assert_array_equal(merged["derailment_v1"], [0.0, 0.5, 0.5, 0.3])  # the exact results in
     np.testing.assert_array_equal(merged["schedule_offset_m"], [0.3] * 4)  # the shared batch's offsets kept
@@ -268,33 +312,6 @@ def test_an_exact_call_stacks_a_groups_repeated_arrays_once():
     other = jnp.arange(5000.0) + 0.0  # another array of equal values: its own stack
     assert _stack([{"big": other, "small": small, "speed": jnp.asarray(1.0)}] * 3, "test")["big"] is not first["big"]
     assert _stack(rows, "test")["big"] is not first["big"]  # only the slot's last call's stacks are kept
-
-
-def test_a_background_compile_runs_in_a_thread_at_low_priority_and_raises_its_error():
-    import os
-    import sys
-    import threading
-
-    from vbi_jax.campaign._workers import BACKGROUND_NICENESS, _in_low_priority_thread
-
-    seen = {}
-
-    def probe():
-        seen["thread"] = threading.get_native_id()
-        seen["nice"] = os.getpriority(os.PRIO_PROCESS, seen["thread"])
-
-    before = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
-    _in_low_priority_thread(probe)
-    assert seen["thread"] != threading.get_native_id()
-    if sys.platform.startswith("linux"):  # a thread's niceness is its own (a process already nicer keeps its own)
-        assert seen["nice"] == max(before, BACKGROUND_NICENESS)
-    assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == before  # the caller's unchanged
-
-    def fails():
-        raise ValueError("no such program")
-
-    with pytest.raises(ValueError, match="no such program"):
-        _in_low_priority_thread(fails)
 
 
 def test_the_linearisation_placeholder_has_the_linearisations_types_and_commitment():

@@ -318,6 +318,29 @@ def _row_problems(rows: pd.DataFrame, inputs: CampaignInputs) -> list[str]:
 CHUNK_PROGRAMS = {"shared": ("shared", "exact"), "sequential": ("exact",), "vmap": ("exact",)}
 
 
+def ahead_programs(mode: str, scenarios: pd.DataFrame, batch: int | None) -> tuple[str, ...]:
+    """The programs a campaign builds before its chunks run: `CHUNK_PROGRAMS[mode]`, but in `"shared"` mode
+    the exact path only where a chunk leaves rows to it (a group too small for a shared batch,
+    `shared_batches`). Otherwise the exact path is built by the first task that runs rows again that a
+    schedule does not fit; most campaigns of moderate shaking have none (the paper's case, 64 scenarios at
+    a median PGA of 0.05 g: none; at 0.1 g: one), and then the campaign compiles one program fewer.
+
+    Arguments:
+        mode: the campaign's mode (`MODES`).
+        scenarios: its rows in the campaign's order (`order_for_sharing`), cut into chunks of `batch`.
+        batch: the chunk size (None: one chunk).
+
+    Returns:
+        The programs' names, the one the chunks run first first.
+    """
+    programs = CHUNK_PROGRAMS[mode]
+    if mode != "shared":
+        return programs
+    size = batch or max(len(scenarios), 1)
+    chunks = (scenarios.iloc[k : k + size] for k in range(0, len(scenarios), size))
+    return programs if any(shared_batches(c, batch).exact for c in chunks) else programs[:1]
+
+
 def compile_chunk_program(
     rows: pd.DataFrame,
     inputs: CampaignInputs,
@@ -329,7 +352,6 @@ def compile_chunk_program(
     mode: str | None = None,
     share_prefix: bool = True,
     prefixes: PrefixCache | None = None,
-    compile_with=None,
 ) -> bool:
     """Compile one of the programs that `run_chunk` runs for `rows`, without running it.
 
@@ -344,8 +366,6 @@ def compile_chunk_program(
             large enough for one) or `"exact"` (the exact path: in `"shared"` mode the sequential one that
             the rows the schedule does not fit run again on).
         drift_tolerance, caches, batch, mode, share_prefix, prefixes: as `run_chunk`.
-        compile_with: calls the exact path's compile (a function of no arguments), its inputs (and their
-            linearisation) built before it; None: calls it here.
 
     Returns:
         Whether `rows` run that program (False: no row can run, or no group large enough for a shared
@@ -378,10 +398,9 @@ def compile_chunk_program(
     exact_mode = "sequential" if mode == "shared" else mode
     run, args = _exact_call(sub, systems, motions, inputs, drift_tolerance, batch, exact_mode, share_prefix)
     if run is _run_sequential:
-        build = lambda: cached_compile("run_sequential", run, *args, compiler_options=cpu_options())  # noqa: E731
+        cached_compile("run_sequential", run, *args, compiler_options=cpu_options())
     else:
-        build = run.lower(*args).compile
-    (compile_with or (lambda f: f()))(build)
+        run.lower(*args).compile()
     return True
 
 

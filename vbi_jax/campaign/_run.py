@@ -28,7 +28,7 @@ from .._errors import VbiInputError
 from .._progress import Stage, last_time, record_time
 from .._traces import source_fingerprint
 from ..scenario import MODES, SYNTHETIC, InputCache, write_case_record
-from ._chunks import CHUNK_PROGRAMS, CampaignInputs, PrefixCache, prepare, run_chunk
+from ._chunks import CampaignInputs, PrefixCache, ahead_programs, prepare, run_chunk
 from ._config import CampaignConfig, as_config
 from ._grow import grow_campaign
 from ._passage import passage_window_text
@@ -148,7 +148,7 @@ def _run_campaign(
                 inputs = prepare(cfg, scen)
             if pool is not None:  # the workers build the programs while the checks run here
                 settings = _ChunkSettings.of(cfg, inputs, drift_tolerance, batch, mode, share_prefix, shape[1])
-                pool.start_programs(settings, scen.iloc[:batch], speeds_kmh=scenario_speeds(scen))
+                pool.start_programs(settings, scen, speeds_kmh=scenario_speeds(scen))
             check_arrivals(cfg, scen, inputs)
             check_scenario_speeds(cfg, scen, inputs, table=None if pool is None else pool.steady_table())
         public = cfg.public()
@@ -183,8 +183,8 @@ def _run_campaign(
         first = f"first chunk: compiling the run program, then {len(store.chunk(pending[0]))} scenarios"
         if isinstance(executor, _PoolExecutor) and executor.compiles_first():
             first = (
-                f"compiling the run programs ({', '.join(CHUNK_PROGRAMS[resolved])}: each once, in parallel "
-                f"over the workers), then the first chunk of {len(store.chunk(pending[0]))} scenarios"
+                "compiling the run programs and the vehicle linearisation, each once, in parallel over the "
+                f"workers, then the first chunk of {len(store.chunk(pending[0]))} scenarios"
             )
         shown = _Progress(progress, clock, n_todo, f"campaign-first-chunk:{shape[1]}", first)
         record = None
@@ -320,12 +320,13 @@ class _InProcessExecutor:
 class _PoolExecutor:
     """The chunks in `n` worker processes (`worker_pool`, `run_worker_chunk`). The pool starts on entry
     (each worker's first task, `worker_ready`, starts its XLA client). Its workers build the programs the
-    chunks run (`CHUNK_PROGRAMS` of the mode) once given the settings (`start_programs`, called as soon as
+    chunks run (`ahead_programs`) once given the settings (`start_programs`, called as soon as
     the campaign is set up, while this process still checks it): with a persistent compilation cache that
-    has not been given them, each program is compiled once, by one worker, the programs in parallel over the
-    workers (`compile_worker_program`), and the chunks are submitted once the program they run first is in
-    the cache; otherwise every worker traces them (or loads them from the cache) ahead of its first chunk
-    (`load_worker_programs`). A chunk's wall time runs from its submission. An error or Ctrl-C here stops the
+    has not been given them, each program is compiled once, by one worker, in parallel with the
+    linearisation (`compile_worker_program`), and the chunks are submitted once the program is in the
+    cache; otherwise every worker traces it (or loads it from the cache) ahead of its first chunk
+    (`load_worker_programs`). The exact path of the rows run again is built by the first such task
+    (`_run_chunks`). A chunk's wall time runs from its submission. An error or Ctrl-C here stops the
     workers at once (they ignore Ctrl-C)."""
 
     def __init__(self, n: int, pool: cf.ProcessPoolExecutor | None = None):
@@ -336,6 +337,7 @@ class _PoolExecutor:
         self.compiling = False  # whether they compile into the persistent cache (the chunks wait for the first)
         self.steady: cf.Future | None = None  # the steady-curving check's table, computed by a worker
         self.started = 0.0
+        self.programs: tuple[str, ...] = ()  # the programs built before the chunks (`ahead_programs`)
 
     def __enter__(self):
         if self.pool is None:
@@ -360,32 +362,30 @@ class _PoolExecutor:
         key = f"campaign-programs:{self.settings.programs_key}" if self.settings is not None else None
         return self.n > 1 and bool(jax.config.jax_compilation_cache_dir) and not (key and last_time(key))
 
-    def start_programs(self, settings: _ChunkSettings, rows: pd.DataFrame, speeds_kmh=None) -> None:
-        """Start building the chunks' programs in the workers (once): compiled once each into the persistent
-        cache (`compiles_first`), else traced or loaded by every worker, for chunks like `rows`. When they
-        compile, the steady-curving check at `speeds_kmh` (if given) is a worker's task too, the second
-        (`steady_table`): on 2 cores the parent compiling it beside them slowed the program the chunks wait
-        for."""
+    def start_programs(self, settings: _ChunkSettings, scenarios: pd.DataFrame, speeds_kmh=None) -> None:
+        """Start building the programs of the chunks of `scenarios` (`ahead_programs`) in the workers (once):
+        compiled once each into the persistent cache (`compiles_first`), else traced or loaded by every
+        worker, for chunks like the first. When they compile, the steady-curving check at `speeds_kmh` (if
+        given) is a worker's task too, the second (`steady_table`): on 2 cores the parent compiling it beside
+        them slowed the program the chunks wait for."""
         self.settings = settings
         if self.building:
             return
         self.started = time.perf_counter()
-        args = settings.worker_args(rows)
-        programs = CHUNK_PROGRAMS[settings.resolved_mode]
+        args = settings.worker_args(scenarios.iloc[: settings.batch])
+        programs = self.programs = ahead_programs(settings.resolved_mode, scenarios, settings.batch)
         self.compiling = self.compiles_first()
         if self.compiling:
             # the program the chunks wait for first; the steady-curving check next (the parent waits for it
-            # before it gives any chunk: on 2 cores the other worker's first task), then the others at a low
-            # priority (the exact path's task computes the linearisation the chunks need first)
+            # before it gives any chunk: on 2 cores the other worker's first task; it compiles the
+            # linearisation the chunks load), then the exact path where it is built ahead
             first, *others = programs
-            self.building = [self.pool.submit(compile_worker_program, *args, program=first, background=False)]
+            self.building = [self.pool.submit(compile_worker_program, *args, program=first)]
             if speeds_kmh is not None:
                 self.steady = self.pool.submit(
                     steady_curving_table, settings.cfg, settings.prepared, np.asarray(speeds_kmh)
                 )
-            self.building += [
-                self.pool.submit(compile_worker_program, *args, program=p, background=True) for p in others
-            ]
+            self.building += [self.pool.submit(compile_worker_program, *args, program=p) for p in others]
         else:  # one task a worker: each idle worker takes one
             self.building = [self.pool.submit(load_worker_programs, *args, programs=programs) for _ in range(self.n)]
 
@@ -398,11 +398,9 @@ class _PoolExecutor:
         """(chunk index, results, wall seconds) of each of `chunks` ((index, rows) pairs), as each finishes."""
         chunks = list(chunks)
         if chunks:
-            self.start_programs(self.settings, chunks[0][1])
+            self.start_programs(self.settings, pd.concat([rows for _, rows in chunks]))
         if chunks and self.compiling:
-            # the chunks start once the program they run first is in the cache: a worker then loads it, and
-            # by the time a chunk needs the next (the exact path, for the rows a shared schedule does not
-            # fit), the worker that compiles it has most likely written it
+            # the chunks start once the program they run is in the cache: a worker then loads it
             self.building[0].result()
         yield from self._run_chunks(chunks)
         for fut in self.building:
@@ -421,17 +419,23 @@ class _PoolExecutor:
     def _run_chunks(self, chunks: list[tuple[int, pd.DataFrame]]) -> Iterator[tuple[int, pd.DataFrame, float]]:
         """`finished`'s chunks, at most one task a worker in flight: the reruns of a finished chunk's rows
         (`defers_reruns`, split in contiguous parts over the workers) go before the next chunk, and the chunk
-        is given once they are merged into it (`_merge_reruns`)."""
+        is given once they are merged into it (`_merge_reruns`). Where the exact path was not built ahead
+        (`ahead_programs`), the first chunk's reruns are one task, which builds it: until it is done the
+        other reruns wait and the chunks go on, so that the program is compiled once."""
         s, defer = self.settings, self.defers_reruns()
         queue, reruns = list(chunks), []
         inflight: dict[cf.Future, tuple[int, object]] = {}
         rows_of, held, tics = dict(chunks), {}, {}
+        building = None  # the first rerun task, while it runs: it builds the exact path
+        built = "exact" in self.programs
         while queue or reruns or inflight:
-            while len(inflight) < self.n and (queue or reruns):
-                if reruns:
+            while len(inflight) < self.n and (queue or (reruns and building is None)):
+                if reruns and building is None:
                     i, part = reruns.pop(0)
                     args = s.worker_args(rows_of[i].iloc[part], mode="sequential")
-                    inflight[self.pool.submit(run_worker_chunk, *args)] = (i, part)
+                    fut = self.pool.submit(run_worker_chunk, *args)
+                    inflight[fut] = (i, part)
+                    building = None if built else fut
                 else:
                     i, rows = queue.pop(0)
                     tics[i] = time.perf_counter()
@@ -440,12 +444,14 @@ class _PoolExecutor:
             for fut in [f for f in inflight if f in done]:  # in the order submitted
                 i, part = inflight.pop(fut)
                 df = fut.result()
+                if fut is building:
+                    building, built = None, True
                 if part is None:
                     again = _rows_to_run_again(df) if defer else []
                     if not len(again):
                         yield i, df, time.perf_counter() - tics[i]
                         continue
-                    parts = np.array_split(again, min(self.n, len(again)))
+                    parts = np.array_split(again, min(self.n, len(again)) if built else 1)
                     held[i] = [df, len(parts)]
                     reruns += [(i, p) for p in parts]
                 else:

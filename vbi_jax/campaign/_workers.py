@@ -8,9 +8,7 @@ own) is `vbi_jax._pool`'s, re-exported here.
 from __future__ import annotations
 
 import dataclasses
-import os
 import pickle
-import threading
 import time
 
 import pandas as pd
@@ -145,7 +143,6 @@ def compile_worker_program(
     prepared: bytes | None = None,
     *,
     program: str,
-    background: bool = False,
 ) -> float:
     """Compile one of a campaign's programs in a worker process, into the persistent compilation cache
     (`compile_chunk_program`), with the worker's set-up as `run_worker_chunk` builds it.
@@ -154,10 +151,6 @@ def compile_worker_program(
         rows, cfg, dt, n_steps, drift_tolerance, batch, en14363_size, mode, share_prefix, prepared: as
             `run_worker_chunk` (a chunk whose rows run the program).
         program: the program (`vbi_jax.campaign._chunks.CHUNK_PROGRAMS`).
-        background: compile at a low priority (`BACKGROUND_NICENESS`, in a thread of its own; its inputs and
-            their linearisation, which the first chunks need, at the worker's): a program the first chunks do
-            not wait for, so that on a machine with fewer cores than compiling processes the one they wait
-            for takes the CPU first.
 
     Returns:
         The seconds it took (set-up included).
@@ -175,7 +168,6 @@ def compile_worker_program(
         mode=mode,
         share_prefix=share_prefix,
         prefixes=setup.prefixes,
-        compile_with=_in_low_priority_thread if background else None,
     )
     return time.perf_counter() - tic
 
@@ -195,32 +187,6 @@ def steady_curving_table(cfg, prepared: bytes, speeds_kmh) -> pd.DataFrame:
         `steady_curving`'s table, one row per speed.
     """
     return steady_curving(_worker_setup(as_config(cfg), None, prepared).prepared.system, speeds_kmh)
-
-
-#: the niceness of a worker's thread that compiles a program the campaign's first chunks do not wait for
-BACKGROUND_NICENESS = 10
-
-
-def _in_low_priority_thread(fn) -> None:
-    """`fn()` in a thread of its own at `BACKGROUND_NICENESS` (Linux: a thread's niceness is its own, so the
-    worker's other threads keep theirs; elsewhere at the worker's priority), its exception re-raised."""
-    box: dict = {}
-
-    def run():
-        try:
-            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), BACKGROUND_NICENESS)
-        except (OSError, AttributeError):
-            pass
-        try:
-            fn()
-        except BaseException as exc:  # noqa: BLE001  (re-raised in the calling thread)
-            box["error"] = exc
-
-    thread = threading.Thread(target=run, name="vbi-jax-background-compile")
-    thread.start()
-    thread.join()
-    if "error" in box:
-        raise box["error"]
 
 
 def load_worker_programs(
@@ -244,7 +210,7 @@ def load_worker_programs(
     Arguments:
         rows, cfg, dt, n_steps, drift_tolerance, batch, en14363_size, mode, share_prefix, prepared: as
             `run_worker_chunk` (a chunk whose rows run the programs).
-        programs: the programs (`vbi_jax.campaign._chunks.CHUNK_PROGRAMS` of the mode).
+        programs: the programs (`vbi_jax.campaign._chunks.ahead_programs`).
 
     Returns:
         The seconds it took (set-up included).
