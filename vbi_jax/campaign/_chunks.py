@@ -331,7 +331,7 @@ def ahead_programs(mode: str, scenarios: pd.DataFrame, batch: int | None) -> tup
         batch: the chunk size (None: one chunk).
 
     Returns:
-        The programs' names, the one the chunks run first first.
+        The programs' names (`CHUNK_PROGRAMS`' order: the one the chunks wait for first).
     """
     programs = CHUNK_PROGRAMS[mode]
     if mode != "shared":

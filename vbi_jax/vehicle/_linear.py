@@ -100,8 +100,7 @@ def linearise_vehicle(params: VehicleParameters, track, speed, q_ref: Float[Arra
 def linear_vehicle_zeros(params: VehicleParameters) -> LinearVehicle:
     """A `LinearVehicle` with `linearise_vehicle`'s structure, shapes and dtypes, its linear forces' arrays
     zeros (its Kalker coefficients and reference wheel loads as `linearise_vehicle` gives them): what a
-    program that takes a linearisation needs to be traced, without tracing the Jacobians (a tenth of the
-    trace)."""
+    program that takes a linearisation needs to be traced, without tracing the Jacobians."""
     n, z = N_DOF, jnp.zeros
     return LinearVehicle(
         q_ref=z(n),
