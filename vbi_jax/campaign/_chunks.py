@@ -41,7 +41,7 @@ from ..scenario import (
 )
 from ._columns import en14363_columns, gradient_columns, peaks_columns, result_columns, window_columns
 from ._config import as_config
-from ._plan import default_mode, scenario_group, schedule_misfit, shared_batches
+from ._plan import CHUNK_PROGRAMS, default_mode, scenario_group, schedule_misfit, shared_batches
 from ._programs import _run_batch, _run_sequential, _shard, _stack, _summary
 
 #: the groups whose earthquake-free carry a `PrefixCache` keeps for the group's next shared batch
@@ -311,34 +311,6 @@ def _row_problems(rows: pd.DataFrame, inputs: CampaignInputs) -> list[str]:
     problems = scenario_problems(rows, records=set(inputs.records) | {SYNTHETIC})
     bad = inputs.bad_records or {}
     return [p or bad.get(str(r), "") for p, r in zip(problems, rows["record"])]
-
-
-#: the programs a chunk of each mode may run (`compile_chunk_program`): the shared-schedule batch and the
-#: exact path the rows it does not fit run again on; the exact path
-CHUNK_PROGRAMS = {"shared": ("shared", "exact"), "sequential": ("exact",), "vmap": ("exact",)}
-
-
-def ahead_programs(mode: str, scenarios: pd.DataFrame, batch: int | None) -> tuple[str, ...]:
-    """The programs a campaign builds before its chunks run: `CHUNK_PROGRAMS[mode]`, but in `"shared"` mode
-    the exact path only where a chunk leaves rows to it (a group too small for a shared batch,
-    `shared_batches`). Otherwise the exact path is built by the first task that runs rows again that a
-    schedule does not fit; most campaigns of moderate shaking have none (the paper's case, 64 scenarios at
-    a median PGA of 0.05 g: none; at 0.1 g: one), and then the campaign compiles one program fewer.
-
-    Arguments:
-        mode: the campaign's mode (`MODES`).
-        scenarios: its rows in the campaign's order (`order_for_sharing`), cut into chunks of `batch`.
-        batch: the chunk size (None: one chunk).
-
-    Returns:
-        The programs' names (`CHUNK_PROGRAMS`' order: the one the chunks wait for first).
-    """
-    programs = CHUNK_PROGRAMS[mode]
-    if mode != "shared":
-        return programs
-    size = batch or max(len(scenarios), 1)
-    chunks = (scenarios.iloc[k : k + size] for k in range(0, len(scenarios), size))
-    return programs if any(shared_batches(c, batch).exact for c in chunks) else programs[:1]
 
 
 def compile_chunk_program(

@@ -1,7 +1,7 @@
-"""A campaign's plan, decided without JAX: its scenario table, the order it runs in, how chunks run and how
-large they are, which rows of a chunk run in shared-schedule batches, and whether each earthquake acts on
-the run; and the one check that computes before the campaign does: the train's steady curving at each of
-its speeds (`check_scenario_speeds`).
+"""A campaign's plan, decided without JAX: its scenario table, the order it runs in, how chunks run and how large
+they are, which rows of a chunk run in shared-schedule batches, which programs are built before the chunks
+(`ahead_programs`), and whether each earthquake acts on the run; and the one check that computes before the
+campaign does: the train's steady curving at each of its speeds (`check_scenario_speeds`).
 
 Scenarios whose coupled systems are identical (`scenario_group`) share their earthquake-free run; the
 campaign stores and chunks them grouped, by arrival time within a group (`order_for_sharing`). On a CPU a
@@ -240,6 +240,34 @@ def shared_batches(rows: pd.DataFrame, batch: int | None) -> SharedBatches:
             else:
                 batches.append(tuple(part))
     return SharedBatches(batches=tuple(batches), exact=tuple(exact), size=size)
+
+
+#: the programs a chunk of each mode may run (`compile_chunk_program`): the shared-schedule batch and the
+#: exact path the rows it does not fit run again on; the exact path
+CHUNK_PROGRAMS = {"shared": ("shared", "exact"), "sequential": ("exact",), "vmap": ("exact",)}
+
+
+def ahead_programs(mode: str, scenarios: pd.DataFrame, batch: int | None) -> tuple[str, ...]:
+    """The programs a campaign builds before its chunks run: `CHUNK_PROGRAMS[mode]`, but in `"shared"` mode
+    the exact path only where a chunk leaves rows to it (a group too small for a shared batch,
+    `shared_batches`). Otherwise the exact path is built by the first task that runs rows again that a
+    schedule does not fit; most campaigns of moderate shaking have none (the paper's case, 64 scenarios at
+    a median PGA of 0.05 g: none; at 0.1 g: one), and then the campaign compiles one program fewer.
+
+    Arguments:
+        mode: the campaign's mode (`MODES`).
+        scenarios: its rows in the campaign's order (`order_for_sharing`), cut into chunks of `batch`.
+        batch: the chunk size (None: one chunk).
+
+    Returns:
+        The programs' names (`CHUNK_PROGRAMS`' order: the one the chunks wait for first).
+    """
+    programs = CHUNK_PROGRAMS[mode]
+    if mode != "shared":
+        return programs
+    size = batch or max(len(scenarios), 1)
+    chunks = (scenarios.iloc[k : k + size] for k in range(0, len(scenarios), size))
+    return programs if any(shared_batches(c, batch).exact for c in chunks) else programs[:1]
 
 
 def schedule_misfit(offset: np.ndarray, status: np.ndarray) -> np.ndarray:

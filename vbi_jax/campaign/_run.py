@@ -28,12 +28,12 @@ from .._errors import VbiInputError
 from .._progress import Stage, last_time, record_time
 from .._traces import source_fingerprint
 from ..scenario import MODES, SYNTHETIC, InputCache, write_case_record
-from ._chunks import CampaignInputs, PrefixCache, ahead_programs, prepare, run_chunk
+from ._chunks import CampaignInputs, PrefixCache, prepare, run_chunk
 from ._config import CampaignConfig, as_config
 from ._grow import grow_campaign
 from ._passage import passage_window_text
 from ._plan import available_records, campaign_scenarios, check_arrivals, default_batch, default_mode
-from ._plan import check_scenario_speeds, order_for_sharing, scenario_speeds
+from ._plan import ahead_programs, check_scenario_speeds, order_for_sharing, scenario_speeds
 from ..scenario import scenario_problems
 from ._store import CampaignStore
 from ._throughput import CampaignBar, CampaignClock, write_throughput

@@ -150,7 +150,7 @@ def compile_worker_program(
     Arguments:
         rows, cfg, dt, n_steps, drift_tolerance, batch, en14363_size, mode, share_prefix, prepared: as
             `run_worker_chunk` (a chunk whose rows run the program).
-        program: the program (`vbi_jax.campaign._chunks.CHUNK_PROGRAMS`).
+        program: the program (`vbi_jax.campaign._plan.CHUNK_PROGRAMS`).
 
     Returns:
         The seconds it took (set-up included).
@@ -210,7 +210,7 @@ def load_worker_programs(
     Arguments:
         rows, cfg, dt, n_steps, drift_tolerance, batch, en14363_size, mode, share_prefix, prepared: as
             `run_worker_chunk` (a chunk whose rows run the programs).
-        programs: the programs (`vbi_jax.campaign._chunks.ahead_programs`).
+        programs: the programs (`vbi_jax.campaign._plan.ahead_programs`).
 
     Returns:
         The seconds it took (set-up included).
