@@ -33,7 +33,7 @@ from ._config import CampaignConfig, as_config
 from ._grow import grow_campaign
 from ._passage import passage_window_text
 from ._plan import available_records, campaign_scenarios, check_arrivals, default_batch, default_mode
-from ._plan import ahead_programs, check_scenario_speeds, order_for_sharing, scenario_speeds
+from ._plan import CHUNK_PROGRAMS, ahead_programs, check_scenario_speeds, order_for_sharing, scenario_speeds
 from ..scenario import scenario_problems
 from ._store import CampaignStore
 from ._throughput import CampaignBar, CampaignClock, write_throughput
@@ -373,21 +373,25 @@ class _PoolExecutor:
             return
         self.started = time.perf_counter()
         args = settings.worker_args(scenarios.iloc[: settings.batch])
-        programs = self.programs = ahead_programs(settings.resolved_mode, scenarios, settings.batch)
         self.compiling = self.compiles_first()
         if self.compiling:
             # the program the chunks wait for first; the steady-curving check next (the parent waits for it
             # before it gives any chunk: on 2 cores the other worker's first task; it compiles the
-            # linearisation the chunks load), then the exact path where it is built ahead
-            first, *others = programs
+            # linearisation the chunks load), then the exact path where it is built ahead (which rows of
+            # every chunk a shared batch leaves to it is decided while they compile: 1.1 s for 10,000 rows)
+            first = CHUNK_PROGRAMS[settings.resolved_mode][0]
             self.building = [self.pool.submit(compile_worker_program, *args, program=first)]
             if speeds_kmh is not None:
                 self.steady = self.pool.submit(
                     steady_curving_table, settings.cfg, settings.prepared, np.asarray(speeds_kmh)
                 )
-            self.building += [self.pool.submit(compile_worker_program, *args, program=p) for p in others]
+        self.programs = ahead_programs(settings.resolved_mode, scenarios, settings.batch)
+        if self.compiling:
+            self.building += [self.pool.submit(compile_worker_program, *args, program=p) for p in self.programs[1:]]
         else:  # one task a worker: each idle worker takes one
-            self.building = [self.pool.submit(load_worker_programs, *args, programs=programs) for _ in range(self.n)]
+            self.building = [
+                self.pool.submit(load_worker_programs, *args, programs=self.programs) for _ in range(self.n)
+            ]
 
     def steady_table(self) -> pd.DataFrame | None:
         """The steady-curving check's table computed by a worker (`start_programs`), or None (not asked of one:
@@ -420,8 +424,8 @@ class _PoolExecutor:
         """`finished`'s chunks, at most one task a worker in flight: the reruns of a finished chunk's rows
         (`defers_reruns`, split in contiguous parts over the workers) go before the next chunk, and the chunk
         is given once they are merged into it (`_merge_reruns`). Where the exact path was not built ahead
-        (`ahead_programs`), the first chunk's reruns are one task, which builds it: until it is done the
-        other reruns wait and the chunks go on, so that the program is compiled once."""
+        (`ahead_programs`), a chunk's reruns are one task until it is built: the first builds it, the others
+        wait for it and the chunks go on, so that the program is compiled once."""
         s, defer = self.settings, self.defers_reruns()
         queue, reruns = list(chunks), []
         inflight: dict[cf.Future, tuple[int, object]] = {}
